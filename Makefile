@@ -1,0 +1,39 @@
+# Two commands on a fresh machine: `make demo` and `make test`.
+#
+# `make venv` builds .venv once; the stamp file is keyed on setup.py, so a
+# re-run is a no-op until setup.py (its dependencies) changes.
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+EXTRAS := ros,test,bags,plot
+
+.PHONY: venv test demo colcon-check clean-venv
+
+venv: $(STAMP)
+
+$(STAMP): setup.py
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[$(EXTRAS)]'
+	@touch $@
+
+test: venv
+	$(PY) -m pytest -q test
+
+demo: venv
+	$(VENV)/bin/soft-gripper demo
+
+# Build with colcon into a throw-away directory and check that the node
+# executables land where `ros2 run soft_gripper <node>` looks for them.
+colcon-check: venv
+	@set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" colcon --log-base "$$tmp/log" build \
+	    --base-paths . --build-base "$$tmp/build" --install-base "$$tmp/install"; \
+	test -x "$$tmp/install/soft_gripper/lib/soft_gripper/gripper_sim" \
+	    || { echo "colcon-check: gripper_sim not installed under lib/soft_gripper" >&2; exit 1; }; \
+	echo "colcon-check: OK ($$(ls "$$tmp/install/soft_gripper/lib/soft_gripper" | tr '\n' ' '))"
+
+clean-venv:
+	rm -rf $(VENV)
