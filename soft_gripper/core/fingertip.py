@@ -1,0 +1,169 @@
+"""Fingertip force laws: the parallel distributed model and the radial one.
+
+Parallel distributed model (MODEL.md M5; paper eqs. 2–6), for one fingertip
+with maximum normal displacement ``d``, tangential displacement ``d_t`` and
+relative angle ``theta_p`` between back plate and object face::
+
+    U_perp = pi E d^3 / (3 cos^2 theta_p)
+    U_tan  = pi E (d d_t^2 + sigma d^2 d_t tan theta_p),   sigma = -1 (corrected)
+    F_perp = pi E d^2 / cos theta_p                          (paper eq. 2)
+
+Radial model (Arimoto; MODEL.md M6): ``U = pi E d^3 / 3``, ``F = pi E d^2``.
+
+``d`` enters as ``max(d, 0)`` so that the energies stay smooth at first
+contact (MODEL.md §9).  Every function is vectorised: arguments broadcast as
+numpy arrays, and plain floats give plain floats.  The ``*_cs`` kernels take
+``cos theta_p`` and ``tan theta_p`` precomputed, use arithmetic only, and are
+what the dynamics calls per evaluation (no numpy call overhead on scalars);
+the public functions compute the trigonometry and call them, so there is
+one implementation of each law.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _pos(d):
+    """max(d, 0) by arithmetic: valid for floats and arrays alike."""
+    return d * (d > 0)
+
+
+# --------------------------------------------------------------------------
+# kernels (cos/tan precomputed)
+
+def parallel_energy_cs(d, dt, c, tau, E, sigma):
+    """U_par of (M5) given ``c = cos theta_p``, ``tau = tan theta_p``."""
+    d = _pos(d)
+    k = math.pi * E
+    return k * (d * d * d / (3.0 * c * c) + d * dt * dt + sigma * d * d * dt * tau)
+
+
+def parallel_gradient_cs(d, dt, c, tau, E, sigma):
+    """(dU/dd, dU/dd_t, dU/dtheta_p) of (M5).
+
+    dU/dd is the normal contact force along the deformation (the holonomic
+    multiplier at rest), dU/dd_t the tangential one.
+    """
+    d = _pos(d)
+    k = math.pi * E
+    s2 = 1.0 / (c * c)
+    u_d = k * (d * d * s2 + dt * dt + 2.0 * sigma * d * dt * tau)
+    u_t = k * (2.0 * d * dt + sigma * d * d * tau)
+    u_th = k * ((2.0 / 3.0) * d * d * d * tau * s2 + sigma * d * d * dt * s2)
+    return u_d, u_t, u_th
+
+
+def parallel_hessian_cs(d, dt, c, tau, E, sigma):
+    """Second derivatives of (M5) as the six entries
+    (dd, d dt, d th, dt dt, dt th, th th)."""
+    on = d > 0
+    d = _pos(d)
+    k = math.pi * E
+    s2 = 1.0 / (c * c)
+    h_dd = k * (2.0 * d * s2 + 2.0 * sigma * dt * tau) * on
+    h_dt = k * (2.0 * dt + 2.0 * sigma * d * tau) * on
+    h_dth = k * (2.0 * d * d * tau * s2 + 2.0 * sigma * d * dt * s2)
+    h_tt = k * 2.0 * d
+    h_tth = k * sigma * d * d * s2
+    h_thth = k * ((2.0 / 3.0) * d * d * d * s2 * (s2 + 2.0 * tau * tau)
+                  + 2.0 * sigma * d * d * dt * tau * s2)
+    return h_dd, h_dt, h_dth, h_tt, h_tth, h_thth
+
+
+def radial_energy_cs(d, E):
+    """U_rad of (M6)."""
+    d = _pos(d)
+    return math.pi * E * d * d * d / 3.0
+
+
+def radial_gradient_cs(d, E):
+    """dU_rad/dd = pi E d^2 (the radial force, M6)."""
+    d = _pos(d)
+    return math.pi * E * d * d
+
+
+def radial_hessian_cs(d, E):
+    """d^2 U_rad / dd^2."""
+    return 2.0 * math.pi * E * _pos(d)
+
+
+# --------------------------------------------------------------------------
+# public, vectorised API (angles in rad)
+
+def parallel_energy(d, dt, theta_p, E, sigma=-1.0):
+    """Potential energy U_par (J) of one parallel-model fingertip, (M5).
+
+    Parameters
+    ----------
+    d, dt : array_like, m
+        Maximum normal and tangential displacement.
+    theta_p : array_like, rad
+        Relative angle between back plate and object face.
+    E : float, Pa
+        Young's modulus.
+    sigma : float
+        Sign of the tangential coupling (-1 corrected, +1 as printed).
+
+    Returns
+    -------
+    ndarray or float
+        Broadcast shape of the inputs.
+    """
+    d, dt, theta_p = _as(d), _as(dt), _as(theta_p)
+    return parallel_energy_cs(d, dt, np.cos(theta_p), np.tan(theta_p), E, sigma)
+
+
+def parallel_gradient(d, dt, theta_p, E, sigma=-1.0):
+    """Gradient of (M5): tuple (dU/dd, dU/dd_t, dU/dtheta_p), each broadcast."""
+    d, dt, theta_p = _as(d), _as(dt), _as(theta_p)
+    return parallel_gradient_cs(d, dt, np.cos(theta_p), np.tan(theta_p), E, sigma)
+
+
+def parallel_hessian(d, dt, theta_p, E, sigma=-1.0):
+    """Hessian of (M5) as an array of shape ``(..., 3, 3)`` in (d, d_t, theta_p)."""
+    d, dt, theta_p = _as(d), _as(dt), _as(theta_p)
+    h = parallel_hessian_cs(d, dt, np.cos(theta_p), np.tan(theta_p), E, sigma)
+    h = np.broadcast_arrays(*[np.asarray(x, dtype=float) for x in h])
+    dd, ddt, dth, tt, tth, thth = h
+    return np.stack([np.stack([dd, ddt, dth], -1), np.stack([ddt, tt, tth], -1),
+                     np.stack([dth, tth, thth], -1)], -2)
+
+
+def parallel_normal_force(d, theta_p, E):
+    """F_perp = pi E d^2 / cos theta_p (N), perpendicular to the back plate (paper 2).
+
+    This is the force of Fig. 7: the fingertip pressed on a plane with no
+    tangential displacement.
+    """
+    d, theta_p = _as(d), _as(theta_p)
+    d = _pos(d)
+    return math.pi * E * d * d / np.cos(theta_p)
+
+
+def radial_energy(d, E):
+    """U_rad = pi E d^3 / 3 (J), (M6); no dependence on the relative angle."""
+    return radial_energy_cs(_as(d), E)
+
+
+def radial_force(d, theta_p, E):
+    """F_radial = pi E d^2 (N) through the fingertip centre (paper 1, M6).
+
+    ``theta_p`` is accepted (and broadcast) to make the independence explicit.
+    """
+    d, theta_p = np.broadcast_arrays(_as(d), _as(theta_p))
+    return radial_gradient_cs(d, E) + 0.0 * theta_p
+
+
+def cap_edge_angle(d, theta_p, a):
+    """|theta_p| + arccos(1 - d/a) (rad): the flattened cap's edge angle (MODEL.md §9).
+
+    The closed forms hold while this is below pi/2 and d < a.
+    """
+    d, theta_p = _as(d), _as(theta_p)
+    return np.abs(theta_p) + np.arccos(np.clip(1.0 - _pos(d) / a, -1.0, 1.0))
+
+
+def _as(x):
+    return x if isinstance(x, float) else np.asarray(x, dtype=float)

@@ -1,0 +1,86 @@
+"""Integrators behind one contract: scipy's ``OdeSolver``.
+
+Every integrator is an :class:`scipy.integrate.OdeSolver`: ``step()``,
+``status`` (``"running" | "finished" | "failed"``), ``t``, ``y``,
+``dense_output()`` and the counters ``nfev``, ``njev``, ``nlu``.  scipy's
+own RK45, DOP853, Radau, BDF and LSODA are used as they are; the fixed-step
+methods of this package (:class:`RK4`, :class:`ROS2`) subclass the same base.
+
+=========  =========================================================  ==========
+name       method                                                     step
+=========  =========================================================  ==========
+rk4        classical explicit Runge–Kutta, order 4 (Hairer–Nørsett–   fixed
+           Wanner I, §II.1)
+ros2       2-stage L-stable Rosenbrock-W method, order 2 for any      fixed
+           Jacobian approximation (Verwer et al. 1999; Hairer–Wanner
+           II, §IV.7)
+rk45       Dormand–Prince 5(4), scipy                                 adaptive
+dop853     Dormand–Prince 8(5,3), scipy                               adaptive
+radau      Radau IIA order 5, scipy (Hairer–Wanner II, §IV.8)         adaptive
+bdf        variable-order BDF 1–5, scipy                              adaptive
+lsoda      Adams/BDF switching (ODEPACK), scipy                       adaptive
+=========  =========================================================  ==========
+"""
+from __future__ import annotations
+
+from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+
+from .fixed_step import ROS2, RK4, FixedStepSolver
+
+#: name -> (class, kind)
+INTEGRATORS = {
+    "rk4": (RK4, "fixed"),
+    "ros2": (ROS2, "fixed"),
+    "rk45": (RK45, "adaptive"),
+    "dop853": (DOP853, "adaptive"),
+    "radau": (Radau, "adaptive"),
+    "bdf": (BDF, "adaptive"),
+    "lsoda": (LSODA, "adaptive"),
+}
+
+#: Defaults per integrator: rtol/atol for adaptive methods, step for fixed ones.
+DEFAULT_RTOL = 1e-6
+DEFAULT_STEP_S = {"rk4": 1e-5, "ros2": 1e-3}
+
+
+def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: float | None = None,
+                    atol=None, step_s: float | None = None, jac=None):
+    """Build the integrator called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`INTEGRATORS`.
+    fun : callable ``(t, y) -> ydot``
+    rtol, atol
+        Tolerances of adaptive methods (``atol`` scalar or per component).
+    step_s : float
+        Step of fixed-step methods, s.
+    jac : callable ``(t, y) -> ndarray (n, n)``, optional
+        Jacobian of ``fun`` (ros2, radau, bdf, lsoda); finite differences if None.
+
+    Raises
+    ------
+    ValueError
+        Unknown name, or a tolerance/step that is not positive.
+    """
+    if name not in INTEGRATORS:
+        raise ValueError(f"integrator {name!r} is unknown (known: {', '.join(INTEGRATORS)})")
+    cls, kind = INTEGRATORS[name]
+    if kind == "fixed":
+        h = DEFAULT_STEP_S[name] if step_s is None else float(step_s)
+        if not h > 0:
+            raise ValueError(f"step_s = {step_s!r}: must be > 0 s")
+        kw = {"jac": jac} if name == "ros2" else {}
+        return cls(fun, t0, y0, t_bound, step_s=h, **kw)
+    rtol = DEFAULT_RTOL if rtol is None else float(rtol)
+    if not rtol > 0:
+        raise ValueError(f"rtol = {rtol!r}: must be > 0")
+    kw = {"rtol": rtol, "atol": rtol * 1e-3 if atol is None else atol}
+    if jac is not None and name in ("radau", "bdf", "lsoda"):
+        kw["jac"] = jac
+    return cls(fun, t0, y0, t_bound, **kw)
+
+
+__all__ = ["INTEGRATORS", "make_integrator", "RK4", "ROS2", "FixedStepSolver",
+           "DEFAULT_RTOL", "DEFAULT_STEP_S"]

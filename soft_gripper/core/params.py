@@ -1,0 +1,223 @@
+"""Frozen, validated model parameters (MODEL.md §1, Table I of the paper).
+
+Every field carries its unit and its admissible range in the dataclass field
+metadata; :func:`validate` checks them when an instance is built, so an
+instance that exists is physically meaningful.  Parameters never change
+during a run: state lives in arrays (see :mod:`soft_gripper.core.dynamics`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, unknown, of the wrong type or out of range.
+
+    Attributes
+    ----------
+    key : str
+        Dotted name of the offending parameter (``"gripper.E"``).
+    value : object
+        The rejected value.
+    """
+
+    def __init__(self, key: str, value: Any, reason: str):
+        self.key = key
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{key} = {value!r}: {reason}")
+
+
+def _p(default: float, unit: str, lo: float | None = None, hi: float | None = None,
+       *, lo_open: bool = True, doc: str = "") -> Any:
+    """A float field with unit and bounds (open below unless ``lo_open=False``)."""
+    return field(default=default, metadata={
+        "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc})
+
+
+def validate(obj: Any, prefix: str = "") -> None:
+    """Check every float field of a parameter dataclass against its bounds.
+
+    Raises
+    ------
+    ParameterError
+        Naming the field, its value and the violated bound.
+    """
+    for f in dataclasses.fields(obj):
+        meta = f.metadata
+        if "unit" not in meta:
+            continue
+        v = getattr(obj, f.name)
+        key = f"{prefix}{f.name}"
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ParameterError(key, v, f"must be a number in {meta['unit']}")
+        if not math.isfinite(v):
+            raise ParameterError(key, v, "must be finite")
+        lo, hi = meta["lo"], meta["hi"]
+        if lo is not None:
+            if meta["lo_open"] and not v > lo:
+                raise ParameterError(key, v, f"must be > {lo} {meta['unit']}")
+            if not meta["lo_open"] and not v >= lo:
+                raise ParameterError(key, v, f"must be >= {lo} {meta['unit']}")
+        if hi is not None and not v <= hi:
+            raise ParameterError(key, v, f"must be <= {hi} {meta['unit']}")
+
+
+def from_mapping(cls: type, data: Mapping[str, Any], prefix: str = ""):
+    """Build ``cls`` from a mapping, refusing unknown keys by name."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    for k in data:
+        if k not in names:
+            raise ParameterError(f"{prefix}{k}", data[k],
+                                 f"unknown key (known: {', '.join(sorted(names))})")
+    obj = cls(**{k: (float(v) if isinstance(v, int) and not isinstance(v, bool) else v)
+                 for k, v in data.items()})
+    return obj
+
+
+@dataclass(frozen=True)
+class GripperParams:
+    """Physical parameters of the pinch (MODEL.md §1; defaults: paper Table I).
+
+    All values SI.  Bounds are physical (positive moduli, masses, lengths) plus
+    the geometric requirement that the object fits between the undeformed
+    fingertips (``a < W_obj`` is not required, but ``W_obj/2 + a <= W_fi``
+    keeps the fingers outside the object at zero joint angle).
+    """
+
+    a: float = _p(0.020, "m", 0.0, doc="fingertip radius")
+    E: float = _p(0.232e6, "Pa", 0.0, doc="Young's modulus of the pad")
+    c_n: float = _p(300.0, "N*s/m", 0.0, lo_open=False, doc="normal viscous modulus")
+    c_t: float = _p(300.0, "N*s/m", 0.0, lo_open=False, doc="tangential viscous modulus")
+    L: float = _p(0.0762, "m", 0.0, doc="joint to fingertip centre along the finger")
+    d_fi: float = _p(0.004, "m", 0.0, lo_open=False, doc="finger thickness offset")
+    W_fi: float = _p(0.0485, "m", 0.0, doc="half the joint separation")
+    W_obj: float = _p(0.049, "m", 0.0, doc="object width")
+    m: float = _p(0.3, "kg", 0.0, doc="object mass")
+    I_obj: float = _p(125e-6, "kg*m^2", 0.0, doc="object inertia about its centre")
+    I_f: float = _p(125e-6, "kg*m^2", 0.0, doc="finger inertia about its joint")
+    alpha: float = _p(20000.0, "1/s", 0.0, doc="holonomic Baumgarte gain (M12)")
+    beta: float = _p(10000.0, "1/s", 0.0, doc="rolling Baumgarte gain (M12)")
+    g: float = _p(9.81, "m/s^2", 0.0, lo_open=False, doc="gravity")
+    delta_c: float = _p(1e-6, "m", 0.0, doc="contact-lost threshold (MODEL.md §9)")
+
+    def __post_init__(self) -> None:
+        validate(self, "gripper.")
+        if self.a >= self.W_obj:
+            raise ParameterError("gripper.a", self.a,
+                                 f"fingertip radius must be smaller than the object width "
+                                 f"W_obj = {self.W_obj} m")
+        gap = self.W_fi - self.d_fi - self.W_obj / 2
+        if gap <= 0:
+            raise ParameterError("gripper.W_obj", self.W_obj,
+                                 f"object wider than the space between the finger plates "
+                                 f"(W_fi - d_fi = {self.W_fi - self.d_fi} m)")
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Gains and limits of the PID law (MODEL.md M15; defaults: the paper's).
+
+    ``u_max`` saturates the output (``inf``: none); ``i_max`` clamps the
+    integral state, in rad*s (``inf``: none).  Anti-windup by conditional
+    integration is on when ``anti_windup`` is true: the integral stops
+    growing while the output is saturated in the direction of the error.
+    """
+
+    kp: float = _p(300.0, "N*m/rad", 0.0, lo_open=False)
+    kd: float = _p(14.0, "N*m*s/rad", 0.0, lo_open=False)
+    ki: float = _p(0.1, "N*m/(rad*s)", 0.0, lo_open=False)
+    u_max: float = field(default=math.inf, metadata={
+        "unit": "N*m", "lo": 0.0, "hi": None, "lo_open": True, "doc": "torque limit"})
+    i_max: float = field(default=math.inf, metadata={
+        "unit": "rad*s", "lo": 0.0, "hi": None, "lo_open": True, "doc": "integral clamp"})
+    anti_windup: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("u_max", "i_max"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v <= 0:
+                raise ParameterError(f"pid.{name}", v, "must be a positive number (or inf)")
+        for name in ("kp", "kd", "ki"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ParameterError(f"pid.{name}", v, "must be a finite number >= 0")
+        if not isinstance(self.anti_windup, bool):
+            raise ParameterError("pid.anti_windup", self.anti_windup, "must be true or false")
+
+
+FINGERTIP_MODELS = ("parallel", "radial")
+TANGENTIAL_COUPLINGS = {"corrected": -1.0, "as_printed": +1.0}
+ROLLING_STABILISATIONS = ("velocity", "position")
+
+
+@dataclass(frozen=True)
+class Effects:
+    """Which physical effects a scene asks for (issue #2, item 5).
+
+    An effect that is off is not computed: its coordinates are absent from
+    the integrated state and its terms from the right-hand side.
+
+    Attributes
+    ----------
+    gravity : bool
+        ``m g y`` in U (M7).
+    tangential_deformation : bool
+        d_t coordinates and U_tan (M5).  Always off for the radial model.
+    viscosity : bool
+        Rayleigh dissipation (M9).
+    finger_dynamics : bool
+        True: θ₁, θ₂ are dynamic under joint torque (M8, M10).  False: the
+        joint angles are prescribed functions of time.
+    controller : str
+        ``"pid"`` or ``"none"`` (torques then come from outside).
+    external_force : bool
+        Q of (M10) from the scene's force schedule.
+    fingertip_model : str
+        ``"parallel"`` (M5) or ``"radial"`` (M6).
+    tangential_coupling : str
+        ``"corrected"`` (σ = −1) or ``"as_printed"`` (σ = +1), MODEL.md M5.
+    rolling_stabilisation : str
+        ``"velocity"`` (the paper's, M12) or ``"position"`` (M14 option).
+    """
+
+    gravity: bool = True
+    tangential_deformation: bool = True
+    viscosity: bool = True
+    finger_dynamics: bool = True
+    controller: str = "pid"
+    external_force: bool = False
+    fingertip_model: str = "parallel"
+    tangential_coupling: str = "corrected"
+    rolling_stabilisation: str = "velocity"
+
+    def __post_init__(self) -> None:
+        for name in ("gravity", "tangential_deformation", "viscosity", "finger_dynamics",
+                     "external_force"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"effects.{name}", getattr(self, name),
+                                     "must be true or false")
+        choices = {"controller": ("pid", "none"), "fingertip_model": FINGERTIP_MODELS,
+                   "tangential_coupling": tuple(TANGENTIAL_COUPLINGS),
+                   "rolling_stabilisation": ROLLING_STABILISATIONS}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ParameterError(f"effects.{name}", getattr(self, name),
+                                     f"must be one of {', '.join(allowed)}")
+        if self.controller == "pid" and not self.finger_dynamics:
+            raise ParameterError("effects.controller", self.controller,
+                                 "a PID needs finger_dynamics: true (prescribed fingers take "
+                                 "no torque); use controller: none")
+
+    @property
+    def has_dt(self) -> bool:
+        """Whether the tangential deformation coordinates exist."""
+        return self.tangential_deformation and self.fingertip_model == "parallel"
+
+    @property
+    def sigma(self) -> float:
+        """Sign of the tangential coupling term of (M5)."""
+        return TANGENTIAL_COUPLINGS[self.tangential_coupling]

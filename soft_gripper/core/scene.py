@@ -1,0 +1,376 @@
+"""Scenes: parameters + initial state + schedule + effects, built from a plain dict.
+
+A scene is what a run needs and nothing else; YAML parsing lives in
+:mod:`soft_gripper.io.scene_files`, which calls :func:`scene_from_dict`.
+Every key is checked: an unknown key, a missing value, a non-physical number
+or an angle outside the joint limits raises :class:`SceneError` naming the
+source, the key and the value, before anything runs.
+
+Keys (SI; degrees only in keys ending ``_deg``)::
+
+    name: str                      kind: pinch | fingertip_press
+    description: str
+    gripper: {a, E, c_n, ...}      overrides of Table I (GripperParams)
+    pid: {kp, kd, ki, u_max, i_max, anti_windup}
+    effects: {gravity, tangential_deformation, viscosity, finger_dynamics,
+              controller, external_force, fingertip_model, tangential_coupling,
+              rolling_stabilisation}
+    joint_limits_deg: [lo, hi]     default [-30, 30]
+    initial_state: {x, y, theta_deg, theta1_deg, theta2_deg}
+                                   default Fig. 9(a); the deformations follow
+                                   from (M3), d_t = 0, κ from (M4′) at this state
+    schedule:
+      hold_s: 1.0                  default duration of each motion
+      ramp_s: 0.3                  prescribed fingers: minimum-jerk ramp time
+      motions_deg: [[θ1, θ2], ...] or [{theta_deg: [θ1, θ2], hold_s: t,
+                                        torque_Nm: [u1, u2]}, ...]
+    external_force: [{t_start_s, t_end_s, force_N: [Fx, Fy], point_m: [rx, ry]}]
+    integrator: {name, rtol, atol, step_s}
+    output: {sample_rate_hz}
+    press: {d_m: [...], theta_p_deg: [...]}     (kind: fingertip_press)
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from .dynamics import kappa_from_state
+from .integrators import INTEGRATORS
+from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y, constraints
+from .params import Effects, GripperParams, ParameterError, PidGains, from_mapping
+
+TABLE2_DEG = ((6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5))
+DEFAULT_JOINT_LIMITS_DEG = (-30.0, 30.0)
+
+
+class SceneError(ValueError):
+    """A scene is refused: ``source: key = value: reason``."""
+
+    def __init__(self, source: str, key: str, value: Any, reason: str):
+        self.source, self.key, self.value, self.reason = source, key, value, reason
+        super().__init__(f"{source}: {key} = {value!r}: {reason}")
+
+
+@dataclass(frozen=True)
+class Motion:
+    """One scheduled motion: set-point (rad) held for ``duration_s``."""
+
+    theta_d: tuple
+    duration_s: float
+    torque: tuple = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ForcePulse:
+    """External force F (N) at body point r (m, object frame) on [t_start, t_end)."""
+
+    t_start_s: float
+    t_end_s: float
+    force: tuple
+    point: tuple
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    name: str = "bdf"
+    rtol: Optional[float] = None
+    atol: Optional[float] = None
+    step_s: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a run needs (see the module docstring for the keys)."""
+
+    name: str = "table2"
+    kind: str = "pinch"
+    description: str = ""
+    source: str = "<defaults>"
+    gripper: GripperParams = GripperParams()
+    pid: PidGains = PidGains()
+    effects: Effects = Effects()
+    joint_limits: tuple = tuple(math.radians(v) for v in DEFAULT_JOINT_LIMITS_DEG)
+    initial_pose: tuple = (0.0, 0.0762, 0.0)
+    initial_joints: tuple = (0.0, 0.0)
+    motions: tuple = tuple(Motion(tuple(math.radians(v) for v in m), 1.0) for m in TABLE2_DEG)
+    ramp_s: float = 0.3
+    forces: tuple = ()
+    integrator: IntegratorSettings = IntegratorSettings()
+    sample_rate_hz: float = 1000.0
+    press_d: tuple = ()
+    press_theta_p: tuple = ()
+
+    @property
+    def duration_s(self) -> float:
+        return float(sum(m.duration_s for m in self.motions))
+
+    def initial_q(self) -> np.ndarray:
+        """Full initial coordinates (9,): deformations from (M3), d_t = 0."""
+        q = np.zeros(9)
+        q[X], q[Y], q[TH] = self.initial_pose
+        q[TH1], q[TH2] = self.initial_joints
+        C, _, _, _ = constraints(self.gripper, q, [0.0] * 9)
+        q[DN1], q[DN2] = -C[0], -C[1]
+        return q
+
+    def kappa(self) -> tuple:
+        """Contact constants at the initial state (MODEL.md §6)."""
+        return kappa_from_state(self.gripper, self.initial_q())
+
+    def motion_starts(self) -> np.ndarray:
+        """Start time of each motion, s, shape (n_motions,)."""
+        return np.concatenate([[0.0], np.cumsum([m.duration_s for m in self.motions])[:-1]])
+
+    def joint_motion(self, t: float):
+        """Prescribed joint motion at t: minimum-jerk ramps between set-points.
+
+        Returns ``(th1, th2, w1, w2, acc1, acc2)``.  Each motion starts a
+        ramp of ``ramp_s`` from the previous set-point (the initial joint
+        angles for the first) to its own, then holds it.
+        """
+        starts = self.motion_starts()
+        k = int(np.searchsorted(starts, t, side="right") - 1)
+        k = min(max(k, 0), len(self.motions) - 1)
+        prev = self.initial_joints if k == 0 else self.motions[k - 1].theta_d
+        goal = self.motions[k].theta_d
+        T = min(self.ramp_s, self.motions[k].duration_s)
+        s = (t - starts[k]) / T if T > 0 else 1.0
+        if s >= 1.0:
+            return goal[0], goal[1], 0.0, 0.0, 0.0, 0.0
+        s = max(s, 0.0)
+        p = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+        dp = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / T
+        ddp = (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2
+        out = []
+        for i in range(2):
+            dlt = goal[i] - prev[i]
+            out.append((prev[i] + dlt * p, dlt * dp, dlt * ddp))
+        return out[0][0], out[1][0], out[0][1], out[1][1], out[0][2], out[1][2]
+
+    def force_at(self, t: float):
+        """(force (2,), point (2,)) active at t (the sum of active pulses)."""
+        F = np.zeros(2)
+        r = np.zeros(2)
+        for pulse in self.forces:
+            if pulse.t_start_s <= t < pulse.t_end_s:
+                F += pulse.force
+                r = np.asarray(pulse.point, float)
+        return F, r
+
+    def breakpoints(self) -> list:
+        """Times where the inputs jump: motion starts and force on/off, sorted."""
+        pts = set(float(v) for v in self.motion_starts())
+        for pulse in self.forces:
+            pts.update((pulse.t_start_s, pulse.t_end_s))
+        end = self.duration_s
+        pts.add(end)
+        return sorted(p for p in pts if 0.0 <= p <= end)
+
+
+# ------------------------------------------------------------------ building
+_TOP_KEYS = {"name", "kind", "description", "gripper", "pid", "effects", "joint_limits_deg",
+             "initial_state", "schedule", "external_force", "integrator", "output", "press"}
+
+
+def _num(source, key, v, *, positive=False, nonneg=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise SceneError(source, key, v, "must be a finite number")
+    if positive and not v > 0:
+        raise SceneError(source, key, v, "must be > 0")
+    if nonneg and v < 0:
+        raise SceneError(source, key, v, "must be >= 0")
+    return float(v)
+
+
+def _pair(source, key, v):
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise SceneError(source, key, v, "must be a list of two numbers")
+    return tuple(_num(source, f"{key}[{i}]", x) for i, x in enumerate(v))
+
+
+def _mapping(source, key, v):
+    if v is None:
+        return {}
+    if not isinstance(v, Mapping):
+        raise SceneError(source, key, v, "must be a mapping")
+    return v
+
+
+def _unknown(source, prefix, data, allowed):
+    for k in data:
+        if k not in allowed:
+            raise SceneError(source, f"{prefix}{k}", data[k],
+                             f"unknown key (known: {', '.join(sorted(allowed))})")
+
+
+def _params(source, cls, data, prefix):
+    try:
+        return from_mapping(cls, data, prefix)
+    except ParameterError as e:
+        raise SceneError(source, e.key, e.value, e.reason) from None
+    except TypeError as e:
+        raise SceneError(source, prefix.rstrip("."), data, str(e)) from None
+
+
+def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
+    """Validate a scene mapping and build a :class:`Scene`.
+
+    Raises
+    ------
+    SceneError
+        Naming ``source``, the dotted key and the offending value.
+    """
+    data = _mapping(source, "<top>", data)
+    _unknown(source, "", data, _TOP_KEYS)
+    kw: dict = {"source": source}
+    if "name" in data:
+        if not isinstance(data["name"], str) or not data["name"]:
+            raise SceneError(source, "name", data["name"], "must be a non-empty string")
+        kw["name"] = data["name"]
+    kind = data.get("kind", "pinch")
+    if kind not in ("pinch", "fingertip_press"):
+        raise SceneError(source, "kind", kind, "must be pinch or fingertip_press")
+    kw["kind"] = kind
+    if "description" in data:
+        kw["description"] = str(data["description"])
+    gripper = _params(source, GripperParams, _mapping(source, "gripper", data.get("gripper")),
+                      "gripper.")
+    kw["gripper"] = gripper
+    kw["pid"] = _params(source, PidGains, _mapping(source, "pid", data.get("pid")), "pid.")
+    effects = _params(source, Effects, _mapping(source, "effects", data.get("effects")),
+                      "effects.")
+    kw["effects"] = effects
+
+    lim = _pair(source, "joint_limits_deg",
+                data.get("joint_limits_deg", list(DEFAULT_JOINT_LIMITS_DEG)))
+    if not lim[0] < lim[1] or lim[0] < -90 or lim[1] > 90:
+        raise SceneError(source, "joint_limits_deg", list(lim),
+                         "must be [lo, hi] with -90 <= lo < hi <= 90")
+    kw["joint_limits"] = tuple(math.radians(v) for v in lim)
+
+    def in_limits(key, deg):
+        if not lim[0] <= deg <= lim[1]:
+            raise SceneError(source, key, deg, f"outside the joint limits "
+                             f"[{lim[0]}, {lim[1]}] deg (joint_limits_deg)")
+        return math.radians(deg)
+
+    init = _mapping(source, "initial_state", data.get("initial_state"))
+    _unknown(source, "initial_state.", init, {"x", "y", "theta_deg", "theta1_deg", "theta2_deg"})
+    pose = (_num(source, "initial_state.x", init.get("x", 0.0)),
+            _num(source, "initial_state.y", init.get("y", gripper.L)),
+            math.radians(_num(source, "initial_state.theta_deg", init.get("theta_deg", 0.0))))
+    joints = tuple(in_limits(f"initial_state.{k}", _num(source, f"initial_state.{k}",
+                                                         init.get(k, 0.0)))
+                   for k in ("theta1_deg", "theta2_deg"))
+    kw["initial_pose"], kw["initial_joints"] = pose, joints
+
+    sched = _mapping(source, "schedule", data.get("schedule"))
+    _unknown(source, "schedule.", sched, {"hold_s", "ramp_s", "motions_deg"})
+    hold = _num(source, "schedule.hold_s", sched.get("hold_s", 1.0), positive=True)
+    kw["ramp_s"] = _num(source, "schedule.ramp_s", sched.get("ramp_s", 0.3), nonneg=True)
+    raw = sched.get("motions_deg", [list(m) for m in TABLE2_DEG]) if kind == "pinch" else \
+        sched.get("motions_deg", [[0, 0]])
+    if not isinstance(raw, (list, tuple)) or not raw:
+        raise SceneError(source, "schedule.motions_deg", raw, "must be a non-empty list")
+    motions = []
+    for i, m in enumerate(raw):
+        key = f"schedule.motions_deg[{i}]"
+        dur, torque = hold, (0.0, 0.0)
+        if isinstance(m, Mapping):
+            _unknown(source, key + ".", m, {"theta_deg", "hold_s", "torque_Nm"})
+            if "theta_deg" not in m:
+                raise SceneError(source, key + ".theta_deg", None, "missing value")
+            dur = _num(source, key + ".hold_s", m.get("hold_s", hold), positive=True)
+            if "torque_Nm" in m:
+                torque = _pair(source, key + ".torque_Nm", m["torque_Nm"])
+            m = m["theta_deg"]
+            key += ".theta_deg"
+        deg = _pair(source, key, m)
+        motions.append(Motion(tuple(in_limits(f"{key}[{j}]", deg[j]) for j in range(2)),
+                              dur, torque))
+    kw["motions"] = tuple(motions)
+
+    forces = data.get("external_force", [])
+    if not isinstance(forces, (list, tuple)):
+        raise SceneError(source, "external_force", forces, "must be a list of pulses")
+    pulses = []
+    for i, fp in enumerate(forces):
+        key = f"external_force[{i}]"
+        fp = _mapping(source, key, fp)
+        _unknown(source, key + ".", fp, {"t_start_s", "t_end_s", "force_N", "point_m"})
+        for req in ("t_start_s", "t_end_s", "force_N"):
+            if req not in fp:
+                raise SceneError(source, f"{key}.{req}", None, "missing value")
+        t0 = _num(source, key + ".t_start_s", fp["t_start_s"], nonneg=True)
+        t1 = _num(source, key + ".t_end_s", fp["t_end_s"])
+        if not t1 > t0:
+            raise SceneError(source, key + ".t_end_s", t1, f"must be after t_start_s = {t0}")
+        pulses.append(ForcePulse(t0, t1, _pair(source, key + ".force_N", fp["force_N"]),
+                                 _pair(source, key + ".point_m", fp.get("point_m", [0, 0]))))
+    if pulses and not effects.external_force:
+        raise SceneError(source, "external_force", forces,
+                         "pulses are given but effects.external_force is false")
+    kw["forces"] = tuple(pulses)
+
+    integ = _mapping(source, "integrator", data.get("integrator"))
+    _unknown(source, "integrator.", integ, {"name", "rtol", "atol", "step_s"})
+    name = integ.get("name", "bdf")
+    if name not in INTEGRATORS:
+        raise SceneError(source, "integrator.name", name,
+                         f"unknown integrator (known: {', '.join(INTEGRATORS)})")
+    kw["integrator"] = IntegratorSettings(
+        name,
+        *(None if integ.get(k) is None else _num(source, f"integrator.{k}", integ[k], positive=True)
+          for k in ("rtol", "atol", "step_s")))
+
+    out = _mapping(source, "output", data.get("output"))
+    _unknown(source, "output.", out, {"sample_rate_hz"})
+    kw["sample_rate_hz"] = _num(source, "output.sample_rate_hz", out.get("sample_rate_hz", 1000.0),
+                                positive=True)
+
+    press = _mapping(source, "press", data.get("press"))
+    _unknown(source, "press.", press, {"d_m", "theta_p_deg"})
+    if kind == "fingertip_press":
+        d = press.get("d_m", [0.002, 0.004, 0.006, 0.0075])
+        th = press.get("theta_p_deg", list(range(-40, 41, 5)))
+        for key, vals in (("press.d_m", d), ("press.theta_p_deg", th)):
+            if not isinstance(vals, (list, tuple)) or not vals:
+                raise SceneError(source, key, vals, "must be a non-empty list of numbers")
+        kw["press_d"] = tuple(_num(source, f"press.d_m[{i}]", v, nonneg=True)
+                              for i, v in enumerate(d))
+        for i, v in enumerate(kw["press_d"]):
+            if v >= gripper.a:
+                raise SceneError(source, f"press.d_m[{i}]", v,
+                                 f"must be below the fingertip radius a = {gripper.a} m")
+        kw["press_theta_p"] = tuple(math.radians(_num(source, f"press.theta_p_deg[{i}]", v))
+                                    for i, v in enumerate(th))
+        for i, v in enumerate(kw["press_theta_p"]):
+            if abs(v) >= 0.5 * math.pi:
+                raise SceneError(source, f"press.theta_p_deg[{i}]", math.degrees(v),
+                                 "|theta_p| must be below 90 deg")
+    elif press:
+        raise SceneError(source, "press", dict(press), "only for kind: fingertip_press")
+
+    scene = Scene(**kw)
+    if kind == "pinch":
+        q = scene.initial_q()
+        for i, tip in enumerate(("right", "left")):
+            if q[DN1 + i] < -gripper.delta_c:
+                raise SceneError(source, "initial_state", dict(init),
+                                 f"the {tip} fingertip does not touch the object "
+                                 f"(dn = {q[DN1 + i]:.4e} m)")
+            if q[DN1 + i] >= gripper.a:
+                raise SceneError(source, "initial_state", dict(init),
+                                 f"the {tip} fingertip deformation {q[DN1 + i]:.4e} m "
+                                 f"reaches the radius a")
+    return scene
+
+
+def scene_to_dict(scene: Scene) -> dict:
+    """The scene's physics as a plain dict (for logs and bag metadata)."""
+    return {"name": scene.name, "gripper": dataclasses.asdict(scene.gripper),
+            "pid": dataclasses.asdict(scene.pid), "effects": dataclasses.asdict(scene.effects)}

@@ -1,0 +1,272 @@
+"""Run a scene: integrate the pinch motion by motion, watch validity, summarise.
+
+The inputs are piecewise constant between the scene's breakpoints (motion
+starts, force on/off), so each piece is integrated by a fresh integrator:
+adaptive methods never step across a jump.  After every accepted step the
+state is checked against MODEL.md §9; leaving validity stops the run with a
+:class:`~soft_gripper.core.validity.Diagnosis` (time, quantity, fingertip,
+value, limit) carried by :class:`SimulationError` together with the partial
+result.  Samples are taken on a uniform grid from the integrator's dense
+output.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .dynamics import Inputs, PinchSystem
+from .integrators import INTEGRATORS, make_integrator
+from .kinematics import DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y
+from .scene import Scene
+from .validity import Diagnosis, SimulationError, check_state
+
+#: Joint angles count as settled once they stay within this of their final
+#: value (issue #2: 0.01°).
+SETTLE_TOL_RAD = math.radians(0.01)
+
+#: Columns of :attr:`SimulationResult.samples` (SI).
+SAMPLE_COLUMNS = ("t", "x", "y", "theta", "theta1", "theta2", "dn1", "dn2", "dt1", "dt2",
+                  "xd", "yd", "thetad", "theta1d", "theta2d",
+                  "theta1_ref", "theta2_ref", "u1", "u2",
+                  "lam1H", "lam2H", "lam1N", "lam2N", "C1H", "C2H", "R1", "R2",
+                  "Fx_ext", "Fy_ext", "T", "U")
+
+
+@dataclass
+class MotionSummary:
+    """One motion's outcome, values at its end unless noted (SI)."""
+
+    index: int
+    t_start_s: float
+    t_end_s: float
+    desired: np.ndarray
+    theta: np.ndarray
+    pose: np.ndarray
+    dn: np.ndarray
+    dt: np.ndarray
+    settle_time_s: float
+    max_constraint_residual: float     # max |C1H|, |C2H|, |R1|, |R2| over the motion, m
+    max_holonomic_residual: float
+    max_rolling_drift: float
+    min_normal_force: float            # smallest λH over the motion, N
+    max_friction_ratio: float          # largest |λN|/λH over the motion
+    max_cap_edge_angle: float          # rad
+
+    def to_json(self) -> dict:
+        """The documented ``simulate --json`` motion entry."""
+        return {"index": self.index, "t_end_s": self.t_end_s,
+                "desired_deg": [math.degrees(v) for v in self.desired],
+                "theta_deg": [math.degrees(v) for v in self.theta],
+                "offset_deg": [math.degrees(a - b) for a, b in zip(self.theta, self.desired)],
+                "x_m": float(self.pose[0]), "y_m": float(self.pose[1]),
+                "theta_obj_rad": float(self.pose[2]),
+                "dn_m": [float(v) for v in self.dn], "dt_m": [float(v) for v in self.dt],
+                "settle_time_s": self.settle_time_s,
+                "max_constraint_residual": self.max_constraint_residual,
+                "max_holonomic_residual_m": self.max_holonomic_residual,
+                "max_rolling_drift_m": self.max_rolling_drift,
+                "min_normal_force_N": self.min_normal_force,
+                "max_friction_ratio": self.max_friction_ratio,
+                "max_cap_edge_angle_deg": math.degrees(self.max_cap_edge_angle)}
+
+
+@dataclass
+class SimulationResult:
+    """Samples and summaries of a run.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (n_samples, len(SAMPLE_COLUMNS))
+    final_state : ndarray, shape (ny,)
+    motions : list of MotionSummary
+    """
+
+    scene: Scene
+    system: PinchSystem
+    integrator: str
+    samples: np.ndarray
+    final_state: np.ndarray
+    motions: list
+    wall_time_s: float
+    nfev: int
+    njev: int
+    nlu: int
+    steps: int
+    diagnosis: Optional[Diagnosis] = None
+    settings: dict = field(default_factory=dict)
+
+    def column(self, name: str) -> np.ndarray:
+        return self.samples[:, SAMPLE_COLUMNS.index(name)]
+
+    @property
+    def sim_time_s(self) -> float:
+        return float(self.samples[-1, 0]) if len(self.samples) else 0.0
+
+    def to_json(self) -> dict:
+        """The documented ``simulate --json`` schema."""
+        return {"scene": self.scene.name, "integrator": self.integrator,
+                "settings": self.settings, "wall_time_s": self.wall_time_s,
+                "sim_time_s": self.sim_time_s,
+                "nfev": self.nfev, "njev": self.njev, "nlu": self.nlu, "steps": self.steps,
+                "state_size": self.system.ny,
+                "coordinates": list(self.system.coordinate_names),
+                "motions": [m.to_json() for m in self.motions],
+                "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json()}
+
+
+def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
+    """The :class:`PinchSystem` of a scene (its effects, gains and κ)."""
+    return PinchSystem(scene.gripper, scene.effects, scene.pid, scene.kappa(), solver=solver)
+
+
+def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[float] = None,
+             atol=None, step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
+             solver: str = "structured", jacobian: bool = False) -> SimulationResult:
+    """Integrate a pinch scene from its initial state through its schedule.
+
+    Parameters
+    ----------
+    scene : Scene
+    integrator, rtol, atol, step_s
+        Override the scene's integrator settings.
+    sample_rate_hz : float, optional
+        Override the output sampling rate.
+    solver : {"structured", "augmented"}
+        How (M13) is solved (see :class:`PinchSystem`).
+    jacobian : bool
+        Pass the system's analytic Jacobian to the integrator where one exists.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    SimulationError
+        The run left the model's validity or the integrator failed; its
+        ``diagnosis`` says when and why, ``partial`` holds the samples so far.
+    """
+    if scene.kind != "pinch":
+        raise ValueError(f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' "
+                         f"scenes are integrated")
+    name = integrator or scene.integrator.name
+    if name not in INTEGRATORS:
+        raise ValueError(f"integrator {name!r} is unknown (known: {', '.join(INTEGRATORS)})")
+    rtol = rtol if rtol is not None else scene.integrator.rtol
+    atol = atol if atol is not None else scene.integrator.atol
+    step_s = step_s if step_s is not None else scene.integrator.step_s
+    rate = sample_rate_hz or scene.sample_rate_hz
+    system = build_system(scene, solver)
+    p = scene.gripper
+    inputs = Inputs()
+    if not scene.effects.finger_dynamics:
+        inputs.joint_motion = scene.joint_motion
+    y = system.state_from_full(scene.initial_q())
+    rows: list = []
+    counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
+    starts = scene.motion_starts()
+    t_wall = time.perf_counter()
+    dt_sample = 1.0 / rate
+    n_total = int(round(scene.duration_s * rate))
+    next_k = 0                                 # index of the next sample time
+    jac = getattr(system, "jacobian", None) if jacobian else None
+
+    def sample(t, yv):
+        ev = system.evaluate(t, yv, inputs)
+        q, qd = ev.q, ev.qd
+        T, U = system.kinetic(qd), system.potential(q)
+        rows.append((t, q[X], q[Y], q[TH], q[TH1], q[TH2], q[DN1], q[DN2], q[DT1], q[DT2],
+                     qd[X], qd[Y], qd[TH], qd[TH1], qd[TH2],
+                     inputs.theta_d[0], inputs.theta_d[1], ev.u[0], ev.u[1],
+                     *ev.lam, *ev.C, inputs.force[0], inputs.force[1], T, U))
+
+    def partial(diag):
+        res = _finish(scene, system, name, rows, y, counters, t_wall, diag,
+                      dict(rtol=rtol, step_s=step_s))
+        return SimulationError(diag, res)
+
+    bps = scene.breakpoints()
+    for t0, t1 in zip(bps[:-1], bps[1:]):
+        k = int(np.searchsorted(starts, t0, side="right") - 1)
+        motion = scene.motions[k]
+        inputs.theta_d = np.asarray(motion.theta_d, float)
+        inputs.torque = np.asarray(motion.torque, float)
+        inputs.force, inputs.force_point = scene.force_at(t0)
+        fun = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
+        try:
+            solver_obj = make_integrator(name, fun, t0, y, t1, rtol=rtol, atol=atol,
+                                         step_s=step_s, jac=jac)
+        except ValueError as e:
+            raise partial(Diagnosis(t0, "integrator", None, None, None, str(e))) from None
+        if next_k == 0:
+            sample(t0, y)
+            next_k = 1
+        while solver_obj.status == "running":
+            msg = solver_obj.step()
+            counters["steps"] += 1
+            if solver_obj.status == "failed":
+                diag = Diagnosis(solver_obj.t, "integrator", None, None, None,
+                                 f"{name} failed: {msg}")
+                raise partial(diag)
+            y = solver_obj.y
+            q9, _, _ = system.full(solver_obj.t, y, inputs)
+            diag = check_state(p, solver_obj.t, q9, y)
+            if diag is not None:
+                raise partial(diag)
+            if next_k <= n_total and next_k * dt_sample <= solver_obj.t + 1e-12:
+                dense = solver_obj.dense_output()
+                while next_k <= n_total and next_k * dt_sample <= solver_obj.t + 1e-12:
+                    ts = next_k * dt_sample
+                    sample(ts, y if abs(ts - solver_obj.t) < 1e-12 else dense(ts))
+                    next_k += 1
+        for key in ("nfev", "njev", "nlu"):
+            counters[key] += getattr(solver_obj, key, 0)
+    return _finish(scene, system, name, rows, y, counters, t_wall, None,
+                   dict(rtol=rtol, step_s=step_s))
+
+
+def _finish(scene, system, name, rows, y, counters, t_wall, diag, settings):
+    wall = time.perf_counter() - t_wall
+    S = np.array(rows, float).reshape(-1, len(SAMPLE_COLUMNS))
+    motions = summarise_motions(scene, S) if len(S) else []
+    return SimulationResult(scene, system, name, S, np.array(y, float), motions, wall,
+                            counters["nfev"], counters["njev"], counters["nlu"],
+                            counters["steps"], diag, settings)
+
+
+def summarise_motions(scene: Scene, S: np.ndarray) -> list:
+    """Per-motion summaries from the sample table (motions cut short are included)."""
+    col = {n: i for i, n in enumerate(SAMPLE_COLUMNS)}
+    out = []
+    starts = scene.motion_starts()
+    a = scene.gripper.a
+    for k, m in enumerate(scene.motions):
+        t0, t1 = starts[k], starts[k] + m.duration_s
+        sel = (S[:, 0] >= t0 - 1e-12) & (S[:, 0] <= t1 + 1e-12)
+        if not np.any(sel):
+            break
+        W = S[sel]
+        end = W[-1]
+        th = W[:, [col["theta1"], col["theta2"]]]
+        far = np.any(np.abs(th - th[-1]) > SETTLE_TOL_RAD, axis=1)
+        settle = float(W[np.flatnonzero(far)[-1], 0] - t0) if np.any(far) else 0.0
+        C = np.abs(W[:, [col["C1H"], col["C2H"], col["R1"], col["R2"]]])
+        lamH = W[:, [col["lam1H"], col["lam2H"]]]
+        lamN = W[:, [col["lam1N"], col["lam2N"]]]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(lamH > 0, np.abs(lamN) / lamH, np.inf)
+        thp = np.stack([W[:, col["theta1"]] - W[:, col["theta"]],
+                        W[:, col["theta2"]] + W[:, col["theta"]]], 1)
+        dn = np.clip(W[:, [col["dn1"], col["dn2"]]], 0, None)
+        cap = np.abs(thp) + np.arccos(np.clip(1 - dn / a, -1, 1))
+        out.append(MotionSummary(
+            k + 1, float(t0), float(end[0]), np.array(m.theta_d),
+            end[[col["theta1"], col["theta2"]]], end[[col["x"], col["y"], col["theta"]]],
+            end[[col["dn1"], col["dn2"]]], end[[col["dt1"], col["dt2"]]], settle,
+            float(C.max()), float(C[:, :2].max()), float(C[:, 2:].max()),
+            float(lamH.min()), float(ratio.max()), float(cap.max())))
+    return out
