@@ -52,6 +52,17 @@ class FixedStepSolver(OdeSolver):
         self.f = self.fun(self.t, self.y)
         self._old = None
 
+    def restart(self, t_bound: float) -> None:
+        """Continue from the current state to a new ``t_bound``.
+
+        For a control loop: the inputs held by ``fun`` may have changed, so
+        the end-point slope is re-evaluated; method state such as a
+        Jacobian is kept.
+        """
+        self.t_bound = float(t_bound)
+        self.status = "running"
+        self.f = self.fun(self.t, self.y)
+
     def _next_h(self):
         h = min(self.step_s, abs(self.t_bound - self.t))
         # land exactly on t_bound instead of leaving a sliver of rounding size

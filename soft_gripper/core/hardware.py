@@ -1,0 +1,176 @@
+"""The simulated hardware: the pinch under externally commanded joint torques.
+
+This is what ``gripper_sim`` wraps.  A :class:`SimulatedGripper` owns the
+state ``y`` of a :class:`PinchSystem` built with ``controller: none`` (the
+torques come from outside, as from a motor driver) and advances it one
+control period at a time with the torques held constant (zero-order hold)::
+
+    sim = SimulatedGripper(scene)
+    sim.advance(torques, 1e-3)        # one 1 ms period
+    sim.joint_positions(), sim.object_pose()
+
+Leaving the model's validity raises :class:`SimulationError` and leaves the
+state at the last valid step.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .dynamics import Inputs, PinchSystem
+from .integrators import INTEGRATORS, make_integrator
+from .kinematics import TH, TH1, TH2, X, Y
+from .scene import Scene
+from .validity import Diagnosis, SimulationError, check_state
+
+#: Default integrator of the simulated hardware and its internal step: the
+#: L-stable Rosenbrock-W method, one step per 1 ms control period.
+DEFAULT_INTEGRATOR = "ros2"
+DEFAULT_SUBSTEP_S = 1e-3
+#: The hardware loop stabilises the rolling constraints at position level
+#: (MODEL.md M14).  With the paper's velocity-level form, the truncation error
+#: of a fixed 1 ms step integrates into a permanent drift of R₁, R₂ and so of
+#: the pose (measured on Table II motions 1–3: 2.7e-3 pose error against a
+#: tight BDF reference); at position level the same step leaves 4e-10, and the
+#: two exact solutions agree to 3e-11 (both satisfy R = 0).
+DEFAULT_ROLLING_STABILISATION = "position"
+
+
+class SimulatedGripper:
+    """Pinch dynamics advanced by control periods under held torques.
+
+    Parameters
+    ----------
+    scene : Scene
+        Physics, initial state and effects; its controller is replaced by
+        external torques, and its fingers must be dynamic.
+    integrator : str
+        A name of :data:`~soft_gripper.core.integrators.INTEGRATORS`.
+    step_s : float, optional
+        Internal step of fixed-step integrators (default
+        :data:`DEFAULT_SUBSTEP_S`, cut to the period if longer).
+    rtol : float, optional
+        Tolerance of adaptive integrators.
+    rolling_stabilisation : {"position", "velocity"} or None
+        Overrides the scene's choice (None keeps it); see
+        :data:`DEFAULT_ROLLING_STABILISATION`.
+    """
+
+    def __init__(self, scene: Scene = Scene(), *, integrator: str = DEFAULT_INTEGRATOR,
+                 step_s: float | None = None, rtol: float | None = None,
+                 rolling_stabilisation: str | None = DEFAULT_ROLLING_STABILISATION):
+        if not scene.effects.finger_dynamics:
+            raise ValueError(f"scene {scene.name!r}: simulated hardware takes torques, so it "
+                             f"needs effects.finger_dynamics: true")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator {integrator!r} is unknown "
+                             f"(known: {', '.join(INTEGRATORS)})")
+        self.scene = scene
+        effects = dataclasses.replace(scene.effects, controller="none")
+        if rolling_stabilisation is not None:
+            effects = dataclasses.replace(effects, rolling_stabilisation=rolling_stabilisation)
+        self.system = PinchSystem(scene.gripper, effects, scene.pid, scene.kappa())
+        self.integrator_name = integrator
+        self.step_s = DEFAULT_SUBSTEP_S if step_s is None else float(step_s)
+        self.rtol = rtol
+        self.inputs = Inputs()
+        self.nfev = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the scene's initial state, zero torque, t = 0."""
+        self.t = 0.0
+        self.y = self.system.state_from_full(self.scene.initial_q())
+        self.inputs.torque = np.zeros(2)
+        self.inputs.force = np.zeros(2)
+        self._solver = None
+        self._last_eval = None
+
+    def _fun(self, t, y):
+        return self.system.rhs(t, y, self.inputs)
+
+    def advance(self, torque, dt_s: float, force=None, force_point=None) -> None:
+        """Integrate one period with the torques (and external force) held.
+
+        Parameters
+        ----------
+        torque : array_like, shape (2,)
+            Joint torques, N·m, positive inward.
+        dt_s : float
+            Period, s.
+        force, force_point : array_like, shape (2,), optional
+            External force on the object (N) at a body point (m), if the
+            scene's effects include ``external_force``.
+
+        Raises
+        ------
+        SimulationError
+            The state left validity (the state stays at the last valid step).
+        """
+        if not (dt_s > 0 and math.isfinite(dt_s)):
+            raise ValueError(f"dt_s = {dt_s!r}: must be positive and finite")
+        self.inputs.torque = np.asarray(torque, float)
+        if force is not None:
+            self.inputs.force = np.asarray(force, float)
+            self.inputs.force_point = np.zeros(2) if force_point is None else \
+                np.asarray(force_point, float)
+        t1 = self.t + dt_s
+        solver = self._solver
+        if solver is not None and INTEGRATORS[self.integrator_name][1] == "fixed":
+            solver.restart(t1)            # keeps the Jacobian/LU; re-reads the inputs
+        else:
+            solver = make_integrator(self.integrator_name, self._fun, self.t, self.y, t1,
+                                     rtol=self.rtol, step_s=min(self.step_s, dt_s))
+        y, t = self.y, self.t
+        while solver.status == "running":
+            msg = solver.step()
+            if solver.status == "failed":
+                raise SimulationError(Diagnosis(solver.t, "integrator", None, None, None,
+                                                f"{self.integrator_name} failed: {msg}"))
+            q9, _, _ = self.system.full(solver.t, solver.y, self.inputs)
+            diag = check_state(self.scene.gripper, solver.t, q9, solver.y)
+            if diag is not None:
+                self.y, self.t = y, t
+                self._solver = None
+                raise SimulationError(diag)
+            y, t = solver.y, solver.t
+        self.nfev += solver.nfev
+        solver.nfev = 0
+        self._solver = solver
+        self.y, self.t = y, t1
+        self._last_eval = None
+
+    # ---------------------------------------------------------------- outputs
+    def evaluation(self):
+        """The dynamics evaluated at the current state (cached until the next step)."""
+        if self._last_eval is None:
+            self._last_eval = self.system.evaluate(self.t, self.y, self.inputs)
+        return self._last_eval
+
+    def joint_positions(self) -> np.ndarray:
+        """θ₁, θ₂ (rad), shape (2,)."""
+        i = self.system.index("theta1")
+        return np.array(self.y[i:i + 2])
+
+    def joint_velocities(self) -> np.ndarray:
+        """θ̇₁, θ̇₂ (rad/s), shape (2,)."""
+        i = self.system.nq + self.system.index("theta1")
+        return np.array(self.y[i:i + 2])
+
+    def applied_torque(self) -> np.ndarray:
+        """The torques held over the last period (N·m), shape (2,)."""
+        return np.array(self.inputs.torque, float)
+
+    def object_pose(self) -> np.ndarray:
+        """(x, y, θ) of the object (m, rad), shape (3,)."""
+        return np.array(self.y[:3])
+
+    def full_coordinates(self) -> list:
+        """All nine coordinates of MODEL.md §1 (absent ones zero)."""
+        return self.evaluation().q
+
+    def contact_wrenches(self) -> np.ndarray:
+        """Force and torque on the object from each fingertip, shape (2, 3)."""
+        return self.system.contact_wrenches(self.evaluation())
