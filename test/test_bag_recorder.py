@@ -1,0 +1,184 @@
+"""``bag_recorder`` as a real process over DDS (test/ros_harness.py).
+
+Covers: messages published by a test node are recorded unchanged (the raw
+CDR bytes) with the right count per topic; SIGINT and SIGTERM leave a
+complete bag (MCAP summary, final metadata.yaml, Foxglove's reader and
+rosbags both read it); SIGKILL mid-run leaves a bag rosbags reads up to at
+least one second before the kill; an existing output is refused; a topic of
+unknown type appearing later is picked up.
+"""
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip('rclpy')
+pytest.importorskip('rosbags')
+
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+
+from soft_gripper.io import bags  # noqa: E402
+from soft_gripper.nodes import messages  # noqa: E402
+
+BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _raw(path: Path):
+    """{topic: [raw bytes, ...]} read with rosbags."""
+    from rosbags.rosbag2 import Reader
+    out = {}
+    with Reader(path) as r:
+        for conn, _, data in r.messages():
+            out.setdefault(conn.topic, []).append(bytes(data))
+    return out
+
+
+def _start(ros_processes, out: Path, *extra: str):
+    proc = ros_processes.start('bag_recorder', '--ros-args', '-p', f'output:={out}',
+                               '-p', 'discovery_timeout_s:=1.0', *extra)
+    ros_processes.wait_for_log(proc, r'recording \d+ topic')
+    return proc
+
+
+def _joint_state(i: int) -> JointState:
+    return messages.arrays_to_joint_state(float(i) * 1e-3, bags.JOINT_NAMES,
+                                          [i * 1e-3, -i * 1e-3], [0.1, 0.2], [1.0, 2.0])
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
+def test_signal_closes_complete_bag(ros_processes, ros_node, tmp_path, stop_signal):
+    out = tmp_path / 'bag'
+    proc = _start(ros_processes, out)
+    js = ros_node.publisher('/joint_states', JointState, 10)
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray, 10)
+    clk = ros_node.publisher('/clock', Clock, BEST_EFFORT)
+    for pub in (js, ref, clk):
+        ros_node.wait_for_subscribers(pub)
+    ros_node.spin_for(0.5)            # let the reliable sessions settle
+    sent_js, sent_ref = [], []
+    n_clock = 0
+    for i in range(150):
+        m = _joint_state(i)
+        js.publish(m)
+        sent_js.append(m)
+        clk.publish(messages.clock_msg(i * 1e-3))
+        n_clock += 1
+        if i % 50 == 0:
+            r = messages.make_float64_multiarray([0.1 * i, -0.1 * i])
+            ref.publish(r)
+            sent_ref.append(r)
+        ros_node.spin_for(0.004)
+    ros_node.spin_for(1.0)            # delivery
+    ros_processes.kill(proc, stop_signal)
+    assert ros_processes.wait_for_exit(proc, 15.0) == 0, ros_processes.describe()
+    assert 'closed' in proc.output()
+
+    raw = _raw(out)
+    # reliable topics: every message, in order, stored as the CDR received: same
+    # length as the sender's serialization and decoding to the sent message (CDR
+    # padding bytes are unspecified, so bytes are compared through decoding)
+    for topic, cls, sent in (('/joint_states', JointState, sent_js),
+                             ('/pid_controller/reference', Float64MultiArray, sent_ref)):
+        assert len(raw[topic]) == len(sent), topic
+        assert [len(b) for b in raw[topic]] == [len(serialize_message(m)) for m in sent]
+        assert [deserialize_message(b, cls) for b in raw[topic]] == sent
+    # best effort over localhost: nearly all
+    assert 0.9 * n_clock <= len(raw['/clock']) <= n_clock
+
+    meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert meta['custom_data']['soft_gripper.complete'] == 'true'
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in meta['topics_with_message_count']}
+    assert counts['/joint_states'] == len(sent_js)
+    assert counts['/pid_controller/reference'] == len(sent_ref)
+    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+           for t in meta['topics_with_message_count']}
+    assert qos['/clock'][0]['reliability'] == 'best_effort'
+    assert qos['/joint_states'][0]['reliability'] == 'reliable'
+
+    # an independent reader: Foxglove's mcap + mcap-ros2-support, through the summary
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(out / meta['relative_file_paths'][0], 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_summary() is not None
+        positions = [m.position[0] for _, _, _, m in
+                     reader.iter_decoded_messages(topics=['/joint_states'])]
+    assert positions == pytest.approx([i * 1e-3 for i in range(150)])
+
+
+def test_sigkill_leaves_bag_readable_up_to_last_flush(ros_processes, ros_node, tmp_path):
+    out = tmp_path / 'bag'
+    proc = _start(ros_processes, out, '-p', 'flush_period_s:=0.25')
+    js = ros_node.publisher('/joint_states', JointState, 10)
+    ros_node.wait_for_subscribers(js)
+    ros_node.spin_for(0.5)
+    sent_at = []
+    t0 = time.monotonic()
+    i = 0
+    while time.monotonic() - t0 < 3.0:
+        js.publish(_joint_state(i))
+        sent_at.append(time.monotonic())
+        i += 1
+        ros_node.spin_for(0.01)
+    t_kill = time.monotonic()
+    ros_processes.kill(proc, signal.SIGKILL)
+    ros_processes.wait_for_exit(proc, 10.0)
+    assert proc.returncode == -signal.SIGKILL
+
+    info = bags.bag_info(out)
+    assert info['version'] == 9 and not info['complete']
+    data = bags.extract(out, ['/joint_states'])
+    got = data.topics['/joint_states'].col('position_right')
+    idx = [round(v * 1e3) for v in got]
+    # everything published up to one second before the kill is there, in order
+    must = sum(1 for t in sent_at if t <= t_kill - 1.0)
+    assert must > 50
+    assert idx[:must] == list(range(must)), (must, idx[:10], len(idx))
+    assert info['topics'][[t['name'] for t in info['topics']].index('/joint_states')][
+        'count'] == len(idx)
+
+
+def test_refuses_existing_output_unless_overwrite(ros_processes, tmp_path):
+    out = tmp_path / 'bag'
+    out.mkdir()
+    (out / 'metadata.yaml').write_text('keep me')
+    proc = ros_processes.start('bag_recorder', '--ros-args', '-p', f'output:={out}')
+    assert ros_processes.wait_for_exit(proc, 20.0) == 1
+    assert 'refusing to overwrite' in proc.output()
+    assert (out / 'metadata.yaml').read_text() == 'keep me'
+
+    proc = _start(ros_processes, out, '-p', 'overwrite:=true')
+    ros_processes.kill(proc, signal.SIGINT)
+    assert ros_processes.wait_for_exit(proc, 15.0) == 0
+    assert bags.bag_info(out)['complete']
+
+
+def test_picks_up_topic_of_unknown_type_appearing_later(ros_processes, ros_node, tmp_path):
+    out = tmp_path / 'bag'
+    proc = _start(ros_processes, out, '-p', "topics:=['/joint_states', '/late_chatter']",
+                  '-p', 'discovery_period_s:=0.2')
+    ros_processes.wait_for_log(proc, r'no publisher yet on .*/late_chatter')
+    pub = ros_node.publisher('/late_chatter', String, 10)
+    ros_node.wait_for_subscribers(pub)
+    ros_node.spin_for(0.5)
+    for i in range(20):
+        pub.publish(String(data=f'hello {i}'))
+        ros_node.spin_for(0.01)
+    ros_node.spin_for(0.5)
+    ros_processes.kill(proc, signal.SIGINT)
+    assert ros_processes.wait_for_exit(proc, 15.0) == 0
+    texts = [m.data for topic, _, m in bags.read_messages(out, ['/late_chatter'])]
+    assert texts == [f'hello {i}' for i in range(20)]
+    info = bags.bag_info(out)
+    types = {t['name']: t['type'] for t in info['topics']}
+    assert types['/late_chatter'] == 'std_msgs/msg/String'
