@@ -49,6 +49,14 @@ __all__ = [
     'pose_stamped',
     'pose_from_msg',
     'wrench_stamped',
+    'check_within',
+    'CONTROLLER_STATE_FIELDS',
+    'controller_state',
+    'controller_state_to_arrays',
+    'diagnostic_array',
+    'diagnostic_values',
+    'deformed_fingertip_outline',
+    'gripper_markers',
 ]
 
 #: Anything accepted where a message stamp is expected.
@@ -523,3 +531,183 @@ def wrench_stamped(stamp: Stamp, frame: str, fx: float, fy: float,
     msg.wrench.torque.y = 0.0
     msg.wrench.torque.z = _finite_scalar(tz, 'wrench.torque.z')
     return msg
+
+
+# --------------------------------------------------------------------------- limits
+
+def check_within(values: Sequence[float], lo: Sequence[float], hi: Sequence[float],
+                 what: str, names: Optional[Sequence[str]] = None,
+                 unit: str = '') -> np.ndarray:
+    """Return ``values`` as an array if ``lo <= values <= hi`` element-wise.
+
+    Raises
+    ------
+    ValueError
+        Naming ``what``, the element (joint name if given), the value and
+        the violated limit.
+    """
+    arr = np.asarray(values, dtype=np.float64)
+    for i, v in enumerate(arr):
+        label = names[i] if names is not None and i < len(names) else f'index {i}'
+        if not lo[i] <= v <= hi[i]:
+            raise ValueError(f'{what}: {float(v)!r}{unit} for {label} is outside '
+                             f'[{float(lo[i])!r}, {float(hi[i])!r}]{unit}')
+    return arr
+
+
+# --------------------------------------------------------------------------- controller state
+
+#: Per-joint fields of the controller-state message, in order.
+CONTROLLER_STATE_FIELDS = ('reference', 'position', 'velocity', 'error', 'output')
+
+
+def controller_state(joint_names: Sequence[str], reference, position, velocity, error,
+                     output) -> Float64MultiArray:
+    """Build the ``/pid_controller/controller_state`` message.
+
+    A ``std_msgs/msg/Float64MultiArray`` of shape (joints, fields): one row
+    per joint in ``joint_names`` order, columns
+    :data:`CONTROLLER_STATE_FIELDS` (rad, rad, rad/s, rad, N·m). The layout
+    labels carry the names: dimension 0 is labelled
+    ``joint:<name>,<name>``, dimension 1 ``field:reference,position,...``,
+    so a plotting tool can decode it without this package.
+    """
+    rows = np.column_stack([np.asarray(v, dtype=np.float64) for v in
+                            (reference, position, velocity, error, output)])
+    return make_float64_multiarray(
+        rows, layout=[('joint:' + ','.join(joint_names), rows.shape[0]),
+                      ('field:' + ','.join(CONTROLLER_STATE_FIELDS), rows.shape[1])])
+
+
+def controller_state_to_arrays(msg: Float64MultiArray) -> dict:
+    """Decode a controller-state message into ``{field: array(joints)}``."""
+    dims = msg.layout.dim
+    if len(dims) != 2 or not dims[1].label.startswith('field:'):
+        raise ValueError('controller_state: layout is not (joint, field)')
+    fields = dims[1].label[len('field:'):].split(',')
+    data = np.asarray(msg.data, dtype=np.float64).reshape(dims[0].size, dims[1].size)
+    out = {f: data[:, i].copy() for i, f in enumerate(fields)}
+    out['joint_names'] = dims[0].label[len('joint:'):].split(',')
+    return out
+
+
+# --------------------------------------------------------------------------- diagnostics
+
+def diagnostic_array(stamp: Stamp, name: str, hardware_id: str, level: int,
+                     message: str, values: dict):
+    """A ``diagnostic_msgs/msg/DiagnosticArray`` with one status.
+
+    ``level`` is 0 (OK), 1 (WARN), 2 (ERROR) or 3 (STALE); ``values`` maps
+    keys to anything ``str()`` can show (floats are printed with repr).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    arr = DiagnosticArray()
+    arr.header.stamp = to_time_msg(stamp)
+    st = DiagnosticStatus(level=bytes([int(level)]), name=str(name), message=str(message),
+                          hardware_id=str(hardware_id))
+    st.values = [KeyValue(key=str(k), value=repr(v) if isinstance(v, float) else str(v))
+                 for k, v in values.items()]
+    arr.status = [st]
+    return arr
+
+
+def diagnostic_values(arr) -> dict:
+    """``{key: value-string}`` of the first status of a DiagnosticArray."""
+    return {kv.key: kv.value for kv in arr.status[0].values} if arr.status else {}
+
+
+# --------------------------------------------------------------------------- RViz markers
+
+def _point(x: float, y: float):
+    from geometry_msgs.msg import Point
+    return Point(x=float(x), y=float(y), z=0.0)
+
+
+def deformed_fingertip_outline(centre, radius: float, face_point, face_normal,
+                               n: int = 48) -> np.ndarray:
+    """Outline of a fingertip flattened against the object's face, shape (n, 2).
+
+    The undeformed fingertip is the disc of ``radius`` about ``centre``; the
+    part of it that lies beyond the object's face (the plane through
+    ``face_point`` with outward normal ``face_normal``) is projected onto
+    the face, which draws the flattened contact patch of MODEL.md (M3).
+    """
+    c = np.asarray(centre, dtype=np.float64)
+    nrm = np.asarray(face_normal, dtype=np.float64)
+    fp = np.asarray(face_point, dtype=np.float64)
+    phi = np.linspace(0.0, 2.0 * np.pi, n)
+    pts = c + radius * np.column_stack([np.cos(phi), np.sin(phi)])
+    depth = (pts - fp) @ nrm          # < 0: inside the object
+    inside = depth < 0.0
+    pts[inside] -= np.outer(depth[inside], nrm)
+    return pts
+
+
+def gripper_markers(stamp: Stamp, frame_id: str, params, q, *, object_height: float = 0.06,
+                    ns: str = 'soft_gripper'):
+    """``visualization_msgs/msg/MarkerArray`` of both fingers, both fingertips and the object.
+
+    Parameters
+    ----------
+    stamp, frame_id
+        Header of every marker.
+    params : soft_gripper.core.params.GripperParams
+        Geometry (L, d_fi, W_fi, a, W_obj).
+    q : array_like, shape (9,)
+        Full coordinates ``x, y, theta, theta1, theta2, dn1, dn2, dt1, dt2``.
+    object_height : float
+        Drawn height of the object, m (the model is planar; this is only
+        for display).
+
+    Returns
+    -------
+    visualization_msgs.msg.MarkerArray
+        ids 0/1: fingers (LINE_STRIP pivot → plate → fingertip centre);
+        2/3: fingertips (LINE_STRIP, flattened where the object presses);
+        4: the object (CUBE, ``W_obj`` wide). Right finger first.
+    """
+    from visualization_msgs.msg import Marker, MarkerArray
+    from ..core.kinematics import fingertip_centres
+
+    q = _finite_vector(q, 'markers.q', 9)
+    x, y, th, th1, th2 = q[:5]
+    o1x, o1y, o2x, o2y = (float(v) for v in fingertip_centres(params, th1, th2))
+    e = np.array([math.cos(th), math.sin(th)])
+    g = np.array([x, y])
+    header_stamp = to_time_msg(stamp)
+    out = MarkerArray()
+
+    def marker(mid, mtype, rgba, width=0.003):
+        mk = Marker()
+        mk.header.stamp = header_stamp
+        mk.header.frame_id = str(frame_id)
+        mk.ns = ns
+        mk.id = mid
+        mk.type = mtype
+        mk.action = Marker.ADD
+        mk.pose.orientation.w = 1.0
+        mk.scale.x = width
+        mk.color.r, mk.color.g, mk.color.b, mk.color.a = rgba
+        return mk
+
+    # fingers: pivot, the back plate's foot (the finger's axis at L), fingertip centre
+    for mid, sign, th_i, (ox, oy) in ((0, 1.0, th1, (o1x, o1y)), (1, -1.0, th2, (o2x, o2y))):
+        pivot = (sign * params.W_fi, 0.0)
+        axis = (pivot[0] - sign * params.L * math.sin(th_i), params.L * math.cos(th_i))
+        mk = marker(mid, Marker.LINE_STRIP, (0.3, 0.3, 0.35, 1.0), 0.006)
+        mk.points = [_point(*pivot), _point(*axis), _point(ox, oy)]
+        out.markers.append(mk)
+    # fingertips, flattened against the object's faces (outward normals +e, -e)
+    for mid, centre, face_point, outward in (
+            (2, (o1x, o1y), g + 0.5 * params.W_obj * e, e),
+            (3, (o2x, o2y), g - 0.5 * params.W_obj * e, -e)):
+        outline = deformed_fingertip_outline(centre, params.a, face_point, outward)
+        mk = marker(mid, Marker.LINE_STRIP, (0.9, 0.5, 0.1, 1.0), 0.002)
+        mk.points = [_point(px, py) for px, py in outline]
+        out.markers.append(mk)
+    mk = marker(4, Marker.CUBE, (0.2, 0.5, 0.9, 0.8))
+    mk.pose.position.x, mk.pose.position.y = float(x), float(y)
+    mk.pose.orientation.z, mk.pose.orientation.w = math.sin(0.5 * th), math.cos(0.5 * th)
+    mk.scale.x, mk.scale.y, mk.scale.z = float(params.W_obj), float(object_height), 0.01
+    out.markers.append(mk)
+    return out

@@ -1,0 +1,177 @@
+"""``grasp_sequencer``: plays a sequence of desired joint angles on the ROS clock.
+
+Loads ``config/sequences/<sequence>.yaml`` (default Table II: eight motions,
+1.0 s each, degrees in ``_deg`` keys), waits until a controller subscribes to
+``/pid_controller/reference`` (and, with ``use_sim_time``, until ``/clock``
+runs), then publishes motion k at ``t0 + sum(hold[:k])`` of the node's clock
+— simulated time with ``use_sim_time:=true``, so it follows a lockstep
+simulator at whatever speed it runs. It watches ``/joint_states`` to report,
+per motion, the angles reached at the end of the motion and when they settled
+to within ``settle_tolerance_deg``, prints that summary and exits 0.
+
+Machine-readable lines on stdout (the demo and the tests parse them)::
+
+    motion 1/8 start t=0.000000 s reference_deg 6.000000 6.000000
+    summary motion 1/8 desired_deg 6.000 6.000 reached_deg 5.460 5.460 error_deg -0.540 -0.540 settle_s 0.059
+"""
+
+from __future__ import annotations
+
+import math
+from typing import List, Optional
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from . import messages as m
+from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, declare, run, steady_clock
+
+REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+SPECS = (
+    ParamSpec('sequence', 'table2',
+              'Sequence name (config/sequences/<name>.yaml) or YAML path', read_only=True),
+    ParamSpec('hold_s', 0.0, 'Override every motion\'s hold, s (0: as in the file)',
+              0.0, 1e6, read_only=True),
+    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES), 'Joint names, right finger first',
+              read_only=True),
+    ParamSpec('wait_for_controller_s', 60.0,
+              'Give up (exit 1) if no subscriber on the reference topic within this, s',
+              0.1, 1e6, read_only=True),
+    ParamSpec('settle_tolerance_deg', 2.0,
+              'Tolerance of the "settled" time in the summary, deg', 0.0, 90.0,
+              read_only=True),
+)
+
+
+class GraspSequencer(Node):
+    """The sequencer node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('grasp_sequencer', **kwargs)
+        p = declare(self, SPECS)
+        from ..io.sequence_files import load_sequence
+        self.sequence = load_sequence(p['sequence'], p['hold_s'] or None)
+        self.joint_names = list(p['joint_names'])
+        self.tol = math.radians(p['settle_tolerance_deg'])
+        self.wait_s = p['wait_for_controller_s']
+        n = len(self.sequence.motions_rad)
+        self.targets = np.array(self.sequence.motions_rad)
+        self.ends = np.cumsum(self.sequence.holds_s)
+        self.starts = self.ends - np.array(self.sequence.holds_s)
+        self.reached: List[Optional[np.ndarray]] = [None] * n
+        self.reached_stamp: List[Optional[float]] = [None] * n
+        self.first_stamp: List[Optional[float]] = [None] * n
+        self.last_unsettled: List[Optional[float]] = [None] * n
+        self.t0: Optional[float] = None
+        self.k = -1
+        self.done = False
+        self.exit_code = 0
+        self._use_sim_time = self.get_parameter('use_sim_time').value
+        self._clock_seen = not self._use_sim_time
+        self._waited = 0.0
+
+        self._pub = self.create_publisher(Float64MultiArray, '/pid_controller/reference',
+                                          REFERENCE_QOS)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state, 10)
+        if self._use_sim_time:
+            self.create_subscription(Clock, '/clock', self._on_clock, CLOCK_QOS)
+        self._tick_s = 0.002
+        self.create_timer(self._tick_s, self._on_tick, clock=steady_clock())
+        self.get_logger().info(
+            f'grasp_sequencer: {n} motions from {self.sequence.source} '
+            f'({self.sequence.duration_s:g} s); waiting for a controller on '
+            f'/pid_controller/reference')
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_clock(self, msg: Clock) -> None:
+        self._clock_seen = True
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        if self.t0 is None:
+            return
+        try:
+            q, _, _ = m.joint_state_to_arrays(msg, self.joint_names, require=('position',))
+        except ValueError:
+            return
+        t = m.time_to_seconds(msg.header.stamp) - self.t0
+        k = int(np.searchsorted(self.ends, t, side='right'))
+        if t < 0 or not 0 <= k < len(self.ends):
+            return
+        if self.first_stamp[k] is None:
+            self.first_stamp[k] = t
+        if self.reached_stamp[k] is None or t >= self.reached_stamp[k]:
+            self.reached[k], self.reached_stamp[k] = q, t
+        if np.max(np.abs(q - self.targets[k])) >= self.tol:
+            self.last_unsettled[k] = t
+
+    def _on_tick(self) -> None:
+        if self.done:
+            return
+        if self.t0 is None:
+            if self._pub.get_subscription_count() > 0 and self._clock_seen:
+                self.t0 = self._now()
+                self._start(0)
+            else:
+                self._waited += self._tick_s
+                if self._waited > self.wait_s:
+                    self.get_logger().error(
+                        f'no controller subscribed to /pid_controller/reference'
+                        f'{"" if self._clock_seen else " (and no /clock)"} within '
+                        f'{self.wait_s} s: giving up')
+                    self.exit_code, self.done = 1, True
+            return
+        t = self._now() - self.t0
+        while self.k < len(self.ends) and t >= self.ends[self.k]:
+            if self.k + 1 < len(self.ends):
+                self._start(self.k + 1)
+            else:
+                self._finish()
+                return
+
+    def _start(self, k: int) -> None:
+        self.k = k
+        ref = self.targets[k]
+        self._pub.publish(m.make_float64_multiarray(ref))
+        d = np.degrees(ref)
+        print(f'motion {k + 1}/{len(self.ends)} start t={self.t0 + self.starts[k]:.6f} s '
+              f'reference_deg {d[0]:.6f} {d[1]:.6f}', flush=True)
+
+    def _finish(self) -> None:
+        self.k = len(self.ends)
+        n = len(self.ends)
+        print(f'sequence {self.sequence.name!r} done: {n} motions', flush=True)
+        for k in range(n):
+            des = np.degrees(self.targets[k])
+            if self.reached[k] is None:
+                print(f'summary motion {k + 1}/{n} desired_deg {des[0]:.3f} {des[1]:.3f} '
+                      f'reached_deg nan nan error_deg nan nan settle_s nan', flush=True)
+                continue
+            got = np.degrees(self.reached[k])
+            if self.last_unsettled[k] is None:
+                settle = 0.0
+            elif self.last_unsettled[k] >= self.reached_stamp[k]:
+                settle = math.nan
+            else:
+                settle = self.last_unsettled[k] - self.starts[k]
+            print(f'summary motion {k + 1}/{n} desired_deg {des[0]:.3f} {des[1]:.3f} '
+                  f'reached_deg {got[0]:.3f} {got[1]:.3f} '
+                  f'error_deg {got[0] - des[0]:.3f} {got[1] - des[1]:.3f} '
+                  f'settle_s {settle:.3f}', flush=True)
+        self.done = True
+
+
+def main(args=None) -> int:
+    """Console script ``grasp_sequencer``."""
+    return run(GraspSequencer, args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

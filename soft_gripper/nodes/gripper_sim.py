@@ -1,0 +1,125 @@
+"""``gripper_sim``: the simulated hardware (INTERFACES.md, hardware side + sim-only rows).
+
+Integrates the core's pinch dynamics (:class:`soft_gripper.core.hardware.SimulatedGripper`)
+for a scene under the joint torques it receives, held over each period
+(zero-order hold), and publishes ``/joint_states``, the ground truth
+``/object_pose/simulated``, the fingertip wrenches ``/fingertip/right/wrench``
+and ``/fingertip/left/wrench``, an RViz ``MarkerArray`` on ``~/markers``, and
+``/clock`` in lockstep. Pacing, watchdogs, ``~/reset`` and ``/diagnostics``
+are those of :class:`~soft_gripper.nodes.hardware_node.HardwareNode`.
+
+Actuator inertia
+----------------
+The paper's finger inertia (I_f = 125e-6 kg·m²) with its derivative gain
+(K_D = 14 N·m·s/rad) is a continuous-time design: closed over a sampled
+torque interface with period T it is unstable unless K_D·T/I < 2, i.e.
+T < 18 µs (measured with the core: at T = 20 µs contact is lost after 1.5 ms;
+at T = 1 ms after 2 ms). A real joint driven through a motor also has the
+motor's rotor inertia reflected through its gearbox, which the paper's model
+leaves out. ``actuator_inertia`` (default 0.05 kg·m², e.g. a 5 g·cm² rotor
+behind a 100:1 gearbox) is added to each finger's inertia so that the 1 kHz
+loop is stable (K_D·T/I = 0.28, margin for a period or two of transport
+delay in ``realtime``). It changes only the fingers' transient: the settled
+grasp is static and does not depend on inertia, and the joints still settle
+on the paper's time scale K_D/K_P ≈ 47 ms (measured on Table II: every motion
+within 0.17 s to 2°, offsets 0.4°–1.4°, equal to the equilibrium to < 1e-6 m).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from visualization_msgs.msg import MarkerArray
+
+from . import messages as m
+from .hardware_node import HardwareNode
+from .node_support import ParamSpec, run
+
+SIM_SPECS = (
+    ParamSpec('scene', 'table2',
+              'Scene name (config/scenes/<name>.yaml) or YAML path: physics, initial state',
+              read_only=True),
+    ParamSpec('actuator_inertia', 0.05,
+              'Reflected motor inertia added to each finger joint, kg·m² (see the module '
+              'docstring: needed for a stable sampled torque loop)', 0.0, 100.0,
+              read_only=True),
+    ParamSpec('integrator', 'ros2', 'Core integrator name (fixed-step ros2 by default)',
+              read_only=True),
+    ParamSpec('frame_id', 'gripper_base', 'Frame of poses, wrenches and markers',
+              read_only=True),
+    ParamSpec('wrench_rate_hz', 100.0,
+              'Rate of the fingertip wrench topics, Hz of simulated time (0: off)',
+              0.0, 100000.0),
+    ParamSpec('marker_rate_hz', 30.0,
+              'Rate of ~/markers, Hz of simulated time (0: off)', 0.0, 1000.0),
+)
+
+
+class GripperSim(HardwareNode):
+    """The simulated gripper node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('gripper_sim', SIM_SPECS, **kwargs)
+        self._pose_pub = self.create_publisher(PoseStamped, '/object_pose/simulated', 10)
+        self._wrench_pubs = (
+            self.create_publisher(WrenchStamped, '/fingertip/right/wrench', 10),
+            self.create_publisher(WrenchStamped, '/fingertip/left/wrench', 10))
+        self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 1)
+
+    # ------------------------------------------------------------ model
+    def build_model(self, p: dict) -> None:
+        from ..core.hardware import SimulatedGripper
+        from ..io.scene_files import load_scene
+        scene = load_scene(p['scene'])
+        g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + p['actuator_inertia'])
+        self.scene = dataclasses.replace(scene, gripper=g)
+        self.sim = SimulatedGripper(self.scene, integrator=p['integrator'])
+        self.frame_id = p['frame_id']
+        self._rates = (p['wrench_rate_hz'], p['marker_rate_hz'])
+
+    def describe_model(self) -> str:
+        return (f"gripper_sim: scene {self.scene.name!r} ({self.scene.source}), "
+                f"integrator {self.sim.integrator_name}, finger inertia "
+                f"{self.scene.gripper.I_f:g} kg·m²")
+
+    def apply_model_values(self, values: dict) -> None:
+        self._rates = (values['wrench_rate_hz'], values['marker_rate_hz'])
+
+    def model_advance(self, torque, dt_s):
+        self.sim.advance(torque, dt_s)
+
+    def model_reset(self):
+        self.sim.reset()
+
+    def model_positions(self):
+        return self.sim.joint_positions()
+
+    def model_velocities(self):
+        return self.sim.joint_velocities()
+
+    def _every(self, rate_hz: float) -> int:
+        return 0 if rate_hz <= 0 else max(1, int(round(1.0 / (rate_hz * self.period_s))))
+
+    def publish_extras(self, stamp, step: int) -> None:
+        x, y, th = self.sim.object_pose()
+        self._pose_pub.publish(m.pose_stamped(stamp, self.frame_id, x, y, th))
+        every_w, every_m = self._every(self._rates[0]), self._every(self._rates[1])
+        if every_w and step % every_w == 0:
+            w = self.sim.contact_wrenches()
+            for pub, row in zip(self._wrench_pubs, w):
+                pub.publish(m.wrench_stamped(stamp, self.frame_id, *row))
+        if every_m and step % every_m == 0 and self._marker_pub.get_subscription_count():
+            self._marker_pub.publish(m.gripper_markers(
+                stamp, self.frame_id, self.scene.gripper, self.sim.full_coordinates()))
+
+
+def main(args=None) -> int:
+    """Console script ``gripper_sim``."""
+    return run(GripperSim, args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

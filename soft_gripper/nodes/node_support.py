@@ -1,0 +1,160 @@
+"""Small helpers shared by the node executables (rclpy only, no numerics).
+
+* :func:`run` — the body of every ``main()``: init, spin, clean shutdown on
+  Ctrl-C / external shutdown, exit code.
+* :class:`ParamSpec` and :func:`declare` — parameters declared with a
+  descriptor (description, range, read-only flag), so that ``ros2 param
+  describe`` shows the unit and range and rclpy itself refuses an
+  out-of-range value.
+* :class:`Throttle` — at most one log line per key per period, counting the
+  suppressed ones, so that a flood of bad messages costs one line a second
+  and still says how many were dropped.
+* :func:`steady_clock` — timers that keep running when simulated time stops
+  (watchdogs must not depend on ``/clock``).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, Optional, Sequence
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+__all__ = ['ParamSpec', 'declare', 'param_values', 'Throttle', 'steady_clock',
+           'run', 'refuse', 'accept', 'SetParametersResult']
+
+#: Joint names of the contract (INTERFACES.md), right finger first.
+DEFAULT_JOINT_NAMES = ['right_finger_joint', 'left_finger_joint']
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, default, description and (optional) range."""
+
+    name: str
+    default: Any
+    description: str
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    read_only: bool = False
+    additional: str = ''
+
+
+def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
+    """Declare ``specs`` on ``node`` and return ``{name: value}``.
+
+    A numeric spec with ``lo``/``hi`` gets a floating-point or integer range
+    in its descriptor (rclpy refuses values outside it, at start-up and at
+    run time, with a reason naming the range).
+    """
+    out = {}
+    for s in specs:
+        d = ParameterDescriptor(description=s.description, read_only=s.read_only,
+                                additional_constraints=s.additional)
+        if s.lo is not None and s.hi is not None:
+            if isinstance(s.default, bool):
+                pass
+            elif isinstance(s.default, int):
+                d.integer_range = [IntegerRange(from_value=int(s.lo), to_value=int(s.hi), step=0)]
+            elif isinstance(s.default, float):
+                d.floating_point_range = [FloatingPointRange(
+                    from_value=float(s.lo), to_value=float(s.hi), step=0.0)]
+        out[s.name] = node.declare_parameter(s.name, s.default, d).value
+    return out
+
+
+def param_values(node: Node, names: Sequence[str], updates=()) -> Dict[str, Any]:
+    """Current values of ``names`` with the pending ``updates`` (Parameter list) applied."""
+    values = {n: node.get_parameter(n).value for n in names}
+    for p in updates:
+        if p.name in values:
+            values[p.name] = p.value
+    return values
+
+
+def refuse(reason: str) -> SetParametersResult:
+    """A refused parameter update with its reason."""
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def accept() -> SetParametersResult:
+    return SetParametersResult(successful=True)
+
+
+class Throttle:
+    """Rate-limit log lines per key, counting what was suppressed.
+
+    Parameters
+    ----------
+    period_s : float
+        Minimum wall time between two lines with the same key.
+    """
+
+    def __init__(self, period_s: float = 1.0) -> None:
+        self.period_s = float(period_s)
+        self._last: Dict[str, float] = {}
+        self._suppressed: Dict[str, int] = {}
+
+    def __call__(self, log: Callable[[str], Any], key: str, text: str) -> bool:
+        """Log ``text`` with ``log`` unless ``key`` was logged less than a period ago."""
+        now = time.monotonic()
+        last = self._last.get(key)
+        if last is not None and now - last < self.period_s:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+            return False
+        n = self._suppressed.pop(key, 0)
+        self._last[key] = now
+        log(text + (f' ({n} more like this suppressed)' if n else ''))
+        return True
+
+
+def steady_clock() -> Clock:
+    """A monotonic clock for watchdog timers (unaffected by ``use_sim_time``)."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = None) -> int:
+    """Init rclpy, build the node(s), spin until Ctrl-C or ``done``; return an exit code.
+
+    Several factories compose several nodes in one process and one
+    executor (in-process composition); every node class of this package
+    only wires its interfaces in ``__init__``, so this works for any mix.
+    A node may set ``node.done = True`` and ``node.exit_code`` to end the
+    spin by itself (the sequencer does when its sequence is over).
+    """
+    rclpy.init(args=args)
+    nodes = []
+    code = 0
+    executor = SingleThreadedExecutor()
+    try:
+        for factory in node_factories:
+            nodes.append(factory())
+            executor.add_node(nodes[-1])
+        while rclpy.ok() and not any(getattr(n, 'done', False) for n in nodes):
+            executor.spin_once(timeout_sec=0.1)
+        code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] or [0])
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except Exception as exc:  # a start-up error (bad parameter, bad file): say it, exit 1
+        msg = f'{type(exc).__name__}: {exc}'
+        if nodes:
+            nodes[-1].get_logger().fatal(msg)
+        print(f'[FATAL] {msg}', file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        for node in nodes:
+            try:
+                executor.remove_node(node)
+                node.destroy_node()
+            except Exception:  # pragma: no cover - best effort at shutdown
+                pass
+        executor.shutdown(timeout_sec=1.0)
+        rclpy.try_shutdown()
+    return code

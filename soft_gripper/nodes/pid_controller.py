@@ -1,0 +1,254 @@
+"""``pid_controller``: the joint PID of the paper, on the contract's topics.
+
+Subscribes ``/joint_states`` (matched by name) and ``/pid_controller/reference``
+(desired angles, rad, joint order), publishes ``/effort_controller/commands``
+(torques, N·m) and ``/pid_controller/controller_state`` (see
+:func:`soft_gripper.nodes.messages.controller_state`). The law is the core's
+:class:`soft_gripper.core.pid.Pid` (MODEL.md M15), one step per joint state:
+
+* every valid joint state is answered by exactly one command (what the
+  simulator's lockstep relies on); a state with the stamp of the previous one
+  (the simulator publishing an unanswered state again) is answered with the
+  same command, without integrating twice;
+* the sample time is the difference of the states' stamps (clamped to
+  ``max_dt_s``); a stamp that goes back (simulator reset) resets the integral;
+* with ``wait_for_reference`` (default) nothing is commanded before the
+  first valid reference; the latest joint state is then answered at once;
+* a joint state older than ``joint_state_timeout_s`` (wall time: a stopped
+  simulator also stops simulated time) stops the commands, with a warning,
+  until joint states come back.
+
+Parameters (ros2_controllers naming, per joint): ``gains.<joint>.p``, ``.i``,
+``.d``, ``.u_clamp`` (|u| limit, N·m, ``.inf`` for none), ``.i_clamp`` (integral
+limit, rad·s), ``.antiwindup``; ``limits.<joint>.min_position`` /
+``.max_position`` (rad) bound the accepted references. All are validated at
+run time; an invalid update is refused with its reason and nothing changes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Optional
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from . import messages as m
+from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, declare,
+                           param_values, refuse, run, steady_clock)
+
+PAPER_GAINS = {'p': 300.0, 'i': 0.1, 'd': 14.0}
+JOINT_LIMIT_RAD = math.radians(30.0)
+
+JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _joint_specs(joint: str):
+    g = f'gains.{joint}.'
+    lim = f'limits.{joint}.'
+    return (
+        ParamSpec(g + 'p', PAPER_GAINS['p'], f'K_P of {joint}, N·m/rad', 0.0, 1e7),
+        ParamSpec(g + 'i', PAPER_GAINS['i'], f'K_I of {joint}, N·m/(rad·s)', 0.0, 1e7),
+        ParamSpec(g + 'd', PAPER_GAINS['d'], f'K_D of {joint}, N·m·s/rad', 0.0, 1e7),
+        ParamSpec(g + 'u_clamp', math.inf,
+                  f'Output limit |u| of {joint}, N·m (> 0; .inf: none)'),
+        ParamSpec(g + 'i_clamp', math.inf,
+                  f'Integral clamp of {joint}, rad·s (> 0; .inf: none)'),
+        ParamSpec(g + 'antiwindup', False,
+                  f'Conditional-integration anti-windup for {joint}'),
+        ParamSpec(lim + 'min_position', -JOINT_LIMIT_RAD,
+                  f'Lowest reference accepted for {joint}, rad', -math.pi, math.pi),
+        ParamSpec(lim + 'max_position', JOINT_LIMIT_RAD,
+                  f'Highest reference accepted for {joint}, rad', -math.pi, math.pi),
+    )
+
+
+COMMON_SPECS = (
+    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES),
+              'Joint names, right finger first', read_only=True),
+    ParamSpec('initial_reference', [0.0, 0.0],
+              'Reference before any message on /pid_controller/reference, rad',
+              read_only=True),
+    ParamSpec('wait_for_reference', True,
+              'Do not command before the first valid reference (else start from '
+              'initial_reference)', read_only=True),
+    ParamSpec('joint_state_timeout_s', 0.5,
+              'Stop commanding when no valid joint state arrived for this long (wall), s',
+              1e-3, 3600.0),
+    ParamSpec('max_dt_s', 0.05,
+              'Largest sample time used by the integral (longer gaps are clamped), s',
+              1e-6, 10.0),
+    ParamSpec('nominal_dt_s', 0.001,
+              'Sample time of the first state after a start or reset, s', 1e-6, 10.0),
+    ParamSpec('controller_state_decimation', 1,
+              'Publish controller_state on every Nth joint state (0: never)', 0, 1000000),
+)
+
+
+class PidControllerNode(Node):
+    """The PID node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('pid_controller', **kwargs)
+        base = declare(self, COMMON_SPECS)
+        self.joint_names = list(base['joint_names'])
+        if len(self.joint_names) != 2 or len(set(self.joint_names)) != 2:
+            raise ValueError(f'joint_names = {self.joint_names!r}: need two distinct names')
+        self._specs = COMMON_SPECS + tuple(s for j in self.joint_names for s in _joint_specs(j))
+        values = dict(base, **declare(self, self._specs[len(COMMON_SPECS):]))
+        from ..core.pid import Pid
+        gains, lo, hi = self._build(values)          # raises at start-up on bad values
+        self.pid = Pid(gains, n=2)
+        self._lo, self._hi = lo, hi
+        self._cfg = values
+        ref = m.check_within(m._finite_vector(values['initial_reference'],
+                                              'initial_reference', 2),
+                             lo, hi, 'initial_reference', self.joint_names, ' rad')
+        self.reference = ref
+        self._have_reference = not values['wait_for_reference']
+        self._pending: Optional[JointState] = None
+        self._log = Throttle(1.0)
+        self._last_stamp: Optional[float] = None
+        self._last_cmd: Optional[np.ndarray] = None
+        self._last_js_wall: Optional[float] = None
+        self._stale = False
+        self._count = 0
+        self.answered = 0
+
+        self._cmd_pub = self.create_publisher(
+            Float64MultiArray, '/effort_controller/commands', COMMAND_QOS)
+        self._state_pub = self.create_publisher(
+            Float64MultiArray, '/pid_controller/controller_state', 10)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
+                                 JOINT_STATES_QOS)
+        self.create_subscription(Float64MultiArray, '/pid_controller/reference',
+                                 self._on_reference, COMMAND_QOS)
+        self.create_timer(0.05, self._on_watchdog, clock=steady_clock())
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        g = self.pid.gains[0]
+        self.get_logger().info(
+            f'pid_controller: joints {self.joint_names}, gains kp={g.kp} kd={g.kd} ki={g.ki} '
+            f'(first joint), reference {np.degrees(self.reference).round(3).tolist()} deg')
+
+    # ------------------------------------------------------------ parameters
+    def _build(self, v: dict):
+        """PidGains per joint and the joint limits from parameter values (raises ValueError)."""
+        from ..core.params import PidGains
+        gains, lo, hi = [], [], []
+        for j in self.joint_names:
+            g = f'gains.{j}.'
+            gains.append(PidGains(kp=float(v[g + 'p']), kd=float(v[g + 'd']),
+                                  ki=float(v[g + 'i']), u_max=float(v[g + 'u_clamp']),
+                                  i_max=float(v[g + 'i_clamp']),
+                                  anti_windup=bool(v[g + 'antiwindup'])))
+            a, b = v[f'limits.{j}.min_position'], v[f'limits.{j}.max_position']
+            if not a < b:
+                raise ValueError(f'limits.{j}: min_position {a!r} must be below '
+                                 f'max_position {b!r}')
+            lo.append(float(a))
+            hi.append(float(b))
+        return gains, np.array(lo), np.array(hi)
+
+    def _on_set_parameters(self, params):
+        values = param_values(self, [s.name for s in self._specs], params)
+        try:
+            gains, lo, hi = self._build(values)
+        except ValueError as exc:  # ParameterError is a ValueError
+            reason = str(exc)
+            self.get_logger().warn(f'parameter update refused: {reason}')
+            return refuse(reason)
+        if np.any(self.reference < lo) or np.any(self.reference > hi):
+            reason = (f'the current reference {self.reference.tolist()} rad would be outside '
+                      f'the new limits [{lo.tolist()}, {hi.tolist()}] rad')
+            self.get_logger().warn(f'parameter update refused: {reason}')
+            return refuse(reason)
+        self.pid.set_gains(gains)
+        self._lo, self._hi, self._cfg = lo, hi, values
+        changed = ', '.join(f'{p.name}={p.value!r}' for p in params)
+        self.get_logger().info(f'parameters updated: {changed}')
+        return accept()
+
+    # ------------------------------------------------------------ callbacks
+    def _on_reference(self, msg: Float64MultiArray) -> None:
+        try:
+            ref = m.float64_array(msg, 2, '/pid_controller/reference')
+            ref = m.check_within(ref, self._lo, self._hi, '/pid_controller/reference',
+                                 self.joint_names, ' rad')
+        except ValueError as exc:
+            self._log(self.get_logger().warn, 'reference',
+                      f'refused a reference: {exc}; keeping '
+                      f'{self.reference.tolist()} rad')
+            return
+        self.reference = ref
+        if not self._have_reference:
+            self._have_reference = True
+            self.get_logger().info(
+                f'first reference {np.degrees(ref).round(3).tolist()} deg: commanding')
+            if self._pending is not None:      # answer the state that is waiting
+                msg, self._pending = self._pending, None
+                self._on_joint_state(msg)
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, qd, _ = m.joint_state_to_arrays(msg, self.joint_names,
+                                               require=('position', 'velocity'))
+        except ValueError as exc:
+            self._log(self.get_logger().warn, 'joint_state',
+                      f'dropped a joint state: {exc}')
+            return
+        self._last_js_wall = time.monotonic()
+        if not self._have_reference:
+            self._pending = msg
+            return
+        if self._stale:
+            self._stale = False
+            self.get_logger().info('joint states are back: commanding again')
+        stamp = m.time_to_seconds(msg.header.stamp)
+        if self._last_stamp is not None and stamp == self._last_stamp \
+                and self._last_cmd is not None:
+            u = self._last_cmd                      # the same state, published again
+        else:
+            if self._last_stamp is None:
+                dt = self._cfg['nominal_dt_s']
+            elif stamp < self._last_stamp:
+                self.get_logger().info(
+                    f'joint-state time went back ({self._last_stamp:.4f} s -> {stamp:.4f} s): '
+                    f'resetting the integral')
+                self.pid.reset()
+                dt = self._cfg['nominal_dt_s']
+            else:
+                dt = min(stamp - self._last_stamp, self._cfg['max_dt_s'])
+            u = self.pid.step(q - self.reference, qd, dt)
+            self._last_stamp = stamp
+        self._last_cmd = u
+        self._cmd_pub.publish(m.make_float64_multiarray(u))
+        self.answered += 1
+        dec = self._cfg['controller_state_decimation']
+        self._count += 1
+        if dec and self._count % dec == 0:
+            self._state_pub.publish(m.controller_state(
+                self.joint_names, self.reference, q, qd, q - self.reference, u))
+
+    def _on_watchdog(self) -> None:
+        if self._last_js_wall is None or self._stale:
+            return
+        age = time.monotonic() - self._last_js_wall
+        if age > self._cfg['joint_state_timeout_s']:
+            self._stale = True
+            self.get_logger().warn(
+                f'no valid /joint_states for {age:.3f} s (joint_state_timeout_s = '
+                f"{self._cfg['joint_state_timeout_s']} s): stopped commanding")
+
+
+def main(args=None) -> int:
+    """Console script ``pid_controller``."""
+    return run(PidControllerNode, args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

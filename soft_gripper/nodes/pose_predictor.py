@@ -1,0 +1,113 @@
+"""``pose_predictor``: the open-loop static pose from joint angles (MODEL.md §8).
+
+Subscribes ``/joint_states`` (angles only, never ground truth) and publishes
+``/object_pose/predicted`` (frame ``gripper_base``, stamped with the joint
+state's stamp) from the core's warm-started
+:class:`soft_gripper.core.equilibrium.EquilibriumSolver`.
+
+It keeps up by dropping, not queueing: the subscription has depth 1, so a
+state that arrives while a solve runs replaces the one waiting, and each
+callback solves the latest state only. Repeated angles (a lockstep simulator
+offering the same state again) reuse the last answer.
+
+When there is no grasp — :class:`NoEquilibrium` (contact lost, cap edge,
+beyond the fold of minima), or a stationary point that is a saddle — it
+publishes nothing for that input and logs why (throttled), and recovers by
+itself on the next valid input. On Table II this happens in motion 7
+(-15°, 25°), which is beyond the fold (MODEL.md §8).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from . import messages as m
+from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run
+
+LATEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+SPECS = (
+    ParamSpec('scene', 'table2',
+              'Scene (name or YAML path) whose physics and contact constants are used',
+              read_only=True),
+    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES), 'Joint names, right finger first',
+              read_only=True),
+    ParamSpec('frame_id', 'gripper_base', 'Frame of the published pose', read_only=True),
+    ParamSpec('log_throttle_s', 1.0, 'Least wall time between two "no grasp" lines, s',
+              0.0, 3600.0),
+)
+
+
+class PosePredictor(Node):
+    """The predictor node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__('pose_predictor', **kwargs)
+        p = declare(self, SPECS)
+        from ..core.equilibrium import EquilibriumSolver
+        from ..io.scene_files import load_scene
+        self.scene = load_scene(p['scene'])
+        self.solver = EquilibriumSolver(params=self.scene.gripper, effects=self.scene.effects,
+                                        kappa=self.scene.kappa())
+        self.joint_names = list(p['joint_names'])
+        self.frame_id = p['frame_id']
+        self._log = Throttle(p['log_throttle_s'])
+        self._last_q: Optional[np.ndarray] = None
+        self._last_pose = None
+        self.solved = self.published = self.refused = 0
+        self._pub = self.create_publisher(PoseStamped, '/object_pose/predicted', 10)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
+                                 LATEST_ONLY_QOS)
+        self.get_logger().info(
+            f"pose_predictor: scene {self.scene.name!r}, joints {self.joint_names}")
+
+    def _no_grasp(self, text: str) -> None:
+        self.refused += 1
+        self._log(self.get_logger().warn, 'no-grasp', f'no pose published: {text}')
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, _, _ = m.joint_state_to_arrays(msg, self.joint_names, require=('position',))
+        except ValueError as exc:
+            self._log(self.get_logger().warn, 'bad-input', f'dropped a joint state: {exc}')
+            return
+        if self._last_q is not None and np.array_equal(q, self._last_q):
+            pose = self._last_pose
+        else:
+            pose = self._solve(q)
+            self._last_q, self._last_pose = q, pose
+        if pose is not None:
+            self._pub.publish(m.pose_stamped(msg.header.stamp, self.frame_id, *pose))
+            self.published += 1
+
+    def _solve(self, q):
+        from ..core.equilibrium import NoEquilibrium
+        self.solved += 1
+        try:
+            r = self.solver.solve(float(q[0]), float(q[1]))
+        except NoEquilibrium as exc:
+            self._no_grasp(str(exc))
+            return None
+        if not r.is_grasp:
+            self._no_grasp(
+                f'the equilibrium at ({math.degrees(q[0]):.3f}, {math.degrees(q[1]):.3f}) deg '
+                f'is a {r.stability} (Hessian eigenvalues {np.array2string(r.hessian_eigenvalues, precision=3)}), '
+                f'not a grasp')
+            return None
+        return (r.x, r.y, r.theta)
+
+
+def main(args=None) -> int:
+    """Console script ``pose_predictor``."""
+    return run(PosePredictor, args=args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
