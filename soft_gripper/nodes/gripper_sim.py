@@ -68,6 +68,7 @@ class GripperSim(HardwareNode):
             self.create_publisher(WrenchStamped, '/fingertip/right/wrench', 10),
             self.create_publisher(WrenchStamped, '/fingertip/left/wrench', 10))
         self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 1)
+        self._extras_step = -1
 
     # ------------------------------------------------------------ model
     def build_model(self, p: dict) -> None:
@@ -93,6 +94,7 @@ class GripperSim(HardwareNode):
 
     def model_reset(self):
         self.sim.reset()
+        self._extras_step = -1
 
     def model_positions(self):
         return self.sim.joint_positions()
@@ -106,6 +108,9 @@ class GripperSim(HardwareNode):
     def publish_extras(self, stamp, step: int) -> None:
         x, y, th = self.sim.object_pose()
         self._pose_pub.publish(m.pose_stamped(stamp, self.frame_id, x, y, th))
+        if step == self._extras_step:
+            return                          # the state was published before (held or offered again)
+        self._extras_step = step
         every_w, every_m = self._every(self._rates[0]), self._every(self._rates[1])
         if every_w and step % every_w == 0:
             w = self.sim.contact_wrenches()

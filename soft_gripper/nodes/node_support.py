@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -29,6 +30,8 @@ from rclpy.node import Node
 
 __all__ = ['ParamSpec', 'declare', 'param_values', 'Throttle', 'steady_clock',
            'run', 'refuse', 'accept', 'SetParametersResult']
+
+_NUMBERS = re.compile(r'[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?)', re.IGNORECASE)
 
 #: Joint names of the contract (INTERFACES.md), right finger first.
 DEFAULT_JOINT_NAMES = ['right_finger_joint', 'left_finger_joint']
@@ -103,7 +106,13 @@ class Throttle:
         self._suppressed: Dict[str, int] = {}
 
     def __call__(self, log: Callable[[str], Any], key: str, text: str) -> bool:
-        """Log ``text`` with ``log`` unless ``key`` was logged less than a period ago."""
+        """Log ``text`` with ``log`` unless ``key`` was logged less than a period ago.
+
+        The key is refined by the *kind* of ``text`` (the text with its
+        numbers blanked), so that a flood of one fault costs one line per
+        period while a different fault is still logged at once.
+        """
+        key = key + ':' + _NUMBERS.sub('#', text)
         now = time.monotonic()
         last = self._last.get(key)
         if last is not None and now - last < self.period_s:

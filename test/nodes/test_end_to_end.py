@@ -1,0 +1,98 @@
+"""Table II end to end: gripper_sim (lockstep), pid_controller, pose_predictor and
+grasp_sequencer as four processes over DDS, all on simulated time."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from node_helpers import (JOINTS, SUMMARY_RE, by_stamp, deep_qos, motion_starts, planar,
+                          stamp_s)
+
+pytestmark = pytest.mark.ros
+
+SIM = ('--ros-args', '-p', 'pacing:=lockstep', '-p', 'use_sim_time:=true')
+SIMTIME = ('--ros-args', '-p', 'use_sim_time:=true')
+
+#: Settling criterion of the issue: within 2 deg of the desired angles within 1 s
+#: of simulated time (the paper's gains leave up to ~1.5 deg proportional offset).
+SETTLE_DEG, SETTLE_S = 2.0, 1.0
+
+#: Predicted vs simulated pose after each settled motion. Both are the same static
+#: equilibrium for the same joint angles (the settled grasp is static, and rolling
+#: integrates exactly, MODEL.md M4'), so they differ only by what is still moving
+#: at the end of the 1 s motion: the integral term creeps the joints by ~1e-4 deg/s
+#: and the object follows through the viscous pads. Measured (lockstep, Table II):
+#: at most 4e-5 mm and 1e-5 deg (motions 1-6, 8). The tolerance is 1e-3 mm / 1e-3 deg:
+#: 25 times the measured gap, and still ~1e4 times below the poses' own changes
+#: between motions (tens of mm and degrees), so a wrong branch, a wrong contact
+#: constant or a sign error in the coupling (σ, which moves θ by degrees) fails it.
+POSE_TOL_MM, POSE_TOL_DEG = 1e-3, 1e-3
+#: Motion 7 (-15°, 25°) is beyond the fold of the branch of minima (MODEL.md §8).
+BEYOND_FOLD = 7
+
+
+def test_table2_lockstep_end_to_end(ros_processes, ros_node):
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    sim_pose = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
+    pred_pose = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
+
+    sim = ros_processes.start('gripper_sim', *SIM)
+    pid = ros_processes.start('pid_controller', *SIMTIME)
+    pred = ros_processes.start('pose_predictor', *SIMTIME)
+    for p in (sim, pid, pred):
+        ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ')
+    seq = ros_processes.start('grasp_sequencer', *SIMTIME)
+    ros_node.wait_for(lambda: not seq.running(), timeout=150,
+                      what='the sequencer to play Table II and exit')
+    assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
+    ros_node.spin_for(0.5)
+
+    starts = motion_starts(seq.stdout())
+    assert [k for k, _, _ in starts] == list(range(1, 9)), seq.stdout()
+    summary = SUMMARY_RE.findall(seq.stdout())
+    assert len(summary) == 8, seq.stdout()
+
+    t_js = np.array([stamp_s(x) for x in js])
+    q_js = np.array([x.position for x in js])
+    assert list(js[0].name) == JOINTS
+    assert np.all(np.diff(t_js) >= 0), 'joint states out of order'
+    sims, preds = by_stamp(sim_pose), by_stamp(pred_pose)
+
+    gaps = []
+    for k, t0, des_deg in starts:
+        t1 = t0 + 1.0
+        des = np.radians(des_deg)
+        window = (t_js >= t0) & (t_js < t1)
+        assert window.sum() > 900, f'motion {k}: only {window.sum()} joint states'
+        err = np.degrees(np.abs(q_js[window] - des)).max(axis=1)
+        bad = np.flatnonzero(err >= SETTLE_DEG)
+        t_settle = (t_js[window][bad[-1]] - t0) if bad.size else 0.0
+        assert bad.size == 0 or bad[-1] < window.sum() - 1, \
+            f'motion {k}: not within {SETTLE_DEG} deg at the end (error {err[-1]:.3f} deg)'
+        assert t_settle < SETTLE_S, f'motion {k}: settled only after {t_settle:.3f} s'
+        # the sequencer's own summary agrees
+        s = summary[k - 1]
+        assert abs(float(s[5])) < SETTLE_DEG and abs(float(s[6])) < SETTLE_DEG, s
+
+        # the last predicted pose of the motion's final 0.2 s, against the truth
+        stamps = sorted(t for t in preds if t1 - 0.2 <= t < t1)
+        if k == BEYOND_FOLD:
+            assert not stamps, f'motion {k} is beyond the fold, yet a pose was predicted'
+            continue
+        assert stamps, f'motion {k}: no predicted pose in its last 0.2 s'
+        t = stamps[-1]
+        assert t in sims, f'no simulated pose with stamp {t}'
+        d = planar(preds[t]) - planar(sims[t])
+        gaps.append((k, d[0] * 1e3, d[1] * 1e3, math.degrees(d[2])))
+    print('predicted - simulated (mm, mm, deg):', gaps)
+    for k, dx, dy, dth in gaps:
+        assert abs(dx) < POSE_TOL_MM and abs(dy) < POSE_TOL_MM and abs(dth) < POSE_TOL_DEG, \
+            f'motion {k}: predicted - simulated = ({dx:.2e} mm, {dy:.2e} mm, {dth:.2e} deg)'
+    # and the predictor says why it published nothing in motion 7
+    assert ('fold' in pred.output() or 'saddle' in pred.output()), pred.describe()
