@@ -37,3 +37,12 @@ colcon-check: venv
 
 clean-venv:
 	rm -rf $(VENV)
+
+# The figures of docs/usage.md: the default (offline Table II) run recorded as
+# a bag, then plotted, plus the fingertip model figure.
+.PHONY: figures
+figures: venv
+	@set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
+	$(PY) -m soft_gripper.bag_commands record table2 --out "$$tmp/table2"; \
+	$(PY) -m soft_gripper.bag_commands bag-info "$$tmp/table2"; \
+	$(PY) -m soft_gripper.bag_commands plot "$$tmp/table2" --model fingertip --out docs/figures

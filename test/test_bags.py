@@ -30,7 +30,7 @@ from soft_gripper.io.scene_files import load_scene  # noqa: E402
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 PER_SAMPLE = ('/joint_states', '/effort_controller/commands', '/object_pose/simulated',
-              '/fingertip/right/wrench', '/fingertip/left/wrench', '/clock')
+              '/clock')
 
 
 @pytest.fixture(scope='module')
@@ -57,6 +57,8 @@ def test_counts_per_topic_match_what_was_written(run):
     for topic in PER_SAMPLE:
         assert counts[topic] == n, topic
     assert counts['/pid_controller/reference'] == len(scene.motions)
+    n_wrench = len(range(0, n, 10))                     # 100 Hz of 1 kHz samples
+    assert counts['/fingertip/right/wrench'] == counts['/fingertip/left/wrench'] == n_wrench
     t_pred, _ = bags.predicted_poses(result, 10.0)
     assert counts['/object_pose/predicted'] == len(t_pred) > 0
     info = bags.bag_info(path)
@@ -144,8 +146,10 @@ def test_extraction_equals_the_simulation(run):
     np.testing.assert_allclose(ref.t, scene.motion_starts())
     np.testing.assert_array_equal(ref.values, [m.theta_d for m in scene.motions])
     W = bags.contact_wrenches(result)
+    k = bags.wrench_indices(result, 100.0)
     for tip, topic in enumerate(('/fingertip/right/wrench', '/fingertip/left/wrench')):
-        np.testing.assert_array_equal(data.topics[topic].values, W[:, tip])
+        np.testing.assert_array_equal(data.topics[topic].values, W[k, tip])
+        np.testing.assert_allclose(data.topics[topic].t, c('t')[k], atol=1e-9)
     # the grasp holds the object up: the fingertips' vertical forces carry its weight
     fy = W[-1, :, 1].sum()
     assert fy == pytest.approx(scene.gripper.m * scene.gripper.g, rel=1e-3)

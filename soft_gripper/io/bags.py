@@ -470,6 +470,15 @@ def contact_wrenches(result) -> np.ndarray:
     return out
 
 
+def wrench_indices(result, rate_hz: float) -> np.ndarray:
+    """Sample indices at which :func:`record_offline` writes the wrenches."""
+    n = len(result.samples)
+    if rate_hz <= 0 or n == 0:
+        return np.zeros(0, int)
+    every = max(1, int(round(result.scene.sample_rate_hz / rate_hz)))
+    return np.arange(0, n, every)
+
+
 def predicted_poses(result, rate_hz: float) -> Tuple[np.ndarray, np.ndarray]:
     """Static-equilibrium pose for the joint angles of the samples, at ``rate_hz``.
 
@@ -510,15 +519,18 @@ def predicted_poses(result, rate_hz: float) -> Tuple[np.ndarray, np.ndarray]:
 
 def record_offline(scene, out_dir: Union[str, os.PathLike], *, overwrite: bool = False,
                    topics: Optional[Iterable[str]] = None, predict_rate_hz: float = 25.0,
-                   result=None, **simulate_kwargs) -> Dict[str, int]:
+                   wrench_rate_hz: float = 100.0, result=None, **simulate_kwargs) -> Dict[str, int]:
     """Write the bag of an offline :func:`simulate` run, without DDS.
 
     Same topics and types as a live recording of the demo; every message is
     stamped (header and bag timestamp) in simulated time:
 
     * ``/clock``, ``/joint_states`` (position, velocity, applied torque),
-      ``/effort_controller/commands`` (u), ``/object_pose/simulated`` and the
-      two fingertip wrenches at every sample (``scene.sample_rate_hz``);
+      ``/effort_controller/commands`` (u) and ``/object_pose/simulated`` at
+      every sample (``scene.sample_rate_hz``, 1 kHz for Table II, the rate of
+      ``gripper_sim``'s state loop);
+    * the two fingertip wrenches at ``wrench_rate_hz`` (every
+      :func:`wrench_indices` sample; 100 Hz as ``gripper_sim``'s default);
     * ``/pid_controller/reference`` once at the start of each motion, as the
       sequencer publishes it;
     * ``/object_pose/predicted`` at ``predict_rate_hz`` from the static
@@ -535,6 +547,8 @@ def record_offline(scene, out_dir: Union[str, os.PathLike], *, overwrite: bool =
         Subset of :data:`DEFAULT_TOPICS` to write.
     predict_rate_hz : float
         Rate of the predicted pose; 0 leaves the topic empty.
+    wrench_rate_hz : float
+        Rate of the wrenches; 0 leaves the topics empty.
     result : SimulationResult, optional
         Use this run instead of simulating.
     **simulate_kwargs
@@ -589,11 +603,12 @@ def record_offline(scene, out_dir: Union[str, os.PathLike], *, overwrite: bool =
         for tt, x, y, th in zip(t, c('x'), c('y'), c('theta')):
             add(tt, '/object_pose/simulated', pose_cdr(tt, x, y, th))
     if want & {'/fingertip/right/wrench', '/fingertip/left/wrench'}:
+        idx = wrench_indices(result, wrench_rate_hz)
         W = contact_wrenches(result)
         for tip, topic in enumerate(('/fingertip/right/wrench', '/fingertip/left/wrench')):
             if topic in want:
-                for k, tt in enumerate(t):
-                    add(tt, topic, wrench_cdr(tt, *W[k, tip]))
+                for k in idx:
+                    add(t[k], topic, wrench_cdr(t[k], *W[k, tip]))
     if '/object_pose/predicted' in want:
         tp, P = predicted_poses(result, predict_rate_hz)
         for tt, (x, y, th) in zip(tp, P):

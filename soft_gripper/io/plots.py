@@ -68,6 +68,20 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _gaps(t: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """For drawing only: NaN between samples further apart than 3x the median spacing.
+
+    The predictor publishes nothing where no equilibrium exists; a line must
+    not bridge those gaps. The returned series of the plot functions are
+    the bag's data, without these NaNs.
+    """
+    if len(t) < 3:
+        return t, y
+    dt = np.diff(t)
+    cut = np.flatnonzero(dt > 3.0 * np.median(dt)) + 1
+    return np.insert(t.astype(float), cut, np.nan), np.insert(y.astype(float), cut, np.nan)
+
+
 def _reference_steps(data, t0: float, t_end: float) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     """Desired angles as a step function held to ``t_end``: (t, values (n, 2) rad)."""
     ref = data.get('/pid_controller/reference')
@@ -127,7 +141,7 @@ def plot_object_pose(data, path: Union[str, os.PathLike]) -> Series:
                 continue
             y = s.col(col) * scale if scale else np.degrees(s.col(col))
             t = s.t - t0
-            ax.plot(t, y, label=name, **kw)
+            ax.plot(*_gaps(t, y), label=name, **kw)
             series[f'{col}_{name}'] = (t, y)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
