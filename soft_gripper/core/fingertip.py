@@ -46,10 +46,12 @@ def parallel_gradient_cs(d, dt, c, tau, E, sigma):
     dU/dd is the normal contact force along the deformation (the holonomic
     multiplier at rest), dU/dd_t the tangential one.
     """
+    on = d > 0
     d = _pos(d)
     k = math.pi * E
     s2 = 1.0 / (c * c)
-    u_d = k * (d * d * s2 + dt * dt + 2.0 * sigma * d * dt * tau)
+    # the d_t^2 term would leave a force at d = 0: U vanishes identically without contact
+    u_d = k * (d * d * s2 + dt * dt + 2.0 * sigma * d * dt * tau) * on
     u_t = k * (2.0 * d * dt + sigma * d * d * tau)
     u_th = k * ((2.0 / 3.0) * d * d * d * tau * s2 + sigma * d * d * dt * s2)
     return u_d, u_t, u_th

@@ -1,0 +1,162 @@
+"""``soft-gripper``: the package's command line (no ROS needed for simulate/predict).
+
+Subcommands::
+
+    soft-gripper simulate SCENE.yaml [--out run.csv] [--integrator NAME] [--rtol X] [--step S] [--json]
+    soft-gripper predict --angles-deg A B [--scene SCENE] [--json]
+    soft-gripper demo | record | plot | bag-info | bench     (registered by their modules)
+
+``main()`` only parses arguments; the work is in the core and io modules.
+Exit codes: 0 success, 1 the model left its validity (diagnosis printed),
+2 bad input (a refused scene, an unknown integrator, ...).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import sys
+
+EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
+
+#: modules that add subcommands with ``add_parser(s)(subparsers)``, if present
+_PLUGINS = (("soft_gripper.demo", "add_parser"), ("soft_gripper.bag_commands", "add_parsers"),
+            ("soft_gripper.bench_commands", "add_parsers"))
+
+
+def _fmt_motion_table(result) -> str:
+    head = (f"{'motion':>6} {'desired (deg)':>16} {'reached (deg)':>18} {'offset (deg)':>16} "
+            f"{'x (mm)':>9} {'y (mm)':>9} {'theta (deg)':>11} {'settle (s)':>10} "
+            f"{'max |C| (m)':>11}")
+    lines = [head]
+    for m in result.motions:
+        d = [math.degrees(v) for v in m.desired]
+        r = [math.degrees(v) for v in m.theta]
+        lines.append(f"{m.index:>6} {d[0]:>7.2f} {d[1]:>8.2f} {r[0]:>8.3f} {r[1]:>9.3f} "
+                     f"{r[0] - d[0]:>7.3f} {r[1] - d[1]:>8.3f} {m.pose[0] * 1e3:>9.4f} "
+                     f"{m.pose[1] * 1e3:>9.4f} {math.degrees(m.pose[2]):>11.4f} "
+                     f"{m.settle_time_s:>10.3f} {m.max_constraint_residual:>11.2e}")
+    return "\n".join(lines)
+
+
+def cmd_simulate(args) -> int:
+    from .core.scene import SceneError
+    from .core.validity import SimulationError
+    from .io.results import press_table, write_csv
+    from .io.scene_files import load_scene
+    from .core.simulation import simulate
+    try:
+        scene = load_scene(args.scene)
+    except (SceneError, FileNotFoundError) as e:
+        print(f"soft-gripper: scene refused: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    if scene.kind == "fingertip_press":
+        table = press_table(scene)
+        print(json.dumps(table, indent=2) if args.json else table["text"])
+        return EXIT_OK
+    try:
+        result = simulate(scene, integrator=args.integrator, rtol=args.rtol, step_s=args.step)
+    except ValueError as e:
+        print(f"soft-gripper: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except SimulationError as e:
+        print(f"soft-gripper: {scene.source}: the run stopped: {e.diagnosis}", file=sys.stderr)
+        if args.out and e.partial is not None:
+            write_csv(e.partial, args.out)
+            print(f"soft-gripper: samples up to the stop written to {args.out}", file=sys.stderr)
+        if args.json:
+            print(json.dumps({"scene": scene.name, "diagnosis": e.diagnosis.to_json()}, indent=2))
+        return EXIT_INVALID
+    if args.out:
+        write_csv(result, args.out)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+    else:
+        print(f"scene {scene.name} ({scene.source}); integrator {result.integrator}; "
+              f"state size {result.system.ny} ({', '.join(result.system.coordinate_names)}); "
+              f"{result.sim_time_s:.3f} s simulated in {result.wall_time_s:.3f} s wall")
+        print(_fmt_motion_table(result))
+        if args.out:
+            print(f"samples written to {args.out}")
+    return EXIT_OK
+
+
+def cmd_predict(args) -> int:
+    from .core.equilibrium import EquilibriumSolver, NoEquilibrium
+    from .core.scene import SceneError
+    from .io.scene_files import load_scene
+    try:
+        scene = load_scene(args.scene)
+    except (SceneError, FileNotFoundError) as e:
+        print(f"soft-gripper: scene refused: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    a, b = args.angles_deg
+    lo, hi = (math.degrees(v) for v in scene.joint_limits)
+    for name, v in (("theta1", a), ("theta2", b)):
+        if not (math.isfinite(v) and lo <= v <= hi):
+            print(f"soft-gripper: --angles-deg {name} = {v}: outside the joint limits "
+                  f"[{lo:g}, {hi:g}] deg of {scene.source}", file=sys.stderr)
+            return EXIT_USAGE
+    solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
+                               initial_pose=scene.initial_pose)
+    try:
+        r = solver.solve(math.radians(a), math.radians(b))
+    except NoEquilibrium as e:
+        if args.json:
+            print(json.dumps({"converged": False, "error": str(e), "quantity": e.quantity,
+                              "fingertip": e.fingertip}, indent=2))
+        print(f"soft-gripper: {e}", file=sys.stderr)
+        return EXIT_INVALID
+    if args.json:
+        print(json.dumps(r.to_json(), indent=2))
+    else:
+        print(f"joint angles {a:g}, {b:g} deg ({scene.name}): {r.stability}"
+              f"{'' if r.is_grasp else ' -- NOT a grasp (the joints cannot hold it)'}")
+        print(f"  x = {r.x * 1e3:.6f} mm, y = {r.y * 1e3:.6f} mm, "
+              f"theta_obj = {math.degrees(r.theta):.6f} deg")
+        print(f"  dn = {r.dn[0] * 1e3:.5f}, {r.dn[1] * 1e3:.5f} mm; "
+              f"dt = {r.dt[0] * 1e3:.5f}, {r.dt[1] * 1e3:.5f} mm; "
+              f"normal force {r.normal_force[0]:.4f}, {r.normal_force[1]:.4f} N")
+        print(f"  {r.iterations} iterations ({r.method}), residual {r.residual:.2e}")
+    return EXIT_OK if r.is_grasp else EXIT_INVALID
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .core.integrators import INTEGRATORS
+    ap = argparse.ArgumentParser(prog="soft-gripper", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="integrate a scene and summarise each motion")
+    s.add_argument("scene", help="scene YAML file or name in config/scenes (e.g. table2)")
+    s.add_argument("--out", help="write the samples to this CSV file")
+    s.add_argument("--integrator", choices=sorted(INTEGRATORS), help="override the scene's")
+    s.add_argument("--rtol", type=float, help="relative tolerance (adaptive integrators)")
+    s.add_argument("--step", type=float, help="step in s (fixed-step integrators)")
+    s.add_argument("--json", action="store_true", help="print the documented JSON summary")
+    s.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("predict", help="open-loop equilibrium pose for two joint angles")
+    p.add_argument("--angles-deg", nargs=2, type=float, required=True, metavar=("THETA1", "THETA2"))
+    p.add_argument("--scene", default=None, help="scene whose physics to use (default table2)")
+    p.add_argument("--json", action="store_true", help="print the documented JSON result")
+    p.set_defaults(func=cmd_predict)
+    for mod, fn in _PLUGINS:
+        try:
+            m = importlib.import_module(mod)
+        except ModuleNotFoundError as e:
+            if e.name != mod:
+                raise
+            continue
+        getattr(m, fn)(sub)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
