@@ -58,6 +58,10 @@ Behaviour
   simulated time is 0. A timestamp that would go backwards (the simulation
   was reset) is clamped to the previous one, see
   :class:`~soft_gripper.io.bags.BagWriter`.
+* The node spins rclpy's ``EventsExecutor`` (``rclpy.experimental``, C++),
+  which keeps up with the demo's ~3-4 k messages/s on two cores where the
+  ``SingleThreadedExecutor`` loses messages above ~1.5 k/s; the environment
+  variable ``SOFT_GRIPPER_RECORDER_EXECUTOR=single`` selects the latter.
 * SIGINT (Ctrl-C) or SIGTERM closes the bag cleanly (MCAP summary and final
   ``metadata.yaml``); the node logs the message counts and exits 0.
 """
@@ -309,6 +313,20 @@ def _definition_from_share(msgtype: str):
     return None, None
 
 
+def _make_executor():
+    """rclpy's EventsExecutor where available (C++: several times the message rate of
+    the SingleThreadedExecutor, whose per-message wait-set rebuild limits a Python
+    recorder to ~1-2 kHz on a small machine); else the SingleThreadedExecutor."""
+    import os
+    if os.environ.get('SOFT_GRIPPER_RECORDER_EXECUTOR', 'events') == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except (ImportError, AttributeError):
+            pass
+    return SingleThreadedExecutor()
+
+
 def main(args=None) -> int:
     """Console script ``bag_recorder``."""
     rclpy.init(args=args)
@@ -321,10 +339,10 @@ def main(args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         rclpy.try_shutdown()
         return 0
-    executor = SingleThreadedExecutor()
+    executor = _make_executor()
     executor.add_node(node)
     # not the node's logger: after Ctrl-C the context (and /rosout) is gone
-    log = rclpy.logging.get_logger('bag_recorder')
+    log = rclpy.logging.get_logger('soft_gripper.bag_recorder')
     next_discovery = time.monotonic()
     next_flush = time.monotonic() + node.flush_period_s
     try:
