@@ -1,0 +1,77 @@
+"""The one PID law (MODEL.md M15): closed forms, limits, anti-windup, validation."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from soft_gripper.core.params import ParameterError, PidGains
+from soft_gripper.core.pid import Pid, integral_rate, pid_law
+
+PAPER = PidGains()
+
+
+def test_paper_gains_are_the_defaults():
+    assert (PAPER.kp, PAPER.kd, PAPER.ki) == (300.0, 14.0, 0.1)
+
+
+@given(e=st.floats(-1, 1), r=st.floats(-10, 10), z=st.floats(-1, 1))
+def test_law_is_the_papers(e, r, z):
+    u, u_unsat = pid_law(PAPER, e, r, z)
+    assert u == u_unsat == pytest.approx(-300 * e - 14 * r - 0.1 * z, rel=1e-15, abs=1e-15)
+
+
+def test_derivative_acts_on_the_measurement_so_a_setpoint_step_gives_no_kick():
+    pid = Pid(PAPER)
+    u0 = pid.step(np.array([0.0, 0.0]), np.zeros(2), 1e-3)
+    u1 = pid.step(np.array([-0.1, -0.1]), np.zeros(2), 1e-3)     # set-point jumps by 0.1 rad
+    # only the proportional (+ tiny integral) part reacts: 30 N m, not kd * 0.1/dt = 1400 N m
+    np.testing.assert_allclose(u1 - u0, 30.0 + 0.1 * 0.1 * 1e-3, rtol=1e-12)
+
+
+def test_discrete_integral_and_reset():
+    pid = Pid(PidGains(kp=0, kd=0, ki=2.0))
+    for _ in range(10):
+        u = pid.step([0.5, -0.5], [0, 0], 0.01)
+    np.testing.assert_allclose(pid.integral, [0.05, -0.05], rtol=1e-14)
+    np.testing.assert_allclose(u, [-0.1, 0.1], rtol=1e-14)
+    pid.reset()
+    np.testing.assert_array_equal(pid.integral, [0, 0])
+
+
+def test_saturation_clamp_and_anti_windup():
+    g = PidGains(kp=100, kd=0, ki=10, u_max=5.0, anti_windup=True)
+    pid = Pid(g)
+    for _ in range(100):
+        u = pid.step([-1.0, 1.0], [0, 0], 0.01)
+    np.testing.assert_array_equal(u, [5.0, -5.0])
+    # saturated in the error's direction from the first sample: the integral never winds up
+    np.testing.assert_array_equal(pid.integral, [0.0, 0.0])
+    no_aw = Pid(PidGains(kp=100, kd=0, ki=10, u_max=5.0, i_max=0.3))
+    for _ in range(100):
+        no_aw.step([-1.0, 1.0], [0, 0], 0.01)
+    np.testing.assert_allclose(no_aw.integral, [-0.3, 0.3])      # held by the clamp
+    assert integral_rate(g, -1.0, 0.0, u_unsat=6.0) == 0.0
+    assert integral_rate(g, 1.0, 0.0, u_unsat=6.0) == 1.0        # unwinding is allowed
+
+
+@pytest.mark.parametrize("kw,key", [
+    (dict(kp=-1.0), "pid.kp"), (dict(kd=math.nan), "pid.kd"), (dict(ki=math.inf), "pid.ki"),
+    (dict(u_max=0.0), "pid.u_max"), (dict(i_max=-1.0), "pid.i_max"),
+    (dict(anti_windup="yes"), "pid.anti_windup")])
+def test_invalid_gains_are_refused_by_name(kw, key):
+    with pytest.raises(ParameterError) as ei:
+        PidGains(**kw)
+    assert ei.value.key == key and key in str(ei.value)
+
+
+def test_gain_update_is_validated_and_keeps_the_old_gains_on_error():
+    pid = Pid(PAPER)
+    with pytest.raises(ValueError):
+        pid.set_gains([PAPER])                   # one set for two joints: refused
+    assert pid.gains == (PAPER, PAPER)
+    new = PidGains(kp=100.0)
+    pid.set_gains([new, PAPER])
+    assert pid.gains[0].kp == 100.0
+    with pytest.raises(ValueError, match="dt_s"):
+        pid.step([0, 0], [0, 0], 0.0)
