@@ -22,7 +22,7 @@ from typing import List, Optional
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -30,9 +30,10 @@ from std_msgs.msg import Float64MultiArray
 from . import messages as m
 from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, declare, run, steady_clock
 
-#: Latching: a controller (re)started mid-motion receives the current reference.
-REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+#: The current reference is published again this often (wall time), so that a
+#: controller restarted in the middle of a motion picks it up.
+REPUBLISH_S = 0.5
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 SPECS = (
@@ -77,6 +78,7 @@ class GraspSequencer(Node):
         self._use_sim_time = self.get_parameter('use_sim_time').value
         self._clock_seen = not self._use_sim_time
         self._waited = 0.0
+        self._since_publish = 0.0
 
         self._pub = self.create_publisher(Float64MultiArray, '/pid_controller/reference',
                                           REFERENCE_QOS)
@@ -130,6 +132,10 @@ class GraspSequencer(Node):
                         f'{self.wait_s} s: giving up')
                     self.exit_code, self.done = 1, True
             return
+        self._since_publish += self._tick_s
+        if self._since_publish >= REPUBLISH_S and 0 <= self.k < len(self.ends):
+            self._since_publish = 0.0
+            self._pub.publish(m.make_float64_multiarray(self.targets[self.k]))
         t = self._now() - self.t0
         while self.k < len(self.ends) and t >= self.ends[self.k]:
             if self.k + 1 < len(self.ends):
@@ -142,6 +148,7 @@ class GraspSequencer(Node):
         self.k = k
         ref = self.targets[k]
         self._pub.publish(m.make_float64_multiarray(ref))
+        self._since_publish = 0.0
         d = np.degrees(ref)
         print(f'motion {k + 1}/{len(self.ends)} start t={self.t0 + self.starts[k]:.6f} s '
               f'reference_deg {d[0]:.6f} {d[1]:.6f}', flush=True)

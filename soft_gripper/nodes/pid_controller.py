@@ -33,7 +33,7 @@ from typing import Optional
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -46,8 +46,6 @@ JOINT_LIMIT_RAD = math.radians(30.0)
 
 JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _joint_specs(joint: str):
@@ -128,12 +126,8 @@ class PidControllerNode(Node):
             Float64MultiArray, '/pid_controller/controller_state', 10)
         self.create_subscription(JointState, '/joint_states', self._on_joint_state,
                                  JOINT_STATES_QOS)
-        # volatile for `ros2 topic pub` and the like, transient-local to receive the
-        # latest reference of a latching publisher (the sequencer) after a restart
         self.create_subscription(Float64MultiArray, '/pid_controller/reference',
                                  self._on_reference, COMMAND_QOS)
-        self.create_subscription(Float64MultiArray, '/pid_controller/reference',
-                                 self._on_reference, LATCHED_QOS)
         self.create_timer(0.05, self._on_watchdog, clock=steady_clock())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         g = self.pid.gains[0]
