@@ -207,3 +207,29 @@ def test_keeps_up_with_the_simulator_rate(ros_processes, ros_node, tmp_path):
     counts = {t['name']: t['count'] for t in bags.bag_info(out)['topics']}
     assert counts['/joint_states'] == n
     assert counts['/object_pose/simulated'] == n
+
+
+def test_records_latched_reference_published_before_start(ros_processes, ros_node, tmp_path):
+    """grasp_sequencer latches /pid_controller/reference (transient local)."""
+    from rclpy.qos import DurabilityPolicy
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray, latched)
+    first = messages.make_float64_multiarray([0.1, 0.1])
+    ref.publish(first)                      # before the recorder exists
+    out = tmp_path / 'bag'
+    proc = _start(ros_processes, out)
+    ros_processes.wait_for_log(proc, r'/pid_controller/reference \[std_msgs/msg/Float64Multi'
+                                     r'Array\] \(reliable, transient local\)')
+    ros_node.spin_for(1.0)
+    second = messages.make_float64_multiarray([0.3, -0.2])
+    ref.publish(second)
+    ros_node.spin_for(1.0)
+    ros_processes.kill(proc, signal.SIGINT)
+    assert ros_processes.wait_for_exit(proc, 15.0) == 0
+    got = [list(msg.data) for _, _, msg in bags.read_messages(out, ['/pid_controller/reference'])]
+    assert got == [[0.1, 0.1], [0.3, -0.2]]          # the latched one once, then the new one
+    meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    tm = [t['topic_metadata'] for t in meta['topics_with_message_count']
+          if t['topic_metadata']['name'] == '/pid_controller/reference'][0]
+    assert tm['offered_qos_profiles'][0]['durability'] == 'transient_local'

@@ -49,7 +49,11 @@ Behaviour
   deserialization, no re-encoding.
 * The subscription QoS matches the publishers: best effort if any
   publisher of the topic (or the contract, for ``/clock``) is best effort,
-  else reliable; transient local only if every publisher is. The
+  else reliable; transient local only if every publisher is (so that the
+  latched reference of ``grasp_sequencer`` is recorded even when it was
+  published before the recorder started; a contract topic, subscribed at
+  once as volatile, is re-subscribed when its publishers are discovered,
+  skipping the latched sample if it was recorded already). The
   publishers' offered QoS profiles are stored in the bag, as rosbag2 does.
 * Each message's bag timestamp is its receive time on the node's clock:
   wall time by default, simulated time (``/clock``) with
@@ -170,7 +174,9 @@ class BagRecorder(Node):
             topic, msgtype = _parse_topic(str(entry))
             self.wanted[topic] = msgtype
         self._subs: Dict[str, object] = {}
-        self._sub_best_effort: Dict[str, bool] = {}
+        self._sub_qos: Dict[str, Tuple[bool, bool]] = {}      # (best effort, transient local)
+        self._last_payload: Dict[str, bytes] = {}
+        self._skip_once: Dict[str, Optional[bytes]] = {}
         self._types: Dict[str, str] = {}
         self._t_start = time.monotonic()
         self._reported_missing = False
@@ -229,11 +235,15 @@ class BagRecorder(Node):
                             for i in mine)
             if topic not in self._subs:
                 self._subscribe(topic, chosen, best_effort, transient)
-            elif best_effort and not self._sub_best_effort[topic]:
-                self.get_logger().info(f'{topic}: a publisher is best effort; '
-                                       f're-subscribing best effort')
+            elif self._sub_qos[topic] != (best_effort, transient):
+                self.get_logger().info(
+                    f'{topic}: publishers are {"best effort" if best_effort else "reliable"}, '
+                    f'{"transient local" if transient else "volatile"}; re-subscribing so')
                 self.destroy_subscription(self._subs.pop(topic))
-                self._subscribe(topic, chosen, True, transient)
+                if transient:
+                    # the latched sample may be one already recorded: skip that duplicate
+                    self._skip_once[topic] = self._last_payload.get(topic)
+                self._subscribe(topic, chosen, best_effort, transient)
             if not self.writer.has_topic(topic):
                 self._add_to_bag(topic, [rosbags_qos(i.qos_profile) for i in mine])
         now = time.monotonic()
@@ -262,9 +272,10 @@ class BagRecorder(Node):
             else DurabilityPolicy.VOLATILE)
         self._subs[topic] = self.create_subscription(
             cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
-        self._sub_best_effort[topic] = best_effort
+        self._sub_qos[topic] = (best_effort, transient)
         self.get_logger().info(f'subscribed to {topic} [{msgtype}] '
-                               f'({"best effort" if best_effort else "reliable"})')
+                               f'({"best effort" if best_effort else "reliable"}'
+                               f'{", transient local" if transient else ""})')
 
     def _add_to_bag(self, topic: str, offered: list) -> None:
         msgtype = self._types[topic]
@@ -279,6 +290,11 @@ class BagRecorder(Node):
     # -- messages ----------------------------------------------------------------
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        if topic in self._skip_once:
+            dup = self._skip_once.pop(topic)
+            if dup is not None and data == dup:
+                return
+        self._last_payload[topic] = data
         if not self.writer.has_topic(topic):
             infos = [i for i in self._publisher_info(topic) if i.topic_type == self._types[topic]]
             self._add_to_bag(topic, [rosbags_qos(i.qos_profile) for i in infos]
