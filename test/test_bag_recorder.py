@@ -13,6 +13,7 @@ import signal
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -233,3 +234,49 @@ def test_records_latched_reference_published_before_start(ros_processes, ros_nod
     tm = [t['topic_metadata'] for t in meta['topics_with_message_count']
           if t['topic_metadata']['name'] == '/pid_controller/reference'][0]
     assert tm['offered_qos_profiles'][0]['durability'] == 'transient_local'
+
+
+def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tmp_path):
+    """The demo's node graph (lockstep sim, PID, predictor, sequencer) on simulated time,
+    a two-motion sequence: the bag has every contract topic with the offline bag's types,
+    all the joint states published, bag time = simulated time, and both readers read it."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    seq_file = tmp_path / 'short.yaml'
+    seq_file.write_text('name: short\nhold_s: 0.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
+    simtime = ('--ros-args', '-p', 'use_sim_time:=true')
+    out = tmp_path / 'bag'
+    rec = _start(ros_processes, out, '-p', 'use_sim_time:=true')
+    mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000))
+    sim = ros_processes.start('gripper_sim', *simtime, '-p', 'pacing:=lockstep')
+    pid = ros_processes.start('pid_controller', *simtime)
+    pred = ros_processes.start('pose_predictor', *simtime)
+    for p in (sim, pid, pred):
+        ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ')
+    seq = ros_processes.start('grasp_sequencer', *simtime, '-p', f'sequence:={seq_file}')
+    ros_node.wait_for(lambda: not seq.running(), timeout=120,
+                      what='the sequencer to play its two motions and exit')
+    for p in (pid, pred, sim):          # stop the publishers first, then the recorder
+        ros_processes.stop(p)
+    ros_node.spin_for(0.5)
+    ros_processes.kill(rec, signal.SIGINT)
+    assert ros_processes.wait_for_exit(rec, 15.0) == 0, rec.describe()
+
+    info = bags.bag_info(out)
+    types = {t['name']: t['type'] for t in info['topics']}
+    counts = {t['name']: t['count'] for t in info['topics']}
+    assert types == bags.CONTRACT_TOPICS                 # the offline bag's topics and types
+    for topic in bags.CONTRACT_TOPICS:
+        assert counts[topic] > 0, (topic, counts)
+    assert counts['/joint_states'] == len(mine) > 900    # all of them (>= 1 s at 1 kHz)
+
+    data = bags.extract(out)
+    js = data.topics['/joint_states']
+    assert np.all(np.diff(js.t_bag) >= 0)
+    # bag timestamps are receive times on simulated time: at or just after the stamps
+    lag = js.t_bag - js.t
+    assert np.all(lag >= -1e-3) and np.median(lag) < 0.05, (lag.min(), np.median(lag))
+    with open(out / f'{out.name}.mcap', 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        n = sum(1 for _ in reader.iter_decoded_messages(topics=['/joint_states']))
+    assert n == counts['/joint_states']

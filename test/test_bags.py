@@ -304,3 +304,14 @@ def test_fingertip_model_figure_data(tmp_path):
         edge = np.abs(np.radians(th)) + math.acos(1 - d * 1e-3 / p.a)
         assert edge.max() < math.pi / 2
     assert (tmp_path / 'fig7_fingertip_force.png').read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_soft_gripper_cli_registers_the_bag_commands(run, capsys):
+    cli = pytest.importorskip('soft_gripper.cli')
+    _, _, path, counts = run
+    assert cli.main(['bag-info', str(path), '--json']) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert {t['name']: t['count'] for t in info['topics']} == counts
+    with pytest.raises(SystemExit):
+        cli.main(['plot', '--help'])
+    assert '--model' in capsys.readouterr().out
