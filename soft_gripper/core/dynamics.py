@@ -344,6 +344,35 @@ class PinchSystem:
         """ẏ (ny,) — the function the integrators call."""
         return self.evaluate(t, y, inputs).ydot
 
+    def jacobian(self, t: float, y, inputs: Inputs, compiled: Optional[bool] = None) -> np.ndarray:
+        """∂ẏ/∂y (ny, ny), analytic, for every effect combination.
+
+        The Jacobian is the exact derivative of this right-hand side (PID
+        saturation and the ``max(d, 0)`` of first contact differentiated
+        piecewise).  It is straight-line code generated with sympy from
+        MODEL.md by ``tools/gen_dynamics.py`` rather than derived by hand:
+        through Phi, its derivative, the fingertip Hessians and (without d_t)
+        a 2×2 Schur complement, the hand-derived chain rule would be several
+        hundred terms per effect combination, each a chance for an error
+        that a finite-difference test sees only as a tolerance miss.  The
+        generated model differentiates the constraints itself, so
+        ``test/core/test_jacobian.py`` checking its right-hand side against
+        :meth:`rhs` also cross-checks :mod:`kinematics`.
+
+        Parameters
+        ----------
+        compiled : bool, optional
+            Use the numba-compiled kernels (:mod:`soft_gripper.core.fast`);
+            default: when numba is installed.  False runs the same code in
+            plain Python (~1 ms).
+        """
+        from . import fast
+        if compiled is None:
+            compiled = fast.HAVE_NUMBA
+        if compiled:
+            return fast.fast_for(self).jacobian(t, y, inputs)
+        return fast.python_jacobian(self, t, y, inputs)
+
     def energy(self, t: float, y, inputs: Inputs) -> tuple[float, float]:
         """(T, U) at (t, y), J."""
         q, qd, _ = self.full(t, y, inputs)

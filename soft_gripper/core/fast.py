@@ -1,0 +1,238 @@
+"""Analytic Jacobian and the compiled fast path of the pinch dynamics.
+
+Two implementations of the same mathematics:
+
+* the *reference* right-hand side is :meth:`PinchSystem.rhs` (hand-written
+  numpy/scalar code); its analytic Jacobian :func:`python_jacobian` runs the
+  straight-line code of :mod:`soft_gripper.core._generated` (derived with
+  sympy from MODEL.md by ``tools/gen_dynamics.py``, see its docstring for why
+  generated rather than hand-differentiated) in plain Python;
+* the *fast path* :class:`FastPinch` runs the same generated code compiled
+  by numba (``cache=True``: compiled once per machine, then loaded from
+  ``__pycache__``), plus the stepping loops of
+  :mod:`soft_gripper.core._fast_kernels`: fixed-step ROS2 with the exact
+  Jacobian for control periods and adaptive Rodas4 for whole motions.
+
+numba is optional: :data:`HAVE_NUMBA` says whether it is importable, and
+everything here falls back to (or is only defined for) the reference path
+without it.  Tests check that both paths agree to rounding.
+
+Vectors passed to the generated code (layouts are fixed by the generator):
+``P`` (:func:`param_vector`), ``U`` (:func:`input_vector`) and ``G``
+(:func:`pid_vector`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import _generated as _g
+
+try:  # optional compiled path
+    import numba  # noqa: F401
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - depends on the environment
+    HAVE_NUMBA = False
+
+_kernels = None
+
+
+def kernels():
+    """The compiled kernel module (imported, and so compiled or loaded, lazily)."""
+    global _kernels
+    if _kernels is None:
+        if not HAVE_NUMBA:
+            raise RuntimeError("the compiled fast path needs numba (pip install numba)")
+        from . import _fast_kernels
+        _kernels = _fast_kernels
+    return _kernels
+
+
+def variant(effects) -> str:
+    """Name of the generated variant for these effects."""
+    return f"{'dt' if effects.has_dt else 'nodt'}_{'dyn' if effects.finger_dynamics else 'pre'}"
+
+
+def param_vector(system) -> np.ndarray:
+    """``P`` of the generated code for a :class:`PinchSystem` (effects folded in)."""
+    p, eff = system.params, system.effects
+    al = p.alpha
+    pos = eff.rolling_stabilisation == "position"
+    vals = dict(a=p.a, E=p.E, cn=p.c_n if eff.viscosity else 0.0,
+                ct=p.c_t if (eff.viscosity and eff.has_dt) else 0.0,
+                L=p.L, dfi=p.d_fi, W=p.W_fi, Wobj=p.W_obj, m=p.m, Iobj=p.I_obj, If=p.I_f,
+                kH1=2.0 * al, kH0=al * al, kR1=2.0 * al if pos else p.beta,
+                kR0=al * al if pos else 0.0, grav=p.g if eff.gravity else 0.0,
+                sigma=eff.sigma if eff.has_dt else 0.0,
+                rad=1.0 if eff.fingertip_model == "radial" else 0.0,
+                kap1=system.kappa[0], kap2=system.kappa[1])
+    return np.array([vals[n] for n in _g.P_NAMES], float)
+
+
+def input_vector(system, t: float, inputs) -> np.ndarray:
+    """``U`` of the generated code: torques, external force, prescribed joints."""
+    U = np.zeros(len(_g.U_NAMES))
+    eff = system.effects
+    if eff.finger_dynamics and eff.controller != "pid":
+        U[0], U[1] = float(inputs.torque[0]), float(inputs.torque[1])
+    if eff.external_force:
+        U[2], U[3] = float(inputs.force[0]), float(inputs.force[1])
+        U[4], U[5] = float(inputs.force_point[0]), float(inputs.force_point[1])
+    if not eff.finger_dynamics:
+        if inputs.joint_motion is None:
+            raise ValueError("prescribed fingers (finger_dynamics: false) need "
+                             "inputs.joint_motion")
+        U[6:12] = inputs.joint_motion(t)
+    return U
+
+
+def pid_vector(system, inputs) -> np.ndarray:
+    """``G``: [enabled, kp, kd, ki, u_max, i_max, anti_windup, θ_d1, θ_d2]."""
+    if system.effects.controller != "pid":
+        return np.zeros(9)
+    g = system.gains
+    return np.array([1.0, g.kp, g.kd, g.ki, g.u_max, g.i_max, float(g.anti_windup),
+                     float(inputs.theta_d[0]), float(inputs.theta_d[1])])
+
+
+def _full(system, y):
+    nq = system.nq
+    q9, qd9 = np.zeros(9), np.zeros(9)
+    idx = list(system.coords)
+    q9[idx] = y[:nq]
+    qd9[idx] = y[nq:2 * nq]
+    return q9, qd9
+
+
+def _pid_derivs(system, y, G, U):
+    """Python mirror of ``_fast_common.pid_torques``: torques into U, (zd, D)."""
+    nq = system.nq
+    zd, D = np.zeros(2), np.zeros((2, 4))
+    if G[0] == 0.0:
+        return zd, D
+    kp, kd, ki, umax, imax, aw = G[1:7]
+    for i in range(2):
+        e = y[3 + i] - G[7 + i]
+        w, z = y[nq + 3 + i], y[2 * nq + i]
+        uu = -kp * e - kd * w - ki * z
+        U[i] = min(max(uu, -umax), umax)
+        r = e
+        if (z >= imax and e > 0) or (z <= -imax and e < 0):
+            r = 0.0
+        elif aw and ((uu > umax and e < 0) or (uu < -umax and e > 0)):
+            r = 0.0
+        zd[i] = r
+        sat = uu > umax or uu < -umax
+        D[i, :3] = (0.0, 0.0, 0.0) if sat else (-kp, -kd, -ki)
+        D[i, 3] = 0.0 if (r == 0.0 and e != 0.0) else 1.0
+    return zd, D
+
+
+def python_rhs(system, t, y, inputs) -> np.ndarray:
+    """ẏ from the generated code in plain Python (for the agreement tests)."""
+    y = np.asarray(y, float)
+    v = variant(system.effects)
+    nq = system.nq
+    P, U, G = param_vector(system), input_vector(system, t, inputs), pid_vector(system, inputs)
+    zd, _ = _pid_derivs(system, y, G, U)
+    q9, qd9 = _full(system, y)
+    out = np.empty(system.ny)
+    out[:nq] = y[nq:2 * nq]
+    qdd = np.zeros(nq)
+    getattr(_g, f"qdd_{v}")(q9, qd9, P, U, qdd)
+    out[nq:2 * nq] = qdd
+    out[2 * nq:] = zd[:system.nz]
+    return out
+
+
+def python_jacobian(system, t, y, inputs) -> np.ndarray:
+    """∂ẏ/∂y (ny, ny), analytic, from the generated code in plain Python."""
+    y = np.asarray(y, float)
+    v = variant(system.effects)
+    nq, ny = system.nq, system.ny
+    P, U, G = param_vector(system), input_vector(system, t, inputs), pid_vector(system, inputs)
+    _, D = _pid_derivs(system, y, G, U)
+    q9, qd9 = _full(system, y)
+    B = np.zeros((nq, 2 * nq + 2))
+    getattr(_g, f"jac_{v}")(q9, qd9, P, U, B)
+    J = np.zeros((ny, ny))
+    J[:nq, nq:2 * nq] = np.eye(nq)
+    J[nq:2 * nq, :2 * nq] = B[:, :2 * nq]
+    if system.nz:
+        for i in range(2):
+            c = B[:, 2 * nq + i]
+            J[nq:2 * nq, 3 + i] += c * D[i, 0]
+            J[nq:2 * nq, nq + 3 + i] += c * D[i, 1]
+            J[nq:2 * nq, 2 * nq + i] += c * D[i, 2]
+            J[2 * nq + i, 3 + i] = D[i, 3]
+    return J
+
+
+class FastPinch:
+    """Compiled right-hand side, Jacobian and steppers for one :class:`PinchSystem`.
+
+    The parameters are frozen at construction; the inputs are read at each
+    call (``U``/``G`` vectors are rebuilt, ~2 µs).
+    """
+
+    def __init__(self, system):
+        k = kernels()
+        self.system = system
+        self.variant = variant(system.effects)
+        self.P = param_vector(system)
+        self._rhs = getattr(k, f"rhs_{self.variant}")
+        self._jac = getattr(k, f"jac_{self.variant}")
+        self._ros2 = getattr(k, f"ros2_{self.variant}", None)
+        self._rodas4 = getattr(k, f"rodas4_{self.variant}", None)
+
+    def vectors(self, t, inputs):
+        return input_vector(self.system, t, inputs), pid_vector(self.system, inputs)
+
+    def rhs(self, t, y, inputs) -> np.ndarray:
+        U, G = self.vectors(t, inputs)
+        out = np.empty(self.system.ny)
+        self._rhs(np.asarray(y, float), self.P, U, G, out)
+        return out
+
+    def jacobian(self, t, y, inputs) -> np.ndarray:
+        U, G = self.vectors(t, inputs)
+        n = self.system.ny
+        J = np.empty((n, n))
+        self._jac(np.asarray(y, float), self.P, U, G, J)
+        return J
+
+    def ros2(self, y, U, G, h: float, nsteps: int):
+        """``nsteps`` fixed ROS2 steps of ``h`` with inputs held: (y, nfev).
+
+        Time-independent inputs only (dynamic fingers): the prescribed-joint
+        variants need t and are not offered here.
+        """
+        if not self.system.effects.finger_dynamics:
+            raise ValueError("the compiled ROS2 loop needs finger_dynamics: true")
+        return self._ros2(np.asarray(y, float), self.P, U, G, float(h), int(nsteps))
+
+    def rodas4(self, t0, t1, y, U, G, rtol, atol, h0=1e-4, t_out=None, max_steps=10 ** 6):
+        """Adaptive Rodas4 over [t0, t1] with inputs held (dynamic fingers)."""
+        if not self.system.effects.finger_dynamics:
+            raise ValueError("the compiled Rodas4 loop needs finger_dynamics: true")
+        t_out = np.zeros(0) if t_out is None else np.asarray(t_out, float)
+        return self._rodas4(float(t0), float(t1), np.asarray(y, float), self.P, U, G,
+                            float(rtol), float(atol), float(h0), t_out, int(max_steps))
+
+
+_FAST_CACHE: dict = {}
+
+
+def fast_for(system):
+    """A cached :class:`FastPinch` for ``system`` (or None without numba)."""
+    if not HAVE_NUMBA:
+        return None
+    key = id(system)
+    fp = _FAST_CACHE.get(key)
+    if fp is None or fp.system is not system:
+        fp = FastPinch(system)
+        _FAST_CACHE[key] = fp
+    return fp
+
+
+__all__ = ["HAVE_NUMBA", "FastPinch", "fast_for", "python_jacobian", "python_rhs",
+           "param_vector", "input_vector", "pid_vector", "variant", "kernels"]
