@@ -1,0 +1,213 @@
+"""gripper_sim and dc_motor_driver: bad torques, stale torques, kill/restart, reset, the swap,
+in-process composition."""
+
+from __future__ import annotations
+
+import math
+import re
+import signal
+import sys
+
+import numpy as np
+import pytest
+
+from node_helpers import (JOINTS, deep_qos, deg, planar, reference_msg, set_parameters,
+                          stamp_s)
+
+pytestmark = pytest.mark.ros
+
+LOCKSTEP = ('-p', 'pacing:=lockstep', '-p', 'use_sim_time:=true')
+SIMTIME = ('--ros-args', '-p', 'use_sim_time:=true')
+
+
+def _clock_time(clock_msgs):
+    if not clock_msgs:
+        return -1.0
+    c = clock_msgs[-1].clock
+    return c.sec + c.nanosec * 1e-9
+
+
+def _torque(data):
+    from std_msgs.msg import Float64MultiArray
+    return Float64MultiArray(data=[float(v) for v in data])
+
+
+def test_sim_drops_bad_torques_and_refuses_bad_parameters(ros_processes, ros_node):
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
+                              '-p', 'torque_timeout_s:=60.0')
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
+    ros_node.wait_for_subscribers(pub, 1)
+    ros_node.wait_for(lambda: js and list(js[-1].effort) == [0.0, 0.0] or
+                      pub.publish(_torque([0.5, 0.5])), what='zero effort before any command')
+    ros_node.wait_for(lambda: js and list(js[-1].effort) == [0.5, 0.5], what='effort 0.5')
+    for bad, logged in [([math.nan, 0.5], 'non-finite value nan at index 0'),
+                        ([0.5, -math.inf], 'non-finite value -inf at index 1'),
+                        ([0.5], 'expected 2 values, got 1'),
+                        ([1.0e6, 0.0], "1000000.0 N·m for right_finger_joint is outside")]:
+        pub.publish(_torque(bad))
+        ros_processes.wait_for_log(sim, re.escape(logged), timeout=10)
+        n = len(js)
+        ros_node.wait_for(lambda: len(js) > n + 2, what='more joint states')
+        assert list(js[-1].effort) == [0.5, 0.5], (bad, js[-1].effort)
+    assert 'keeping the last valid torques ([0.5 0.5] N·m)' in sim.output()
+    # run-time parameters: validated, refused with a reason
+    for update, reason in [({'lockstep_on_timeout': 'sometimes'}, "must be one of"),
+                           ({'max_abs_torque': -1.0}, 'out of range'),
+                           ({'pacing': 'lockstep'}, 'read-only')]:
+        (res,) = set_parameters(ros_node, 'gripper_sim', **update)
+        assert not res.successful and reason in res.reason, (update, res.reason)
+    (res,) = set_parameters(ros_node, 'gripper_sim', max_abs_torque=0.1)
+    assert res.successful, res.reason
+    # (the same kind of fault is logged at most once a second: keep sending)
+    ros_node.node.create_timer(0.2, lambda: pub.publish(_torque([0.2, 0.2])))
+    ros_node.wait_for(lambda: '0.2 N·m for right_finger_joint is outside [-0.1, 0.1]'
+                      in sim.output(), what='the new limit to apply')
+    assert sim.running()
+
+
+def test_sim_holds_zero_torque_when_torques_go_stale(ros_processes, ros_node):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
+                              '-p', 'torque_timeout_s:=0.3', '-p', 'diagnostics_period_s:=0.2')
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray)
+    pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
+    ros_node.wait_for_subscribers(pub, 1)
+    timer = ros_node.node.create_timer(0.05, lambda: pub.publish(_torque([0.4, 0.4])))
+    ros_node.wait_for(lambda: js and list(js[-1].effort) == [0.4, 0.4], what='effort 0.4')
+    ros_node.spin_for(0.5)
+    assert list(js[-1].effort) == [0.4, 0.4]
+    timer.cancel()
+    ros_processes.wait_for_log(sim, r'no valid torque command for 0\.\d+ s '
+                                    r'\(torque_timeout_s = 0\.3 s\): holding zero torque')
+    ros_node.wait_for(lambda: list(js[-1].effort) == [0.0, 0.0], what='zero effort')
+    ros_node.wait_for(lambda: any('holding zero torque' in d.status[0].message for d in diags),
+                      what='/diagnostics to say so')
+
+
+def test_killing_a_node_never_hangs_the_other_and_restart_resumes(ros_processes, ros_node):
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+    sim = ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP,
+                              '-p', 'lockstep_timeout_s:=0.3')
+    pid = ros_processes.start('pid_controller', *SIMTIME, '-p', 'joint_state_timeout_s:=0.3')
+    clock = ros_node.subscribe('/clock', Clock, deep_qos(best_effort=True))
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    ros_node.wait_for(lambda: _clock_time(clock) > 0.05, what='simulated time to run')
+
+    # the controller dies: the simulator reports the unanswered state, keeps serving
+    ros_processes.kill(pid, signal.SIGKILL)
+    ros_processes.wait_for_exit(pid, 10)
+    ros_processes.wait_for_log(sim, r'lockstep: no torque command answered the state at '
+                                    r't = \d+\.\d+ s within lockstep_timeout_s = 0\.3 s')
+    frozen = _clock_time(clock)
+    ros_node.spin_for(0.5)
+    assert _clock_time(clock) == frozen, 'time advanced with no controller'
+    assert sim.running()
+    # ... and a restarted controller resumes the loop
+    pid2 = ros_processes.start('pid_controller', *SIMTIME, '-p', 'joint_state_timeout_s:=0.3')
+    ros_node.wait_for(lambda: _clock_time(clock) > frozen + 0.05, timeout=30,
+                      what='the loop to resume with the restarted controller')
+
+    # the simulator dies: the controller stops commanding and says so, keeps running
+    ros_processes.kill(sim, signal.SIGKILL)
+    ros_processes.wait_for_exit(sim, 10)
+    ros_processes.wait_for_log(pid2, r'stopped commanding')
+    assert pid2.running()
+    clock.clear()
+    ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP)
+    ros_node.wait_for(lambda: _clock_time(clock) > 0.05, timeout=30,
+                      what='the loop to resume with the restarted simulator')
+    ros_processes.wait_for_log(pid2, r'joint-state time went back .*resetting the integral')
+
+
+def test_reset_service_markers_wrenches_and_truth(ros_processes, ros_node):
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import Trigger
+    from visualization_msgs.msg import MarkerArray
+    ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP)
+    ros_processes.start('pid_controller', *SIMTIME)
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    markers = ros_node.subscribe('/gripper_sim/markers', MarkerArray)
+    wrench = ros_node.subscribe('/fingertip/right/wrench', WrenchStamped)
+    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.3, timeout=40, what='0.3 s simulated')
+    assert np.degrees(js[-1].position) == pytest.approx([6.0, 6.0], abs=1.0)
+    ros_node.wait_for(lambda: markers and wrench, what='markers and wrenches')
+    assert [m.id for m in markers[-1].markers] == [0, 1, 2, 3, 4]
+    assert wrench[-1].header.frame_id == 'gripper_base'
+    assert wrench[-1].wrench.force.x < -1.0      # the right fingertip pushes the object left
+    x, y, th = planar(truth[-1])
+    assert abs(x) < 1e-6 and 0.06 < y < 0.08
+
+    res = ros_node.call_service(Trigger, '/gripper_sim/reset')
+    assert res.success and 'initial state' in res.message
+    ros_node.wait_for(lambda: stamp_s(js[-1]) < 0.05, what='a state from t = 0 again')
+    after = [s for s in js if stamp_s(s) == 0.0]
+    assert after and np.allclose(after[-1].position, 0.0, atol=1e-12)
+    ros_node.wait_for(lambda: stamp_s(js[-1]) > 0.1, timeout=30, what='the loop after reset')
+
+
+def test_swap_dc_motor_driver_for_the_simulator(ros_processes, ros_node):
+    """The PID and predictor run unchanged against a plant of a different kind."""
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from soft_gripper.core.equilibrium import EquilibriumSolver
+    from soft_gripper.io.scene_files import load_scene
+    drv = ros_processes.start('dc_motor_driver', '--ros-args', *LOCKSTEP)
+    ros_processes.start('pid_controller', *SIMTIME)
+    ros_processes.start('pose_predictor', *SIMTIME)
+    ros_processes.wait_for_log(drv, r'dc_motor_driver: J = ')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    pred = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 4))))
+    ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 1.0, timeout=60, what='1 s simulated')
+    assert not ros_node.node.count_publishers('/object_pose/simulated')
+    # no load on the motors: the PID reaches the reference (no proportional offset)
+    assert np.degrees(js[-1].position) == pytest.approx([6.0, 4.0], abs=0.05)
+    ros_node.wait_for(lambda: pred and stamp_s(pred[-1]) > 0.9, what='a recent prediction')
+    stamps = {round(stamp_s(s), 6): s for s in js}
+    p = pred[-1]
+    q = stamps[round(stamp_s(p), 6)].position
+    scene = load_scene()
+    r = EquilibriumSolver(params=scene.gripper, effects=scene.effects,
+                          kappa=scene.kappa()).solve(*q)
+    np.testing.assert_allclose(planar(p), r.pose, atol=1e-9)
+
+
+def test_in_process_composition(ros_processes, ros_node):
+    """Simulator, PID and predictor as three nodes in one process and one executor."""
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    proc = ros_processes.start_command(
+        [sys.executable, '-m', 'soft_gripper.nodes.composed', '--ros-args', *LOCKSTEP],
+        name='composed')
+    ros_processes.wait_for_log(proc, r'pose_predictor: scene')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    pred = ros_node.subscribe('/object_pose/predicted', PoseStamped)
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.4, timeout=60, what='0.4 s simulated')
+    assert np.degrees(js[-1].position) == pytest.approx([5.46, 5.46], abs=0.1)
+    ros_node.wait_for(lambda: pred, what='a predicted pose')
+    assert set(ros_node.node.get_node_names()) >= {'gripper_sim', 'pid_controller',
+                                                   'pose_predictor'}
