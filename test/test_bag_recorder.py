@@ -268,10 +268,14 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     assert types == bags.CONTRACT_TOPICS                 # the offline bag's topics and types
     for topic in bags.CONTRACT_TOPICS:
         assert counts[topic] > 0, (topic, counts)
-    assert counts['/joint_states'] == len(mine) > 900    # all of them (>= 1 s at 1 kHz)
-
     data = bags.extract(out)
     js = data.topics['/joint_states']
+    # every joint state once time runs (before that, the lockstep sim repeats its initial
+    # state at t = 0 while DDS is still matching the subscribers, at its own pace for each)
+    seen = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in mine]
+    running = [t for t in seen if t > 0]
+    assert len(running) > 900                               # >= 1 s at 1 kHz
+    np.testing.assert_array_equal(js.t[js.t > 0], running)
     assert np.all(np.diff(js.t_bag) >= 0)
     # bag timestamps are receive times on simulated time: at or just after the stamps
     lag = js.t_bag - js.t
