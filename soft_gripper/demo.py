@@ -1,0 +1,376 @@
+"""``soft-gripper demo``: Table II in simulated time, with every node a process of its own.
+
+Starts ``gripper_sim`` (lockstep), ``pid_controller``, ``pose_predictor`` and
+``grasp_sequencer`` as separate processes on an isolated ROS domain (a free
+``ROS_DOMAIN_ID`` leased with a file lock, discovery restricted to this
+machine), all on simulated time, watches ``/joint_states``,
+``/object_pose/simulated`` and ``/object_pose/predicted`` from a node of its
+own, and prints one row per motion: desired vs reached joint angles (deg),
+simulated vs predicted object pose (x, y in mm, θ in deg) and their difference.
+
+Every process is ended on exit, on Ctrl-C and on SIGTERM (SIGINT to its
+process group, then SIGTERM, then SIGKILL, each after a bounded wait), and the
+whole run is bounded by ``--timeout``.
+
+``--record DIR`` also starts ``bag_recorder --ros-args -p output:=DIR``.
+
+Exit codes: 0 the sequence was played; 1 a node failed or the timeout
+expired (the logs' tails are printed); 2 bad usage (e.g. a missing
+executable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import fcntl
+import json
+import math
+import os
+import random
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Dict, List, Optional
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+#: Same lock directory as the test harness, so a demo never shares a domain
+#: with a concurrently running test.
+_LOCK_DIR = Path(tempfile.gettempdir()) / 'soft_gripper-ros-domains'
+_MAX_DOMAIN = 101
+
+_MOTION_RE = re.compile(r'^motion (\d+)/(\d+) start t=([-0-9.e+]+) s reference_deg (\S+) (\S+)$',
+                        re.MULTILINE)
+_NODES = ('gripper_sim', 'pid_controller', 'pose_predictor', 'grasp_sequencer')
+
+
+# --------------------------------------------------------------------------- plumbing
+
+def _lease_domain():
+    """(domain_id, fd): a ROS domain in 1..101 held with an flock until fd is closed."""
+    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    banned = {0}
+    env = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if env.isdigit():
+        banned.add(int(env))
+    start = random.randrange(_MAX_DOMAIN)
+    for k in range(_MAX_DOMAIN):
+        domain = (start + k) % _MAX_DOMAIN + 1
+        if domain in banned:
+            continue
+        fd = os.open(_LOCK_DIR / f'domain-{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                continue
+            raise
+        return domain, fd
+    raise RuntimeError(f'no free ROS domain ID in 1..{_MAX_DOMAIN}')
+
+
+def find_executable(name: str) -> Optional[str]:
+    """The node's console script: next to this Python first, then on PATH."""
+    here = Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    return shutil.which(name)
+
+
+class _Proc:
+    def __init__(self, name: str, argv: List[str], env: Dict[str, str], log_dir: Path):
+        self.name = name
+        self.out = log_dir / f'{name}.log'
+        with open(self.out, 'wb') as f:
+            self.popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=f,
+                                          stderr=subprocess.STDOUT, env=env,
+                                          start_new_session=True)
+
+    def text(self) -> str:
+        try:
+            return self.out.read_text(errors='replace')
+        except OSError:
+            return ''
+
+    def tail(self, n: int = 15) -> str:
+        return '\n'.join(f'    {line}' for line in self.text().splitlines()[-n:])
+
+    def stop(self) -> None:
+        for sig, wait_s in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
+            if self.popen.poll() is not None:
+                break
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.popen.wait(wait_s)
+            except subprocess.TimeoutExpired:
+                continue
+        try:                                  # any member of the group that outlived it
+            os.killpg(self.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+def _wait_log(proc: _Proc, pattern: str, deadline: float) -> bool:
+    rx = re.compile(pattern, re.MULTILINE)
+    while time.monotonic() < deadline:
+        if rx.search(proc.text()):
+            return True
+        if proc.popen.poll() is not None:
+            return bool(rx.search(proc.text()))
+        time.sleep(0.05)
+    return False
+
+
+# --------------------------------------------------------------------------- analysis
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=0.2):
+    """Per-motion rows from the sequencer's start lines and the recorded messages."""
+    from .nodes.messages import pose_from_msg
+    starts = [(int(m.group(1)), float(m.group(3)), (float(m.group(4)), float(m.group(5))))
+              for m in _MOTION_RE.finditer(seq_stdout)]
+    js = sorted(((_stamp(x), x) for x in joint_states), key=lambda p: p[0])
+    sims = {round(_stamp(x), 6): x for x in sim_poses}
+    preds = sorted(((_stamp(x), x) for x in pred_poses), key=lambda p: p[0])
+    rows = []
+    for i, (k, t0, des) in enumerate(starts):
+        t1 = starts[i + 1][1] if i + 1 < len(starts) else None
+        if t1 is None:     # the last motion: same length as the one before (or 1 s)
+            t1 = t0 + ((t0 - starts[i - 1][1]) if i else 1.0)
+        row = {'motion': k, 'start_s': t0, 'end_s': t1, 'desired_deg': list(des),
+               'reached_deg': None, 'settle_s': None, 'simulated': None, 'predicted': None,
+               'difference': None}
+        window = [(t, x) for t, x in js if t0 <= t < t1]
+        if window:
+            t_last, last = window[-1]
+            row['reached_deg'] = [math.degrees(v) for v in last.position]
+            bad = [t for t, x in window
+                   if max(abs(math.degrees(a) - d) for a, d in zip(x.position, des)) >= 2.0]
+            row['settle_s'] = (bad[-1] - t0) if bad else 0.0
+            if bad and bad[-1] >= t_last:
+                row['settle_s'] = None
+            sim = sims.get(round(t_last, 6))
+            if sim is not None:
+                x, y, th = pose_from_msg(sim)
+                row['simulated'] = [x * 1e3, y * 1e3, math.degrees(th)]
+        cand = [(t, x) for t, x in preds if t1 - hold_fraction * (t1 - t0) <= t < t1]
+        if cand:
+            t_p, p = cand[-1]
+            x, y, th = pose_from_msg(p)
+            row['predicted'] = [x * 1e3, y * 1e3, math.degrees(th)]
+            row['predicted_stamp_s'] = t_p
+            sim = sims.get(round(t_p, 6))
+            if sim is not None:
+                sx, sy, sth = pose_from_msg(sim)
+                row['difference'] = [(x - sx) * 1e3, (y - sy) * 1e3, math.degrees(th - sth)]
+        rows.append(row)
+    return rows
+
+
+def format_table(rows, predictor_log: str = '') -> str:
+    def f3(v, w=8, p=3):
+        return ' '.join(f'{x:>{w}.{p}f}' for x in v) if v is not None else f'{"—":>{w}}' * 1
+    head = (f"{'motion':>6} | {'desired (deg)':>15} | {'reached (deg)':>17} | "
+            f"{'simulated x, y (mm), θ (deg)':>29} | {'predicted x, y (mm), θ (deg)':>29} | "
+            f"{'predicted − simulated':>29}")
+    lines = [head, '-' * len(head)]
+    why = None
+    for r in rows:
+        pred = f3(r['predicted'], 9, 4) if r['predicted'] else f'{"none (no grasp, see below)":>29}'
+        diff = f3(r['difference'], 9, 5) if r['difference'] else f'{"—":>29}'
+        lines.append(f"{r['motion']:>6} | {f3(r['desired_deg'], 7, 2)} | "
+                     f"{f3(r['reached_deg'], 8, 3) if r['reached_deg'] else '—':>17} | "
+                     f"{f3(r['simulated'], 9, 4) if r['simulated'] else '—':>29} | "
+                     f"{pred} | {diff}")
+        if not r['predicted']:
+            why = r['motion']
+    if why is not None:
+        said = [ln for ln in predictor_log.splitlines() if 'no pose published' in ln]
+        reason = said[-1].split('no pose published: ', 1)[-1] if said else '(no reason logged)'
+        lines.append('')
+        lines.append(f'motion {why}: the predictor published no pose in the motion\'s last part; '
+                     f'it said: {reason}')
+        lines.append('(MODEL.md §8: beyond the fold of the branch of minima there is no stable '
+                     'static grasp for these joint angles; the simulated object creeps.)')
+    return '\n'.join(lines)
+
+
+# --------------------------------------------------------------------------- the command
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``demo`` on an ``argparse`` subparsers object (used by ``soft-gripper``)."""
+    p = subparsers.add_parser(
+        'demo', help='play Table II with the node suite in simulated time and tabulate it',
+        description=__doc__.split('\n\n')[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+    _arguments(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--record', metavar='DIR',
+                   help='also record a bag into DIR with bag_recorder')
+    p.add_argument('--timeout', type=float, default=300.0,
+                   help='bound on the whole run, wall seconds (default 300)')
+    p.add_argument('--sequence', default='table2',
+                   help='sequence name or YAML file (default table2)')
+    p.add_argument('--hold-s', type=float, default=0.0,
+                   help='override every motion\'s hold, s (default: as in the sequence)')
+    p.add_argument('--log-dir', help='keep the processes\' logs here (default: a temp dir)')
+    p.add_argument('--json', metavar='FILE', help='also write the per-motion rows as JSON')
+
+
+def run(args) -> int:
+    """Run the demo; returns the exit code."""
+    names = list(_NODES) + (['bag_recorder'] if args.record else [])
+    exes = {n: find_executable(n) for n in names}
+    missing = [n for n, e in exes.items() if e is None]
+    if missing:
+        hint = (' (bag_recorder belongs to the bag-recording part of the package; is it '
+                'installed?)' if 'bag_recorder' in missing else '')
+        print(f'soft-gripper demo: executable(s) not found: {", ".join(missing)}{hint}; '
+              f"install the package (make venv, or pip install -e '.[ros]')", file=sys.stderr)
+        return EXIT_USAGE
+    log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='sg-demo-'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    domain, lock_fd = _lease_domain()
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
+           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '',
+           'RCUTILS_COLORIZED_OUTPUT': '0', 'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
+           'PYTHONUNBUFFERED': '1', 'ROS_LOG_DIR': str(log_dir / 'ros_log')}
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+                                           'ROS_STATIC_PEERS')})
+    procs: Dict[str, _Proc] = {}
+    deadline = time.monotonic() + args.timeout
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    observer = None
+    try:
+        print(f'soft-gripper demo: ROS domain {domain} (localhost only), logs in {log_dir}',
+              flush=True)
+        observer = _Observer(domain)
+        simtime = ['-p', 'use_sim_time:=true']
+        if args.record:
+            procs['bag_recorder'] = _Proc('bag_recorder', [
+                exes['bag_recorder'], '--ros-args', *simtime, '-p', f'output:={args.record}'],
+                env, log_dir)
+        procs['gripper_sim'] = _Proc('gripper_sim', [
+            exes['gripper_sim'], '--ros-args', '-p', 'pacing:=lockstep', *simtime], env, log_dir)
+        procs['pid_controller'] = _Proc('pid_controller', [
+            exes['pid_controller'], '--ros-args', *simtime], env, log_dir)
+        procs['pose_predictor'] = _Proc('pose_predictor', [
+            exes['pose_predictor'], '--ros-args', *simtime], env, log_dir)
+        for n in ('gripper_sim', 'pid_controller', 'pose_predictor'):
+            if not _wait_log(procs[n], rf'\]: {n}: ', min(deadline, time.monotonic() + 60)):
+                return _fail(f'{n} did not start', procs)
+        seq_args = ['--ros-args', *simtime, '-p', f'sequence:={args.sequence}']
+        if args.hold_s:
+            seq_args += ['-p', f'hold_s:={float(args.hold_s)}']
+        procs['grasp_sequencer'] = seq = _Proc('grasp_sequencer',
+                                               [exes['grasp_sequencer'], *seq_args], env, log_dir)
+        print('soft-gripper demo: nodes up; playing the sequence in simulated time ...',
+              flush=True)
+        while seq.popen.poll() is None:
+            observer.spin(0.2)
+            dead = [n for n, p in procs.items() if n != 'grasp_sequencer'
+                    and p.popen.poll() is not None]
+            if dead:
+                return _fail(f'{", ".join(dead)} exited during the run', procs)
+            if time.monotonic() > deadline:
+                return _fail(f'timed out after {args.timeout:g} s', procs)
+        observer.spin(0.5)
+        if seq.popen.returncode != 0:
+            return _fail(f'grasp_sequencer exited with {seq.popen.returncode}', procs)
+        rows = analyse(seq.text(), observer.js, observer.sim, observer.pred)
+        print()
+        print(format_table(rows, procs['pose_predictor'].text()))
+        summary = [ln for ln in seq.text().splitlines() if ln.startswith('summary ')]
+        print(f'\n{len(rows)} motions; joint states seen: {len(observer.js)}; '
+              f'sequencer summary lines: {len(summary)}')
+        if args.json:
+            Path(args.json).write_text(json.dumps({'domain': domain, 'rows': rows}, indent=2))
+        if args.record:
+            print(f'bag: {args.record}')
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print('\nsoft-gripper demo: interrupted; stopping the nodes', file=sys.stderr)
+        return 130
+    finally:
+        for p in reversed(list(procs.values())):
+            p.stop()
+        if observer is not None:
+            observer.close()
+        signal.signal(signal.SIGTERM, old_term)
+        os.close(lock_fd)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _fail(reason: str, procs: Dict[str, _Proc]) -> int:
+    print(f'soft-gripper demo: {reason}', file=sys.stderr)
+    for n, p in procs.items():
+        state = 'running' if p.popen.poll() is None else f'exited {p.popen.returncode}'
+        print(f'--- {n} ({state}), {p.out}:\n{p.tail()}', file=sys.stderr)
+    return EXIT_FAILED
+
+
+class _Observer:
+    """The demo's own node: records joint states and both poses."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from geometry_msgs.msg import PoseStamped
+        from sensor_msgs.msg import JointState
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('demo_observer', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        self.js, self.sim, self.pred = [], [], []
+        self.node.create_subscription(JointState, '/joint_states', self.js.append, qos)
+        self.node.create_subscription(PoseStamped, '/object_pose/simulated', self.sim.append, qos)
+        self.node.create_subscription(PoseStamped, '/object_pose/predicted', self.pred.append, qos)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+
+    def close(self) -> None:
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            self.context.try_shutdown()
+
+
+def main(argv=None) -> int:
+    """``python -m soft_gripper.demo``: the same as ``soft-gripper demo``."""
+    p = argparse.ArgumentParser(prog='soft-gripper demo', description=__doc__.split('\n\n')[1],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    _arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
