@@ -1,0 +1,74 @@
+"""soft-gripper demo: a short run end to end, Ctrl-C cleanup, a missing recorder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+pytestmark = pytest.mark.ros
+
+
+def _processes_with(text: str):
+    """PIDs of live processes whose environment contains ``text``."""
+    found = []
+    for d in Path('/proc').iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            if text.encode() in (d / 'environ').read_bytes():
+                stat = (d / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+                if stat != 'Z':
+                    found.append(int(d.name))
+        except OSError:
+            continue
+    return found
+
+
+def test_demo_short_sequence_prints_the_table_and_cleans_up(ros_processes, tmp_path):
+    logs, out = tmp_path / 'logs', tmp_path / 'rows.json'
+    demo = ros_processes.start_command(
+        [sys.executable, '-m', 'soft_gripper.demo', '--hold-s', '0.25', '--timeout', '120',
+         '--log-dir', str(logs), '--json', str(out)], name='demo')
+    assert ros_processes.wait_for_exit(demo, 150) == 0, demo.describe()
+    text = demo.stdout()
+    assert 'predicted − simulated' in text and 'desired (deg)' in text
+    rows = json.loads(out.read_text())['rows']
+    assert [r['motion'] for r in rows] == list(range(1, 9))
+    assert all(r['reached_deg'] and r['simulated'] for r in rows)
+    assert rows[0]['predicted'] and abs(rows[0]['difference'][1]) < 1e-2
+    assert _processes_with(str(logs)) == [], 'node processes outlived the demo'
+
+
+def test_demo_ctrl_c_stops_every_node(ros_processes, tmp_path):
+    logs = tmp_path / 'logs'
+    demo = ros_processes.start_command(
+        [sys.executable, '-m', 'soft_gripper.demo', '--timeout', '120', '--log-dir', str(logs)],
+        name='demo')
+    ros_processes.wait_for_log(demo, r'playing the sequence', timeout=60)
+    assert len(_processes_with(str(logs))) >= 4
+    os.kill(demo.pid, signal.SIGINT)
+    assert ros_processes.wait_for_exit(demo, 40) == 130, demo.describe()
+    deadline = time.monotonic() + 5
+    while _processes_with(str(logs)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _processes_with(str(logs)) == [], 'node processes outlived Ctrl-C'
+
+
+def test_demo_record_without_recorder_is_a_clear_error(monkeypatch, capsys):
+    from soft_gripper import demo
+    monkeypatch.setattr(demo, 'find_executable',
+                        lambda n: None if n == 'bag_recorder' else f'/bin/{n}')
+    p = argparse.ArgumentParser()
+    demo.add_parser(p.add_subparsers())
+    args = p.parse_args(['demo', '--record', '/tmp/nowhere'])
+    assert args.func(args) == demo.EXIT_USAGE
+    assert 'bag_recorder' in capsys.readouterr().err
