@@ -40,16 +40,23 @@ def _fmt_motion_table(result) -> str:
     return "\n".join(lines)
 
 
-def cmd_simulate(args) -> int:
+def _load_scene(name):
+    """The scene, or None after printing why it was refused."""
     from .core.scene import SceneError
-    from .core.validity import SimulationError
-    from .io.results import press_table, write_csv
     from .io.scene_files import load_scene
-    from .core.simulation import simulate
     try:
-        scene = load_scene(args.scene)
+        return load_scene(name)
     except (SceneError, FileNotFoundError) as e:
         print(f"soft-gripper: scene refused: {e}", file=sys.stderr)
+        return None
+
+
+def cmd_simulate(args) -> int:
+    from .core.validity import SimulationError
+    from .io.results import press_table, write_csv
+    from .core.simulation import simulate
+    scene = _load_scene(args.scene)
+    if scene is None:
         return EXIT_USAGE
     if scene.kind == "fingertip_press":
         table = press_table(scene)
@@ -84,12 +91,8 @@ def cmd_simulate(args) -> int:
 
 def cmd_predict(args) -> int:
     from .core.equilibrium import EquilibriumSolver, NoEquilibrium
-    from .core.scene import SceneError
-    from .io.scene_files import load_scene
-    try:
-        scene = load_scene(args.scene)
-    except (SceneError, FileNotFoundError) as e:
-        print(f"soft-gripper: scene refused: {e}", file=sys.stderr)
+    scene = _load_scene(args.scene)
+    if scene is None:
         return EXIT_USAGE
     a, b = args.angles_deg
     lo, hi = (math.degrees(v) for v in scene.joint_limits)
