@@ -82,6 +82,17 @@ def test_bad_references_and_states_are_dropped_and_named(ros_processes, ros_node
                                     r"for joint 'right_finger_joint'", timeout=10)
     assert len(hw.cmds) == n
     assert _close(hw.exchange(), [30.0, -30.0])
+    # every joint state is answered exactly once (lockstep relies on it), a repeated
+    # stamp (a state offered again) with the same command and no second integration
+    n = len(hw.cmds)
+    for _ in range(5):
+        hw.js.publish(hw.state())
+    again = hw.state(stamp=hw.t)
+    hw.js.publish(again)
+    ros_node.wait_for(lambda: len(hw.cmds) >= n + 6, what='six answers')
+    ros_node.spin_for(0.3)
+    assert len(hw.cmds) == n + 6
+    assert list(hw.cmds[-1].data) == list(hw.cmds[-2].data)
     assert pid.running()
 
 
