@@ -8,6 +8,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 EXTRAS := ros,test,bags,plot
+NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver
 
 .PHONY: venv test demo colcon-check clean-venv
 
@@ -31,8 +32,10 @@ colcon-check: venv
 	@set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" colcon --log-base "$$tmp/log" build \
 	    --base-paths . --build-base "$$tmp/build" --install-base "$$tmp/install"; \
-	test -x "$$tmp/install/soft_gripper/lib/soft_gripper/gripper_sim" \
-	    || { echo "colcon-check: gripper_sim not installed under lib/soft_gripper" >&2; exit 1; }; \
+	for exe in $(NODES); do \
+	    test -x "$$tmp/install/soft_gripper/lib/soft_gripper/$$exe" \
+	        || { echo "colcon-check: $$exe not installed under lib/soft_gripper" >&2; exit 1; }; \
+	done; \
 	echo "colcon-check: OK ($$(ls "$$tmp/install/soft_gripper/lib/soft_gripper" | tr '\n' ' '))"
 
 clean-venv:
