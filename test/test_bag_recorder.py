@@ -249,10 +249,16 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     rec = _start(ros_processes, out, '-p', 'use_sim_time:=true')
     mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000))
     sim = ros_processes.start('gripper_sim', *simtime, '-p', 'pacing:=lockstep')
+    # lockstep time stands still until the controller answers: start it only once the
+    # recorder has found the simulator (as the demo should), so no state is published
+    # before the recorder can match it
+    ros_processes.wait_for_log(rec, r'/joint_states: 1 publisher\(s\) found \(gripper_sim\)')
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    ros_node.spin_for(1.0)
     pid = ros_processes.start('pid_controller', *simtime)
     pred = ros_processes.start('pose_predictor', *simtime)
-    for p in (sim, pid, pred):
-        ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ')
+    for p in (pid, pred):
+        ros_processes.wait_for_log(p, r'\]: (pid_controller|pose_predictor): ')
     seq = ros_processes.start('grasp_sequencer', *simtime, '-p', f'sequence:={seq_file}')
     ros_node.wait_for(lambda: not seq.running(), timeout=120,
                       what='the sequencer to play its two motions and exit')

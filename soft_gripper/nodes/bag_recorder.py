@@ -246,6 +246,9 @@ class BagRecorder(Node):
                 self._subscribe(topic, chosen, best_effort, transient)
             if not self.writer.has_topic(topic):
                 self._add_to_bag(topic, [rosbags_qos(i.qos_profile) for i in mine])
+                self.get_logger().info(
+                    f'{topic}: {len(mine)} publisher(s) found '
+                    f'({", ".join(sorted({i.node_name for i in mine}))})')
         now = time.monotonic()
         if (missing and not self._reported_missing
                 and now - self._t_start >= self.discovery_timeout_s):
