@@ -56,28 +56,38 @@ def jac_dt_dyn(y, P, U, G, J):
 
 
 @njit(cache=True)
-def ros2_dt_dyn(y, P, U, G, h, nsteps):
-    """nsteps ROS2 steps (exact Jacobian each step); returns (y, nfev)."""
+def ros2_dt_dyn(y, P, U, G, h, nsteps, W, piv, state):
+    """nsteps ROS2 steps with inputs held; returns (y, nfev).
+
+    ``W`` (n, n) holds the LU factors of I − γhJ and ``state`` =
+    [steps since the Jacobian, refresh interval, h of W]: as the ``ros2``
+    integrator, the analytic Jacobian is refreshed every ``state[1]`` steps
+    (a W-method keeps order 2 for any J) and carried across calls.
+    """
     n = y.size
     gam = 1.0 + 1.0 / np.sqrt(2.0)
-    J = np.empty((n, n))
     f = np.empty(n)
     f2 = np.empty(n)
-    piv = np.empty(n, dtype=np.int64)
     y = y.copy()
+    nfev = 0
     for s in range(nsteps):
-        jac_dt_dyn(y, P, U, G, J)
-        for i in range(n):
-            for j in range(n):
-                J[i, j] = -gam * h * J[i, j]
-            J[i, i] += 1.0
-        lu_factor(J, piv)
+        if state[0] >= state[1] or state[2] != h:
+            jac_dt_dyn(y, P, U, G, W)
+            for i in range(n):
+                for j in range(n):
+                    W[i, j] = -gam * h * W[i, j]
+                W[i, i] += 1.0
+            lu_factor(W, piv)
+            state[0] = 0.0
+            state[2] = h
+        state[0] += 1.0
         rhs_dt_dyn(y, P, U, G, f)
-        k1 = lu_solve(J, piv, f)
+        k1 = lu_solve(W, piv, f)
         rhs_dt_dyn(y + h * k1, P, U, G, f2)
-        k2 = lu_solve(J, piv, f2 - 2.0 * k1)
+        k2 = lu_solve(W, piv, f2 - 2.0 * k1)
         y = y + h * (1.5 * k1 + 0.5 * k2)
-    return y, 2 * nsteps
+        nfev += 2
+    return y, nfev
 
 
 @njit(cache=True)
@@ -222,28 +232,38 @@ def jac_dt_pre(y, P, U, G, J):
 
 
 @njit(cache=True)
-def ros2_dt_pre(y, P, U, G, h, nsteps):
-    """nsteps ROS2 steps (exact Jacobian each step); returns (y, nfev)."""
+def ros2_dt_pre(y, P, U, G, h, nsteps, W, piv, state):
+    """nsteps ROS2 steps with inputs held; returns (y, nfev).
+
+    ``W`` (n, n) holds the LU factors of I − γhJ and ``state`` =
+    [steps since the Jacobian, refresh interval, h of W]: as the ``ros2``
+    integrator, the analytic Jacobian is refreshed every ``state[1]`` steps
+    (a W-method keeps order 2 for any J) and carried across calls.
+    """
     n = y.size
     gam = 1.0 + 1.0 / np.sqrt(2.0)
-    J = np.empty((n, n))
     f = np.empty(n)
     f2 = np.empty(n)
-    piv = np.empty(n, dtype=np.int64)
     y = y.copy()
+    nfev = 0
     for s in range(nsteps):
-        jac_dt_pre(y, P, U, G, J)
-        for i in range(n):
-            for j in range(n):
-                J[i, j] = -gam * h * J[i, j]
-            J[i, i] += 1.0
-        lu_factor(J, piv)
+        if state[0] >= state[1] or state[2] != h:
+            jac_dt_pre(y, P, U, G, W)
+            for i in range(n):
+                for j in range(n):
+                    W[i, j] = -gam * h * W[i, j]
+                W[i, i] += 1.0
+            lu_factor(W, piv)
+            state[0] = 0.0
+            state[2] = h
+        state[0] += 1.0
         rhs_dt_pre(y, P, U, G, f)
-        k1 = lu_solve(J, piv, f)
+        k1 = lu_solve(W, piv, f)
         rhs_dt_pre(y + h * k1, P, U, G, f2)
-        k2 = lu_solve(J, piv, f2 - 2.0 * k1)
+        k2 = lu_solve(W, piv, f2 - 2.0 * k1)
         y = y + h * (1.5 * k1 + 0.5 * k2)
-    return y, 2 * nsteps
+        nfev += 2
+    return y, nfev
 
 
 @njit(cache=True)
@@ -388,28 +408,38 @@ def jac_nodt_dyn(y, P, U, G, J):
 
 
 @njit(cache=True)
-def ros2_nodt_dyn(y, P, U, G, h, nsteps):
-    """nsteps ROS2 steps (exact Jacobian each step); returns (y, nfev)."""
+def ros2_nodt_dyn(y, P, U, G, h, nsteps, W, piv, state):
+    """nsteps ROS2 steps with inputs held; returns (y, nfev).
+
+    ``W`` (n, n) holds the LU factors of I − γhJ and ``state`` =
+    [steps since the Jacobian, refresh interval, h of W]: as the ``ros2``
+    integrator, the analytic Jacobian is refreshed every ``state[1]`` steps
+    (a W-method keeps order 2 for any J) and carried across calls.
+    """
     n = y.size
     gam = 1.0 + 1.0 / np.sqrt(2.0)
-    J = np.empty((n, n))
     f = np.empty(n)
     f2 = np.empty(n)
-    piv = np.empty(n, dtype=np.int64)
     y = y.copy()
+    nfev = 0
     for s in range(nsteps):
-        jac_nodt_dyn(y, P, U, G, J)
-        for i in range(n):
-            for j in range(n):
-                J[i, j] = -gam * h * J[i, j]
-            J[i, i] += 1.0
-        lu_factor(J, piv)
+        if state[0] >= state[1] or state[2] != h:
+            jac_nodt_dyn(y, P, U, G, W)
+            for i in range(n):
+                for j in range(n):
+                    W[i, j] = -gam * h * W[i, j]
+                W[i, i] += 1.0
+            lu_factor(W, piv)
+            state[0] = 0.0
+            state[2] = h
+        state[0] += 1.0
         rhs_nodt_dyn(y, P, U, G, f)
-        k1 = lu_solve(J, piv, f)
+        k1 = lu_solve(W, piv, f)
         rhs_nodt_dyn(y + h * k1, P, U, G, f2)
-        k2 = lu_solve(J, piv, f2 - 2.0 * k1)
+        k2 = lu_solve(W, piv, f2 - 2.0 * k1)
         y = y + h * (1.5 * k1 + 0.5 * k2)
-    return y, 2 * nsteps
+        nfev += 2
+    return y, nfev
 
 
 @njit(cache=True)
@@ -554,28 +584,38 @@ def jac_nodt_pre(y, P, U, G, J):
 
 
 @njit(cache=True)
-def ros2_nodt_pre(y, P, U, G, h, nsteps):
-    """nsteps ROS2 steps (exact Jacobian each step); returns (y, nfev)."""
+def ros2_nodt_pre(y, P, U, G, h, nsteps, W, piv, state):
+    """nsteps ROS2 steps with inputs held; returns (y, nfev).
+
+    ``W`` (n, n) holds the LU factors of I − γhJ and ``state`` =
+    [steps since the Jacobian, refresh interval, h of W]: as the ``ros2``
+    integrator, the analytic Jacobian is refreshed every ``state[1]`` steps
+    (a W-method keeps order 2 for any J) and carried across calls.
+    """
     n = y.size
     gam = 1.0 + 1.0 / np.sqrt(2.0)
-    J = np.empty((n, n))
     f = np.empty(n)
     f2 = np.empty(n)
-    piv = np.empty(n, dtype=np.int64)
     y = y.copy()
+    nfev = 0
     for s in range(nsteps):
-        jac_nodt_pre(y, P, U, G, J)
-        for i in range(n):
-            for j in range(n):
-                J[i, j] = -gam * h * J[i, j]
-            J[i, i] += 1.0
-        lu_factor(J, piv)
+        if state[0] >= state[1] or state[2] != h:
+            jac_nodt_pre(y, P, U, G, W)
+            for i in range(n):
+                for j in range(n):
+                    W[i, j] = -gam * h * W[i, j]
+                W[i, i] += 1.0
+            lu_factor(W, piv)
+            state[0] = 0.0
+            state[2] = h
+        state[0] += 1.0
         rhs_nodt_pre(y, P, U, G, f)
-        k1 = lu_solve(J, piv, f)
+        k1 = lu_solve(W, piv, f)
         rhs_nodt_pre(y + h * k1, P, U, G, f2)
-        k2 = lu_solve(J, piv, f2 - 2.0 * k1)
+        k2 = lu_solve(W, piv, f2 - 2.0 * k1)
         y = y + h * (1.5 * k1 + 0.5 * k2)
-    return y, 2 * nsteps
+        nfev += 2
+    return y, nfev
 
 
 @njit(cache=True)

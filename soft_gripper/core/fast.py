@@ -23,6 +23,8 @@ Vectors passed to the generated code (layouts are fixed by the generator):
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import _generated as _g
@@ -200,15 +202,29 @@ class FastPinch:
         self._jac(np.asarray(y, float), self.P, U, G, J)
         return J
 
-    def ros2(self, y, U, G, h: float, nsteps: int):
+    def ros2(self, y, U, G, h: float, nsteps: int, jac_every: int = 10):
         """``nsteps`` fixed ROS2 steps of ``h`` with inputs held: (y, nfev).
 
-        Time-independent inputs only (dynamic fingers): the prescribed-joint
-        variants need t and are not offered here.
+        The Jacobian and the LU factors of I − γhJ persist in this object
+        between calls and are refreshed every ``jac_every`` steps, as in
+        :class:`~soft_gripper.core.integrators.ROS2`.  Time-independent
+        inputs only (dynamic fingers).
         """
         if not self.system.effects.finger_dynamics:
             raise ValueError("the compiled ROS2 loop needs finger_dynamics: true")
-        return self._ros2(np.asarray(y, float), self.P, U, G, float(h), int(nsteps))
+        n = self.system.ny
+        if getattr(self, "_W", None) is None:
+            self._W = np.empty((n, n))
+            self._piv = np.empty(n, dtype=np.int64)
+            self._ros2_state = np.array([math.inf, 1.0, 0.0])
+        self._ros2_state[1] = float(jac_every)
+        return self._ros2(np.asarray(y, float), self.P, U, G, float(h), int(nsteps),
+                          self._W, self._piv, self._ros2_state)
+
+    def reset_jacobian(self) -> None:
+        """Force a Jacobian refresh at the next ROS2 step."""
+        if getattr(self, "_ros2_state", None) is not None:
+            self._ros2_state[0] = math.inf
 
     def rodas4(self, t0, t1, y, U, G, rtol, atol, h0=1e-4, t_out=None, max_steps=10 ** 6):
         """Adaptive Rodas4 over [t0, t1] with inputs held (dynamic fingers)."""

@@ -56,11 +56,15 @@ class SimulatedGripper:
     rolling_stabilisation : {"position", "velocity"} or None
         Overrides the scene's choice (None keeps it); see
         :data:`DEFAULT_ROLLING_STABILISATION`.
+    fast : bool
+        With ``ros2``, step by the numba-compiled loop when numba is
+        installed (~15 µs per 1 ms period instead of ~280 µs).
     """
 
     def __init__(self, scene: Scene = Scene(), *, integrator: str = DEFAULT_INTEGRATOR,
                  step_s: float | None = None, rtol: float | None = None,
-                 rolling_stabilisation: str | None = DEFAULT_ROLLING_STABILISATION):
+                 rolling_stabilisation: str | None = DEFAULT_ROLLING_STABILISATION,
+                 fast: bool = True):
         if not scene.effects.finger_dynamics:
             raise ValueError(f"scene {scene.name!r}: simulated hardware takes torques, so it "
                              f"needs effects.finger_dynamics: true")
@@ -77,6 +81,11 @@ class SimulatedGripper:
         self.rtol = rtol
         self.inputs = Inputs()
         self.nfev = 0
+        # the compiled ROS2 loop, when numba is there and the method is ros2
+        self._fast = None
+        if fast and integrator == "ros2":
+            from . import fast as _fast
+            self._fast = _fast.fast_for(self.system)
         self.reset()
 
     def reset(self) -> None:
@@ -87,6 +96,8 @@ class SimulatedGripper:
         self.inputs.force = np.zeros(2)
         self._solver = None
         self._last_eval = None
+        if self._fast is not None:
+            self._fast.reset_jacobian()
 
     def _fun(self, t, y):
         return self.system.rhs(t, y, self.inputs)
@@ -117,6 +128,9 @@ class SimulatedGripper:
             self.inputs.force_point = np.zeros(2) if force_point is None else \
                 np.asarray(force_point, float)
         t1 = self.t + dt_s
+        if self._fast is not None:
+            self._advance_fast(dt_s, t1)
+            return
         solver = self._solver
         if solver is not None and INTEGRATORS[self.integrator_name][1] == "fixed":
             solver.restart(t1)            # keeps the Jacobian/LU; re-reads the inputs
@@ -139,6 +153,28 @@ class SimulatedGripper:
         self.nfev += solver.nfev
         solver.nfev = 0
         self._solver = solver
+        self.y, self.t = y, t1
+        self._last_eval = None
+
+    def _advance_fast(self, dt_s: float, t1: float) -> None:
+        """One period by the compiled ROS2 loop (:mod:`soft_gripper.core.fast`).
+
+        Same method as the ``ros2`` integrator (Jacobian refreshed every ten
+        steps), with the analytic Jacobian instead of a finite-difference
+        one; validity is checked at the end of the period (one step per
+        period at the default step).
+        """
+        n = max(1, int(math.ceil(dt_s / self.step_s - 1e-9)))
+        U, G = self._fast.vectors(self.t, self.inputs)
+        y, nfev = self._fast.ros2(self.y, U, G, dt_s / n, n)
+        self.nfev += nfev
+        if not np.all(np.isfinite(y)):
+            raise SimulationError(Diagnosis(t1, "integrator", None, None, None,
+                                            f"ros2 failed: non-finite state after {dt_s:.3e} s"))
+        q9, _, _ = self.system.full(t1, y, self.inputs)
+        diag = check_state(self.scene.gripper, t1, q9, y)
+        if diag is not None:
+            raise SimulationError(diag)
         self.y, self.t = y, t1
         self._last_eval = None
 

@@ -173,7 +173,8 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     dt_sample = 1.0 / rate
     n_total = int(round(scene.duration_s * rate))
     next_k = 0                                 # index of the next sample time
-    jac = getattr(system, "jacobian", None) if jacobian else None
+    sys_jac = getattr(system, "jacobian", None) if jacobian else None
+    jac = None if sys_jac is None else (lambda t, yy: sys_jac(t, yy, inputs))  # noqa: E731
 
     def sample(t, yv):
         ev = system.evaluate(t, yv, inputs)
