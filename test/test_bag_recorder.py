@@ -290,3 +290,41 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         n = sum(1 for _ in reader.iter_decoded_messages(topics=['/joint_states']))
     assert n == counts['/joint_states']
+
+
+@pytest.mark.ros
+def test_demo_record_yields_a_readable_bag(tmp_path):
+    """``soft-gripper demo --record DIR`` (the nodes' demo starting bag_recorder)."""
+    import subprocess
+    import sys
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    seq_file = tmp_path / 'short.yaml'
+    seq_file.write_text('name: short\nhold_s: 0.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
+    out = tmp_path / 'demo_bag'
+    proc = subprocess.run(
+        [sys.executable, '-m', 'soft_gripper.demo', '--record', str(out),
+         '--sequence', str(seq_file), '--timeout', '120', '--log-dir', str(tmp_path / 'logs')],
+        capture_output=True, text=True, timeout=180, start_new_session=True)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    info = bags.bag_info(out)
+    assert info['complete'] and info['version'] == 9 and info['storage'] == 'mcap'
+    counts = {t['name']: t['count'] for t in info['topics']}
+    assert {t['name']: t['type'] for t in info['topics']} == bags.CONTRACT_TOPICS
+    for topic in bags.CONTRACT_TOPICS:
+        assert counts[topic] > 0, (topic, counts)
+    assert counts['/joint_states'] > 900                     # 1 s of simulated time at 1 kHz
+    meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in meta['topics_with_message_count']} == counts
+    with open(out / meta['relative_file_paths'][0], 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        by_id = {c.id: c.topic for c in summary.channels.values()}
+        assert {by_id[i]: n for i, n in summary.statistics.channel_message_counts.items()
+                } == counts
+        n = sum(1 for _ in reader.iter_decoded_messages(topics=['/object_pose/predicted']))
+    assert n == counts['/object_pose/predicted']
+    js = bags.extract(out, ['/joint_states']).topics['/joint_states']
+    # stamps in simulated time (which runs on while the demo stops the nodes), not epoch
+    assert 1.0 <= js.t[-1] < 60.0 and 1.0 <= js.t_bag[-1] < 60.0
