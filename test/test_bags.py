@@ -315,3 +315,24 @@ def test_soft_gripper_cli_registers_the_bag_commands(run, capsys):
     with pytest.raises(SystemExit):
         cli.main(['plot', '--help'])
     assert '--model' in capsys.readouterr().out
+
+
+def test_offline_bag_commands_load_no_ros(run, tmp_path):
+    """record / plot / bag-info work in a pip install without the ROS extra."""
+    import subprocess
+    import sys
+    _, _, path, _ = run
+    code = f"""
+import sys, io, contextlib
+from soft_gripper import bag_commands
+with contextlib.redirect_stdout(io.StringIO()):
+    assert bag_commands.main(['bag-info', {str(path)!r}]) == 0
+    assert bag_commands.main(['plot', {str(path)!r}, '--model', 'fingertip',
+                              '--out', {str(tmp_path)!r}]) == 0
+ros = sorted(n for n in sys.modules if n.split('.')[0] in ('rclpy', 'rosidl_runtime_py'))
+print('ROS_MODULES', ros)
+"""
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert 'ROS_MODULES []' in out.stdout, out.stdout
