@@ -178,6 +178,7 @@ class BagRecorder(Node):
         self._last_payload: Dict[str, bytes] = {}
         self._skip_once: Dict[str, Optional[bytes]] = {}
         self._types: Dict[str, str] = {}
+        self._announced: set = set()
         self._t_start = time.monotonic()
         self._reported_missing = False
         # last: nothing between opening the bag and returning can fail
@@ -235,6 +236,8 @@ class BagRecorder(Node):
                             for i in mine)
             if topic not in self._subs:
                 self._subscribe(topic, chosen, best_effort, transient)
+                if topic not in self._subs:          # type not installed: logged once
+                    continue
             elif self._sub_qos[topic] != (best_effort, transient):
                 self.get_logger().info(
                     f'{topic}: publishers are {"best effort" if best_effort else "reliable"}, '
@@ -246,6 +249,8 @@ class BagRecorder(Node):
                 self._subscribe(topic, chosen, best_effort, transient)
             if not self.writer.has_topic(topic):
                 self._add_to_bag(topic, [rosbags_qos(i.qos_profile) for i in mine])
+            if topic not in self._announced:
+                self._announced.add(topic)
                 self.get_logger().info(
                     f'{topic}: {len(mine)} publisher(s) found '
                     f'({", ".join(sorted({i.node_name for i in mine}))})')
