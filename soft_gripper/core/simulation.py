@@ -8,6 +8,15 @@ state is checked against MODEL.md §9; leaving validity stops the run with a
 value, limit) carried by :class:`SimulationError` together with the partial
 result.  Samples are taken on a uniform grid from the integrator's dense
 output.
+
+Explicit fixed-step methods (rk4) are checked against their linear stability
+limit (:mod:`~soft_gripper.core.stability`) with ``system.jacobian`` at the
+start of every constant-input segment; a step beyond it raises
+:class:`~soft_gripper.core.validity.StepSizeRefused` (a ``SimulationError``
+with diagnosis quantity ``"step_size"`` and the segment's start time, and a
+``ValueError``: the CLI exits with 2, refused input) before that segment is
+integrated.  Adaptive explicit methods (rk45, dop853) choose stable steps
+themselves and are not checked.
 """
 from __future__ import annotations
 
@@ -19,10 +28,11 @@ from typing import Optional
 import numpy as np
 
 from .dynamics import Inputs, PinchSystem
-from .integrators import INTEGRATORS, make_integrator
+from .integrators import DEFAULT_STEP_S, INTEGRATORS, make_integrator
 from .kinematics import DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y
 from .scene import Scene
-from .validity import Diagnosis, SimulationError, check_state
+from .stability import STABILITY_FUNCTIONS, explicit_step_limit
+from .validity import Diagnosis, SimulationError, StepSizeRefused, check_state
 
 #: Joint angles count as settled once they stay within this of their final
 #: value (issue #2: 0.01°).
@@ -149,6 +159,10 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     SimulationError
         The run left the model's validity or the integrator failed; its
         ``diagnosis`` says when and why, ``partial`` holds the samples so far.
+    StepSizeRefused
+        (a SimulationError and a ValueError) rk4's step is beyond the
+        stability limit at the start of a segment: diagnosis quantity
+        ``"step_size"``, value the step, limit the largest stable step.
     """
     if scene.kind != "pinch":
         raise ValueError(f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' "
@@ -198,6 +212,16 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
         inputs.torque = np.asarray(motion.torque, float)
         inputs.force, inputs.force_point = scene.force_at(t0)
         fun = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
+        if name in STABILITY_FUNCTIONS:
+            h = step_s if step_s is not None else DEFAULT_STEP_S[name]
+            lim = explicit_step_limit(name, system.jacobian(t0, y, inputs))
+            if h > lim.h_max_s:
+                diag = Diagnosis(t0, "step_size", None, float(h), lim.h_max_s,
+                                 f"{lim.explain(h)} (checked at the start of the segment "
+                                 f"t = {t0:.6f} s)")
+                res = _finish(scene, system, name, rows, y, counters, t_wall, diag,
+                              dict(rtol=rtol, step_s=step_s))
+                raise StepSizeRefused(diag, res)
         try:
             solver_obj = make_integrator(name, fun, t0, y, t1, rtol=rtol, atol=atol,
                                          step_s=step_s, jac=jac)

@@ -70,6 +70,17 @@ class SimulationError(RuntimeError):
         super().__init__(str(diagnosis))
 
 
+class StepSizeRefused(SimulationError, ValueError):
+    """An explicit method's step is beyond its linear stability limit (refused input).
+
+    A :class:`SimulationError` whose diagnosis has quantity ``"step_size"``
+    (value: the step asked for, limit: the largest stable step, both s; the
+    message: the stiffness estimate, the limiting eigenvalue and the time), and
+    also a :class:`ValueError`, so that callers treating bad settings as
+    refused input (the CLI: exit code 2) do so without a special case.
+    """
+
+
 def check_state(p: GripperParams, t: float, q9, y) -> Optional[Diagnosis]:
     """The first validity violation at (t, state), or None.
 

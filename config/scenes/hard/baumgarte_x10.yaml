@@ -3,7 +3,8 @@
 # -beta), ten times stiffer than the default; the PID grasp of Table II motion 1.
 # Expected: radau, bdf and ros2 (1 ms, L-stable) run to the end with the same settled pose as
 # the default gains (the gains change how fast violations relax, not the equilibrium);
-# rk4 at its default 1e-5 s is refused at t = 0 (quantity "step_size": the limit is ~2e-6 s).
+# rk4: limit 1.39e-5 s (eigenvalue -2e5 1/s), so 1e-5 s runs and 2e-5 s is refused at t = 0
+# (quantity "step_size").
 name: baumgarte_x10
 description: "PID grasp to 6 deg with alpha, beta x10"
 gripper:
