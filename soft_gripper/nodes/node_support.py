@@ -151,12 +151,13 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
         code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] or [0])
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
-    except Exception as exc:  # a start-up error (bad parameter, bad file): say it, exit 1
-        msg = f'{type(exc).__name__}: {exc}'
-        if nodes:
-            nodes[-1].get_logger().fatal(msg)
-        print(f'[FATAL] {msg}', file=sys.stderr, flush=True)
-        code = 1
+    except Exception as exc:
+        if nodes and not rclpy.ok():
+            # Ctrl-C shut the context down while a callback was publishing: a clean stop
+            code = 0
+        else:   # a start-up error (bad parameter, bad file) or a bug: say it, exit 1
+            print(f'[FATAL] {type(exc).__name__}: {exc}', file=sys.stderr, flush=True)
+            code = 1
     finally:
         for node in nodes:
             try:
