@@ -13,4 +13,4 @@ pid_controller:
     joint_state_timeout_s: 0.5     # wall time; stale joint states -> stop commanding
     max_dt_s: 0.05
     nominal_dt_s: 0.001
-    controller_state_decimation: 1
+    controller_state_decimation: 10   # 100 Hz of a 1 kHz loop

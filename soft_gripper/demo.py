@@ -102,23 +102,6 @@ class _Proc:
     def tail(self, n: int = 15) -> str:
         return '\n'.join(f'    {line}' for line in self.text().splitlines()[-n:])
 
-    def stop(self) -> None:
-        for sig, wait_s in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
-            if self.popen.poll() is not None:
-                break
-            try:
-                os.killpg(self.popen.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.popen.wait(wait_s)
-            except subprocess.TimeoutExpired:
-                continue
-        try:                                  # any member of the group that outlived it
-            os.killpg(self.popen.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-
 
 def _wait_log(proc: _Proc, pattern: str, deadline: float) -> bool:
     rx = re.compile(pattern, re.MULTILINE)
@@ -308,12 +291,36 @@ def run(args) -> int:
         print('\nsoft-gripper demo: interrupted; stopping the nodes', file=sys.stderr)
         return 130
     finally:
-        for p in reversed(list(procs.values())):
-            p.stop()
+        _stop_all(list(procs.values()))
         if observer is not None:
             observer.close()
         signal.signal(signal.SIGTERM, old_term)
         os.close(lock_fd)
+
+
+def _stop_all(procs: List['_Proc']) -> None:
+    """SIGINT to every process group at once, then SIGTERM, then SIGKILL, bounded waits."""
+    for sig, wait_s in ((signal.SIGINT, 8.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 5.0)):
+        alive = [p for p in procs if p.popen.poll() is None]
+        if not alive:
+            break
+        for p in alive:
+            try:
+                os.killpg(p.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+        end = time.monotonic() + wait_s
+        while time.monotonic() < end and any(p.popen.poll() is None for p in alive):
+            time.sleep(0.05)
+    for p in procs:                           # any member of a group that outlived it
+        try:
+            os.killpg(p.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        try:
+            p.popen.wait(1.0)
+        except subprocess.TimeoutExpired:
+            pass
 
 
 def _raise_interrupt(signum, frame):

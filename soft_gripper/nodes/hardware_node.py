@@ -343,7 +343,7 @@ class HardwareNode(Node):
             return
         if self._awaiting and self._cmd is None:
             # nothing commanded yet: the plant holds its initial state; offer it again
-            if now - self._sent_wall > min(self._cfg['lockstep_timeout_s'], 0.5):
+            if now - self._sent_wall > min(self._cfg['lockstep_timeout_s'], 0.2):
                 self._note_waiting()
                 self._publish_state()
             return

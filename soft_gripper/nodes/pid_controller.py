@@ -85,8 +85,9 @@ COMMON_SPECS = (
               1e-6, 10.0),
     ParamSpec('nominal_dt_s', 0.001,
               'Sample time of the first state after a start or reset, s', 1e-6, 10.0),
-    ParamSpec('controller_state_decimation', 1,
-              'Publish controller_state on every Nth joint state (0: never)', 0, 1000000),
+    ParamSpec('controller_state_decimation', 10,
+              'Publish controller_state on every Nth joint state (0: never; 10 = 100 Hz '
+              'of a 1 kHz loop, off the loop\'s critical path)', 0, 1000000),
 )
 
 

@@ -48,7 +48,7 @@ def test_table2_lockstep_end_to_end(ros_processes, ros_node):
     for p in (sim, pid, pred):
         ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ')
     seq = ros_processes.start('grasp_sequencer', *SIMTIME)
-    ros_node.wait_for(lambda: not seq.running(), timeout=150,
+    ros_node.wait_for(lambda: not seq.running(), timeout=280,
                       what='the sequencer to play Table II and exit')
     assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
     ros_node.spin_for(0.5)

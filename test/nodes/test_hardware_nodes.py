@@ -109,6 +109,7 @@ def test_killing_a_node_never_hangs_the_other_and_restart_resumes(ros_processes,
     ros_processes.wait_for_exit(pid, 10)
     ros_processes.wait_for_log(sim, r'lockstep: no torque command answered the state at '
                                     r't = \d+\.\d+ s within lockstep_timeout_s = 0\.3 s')
+    ros_node.spin_for(0.5)          # take what was published before the kill
     frozen = _clock_time(clock)
     ros_node.spin_for(0.5)
     assert _clock_time(clock) == frozen, 'time advanced with no controller'
@@ -183,9 +184,10 @@ def test_swap_dc_motor_driver_for_the_simulator(ros_processes, ros_node):
     # no load on the motors: the PID reaches the reference (no proportional offset)
     assert np.degrees(js[-1].position) == pytest.approx([6.0, 4.0], abs=0.05)
     ros_node.wait_for(lambda: pred and stamp_s(pred[-1]) > 0.9, what='a recent prediction')
-    stamps = {round(stamp_s(s), 6): s for s in js}
     p = pred[-1]
-    q = stamps[round(stamp_s(p), 6)].position
+    ros_node.wait_for(lambda: any(stamp_s(s) == stamp_s(p) for s in js),
+                      what='the joint state the prediction was made from')
+    q = next(s for s in js if stamp_s(s) == stamp_s(p)).position
     scene = load_scene()
     r = EquilibriumSolver(params=scene.gripper, effects=scene.effects,
                           kappa=scene.kappa()).solve(*q)
