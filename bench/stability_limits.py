@@ -80,9 +80,10 @@ def run(horizon=0.02):
          "simulate --integrator rk4 --step S` exits with 2, refused input). rk45 and dop853 "
          "are adaptive and not refused: their error control keeps them at the stability "
          "boundary, which is what the measured steps below show — the stiff modes, not "
-         "the accuracy asked for (rtol 1e-6), set their step.", ""]
+         "the accuracy asked for (rtol 1e-6), set their step. ρ is the Jacobian's spectral "
+         "radius max |λ|.", ""]
     L += ["| state | limiting eigenvalue (1/s) | stiffness ratio | rk4 h_max (s) | "
-          "rk45 bound 3.31/|λ| (s) | dop853 bound 6.0/|λ| (s) |", "|---|---|---|---|---|---|"]
+          "rk45 bound 3.31/ρ (s) | dop853 bound 6.0/ρ (s) |", "|---|---|---|---|---|---|"]
     lim_at = {}
     for label, (t, y) in states.items():
         J = system.jacobian(t, y, inp)
@@ -95,7 +96,7 @@ def run(horizon=0.02):
                  f"{REAL_AXIS_BOUND['dop853'] / lam:.3e} |")
     L += ["", f"Accepted steps of the adaptive explicit methods (rtol 1e-6, atol 1e-9) over "
           f"{horizon * 1e3:g} ms from each state, inputs held:", "",
-          "| method | from | steps | median h (s) | max h (s) | median h·|λ|max | nfev | "
+          "| method | from | steps | median h (s) | max h (s) | median h·ρ | nfev | "
           "wall (s) |", "|---|---|---|---|---|---|---|---|"]
     for name in ("rk45", "dop853"):
         for label, (t, y) in states.items():

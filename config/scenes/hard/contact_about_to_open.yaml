@@ -3,8 +3,10 @@
 # the pads' normal stiffness 2 pi E d_n is ~100 N/m (vs 1.2e4 N/m at 6 deg) and the contact
 # is 66 um from opening.  (With gravity on, the symmetric grasp stops being a minimum below
 # ~0.7 deg: the object slides out, see contact_opens.yaml for the validity exit.)
-# Expected: radau, bdf, ros2 (1 ms) run to the end; T + U does not grow once the joints are
-# fixed; the object settles on the equilibrium of (0.05, 0.05) deg.
+# Expected: radau, bdf run to the end with bounded residuals; T + U does not grow once the
+# joints are fixed.  The object does NOT settle within 0.7 s: the pads' tangential stiffness
+# (~96 N/m each at 66 um) against c_t relaxes its height with a ~3 s time constant, so it
+# still creeps toward the equilibrium of (0.05, 0.05) deg (0.19 mm away at 0.7 s).
 name: contact_about_to_open
 description: "Prescribed joints 6 -> 0.05 deg, no gravity: d_n -> 66 um"
 effects:
