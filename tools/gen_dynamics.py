@@ -72,6 +72,7 @@ def build(has_dt: bool, dynamic: bool):
     xd, yd, thd, w1, w2, dn1d, dn2d, dt1d, dt2d = sp.symbols(
         "xd yd thd w1 w2 dn1d dn2d dt1d dt2d", real=True)
     dp1, dp2 = sp.symbols("dp1 dp2", real=True)   # max(dn, 0)
+    on1, on2 = sp.symbols("on1 on2", real=True)   # [dn > 0], piecewise constant
     a, E, L, dfi, W, Wobj = (P[k] for k in ("a", "E", "L", "dfi", "W", "Wobj"))
     q9 = [x, y, th, th1, th2, dn1, dn2, dt1, dt2]
     qd9 = [xd, yd, thd, w1, w2, dn1d, dn2d, dt1d, dt2d]
@@ -108,11 +109,12 @@ def build(has_dt: bool, dynamic: bool):
     thp1, thp2 = th1 - th, th2 + th
     sig, rad = P["sigma"], P["rad"]
 
-    def tip(dp, dt, thp):
+    def tip(dp, on, dt, thp):
         c, tau = sp.cos(thp), sp.tan(thp)
         s2 = 1 / (c * c)
         if has_dt:
-            u_d = k * (dp * dp * s2 + dt * dt + 2 * sig * dp * dt * tau)
+            # U vanishes identically without contact: the d_t^2 term only with dn > 0
+            u_d = k * (dp * dp * s2 + on * dt * dt + 2 * sig * dp * dt * tau)
             u_t = k * (2 * dp * dt + sig * dp * dp * tau)
             u_th = k * (sp.Rational(2, 3) * dp ** 3 * tau * s2 + sig * dp * dp * dt * s2)
         else:
@@ -121,8 +123,8 @@ def build(has_dt: bool, dynamic: bool):
             u_th = (1 - rad) * k * sp.Rational(2, 3) * dp ** 3 * tau * s2
         return u_d, u_t, u_th
 
-    u1d, u1t, u1th = tip(dp1, dt1, thp1)
-    u2d, u2t, u2th = tip(dp2, dt2, thp2)
+    u1d, u1t, u1th = tip(dp1, on1, dt1, thp1)
+    u2d, u2t, u2th = tip(dp2, on2, dt2, thp2)
     u1, u2 = Uv["u1"], Uv["u2"]
     Fx, Fy, rx, ry = Uv["Fx"], Uv["Fy"], Uv["rx"], Uv["ry"]
     c0, s0 = sp.cos(th), sp.sin(th)
@@ -165,7 +167,6 @@ def build(has_dt: bool, dynamic: bool):
     qs = [q9[j] for j in coords]
     qds = [qd9[j] for j in coords]
     # Jacobian columns: q (with dp chain rule for dn), q̇, u1, u2
-    on1, on2 = sp.symbols("on1 on2", real=True)
     cols = []
     for j, qsym in zip(coords, qs):
         if j == 5:

@@ -10,6 +10,7 @@ loops are written once in :data:`TEMPLATE` and instantiated per variant of
 """
 from __future__ import annotations
 
+import hashlib
 import os
 
 VARIANTS = {"dt_dyn": (0, 1, 2, 3, 4, 5, 6, 7, 8), "dt_pre": (0, 1, 2, 5, 6, 7, 8),
@@ -211,7 +212,14 @@ def main():
     here = os.path.dirname(os.path.abspath(__file__))
     path = os.path.join(here, "..", "soft_gripper", "core", "_fast_kernels.py")
     imports = ", ".join(f"qdd_{v}, jac_{v} as jac_{v}_raw" for v in VARIANTS)
-    src = [HEAD.format(imports=imports)]
+    # numba's on-disk cache of these kernels is keyed on this file only, not on the
+    # generated code they inline: stamping the generated code's hash here makes every
+    # regeneration of _generated.py invalidate the cache
+    gen = os.path.join(here, "..", "soft_gripper", "core", "_generated.py")
+    with open(gen, "rb") as fh:
+        digest = hashlib.sha256(fh.read()).hexdigest()
+    src = [HEAD.format(imports=imports),
+           f"_GENERATED_SHA256 = {digest!r}   # of _generated.py, see tools/gen_fast_kernels.py\n"]
     for v, coords in VARIANTS.items():
         src.append(TEMPLATE.format(v=v, coords=list(coords), nq=len(coords)))
     with open(path, "w") as fh:

@@ -9,6 +9,7 @@ from numba import njit
 from ._fast_common import pid_torques, lu_factor, lu_solve
 from ._fast_common import qdd_dt_dyn, jac_dt_dyn as jac_dt_dyn_raw, qdd_dt_pre, jac_dt_pre as jac_dt_pre_raw, qdd_nodt_dyn, jac_nodt_dyn as jac_nodt_dyn_raw, qdd_nodt_pre, jac_nodt_pre as jac_nodt_pre_raw  # noqa: F401 (jitted generated code)
 
+_GENERATED_SHA256 = 'ff79e2c9c2e6008f488201af7cd410c3c7350f50e9ab5d2c4bc6ae65718809a8'   # of _generated.py, see tools/gen_fast_kernels.py
 
 _C_dt_dyn = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8], dtype=np.int64)
 

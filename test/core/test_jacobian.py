@@ -155,3 +155,21 @@ def test_jacobian_spectrum_is_stiff():
     y = system.state_from_full([0, 0.0762, 0, 0, 0, 0, 0, 0, 0])
     ev = np.linalg.eigvals(system.jacobian(0.0, y, _inputs(), compiled=False))
     assert 5e4 < np.abs(ev.real).max() < 5e5
+
+
+def test_open_contact_with_tangential_deformation_has_no_force_in_every_path():
+    """U vanishes identically for dn < 0, so neither the reference rhs, the generated code
+    nor the compiled kernels may keep the d_t^2 part of dU/dd (a past bug in all three)."""
+    from soft_gripper.core import fast
+    from soft_gripper.core.dynamics import Inputs, PinchSystem
+    sysm = PinchSystem()
+    q9 = [0.0, 0.0762, 0.0, 0.0, 0.0, -1e-4, 0.002, 0.003, 0.0005]   # right tip open, dt1 != 0
+    y = sysm.state_from_full(q9)
+    inp = Inputs()
+    ev = sysm.evaluate(0.0, y, inp)
+    assert ev.lam[0] == 0.0 and ev.lam[2] == 0.0
+    ref = sysm.rhs(0.0, y, inp)
+    np.testing.assert_allclose(fast.python_rhs(sysm, 0.0, y, inp), ref, rtol=1e-12, atol=1e-9)
+    if fast.HAVE_NUMBA:
+        np.testing.assert_allclose(fast.fast_for(sysm).rhs(0.0, y, inp), ref, rtol=1e-12,
+                                   atol=1e-9)
