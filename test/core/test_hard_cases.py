@@ -12,8 +12,9 @@ stop with a documented diagnosis, each in bounded wall time.
 Every run is done once per module (``_run`` is cached) and shared by the tests that look at
 it.  Horizons are the scene files' own (0.1-0.8 s) except the 60 s hold, which uses the
 fastest suitable integrator (radau with the analytic Jacobian: 4 s wall for 60 s, where ros2
-at 1 ms takes 60 s).  The Table II x10 case (80 s, ~150 s wall with radau) runs only with
-SOFT_GRIPPER_LONG_TESTS=1.
+at 1 ms takes 60 s).  The Table II x10 case (80 s simulated) takes 31 s wall with radau on an
+idle 2-core machine (~150 s at load 7); SOFT_GRIPPER_SKIP_LONG_TESTS=1 skips it.  The whole
+module: 40 s wall idle (measured: `.venv/bin/python -m pytest test/core/test_hard_cases.py`).
 """
 from __future__ import annotations
 
@@ -342,9 +343,9 @@ def test_long_hold_stays_on_the_equilibrium_of_its_joint_angles():
         assert pose[2] == pytest.approx(eq.theta, abs=1e-5), tc
 
 
-@pytest.mark.skipif(os.environ.get("SOFT_GRIPPER_LONG_TESTS") != "1",
-                    reason="80 s of Table II: ~150 s wall with radau on this 2-core machine; "
-                           "set SOFT_GRIPPER_LONG_TESTS=1")
+@pytest.mark.skipif(os.environ.get("SOFT_GRIPPER_SKIP_LONG_TESTS") == "1",
+                    reason="SOFT_GRIPPER_SKIP_LONG_TESTS=1: skips the 80 s Table II x10 run "
+                           "(31 s wall with radau on an idle 2-core machine, ~150 s at load 7)")
 def test_table2_repeated_ten_times_stays_bounded_and_on_the_equilibria():
     r, d = _run("table2_x10", "radau")
     assert d is None and r.sim_time_s == pytest.approx(80.0)
