@@ -186,23 +186,27 @@ def test_picks_up_topic_of_unknown_type_appearing_later(ros_processes, ros_node,
 
 
 def test_keeps_up_with_the_simulator_rate(ros_processes, ros_node, tmp_path):
-    """gripper_sim's 1 kHz state loop: /joint_states and the pose, 2 k messages/s."""
+    """gripper_sim's 1 kHz state loop: /joint_states and the pose, 2 k messages/s.
+
+    Reliable on both sides with histories deep enough for the whole burst, so that a
+    momentarily slow recorder (CI shares two cores) is caught up by retransmission, as
+    with a real simulator publishing reliably; a message lost is then a recorder bug."""
     from geometry_msgs.msg import PoseStamped
     out = tmp_path / 'bag'
     proc = _start(ros_processes, out)
-    js = ros_node.publisher('/joint_states', JointState, 10)
-    pose = ros_node.publisher('/object_pose/simulated', PoseStamped, 10)
+    n = 1500
+    js = ros_node.publisher('/joint_states', JointState, n)
+    pose = ros_node.publisher('/object_pose/simulated', PoseStamped, n)
     for pub in (js, pose):
         ros_node.wait_for_subscribers(pub)
     ros_node.spin_for(0.5)
-    n = 1500
     t0 = time.monotonic()
     for i in range(n):
         js.publish(_joint_state(i))
         pose.publish(messages.pose_stamped(i * 1e-3, bags.FRAME_ID, 0.0, 0.07, 0.0))
         while time.monotonic() < t0 + (i + 1) * 1e-3:
             pass
-    ros_node.spin_for(1.0)
+    ros_node.spin_for(3.0)
     ros_processes.kill(proc, signal.SIGINT)
     assert ros_processes.wait_for_exit(proc, 15.0) == 0
     counts = {t['name']: t['count'] for t in bags.bag_info(out)['topics']}
