@@ -34,6 +34,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Dict, List, Optional
@@ -106,6 +107,8 @@ class _Proc:
 def _wait_log(proc: _Proc, pattern: str, deadline: float) -> bool:
     rx = re.compile(pattern, re.MULTILINE)
     while time.monotonic() < deadline:
+        if _INTERRUPTED.is_set():
+            raise KeyboardInterrupt
         if rx.search(proc.text()):
             return True
         if proc.popen.poll() is not None:
@@ -145,7 +148,9 @@ def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=
             row['settle_s'] = (bad[-1] - t0) if bad else 0.0
             if bad and bad[-1] >= t_last:
                 row['settle_s'] = None
-            sim = sims.get(round(t_last, 6))
+            # the truth at the latest state of the motion for which it was received
+            sim = next((sims[round(t, 6)] for t, _ in reversed(window)
+                        if round(t, 6) in sims), None)
             if sim is not None:
                 x, y, th = pose_from_msg(sim)
                 row['simulated'] = [x * 1e3, y * 1e3, math.degrees(th)]
@@ -238,7 +243,9 @@ def run(args) -> int:
                                            'ROS_STATIC_PEERS')})
     procs: Dict[str, _Proc] = {}
     deadline = time.monotonic() + args.timeout
+    _INTERRUPTED.clear()
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    old_int = signal.signal(signal.SIGINT, _raise_interrupt)
     observer = None
     try:
         print(f'soft-gripper demo: ROS domain {domain} (localhost only), logs in {log_dir}',
@@ -267,6 +274,8 @@ def run(args) -> int:
               flush=True)
         while seq.popen.poll() is None:
             observer.spin(0.2)
+            if _INTERRUPTED.is_set():         # in case a library swallowed the exception
+                raise KeyboardInterrupt
             dead = [n for n, p in procs.items() if n != 'grasp_sequencer'
                     and p.popen.poll() is not None]
             if dead:
@@ -295,6 +304,7 @@ def run(args) -> int:
         if observer is not None:
             observer.close()
         signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
         os.close(lock_fd)
 
 
@@ -323,7 +333,11 @@ def _stop_all(procs: List['_Proc']) -> None:
             pass
 
 
+_INTERRUPTED = threading.Event()
+
+
 def _raise_interrupt(signum, frame):
+    _INTERRUPTED.set()
     raise KeyboardInterrupt
 
 
@@ -373,6 +387,8 @@ class _Observer:
 
 def main(argv=None) -> int:
     """``python -m soft_gripper.demo``: the same as ``soft-gripper demo``."""
+    import faulthandler
+    faulthandler.register(signal.SIGUSR1)     # `kill -USR1 <pid>` prints where it is
     p = argparse.ArgumentParser(prog='soft-gripper demo', description=__doc__.split('\n\n')[1],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     _arguments(p)

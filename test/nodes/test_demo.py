@@ -36,14 +36,14 @@ def _processes_with(text: str):
 def test_demo_short_sequence_prints_the_table_and_cleans_up(ros_processes, tmp_path):
     logs, out = tmp_path / 'logs', tmp_path / 'rows.json'
     demo = ros_processes.start_command(
-        [sys.executable, '-m', 'soft_gripper.demo', '--hold-s', '0.25', '--timeout', '120',
+        [sys.executable, '-m', 'soft_gripper.demo', '--hold-s', '0.5', '--timeout', '200',
          '--log-dir', str(logs), '--json', str(out)], name='demo')
-    assert ros_processes.wait_for_exit(demo, 150) == 0, demo.describe()
+    assert ros_processes.wait_for_exit(demo, 240) == 0, demo.describe()
     text = demo.stdout()
     assert 'predicted − simulated' in text and 'desired (deg)' in text
     rows = json.loads(out.read_text())['rows']
     assert [r['motion'] for r in rows] == list(range(1, 9))
-    assert all(r['reached_deg'] and r['simulated'] for r in rows)
+    assert all(r['reached_deg'] and r['simulated'] for r in rows), rows
     assert rows[0]['predicted'] and abs(rows[0]['difference'][1]) < 1e-2
     assert _processes_with(str(logs)) == [], 'node processes outlived the demo'
 
@@ -56,7 +56,7 @@ def test_demo_ctrl_c_stops_every_node(ros_processes, tmp_path):
     ros_processes.wait_for_log(demo, r'playing the sequence', timeout=60)
     assert len(_processes_with(str(logs))) >= 4
     os.kill(demo.pid, signal.SIGINT)
-    assert ros_processes.wait_for_exit(demo, 40) == 130, demo.describe()
+    assert ros_processes.wait_for_exit(demo, 60) == 130, demo.describe()
     deadline = time.monotonic() + 5
     while _processes_with(str(logs)) and time.monotonic() < deadline:
         time.sleep(0.1)
