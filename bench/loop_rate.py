@@ -68,8 +68,10 @@ def _run(mode: str, seconds: float, predictor: bool, log_dir: Path) -> list:
         procs = RosProcesses(lease.domain_id, log_dir / f'{mode}-{int(predictor)}')
         node = RosTestNode(lease.domain_id, name='loop_rate_bench')
         try:
-            sim_args = ['--ros-args', '-p', f'pacing:={mode}']
-            other = ['--ros-args']
+            # watchdogs wide enough that a scheduling stall of the shared machine is
+            # measured as an overrun instead of tripping the fault path
+            sim_args = ['--ros-args', '-p', f'pacing:={mode}', '-p', 'torque_timeout_s:=2.0']
+            other = ['--ros-args', '-p', 'joint_state_timeout_s:=2.0']
             if mode == 'lockstep':
                 sim_args += ['-p', 'use_sim_time:=true']
                 other += ['-p', 'use_sim_time:=true']
@@ -115,17 +117,37 @@ def main(argv=None) -> int:
         rate = _f(rows, 'steps_per_s')
         lock[predictor] = rate
         print(f'lockstep predictor={predictor}: {rate}', flush=True)
+    rt_np = _run('realtime', args.seconds, False, log_dir)
     rt = _run('realtime', args.seconds, True, log_dir)
-    print('realtime:', rt, flush=True)
+    print('realtime:', rt_np, rt, flush=True)
 
     def stat(v):
         return (f'{sum(v) / len(v):.0f} (min {min(v):.0f}, max {max(v):.0f})' if v else 'n/a')
 
-    rtf = _f(rt, 'real_time_factor')
-    over = _f(rt, 'overruns_window')
-    win = _f(rt, 'window_s')
-    p50, p99, mx = _f(rt, 'jitter_p50_us'), _f(rt, 'jitter_p99_us'), _f(rt, 'jitter_max_us')
-    step = _f(rt, 'step_mean_us')
+    def rt_table(rows):
+        rtf = _f(rows, 'real_time_factor')
+        over, win = _f(rows, 'overruns_window'), _f(rows, 'window_s')
+        st = [v for v in _f(rows, 'step_mean_us') if v > 0]
+        faults = sorted({r.get('faulted', '') for r in rows} - {''})
+        out = [
+            '| quantity | value (mean over windows; min, max) |',
+            '|---|---|',
+            f'| real-time factor | {stat([100 * v for v in rtf])} % |',
+            f'| overruns per second | {stat([o / w for o, w in zip(over, win)])} |',
+            f"| tick jitter, median | {stat(_f(rows, 'jitter_p50_us'))} µs |",
+            f"| tick jitter, 99th percentile | {stat(_f(rows, 'jitter_p99_us'))} µs |",
+            f"| tick jitter, max | {stat(_f(rows, 'jitter_max_us'))} µs |",
+            f'| model step (mean, windows with steps) | {stat(st)} µs |',
+            '',
+        ]
+        if faults:
+            out += [f'**This run faulted** (the model left its validity, after which the '
+                    f'simulator only publishes the frozen state, so the later windows time '
+                    f'ticks without a model step): {faults[0]}', '']
+        return out, st
+    tab_np, step_np = rt_table(rt_np)
+    tab, step = rt_table(rt)
+    step = step or step_np
     lines += [
         '# Closed-loop performance of the node suite',
         '',
@@ -137,6 +159,7 @@ def main(argv=None) -> int:
         "(the paper's gains) and, where stated, `pose_predictor`, each a separate process on an",
         'isolated ROS domain with localhost discovery, holding the grasp (6°, 6°). Figures are',
         "the simulator's own loop statistics from `/diagnostics`, one window per wall second,",
+        '(watchdogs widened to 2 s so that a stall of the shared machine counts as an overrun),',
         f'{args.seconds:g} s measured per case after 2 s of warm-up.',
         '',
         '## lockstep: control cycles per wall second',
@@ -154,17 +177,12 @@ def main(argv=None) -> int:
         f'{8000 / max(sum(lock[True]) / max(len(lock[True]), 1), 1):.0f} s of wall time with all '
         'nodes running.',
         '',
-        '## realtime at 1 kHz (sim + PID + predictor)',
+        '## realtime at 1 kHz: sim + PID',
         '',
-        '| quantity | value (mean over windows; min, max) |',
-        '|---|---|',
-        f'| real-time factor | {stat([100 * v for v in rtf])} % |',
-        f'| overruns per second | {stat([o / w for o, w in zip(over, win)])} |',
-        f'| tick jitter, median | {stat(p50)} µs |',
-        f'| tick jitter, 99th percentile | {stat(p99)} µs |',
-        f'| tick jitter, max | {stat(mx)} µs |',
-        f'| model step (mean) | {stat(step)} µs |',
+        *tab_np,
+        '## realtime at 1 kHz: sim + PID + predictor',
         '',
+        *tab,
         'An overrun is a tick that starts more than half a period late (a missed period) or',
         'takes longer than a period; the simulator still advances exactly one period per tick',
         '(zero-order hold), so a real-time factor below 100 % means simulated time runs slower',

@@ -46,6 +46,9 @@ SPECS = (
     ParamSpec('wait_for_controller_s', 60.0,
               'Give up (exit 1) if no subscriber on the reference topic within this, s',
               0.1, 1e6, read_only=True),
+    ParamSpec('stalled_clock_timeout_s', 30.0,
+              'Give up (exit 1) if the clock stands still this long during the sequence '
+              '(wall time), s', 0.1, 1e6, read_only=True),
     ParamSpec('settle_tolerance_deg', 2.0,
               'Tolerance of the "settled" time in the summary, deg', 0.0, 90.0,
               read_only=True),
@@ -63,6 +66,8 @@ class GraspSequencer(Node):
         self.joint_names = list(p['joint_names'])
         self.tol = math.radians(p['settle_tolerance_deg'])
         self.wait_s = p['wait_for_controller_s']
+        self.stall_s = p['stalled_clock_timeout_s']
+        self._last_now, self._stalled = None, 0.0
         n = len(self.sequence.motions_rad)
         self.targets = np.array(self.sequence.motions_rad)
         self.ends = np.cumsum(self.sequence.holds_s)
@@ -136,7 +141,18 @@ class GraspSequencer(Node):
         if self._since_publish >= REPUBLISH_S and 0 <= self.k < len(self.ends):
             self._since_publish = 0.0
             self._pub.publish(m.make_float64_multiarray(self.targets[self.k]))
-        t = self._now() - self.t0
+        now = self._now()
+        if now == self._last_now:
+            self._stalled += self._tick_s
+            if self._stalled > self.stall_s:
+                self.get_logger().error(
+                    f'the clock has stood still at t = {now:.4f} s for {self.stall_s} s during '
+                    f'motion {self.k + 1}: giving up (is the simulator running?)')
+                self.exit_code, self.done = 1, True
+                return
+        else:
+            self._last_now, self._stalled = now, 0.0
+        t = now - self.t0
         while self.k < len(self.ends) and t >= self.ends[self.k]:
             if self.k + 1 < len(self.ends):
                 self._start(self.k + 1)

@@ -18,8 +18,13 @@ at T = 1 ms after 2 ms). A real joint driven through a motor also has the
 motor's rotor inertia reflected through its gearbox, which the paper's model
 leaves out. ``actuator_inertia`` (default 0.05 kg·m², e.g. a 5 g·cm² rotor
 behind a 100:1 gearbox) is added to each finger's inertia so that the 1 kHz
-loop is stable (K_D·T/I = 0.28, margin for a period or two of transport
-delay in ``realtime``). It changes only the fingers' transient: the settled
+loop is stable (K_D·T/I = 0.28). Its margin for transport delay is a few
+periods: with the torque delayed by d periods (measured offline) it holds
+d = 3 and loses contact at d = 8; 0.2 kg·m² would hold d = 8 but then Table II
+motion 7 drives the left cap edge past 90° — so ``realtime`` pacing on a
+loaded machine, where answers come several periods late, can fault (it is
+reported; see docs/performance.md), and ``lockstep`` is the mode for runs that
+must not. It changes only the fingers' transient: the settled
 grasp is static and does not depend on inertia, and the joints still settle
 on the paper's time scale K_D/K_P ≈ 47 ms (measured on Table II: every motion
 within 0.17 s to 2°, offsets 0.4°–1.4°, equal to the equilibrium to < 1e-6 m).
@@ -78,6 +83,10 @@ class GripperSim(HardwareNode):
         g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + p['actuator_inertia'])
         self.scene = dataclasses.replace(scene, gripper=g)
         self.sim = SimulatedGripper(self.scene, integrator=p['integrator'])
+        # warm up (first-call costs: caches, compiled kernels) so that the first real
+        # period is not late; then back to the initial state
+        self.sim.advance([0.0, 0.0], self.period_s)
+        self.sim.reset()
         self.frame_id = p['frame_id']
         self._rates = (p['wrench_rate_hz'], p['marker_rate_hz'])
 
