@@ -145,10 +145,15 @@ class EquilibriumSolver:
         Contact constants of the grasp, m.
     initial_pose : (x, y, θ)
         Starting point of the first solve (default: the paper's Fig. 9(a)).
+    fast : bool or None
+        Run Newton and the classification compiled
+        (:mod:`soft_gripper.core._fast_equilibrium`, numba); None (default)
+        means "if numba is available".  False runs the readable reference
+        below; both agree to rounding (``test/core/test_equilibrium.py``).
     """
 
     def __init__(self, params: GripperParams = GripperParams(), effects: Effects = Effects(),
-                 kappa=(0.0, 0.0), initial_pose=None):
+                 kappa=(0.0, 0.0), initial_pose=None, fast=None):
         self.params, self.effects = params, effects
         self.kappa = (float(kappa[0]), float(kappa[1]))
         self.initial_pose = (np.array([0.0, params.L, 0.0]) if initial_pose is None
@@ -156,6 +161,17 @@ class EquilibriumSolver:
         self._has_dt = effects.has_dt
         self._radial = effects.fingertip_model == "radial"
         self._sigma = effects.sigma if self._has_dt else 0.0
+        if fast is None:
+            from .fast import HAVE_NUMBA
+            fast = HAVE_NUMBA
+        self.fast = bool(fast)
+        if self.fast:
+            from . import _fast_equilibrium as fe
+            self._fe = fe
+            self._Q = _fast_params(self)
+            # instance attributes shadow the reference methods
+            self._newton, self._classify = self._newton_fast, self._classify_fast
+            self._validity_error, self._result = self._validity_fast, self._result_fast
         self.reset()
 
     def reset(self) -> None:
@@ -398,8 +414,59 @@ class EquilibriumSolver:
             z, ex = zn, exn
         return z, it_total, ex
 
+    # ------------------------------------------------- compiled path (numba)
+    def _newton_fast(self, th1, th2, z0):
+        ex = np.empty(self._fe.NEX)
+        z, ok, it, r = self._fe.eq_newton(th1, th2, np.asarray(z0, float), self._Q, ex)
+        return z, ok, it, r, ex
+
+    def _classify_fast(self, ex):
+        if ex[28] < 0:
+            self._fe.eq_classify(self._Q, ex)
+        return KINDS[int(ex[28])], ex[25:28].copy() if self._has_dt else ex[25:26].copy()
+
+    def _validity_fast(self, th1, th2, ex):
+        a = self.params.a
+        for i, name in enumerate(("right", "left")):
+            d, thp = float(ex[i]), float(ex[4 + i])
+            if d <= 0.0 or d >= a:
+                break
+            if abs(thp) + math.acos(min(max(1.0 - d / a, -1.0), 1.0)) >= 0.5 * math.pi:
+                break
+        else:
+            return None
+        # the same diagnosis as the reference
+        return EquilibriumSolver._validity_error(self, th1, th2, self._ex_dict(ex))
+
+    @staticmethod
+    def _ex_dict(ex):
+        class _G:
+            pass
+        geo = _G()
+        geo.thp1, geo.thp2 = float(ex[4]), float(ex[5])
+        return {"dn": (float(ex[0]), float(ex[1])), "geo": geo}
+
+    def _result_fast(self, th1, th2, z, ok, it, r, ex, method):
+        kind, ev = self._classify_fast(ex)
+        return EquilibriumResult(
+            th1, th2, float(z[0]), float(z[1]), float(z[2]), ex[0:2].copy(), ex[2:4].copy(),
+            ex[4:6].copy(), ex[6:8].copy(), ex[8:10].copy(), kind, ev, ok, it, float(r),
+            method)
+
     def _start_vector(self):
         return np.concatenate([self.initial_pose, np.zeros(0 if self._has_dt else 2)])
+
+
+KINDS = ("minimum", "saddle", "maximum", "neutral")
+
+
+def _fast_params(solver) -> np.ndarray:
+    """``Q`` of :mod:`soft_gripper.core._fast_equilibrium` for a solver."""
+    p, eff = solver.params, solver.effects
+    return np.array([p.L, p.d_fi, p.W_fi, p.a, 0.5 * p.W_obj, p.E, solver._sigma,
+                     solver.kappa[0], solver.kappa[1], p.m * p.g if eff.gravity else 0.0,
+                     1.0 if solver._has_dt else 0.0, 1.0 if solver._radial else 0.0,
+                     NEUTRAL_RTOL, RESIDUAL_TOL, STEP_TOL, float(MAX_ITERATIONS)])
 
 
 def solve_equilibrium(theta1: float, theta2: float, *, params: GripperParams = GripperParams(),

@@ -1,0 +1,337 @@
+"""Compiled Newton for the static grasp (MODEL.md §8): numba kernels.
+
+The same mathematics as :meth:`EquilibriumSolver.residual_and_jacobian`
+(the readable reference in :mod:`soft_gripper.core.equilibrium`), written as
+scalar straight-line code on preallocated arrays, and the same damped
+Newton as ``EquilibriumSolver._newton`` including its stopping rules and the
+stability classification of ``_classify`` — so that a warm-started solve is
+one compiled call instead of ~40 small numpy calls per iteration.
+
+Self-contained on purpose: numba's ``cache=True`` does not track jitted code
+inlined from other modules, so nothing here calls jitted code elsewhere (a
+change of this file invalidates its own cache).
+
+Parameter vector ``Q`` (:func:`soft_gripper.core.equilibrium._fast_params`)::
+
+    [L, d_fi, W_fi, a, W_obj/2, E, sigma, kappa1, kappa2, m g (0 without
+     gravity), has_dt (0/1), radial (0/1), neutral_rtol, residual_tol,
+     step_tol, max_iterations]
+
+Output vector ``ex`` (length :data:`NEX`) for the final iterate::
+
+    0:2 dn, 2:4 dt, 4:6 theta_p, 6:8 dU/ddn, 8:10 dU/ddt,
+    10:19 Hessian (3×3, of the Lagrangian in the KKT case), 19:25 PhiR (2×3),
+    25:28 eigenvalues (3, or 1 used without d_t), 28 kind code
+    (0 minimum, 1 saddle, 2 maximum, 3 neutral, -1 not classified)
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+NEX = 30
+KINDS = ("minimum", "saddle", "maximum", "neutral")
+
+
+@njit(cache=True, error_model="numpy")
+def eq_eval(th1, th2, z, Q, F, J, ex):
+    """Residual F and Jacobian J of the stationarity system at z; fills ex[0:25].
+
+    ``z`` has 3 entries with d_t (F: 3, J: 3×3), 5 without (KKT: 5, 5×5).
+    Returns max|F|.
+    """
+    L, dfi, W, a, w, E = Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]
+    sigma, kap1, kap2, mg = Q[6], Q[7], Q[8], Q[9]
+    has_dt = Q[10] != 0.0
+    radial = Q[11] != 0.0
+    x, y, th = z[0], z[1], z[2]
+    c, s = math.cos(th), math.sin(th)
+    c1, s1 = math.cos(th1), math.sin(th1)
+    c2, s2 = math.cos(th2), math.sin(th2)
+    O1x, O1y = W - L * s1 - dfi * c1, L * c1 - dfi * s1
+    O2x, O2y = -W + L * s2 + dfi * c2, L * c2 - dfi * s2
+    p1x, p1y = O1x - x, O1y - y
+    p2x, p2y = x - O2x, y - O2y
+    P1e, P1t = p1x * c + p1y * s, -p1x * s + p1y * c
+    P2e, P2t = p2x * c + p2y * s, -p2x * s + p2y * c
+    thp1, thp2 = th1 - th, th2 + th
+    C0 = P1e - a - w
+    C1 = P2e - a - w
+    C2 = -P1t + a * thp1 - kap1
+    C3 = P2t + a * thp2 - kap2
+    # pose columns of Phi, rows C1H, C2H, R1, R2
+    ph = np.empty((4, 3))
+    ph[0, 0], ph[0, 1], ph[0, 2] = -c, -s, P1t
+    ph[1, 0], ph[1, 1], ph[1, 2] = c, s, P2t
+    ph[2, 0], ph[2, 1], ph[2, 2] = -s, c, P1e - a
+    ph[3, 0], ph[3, 1], ph[3, 2] = -s, c, a - P2e
+    # pose Hessians: (xθ, yθ, θθ) entries of C1H, C2H, R1, R2
+    hx = (s, -s, -c, -c)
+    hy = (-c, c, -s, -s)
+    htt = (-P1e, -P2e, P1t, -P2t)
+    dn = (-C0, -C1)
+    dt = (-C2, -C3) if has_dt else (0.0, 0.0)
+    thp = (thp1, thp2)
+    g = np.zeros(3)
+    H = np.zeros((3, 3))
+    k = math.pi * E
+    for i in range(2):
+        d = dn[i]
+        on = 1.0 if d > 0 else 0.0
+        dp = d * on
+        dti = dt[i]
+        if radial:
+            g_d = k * dp * dp
+            g_t = 0.0
+            g_th = 0.0
+            h_dd = 2.0 * k * dp
+            h_dt = 0.0
+            h_dth = 0.0
+            h_tt = 0.0
+            h_tth = 0.0
+            h_thth = 0.0
+        else:
+            cc = math.cos(thp[i])
+            tau = math.tan(thp[i])
+            s2i = 1.0 / (cc * cc)
+            g_d = k * (dp * dp * s2i + dti * dti + 2.0 * sigma * dp * dti * tau) * on
+            g_t = k * (2.0 * dp * dti + sigma * dp * dp * tau)
+            g_th = k * ((2.0 / 3.0) * dp * dp * dp * tau * s2i + sigma * dp * dp * dti * s2i)
+            h_dd = k * (2.0 * dp * s2i + 2.0 * sigma * dti * tau) * on
+            h_dt = k * (2.0 * dti + 2.0 * sigma * dp * tau) * on
+            h_dth = k * (2.0 * dp * dp * tau * s2i + 2.0 * sigma * dp * dti * s2i)
+            h_tt = k * 2.0 * dp
+            h_tth = k * sigma * dp * dp * s2i
+            h_thth = k * ((2.0 / 3.0) * dp * dp * dp * s2i * (s2i + 2.0 * tau * tau)
+                          + 2.0 * sigma * dp * dp * dti * tau * s2i)
+        ex[6 + i] = g_d
+        ex[8 + i] = g_t
+        sgn = -1.0 if i == 0 else 1.0
+        tdt = 1.0 if has_dt else 0.0
+        # rows of ∂(dn, dt, θp)/∂pose
+        r0x, r0y, r0t = -ph[i, 0], -ph[i, 1], -ph[i, 2]
+        r1x, r1y, r1t = -ph[2 + i, 0] * tdt, -ph[2 + i, 1] * tdt, -ph[2 + i, 2] * tdt
+        g[0] += g_d * r0x + g_t * r1x
+        g[1] += g_d * r0y + g_t * r1y
+        g[2] += g_d * r0t + g_t * r1t + g_th * sgn
+        rx = (r0x, r1x, 0.0)
+        ry = (r0y, r1y, 0.0)
+        rt = (r0t, r1t, sgn)
+        Hv = ((h_dd, h_dt, h_dth), (h_dt, h_tt, h_tth), (h_dth, h_tth, h_thth))
+        R = ((r0x, r0y, r0t), (r1x, r1y, r1t), (0.0, 0.0, sgn))
+        for aa in range(3):
+            for bb in range(3):
+                hv = Hv[aa][bb]
+                if hv != 0.0:
+                    for u in range(3):
+                        ru = R[aa][u]
+                        if ru != 0.0:
+                            for v in range(3):
+                                H[u, v] += hv * ru * R[bb][v]
+        # − g_d ∇²C_H(i) − g_t ∇²R(i)
+        wt = g_t if has_dt else 0.0
+        ex_ = -g_d * hx[i] - wt * hx[2 + i]
+        ey_ = -g_d * hy[i] - wt * hy[2 + i]
+        H[0, 2] += ex_
+        H[2, 0] += ex_
+        H[1, 2] += ey_
+        H[2, 1] += ey_
+        H[2, 2] += -g_d * htt[i] - wt * htt[2 + i]
+    g[1] += mg
+    ex[0], ex[1] = dn[0], dn[1]
+    ex[2], ex[3] = dt[0], dt[1]
+    ex[4], ex[5] = thp1, thp2
+    for u in range(2):
+        for v in range(3):
+            ex[19 + 3 * u + v] = ph[2 + u, v]
+    if has_dt:
+        for u in range(3):
+            F[u] = g[u]
+            for v in range(3):
+                J[u, v] = H[u, v]
+                ex[10 + 3 * u + v] = H[u, v]
+        return _maxabs(F)
+    m0, m1 = z[3], z[4]
+    H[0, 2] += m0 * hx[2] + m1 * hx[3]
+    H[2, 0] += m0 * hx[2] + m1 * hx[3]
+    H[1, 2] += m0 * hy[2] + m1 * hy[3]
+    H[2, 1] += m0 * hy[2] + m1 * hy[3]
+    H[2, 2] += m0 * htt[2] + m1 * htt[3]
+    for u in range(3):
+        F[u] = g[u] + ph[2, u] * m0 + ph[3, u] * m1
+        for v in range(3):
+            J[u, v] = H[u, v]
+            ex[10 + 3 * u + v] = H[u, v]
+        J[u, 3] = ph[2, u]
+        J[u, 4] = ph[3, u]
+        J[3, u] = ph[2, u]
+        J[4, u] = ph[3, u]
+    J[3, 3] = J[3, 4] = J[4, 3] = J[4, 4] = 0.0
+    F[3], F[4] = C2, C3
+    return _maxabs(F)
+
+
+@njit(cache=True, error_model="numpy")
+def _maxabs(F):
+    """max|F|, NaN if any entry is NaN (as numpy's max)."""
+    r = 0.0
+    for u in range(F.size):
+        f = abs(F[u])
+        if f != f:
+            return f
+        if f > r:
+            r = f
+    return r
+
+
+@njit(cache=True, error_model="numpy")
+def _solve(J, F, step):
+    """step = −J⁻¹F by Gaussian elimination with partial pivoting (J destroyed).
+
+    False when a pivot is exactly zero (numpy's LinAlgError case).
+    """
+    n = F.size
+    b = np.empty(n)
+    for i in range(n):
+        b[i] = -F[i]
+    for kk in range(n):
+        p = kk
+        m = abs(J[kk, kk])
+        for i in range(kk + 1, n):
+            if abs(J[i, kk]) > m:
+                m = abs(J[i, kk])
+                p = i
+        if J[p, kk] == 0.0:
+            return False
+        if p != kk:
+            for j in range(n):
+                t = J[kk, j]
+                J[kk, j] = J[p, j]
+                J[p, j] = t
+            t = b[kk]
+            b[kk] = b[p]
+            b[p] = t
+        for i in range(kk + 1, n):
+            f = J[i, kk] / J[kk, kk]
+            if f != 0.0:
+                for j in range(kk + 1, n):
+                    J[i, j] -= f * J[kk, j]
+                b[i] -= f * b[kk]
+    for i in range(n - 1, -1, -1):
+        sm = b[i]
+        for j in range(i + 1, n):
+            sm -= J[i, j] * step[j]
+        step[i] = sm / J[i, i]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def eq_classify(Q, ex):
+    """Eigenvalues of the (reduced) Hessian into ex[25:28] and the kind code into ex[28]."""
+    H = np.empty((3, 3))
+    for u in range(3):
+        for v in range(3):
+            H[u, v] = ex[10 + 3 * u + v]
+    hmax = 0.0
+    for u in range(3):
+        for v in range(3):
+            hmax = max(hmax, abs(H[u, v]))
+    if Q[10] != 0.0:
+        S = 0.5 * (H + H.T)
+        ev = np.linalg.eigvalsh(S)
+        ne = 3
+        for u in range(3):
+            ex[25 + u] = ev[u]
+    else:
+        # tangent of the two rolling constraints: PhiR's null space (3×1)
+        a0, a1, a2 = ex[19], ex[20], ex[21]
+        b0, b1, b2 = ex[22], ex[23], ex[24]
+        n0, n1, n2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
+        nv = (n0, n1, n2)
+        e = 0.0
+        for u in range(3):
+            for v in range(3):
+                e += nv[u] * H[u, v] * nv[v]
+        ex[25] = e
+        ex[26] = ex[27] = 0.0
+        ne = 1
+    scale = 1e-300
+    for u in range(ne):
+        scale = max(scale, abs(ex[25 + u]))
+    scale = max(scale, hmax)
+    tol = Q[12] * scale
+    allpos = True
+    allneg = True
+    anyzero = False
+    for u in range(ne):
+        e = ex[25 + u]
+        if not e > tol:
+            allpos = False
+        if not e < -tol:
+            allneg = False
+        if abs(e) <= tol:
+            anyzero = True
+    if allpos:
+        kind = 0
+    elif allneg:
+        kind = 2
+    elif anyzero:
+        kind = 3
+    else:
+        kind = 1
+    ex[28] = kind
+    return kind
+
+
+@njit(cache=True, error_model="numpy")
+def eq_newton(th1, th2, z0, Q, ex):
+    """Damped Newton of ``EquilibriumSolver._newton``: returns (z, ok, it, r).
+
+    ``ex`` holds the local quantities at the returned z, classified
+    (ex[28] ≥ 0) when ok.
+    """
+    n = z0.size
+    z = z0.copy()
+    F = np.empty(n)
+    J = np.empty((n, n))
+    Fn = np.empty(n)
+    Jn = np.empty((n, n))
+    exn = np.empty(ex.size)
+    step = np.empty(n)
+    zn = np.empty(n)
+    rtol, stol, maxit = Q[13], Q[14], int(Q[15])
+    ex[28] = -1.0
+    r = eq_eval(th1, th2, z, Q, F, J, ex)
+    for it in range(1, maxit + 1):
+        if not _solve(J, F, step):
+            return z, False, it, r
+        for i in range(n):
+            if not math.isfinite(step[i]):
+                return z, False, it, r
+        lam = 1.0
+        while True:
+            for i in range(n):
+                zn[i] = z[i] + lam * step[i]
+            rn = eq_eval(th1, th2, zn, Q, Fn, Jn, exn)
+            if not rn == rn:
+                rn = math.inf
+            if rn < r or lam < 1e-4:
+                break
+            lam *= 0.5
+        if not math.isfinite(rn):
+            return z, False, it, r
+        z[:] = zn
+        F[:] = Fn
+        J[:, :] = Jn
+        ex[:] = exn
+        r = rn
+        smax = 0.0
+        for i in range(3):
+            smax = max(smax, abs(step[i]))
+        if r < rtol or (lam == 1.0 and smax < stol):
+            eq_classify(Q, ex)
+            return z, True, it, r
+    ex[28] = -1.0
+    return z, False, maxit, r

@@ -1,0 +1,78 @@
+"""The compiled equilibrium Newton agrees with the reference (MODEL.md §8)."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from soft_gripper.core.equilibrium import EquilibriumSolver, NoEquilibrium
+from soft_gripper.core.fast import HAVE_NUMBA
+from soft_gripper.core.params import Effects, GripperParams
+
+pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
+
+EFFECTS = {"parallel": Effects(),
+           "no_dt": dataclasses.replace(Effects(), tangential_deformation=False),
+           "radial": dataclasses.replace(Effects(), fingertip_model="radial"),
+           "no_gravity": dataclasses.replace(Effects(), gravity=False)}
+
+
+def _solve(solver, th1, th2):
+    try:
+        return solver.solve(th1, th2), None
+    except NoEquilibrium as e:
+        return None, (e.quantity, e.fingertip, str(e))
+
+
+@pytest.mark.parametrize("name", sorted(EFFECTS))
+def test_fast_and_reference_agree_along_a_sweep_through_the_fold(name):
+    eff = EFFECTS[name]
+    ref = EquilibriumSolver(GripperParams(), eff, fast=False)
+    fast = EquilibriumSolver(GripperParams(), eff, fast=True)
+    assert fast.fast and not ref.fast
+    kinds = set()
+    for D in np.arange(-24.0, 24.1, 4.0):
+        th1, th2 = math.radians(4.0 - D), math.radians(4.0 + D)
+        ra, ea = _solve(ref, th1, th2)
+        rb, eb = _solve(fast, th1, th2)
+        assert ea == eb
+        if ra is None:
+            kinds.add(ea[0])
+            continue
+        kinds.add(ra.stability)
+        # iteration counts may differ: a warm start far from the answer backtracks
+        # along a path that rounding (1e-18 in the start) can change
+        assert (rb.stability, rb.method, rb.converged) == \
+            (ra.stability, ra.method, ra.converged)
+        np.testing.assert_allclose(rb.pose, ra.pose, rtol=0, atol=1e-12)
+        for f in ("dn", "dt", "theta_p"):
+            np.testing.assert_allclose(getattr(rb, f), getattr(ra, f), rtol=0, atol=1e-12)
+        for f in ("normal_force", "tangential_force"):
+            np.testing.assert_allclose(getattr(rb, f), getattr(ra, f), rtol=1e-9, atol=1e-9)
+        ev = ra.hessian_eigenvalues
+        assert rb.hessian_eigenvalues.shape == ev.shape
+        np.testing.assert_allclose(rb.hessian_eigenvalues, ev, rtol=1e-7,
+                                   atol=1e-9 * np.max(np.abs(ev)))
+    if name == "parallel":
+        assert {"minimum", "fold"} <= kinds
+
+
+def test_fast_residual_matches_the_reference_residual_and_jacobian():
+    from soft_gripper.core import _fast_equilibrium as fe
+    for eff in EFFECTS.values():
+        s = EquilibriumSolver(GripperParams(), eff, fast=True)
+        n = 3 if s._has_dt else 5
+        rng = np.random.default_rng(1)
+        for _ in range(5):
+            z = np.array([1e-3, s.params.L, 0.05, 3.0, -2.0][:n]) + 1e-4 * rng.standard_normal(n)
+            th1, th2 = math.radians(3.0), math.radians(7.0)
+            F, J, _ = s.residual_and_jacobian(th1, th2, z)
+            Fb, Jb, ex = np.empty(n), np.empty((n, n)), np.empty(fe.NEX)
+            r = fe.eq_eval(th1, th2, z, s._Q, Fb, Jb, ex)
+            np.testing.assert_allclose(Fb, F, rtol=1e-12, atol=1e-12 * np.max(np.abs(F)))
+            np.testing.assert_allclose(Jb, J, rtol=1e-12, atol=1e-12 * np.max(np.abs(J)))
+            assert r == pytest.approx(np.max(np.abs(F)), rel=1e-12)
+
+
+def test_default_is_the_compiled_path():
+    assert EquilibriumSolver().fast is HAVE_NUMBA
