@@ -205,6 +205,152 @@ def rodas4_{v}(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
             fac = max(0.2, 0.9 * err ** -0.25)
         h = h * fac
     return y, Yout, cnt, h, status
+''' + '''
+@njit(cache=True)
+def rhs_batch_{v}(Y, P, U, G, OUT):
+    """rhs at each row of Y (rows of OUT)."""
+    for k in range(Y.shape[0]):
+        rhs_{v}(Y[k], P, U, G, OUT[k])
+'''
+
+#: dynamic fingers only: joint angles in the state (validity needs them)
+TEMPLATE_DYN = '''
+
+@njit(cache=True)
+def rodas4s_{v}(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
+    """Rodas4 over [t0, t1] with dense output at ``ts`` and validity checks.
+
+    As ``rodas4_{v}``, plus: samples at the times ``ts`` (inside (t0, t1])
+    from the method's order-3 continuous extension (Hairer's RODAS: y(t_old +
+    s h) = (1 − s) y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the
+    stages with the D coefficients), and after every accepted step the state
+    is checked against MODEL.md §9 with V = [delta_c, a]: dn < −delta_c,
+    dn ≥ a or a cap-edge angle ≥ 90° stops with status 3 at that step
+    (samples before it filled).  Returns (y, t, Ys, n_samples, counters
+    [steps, rejected, nfev, njev, nlu], h_next, status); status 0 ok, 1 too
+    many steps, 2 step underflow or non-finite state, 3 validity left.
+    """
+    n = y.size
+    gam = 0.25
+    a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
+    a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
+    a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
+    a54 = -0.6878860361058950
+    C21 = -5.6688; C31 = -2.430093356833875; C32 = -0.2063599157091915
+    C41 = -0.1073529058151375; C42 = -9.594562251023355; C43 = -20.47028614809616
+    C51 = 7.496443313967647; C52 = -10.24680431464352; C53 = -33.99990352819905
+    C54 = 11.70890893206160
+    C61 = 8.083246795921522; C62 = -7.981132988064893; C63 = -31.52159432874371
+    C64 = 16.31930543123136; C65 = -6.058818238834054
+    D21 = 10.12623508344586; D22 = -7.487995877610167; D23 = -34.80091861555747
+    D24 = -7.992771707568823; D25 = 1.025137723295662
+    D31 = -0.6762803392801253; D32 = 6.087714651680015; D33 = 16.43084320892478
+    D34 = 24.76722511418386; D35 = -6.594389125716872
+    iTH = 2
+    iTH1 = {i_th1}
+    iTH2 = {i_th2}
+    iDN1 = {i_dn1}
+    iDN2 = {i_dn2}
+    dc = V[0]
+    arad = V[1]
+    J = np.empty((n, n))
+    W = np.empty((n, n))
+    piv = np.empty(n, dtype=np.int64)
+    fv = np.empty(n)
+    cnt = np.zeros(5, dtype=np.int64)
+    Ys = np.empty((ts.size, n))
+    iout = 0
+    t = t0
+    h = min(h0, t1 - t0)
+    y = y.copy()
+    status = 0
+    need_jac = True
+    while t < t1:
+        if cnt[0] + cnt[1] >= max_steps:
+            status = 1
+            break
+        if h < 1e-14:
+            status = 2
+            break
+        last = False
+        if t + h >= t1 - 1e-14:
+            h = t1 - t
+            last = True
+        if need_jac:
+            jac_{v}(y, P, U, G, J)
+            cnt[3] += 1
+            need_jac = False
+        inv = 1.0 / (gam * h)
+        for i in range(n):
+            for j in range(n):
+                W[i, j] = -J[i, j]
+            W[i, i] += inv
+        lu_factor(W, piv)
+        cnt[4] += 1
+        rhs_{v}(y, P, U, G, fv)
+        k1 = lu_solve(W, piv, fv)
+        rhs_{v}(y + a21 * k1, P, U, G, fv)
+        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
+        rhs_{v}(y + a31 * k1 + a32 * k2, P, U, G, fv)
+        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
+        rhs_{v}(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
+        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
+        u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
+        rhs_{v}(u, P, U, G, fv)
+        k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
+        u = u + k5
+        rhs_{v}(u, P, U, G, fv)
+        k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
+        ynew = u + k6
+        cnt[2] += 6
+        err = 0.0
+        ok = True
+        for i in range(n):
+            if not np.isfinite(ynew[i]):
+                ok = False
+            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+            err += (k6[i] / sc) ** 2
+        err = np.sqrt(err / n) if ok else 1e10
+        if err <= 1.0:
+            told = t
+            t = t1 if last else t + h
+            cnt[0] += 1
+            need_jac = True
+            # MODEL.md §9 at the accepted state, before it is sampled
+            bad = False
+            for i in range(2):
+                dn = ynew[iDN1] if i == 0 else ynew[iDN2]
+                thp = ynew[iTH1] - ynew[iTH] if i == 0 else ynew[iTH2] + ynew[iTH]
+                if dn < -dc or dn >= arad:
+                    bad = True
+                else:
+                    cosa = 1.0 - max(dn, 0.0) / arad
+                    cosa = min(max(cosa, -1.0), 1.0)
+                    if abs(thp) + np.arccos(cosa) >= 0.5 * np.pi:
+                        bad = True
+            if bad:
+                y = ynew
+                status = 3
+                break
+            if iout < ts.size and ts[iout] <= t + 1e-12:
+                c2 = D21 * k1 + D22 * k2 + D23 * k3 + D24 * k4 + D25 * k5
+                c3 = D31 * k1 + D32 * k2 + D33 * k3 + D34 * k4 + D35 * k5
+                while iout < ts.size and ts[iout] <= t + 1e-12:
+                    if abs(ts[iout] - t) < 1e-12:
+                        Ys[iout] = ynew
+                    else:
+                        sg = (ts[iout] - told) / (t - told)
+                        s1 = 1.0 - sg
+                        for i in range(n):
+                            Ys[iout, i] = s1 * y[i] + sg * (ynew[i] + s1 * (c2[i] + sg * c3[i]))
+                    iout += 1
+            y = ynew
+            fac = min(6.0, max(0.2, 0.9 * err ** -0.25)) if err > 0 else 6.0
+        else:
+            cnt[1] += 1
+            fac = max(0.2, 0.9 * err ** -0.25)
+        h = h * fac
+    return y, t, Ys, iout, cnt, h, status
 '''
 
 
@@ -222,6 +368,9 @@ def main():
            f"_GENERATED_SHA256 = {digest!r}   # of _generated.py, see tools/gen_fast_kernels.py\n"]
     for v, coords in VARIANTS.items():
         src.append(TEMPLATE.format(v=v, coords=list(coords), nq=len(coords)))
+        if 3 in coords:
+            src.append(TEMPLATE_DYN.format(v=v, i_th1=coords.index(3), i_th2=coords.index(4),
+                                           i_dn1=coords.index(5), i_dn2=coords.index(6)))
     with open(path, "w") as fh:
         fh.write("".join(src))
 

@@ -51,7 +51,9 @@ schedule:
     - [-15, 25]
     - [5, 5]
 integrator:
-  name: radau
-  rtol: 1.0e-6
+  # compiled Rodas4 (analytic Jacobian, dense output): ~20 ms for the 8 s scene, within
+  # 1e-7 rad / 1e-8 m of the reference along the whole trajectory (docs/accuracy.md)
+  name: rodas4
+  rtol: 1.0e-4
 output:
   sample_rate_hz: 1000.0

@@ -71,6 +71,9 @@ class SimulatedGripper:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator {integrator!r} is unknown "
                              f"(known: {', '.join(INTEGRATORS)})")
+        if INTEGRATORS[integrator][1] == "compiled":
+            raise ValueError(f"integrator {integrator!r} runs inside simulate() only; the "
+                             f"simulated hardware steps with ros2 (compiled) or an OdeSolver")
         self.scene = scene
         effects = dataclasses.replace(scene.effects, controller="none")
         if rolling_stabilisation is not None:

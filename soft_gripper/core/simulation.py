@@ -27,7 +27,9 @@ from typing import Optional
 
 import numpy as np
 
+from . import fingertip as ft
 from .dynamics import Inputs, PinchSystem
+from .integrators import DEFAULT_RTOL as INTEGRATORS_RTOL_DEFAULT
 from .integrators import DEFAULT_STEP_S, INTEGRATORS, make_integrator
 from .kinematics import DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y
 from .scene import Scene
@@ -204,6 +206,9 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
                       dict(rtol=rtol, step_s=step_s))
         return SimulationError(diag, res)
 
+    if name == "rodas4":
+        return _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
+
     bps = scene.breakpoints()
     for t0, t1 in zip(bps[:-1], bps[1:]):
         k = int(np.searchsorted(starts, t0, side="right") - 1)
@@ -254,9 +259,224 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
                    dict(rtol=rtol, step_s=step_s))
 
 
+#: Initial step of the compiled Rodas4 in every constant-input segment (s).
+RODAS4_H0_S = 1e-5
+#: Step attempts per segment before the compiled Rodas4 gives up.
+RODAS4_MAX_STEPS = 10 ** 6
+
+
+def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall):
+    """:func:`simulate` with the compiled adaptive Rodas4 (:mod:`~soft_gripper.core.fast`).
+
+    One kernel call per constant-input segment: error-controlled steps with
+    the analytic Jacobian, samples at the scene's rate from the method's
+    continuous extension, MODEL.md §9 checked after every accepted step (the
+    kernel stops there; :func:`check_state` then writes the diagnosis), and
+    the samples' extra columns computed vectorised (:func:`sample_block`).
+    """
+    from . import fast
+    name = "rodas4"
+    p = scene.gripper
+    blocks: list = []
+    counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
+    settings = dict(rtol=rtol, step_s=step_s)
+
+    def fail(diag):
+        res = _finish(scene, system, name, blocks, y, counters, t_wall, diag, settings)
+        return SimulationError(diag, res)
+
+    if not fast.HAVE_NUMBA:
+        raise fail(Diagnosis(0.0, "integrator", None, None, None,
+                             "rodas4 is compiled with numba, which is not installed"))
+    if not scene.effects.finger_dynamics:
+        raise fail(Diagnosis(0.0, "integrator", None, None, None,
+                             "rodas4 holds the inputs constant per segment and needs dynamic "
+                             "fingers (finger_dynamics: true); use radau or bdf"))
+    rtol = INTEGRATORS_RTOL_DEFAULT if rtol is None else float(rtol)
+    atol = rtol * 1e-3 if atol is None else atol
+    if not rtol > 0 or np.ndim(atol) != 0 or not float(atol) > 0:
+        raise fail(Diagnosis(0.0, "integrator", None, None, None,
+                             f"rodas4 needs rtol > 0 and a scalar atol > 0 "
+                             f"(rtol = {rtol!r}, atol = {atol!r})"))
+    fp = fast.fast_for(system)
+    kern = getattr(fast.kernels(), f"rodas4s_{fp.variant}")
+    V = np.array([p.delta_c, p.a])
+    dt_sample = 1.0 / rate
+    n_total = int(round(scene.duration_s * rate))
+    starts = scene.motion_starts()
+    bps = scene.breakpoints()
+    next_k = 0
+    for t0, t1 in zip(bps[:-1], bps[1:]):
+        k = int(np.searchsorted(starts, t0, side="right") - 1)
+        motion = scene.motions[k]
+        inputs.theta_d = np.asarray(motion.theta_d, float)
+        inputs.torque = np.asarray(motion.torque, float)
+        inputs.force, inputs.force_point = scene.force_at(t0)
+        U, G = fp.vectors(t0, inputs)
+        if next_k == 0:
+            blocks.append(sample_block(system, fp, np.array([t0]), y[None, :], inputs, U, G))
+            next_k = 1
+        k_end = min(n_total, int(math.floor((t1 + 1e-12) / dt_sample)))
+        ts = np.arange(next_k, k_end + 1) * dt_sample
+        try:
+            # a fresh start at every input jump, as the OdeSolver integrators
+            y_new, t_end, Ys, nout, cnt, _, status = kern(
+                float(t0), float(t1), np.asarray(y, float), fp.P, U, G, rtol, float(atol),
+                RODAS4_H0_S, ts, RODAS4_MAX_STEPS, V)
+        except ZeroDivisionError as e:
+            raise fail(Diagnosis(float(t0), "integrator", None, None, None,
+                                 f"{name} failed in the segment from t = {t0:.6f} s: {e}")) \
+                from None
+        counters["steps"] += int(cnt[0])
+        counters["nfev"] += int(cnt[2])
+        counters["njev"] += int(cnt[3])
+        counters["nlu"] += int(cnt[4])
+        if nout:
+            blocks.append(sample_block(system, fp, ts[:nout], Ys[:nout], inputs, U, G))
+        next_k += nout
+        if status == 3:
+            y = y_new
+            q9, _, _ = system.full(t_end, y, inputs)
+            diag = check_state(p, t_end, q9, y) or Diagnosis(
+                t_end, "state", None, None, None, "rodas4 left the model's validity")
+            raise fail(diag)
+        if status != 0:
+            why = "too many steps" if status == 1 else "step size underflow or non-finite state"
+            diag = Diagnosis(t_end, "integrator", None, None, None, f"{name} failed: {why}")
+            raise fail(diag)
+        y = y_new
+    return _finish(scene, system, name, blocks, y, counters, t_wall, None, settings)
+
+
+def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
+    """Rows of :data:`SAMPLE_COLUMNS` for states ``Ys`` (N, ny) at times ``ts``, vectorised.
+
+    The same quantities as :meth:`PinchSystem.evaluate` (dynamic fingers,
+    inputs constant over the block): the multipliers from the equations of
+    motion ``M q̈ − Φᵀλ = f`` with q̈ from the compiled right-hand side.
+    """
+    p, eff = system.params, system.effects
+    N, nq = Ys.shape[0], system.nq
+    cols = list(system.coords)
+    q = np.zeros((N, 9))
+    qd = np.zeros((N, 9))
+    q[:, cols] = Ys[:, :nq]
+    qd[:, cols] = Ys[:, nq:2 * nq]
+    x, yy, th, th1, th2 = (q[:, i] for i in (X, Y, TH, TH1, TH2))
+    L, dfi, W, a, w = p.L, p.d_fi, p.W_fi, p.a, 0.5 * p.W_obj
+    c, s = np.cos(th), np.sin(th)
+    c1, s1, c2, s2 = np.cos(th1), np.sin(th1), np.cos(th2), np.sin(th2)
+    p1x, p1y = W - L * s1 - dfi * c1 - x, L * c1 - dfi * s1 - yy
+    p2x, p2y = x - (-W + L * s2 + dfi * c2), yy - (L * c2 - dfi * s2)
+    P1e, P1t = p1x * c + p1y * s, -p1x * s + p1y * c
+    P2e, P2t = p2x * c + p2y * s, -p2x * s + p2y * c
+    thp1, thp2 = th1 - th, th2 + th
+    dn1, dn2, dt1, dt2 = q[:, DN1], q[:, DN2], q[:, DT1], q[:, DT2]
+    C = np.stack([P1e - (a - dn1) - w, P2e - (a - dn2) - w,
+                  -P1t + a * thp1 + dt1 - system.kappa[0],
+                  P2t + a * thp2 + dt2 - system.kappa[1]], 1)
+    E = p.E
+    has_dt = eff.has_dt
+    if eff.fingertip_model == "radial":
+        g1 = (ft.radial_gradient_cs(dn1, E), 0.0 * dn1, 0.0 * dn1)
+        g2 = (ft.radial_gradient_cs(dn2, E), 0.0 * dn2, 0.0 * dn2)
+        Upot = ft.radial_energy_cs(dn1, E) + ft.radial_energy_cs(dn2, E)
+    else:
+        sig = system._sigma if has_dt else 0.0
+        cp1, tp1, cp2, tp2 = np.cos(thp1), np.tan(thp1), np.cos(thp2), np.tan(thp2)
+        g1 = ft.parallel_gradient_cs(dn1, dt1, cp1, tp1, E, sig)
+        g2 = ft.parallel_gradient_cs(dn2, dt2, cp2, tp2, E, sig)
+        Upot = (ft.parallel_energy_cs(dn1, dt1, cp1, tp1, E, system._sigma)
+                + ft.parallel_energy_cs(dn2, dt2, cp2, tp2, E, system._sigma))
+    if eff.gravity:
+        Upot = Upot + p.m * p.g * yy
+    # torques: PID (M15) or the motion's constant torque
+    if G[0] != 0.0:
+        z = Ys[:, 2 * nq:2 * nq + 2]
+        uu = -G[1] * (q[:, [TH1, TH2]] - G[7:9]) - G[2] * qd[:, [TH1, TH2]] - G[3] * z
+        u = np.clip(uu, -G[4], G[4])
+    else:
+        u = np.broadcast_to(np.asarray(U[:2], float), (N, 2))
+    f = np.zeros((N, 9))
+    f[:, TH] = g1[2] - g2[2]
+    f[:, TH1] = -g1[2] + u[:, 0]
+    f[:, TH2] = -g2[2] + u[:, 1]
+    f[:, DN1], f[:, DN2] = -g1[0], -g2[0]
+    f[:, DT1], f[:, DT2] = -g1[1], -g2[1]
+    if eff.gravity:
+        f[:, Y] = -p.m * p.g
+    if eff.viscosity:
+        f[:, DN1] -= p.c_n * qd[:, DN1]
+        f[:, DN2] -= p.c_n * qd[:, DN2]
+        if has_dt:
+            f[:, DT1] -= p.c_t * qd[:, DT1]
+            f[:, DT2] -= p.c_t * qd[:, DT2]
+    if eff.external_force:
+        fx, fy = float(inputs.force[0]), float(inputs.force[1])
+        rx, ry = float(inputs.force_point[0]), float(inputs.force_point[1])
+        f[:, X] += fx
+        f[:, Y] += fy
+        f[:, TH] += (c * rx - s * ry) * fy - (s * rx + c * ry) * fx
+    lam = np.empty((N, 4))
+    lam[:, 0], lam[:, 1] = -f[:, DN1], -f[:, DN2]
+    if has_dt:
+        lam[:, 2], lam[:, 3] = -f[:, DT1], -f[:, DT2]
+    else:
+        # massive rows: Φ_Nᵀ λ_N = M q̈ − f − Φ_Hᵀ λ_H (consistent; normal equations)
+        ydot = np.empty_like(Ys)
+        getattr(fp_kernels(), f"rhs_batch_{fp.variant}")(np.ascontiguousarray(Ys), fp.P, U, G,
+                                                          ydot)
+        Mm = np.array([p.m, p.m, p.I_obj, p.I_f, p.I_f])
+        mas = [X, Y, TH, TH1, TH2]
+        qdd = np.zeros((N, 9))
+        qdd[:, cols] = ydot[:, nq:2 * nq]
+        dO1e = (-L * c1 + dfi * s1) * c + (-L * s1 - dfi * c1) * s
+        dO1t = -(-L * c1 + dfi * s1) * s + (-L * s1 - dfi * c1) * c
+        dO2e = (L * c2 - dfi * s2) * c + (-L * s2 - dfi * c2) * s
+        dO2t = -(L * c2 - dfi * s2) * s + (-L * s2 - dfi * c2) * c
+        zero = np.zeros(N)
+        PH1 = np.stack([-c, -s, P1t, dO1e, zero], 1)
+        PH2 = np.stack([c, s, P2t, zero, -dO2e], 1)
+        PN1 = np.stack([-s, c, P1e - a, a - dO1t, zero], 1)
+        PN2 = np.stack([-s, c, a - P2e, zero, a - dO2t], 1)
+        r = (Mm * qdd[:, mas] - f[:, mas] - PH1 * lam[:, :1] - PH2 * lam[:, 1:2])
+        A11 = np.einsum("ij,ij->i", PN1, PN1)
+        A12 = np.einsum("ij,ij->i", PN1, PN2)
+        A22 = np.einsum("ij,ij->i", PN2, PN2)
+        b1 = np.einsum("ij,ij->i", PN1, r)
+        b2 = np.einsum("ij,ij->i", PN2, r)
+        det = A11 * A22 - A12 * A12
+        lam[:, 2] = (A22 * b1 - A12 * b2) / det
+        lam[:, 3] = (A11 * b2 - A12 * b1) / det
+    T = 0.5 * (p.m * (qd[:, X] ** 2 + qd[:, Y] ** 2) + p.I_obj * qd[:, TH] ** 2
+               + p.I_f * (qd[:, TH1] ** 2 + qd[:, TH2] ** 2))
+    out = np.empty((N, len(SAMPLE_COLUMNS)))
+    out[:, 0] = ts
+    out[:, 1:10] = q
+    out[:, 10:15] = qd[:, :5]
+    out[:, 15] = inputs.theta_d[0]
+    out[:, 16] = inputs.theta_d[1]
+    out[:, 17:19] = u
+    out[:, 19:23] = lam
+    out[:, 23:27] = C
+    out[:, 27] = inputs.force[0]
+    out[:, 28] = inputs.force[1]
+    out[:, 29] = T
+    out[:, 30] = Upot
+    return out
+
+
+def fp_kernels():
+    from . import fast
+    return fast.kernels()
+
+
 def _finish(scene, system, name, rows, y, counters, t_wall, diag, settings):
     wall = time.perf_counter() - t_wall
-    S = np.array(rows, float).reshape(-1, len(SAMPLE_COLUMNS))
+    if rows and isinstance(rows[0], np.ndarray):
+        S = np.vstack(rows)
+    else:
+        S = np.array(rows, float).reshape(-1, len(SAMPLE_COLUMNS))
     motions = summarise_motions(scene, S) if len(S) else []
     return SimulationResult(scene, system, name, S, np.array(y, float), motions, wall,
                             counters["nfev"], counters["njev"], counters["nlu"],

@@ -19,7 +19,16 @@ dop853     Dormand–Prince 8(5,3), scipy                               adaptive
 radau      Radau IIA order 5, scipy (Hairer–Wanner II, §IV.8)         adaptive
 bdf        variable-order BDF 1–5, scipy                              adaptive
 lsoda      Adams/BDF switching (ODEPACK), scipy                       adaptive
+rodas4     Rodas4, 6-stage L-stable Rosenbrock order 4(3) with the    adaptive
+           analytic Jacobian and dense output (Hairer–Wanner II,
+           §VI.4), compiled with numba: :func:`simulate` runs it as one
+           kernel call per constant-input segment (dynamic fingers only)
 =========  =========================================================  ==========
+
+``rodas4`` is no ``OdeSolver``: its registry entry has no class and
+:func:`make_integrator` refuses it; :func:`~soft_gripper.core.simulation.simulate`
+has a dedicated branch that reports the same counters (nfev, njev, nlu,
+steps) and checks validity after every accepted step inside the kernel.
 """
 from __future__ import annotations
 
@@ -36,6 +45,7 @@ INTEGRATORS = {
     "radau": (Radau, "adaptive"),
     "bdf": (BDF, "adaptive"),
     "lsoda": (LSODA, "adaptive"),
+    "rodas4": (None, "compiled"),
 }
 
 #: Defaults per integrator: rtol/atol for adaptive methods, step for fixed ones.
@@ -67,6 +77,9 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
     if name not in INTEGRATORS:
         raise ValueError(f"integrator {name!r} is unknown (known: {', '.join(INTEGRATORS)})")
     cls, kind = INTEGRATORS[name]
+    if kind == "compiled":
+        raise ValueError(f"integrator {name!r} is compiled and runs inside simulate() only "
+                         f"(no OdeSolver object)")
     if kind == "fixed":
         h = DEFAULT_STEP_S[name] if step_s is None else float(step_s)
         if not h > 0:
