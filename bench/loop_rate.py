@@ -193,7 +193,10 @@ def main(argv=None) -> int:
         'middleware on top of the ~260 µs model step, and three processes share two cores, so a',
         "1 kHz realtime loop is not sustained on this machine; `lockstep` is the mode for tests",
         'and bag production (deterministic, as fast as the loop allows). The core engineer is',
-        'building a faster model step; the executor overhead remains.',
+        'building a faster model step; the executor overhead remains. A realtime run can',
+        'also *fault*: when answers come several periods late, the delayed derivative term',
+        'destabilises the finger (the actuator inertia of gripper_sim leaves margin for about',
+        'three periods of delay, see its docstring); the fault is reported with its diagnosis.',
         '',
     ]
     out = Path(args.output)
