@@ -190,7 +190,7 @@ def main(argv=None) -> int:
         "`/diagnostics` (`overruns_window`, `overruns_total`) and summarised in a throttled warning.",
         '',
         'Reading: a Python rclpy node pays a few hundred µs per callback in the executor and the',
-        'middleware on top of the ~260 µs model step, and three processes share two cores, so a',
+        'middleware on top of the model step (tables above), and three processes share two cores, so a',
         "1 kHz realtime loop is not sustained on this machine; `lockstep` is the mode for tests",
         'and bag production (deterministic, as fast as the loop allows). The core engineer is',
         'building a faster model step; the executor overhead remains. A realtime run can',
