@@ -18,6 +18,14 @@ returned flagged (``is_grasp`` false), never as if it were one.  When Newton
 from the warm start fails, the solver continues from the symmetric grasp
 (θ̄, θ̄) toward the target along the branch of minima; where that branch ends
 (the saddle-node fold of MODEL.md §8) it raises :class:`NoEquilibrium`.
+
+Two implementations of Newton and the classification: the readable numpy
+code below (``EquilibriumSolver(fast=False)``, and
+:meth:`EquilibriumSolver.residual_and_jacobian` always) and, by default when
+numba is installed, the compiled one of :mod:`._fast_equilibrium` (a warm
+solve ~10–20 µs instead of ~350 µs).  They agree to rounding (1e-12 in the
+pose), with the same classification and fold behaviour; iteration counts can
+differ where a far warm start backtracks (``test/core/test_equilibrium_fast.py``).
 """
 from __future__ import annotations
 

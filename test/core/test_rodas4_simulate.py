@@ -18,7 +18,7 @@ from soft_gripper.io.scene_files import load_scene
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
 
 
-def _short(scene, horizon):  # noqa: D401
+def _short(scene, horizon):
     """The scene's first motions, up to ``horizon`` seconds."""
     motions, t = [], 0.0
     for m in scene.motions:
