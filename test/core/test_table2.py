@@ -1,6 +1,6 @@
 """The Table II scene (paper Fig. 14) under the paper's PID, against the predictor.
 
-One run of the shipped scene (radau, rtol 1e-6) is shared by the tests of this module.
+One run of the shipped scene (its own integrator settings) is shared by the tests of this module.
 """
 import math
 
@@ -80,7 +80,7 @@ def test_settled_pose_equals_the_predictors(run):
         e = pred.solve(*m.theta)
         assert e.is_grasp, m.index
         # The dynamics settle exponentially (slowest mode ~0.1 s) and the run stops 0.6 s
-        # after settling; radau at rtol 1e-6 and the rolling drift (< 1e-8 m) bound the
+        # after settling; the integrator tolerance and the rolling drift (< 1e-8 m) bound the
         # difference to ~1e-7 m.
         np.testing.assert_allclose(m.pose[:2], [e.x, e.y], atol=1e-6, err_msg=str(m.index))
         assert m.pose[2] == pytest.approx(e.theta, abs=1e-5), m.index
