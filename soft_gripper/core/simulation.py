@@ -130,6 +130,22 @@ class SimulationResult:
                 "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json()}
 
 
+def held_segments(scene: Scene, inputs: Inputs):
+    """Yield the (t0, t1) pieces of constant input, setting ``inputs`` for each.
+
+    The pieces run between the scene's breakpoints (motion starts, force on/off);
+    over each, the set-point, the torque and the external force are held.
+    """
+    starts = scene.motion_starts()
+    bps = scene.breakpoints()
+    for t0, t1 in zip(bps[:-1], bps[1:]):
+        motion = scene.motions[int(np.searchsorted(starts, t0, side="right") - 1)]
+        inputs.theta_d = np.asarray(motion.theta_d, float)
+        inputs.torque = np.asarray(motion.torque, float)
+        inputs.force, inputs.force_point = scene.force_at(t0)
+        yield t0, t1
+
+
 def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
     """The :class:`PinchSystem` of a scene (its effects, gains and κ)."""
     return PinchSystem(scene.gripper, scene.effects, scene.pid, scene.kappa(), solver=solver)
@@ -184,7 +200,6 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     y = system.state_from_full(scene.initial_q())
     rows: list = []
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
-    starts = scene.motion_starts()
     t_wall = time.perf_counter()
     dt_sample = 1.0 / rate
     n_total = int(round(scene.duration_s * rate))
@@ -209,13 +224,7 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     if name == "rodas4":
         return _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
 
-    bps = scene.breakpoints()
-    for t0, t1 in zip(bps[:-1], bps[1:]):
-        k = int(np.searchsorted(starts, t0, side="right") - 1)
-        motion = scene.motions[k]
-        inputs.theta_d = np.asarray(motion.theta_d, float)
-        inputs.torque = np.asarray(motion.torque, float)
-        inputs.force, inputs.force_point = scene.force_at(t0)
+    for t0, t1 in held_segments(scene, inputs):
         fun = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
         if name in STABILITY_FUNCTIONS:
             h = step_s if step_s is not None else DEFAULT_STEP_S[name]
@@ -303,15 +312,8 @@ def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
     V = np.array([p.delta_c, p.a])
     dt_sample = 1.0 / rate
     n_total = int(round(scene.duration_s * rate))
-    starts = scene.motion_starts()
-    bps = scene.breakpoints()
     next_k = 0
-    for t0, t1 in zip(bps[:-1], bps[1:]):
-        k = int(np.searchsorted(starts, t0, side="right") - 1)
-        motion = scene.motions[k]
-        inputs.theta_d = np.asarray(motion.theta_d, float)
-        inputs.torque = np.asarray(motion.torque, float)
-        inputs.force, inputs.force_point = scene.force_at(t0)
+    for t0, t1 in held_segments(scene, inputs):
         U, G = fp.vectors(t0, inputs)
         if next_k == 0:
             blocks.append(sample_block(system, fp, np.array([t0]), y[None, :], inputs, U, G))
