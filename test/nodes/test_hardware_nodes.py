@@ -41,9 +41,10 @@ def test_sim_drops_bad_torques_and_refuses_bad_parameters(ros_processes, ros_nod
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
     ros_node.wait_for_subscribers(pub, 1)
-    ros_node.wait_for(lambda: js and list(js[-1].effort) == [0.0, 0.0] or
-                      pub.publish(_torque([0.5, 0.5])), what='zero effort before any command')
-    ros_node.wait_for(lambda: js and list(js[-1].effort) == [0.5, 0.5], what='effort 0.5')
+    ros_node.wait_for(lambda: js and list(js[-1].effort) == [0.0, 0.0],
+                      what='zero effort before any command')
+    ros_node.wait_for(lambda: list(js[-1].effort) == [0.5, 0.5] or
+                      pub.publish(_torque([0.5, 0.5])), what='effort 0.5')
     for bad, logged in [([math.nan, 0.5], 'non-finite value nan at index 0'),
                         ([0.5, -math.inf], 'non-finite value -inf at index 1'),
                         ([0.5], 'expected 2 values, got 1'),
