@@ -149,7 +149,9 @@ def test_wait_for_log_timeout_names_what_and_shows_logs(tmp_path):
         assert 'hello from child' in str(err.value)
     finally:
         procs.close()
-    assert p.ended_by == 'SIGINT' and p.returncode != 0
+    # ended by the first signal normally; on a loaded machine the interpreter may still be
+    # starting when SIGINT arrives and the escalation takes over -- both are a clean end
+    assert p.ended_by in ('SIGINT', 'SIGTERM') and p.returncode != 0
 
 
 def test_wait_for_log_fails_fast_when_process_exits(tmp_path):
