@@ -22,12 +22,9 @@ executable).
 from __future__ import annotations
 
 import argparse
-import errno
-import fcntl
 import json
 import math
 import os
-import random
 import re
 import shutil
 import signal
@@ -39,12 +36,9 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+from .domains import allocate_domain_id  # the test harness's leases: never a shared domain
 
-#: Same lock directory as the test harness, so a demo never shares a domain
-#: with a concurrently running test.
-_LOCK_DIR = Path(tempfile.gettempdir()) / 'soft_gripper-ros-domains'
-_MAX_DOMAIN = 101
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 _MOTION_RE = re.compile(r'^motion (\d+)/(\d+) start t=([-0-9.e+]+) s reference_deg (\S+) (\S+)$',
                         re.MULTILINE)
@@ -53,28 +47,6 @@ _NODES = ('gripper_sim', 'pid_controller', 'pose_predictor', 'grasp_sequencer')
 
 # --------------------------------------------------------------------------- plumbing
 
-def _lease_domain():
-    """(domain_id, fd): a ROS domain in 1..101 held with an flock until fd is closed."""
-    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    banned = {0}
-    env = os.environ.get('ROS_DOMAIN_ID', '').strip()
-    if env.isdigit():
-        banned.add(int(env))
-    start = random.randrange(_MAX_DOMAIN)
-    for k in range(_MAX_DOMAIN):
-        domain = (start + k) % _MAX_DOMAIN + 1
-        if domain in banned:
-            continue
-        fd = os.open(_LOCK_DIR / f'domain-{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                continue
-            raise
-        return domain, fd
-    raise RuntimeError(f'no free ROS domain ID in 1..{_MAX_DOMAIN}')
 
 
 def find_executable(name: str) -> Optional[str]:
@@ -234,7 +206,8 @@ def run(args) -> int:
         return EXIT_USAGE
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='sg-demo-'))
     log_dir.mkdir(parents=True, exist_ok=True)
-    domain, lock_fd = _lease_domain()
+    lease = allocate_domain_id()
+    domain = lease.domain_id
     env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '',
            'RCUTILS_COLORIZED_OUTPUT': '0', 'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
@@ -305,7 +278,7 @@ def run(args) -> int:
             observer.close()
         signal.signal(signal.SIGTERM, old_term)
         signal.signal(signal.SIGINT, old_int)
-        os.close(lock_fd)
+        lease.release()
 
 
 def _stop_all(procs: List['_Proc']) -> None:

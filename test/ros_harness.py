@@ -1,6 +1,6 @@
 """Integration-test harness: real node processes talking over real DDS.
 
-Nothing here mocks rclpy. A test starts the package's console scripts (or
+Nothing here stands in for rclpy: it is the real one. A test starts the package's console scripts (or
 any command) as separate processes, each in its own session so that the
 whole process group can be signalled, and talks to them from an rclpy node
 living in the test process. Every test gets a ROS domain of its own, with
@@ -28,14 +28,11 @@ was awaited, with the tail of every process's log.
 from __future__ import annotations
 
 import atexit
-import errno
-import fcntl
 import os
 import re
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,89 +73,8 @@ def _kill_leftover_groups() -> None:  # pragma: no cover - safety net
 
 # --------------------------------------------------------------------------- domains
 
-_LOCK_DIR = Path(tempfile.gettempdir()) / 'soft_gripper-ros-domains'
-_MAX_DOMAIN = 101   # highest ID whose DDS ports stay below Linux's ephemeral range
-_counter = 0
-
-
-class DomainLease:
-    """An exclusively held ROS domain ID, released by :meth:`release`.
-
-    The lock is an ``flock`` on a file per domain in the system temp
-    directory, so concurrent test runs on one machine (two clones, a
-    developer and CI) never share a domain, and a crashed run's lock goes
-    away with its process.
-    """
-
-    def __init__(self, domain_id: int, fd: int) -> None:
-        self.domain_id = domain_id
-        self._fd: Optional[int] = fd
-
-    def release(self) -> None:
-        """Give the domain back. Safe to call twice."""
-        if self._fd is not None:
-            try:
-                fcntl.flock(self._fd, fcntl.LOCK_UN)
-            finally:
-                os.close(self._fd)
-                self._fd = None
-
-    def __enter__(self) -> 'DomainLease':
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.release()
-
-
-def allocate_domain_id(exclude: Iterable[int] = ()) -> DomainLease:
-    """Lease a ROS domain ID in ``1..101`` that no other test holds.
-
-    Domain 0 (everybody's default) and the caller's own ``ROS_DOMAIN_ID``
-    are never handed out. Candidates are tried starting at an offset derived
-    from the pid and a per-process counter, so parallel runs spread out.
-
-    Parameters
-    ----------
-    exclude : iterable of int, optional
-        Further IDs not to hand out.
-
-    Returns
-    -------
-    DomainLease
-        Holds the lock until released.
-
-    Raises
-    ------
-    RuntimeError
-        If every domain in range is held.
-    """
-    global _counter
-    _counter += 1
-    banned = {0, *exclude}
-    env_id = os.environ.get('ROS_DOMAIN_ID', '').strip()
-    if env_id.isdigit():
-        banned.add(int(env_id))
-    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    try:
-        os.chmod(_LOCK_DIR, 0o1777)
-    except OSError:
-        pass
-    start = (os.getpid() * 31 + _counter * 7) % _MAX_DOMAIN
-    for k in range(_MAX_DOMAIN):
-        domain = (start + k) % _MAX_DOMAIN + 1
-        if domain in banned:
-            continue
-        fd = os.open(_LOCK_DIR / f'domain-{domain}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                continue
-            raise
-        return DomainLease(domain, fd)
-    raise RuntimeError(f'no free ROS domain ID in 1..{_MAX_DOMAIN} (locks in {_LOCK_DIR})')
-
+# one implementation of the leases, shared with ``soft-gripper demo``
+from soft_gripper.domains import DomainLease, allocate_domain_id  # noqa: E402,F401
 
 def ros_environment(domain_id: int, log_dir: Optional[Path] = None) -> Dict[str, str]:
     """Environment variables that put a process on ``domain_id``, this host only.
