@@ -214,3 +214,24 @@ def test_in_process_composition(ros_processes, ros_node):
     ros_node.wait_for(lambda: pred, what='a predicted pose')
     assert set(ros_node.node.get_node_names()) >= {'gripper_sim', 'pid_controller',
                                                    'pose_predictor'}
+
+
+def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
+    """The optional /joint_commands input (topic_based_ros2_control): efforts matched by
+    joint name, whatever the order; a message naming an unknown joint set is dropped."""
+    from sensor_msgs.msg import JointState
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
+                              '-p', 'torque_timeout_s:=60.0')
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    pub = ros_node.publisher('/joint_commands', JointState)
+    ros_node.wait_for_subscribers(pub, 1)
+    cmd = JointState(name=[JOINTS[1], JOINTS[0]], effort=[0.2, 0.4])   # left first
+    ros_node.wait_for(lambda: (js and list(js[-1].effort) == [0.4, 0.2]) or pub.publish(cmd),
+                      what='efforts applied by name (right 0.4, left 0.2)')
+    pub.publish(JointState(name=['elbow', 'wrist'], effort=[1.0, 1.0]))
+    ros_processes.wait_for_log(sim, r'/joint_commands.*right_finger_joint', timeout=10)
+    n = len(js)
+    ros_node.wait_for(lambda: len(js) > n + 5, what='more joint states')
+    assert list(js[-1].effort) == [0.4, 0.2]
+    assert sim.running()
