@@ -235,3 +235,31 @@ def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
     ros_node.wait_for(lambda: len(js) > n + 5, what='more joint states')
     assert list(js[-1].effort) == [0.4, 0.2]
     assert sim.running()
+
+
+def test_killing_the_predictor_leaves_the_loop_running_and_a_restart_resumes(ros_processes,
+                                                                              ros_node):
+    """The predictor only listens: killing it never stalls the control loop, and a new one
+    picks up the joint states and publishes again."""
+    from geometry_msgs.msg import PoseStamped
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+    ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP)
+    ros_processes.start('pid_controller', *SIMTIME)
+    pred = ros_processes.start('pose_predictor', *SIMTIME)
+    clock = ros_node.subscribe('/clock', Clock, deep_qos(best_effort=True))
+    poses = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    ros_node.wait_for(lambda: len(poses) > 5, timeout=30, what='predicted poses')
+    ros_processes.kill(pred, signal.SIGKILL)
+    ros_processes.wait_for_exit(pred, 10)
+    t_kill = _clock_time(clock)
+    ros_node.wait_for(lambda: _clock_time(clock) > t_kill + 0.1, timeout=30,
+                      what='simulated time to go on without the predictor')
+    poses.clear()
+    ros_processes.start('pose_predictor', *SIMTIME)
+    ros_node.wait_for(lambda: len(poses) > 5, timeout=30,
+                      what='the restarted predictor to publish')
+    assert stamp_s(poses[-1]) > t_kill
