@@ -68,6 +68,17 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _time_panels(fig, axes, title: str, path) -> None:
+    """Grid and legend on each time-series panel, shared time axis label, title, save."""
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize='small')
+    axes[-1].set_xlabel('time [s]')
+    fig.suptitle(title)
+    fig.tight_layout()
+    _save(fig, Path(path))
+
+
 def _gaps(t: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """For drawing only: NaN between samples further apart than 3x the median spacing.
 
@@ -113,12 +124,7 @@ def plot_joint_angles(data, path: Union[str, os.PathLike]) -> Series:
             ax.step(ref[0], yr, where='post', linestyle='--', label='desired')
             series[f'theta{k + 1}_desired'] = (ref[0], yr)
         ax.set_ylabel(f'{name} [deg]')
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc='best', fontsize='small')
-    axes[-1].set_xlabel('time [s]')
-    fig.suptitle('Joint angles against desired (Fig. 14 a, b)')
-    fig.tight_layout()
-    _save(fig, Path(path))
+    _time_panels(fig, axes, 'Joint angles against desired (Fig. 14 a, b)', path)
     return series
 
 
@@ -144,12 +150,7 @@ def plot_object_pose(data, path: Union[str, os.PathLike]) -> Series:
             ax.plot(*_gaps(t, y), label=name, **kw)
             series[f'{col}_{name}'] = (t, y)
         ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc='best', fontsize='small')
-    axes[-1].set_xlabel('time [s]')
-    fig.suptitle('Object pose against time (Fig. 14 c–e)')
-    fig.tight_layout()
-    _save(fig, Path(path))
+    _time_panels(fig, axes, 'Object pose against time (Fig. 14 c–e)', path)
     return series
 
 
