@@ -10,19 +10,31 @@
   <maintainer email="maintainers@soft-gripper.dev">soft_gripper maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- run dependencies, one rosdep key each; test/test_package_xml.py checks that
+       they cover every third-party module the nodes import -->
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- pip-only (no rosdep key), Python modules rosbags and ruamel: bag_recorder and the
+       `soft-gripper bag` commands write and read rosbag2 MCAP with them
+       (pip install rosbags, which brings ruamel.yaml) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- the generator tools/gen_dynamics.py and test/test_generated.py need sympy -->
+  <test_depend>python3-sympy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
