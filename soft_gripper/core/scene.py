@@ -31,7 +31,6 @@ Keys (SI; degrees only in keys ending ``_deg``)::
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional
@@ -369,8 +368,3 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
                                  f"reaches the radius a")
     return scene
 
-
-def scene_to_dict(scene: Scene) -> dict:
-    """The scene's physics as a plain dict (for logs and bag metadata)."""
-    return {"name": scene.name, "gripper": dataclasses.asdict(scene.gripper),
-            "pid": dataclasses.asdict(scene.pid), "effects": dataclasses.asdict(scene.effects)}

@@ -90,21 +90,3 @@ def explicit_step_limit(method: str, jac: np.ndarray) -> StepLimit:
     re = np.abs(stiff.real)
     return StepLimit(method, float(limits[k]), complex(stiff[k]), float(re.max() / re.min()))
 
-
-def check_explicit_step(method: str, step_s: float, system, t: float, y, inputs) -> StepLimit:
-    """Refuse an explicit step beyond the stability limit at (t, y).
-
-    Returns
-    -------
-    StepLimit
-        When ``step_s`` is within the limit.
-
-    Raises
-    ------
-    ValueError
-        With :meth:`StepLimit.explain` as the message.
-    """
-    lim = explicit_step_limit(method, system.jacobian(t, y, inputs))
-    if step_s > lim.h_max_s:
-        raise ValueError(lim.explain(step_s))
-    return lim
