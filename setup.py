@@ -37,7 +37,7 @@ setup(
     install_requires=['numpy', 'scipy', 'PyYAML', 'numba'],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest', 'hypothesis', 'colcon-common-extensions'],
+        'test': ['pytest', 'hypothesis', 'colcon-common-extensions', 'sympy'],
         'bags': ['rosbags', 'mcap', 'mcap-ros2-support'],
         'plot': ['matplotlib'],
         'codegen': ['sympy'],

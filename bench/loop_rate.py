@@ -155,7 +155,7 @@ def main(argv=None) -> int:
         '',
         f'Machine: {machine}.',
         '',
-        'Setup: `gripper_sim` (Table II scene, ros2 integrator, 1 ms period), `pid_controller`',
+        'Setup: `gripper_sim` (Table II scene, rosenbrock_w2 integrator, 1 ms period), `pid_controller`',
         "(the paper's gains) and, where stated, `pose_predictor`, each a separate process on an",
         'isolated ROS domain with localhost discovery, holding the grasp (6°, 6°). Figures are',
         "the simulator's own loop statistics from `/diagnostics`, one window per wall second,",

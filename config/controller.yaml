@@ -1,4 +1,4 @@
-# pid_controller defaults: the paper's gains (Inoue & Hirai, Table I; MODEL.md M15).
+# pid_controller defaults: the paper's gains (Inoue & Hirai, Table I; docs/model.md M15).
 # ros2 run soft_gripper pid_controller --ros-args --params-file config/controller.yaml
 pid_controller:
   ros__parameters:

@@ -6,7 +6,7 @@ gripper_sim:
     pacing: realtime               # realtime | lockstep
     state_rate_hz: 1000.0          # Hz; one /joint_states per period
     actuator_inertia: 0.05         # kg*m^2 added to each finger (see gripper_sim docstring)
-    integrator: ros2
+    integrator: rosenbrock_w2
     frame_id: gripper_base
     joint_names: [right_finger_joint, left_finger_joint]
     torque_timeout_s: 0.1          # realtime: stale torques -> hold zero torque

@@ -32,7 +32,7 @@ def cmd_record(args) -> int:
     """Offline run of a scene → rosbag2 bag (no DDS)."""
     from .core.scene import SceneError
     from .core.validity import SimulationError
-    from .io import bags
+    from .io import bags, offline_record
     from .io.scene_files import load_scene
     try:
         scene = load_scene(args.scene)
@@ -42,8 +42,8 @@ def cmd_record(args) -> int:
     kwargs = {k: v for k, v in (('integrator', args.integrator), ('step_s', args.step),
                                 ('rtol', args.rtol)) if v is not None}
     try:
-        counts = bags.record_offline(scene, args.out, overwrite=args.overwrite,
-                                     predict_rate_hz=args.predict_rate, **kwargs)
+        counts = offline_record.record_offline(scene, args.out, overwrite=args.overwrite,
+                                              predict_rate_hz=args.predict_rate, **kwargs)
     except bags.BagError as e:
         _err(str(e))
         return EXIT_USAGE
@@ -82,7 +82,7 @@ def cmd_plot(args) -> int:
 
 def cmd_bag_info(args) -> int:
     """``ros2 bag info`` for a bag."""
-    from .io import bags
+    from .io import bags, offline_record
     try:
         info = bags.bag_info(args.bag)
     except bags.BagError as e:

@@ -132,7 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="integrate a scene and summarise each motion")
     s.add_argument("scene", help="scene YAML file or name in config/scenes (e.g. table2)")
     s.add_argument("--out", help="write the samples to this CSV file")
-    s.add_argument("--integrator", choices=sorted(INTEGRATORS), help="override the scene's")
+    s.add_argument("--integrator", type=_integrator_name, metavar="{" + ",".join(sorted(INTEGRATORS)) + "}",
+                   help="override the scene's")
     s.add_argument("--rtol", type=float, help="relative tolerance (adaptive integrators)")
     s.add_argument("--step", type=float, help="step in s (fixed-step integrators)")
     s.add_argument("--json", action="store_true", help="print the documented JSON summary")
@@ -151,6 +152,15 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         getattr(m, fn)(sub)
     return ap
+
+
+def _integrator_name(text: str) -> str:
+    """argparse type of --integrator: a known name (a renamed one says its new name)."""
+    from .core.integrators import check_name
+    try:
+        return check_name(text, "--integrator")
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def main(argv=None) -> int:

@@ -163,7 +163,7 @@ def format_table(rows, predictor_log: str = '') -> str:
         lines.append('')
         lines.append(f'motion {why}: the predictor published no pose in the motion\'s last part; '
                      f'it said: {reason}')
-        lines.append('(MODEL.md §8: beyond the fold of the branch of minima there is no stable '
+        lines.append('(docs/model.md §8: beyond the fold of the branch of minima there is no stable '
                      'static grasp for these joint angles; the simulated object creeps.)')
     return '\n'.join(lines)
 

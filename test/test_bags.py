@@ -25,7 +25,7 @@ pytest.importorskip('rosbags')
 
 from soft_gripper import bag_commands  # noqa: E402
 from soft_gripper.core.simulation import simulate  # noqa: E402
-from soft_gripper.io import bags, plots  # noqa: E402
+from soft_gripper.io import bags, offline_record, plots  # noqa: E402
 from soft_gripper.io.scene_files import load_scene  # noqa: E402
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
@@ -38,9 +38,9 @@ def run(tmp_path_factory):
     """A two-motion Table II run (fast fixed-step settings) and its offline bag."""
     scene = load_scene()
     scene = dataclasses.replace(scene, motions=scene.motions[:2])
-    result = simulate(scene, integrator='ros2', step_s=1e-3)
+    result = simulate(scene, integrator='rosenbrock_w2', step_s=1e-3)
     path = tmp_path_factory.mktemp('bags') / 'offline'
-    counts = bags.record_offline(scene, path, result=result, predict_rate_hz=10.0)
+    counts = offline_record.record_offline(scene, path, result=result, predict_rate_hz=10.0)
     return scene, result, path, counts
 
 
@@ -59,7 +59,7 @@ def test_counts_per_topic_match_what_was_written(run):
     assert counts['/pid_controller/reference'] == len(scene.motions)
     n_wrench = len(range(0, n, 10))                     # 100 Hz of 1 kHz samples
     assert counts['/fingertip/right/wrench'] == counts['/fingertip/left/wrench'] == n_wrench
-    t_pred, _ = bags.predicted_poses(result, 10.0)
+    t_pred, _ = offline_record.predicted_poses(result, 10.0)
     assert counts['/object_pose/predicted'] == len(t_pred) > 0
     info = bags.bag_info(path)
     assert {t['name']: t['count'] for t in info['topics']} == counts
@@ -145,8 +145,8 @@ def test_extraction_equals_the_simulation(run):
     ref = data.topics['/pid_controller/reference']
     np.testing.assert_allclose(ref.t, scene.motion_starts())
     np.testing.assert_array_equal(ref.values, [m.theta_d for m in scene.motions])
-    W = bags.contact_wrenches(result)
-    k = bags.wrench_indices(result, 100.0)
+    W = offline_record.contact_wrenches(result)
+    k = offline_record.wrench_indices(result, 100.0)
     for tip, topic in enumerate(('/fingertip/right/wrench', '/fingertip/left/wrench')):
         np.testing.assert_array_equal(data.topics[topic].values, W[k, tip])
         np.testing.assert_allclose(data.topics[topic].t, c('t')[k], atol=1e-9)
@@ -156,7 +156,7 @@ def test_extraction_equals_the_simulation(run):
     np.testing.assert_allclose(data.topics['/clock'].t, c('t'), atol=1e-9)
     cmd = data.topics['/effort_controller/commands']
     np.testing.assert_array_equal(cmd.values, np.column_stack([c('u1'), c('u2')]))
-    t_pred, P = bags.predicted_poses(result, 10.0)
+    t_pred, P = offline_record.predicted_poses(result, 10.0)
     pred = data.topics['/object_pose/predicted']
     np.testing.assert_allclose(pred.t, t_pred, atol=1e-9)
     np.testing.assert_allclose(pred.values, P, atol=1e-15)
@@ -214,7 +214,7 @@ def test_writer_bag_is_readable_after_each_flush_before_close(tmp_path):
 
 def test_record_command_and_overwrite_refusal(tmp_path, capsys):
     out = tmp_path / 'rec'
-    argv = ['record', 'table2', '--out', str(out), '--integrator', 'ros2', '--step', '1e-3',
+    argv = ['record', 'table2', '--out', str(out), '--integrator', 'rosenbrock_w2', '--step', '1e-3',
             '--predict-rate', '2']
     scene_file = tmp_path / 'short.yaml'
     src = yaml.safe_load(open(load_scene().source))

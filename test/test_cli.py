@@ -47,10 +47,23 @@ def test_simulate_json_schema_and_csv(short_scene, tmp_path):
 
 
 def test_simulate_prints_a_table_per_motion(short_scene):
-    r = run("simulate", str(short_scene), "--integrator", "ros2", "--step", "1e-3")
+    r = run("simulate", str(short_scene), "--integrator", "rosenbrock_w2", "--step", "1e-3")
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stdout.splitlines() if ln.strip()[:1].isdigit()]
     assert len(lines) == 2 and "theta (deg)" in r.stdout
+
+
+def test_the_old_integrator_name_is_refused_with_the_new_one(short_scene, tmp_path):
+    """``ros2`` was renamed ``rosenbrock_w2``: the CLI and a scene file say so (exit 2)."""
+    r = run("simulate", str(short_scene), "--integrator", "ros2")
+    assert r.returncode == 2
+    assert "'ros2' was renamed 'rosenbrock_w2'" in r.stderr
+    p = tmp_path / "old.yaml"
+    p.write_text(yaml.safe_dump({"name": "old", "integrator": {"name": "ros2"},
+                                 "schedule": {"hold_s": 0.1, "motions_deg": [[6, 6]]}}))
+    r = run("simulate", str(p))
+    assert r.returncode == 2
+    assert "integrator.name" in r.stderr and "rosenbrock_w2" in r.stderr, r.stderr
 
 
 def test_predict_json_schema():

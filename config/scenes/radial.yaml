@@ -1,4 +1,4 @@
-# Arimoto's radial fingertip model (MODEL.md M6), which the paper refutes: force
+# Arimoto's radial fingertip model (docs/model.md M6), which the paper refutes: force
 # pi E d^2 through the fingertip centre, no tangential deformation.  Same schedule
 # as sweep.yaml, so the two models can be compared motion by motion.
 name: radial

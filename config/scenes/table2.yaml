@@ -1,5 +1,5 @@
 # The paper's Table II (Inoue & Hirai, Fig. 14): PID to eight set-points, 1.0 s each,
-# from the undeformed contact of Fig. 9(a).  Parameters: Table I (MODEL.md §1).
+# from the undeformed contact of Fig. 9(a).  Parameters: Table I (docs/model.md §1).
 # This scene's physics is the default of the simulator and the predictor.
 name: table2
 description: "Table II sequence of motions under the paper's PID (Fig. 14)"

@@ -1,6 +1,6 @@
 """Constrained Lagrangian dynamics of the pinch, for a chosen set of effects.
 
-Equations (MODEL.md M11–M13)::
+Equations (docs/model.md M11–M13)::
 
     M q̈ = f + Phiᵀ lam,     f = −∂U/∂q − ∂D/∂q̇ + Q
     Phi q̈ = −(Phi_dot q̇ + stabilisation)                    (M12)
@@ -34,6 +34,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import fingertip as ft
+from . import kinematics
 from .kinematics import (COORDINATE_NAMES, DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y,
                          Geometry, constraints)
 from .params import Effects, GripperParams, PidGains
@@ -116,7 +117,7 @@ def augmented_system(M_diag, Phi, f, b):
 
 
 class PinchSystem:
-    """The pinch of MODEL.md as an ODE ``ẏ = F(t, y; inputs)`` for given effects.
+    """The pinch of docs/model.md as an ODE ``ẏ = F(t, y; inputs)`` for given effects.
 
     Parameters
     ----------
@@ -125,7 +126,7 @@ class PinchSystem:
     gains : PidGains
         Used when ``effects.controller == "pid"``.
     kappa : (float, float)
-        Contact constants of (M4′), m (MODEL.md §6).
+        Contact constants of (M4′), m (docs/model.md §6).
     solver : {"structured", "augmented"}
         How the linear system of (M13) is solved: by its structure (fast,
         default) or by a dense solve of :func:`augmented_system` (reference).
@@ -350,7 +351,7 @@ class PinchSystem:
         The Jacobian is the exact derivative of this right-hand side (PID
         saturation and the ``max(d, 0)`` of first contact differentiated
         piecewise).  It is straight-line code generated with sympy from
-        MODEL.md by ``tools/gen_dynamics.py`` rather than derived by hand:
+        docs/model.md by ``tools/gen_dynamics.py`` rather than derived by hand:
         through Phi, its derivative, the fingertip Hessians and (without d_t)
         a 2×2 Schur complement, the hand-derived chain rule would be several
         hundred terms per effect combination, each a chance for an error
@@ -387,15 +388,5 @@ class PinchSystem:
             Rows right, left: (F_x, F_y, tau_z), the pose part of Phiᵀ lam
             of each fingertip's two constraints.
         """
-        q = ev.q
-        C, Phi, _, _ = constraints(self.params, q, ev.qd, self.kappa)
-        out = np.zeros((2, 3))
-        for tip in range(2):
-            out[tip] = Phi[tip, :3] * ev.lam[tip] + Phi[2 + tip, :3] * ev.lam[2 + tip]
-        return out
+        return kinematics.contact_wrenches(self.params, ev.q, ev.lam, self.kappa)
 
-
-def kappa_from_state(p: GripperParams, q9) -> tuple[float, float]:
-    """Contact constants κ₁, κ₂ that make (M4′) hold at ``q9`` (MODEL.md §6)."""
-    C, _, _, _ = constraints(p, q9, [0.0] * 9, (0.0, 0.0))
-    return C[2], C[3]

@@ -1,4 +1,4 @@
-"""Open-loop prediction: the object pose at the stationary point of U (MODEL.md §8).
+"""Open-loop prediction: the object pose at the stationary point of U (docs/model.md §8).
 
 For fixed joint angles the deformations are eliminated with (M3) and (M4′)::
 
@@ -17,12 +17,12 @@ grasp the fingertips hold with locked joints; a *saddle* is not, and is
 returned flagged (``is_grasp`` false), never as if it were one.  When Newton
 from the warm start fails, the solver continues from the symmetric grasp
 (θ̄, θ̄) toward the target along the branch of minima; where that branch ends
-(the saddle-node fold of MODEL.md §8) it raises :class:`NoEquilibrium`.
+(the saddle-node fold of docs/model.md §8) it raises :class:`NoEquilibrium`.
 
 Two implementations of Newton and the classification: the readable numpy
 code below (``EquilibriumSolver(fast=False)``, and
 :meth:`EquilibriumSolver.residual_and_jacobian` always) and, by default when
-numba is installed, the compiled one of :mod:`._fast_equilibrium` (a warm
+numba is installed, the compiled one of :mod:`.generated.fast_equilibrium` (a warm
 solve ~10–20 µs instead of ~350 µs).  They agree to rounding (1e-12 in the
 pose), with the same classification and fold behaviour; iteration counts can
 differ where a far warm start backtracks (``test/core/test_equilibrium_fast.py``).
@@ -141,7 +141,7 @@ class EquilibriumResult:
 
 
 class EquilibriumSolver:
-    """Warm-started Newton solver for the static grasp (MODEL.md §8).
+    """Warm-started Newton solver for the static grasp (docs/model.md §8).
 
     Parameters
     ----------
@@ -155,7 +155,7 @@ class EquilibriumSolver:
         Starting point of the first solve (default: the paper's Fig. 9(a)).
     fast : bool or None
         Run Newton and the classification compiled
-        (:mod:`soft_gripper.core._fast_equilibrium`, numba); None (default)
+        (:mod:`soft_gripper.core.generated.fast_equilibrium`, numba); None (default)
         means "if numba is available".  False runs the readable reference
         below; both agree to rounding (``test/core/test_equilibrium.py``).
     """
@@ -174,7 +174,7 @@ class EquilibriumSolver:
             fast = HAVE_NUMBA
         self.fast = bool(fast)
         if self.fast:
-            from . import _fast_equilibrium as fe
+            from .generated import fast_equilibrium as fe
             self._fe = fe
             self._Q = _fast_params(self)
             # instance attributes shadow the reference methods
@@ -469,7 +469,7 @@ KINDS = ("minimum", "saddle", "maximum", "neutral")
 
 
 def _fast_params(solver) -> np.ndarray:
-    """``Q`` of :mod:`soft_gripper.core._fast_equilibrium` for a solver."""
+    """``Q`` of :mod:`soft_gripper.core.generated.fast_equilibrium` for a solver."""
     p, eff = solver.params, solver.effects
     return np.array([p.L, p.d_fi, p.W_fi, p.a, 0.5 * p.W_obj, p.E, solver._sigma,
                      solver.kappa[0], solver.kappa[1], p.m * p.g if eff.gravity else 0.0,

@@ -4,13 +4,13 @@ Two implementations of the same mathematics:
 
 * the *reference* right-hand side is :meth:`PinchSystem.rhs` (hand-written
   numpy/scalar code); its analytic Jacobian :func:`python_jacobian` runs the
-  straight-line code of :mod:`soft_gripper.core._generated` (derived with
-  sympy from MODEL.md by ``tools/gen_dynamics.py``, see its docstring for why
+  straight-line code of :mod:`soft_gripper.core.generated.dynamics` (derived with
+  sympy from docs/model.md by ``tools/gen_dynamics.py``, see its docstring for why
   generated rather than hand-differentiated) in plain Python;
 * the *fast path* :class:`FastPinch` runs the same generated code compiled
   by numba (``cache=True``: compiled once per machine, then loaded from
   ``__pycache__``), plus the stepping loops of
-  :mod:`soft_gripper.core._fast_kernels`: fixed-step ROS2 with the exact
+  :mod:`soft_gripper.core.generated.fast_kernels`: fixed-step Rosenbrock-W (ROS2) with the exact
   Jacobian for control periods and adaptive Rodas4 for whole motions.
 
 numba is optional: :data:`HAVE_NUMBA` says whether it is importable, and
@@ -27,7 +27,8 @@ import math
 
 import numpy as np
 
-from . import _generated as _g
+from .generated import dynamics as _g
+from .pid import pid_output, pid_partials, pid_zdot
 
 try:  # optional compiled path
     import numba  # noqa: F401
@@ -38,14 +39,44 @@ except ImportError:  # pragma: no cover - depends on the environment
 _kernels = None
 
 
+def generated_digest() -> str:
+    """sha256 of the generated dynamics module as installed (what the kernels stamp)."""
+    import hashlib
+    with open(_g.__file__, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
+
+
+def check_kernels_stamp(stamp: str) -> None:
+    """Refuse kernels generated from another ``generated/dynamics.py`` than this one.
+
+    numba's on-disk cache of the kernels is keyed on the kernel file only, so
+    kernels older than the dynamics they inline would silently run the old
+    model; ``tools/gen_fast_kernels.py`` stamps the hash to prevent that.
+    """
+    digest = generated_digest()
+    if stamp != digest:
+        raise RuntimeError(
+            f"soft_gripper/core/generated/fast_kernels.py was generated from another "
+            f"dynamics.py (stamped sha256 {stamp[:12]}…, the installed one is {digest[:12]}…): "
+            f"run tools/gen_fast_kernels.py to regenerate the kernels")
+
+
 def kernels():
-    """The compiled kernel module (imported, and so compiled or loaded, lazily)."""
+    """The compiled kernel module (imported, and so compiled or loaded, lazily).
+
+    Raises
+    ------
+    RuntimeError
+        Without numba, or when the kernels' stamp is not the hash of the
+        generated dynamics (:func:`check_kernels_stamp`).
+    """
     global _kernels
     if _kernels is None:
         if not HAVE_NUMBA:
             raise RuntimeError("the compiled fast path needs numba (pip install numba)")
-        from . import _fast_kernels
-        _kernels = _fast_kernels
+        from .generated import fast_kernels
+        check_kernels_stamp(fast_kernels._GENERATED_SHA256)
+        _kernels = fast_kernels
     return _kernels
 
 
@@ -106,26 +137,18 @@ def _full(system, y):
 
 
 def _pid_derivs(system, y, G, U):
-    """Python mirror of ``_fast_common.pid_torques``: torques into U, (zd, D)."""
+    """The PID law (:mod:`~soft_gripper.core.pid`) as the kernels' ``pid_torques``
+    applies it: torques into U, returns (zd, D)."""
     nq = system.nq
     zd, D = np.zeros(2), np.zeros((2, 4))
     if G[0] == 0.0:
         return zd, D
-    kp, kd, ki, umax, imax, aw = G[1:7]
     for i in range(2):
         e = y[3 + i] - G[7 + i]
-        w, z = y[nq + 3 + i], y[2 * nq + i]
-        uu = -kp * e - kd * w - ki * z
-        U[i] = min(max(uu, -umax), umax)
-        r = e
-        if (z >= imax and e > 0) or (z <= -imax and e < 0):
-            r = 0.0
-        elif aw and ((uu > umax and e < 0) or (uu < -umax and e > 0)):
-            r = 0.0
-        zd[i] = r
-        sat = uu > umax or uu < -umax
-        D[i, :3] = (0.0, 0.0, 0.0) if sat else (-kp, -kd, -ki)
-        D[i, 3] = 0.0 if (r == 0.0 and e != 0.0) else 1.0
+        u, uu = pid_output(G[1], G[2], G[3], G[4], e, y[nq + 3 + i], y[2 * nq + i])
+        zd[i] = pid_zdot(G[4], G[5], G[6], e, y[2 * nq + i], uu)
+        U[i] = u
+        D[i] = pid_partials(G[1], G[2], G[3], G[4], e, uu, zd[i])
     return zd, D
 
 
@@ -183,7 +206,7 @@ class FastPinch:
         self.P = param_vector(system)
         self._rhs = getattr(k, f"rhs_{self.variant}")
         self._jac = getattr(k, f"jac_{self.variant}")
-        self._ros2 = getattr(k, f"ros2_{self.variant}", None)
+        self._rosw2 = getattr(k, f"rosw2_{self.variant}", None)
         self._rodas4 = getattr(k, f"rodas4_{self.variant}", None)
 
     def vectors(self, t, inputs):
@@ -202,27 +225,27 @@ class FastPinch:
         self._jac(np.asarray(y, float), self.P, U, G, J)
         return J
 
-    def ros2(self, y, U, G, h: float, nsteps: int, jac_every: int = 10):
-        """``nsteps`` fixed ROS2 steps of ``h`` with inputs held: (y, nfev).
+    def rosenbrock_w2(self, y, U, G, h: float, nsteps: int, jac_every: int = 10):
+        """``nsteps`` fixed Rosenbrock-W (ROS2) steps of ``h`` with inputs held: (y, nfev).
 
         The Jacobian and the LU factors of I − γhJ persist in this object
         between calls and are refreshed every ``jac_every`` steps, as in
-        :class:`~soft_gripper.core.integrators.ROS2`.  Time-independent
+        :class:`~soft_gripper.core.integrators.RosenbrockW2`.  Time-independent
         inputs only (dynamic fingers).
         """
         if not self.system.effects.finger_dynamics:
-            raise ValueError("the compiled ROS2 loop needs finger_dynamics: true")
+            raise ValueError("the compiled Rosenbrock-W loop needs finger_dynamics: true")
         n = self.system.ny
         if getattr(self, "_W", None) is None:
             self._W = np.empty((n, n))
             self._piv = np.empty(n, dtype=np.int64)
             self._ros2_state = np.array([math.inf, 1.0, 0.0])
         self._ros2_state[1] = float(jac_every)
-        return self._ros2(np.asarray(y, float), self.P, U, G, float(h), int(nsteps),
+        return self._rosw2(np.asarray(y, float), self.P, U, G, float(h), int(nsteps),
                           self._W, self._piv, self._ros2_state)
 
     def reset_jacobian(self) -> None:
-        """Force a Jacobian refresh at the next ROS2 step."""
+        """Force a Jacobian refresh at the next Rosenbrock-W step."""
         if getattr(self, "_ros2_state", None) is not None:
             self._ros2_state[0] = math.inf
 

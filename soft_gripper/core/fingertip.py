@@ -1,6 +1,6 @@
 """Fingertip force laws: the parallel distributed model and the radial one.
 
-Parallel distributed model (MODEL.md M5; paper eqs. 2–6), for one fingertip
+Parallel distributed model (docs/model.md M5; paper eqs. 2–6), for one fingertip
 with maximum normal displacement ``d``, tangential displacement ``d_t`` and
 relative angle ``theta_p`` between back plate and object face::
 
@@ -8,15 +8,20 @@ relative angle ``theta_p`` between back plate and object face::
     U_tan  = pi E (d d_t^2 + sigma d^2 d_t tan theta_p),   sigma = -1 (corrected)
     F_perp = pi E d^2 / cos theta_p                          (paper eq. 2)
 
-Radial model (Arimoto; MODEL.md M6): ``U = pi E d^3 / 3``, ``F = pi E d^2``.
+Radial model (Arimoto; docs/model.md M6): ``U = pi E d^3 / 3``, ``F = pi E d^2``.
 
 ``d`` enters as ``max(d, 0)`` so that the energies stay smooth at first
-contact (MODEL.md §9).  Every function is vectorised: arguments broadcast as
-numpy arrays, and plain floats give plain floats.  The ``*_cs`` kernels take
-``cos theta_p`` and ``tan theta_p`` precomputed, use arithmetic only, and are
-what the dynamics calls per evaluation (no numpy call overhead on scalars);
-the public functions compute the trigonometry and call them, so there is
-one implementation of each law.
+contact (docs/model.md §9).  Every function is vectorised: arguments broadcast as
+numpy arrays, and plain floats give plain floats.
+
+One implementation of each law: the ``*_law`` functions are the equations,
+by arithmetic only, on ``dp = max(d, 0)``; the ``*_cs`` kernels (``cos
+theta_p`` and ``tan theta_p`` precomputed, what the dynamics and the
+equilibrium call per evaluation) and the public functions call them; the
+generated dynamics (``tools/gen_dynamics.py``, sympy) and the compiled
+equilibrium (``tools/gen_fast_kernels.py``) are produced from their source.
+A change of the law is a change here and a regeneration
+(``test/test_generated.py`` fails until it is done).
 """
 from __future__ import annotations
 
@@ -31,13 +36,71 @@ def _pos(d):
 
 
 # --------------------------------------------------------------------------
-# kernels (cos/tan precomputed)
+# the law itself, written once (docs/model.md M5, M6)
+#
+# Arguments: ``dp = max(d, 0)``, ``on = [d > 0]`` (1 or 0), ``dt``, ``c = cos
+# theta_p``, ``tau = tan theta_p``, ``k = pi E``, ``sigma``.  Arithmetic with
+# integer literals only, so that the same source runs on floats and numpy
+# arrays, compiles with numba, and builds sympy expressions: tools/gen_dynamics.py
+# differentiates these functions symbolically (the dynamics' Jacobian), and
+# tools/gen_fast_kernels.py copies their source into the compiled equilibrium
+# (listed in COMPILED_LAW).  ``on`` multiplies the terms that would leave a
+# force at d = 0 from the d_t^2 term: the energy vanishes identically without
+# contact.
+
+def parallel_energy_law(dp, dt, c, tau, k, sigma):
+    """U_par of (M5)."""
+    return k * (dp * dp * dp / (3 * c * c) + dp * dt * dt + sigma * dp * dp * dt * tau)
+
+
+def parallel_gradient_law(dp, on, dt, c, tau, k, sigma):
+    """(dU/dd, dU/dd_t, dU/dtheta_p) of (M5)."""
+    s2 = 1 / (c * c)
+    u_d = k * (dp * dp * s2 + dt * dt + 2 * sigma * dp * dt * tau) * on
+    u_t = k * (2 * dp * dt + sigma * dp * dp * tau)
+    u_th = k * (2 * dp * dp * dp * tau * s2 / 3 + sigma * dp * dp * dt * s2)
+    return u_d, u_t, u_th
+
+
+def parallel_hessian_law(dp, on, dt, c, tau, k, sigma):
+    """Second derivatives of (M5): (dd, d dt, d th, dt dt, dt th, th th)."""
+    s2 = 1 / (c * c)
+    h_dd = k * (2 * dp * s2 + 2 * sigma * dt * tau) * on
+    h_dt = k * (2 * dt + 2 * sigma * dp * tau) * on
+    h_dth = k * (2 * dp * dp * tau * s2 + 2 * sigma * dp * dt * s2)
+    h_tt = k * 2 * dp
+    h_tth = k * sigma * dp * dp * s2
+    h_thth = k * (2 * dp * dp * dp * s2 * (s2 + 2 * tau * tau) / 3
+                  + 2 * sigma * dp * dp * dt * tau * s2)
+    return h_dd, h_dt, h_dth, h_tt, h_tth, h_thth
+
+
+def radial_energy_law(dp, k):
+    """U_rad of (M6)."""
+    return k * dp * dp * dp / 3
+
+
+def radial_gradient_law(dp, k):
+    """dU_rad/dd = pi E d^2 (M6)."""
+    return k * dp * dp
+
+
+def radial_hessian_law(dp, k):
+    """d^2 U_rad / dd^2 (M6)."""
+    return 2 * k * dp
+
+
+#: The functions that tools/gen_fast_kernels.py copies into compiled code.
+COMPILED_LAW = (parallel_gradient_law, parallel_hessian_law, radial_gradient_law,
+                radial_hessian_law)
+
+
+# --------------------------------------------------------------------------
+# kernels on d (cos/tan precomputed): the law with dp = max(d, 0), on = [d > 0]
 
 def parallel_energy_cs(d, dt, c, tau, E, sigma):
     """U_par of (M5) given ``c = cos theta_p``, ``tau = tan theta_p``."""
-    d = _pos(d)
-    k = math.pi * E
-    return k * (d * d * d / (3.0 * c * c) + d * dt * dt + sigma * d * d * dt * tau)
+    return parallel_energy_law(_pos(d), dt, c, tau, math.pi * E, sigma)
 
 
 def parallel_gradient_cs(d, dt, c, tau, E, sigma):
@@ -46,49 +109,28 @@ def parallel_gradient_cs(d, dt, c, tau, E, sigma):
     dU/dd is the normal contact force along the deformation (the holonomic
     multiplier at rest), dU/dd_t the tangential one.
     """
-    on = d > 0
-    d = _pos(d)
-    k = math.pi * E
-    s2 = 1.0 / (c * c)
-    # the d_t^2 term would leave a force at d = 0: U vanishes identically without contact
-    u_d = k * (d * d * s2 + dt * dt + 2.0 * sigma * d * dt * tau) * on
-    u_t = k * (2.0 * d * dt + sigma * d * d * tau)
-    u_th = k * ((2.0 / 3.0) * d * d * d * tau * s2 + sigma * d * d * dt * s2)
-    return u_d, u_t, u_th
+    return parallel_gradient_law(_pos(d), d > 0, dt, c, tau, math.pi * E, sigma)
 
 
 def parallel_hessian_cs(d, dt, c, tau, E, sigma):
     """Second derivatives of (M5) as the six entries
     (dd, d dt, d th, dt dt, dt th, th th)."""
-    on = d > 0
-    d = _pos(d)
-    k = math.pi * E
-    s2 = 1.0 / (c * c)
-    h_dd = k * (2.0 * d * s2 + 2.0 * sigma * dt * tau) * on
-    h_dt = k * (2.0 * dt + 2.0 * sigma * d * tau) * on
-    h_dth = k * (2.0 * d * d * tau * s2 + 2.0 * sigma * d * dt * s2)
-    h_tt = k * 2.0 * d
-    h_tth = k * sigma * d * d * s2
-    h_thth = k * ((2.0 / 3.0) * d * d * d * s2 * (s2 + 2.0 * tau * tau)
-                  + 2.0 * sigma * d * d * dt * tau * s2)
-    return h_dd, h_dt, h_dth, h_tt, h_tth, h_thth
+    return parallel_hessian_law(_pos(d), d > 0, dt, c, tau, math.pi * E, sigma)
 
 
 def radial_energy_cs(d, E):
     """U_rad of (M6)."""
-    d = _pos(d)
-    return math.pi * E * d * d * d / 3.0
+    return radial_energy_law(_pos(d), math.pi * E)
 
 
 def radial_gradient_cs(d, E):
     """dU_rad/dd = pi E d^2 (the radial force, M6)."""
-    d = _pos(d)
-    return math.pi * E * d * d
+    return radial_gradient_law(_pos(d), math.pi * E)
 
 
 def radial_hessian_cs(d, E):
     """d^2 U_rad / dd^2."""
-    return 2.0 * math.pi * E * _pos(d)
+    return radial_hessian_law(_pos(d), math.pi * E)
 
 
 # --------------------------------------------------------------------------
@@ -159,7 +201,7 @@ def radial_force(d, theta_p, E):
 
 
 def cap_edge_angle(d, theta_p, a):
-    """|theta_p| + arccos(1 - d/a) (rad): the flattened cap's edge angle (MODEL.md §9).
+    """|theta_p| + arccos(1 - d/a) (rad): the flattened cap's edge angle (docs/model.md §9).
 
     The closed forms hold while this is below pi/2 and d < a.
     """

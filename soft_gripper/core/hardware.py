@@ -20,17 +20,17 @@ import math
 import numpy as np
 
 from .dynamics import Inputs, PinchSystem
-from .integrators import INTEGRATORS, make_integrator
+from .integrators import INTEGRATORS, check_name, make_integrator
 from .kinematics import TH, TH1, TH2, X, Y
 from .scene import Scene
 from .validity import Diagnosis, SimulationError, check_state
 
 #: Default integrator of the simulated hardware and its internal step: the
 #: L-stable Rosenbrock-W method, one step per 1 ms control period.
-DEFAULT_INTEGRATOR = "ros2"
+DEFAULT_INTEGRATOR = "rosenbrock_w2"
 DEFAULT_SUBSTEP_S = 1e-3
 #: The hardware loop stabilises the rolling constraints at position level
-#: (MODEL.md M14).  With the paper's velocity-level form, the truncation error
+#: (docs/model.md M14).  With the paper's velocity-level form, the truncation error
 #: of a fixed 1 ms step integrates into a permanent drift of R₁, R₂ and so of
 #: the pose (measured on Table II motions 1–3: 2.7e-3 pose error against a
 #: tight BDF reference); at position level the same step leaves 4e-10, and the
@@ -57,7 +57,7 @@ class SimulatedGripper:
         Overrides the scene's choice (None keeps it); see
         :data:`DEFAULT_ROLLING_STABILISATION`.
     fast : bool
-        With ``ros2``, step by the numba-compiled loop when numba is
+        With ``rosenbrock_w2``, step by the numba-compiled loop when numba is
         installed (~15 µs per 1 ms period instead of ~280 µs).
     """
 
@@ -68,12 +68,11 @@ class SimulatedGripper:
         if not scene.effects.finger_dynamics:
             raise ValueError(f"scene {scene.name!r}: simulated hardware takes torques, so it "
                              f"needs effects.finger_dynamics: true")
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator {integrator!r} is unknown "
-                             f"(known: {', '.join(INTEGRATORS)})")
+        check_name(integrator)
         if INTEGRATORS[integrator][1] == "compiled":
             raise ValueError(f"integrator {integrator!r} runs inside simulate() only; the "
-                             f"simulated hardware steps with ros2 (compiled) or an OdeSolver")
+                             f"simulated hardware steps with rosenbrock_w2 (compiled) or an "
+                             f"OdeSolver")
         self.scene = scene
         effects = dataclasses.replace(scene.effects, controller="none")
         if rolling_stabilisation is not None:
@@ -84,9 +83,9 @@ class SimulatedGripper:
         self.rtol = rtol
         self.inputs = Inputs()
         self.nfev = 0
-        # the compiled ROS2 loop, when numba is there and the method is ros2
+        # the compiled Rosenbrock-W loop, when numba is there and the method is rosenbrock_w2
         self._fast = None
-        if fast and integrator == "ros2":
+        if fast and integrator == "rosenbrock_w2":
             from . import fast as _fast
             self._fast = _fast.fast_for(self.system)
         self.reset()
@@ -160,20 +159,20 @@ class SimulatedGripper:
         self._last_eval = None
 
     def _advance_fast(self, dt_s: float, t1: float) -> None:
-        """One period by the compiled ROS2 loop (:mod:`soft_gripper.core.fast`).
+        """One period by the compiled Rosenbrock-W loop (:mod:`soft_gripper.core.fast`).
 
-        Same method as the ``ros2`` integrator (Jacobian refreshed every ten
+        Same method as the ``rosenbrock_w2`` integrator (Jacobian refreshed every ten
         steps), with the analytic Jacobian instead of a finite-difference
         one; validity is checked at the end of the period (one step per
         period at the default step).
         """
         n = max(1, int(math.ceil(dt_s / self.step_s - 1e-9)))
         U, G = self._fast.vectors(self.t, self.inputs)
-        y, nfev = self._fast.ros2(self.y, U, G, dt_s / n, n)
+        y, nfev = self._fast.rosenbrock_w2(self.y, U, G, dt_s / n, n)
         self.nfev += nfev
         if not np.all(np.isfinite(y)):
             raise SimulationError(Diagnosis(t1, "integrator", None, None, None,
-                                            f"ros2 failed: non-finite state after {dt_s:.3e} s"))
+                                            f"rosenbrock_w2 failed: non-finite state after {dt_s:.3e} s"))
         q9, _, _ = self.system.full(t1, y, self.inputs)
         diag = check_state(self.scene.gripper, t1, q9, y)
         if diag is not None:
@@ -207,7 +206,7 @@ class SimulatedGripper:
         return np.array(self.y[:3])
 
     def full_coordinates(self) -> list:
-        """All nine coordinates of MODEL.md §1 (absent ones zero)."""
+        """All nine coordinates of docs/model.md §1 (absent ones zero)."""
         return self.evaluation().q
 
     def contact_wrenches(self) -> np.ndarray:

@@ -1,6 +1,6 @@
-"""Kinematics of the pinch and its four constraints (MODEL.md M1–M4′).
+"""Kinematics of the pinch and its four constraints (docs/model.md M1–M4′).
 
-Full coordinate order (MODEL.md §1)::
+Full coordinate order (docs/model.md §1)::
 
     q = [x, y, theta, theta1, theta2, dn1, dn2, dt1, dt2]      index 0..8
 
@@ -12,8 +12,12 @@ convective term ``Phi_dot q̇`` (the constraint's second time derivative
 with ``q̈ = 0``), all derived by hand and checked against finite
 differences in ``test/core/test_kinematics.py``.
 
-Scalar ``math`` on purpose: this runs in the integrator's inner loop, where
-numpy's per-call overhead on 9-vectors would dominate.
+Scalar ``math`` on floats on purpose: this runs in the integrator's inner
+loop, where numpy's per-call overhead on 9-vectors would dominate.  The same
+code takes arrays (:class:`Geometry` switches to numpy's trigonometry), so the
+vectorised sample table of :func:`soft_gripper.core.simulation.sample_block`
+and the contact wrenches of a whole run (:func:`contact_wrenches`) use these
+formulas too: the kinematics is written once.
 """
 from __future__ import annotations
 
@@ -50,7 +54,8 @@ def fingertip_centres(p: GripperParams, th1, th2):
 class Geometry:
     """Everything the constraints need at one configuration, computed once.
 
-    Attributes (all floats, SI): ``c, s`` = cos θ, sin θ; ``O1, O2`` centres;
+    Floats give floats (``math``); arrays of configurations broadcast (numpy).
+    Attributes (SI): ``c, s`` = cos θ, sin θ; ``O1, O2`` centres;
     ``dO1, dO2`` their derivatives in θ₁, θ₂; ``ddO1, ddO2`` the second
     derivatives; ``P1 = O1 − G`` and ``P2 = G − O2`` with their components
     along e and t (``P1e, P1t, P2e, P2t``); relative angles ``thp1, thp2``.
@@ -59,12 +64,13 @@ class Geometry:
     __slots__ = ("c", "s", "O1", "O2", "dO1", "dO2", "ddO1", "ddO2",
                  "P1e", "P1t", "P2e", "P2t", "thp1", "thp2")
 
-    def __init__(self, p: GripperParams, x: float, y: float, th: float,
-                 th1: float, th2: float):
+    def __init__(self, p: GripperParams, x, y, th, th1, th2):
         L, dfi, W = p.L, p.d_fi, p.W_fi
-        c, s = math.cos(th), math.sin(th)
-        c1, s1 = math.cos(th1), math.sin(th1)
-        c2, s2 = math.cos(th2), math.sin(th2)
+        scalar = all(isinstance(v, float) for v in (x, y, th, th1, th2))
+        cos, sin = (math.cos, math.sin) if scalar else (np.cos, np.sin)
+        c, s = cos(th), sin(th)
+        c1, s1 = cos(th1), sin(th1)
+        c2, s2 = cos(th2), sin(th2)
         O1 = (W - L * s1 - dfi * c1, L * c1 - dfi * s1)
         O2 = (-W + L * s2 + dfi * c2, L * c2 - dfi * s2)
         self.c, self.s = c, s
@@ -101,24 +107,70 @@ def constraints(p: GripperParams, q, qd, kappa=(0.0, 0.0)):
         ``Phi_dot @ qd`` (m/s²).
     geo : Geometry
     """
-    a, w = p.a, 0.5 * p.W_obj
     g = Geometry(p, q[X], q[Y], q[TH], q[TH1], q[TH2])
-    c, s = g.c, g.s
-    C = [g.P1e - (a - q[DN1]) - w,
-         g.P2e - (a - q[DN2]) - w,
-         -g.P1t + a * g.thp1 + q[DT1] - kappa[0],
-         g.P2t + a * g.thp2 + q[DT2] - kappa[1]]
+    C = constraint_values(p, g, q[DN1], q[DN2], q[DT1], q[DT2], kappa)
+    Phi = np.zeros((4, 9))
+    for r, row in enumerate(jacobian_rows(p, g)):
+        for j, v in row:
+            Phi[r, j] = v
+    gamma = convective_terms(g, qd)
+    return C, Phi, gamma, g
+
+
+def constraint_values(p: GripperParams, g: Geometry, dn1, dn2, dt1, dt2, kappa=(0.0, 0.0)):
+    """``[C1H, C2H, R1, R2]`` of (M3), (M4′) (m); floats or broadcasting arrays."""
+    a, w = p.a, 0.5 * p.W_obj
+    return [g.P1e - (a - dn1) - w,
+            g.P2e - (a - dn2) - w,
+            -g.P1t + a * g.thp1 + dt1 - kappa[0],
+            g.P2t + a * g.thp2 + dt2 - kappa[1]]
+
+
+def jacobian_rows(p: GripperParams, g: Geometry):
+    """Non-zero entries of ``Phi = dC/dq``: per constraint a tuple of (column, value).
+
+    Rows C1H, C2H, R1, R2; the rows of R are the coefficients of (M4).
+    Floats or broadcasting arrays, as ``g``.
+    """
+    a, c, s = p.a, g.c, g.s
     dO1e = g.dO1[0] * c + g.dO1[1] * s
     dO1t = -g.dO1[0] * s + g.dO1[1] * c
     dO2e = g.dO2[0] * c + g.dO2[1] * s
     dO2t = -g.dO2[0] * s + g.dO2[1] * c
-    Phi = np.zeros((4, 9))
-    Phi[0, X], Phi[0, Y], Phi[0, TH], Phi[0, TH1], Phi[0, DN1] = -c, -s, g.P1t, dO1e, 1.0
-    Phi[1, X], Phi[1, Y], Phi[1, TH], Phi[1, TH2], Phi[1, DN2] = c, s, g.P2t, -dO2e, 1.0
-    Phi[2, X], Phi[2, Y], Phi[2, TH], Phi[2, TH1], Phi[2, DT1] = -s, c, g.P1e - a, a - dO1t, 1.0
-    Phi[3, X], Phi[3, Y], Phi[3, TH], Phi[3, TH2], Phi[3, DT2] = -s, c, a - g.P2e, a - dO2t, 1.0
-    gamma = convective_terms(g, qd)
-    return C, Phi, gamma, g
+    return (((X, -c), (Y, -s), (TH, g.P1t), (TH1, dO1e), (DN1, 1.0)),
+            ((X, c), (Y, s), (TH, g.P2t), (TH2, -dO2e), (DN2, 1.0)),
+            ((X, -s), (Y, c), (TH, g.P1e - a), (TH1, a - dO1t), (DT1, 1.0)),
+            ((X, -s), (Y, c), (TH, a - g.P2e), (TH2, a - dO2t), (DT2, 1.0)))
+
+
+def contact_wrenches(p: GripperParams, q, lam, kappa=(0.0, 0.0)):
+    """Force (N) and torque about G (N·m) that each fingertip applies to the object.
+
+    The pose part of ``Phiᵀ lam`` of each fingertip's two constraints (M11):
+    fingertip i contributes ``Phi[i, :3] λᵢᴴ + Phi[2 + i, :3] λᵢᴺ``.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 9)
+        Full coordinates.
+    lam : array_like, shape (..., 4)
+        Multipliers ``[λ1H, λ2H, λ1N, λ2N]`` (N).
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 3)
+        ``[..., tip, :] = (F_x, F_y, tau_z)``, tips right, left.
+    """
+    q, lam = np.asarray(q, float), np.asarray(lam, float)
+    g = Geometry(p, *(q[..., i] for i in (X, Y, TH, TH1, TH2)))
+    rows = jacobian_rows(p, g)
+    out = np.zeros(q.shape[:-1] + (2, 3))
+    for tip in range(2):
+        for r in (tip, 2 + tip):
+            for j, v in rows[r]:
+                if j < 3:
+                    out[..., tip, j] += v * lam[..., r]
+    return out
 
 
 def convective_terms(g: Geometry, qd):
@@ -169,3 +221,13 @@ def pose_hessians(g: Geometry):
     H[3, 1, 2] = H[3, 2, 1] = -s
     H[3, 2, 2] = -g.P2t
     return H
+
+
+def kappa_from_state(p: GripperParams, q9) -> tuple[float, float]:
+    """Contact constants κ₁, κ₂ that make (M4′) hold at ``q9`` (docs/model.md §6).
+
+    ``κ₁ = GQ₁ + a(θ₁ − θ) + d_t1``, ``κ₂ = GQ₂ + a(θ₂ + θ) + d_t2``: the
+    rolling constraints' values at κ = 0.
+    """
+    C, _, _, _ = constraints(p, q9, [0.0] * 9, (0.0, 0.0))
+    return C[2], C[3]

@@ -1,4 +1,4 @@
-"""Frozen, validated model parameters (MODEL.md §1, Table I of the paper).
+"""Frozen, validated model parameters (docs/model.md §1, Table I of the paper).
 
 Every field carries its unit and its admissible range in the dataclass field
 metadata; :func:`validate` checks them when an instance is built, so an
@@ -80,7 +80,7 @@ def from_mapping(cls: type, data: Mapping[str, Any], prefix: str = ""):
 
 @dataclass(frozen=True)
 class GripperParams:
-    """Physical parameters of the pinch (MODEL.md §1; defaults: paper Table I).
+    """Physical parameters of the pinch (docs/model.md §1; defaults: paper Table I).
 
     All values SI.  Bounds are physical (positive moduli, masses, lengths) plus
     the geometric requirement that the object fits between the undeformed
@@ -102,7 +102,7 @@ class GripperParams:
     alpha: float = _p(20000.0, "1/s", 0.0, doc="holonomic Baumgarte gain (M12)")
     beta: float = _p(10000.0, "1/s", 0.0, doc="rolling Baumgarte gain (M12)")
     g: float = _p(9.81, "m/s^2", 0.0, lo_open=False, doc="gravity")
-    delta_c: float = _p(1e-6, "m", 0.0, doc="contact-lost threshold (MODEL.md §9)")
+    delta_c: float = _p(1e-6, "m", 0.0, doc="contact-lost threshold (docs/model.md §9)")
 
     def __post_init__(self) -> None:
         validate(self, "gripper.")
@@ -119,7 +119,7 @@ class GripperParams:
 
 @dataclass(frozen=True)
 class PidGains:
-    """Gains and limits of the PID law (MODEL.md M15; defaults: the paper's).
+    """Gains and limits of the PID law (docs/model.md M15; defaults: the paper's).
 
     ``u_max`` saturates the output (``inf``: none); ``i_max`` clamps the
     integral state, in rad*s (``inf``: none).  Anti-windup by conditional
@@ -179,7 +179,7 @@ class Effects:
     fingertip_model : str
         ``"parallel"`` (M5) or ``"radial"`` (M6).
     tangential_coupling : str
-        ``"corrected"`` (σ = −1) or ``"as_printed"`` (σ = +1), MODEL.md M5.
+        ``"corrected"`` (σ = −1) or ``"as_printed"`` (σ = +1), docs/model.md M5.
     rolling_stabilisation : str
         ``"velocity"`` (the paper's, M12) or ``"position"`` (M14 option).
     """

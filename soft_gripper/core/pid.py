@@ -1,4 +1,4 @@
-"""The one PID law of soft_gripper (MODEL.md M15), used offline and by the node.
+"""The one PID law of soft_gripper (docs/model.md M15), used offline and by the node.
 
 Per joint, with error ``e = theta - theta_d``, measured rate ``theta_dot``
 and integral ``z = ∫ e dt``::
@@ -11,10 +11,15 @@ saturation, an integral clamp ``|z| <= i_max``, and anti-windup by
 conditional integration (the integral is frozen while the output is
 saturated and the error would drive it further into saturation).
 
-:func:`pid_law` and :func:`integral_rate` are the law; the continuous-time
-dynamics (``y = [q, q̇, z]``) call them inside the right-hand side, and
-:class:`Pid` calls them with an explicit sample time for the controller
-node, so both use the same arithmetic.
+:func:`pid_output` and :func:`pid_zdot` are the law, written once, by
+arithmetic only, so that the same source serves every caller: on floats
+(:func:`pid_law`, :func:`integral_rate`, the reference right-hand side and
+the controller node's :class:`Pid`), on arrays (the vectorised sample table
+of :func:`soft_gripper.core.simulation.sample_block`) and compiled:
+``tools/gen_fast_kernels.py`` copies the source of :data:`COMPILED_LAW` into
+``core/generated/fast_kernels.py`` (numba's disk cache then follows a change
+of the law, and ``test/test_generated.py`` fails until the kernels are
+regenerated).
 """
 from __future__ import annotations
 
@@ -26,8 +31,60 @@ import numpy as np
 from .params import PidGains
 
 
+def pid_output(kp, kd, ki, u_max, error, rate, integral):
+    """The PID output of docs/model.md M15, by arithmetic only.
+
+    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_max, u_max)``.  Scalars or
+    broadcasting arrays; compiles unchanged with numba (no branches, no
+    Python objects).
+
+    Parameters
+    ----------
+    kp, kd, ki, u_max : float
+        Gains (N·m/rad, N·m·s/rad, N·m/(rad·s)) and output limit (N·m, may be inf).
+    error, rate, integral : float or ndarray
+        ``e = theta - theta_d`` (rad), ``theta_dot`` (rad/s), ``z`` (rad·s).
+
+    Returns
+    -------
+    u, u_unsat
+        Saturated output and output before saturation, N·m.
+    """
+    u_unsat = -kp * error - kd * rate - ki * integral
+    return np.minimum(np.maximum(u_unsat, -u_max), u_max), u_unsat
+
+
+def pid_zdot(u_max, i_max, anti_windup, error, integral, u_unsat):
+    """dz/dt of docs/model.md M15 with the clamp and anti-windup, by arithmetic only.
+
+    ``e``, or 0 while the integral is clamped (``|z| >= i_max`` and ``e``
+    pushing further) or, with anti-windup (nonzero ``anti_windup``), while the
+    output is saturated and ``e`` would drive it deeper.  Same conventions as
+    :func:`pid_output`.
+    """
+    clamped = ((integral >= i_max) & (error > 0)) | ((integral <= -i_max) & (error < 0))
+    # u = ... - K_I z: a negative error lowers z and raises u
+    winding = ((u_unsat > u_max) & (error < 0)) | ((u_unsat < -u_max) & (error > 0))
+    return error * (1.0 - (clamped | ((anti_windup != 0) & winding)))
+
+
+def pid_partials(kp, kd, ki, u_max, error, u_unsat, zdot):
+    """Derivatives of the law, piecewise: (∂u/∂θ, ∂u/∂θ̇, ∂u/∂z, ∂ż/∂θ).
+
+    The output's are zero while it is saturated; ∂ż/∂θ is zero while the
+    integration is blocked.  Same conventions as :func:`pid_output`.
+    """
+    free = (u_unsat <= u_max) & (u_unsat >= -u_max)
+    integrating = 1.0 - ((zdot == 0.0) & (error != 0.0))
+    return -kp * free, -kd * free, -ki * free, integrating
+
+
+#: The functions that ``tools/gen_fast_kernels.py`` copies into the compiled kernels.
+COMPILED_LAW = (pid_output, pid_zdot, pid_partials)
+
+
 def pid_law(g: PidGains, error: float, rate: float, integral: float):
-    """Torque of one joint.
+    """Torque of one joint (:func:`pid_output`).
 
     Returns
     -------
@@ -36,20 +93,13 @@ def pid_law(g: PidGains, error: float, rate: float, integral: float):
     u_unsat : float
         Output before saturation (needed by the anti-windup test).
     """
-    u_unsat = -g.kp * error - g.kd * rate - g.ki * integral
-    u = min(max(u_unsat, -g.u_max), g.u_max)
-    return u, u_unsat
+    u, u_unsat = pid_output(g.kp, g.kd, g.ki, g.u_max, error, rate, integral)
+    return float(u), float(u_unsat)
 
 
 def integral_rate(g: PidGains, error: float, integral: float, u_unsat: float) -> float:
-    """dz/dt for one joint: ``e``, or 0 when clamped or when anti-windup blocks."""
-    if (integral >= g.i_max and error > 0) or (integral <= -g.i_max and error < 0):
-        return 0.0
-    if g.anti_windup:
-        # u = ... - K_I z: a negative error lowers z and raises u
-        if (u_unsat > g.u_max and error < 0) or (u_unsat < -g.u_max and error > 0):
-            return 0.0
-    return error
+    """dz/dt for one joint (:func:`pid_zdot`): ``e``, or 0 when clamped or anti-windup blocks."""
+    return float(pid_zdot(g.u_max, g.i_max, g.anti_windup, error, integral, u_unsat))
 
 
 class Pid:

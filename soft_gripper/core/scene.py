@@ -37,9 +37,8 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from .dynamics import kappa_from_state
-from .integrators import INTEGRATORS
-from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y, constraints
+from .integrators import check_name
+from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y, constraints, kappa_from_state
 from .params import Effects, GripperParams, ParameterError, PidGains, from_mapping
 
 TABLE2_DEG = ((6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5))
@@ -117,7 +116,7 @@ class Scene:
         return q
 
     def kappa(self) -> tuple:
-        """Contact constants at the initial state (MODEL.md §6)."""
+        """Contact constants at the initial state (docs/model.md §6)."""
         return kappa_from_state(self.gripper, self.initial_q())
 
     def motion_starts(self) -> np.ndarray:
@@ -318,9 +317,10 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     integ = _mapping(source, "integrator", data.get("integrator"))
     _unknown(source, "integrator.", integ, {"name", "rtol", "atol", "step_s"})
     name = integ.get("name", "bdf")
-    if name not in INTEGRATORS:
-        raise SceneError(source, "integrator.name", name,
-                         f"unknown integrator (known: {', '.join(INTEGRATORS)})")
+    try:
+        check_name(name)
+    except ValueError as e:
+        raise SceneError(source, "integrator.name", name, str(e)) from None
     kw["integrator"] = IntegratorSettings(
         name,
         *(None if integ.get(k) is None else _num(source, f"integrator.{k}", integ[k], positive=True)

@@ -3,7 +3,7 @@
 The inputs are piecewise constant between the scene's breakpoints (motion
 starts, force on/off), so each piece is integrated by a fresh integrator:
 adaptive methods never step across a jump.  After every accepted step the
-state is checked against MODEL.md §9; leaving validity stops the run with a
+state is checked against docs/model.md §9; leaving validity stops the run with a
 :class:`~soft_gripper.core.validity.Diagnosis` (time, quantity, fingertip,
 value, limit) carried by :class:`SimulationError` together with the partial
 result.  Samples are taken on a uniform grid from the integrator's dense
@@ -30,8 +30,10 @@ import numpy as np
 from . import fingertip as ft
 from .dynamics import Inputs, PinchSystem
 from .integrators import DEFAULT_RTOL as INTEGRATORS_RTOL_DEFAULT
-from .integrators import DEFAULT_STEP_S, INTEGRATORS, make_integrator
-from .kinematics import DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y
+from .integrators import DEFAULT_STEP_S, check_name, make_integrator
+from .pid import pid_output
+from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, Geometry, constraint_values,
+                         jacobian_rows)
 from .scene import Scene
 from .stability import STABILITY_FUNCTIONS, explicit_step_limit
 from .validity import Diagnosis, SimulationError, StepSizeRefused, check_state
@@ -186,8 +188,7 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
         raise ValueError(f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' "
                          f"scenes are integrated")
     name = integrator or scene.integrator.name
-    if name not in INTEGRATORS:
-        raise ValueError(f"integrator {name!r} is unknown (known: {', '.join(INTEGRATORS)})")
+    check_name(name)
     rtol = rtol if rtol is not None else scene.integrator.rtol
     atol = atol if atol is not None else scene.integrator.atol
     step_s = step_s if step_s is not None else scene.integrator.step_s
@@ -279,7 +280,7 @@ def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
 
     One kernel call per constant-input segment: error-controlled steps with
     the analytic Jacobian, samples at the scene's rate from the method's
-    continuous extension, MODEL.md §9 checked after every accepted step (the
+    continuous extension, docs/model.md §9 checked after every accepted step (the
     kernel stops there; :func:`check_state` then writes the diagnosis), and
     the samples' extra columns computed vectorised (:func:`sample_block`).
     """
@@ -364,19 +365,11 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
     qd = np.zeros((N, 9))
     q[:, cols] = Ys[:, :nq]
     qd[:, cols] = Ys[:, nq:2 * nq]
-    x, yy, th, th1, th2 = (q[:, i] for i in (X, Y, TH, TH1, TH2))
-    L, dfi, W, a, w = p.L, p.d_fi, p.W_fi, p.a, 0.5 * p.W_obj
-    c, s = np.cos(th), np.sin(th)
-    c1, s1, c2, s2 = np.cos(th1), np.sin(th1), np.cos(th2), np.sin(th2)
-    p1x, p1y = W - L * s1 - dfi * c1 - x, L * c1 - dfi * s1 - yy
-    p2x, p2y = x - (-W + L * s2 + dfi * c2), yy - (L * c2 - dfi * s2)
-    P1e, P1t = p1x * c + p1y * s, -p1x * s + p1y * c
-    P2e, P2t = p2x * c + p2y * s, -p2x * s + p2y * c
-    thp1, thp2 = th1 - th, th2 + th
+    yy = q[:, Y]
+    geo = Geometry(p, *(q[:, i] for i in (X, Y, TH, TH1, TH2)))
+    c, s, thp1, thp2 = geo.c, geo.s, geo.thp1, geo.thp2
     dn1, dn2, dt1, dt2 = q[:, DN1], q[:, DN2], q[:, DT1], q[:, DT2]
-    C = np.stack([P1e - (a - dn1) - w, P2e - (a - dn2) - w,
-                  -P1t + a * thp1 + dt1 - system.kappa[0],
-                  P2t + a * thp2 + dt2 - system.kappa[1]], 1)
+    C = np.stack(constraint_values(p, geo, dn1, dn2, dt1, dt2, system.kappa), 1)
     E = p.E
     has_dt = eff.has_dt
     if eff.fingertip_model == "radial":
@@ -384,19 +377,18 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
         g2 = (ft.radial_gradient_cs(dn2, E), 0.0 * dn2, 0.0 * dn2)
         Upot = ft.radial_energy_cs(dn1, E) + ft.radial_energy_cs(dn2, E)
     else:
-        sig = system._sigma if has_dt else 0.0
+        sig = eff.sigma if has_dt else 0.0
         cp1, tp1, cp2, tp2 = np.cos(thp1), np.tan(thp1), np.cos(thp2), np.tan(thp2)
         g1 = ft.parallel_gradient_cs(dn1, dt1, cp1, tp1, E, sig)
         g2 = ft.parallel_gradient_cs(dn2, dt2, cp2, tp2, E, sig)
-        Upot = (ft.parallel_energy_cs(dn1, dt1, cp1, tp1, E, system._sigma)
-                + ft.parallel_energy_cs(dn2, dt2, cp2, tp2, E, system._sigma))
+        Upot = (ft.parallel_energy_cs(dn1, dt1, cp1, tp1, E, eff.sigma)
+                + ft.parallel_energy_cs(dn2, dt2, cp2, tp2, E, eff.sigma))
     if eff.gravity:
         Upot = Upot + p.m * p.g * yy
     # torques: PID (M15) or the motion's constant torque
     if G[0] != 0.0:
-        z = Ys[:, 2 * nq:2 * nq + 2]
-        uu = -G[1] * (q[:, [TH1, TH2]] - G[7:9]) - G[2] * qd[:, [TH1, TH2]] - G[3] * z
-        u = np.clip(uu, -G[4], G[4])
+        u, _ = pid_output(G[1], G[2], G[3], G[4], q[:, [TH1, TH2]] - G[7:9],
+                          qd[:, [TH1, TH2]], Ys[:, 2 * nq:2 * nq + 2])
     else:
         u = np.broadcast_to(np.asarray(U[:2], float), (N, 2))
     f = np.zeros((N, 9))
@@ -432,15 +424,12 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
         mas = [X, Y, TH, TH1, TH2]
         qdd = np.zeros((N, 9))
         qdd[:, cols] = ydot[:, nq:2 * nq]
-        dO1e = (-L * c1 + dfi * s1) * c + (-L * s1 - dfi * c1) * s
-        dO1t = -(-L * c1 + dfi * s1) * s + (-L * s1 - dfi * c1) * c
-        dO2e = (L * c2 - dfi * s2) * c + (-L * s2 - dfi * c2) * s
-        dO2t = -(L * c2 - dfi * s2) * s + (-L * s2 - dfi * c2) * c
-        zero = np.zeros(N)
-        PH1 = np.stack([-c, -s, P1t, dO1e, zero], 1)
-        PH2 = np.stack([c, s, P2t, zero, -dO2e], 1)
-        PN1 = np.stack([-s, c, P1e - a, a - dO1t, zero], 1)
-        PN2 = np.stack([-s, c, a - P2e, zero, a - dO2t], 1)
+        # the massive columns of Phi's rows (kinematics.jacobian_rows)
+        PH1, PH2, PN1, PN2 = (np.zeros((N, 5)) for _ in range(4))
+        for P, row in zip((PH1, PH2, PN1, PN2), jacobian_rows(p, geo)):
+            for j, v in row:
+                if j in mas:
+                    P[:, mas.index(j)] = v
         r = (Mm * qdd[:, mas] - f[:, mas] - PH1 * lam[:, :1] - PH2 * lam[:, 1:2])
         A11 = np.einsum("ij,ij->i", PN1, PN1)
         A12 = np.einsum("ij,ij->i", PN1, PN2)

@@ -3,7 +3,7 @@
 An explicit Runge–Kutta method with stability function ``R(z)`` is stable on
 the linearised pinch when ``|R(h λ)| ≤ 1`` for every eigenvalue λ of the
 right-hand side's Jacobian with Re λ < 0.  The pinch's stiff eigenvalues
-(near −α, −β and −K_D/I_f, MODEL.md §5) bound the step far below the
+(near −α, −β and −K_D/I_f, docs/model.md §5) bound the step far below the
 motion's own time scales; :func:`explicit_step_limit` computes that bound
 from the spectrum so that a run with a larger step is refused before it
 starts, with the reason, instead of returning silently wrong numbers.
@@ -50,7 +50,7 @@ class StepLimit:
                 f"h_max = {self.h_max_s:.3e} s on this scene: the Jacobian's eigenvalue "
                 f"{lam.real:.4g}{lam.imag:+.4g}j 1/s (stiffness ratio {self.stiffness_ratio:.2e}) "
                 f"needs |R(h*lambda)| <= 1; use a step below {self.h_max_s:.3e} s or an implicit "
-                f"method (ros2, radau, bdf)")
+                f"method (rosenbrock_w2, radau, bdf)")
 
 
 def _h_max_for(R, lam: complex) -> float:

@@ -1,4 +1,4 @@
-"""The model's validity region (MODEL.md §9) and the diagnosis when a run leaves it.
+"""The model's validity region (docs/model.md §9) and the diagnosis when a run leaves it.
 
 Checked after every accepted integrator step:
 

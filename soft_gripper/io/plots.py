@@ -14,7 +14,7 @@ From the model (:func:`plot_fingertip_model`):
 * ``fig7_fingertip_force.png`` — force against relative angle at
   d = 2, 4, 6, 7.5 mm for the parallel distributed and the radial model
   (Fig. 7), each curve drawn where the closed form is valid (flattened cap
-  edge below 90°, MODEL.md §9).
+  edge below 90°, docs/model.md §9).
 
 Every plotting function returns the series it drew, ``{label: (x, y)}`` in
 the units of the axes, so tests check the plotted data against the bag's

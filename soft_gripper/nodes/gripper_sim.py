@@ -1,4 +1,4 @@
-"""``gripper_sim``: the simulated hardware (INTERFACES.md, hardware side + sim-only rows).
+"""``gripper_sim``: the simulated hardware (docs/interfaces.md, hardware side + sim-only rows).
 
 Integrates the core's pinch dynamics (:class:`soft_gripper.core.hardware.SimulatedGripper`)
 for a scene under the joint torques it receives, held over each period
@@ -51,7 +51,8 @@ SIM_SPECS = (
               'Reflected motor inertia added to each finger joint, kg·m² (see the module '
               'docstring: needed for a stable sampled torque loop)', 0.0, 100.0,
               read_only=True),
-    ParamSpec('integrator', 'ros2', 'Core integrator name (fixed-step ros2 by default)',
+    ParamSpec('integrator', 'rosenbrock_w2',
+              'Core integrator name (fixed-step Rosenbrock-W by default)',
               read_only=True),
     ParamSpec('frame_id', 'gripper_base', 'Frame of poses, wrenches and markers',
               read_only=True),

@@ -1,7 +1,7 @@
 """The hardware side of the topic contract, shared by ``gripper_sim`` and ``dc_motor_driver``.
 
 :class:`HardwareNode` is everything a joint-torque driven plant needs to be
-swappable (INTERFACES.md, "Hardware side"): it publishes ``/joint_states``,
+swappable (docs/interfaces.md, "Hardware side"): it publishes ``/joint_states``,
 receives torques on ``/effort_controller/commands`` (and, optionally, by
 name on ``/joint_commands``), validates them, and paces the plant in one of
 two modes:
@@ -64,7 +64,7 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 HARDWARE_SPECS = (
     ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES),
-              'Joint names, right finger first (INTERFACES.md)', read_only=True),
+              'Joint names, right finger first (docs/interfaces.md)', read_only=True),
     ParamSpec('pacing', 'realtime',
               "'realtime' (wall-clock timer at state_rate_hz) or 'lockstep' "
               "(simulated time on /clock, one period per answered state)",

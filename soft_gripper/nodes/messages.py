@@ -4,7 +4,7 @@ The nodes in :mod:`soft_gripper.nodes` are thin: they receive a message,
 turn it into arrays with a function from this module, call the ROS-free
 core, and turn the result back into a message with another function from
 this module. Keeping the conversions here means the topic contract of
-``INTERFACES.md`` (joint order, units, planar pose convention, validation of
+``docs/interfaces.md`` (joint order, units, planar pose convention, validation of
 incoming commands) is implemented exactly once.
 
 Conventions
@@ -55,7 +55,6 @@ __all__ = [
     'controller_state_to_arrays',
     'diagnostic_array',
     'diagnostic_values',
-    'deformed_fingertip_outline',
     'gripper_markers',
 ]
 
@@ -623,29 +622,12 @@ def _point(x: float, y: float):
     return Point(x=float(x), y=float(y), z=0.0)
 
 
-def deformed_fingertip_outline(centre, radius: float, face_point, face_normal,
-                               n: int = 48) -> np.ndarray:
-    """Outline of a fingertip flattened against the object's face, shape (n, 2).
-
-    The undeformed fingertip is the disc of ``radius`` about ``centre``; the
-    part of it that lies beyond the object's face (the plane through
-    ``face_point`` with outward normal ``face_normal``) is projected onto
-    the face, which draws the flattened contact patch of MODEL.md (M3).
-    """
-    c = np.asarray(centre, dtype=np.float64)
-    nrm = np.asarray(face_normal, dtype=np.float64)
-    fp = np.asarray(face_point, dtype=np.float64)
-    phi = np.linspace(0.0, 2.0 * np.pi, n)
-    pts = c + radius * np.column_stack([np.cos(phi), np.sin(phi)])
-    depth = (pts - fp) @ nrm          # < 0: inside the object
-    inside = depth < 0.0
-    pts[inside] -= np.outer(depth[inside], nrm)
-    return pts
-
-
 def gripper_markers(stamp: Stamp, frame_id: str, params, q, *, object_height: float = 0.06,
                     ns: str = 'soft_gripper'):
     """``visualization_msgs/msg/MarkerArray`` of both fingers, both fingertips and the object.
+
+    The geometry is :func:`soft_gripper.core.drawing.gripper_drawing`; this
+    only converts it into markers.
 
     Parameters
     ----------
@@ -667,13 +649,10 @@ def gripper_markers(stamp: Stamp, frame_id: str, params, q, *, object_height: fl
         4: the object (CUBE, ``W_obj`` wide). Right finger first.
     """
     from visualization_msgs.msg import Marker, MarkerArray
-    from ..core.kinematics import fingertip_centres
+    from ..core.drawing import gripper_drawing
 
     q = _finite_vector(q, 'markers.q', 9)
-    x, y, th, th1, th2 = q[:5]
-    o1x, o1y, o2x, o2y = (float(v) for v in fingertip_centres(params, th1, th2))
-    e = np.array([math.cos(th), math.sin(th)])
-    g = np.array([x, y])
+    d = gripper_drawing(params, q)
     header_stamp = to_time_msg(stamp)
     out = MarkerArray()
 
@@ -690,24 +669,18 @@ def gripper_markers(stamp: Stamp, frame_id: str, params, q, *, object_height: fl
         mk.color.r, mk.color.g, mk.color.b, mk.color.a = rgba
         return mk
 
-    # fingers: pivot, the back plate's foot (the finger's axis at L), fingertip centre
-    for mid, sign, th_i, (ox, oy) in ((0, 1.0, th1, (o1x, o1y)), (1, -1.0, th2, (o2x, o2y))):
-        pivot = (sign * params.W_fi, 0.0)
-        axis = (pivot[0] - sign * params.L * math.sin(th_i), params.L * math.cos(th_i))
+    for mid, line in enumerate(d.fingers):
         mk = marker(mid, Marker.LINE_STRIP, (0.3, 0.3, 0.35, 1.0), 0.006)
-        mk.points = [_point(*pivot), _point(*axis), _point(ox, oy)]
+        mk.points = [_point(px, py) for px, py in line]
         out.markers.append(mk)
-    # fingertips, flattened against the object's faces (outward normals +e, -e)
-    for mid, centre, face_point, outward in (
-            (2, (o1x, o1y), g + 0.5 * params.W_obj * e, e),
-            (3, (o2x, o2y), g - 0.5 * params.W_obj * e, -e)):
-        outline = deformed_fingertip_outline(centre, params.a, face_point, outward)
+    for mid, outline in enumerate(d.fingertips, start=2):
         mk = marker(mid, Marker.LINE_STRIP, (0.9, 0.5, 0.1, 1.0), 0.002)
         mk.points = [_point(px, py) for px, py in outline]
         out.markers.append(mk)
+    x, y, th = d.object_pose
     mk = marker(4, Marker.CUBE, (0.2, 0.5, 0.9, 0.8))
     mk.pose.position.x, mk.pose.position.y = float(x), float(y)
     mk.pose.orientation.z, mk.pose.orientation.w = math.sin(0.5 * th), math.cos(0.5 * th)
-    mk.scale.x, mk.scale.y, mk.scale.z = float(params.W_obj), float(object_height), 0.01
+    mk.scale.x, mk.scale.y, mk.scale.z = float(d.object_width), float(object_height), 0.01
     out.markers.append(mk)
     return out

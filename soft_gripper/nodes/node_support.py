@@ -33,7 +33,7 @@ __all__ = ['ParamSpec', 'declare', 'param_values', 'Throttle', 'steady_clock',
 
 _NUMBERS = re.compile(r'[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?)', re.IGNORECASE)
 
-#: Joint names of the contract (INTERFACES.md), right finger first.
+#: Joint names of the contract (docs/interfaces.md), right finger first.
 DEFAULT_JOINT_NAMES = ['right_finger_joint', 'left_finger_joint']
 
 

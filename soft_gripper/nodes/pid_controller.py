@@ -4,7 +4,7 @@ Subscribes ``/joint_states`` (matched by name) and ``/pid_controller/reference``
 (desired angles, rad, joint order), publishes ``/effort_controller/commands``
 (torques, N·m) and ``/pid_controller/controller_state`` (see
 :func:`soft_gripper.nodes.messages.controller_state`). The law is the core's
-:class:`soft_gripper.core.pid.Pid` (MODEL.md M15), one step per joint state:
+:class:`soft_gripper.core.pid.Pid` (docs/model.md M15), one step per joint state:
 
 * every valid joint state is answered by exactly one command (what the
   simulator's lockstep relies on); a state with the stamp of the previous one

@@ -1,4 +1,4 @@
-"""``pose_predictor``: the open-loop static pose from joint angles (MODEL.md §8).
+"""``pose_predictor``: the open-loop static pose from joint angles (docs/model.md §8).
 
 Subscribes ``/joint_states`` (angles only, never ground truth) and publishes
 ``/object_pose/predicted`` (frame ``gripper_base``, stamped with the joint
@@ -14,7 +14,7 @@ When there is no grasp — :class:`NoEquilibrium` (contact lost, cap edge,
 beyond the fold of minima), or a stationary point that is a saddle — it
 publishes nothing for that input and logs why (throttled), and recovers by
 itself on the next valid input. On Table II this happens in motion 7
-(-15°, 25°), which is beyond the fold (MODEL.md §8).
+(-15°, 25°), which is beyond the fold (docs/model.md §8).
 """
 
 from __future__ import annotations

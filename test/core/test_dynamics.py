@@ -62,7 +62,7 @@ def test_augmented_matrix_is_regular_with_the_stated_determinant():
     from soft_gripper.core.kinematics import constraints
     _, Phi, _, _ = constraints(P, ev.q, ev.qd)
     A, _ = augmented_system(sysm.M_diag, Phi, np.zeros(9), np.zeros(4))
-    # MODEL.md M13: det = I_f^2 I_obj m^2 (up to sign)
+    # docs/model.md M13: det = I_f^2 I_obj m^2 (up to sign)
     assert abs(np.linalg.det(A)) == pytest.approx(P.I_f ** 2 * P.I_obj * P.m ** 2, rel=1e-8)
 
 

@@ -1,4 +1,4 @@
-"""The open-loop predictor (MODEL.md §8): stationarity, stability, fold, validity."""
+"""The open-loop predictor (docs/model.md §8): stationarity, stability, fold, validity."""
 import dataclasses
 import math
 
@@ -61,7 +61,7 @@ def test_warm_start_takes_fewer_iterations():
 
 
 def test_fold_beyond_table2_motion7_is_reported():
-    # MODEL.md §8: with sigma = -1 the branch of minima ends near D = 17.6-19.5 deg for
+    # docs/model.md §8: with sigma = -1 the branch of minima ends near D = 17.6-19.5 deg for
     # mean angles 3-6 deg; Table II motion 7 (D = 20 deg) lies beyond it
     with pytest.raises(NoEquilibrium) as ei:
         EquilibriumSolver().solve(R(-15), R(25))

@@ -1,4 +1,4 @@
-"""The compiled equilibrium Newton agrees with the reference (MODEL.md §8)."""
+"""The compiled equilibrium Newton agrees with the reference (docs/model.md §8)."""
 import dataclasses
 import math
 
@@ -58,7 +58,7 @@ def test_fast_and_reference_agree_along_a_sweep_through_the_fold(name):
 
 
 def test_fast_residual_matches_the_reference_residual_and_jacobian():
-    from soft_gripper.core import _fast_equilibrium as fe
+    from soft_gripper.core.generated import fast_equilibrium as fe
     for eff in EFFECTS.values():
         s = EquilibriumSolver(GripperParams(), eff, fast=True)
         n = 3 if s._has_dt else 5

@@ -1,4 +1,4 @@
-"""Fingertip force laws against the closed forms of MODEL.md (M5, M6) and the paper's Fig. 7."""
+"""Fingertip force laws against the closed forms of docs/model.md (M5, M6) and the paper's Fig. 7."""
 import math
 
 import numpy as np

@@ -11,7 +11,7 @@ stop with a documented diagnosis, each in bounded wall time.
 
 Every run is done once per module (``_run`` is cached) and shared by the tests that look at
 it.  Horizons are the scene files' own (0.1-0.8 s) except the 60 s hold, which uses the
-fastest suitable integrator (radau with the analytic Jacobian: 4 s wall for 60 s, where ros2
+fastest suitable integrator (radau with the analytic Jacobian: 4 s wall for 60 s, where rosenbrock_w2
 at 1 ms takes 60 s).  The Table II x10 case (80 s simulated) takes 31 s wall with radau on an
 idle 2-core machine (~150 s at load 7); SOFT_GRIPPER_SKIP_LONG_TESTS=1 skips it.  The whole
 module: 40 s wall idle (measured: `.venv/bin/python -m pytest test/core/test_hard_cases.py`).
@@ -41,11 +41,11 @@ HARD = sorted(p.stem for p in (config_dir() / "scenes" / "hard").glob("*.yaml"))
 
 # ----------------------------------------------------------------------------- declarations
 #: Integrator settings by short name.  Adaptive methods at rtol 1e-6 (atol 1e-9, the
-#: package default) with the analytic Jacobian; ros2 at the 1 ms control period.
+#: package default) with the analytic Jacobian; rosenbrock_w2 at the 1 ms control period.
 SETTINGS = {
     "radau": dict(integrator="radau", rtol=1e-6),
     "bdf": dict(integrator="bdf", rtol=1e-6),
-    "ros2": dict(integrator="ros2", step_s=1e-3),
+    "rosenbrock_w2": dict(integrator="rosenbrock_w2", step_s=1e-3),
     # rk4 within its limit (2.18e-5 s with the PID, 1.39e-4 s with prescribed joints): the
     # timing reference of the validity events (its steps are 1e-5 / 1e-4 s)
     "rk4_1e-5": dict(integrator="rk4", step_s=1e-5),
@@ -54,11 +54,11 @@ SETTINGS = {
 
 #: Which integrators are suitable for which case that runs to its end (measured, see the
 #: scene headers).  Not listed as suitable, with the measured reason:
-#:   ros2 on kp_x10: stable but inaccurate on the -K_P/K_D mode at 1 ms: spurious cap-edge
+#:   rosenbrock_w2 on kp_x10: stable but inaccurate on the -K_P/K_D mode at 1 ms: spurious cap-edge
 #:     exit at 9 ms;
-#:   ros2 on light_masses: rolling drift 2e-4 m (velocity-level rolling, 1 ms vs ~1e-4 s
+#:   rosenbrock_w2 on light_masses: rolling drift 2e-4 m (velocity-level rolling, 1 ms vs ~1e-4 s
 #:     object modes);
-#:   ros2 on the prescribed-ramp cases (zero_deformation_gravity, theta_p_near_limit,
+#:   rosenbrock_w2 on the prescribed-ramp cases (zero_deformation_gravity, theta_p_near_limit,
 #:     contact_about_to_open, zero_viscosity): the W-method has no df/dt term, so the
 #:     time-dependent prescribed joints degrade it (holonomic residual up to 2e-4 m during the
 #:     ramps);
@@ -66,13 +66,13 @@ SETTINGS = {
 #: Where several suitable integrators cost the same information, one is run to keep the module
 #: under its time budget (all three were measured on every case; see the scene headers).
 SUITABLE = {
-    "baumgarte_x10": ("radau", "ros2"),
-    "baumgarte_x100": ("bdf", "ros2"),
+    "baumgarte_x10": ("radau", "rosenbrock_w2"),
+    "baumgarte_x100": ("bdf", "rosenbrock_w2"),
     "kp_x10": ("bdf",),
-    "hard_rubber": ("bdf", "ros2"),
+    "hard_rubber": ("bdf", "rosenbrock_w2"),
     "light_masses": ("bdf",),
-    "alternating_setpoints": ("bdf", "ros2"),
-    "force_impulse": ("bdf", "ros2"),
+    "alternating_setpoints": ("bdf", "rosenbrock_w2"),
+    "force_impulse": ("bdf", "rosenbrock_w2"),
     "zero_deformation_gravity": ("bdf",),
     "theta_p_near_limit": ("radau",),
     "contact_about_to_open": ("radau",),
@@ -82,8 +82,8 @@ SUITABLE = {
 
 #: Cases where the model leaves its validity: the expected diagnosis, and who must report it.
 LEAVES_VALIDITY = {
-    "step_to_joint_limit": (("cap_edge_angle", "right"), ("rk4_1e-5", "radau", "bdf", "ros2")),
-    "contact_opens": (("dn", "right"), ("rk4_1e-4", "radau", "bdf", "ros2")),
+    "step_to_joint_limit": (("cap_edge_angle", "right"), ("rk4_1e-5", "radau", "bdf", "rosenbrock_w2")),
+    "contact_opens": (("dn", "right"), ("rk4_1e-4", "radau", "bdf", "rosenbrock_w2")),
 }
 
 #: Cases with no work put in once the joints are fixed (prescribed joints, no controller, no
@@ -108,15 +108,15 @@ SAMPLE_RATE = {"long_hold_60s": 100.0, "table2_x10": 100.0}
 
 #: Holonomic residual bounds (m), whole run.  Adaptive at atol 1e-9: the Baumgarte loop relaxes
 #: violations within 1/alpha, so the residual is the local error, measured <= 3.2e-10 m (bdf,
-#: prescribed ramps); 1e-8 m leaves a factor 30.  ros2 at 1 ms: measured <= 6e-7 m (force
+#: prescribed ramps); 1e-8 m leaves a factor 30.  rosenbrock_w2 at 1 ms: measured <= 6e-7 m (force
 #: impulse), 4e-6 m while leaving validity; 2e-5 m is 0.25 % of the 8 mm grasp deformation
 #: and a factor 5 over the worst measured.
-HOLONOMIC_BOUND = {"radau": 1e-8, "bdf": 1e-8, "ros2": 2e-5}
-#: Rolling drift bounds (m): velocity-level rolling integrates the local errors (MODEL.md
-#: M14).  Adaptive: measured <= 6.4e-9 m (bdf, theta_p_near_limit), bound 1e-7 m; ros2:
+HOLONOMIC_BOUND = {"radau": 1e-8, "bdf": 1e-8, "rosenbrock_w2": 2e-5}
+#: Rolling drift bounds (m): velocity-level rolling integrates the local errors (docs/model.md
+#: M14).  Adaptive: measured <= 6.4e-9 m (bdf, theta_p_near_limit), bound 1e-7 m; rosenbrock_w2:
 #: measured <= 4.4e-6 m (hard_rubber), bound 3e-5 m.  The 60 s hold: measured 1.1e-10 m
 #: (radau) -- it does not accumulate once settled -- so the same bound holds.
-ROLLING_BOUND = {"radau": 1e-7, "bdf": 1e-7, "ros2": 3e-5}
+ROLLING_BOUND = {"radau": 1e-7, "bdf": 1e-7, "rosenbrock_w2": 3e-5}
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -209,7 +209,7 @@ def test_settled_pose_is_the_equilibrium_prediction(case, integ):
     # Position: 2 um is 0.03 % of the object's sag and ~1e-4 of d_n (the PID runs end with the
     # joints still creeping by K_I, ~1e-6 rad/s), plus the run's rolling drift: a drift R of
     # (M4') is a shift of the contact constant kappa by R, which moves the equilibrium by as
-    # much (ros2 on hard_rubber: drift 4.4e-6 m, pose off by 4.4e-6 m).
+    # much (rosenbrock_w2 on hard_rubber: drift 4.4e-6 m, pose off by 4.4e-6 m).
     drift = max(m.max_rolling_drift for m in r.motions)
     assert pose[:2] == pytest.approx(eq.pose[:2], abs=2e-6 + drift), (case, integ)
     # Orientation: 1e-5 rad; the symmetric cases are 0 up to round-off, force_impulse comes
@@ -312,9 +312,9 @@ def test_every_integrator_reports_the_same_validity_event_at_the_same_time(case)
     for integ, t in events.items():
         # The event is detected at the end of the first accepted step past the crossing: never
         # before it (up to the reference's own step), and at most one step after.  rk4's small
-        # fixed step is the timing reference; ros2's step is 1 ms; the adaptive methods take
+        # fixed step is the timing reference; rosenbrock_w2's step is 1 ms; the adaptive methods take
         # steps of ~1 ms as the fingers accelerate into the pad (measured: radau 1.27 ms,
-        # bdf 1.14 ms, ros2 0.65 ms after rk4 on the joint-limit step; 0.02-0.9 ms on the
+        # bdf 1.14 ms, rosenbrock_w2 0.65 ms after rk4 on the joint-limit step; 0.02-0.9 ms on the
         # contact opening).  1.5 ms bounds that lateness.
         assert t >= ref - h_ref - 1e-12, (case, events)
         assert t - ref <= 1.5e-3, (case, events)
@@ -360,7 +360,7 @@ def test_table2_repeated_ten_times_stays_bounded_and_on_the_equilibria():
     step = np.abs(np.diff(ends[1:], axis=0))
     assert np.all(step[:, :, :2] < 1e-4), step.max(axis=(0, 1))
     # and each settled motion end sits on the equilibrium of its joint angles, except motion 7,
-    # which lies beyond the fold (MODEL.md §8: no minimum, the object creeps)
+    # which lies beyond the fold (docs/model.md §8: no minimum, the object creeps)
     scene = r.scene
     solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
                                initial_pose=scene.initial_pose)
@@ -398,7 +398,7 @@ def _f(name):
           suppress_health_check=[HealthCheck.too_slow])
 @given(E=_f("E"), alpha=_f("alpha"), beta=_f("beta"), m=_f("m"), I_f=_f("I_f"), kp=_f("kp"),
        c=_f("c"), th1=_f("theta1_deg"), th2=_f("theta2_deg"), gravity=st.booleans(),
-       integ=st.sampled_from(["bdf", "radau", "ros2", "rk4"]),
+       integ=st.sampled_from(["bdf", "radau", "rosenbrock_w2", "rk4"]),
        h_rk4=st.sampled_from([1e-5, 5e-5]))
 def test_fuzzed_scenes_run_or_stop_with_a_documented_diagnosis(E, alpha, beta, m, I_f, kp, c,
                                                                th1, th2, gravity, integ, h_rk4):
@@ -411,7 +411,7 @@ def test_fuzzed_scenes_run_or_stop_with_a_documented_diagnosis(E, alpha, beta, m
         "effects": {"gravity": gravity},
         "schedule": {"motions_deg": [{"theta_deg": [th1, th2], "hold_s": FUZZ_HORIZON_S}]}},
         source="<fuzz>")
-    kw = {"rk4": dict(step_s=h_rk4), "ros2": dict(step_s=1e-3)}.get(integ, dict(rtol=1e-6))
+    kw = {"rk4": dict(step_s=h_rk4), "rosenbrock_w2": dict(step_s=1e-3)}.get(integ, dict(rtol=1e-6))
     with wall_deadline(FUZZ_DEADLINE_S, f"{integ} on a fuzzed scene"):
         try:
             r = simulate(scene, integrator=integ, jacobian=True, **kw)
@@ -424,6 +424,6 @@ def test_fuzzed_scenes_run_or_stop_with_a_documented_diagnosis(E, alpha, beta, m
     assert r.sim_time_s == pytest.approx(FUZZ_HORIZON_S)
     assert np.all(np.isfinite(r.samples))
     hol = max(m.max_holonomic_residual for m in r.motions)
-    # bounded residual: the loosest of the per-integrator bounds above (ros2's); rk4 inside
+    # bounded residual: the loosest of the per-integrator bounds above (rosenbrock_w2's); rk4 inside
     # its limit and the adaptive methods are orders below it
-    assert hol < HOLONOMIC_BOUND["ros2"], (integ, hol)
+    assert hol < HOLONOMIC_BOUND["rosenbrock_w2"], (integ, hol)

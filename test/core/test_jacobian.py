@@ -146,7 +146,7 @@ def test_compiled_path_agrees_with_reference(name):
 
 
 def test_jacobian_spectrum_is_stiff():
-    """The fastest eigenvalues sit near −α, −β, −K_D/I_f ≈ −1e5 s⁻¹ (MODEL.md §5).
+    """The fastest eigenvalues sit near −α, −β, −K_D/I_f ≈ −1e5 s⁻¹ (docs/model.md §5).
 
     (At the undeformed initial contact the object is not yet supported, so a
     slow unstable eigenvalue (+44 s⁻¹, falling under gravity) is physical.)

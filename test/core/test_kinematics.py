@@ -13,7 +13,7 @@ P = GripperParams()
 
 
 def test_undeformed_fingertips_touch_the_object_at_zero_angles():
-    # MODEL.md M3: W_fi - d_fi = W_obj/2 + a, so C^H = 0 with dn = 0 at the Fig. 9(a) state
+    # docs/model.md M3: W_fi - d_fi = W_obj/2 + a, so C^H = 0 with dn = 0 at the Fig. 9(a) state
     q = [0, P.L, 0, 0, 0, 0, 0, 0, 0]
     C, _, _, _ = constraints(P, q, [0] * 9)
     np.testing.assert_allclose(C, 0.0, atol=1e-17)

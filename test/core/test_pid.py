@@ -1,4 +1,4 @@
-"""The one PID law (MODEL.md M15): closed forms, limits, anti-windup, validation."""
+"""The one PID law (docs/model.md M15): closed forms, limits, anti-windup, validation."""
 import math
 
 import numpy as np
@@ -75,3 +75,36 @@ def test_gain_update_is_validated_and_keeps_the_old_gains_on_error():
     assert pid.gains[0].kp == 100.0
     with pytest.raises(ValueError, match="dt_s"):
         pid.step([0, 0], [0, 0], 0.0)
+
+
+def test_compiled_and_vectorised_pid_are_the_one_law():
+    """The kernels' pid_torques and the array form agree with pid_law/integral_rate.
+
+    Random errors, rates and integrals around saturation (u_max = 2 N·m,
+    i_max = 0.01 rad·s, anti-windup on) so that every branch is taken.
+    """
+    from soft_gripper.core import fast, pid as pidmod
+    g = PidGains(kp=300.0, kd=14.0, ki=50.0, u_max=2.0, i_max=0.01, anti_windup=True)
+    rng = np.random.default_rng(11)
+    k = fast.kernels()
+    nq = 9
+    G = np.array([1.0, g.kp, g.kd, g.ki, g.u_max, g.i_max, 1.0, 0.05, -0.02])
+    branches = set()
+    for _ in range(400):
+        y = np.zeros(2 * nq + 2)
+        y[3:5] = G[7:9] + rng.normal(0, 0.01, 2)
+        y[nq + 3:nq + 5] = rng.normal(0, 0.1, 2)
+        y[2 * nq:] = rng.choice([-0.01, 0.0, 0.005, 0.01], 2)
+        Ul, out, D = np.zeros(12), np.zeros(2 * nq + 2), np.zeros((2, 4))
+        k.pid_torques(y, nq, G, Ul, out, D)
+        e, r, z = y[3:5] - G[7:9], y[nq + 3:nq + 5], y[2 * nq:]
+        uv, uuv = pidmod.pid_output(g.kp, g.kd, g.ki, g.u_max, e, r, z)
+        zv = pidmod.pid_zdot(g.u_max, g.i_max, g.anti_windup, e, z, uuv)
+        for i in range(2):
+            u, uu = pid_law(g, e[i], r[i], z[i])
+            zd = integral_rate(g, e[i], z[i], uu)
+            assert Ul[i] == u == uv[i]
+            assert out[2 * nq + i] == zd == zv[i]
+            branches.add((abs(uu) > g.u_max, zd == 0.0))
+            assert D[i, 0] == (0.0 if abs(uu) > g.u_max else -g.kp)
+    assert len(branches) == 4          # saturated or not × integrating or blocked

@@ -107,7 +107,7 @@ def test_external_force_rotates_the_object_and_it_returns():
 
 def test_radial_model_object_cannot_rotate_under_an_external_force():
     """With the radial model (no tangential deformation) the rolling constraints at fixed
-    joints fix the orientation (MODEL.md §8): the push translates the object but does not
+    joints fix the orientation (docs/model.md §8): the push translates the object but does not
     rotate it -- unlike the observation of Fig. 4, which is the paper's argument."""
     base = load_scene("external_force")
     s = dataclasses.replace(base, effects=dataclasses.replace(base.effects, fingertip_model="radial"),

@@ -11,7 +11,7 @@ from soft_gripper.core.equilibrium import EquilibriumSolver, NoEquilibrium
 from soft_gripper.core.simulation import simulate
 from soft_gripper.io.scene_files import load_scene
 
-FOLD_MOTION = 7      # MODEL.md §8: Table II motion 7 lies beyond the fold of minima
+FOLD_MOTION = 7      # docs/model.md §8: Table II motion 7 lies beyond the fold of minima
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def test_proportional_offset_is_at_most_about_one_and_a_half_degrees(run, capsys
         print("\nTable II offsets reached - desired (deg):")
         for m, o in zip(r.motions, offsets):
             print(f"  motion {m.index}: {o[0]:+.3f} {o[1]:+.3f}")
-    # MODEL.md §7: (contact force x lever arm)/K_P ~ 0.4-1.5 deg with the paper's tiny K_I
+    # docs/model.md §7: (contact force x lever arm)/K_P ~ 0.4-1.5 deg with the paper's tiny K_I
     assert np.all(np.abs(offsets) <= 1.5)
     assert np.all(np.abs(offsets) >= 0.3)       # and it is really there (K_I is tiny)
 
@@ -98,7 +98,7 @@ def test_motion7_creeps_beyond_the_fold(run):
 def test_diagnostics_are_reported(run):
     _, r = run
     m2 = r.motions[1]
-    # MODEL.md §9: settled ratio ~0.7, several times larger right after set-point steps
+    # docs/model.md §9: settled ratio ~0.7, several times larger right after set-point steps
     assert 0.3 < r.motions[2].max_friction_ratio < 5
     assert m2.max_cap_edge_angle < math.pi / 2
     assert all(m.min_normal_force < 1e3 for m in r.motions)

@@ -22,7 +22,7 @@ SETTLE_DEG, SETTLE_S = 2.0, 1.0
 
 #: Predicted vs simulated pose after each settled motion. Both are the same static
 #: equilibrium for the same joint angles (the settled grasp is static, and rolling
-#: integrates exactly, MODEL.md M4'), so they differ only by what is still moving
+#: integrates exactly, docs/model.md M4'), so they differ only by what is still moving
 #: at the end of the 1 s motion: the integral term creeps the joints by ~1e-4 deg/s
 #: and the object follows through the viscous pads. Measured (lockstep, Table II):
 #: at most 4e-5 mm and 1e-5 deg (motions 1-6, 8). The tolerance is 1e-3 mm / 1e-3 deg:
@@ -30,7 +30,7 @@ SETTLE_DEG, SETTLE_S = 2.0, 1.0
 #: between motions (tens of mm and degrees), so a wrong branch, a wrong contact
 #: constant or a sign error in the coupling (σ, which moves θ by degrees) fails it.
 POSE_TOL_MM, POSE_TOL_DEG = 1e-3, 1e-3
-#: Motion 7 (-15°, 25°) is beyond the fold of the branch of minima (MODEL.md §8).
+#: Motion 7 (-15°, 25°) is beyond the fold of the branch of minima (docs/model.md §8).
 BEYOND_FOLD = 7
 
 

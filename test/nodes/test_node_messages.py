@@ -10,6 +10,7 @@ import pytest
 
 pytest.importorskip('rclpy')
 
+from soft_gripper.core.drawing import deformed_fingertip_outline  # noqa: E402
 from soft_gripper.nodes import messages as m  # noqa: E402
 
 JOINTS = ['right_finger_joint', 'left_finger_joint']
@@ -41,7 +42,7 @@ def test_diagnostic_array_values():
 
 def test_deformed_fingertip_is_flattened_on_the_face():
     # a disc of radius 2 at x = 1 pressed against the face x = 0 (object on x < 0)
-    pts = m.deformed_fingertip_outline((1.0, 0.0), 2.0, (0.0, 0.0), (1.0, 0.0), n=200)
+    pts = deformed_fingertip_outline((1.0, 0.0), 2.0, (0.0, 0.0), (1.0, 0.0), n=200)
     assert pts[:, 0].min() == pytest.approx(0.0)
     assert np.all(pts[:, 0] >= -1e-12)
     assert np.all(np.hypot(pts[:, 0] - 1.0, pts[:, 1]) <= 2.0 + 1e-12)

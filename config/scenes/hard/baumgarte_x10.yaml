@@ -1,7 +1,7 @@
 # HARD CASE (stiffness): Baumgarte gains alpha and beta x10 (2e5, 1e5 1/s).
 # Stresses: the constraint-stabilisation eigenvalues move from ~-2e4 to ~-2e5 1/s (double -alpha,
 # -beta), ten times stiffer than the default; the PID grasp of Table II motion 1.
-# Expected: radau, bdf and ros2 (1 ms, L-stable) run to the end with the same settled pose as
+# Expected: radau, bdf and rosenbrock_w2 (1 ms, L-stable) run to the end with the same settled pose as
 # the default gains (the gains change how fast violations relax, not the equilibrium);
 # rk4: limit 1.39e-5 s (eigenvalue -2e5 1/s), so 1e-5 s runs and 2e-5 s is refused at t = 0
 # (quantity "step_size").

@@ -2,7 +2,7 @@
 # for 5 ms, applied 10 mm off-centre, while the PID holds a grasp at (6, 6) deg.
 # Stresses: two input discontinuities 5 ms apart; the impulse 0.147 N*s gives the 0.3 kg
 # object ~0.5 m/s in 5 ms, absorbed by the pads' viscosity and stiffness.
-# Expected: radau, bdf, ros2 (1 ms) run to the end, the grasp survives (no diagnosis) and
+# Expected: radau, bdf, rosenbrock_w2 (1 ms) run to the end, the grasp survives (no diagnosis) and
 # settles back to the equilibrium pose at the reached joint angles (no rolling drift beyond
 # the velocity-level Baumgarte's).
 name: force_impulse

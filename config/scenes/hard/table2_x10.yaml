@@ -1,5 +1,5 @@
 # HARD CASE (long horizon): the Table II sequence repeated ten times (80 motions, 80 s).
-# Stresses: 80 set-point steps, the fold crossing of motion 7 (MODEL.md §8) ten times, the
+# Stresses: 80 set-point steps, the fold crossing of motion 7 (docs/model.md §8) ten times, the
 # rolling drift and the PID integral accumulated over 80 s; each repetition starts from the
 # previous one's end (5, 5) deg, not from the undeformed contact.
 # Expected: the run completes (no diagnosis); the holonomic residual stays bounded and the

@@ -1,8 +1,8 @@
 # HARD CASE (degenerate geometry): the cap edge approaching the validity limit.
 # Prescribed joints at (11.5, 11.5) deg: d_n = 15.1 mm, |theta_p| + arccos(1 - d_n/a) = 87.35
-# deg at equilibrium, 2.65 deg below the 90 deg limit of MODEL.md §9 (|theta_p| = 11.5 deg).
+# deg at equilibrium, 2.65 deg below the 90 deg limit of docs/model.md §9 (|theta_p| = 11.5 deg).
 # Stresses: the (M5) closed forms near their singularity (1/cos^2 of the cap); stiff pads.
-# Expected: radau, bdf, ros2 (1 ms) run to the end without a diagnosis (the ramp is slow,
+# Expected: radau, bdf, rosenbrock_w2 (1 ms) run to the end without a diagnosis (the ramp is slow,
 # so the transient overshoot of the cap angle stays below 90 deg), T + U does not grow after
 # the ramp, and the object settles on the equilibrium.
 name: theta_p_near_limit

@@ -3,7 +3,7 @@
 # energies' max(d_n, 0) is at its kink and the object starts in free fall.  The joints are
 # prescribed (minimum-jerk ramp 0 -> 6 deg in 50 ms, then fixed), so after the ramp no work
 # is put in and T + U must not grow.
-# Expected: radau, bdf, ros2 (1 ms) run to the end; the object is caught, oscillates, and
+# Expected: radau, bdf, rosenbrock_w2 (1 ms) run to the end; the object is caught, oscillates, and
 # settles on the equilibrium of (6, 6) deg (y = 72.73 mm).
 name: zero_deformation_gravity
 description: "Prescribed joints 0 -> 6 deg in 50 ms from zero deformation, gravity on"

@@ -3,7 +3,7 @@
 # coordinates follow the constraints algebraically.  Prescribed joints ramp to 6 deg in
 # 0.1 s and stay: afterwards no work is put in, and T + U must be conserved up to the
 # integrator's numerical damping (it must never grow).
-# Expected: radau, bdf, ros2 (1 ms) run to the end; the object oscillates about the
+# Expected: radau, bdf, rosenbrock_w2 (1 ms) run to the end; the object oscillates about the
 # equilibrium of (6, 6) deg with (almost) no decay.
 name: zero_viscosity
 description: "Prescribed joints at 6 deg, c_n = c_t = 0"

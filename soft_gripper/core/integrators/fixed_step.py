@@ -16,8 +16,8 @@ from scipy.linalg import lu_factor, lu_solve
 #: Relative perturbation of the finite-difference Jacobian: √eps balances
 #: truncation against rounding for a first-order difference (Hairer–Wanner II, §IV.8).
 FD_REL_STEP = math.sqrt(np.finfo(float).eps)
-#: ROS2's γ = 1 + 1/√2 makes the method L-stable (Verwer et al. 1999).
-ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+#: The γ = 1 + 1/√2 of Verwer et al.'s ROS2 makes the method L-stable (Verwer et al. 1999).
+ROSW2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 
 
 class HermiteDense(DenseOutput):
@@ -90,7 +90,7 @@ class RK4(FixedStepSolver):
     """Classical explicit Runge–Kutta of order 4 (Hairer–Nørsett–Wanner I, §II.1).
 
     Explicit: stable only for ``h |λ| ≲ 2.785`` on the real axis, i.e.
-    steps below ≈ 2.5e-5 s on the default scene (MODEL.md §5).
+    steps below ≈ 2.5e-5 s on the default scene (docs/model.md §5).
     """
 
     def _step_impl(self):
@@ -102,8 +102,8 @@ class RK4(FixedStepSolver):
         return self._advance(y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), h)
 
 
-class ROS2(FixedStepSolver):
-    """Two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom, Hundsdorfer 1999)::
+class RosenbrockW2(FixedStepSolver):
+    """Two-stage Rosenbrock-W method, ROS2 of Verwer, Spee, Blom, Hundsdorfer (1999)::
 
         (I − γ h J) k1 = f(t, y)
         (I − γ h J) k2 = f(t + h, y + h k1) − 2 k1
@@ -150,7 +150,7 @@ class ROS2(FixedStepSolver):
             if self._lu is None or self._steps_since_jac >= self.jac_every:
                 self.J = self._jacobian(t, y, f)
                 self._steps_since_jac = 0
-            self._lu = lu_factor(np.eye(y.size) - ROS2_GAMMA * h * self.J)
+            self._lu = lu_factor(np.eye(y.size) - ROSW2_GAMMA * h * self.J)
             self._lu_h = h
             self.nlu += 1
         self._steps_since_jac += 1

@@ -1,4 +1,4 @@
-"""Compiled Newton for the static grasp (MODEL.md §8): numba kernels.
+"""Compiled Newton for the static grasp (docs/model.md §8): numba kernels.
 
 The same mathematics as :meth:`EquilibriumSolver.residual_and_jacobian`
 (the readable reference in :mod:`soft_gripper.core.equilibrium`), written as
@@ -9,7 +9,12 @@ one compiled call instead of ~40 small numpy calls per iteration.
 
 Self-contained on purpose: numba's ``cache=True`` does not track jitted code
 inlined from other modules, so nothing here calls jitted code elsewhere (a
-change of this file invalidates its own cache).
+change of this file invalidates its own cache).  That is why this module is
+generated: ``tools/gen_fast_kernels.py`` writes it from the template
+``tools/templates/fast_equilibrium.py`` (the Newton, hand-written) with the
+source of the fingertip law (``soft_gripper/core/fingertip.py``,
+``COMPILED_LAW``) and of the kernels' LU (``soft_gripper/core/_fast_common.py``)
+copied in, so a change of either changes this file.
 
 Parameter vector ``Q`` (:func:`soft_gripper.core.equilibrium._fast_params`)::
 
@@ -28,6 +33,10 @@ import math
 
 import numpy as np
 from numba import njit
+
+# @@FINGERTIP_LAW@@
+
+# @@LU@@
 
 NEX = 30
 KINDS = ("minimum", "saddle", "maximum", "neutral")
@@ -81,10 +90,10 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
         dp = d * on
         dti = dt[i]
         if radial:
-            g_d = k * dp * dp
+            g_d = radial_gradient_law(dp, k)
             g_t = 0.0
             g_th = 0.0
-            h_dd = 2.0 * k * dp
+            h_dd = radial_hessian_law(dp, k)
             h_dt = 0.0
             h_dth = 0.0
             h_tt = 0.0
@@ -93,17 +102,9 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
         else:
             cc = math.cos(thp[i])
             tau = math.tan(thp[i])
-            s2i = 1.0 / (cc * cc)
-            g_d = k * (dp * dp * s2i + dti * dti + 2.0 * sigma * dp * dti * tau) * on
-            g_t = k * (2.0 * dp * dti + sigma * dp * dp * tau)
-            g_th = k * ((2.0 / 3.0) * dp * dp * dp * tau * s2i + sigma * dp * dp * dti * s2i)
-            h_dd = k * (2.0 * dp * s2i + 2.0 * sigma * dti * tau) * on
-            h_dt = k * (2.0 * dti + 2.0 * sigma * dp * tau) * on
-            h_dth = k * (2.0 * dp * dp * tau * s2i + 2.0 * sigma * dp * dti * s2i)
-            h_tt = k * 2.0 * dp
-            h_tth = k * sigma * dp * dp * s2i
-            h_thth = k * ((2.0 / 3.0) * dp * dp * dp * s2i * (s2i + 2.0 * tau * tau)
-                          + 2.0 * sigma * dp * dp * dti * tau * s2i)
+            g_d, g_t, g_th = parallel_gradient_law(dp, on, dti, cc, tau, k, sigma)
+            h_dd, h_dt, h_dth, h_tt, h_tth, h_thth = parallel_hessian_law(
+                dp, on, dti, cc, tau, k, sigma)
         ex[6 + i] = g_d
         ex[8 + i] = g_t
         sgn = -1.0 if i == 0 else 1.0
@@ -186,42 +187,19 @@ def _maxabs(F):
 
 @njit(cache=True, error_model="numpy")
 def _solve(J, F, step):
-    """step = −J⁻¹F by Gaussian elimination with partial pivoting (J destroyed).
+    """step = −J⁻¹F by LU with partial pivoting (J destroyed; the LU copied above).
 
     False when a pivot is exactly zero (numpy's LinAlgError case).
     """
     n = F.size
-    b = np.empty(n)
-    for i in range(n):
-        b[i] = -F[i]
-    for kk in range(n):
-        p = kk
-        m = abs(J[kk, kk])
-        for i in range(kk + 1, n):
-            if abs(J[i, kk]) > m:
-                m = abs(J[i, kk])
-                p = i
-        if J[p, kk] == 0.0:
+    piv = np.empty(n, dtype=np.int64)
+    lu_factor(J, piv)
+    for k in range(n):
+        if J[k, k] == 0.0:
             return False
-        if p != kk:
-            for j in range(n):
-                t = J[kk, j]
-                J[kk, j] = J[p, j]
-                J[p, j] = t
-            t = b[kk]
-            b[kk] = b[p]
-            b[p] = t
-        for i in range(kk + 1, n):
-            f = J[i, kk] / J[kk, kk]
-            if f != 0.0:
-                for j in range(kk + 1, n):
-                    J[i, j] -= f * J[kk, j]
-                b[i] -= f * b[kk]
-    for i in range(n - 1, -1, -1):
-        sm = b[i]
-        for j in range(i + 1, n):
-            sm -= J[i, j] * step[j]
-        step[i] = sm / J[i, i]
+    x = lu_solve(J, piv, -F)
+    for i in range(n):
+        step[i] = x[i]
     return True
 
 
