@@ -19,11 +19,13 @@ from the warm start fails, the solver continues from the symmetric grasp
 (θ̄, θ̄) toward the target along the branch of minima; where that branch ends
 (the saddle-node fold of docs/model.md §8) it raises :class:`NoEquilibrium`.
 
-Two implementations of Newton and the classification: the readable numpy
-code below (``EquilibriumSolver(fast=False)``, and
-:meth:`EquilibriumSolver.residual_and_jacobian` always) and, by default when
-numba is installed, the compiled one of :mod:`.generated.fast_equilibrium` (a warm
-solve ~10–20 µs instead of ~350 µs).  They agree to rounding (1e-12 in the
+Two strategies behind one interface do Newton and the classification:
+:class:`ReferenceNewton`, readable numpy code on
+:meth:`EquilibriumSolver.residual_and_jacobian` (``EquilibriumSolver(fast=False)``),
+and, by default when numba is installed, :class:`CompiledNewton`, the
+compiled one of :mod:`.generated.fast_equilibrium` (a warm solve ~10–20 µs
+instead of ~350 µs).  Both return the local quantities by name
+(:class:`Stationary`).  They agree to rounding (1e-12 in the
 pose), with the same classification and fold behaviour; iteration counts can
 differ where a far warm start backtracks (``test/core/test_equilibrium_fast.py``).
 """
@@ -35,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import fingertip as ft
-from .kinematics import Geometry, constraints, pose_hessians
+from .kinematics import constraints, pose_hessians
 from .params import Effects, GripperParams
 
 #: Newton stops when the residual's max-norm is below this (N and N·m).  The
@@ -154,10 +156,16 @@ class EquilibriumSolver:
     initial_pose : (x, y, θ)
         Starting point of the first solve (default: the paper's Fig. 9(a)).
     fast : bool or None
-        Run Newton and the classification compiled
-        (:mod:`soft_gripper.core.generated.fast_equilibrium`, numba); None (default)
-        means "if numba is available".  False runs the readable reference
-        below; both agree to rounding (``test/core/test_equilibrium.py``).
+        Which Newton strategy: the compiled one (:class:`CompiledNewton`,
+        numba) or the readable reference (:class:`ReferenceNewton`); None
+        (default) means "compiled if numba is available".  Both agree to
+        rounding (``test/core/test_equilibrium_fast.py``).
+
+    Notes
+    -----
+    The strategy does Newton and the classification and hands back the local
+    quantities by name (:class:`Stationary`); validity, continuation and the
+    result are the solver's, the same for both.
     """
 
     def __init__(self, params: GripperParams = GripperParams(), effects: Effects = Effects(),
@@ -173,14 +181,13 @@ class EquilibriumSolver:
             from .fast import HAVE_NUMBA
             fast = HAVE_NUMBA
         self.fast = bool(fast)
-        if self.fast:
-            from .generated import fast_equilibrium as fe
-            self._fe = fe
-            self._Q = _fast_params(self)
-            # instance attributes shadow the reference methods
-            self._newton, self._classify = self._newton_fast, self._classify_fast
-            self._validity_error, self._result = self._validity_fast, self._result_fast
+        self.strategy = CompiledNewton(self) if self.fast else ReferenceNewton(self)
         self.reset()
+
+    @property
+    def _Q(self):
+        """The compiled strategy's parameter vector (for the agreement tests)."""
+        return self.strategy.Q
 
     def reset(self) -> None:
         """Forget the warm start."""
@@ -248,66 +255,17 @@ class EquilibriumSolver:
         extras["hess"] = HL
         return F, J, extras
 
-    # ---------------------------------------------------------------- solve
     def _newton(self, th1, th2, z0):
-        z = np.array(z0, float)
-        F, J, ex = self.residual_and_jacobian(th1, th2, z)
-        r = float(np.max(np.abs(F)))
-        for it in range(1, MAX_ITERATIONS + 1):
-            try:
-                step = np.linalg.solve(J, -F)
-            except np.linalg.LinAlgError:
-                return z, False, it, r, ex
-            if not np.all(np.isfinite(step)):
-                return z, False, it, r, ex
-            # backtracking on the residual's norm: Newton converges to saddles too,
-            # which is what we want (they are reported, not avoided)
-            lam = 1.0
-            while True:
-                zn = z + lam * step
-                try:
-                    Fn, Jn, exn = self.residual_and_jacobian(th1, th2, zn)
-                    rn = float(np.max(np.abs(Fn)))
-                except (ValueError, ZeroDivisionError):
-                    rn = math.inf
-                if rn < r or lam < 1e-4:
-                    break
-                lam *= 0.5
-            if not math.isfinite(rn):
-                return z, False, it, r, ex
-            z, F, J, ex, r = zn, Fn, Jn, exn, rn
-            if r < RESIDUAL_TOL or (lam == 1.0 and np.max(np.abs(step[:3])) < STEP_TOL):
-                return z, True, it, r, ex
-        return z, False, MAX_ITERATIONS, r, ex
+        return self.strategy.newton(th1, th2, z0)
 
-    def _classify(self, ex):
-        H = ex["hess"]
-        if self._has_dt:
-            ev = np.linalg.eigvalsh(0.5 * (H + H.T))
-        else:
-            # tangent space of the two rolling constraints: null space of PhiR (3×1)
-            _, _, vt = np.linalg.svd(ex["PhiR"])
-            Z = vt[2:].T
-            ev = np.linalg.eigvalsh(Z.T @ H @ Z)
-        scale = max(np.max(np.abs(ev)), 1e-300)
-        scale = max(scale, float(np.max(np.abs(H))))
-        tol = NEUTRAL_RTOL * scale
-        if np.all(ev > tol):
-            kind = "minimum"
-        elif np.all(ev < -tol):
-            kind = "maximum"
-        elif np.any(np.abs(ev) <= tol):
-            kind = "neutral"
-        else:
-            kind = "saddle"
-        return kind, ev
+    def _classify(self, st):
+        return self.strategy.classify(st)
 
-    def _validity_error(self, th1, th2, ex):
-        """A :class:`NoEquilibrium` describing why ``ex`` is outside validity, or None."""
+    def _validity_error(self, th1, th2, st):
+        """A :class:`NoEquilibrium` describing why ``st`` is outside validity, or None."""
         p = self.params
         for i, name in enumerate(("right", "left")):
-            d = ex["dn"][i]
-            thp = ex["geo"].thp1 if i == 0 else ex["geo"].thp2
+            d, thp = float(st.dn[i]), float(st.theta_p[i])
             if d <= 0.0:
                 return NoEquilibrium(th1, th2, "dn", f"contact lost at the {name} fingertip "
                                     f"(dn = {d:.3e} m <= 0)", name, d, 0.0)
@@ -322,15 +280,13 @@ class EquilibriumSolver:
                                     f"invalid)", name, cap, 0.5 * math.pi)
         return None
 
-    def _result(self, th1, th2, z, ok, it, r, ex, method):
-        kind, ev = self._classify(ex)
-        geo = ex["geo"]
-        f = ex["forces"]
+    def _result(self, th1, th2, z, ok, it, r, st, method):
+        kind, ev = self._classify(st)
         return EquilibriumResult(
             th1, th2, float(z[0]), float(z[1]), float(z[2]),
-            np.array(ex["dn"], float), np.array(ex["dt"], float),
-            np.array([geo.thp1, geo.thp2]), np.array([f[0][0], f[1][0]]),
-            np.array([f[0][1], f[1][1]]), kind, ev, ok, it, r, method)
+            np.array(st.dn, float), np.array(st.dt, float), np.array(st.theta_p, float),
+            np.array(st.normal_force, float), np.array(st.tangential_force, float),
+            kind, ev, ok, it, r, method)
 
     def solve(self, theta1: float, theta2: float, guess=None) -> EquilibriumResult:
         """Equilibrium for joint angles (rad), warm-started from the last answer.
@@ -422,47 +378,148 @@ class EquilibriumSolver:
             z, ex = zn, exn
         return z, it_total, ex
 
-    # ------------------------------------------------- compiled path (numba)
-    def _newton_fast(self, th1, th2, z0):
-        ex = np.empty(self._fe.NEX)
-        z, ok, it, r = self._fe.eq_newton(th1, th2, np.asarray(z0, float), self._Q, ex)
-        return z, ok, it, r, ex
-
-    def _classify_fast(self, ex):
-        if ex[28] < 0:
-            self._fe.eq_classify(self._Q, ex)
-        return KINDS[int(ex[28])], ex[25:28].copy() if self._has_dt else ex[25:26].copy()
-
-    def _validity_fast(self, th1, th2, ex):
-        a = self.params.a
-        for i, name in enumerate(("right", "left")):
-            d, thp = float(ex[i]), float(ex[4 + i])
-            if d <= 0.0 or d >= a:
-                break
-            if abs(thp) + math.acos(min(max(1.0 - d / a, -1.0), 1.0)) >= 0.5 * math.pi:
-                break
-        else:
-            return None
-        # the same diagnosis as the reference
-        return EquilibriumSolver._validity_error(self, th1, th2, self._ex_dict(ex))
-
-    @staticmethod
-    def _ex_dict(ex):
-        class _G:
-            pass
-        geo = _G()
-        geo.thp1, geo.thp2 = float(ex[4]), float(ex[5])
-        return {"dn": (float(ex[0]), float(ex[1])), "geo": geo}
-
-    def _result_fast(self, th1, th2, z, ok, it, r, ex, method):
-        kind, ev = self._classify_fast(ex)
-        return EquilibriumResult(
-            th1, th2, float(z[0]), float(z[1]), float(z[2]), ex[0:2].copy(), ex[2:4].copy(),
-            ex[4:6].copy(), ex[6:8].copy(), ex[8:10].copy(), kind, ev, ok, it, float(r),
-            method)
-
     def _start_vector(self):
         return np.concatenate([self.initial_pose, np.zeros(0 if self._has_dt else 2)])
+
+
+
+
+class Stationary:
+    """Local quantities at a Newton iterate, by name (what both strategies return).
+
+    ``dn``, ``dt``, ``theta_p``, ``normal_force``, ``tangential_force``:
+    (right, left); ``hess``: the pose Hessian of V (of the Lagrangian without
+    d_t), (3, 3); ``PhiR``: pose rows of the rolling constraints, (2, 3).
+    """
+
+    __slots__ = ("dn", "dt", "theta_p", "normal_force", "tangential_force", "hess", "PhiR")
+
+    def __init__(self, dn, dt, theta_p, normal_force, tangential_force, hess, PhiR):
+        self.dn, self.dt, self.theta_p = dn, dt, theta_p
+        self.normal_force, self.tangential_force = normal_force, tangential_force
+        self.hess, self.PhiR = hess, PhiR
+
+
+class CompiledStationary:
+    """:class:`Stationary` read from the compiled strategy's output vector ``raw``
+    (views by the named slices ``EX_*``, no copies: a warm solve is ~10 µs)."""
+
+    __slots__ = ("raw",)
+
+    def __init__(self, raw):
+        self.raw = raw
+
+    dn = property(lambda self: self.raw[EX_DN])
+    dt = property(lambda self: self.raw[EX_DT])
+    theta_p = property(lambda self: self.raw[EX_THETA_P])
+    normal_force = property(lambda self: self.raw[EX_NORMAL])
+    tangential_force = property(lambda self: self.raw[EX_TANGENTIAL])
+    hess = property(lambda self: self.raw[EX_HESS].reshape(3, 3))
+    PhiR = property(lambda self: self.raw[EX_PHIR].reshape(2, 3))
+
+
+class ReferenceNewton:
+    """Newton and classification in readable numpy, on
+    :meth:`EquilibriumSolver.residual_and_jacobian`."""
+
+    def __init__(self, solver: "EquilibriumSolver"):
+        self.solver = solver
+        self._has_dt = solver._has_dt
+
+    def _eval(self, th1, th2, z):
+        F, J, ex = self.solver.residual_and_jacobian(th1, th2, z)
+        geo, f = ex["geo"], ex["forces"]
+        st = Stationary(ex["dn"], ex["dt"], (geo.thp1, geo.thp2), (f[0][0], f[1][0]),
+                        (f[0][1], f[1][1]), ex["hess"], ex["PhiR"])
+        return F, J, st
+
+    def newton(self, th1, th2, z0):
+        """Damped Newton from ``z0``: (z, converged, iterations, residual, Stationary)."""
+        z = np.array(z0, float)
+        F, J, st = self._eval(th1, th2, z)
+        r = float(np.max(np.abs(F)))
+        for it in range(1, MAX_ITERATIONS + 1):
+            try:
+                step = np.linalg.solve(J, -F)
+            except np.linalg.LinAlgError:
+                return z, False, it, r, st
+            if not np.all(np.isfinite(step)):
+                return z, False, it, r, st
+            # backtracking on the residual's norm: Newton converges to saddles too,
+            # which is what we want (they are reported, not avoided)
+            lam = 1.0
+            while True:
+                zn = z + lam * step
+                try:
+                    Fn, Jn, stn = self._eval(th1, th2, zn)
+                    rn = float(np.max(np.abs(Fn)))
+                except (ValueError, ZeroDivisionError):
+                    rn = math.inf
+                if rn < r or lam < 1e-4:
+                    break
+                lam *= 0.5
+            if not math.isfinite(rn):
+                return z, False, it, r, st
+            z, F, J, st, r = zn, Fn, Jn, stn, rn
+            if r < RESIDUAL_TOL or (lam == 1.0 and np.max(np.abs(step[:3])) < STEP_TOL):
+                return z, True, it, r, st
+        return z, False, MAX_ITERATIONS, r, st
+
+    def classify(self, st):
+        """(kind, eigenvalues) of the (reduced) Hessian at ``st``."""
+        H = st.hess
+        if self._has_dt:
+            ev = np.linalg.eigvalsh(0.5 * (H + H.T))
+        else:
+            # tangent space of the two rolling constraints: null space of PhiR (3×1)
+            _, _, vt = np.linalg.svd(st.PhiR)
+            Z = vt[2:].T
+            ev = np.linalg.eigvalsh(Z.T @ H @ Z)
+        scale = max(np.max(np.abs(ev)), 1e-300)
+        scale = max(scale, float(np.max(np.abs(H))))
+        tol = NEUTRAL_RTOL * scale
+        if np.all(ev > tol):
+            kind = "minimum"
+        elif np.all(ev < -tol):
+            kind = "maximum"
+        elif np.any(np.abs(ev) <= tol):
+            kind = "neutral"
+        else:
+            kind = "saddle"
+        return kind, ev
+
+
+
+#: Layout of the compiled strategy's output vector (see
+#: :mod:`soft_gripper.core.generated.fast_equilibrium`): the one place it is read.
+EX_DN, EX_DT, EX_THETA_P = slice(0, 2), slice(2, 4), slice(4, 6)
+EX_NORMAL, EX_TANGENTIAL = slice(6, 8), slice(8, 10)
+EX_HESS, EX_PHIR, EX_EIGENVALUES, EX_KIND = slice(10, 19), slice(19, 25), slice(25, 28), 28
+
+
+class CompiledNewton:
+    """Newton and classification compiled with numba
+    (:mod:`soft_gripper.core.generated.fast_equilibrium`): a warm solve is one call."""
+
+    def __init__(self, solver: "EquilibriumSolver"):
+        from .generated import fast_equilibrium as fe
+        self.fe = fe
+        self._has_dt = solver._has_dt
+        self.Q = _fast_params(solver)
+
+    def newton(self, th1, th2, z0):
+        """Damped Newton from ``z0``: (z, converged, iterations, residual, Stationary)."""
+        ex = np.empty(self.fe.NEX)
+        z, ok, it, r = self.fe.eq_newton(th1, th2, np.asarray(z0, float), self.Q, ex)
+        return z, ok, it, r, CompiledStationary(ex)
+
+    def classify(self, st):
+        """(kind, eigenvalues) of the (reduced) Hessian at ``st``."""
+        ex = st.raw
+        if ex[EX_KIND] < 0:
+            self.fe.eq_classify(self.Q, ex)
+        ev = ex[EX_EIGENVALUES]
+        return KINDS[int(ex[EX_KIND])], (ev.copy() if self._has_dt else ev[:1].copy())
 
 
 KINDS = ("minimum", "saddle", "maximum", "neutral")

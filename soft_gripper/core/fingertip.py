@@ -205,6 +205,8 @@ def cap_edge_angle(d, theta_p, a):
 
     The closed forms hold while this is below pi/2 and d < a.
     """
+    if isinstance(d, float) and isinstance(theta_p, float):   # scalar: no numpy overhead
+        return abs(theta_p) + math.acos(min(max(1.0 - _pos(d) / a, -1.0), 1.0))
     d, theta_p = _as(d), _as(theta_p)
     return np.abs(theta_p) + np.arccos(np.clip(1.0 - _pos(d) / a, -1.0, 1.0))
 
