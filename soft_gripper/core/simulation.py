@@ -20,6 +20,7 @@ themselves and are not checked.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -133,19 +134,22 @@ class SimulationResult:
 
 
 def held_segments(scene: Scene, inputs: Inputs):
-    """Yield the (t0, t1) pieces of constant input, setting ``inputs`` for each.
+    """Yield ``(t0, t1, held)``: the pieces of constant input and their inputs.
 
-    The pieces run between the scene's breakpoints (motion starts, force on/off);
-    over each, the set-point, the torque and the external force are held.
+    The pieces run between the scene's breakpoints (motion starts, force
+    on/off); over each, the set-point, the torque and the external force are
+    held.  ``held`` is a new :class:`Inputs` per piece (``inputs`` supplies
+    what does not change, the prescribed joint motion); ``inputs`` itself is
+    not modified.
     """
     starts = scene.motion_starts()
     bps = scene.breakpoints()
     for t0, t1 in zip(bps[:-1], bps[1:]):
         motion = scene.motions[int(np.searchsorted(starts, t0, side="right") - 1)]
-        inputs.theta_d = np.asarray(motion.theta_d, float)
-        inputs.torque = np.asarray(motion.torque, float)
-        inputs.force, inputs.force_point = scene.force_at(t0)
-        yield t0, t1
+        force, point = scene.force_at(t0)
+        yield t0, t1, dataclasses.replace(
+            inputs, theta_d=np.asarray(motion.theta_d, float),
+            torque=np.asarray(motion.torque, float), force=force, force_point=point)
 
 
 def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
@@ -195,9 +199,9 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     rate = sample_rate_hz or scene.sample_rate_hz
     system = build_system(scene, solver)
     p = scene.gripper
-    inputs = Inputs()
-    if not scene.effects.finger_dynamics:
-        inputs.joint_motion = scene.joint_motion
+    base_inputs = Inputs(joint_motion=None if scene.effects.finger_dynamics
+                         else scene.joint_motion)
+    inputs = base_inputs                   # the closures below see each segment's inputs
     y = system.state_from_full(scene.initial_q())
     rows: list = []
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
@@ -223,9 +227,9 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
         return SimulationError(diag, res)
 
     if name == "rodas4":
-        return _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
+        return _simulate_rodas4(scene, system, base_inputs, y, rate, rtol, atol, step_s, t_wall)
 
-    for t0, t1 in held_segments(scene, inputs):
+    for t0, t1, inputs in held_segments(scene, base_inputs):
         fun = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
         if name in STABILITY_FUNCTIONS:
             h = step_s if step_s is not None else DEFAULT_STEP_S[name]
@@ -275,7 +279,7 @@ RODAS4_H0_S = 1e-5
 RODAS4_MAX_STEPS = 10 ** 6
 
 
-def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall):
+def _simulate_rodas4(scene, system, base_inputs, y, rate, rtol, atol, step_s, t_wall):
     """:func:`simulate` with the compiled adaptive Rodas4 (:mod:`~soft_gripper.core.fast`).
 
     One kernel call per constant-input segment: error-controlled steps with
@@ -314,7 +318,7 @@ def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
     dt_sample = 1.0 / rate
     n_total = int(round(scene.duration_s * rate))
     next_k = 0
-    for t0, t1 in held_segments(scene, inputs):
+    for t0, t1, inputs in held_segments(scene, base_inputs):
         U, G = fp.vectors(t0, inputs)
         if next_k == 0:
             blocks.append(sample_block(system, fp, np.array([t0]), y[None, :], inputs, U, G))
