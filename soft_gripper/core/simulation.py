@@ -9,6 +9,13 @@ value, limit) carried by :class:`SimulationError` together with the partial
 result.  Samples are taken on a uniform grid from the integrator's dense
 output.
 
+One loop in :func:`simulate` for every integrator: each is a *segment
+stepper* (:func:`make_stepper`) that integrates one piece of held input,
+checks validity, samples its dense output and reports its counters
+(:class:`SegmentOutcome`) — :class:`OdeSolverSegments` for the ``OdeSolver``
+integrators, :class:`Rodas4Segments` for the compiled Rodas4 (one kernel call
+per piece; dynamic fingers only).
+
 Explicit fixed-step methods (rk4) are checked against their linear stability
 limit (:mod:`~soft_gripper.core.stability`) with ``system.jacobian`` at the
 start of every constant-input segment; a step beyond it raises
@@ -31,7 +38,7 @@ import numpy as np
 from . import fingertip as ft
 from .dynamics import Inputs, PinchSystem
 from .integrators import DEFAULT_RTOL as INTEGRATORS_RTOL_DEFAULT
-from .integrators import DEFAULT_STEP_S, check_name, make_integrator
+from .integrators import DEFAULT_STEP_S, INTEGRATORS, check_name, make_integrator
 from .pid import pid_output
 from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, Geometry, constraint_values,
                          jacobian_rows)
@@ -198,79 +205,44 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     step_s = step_s if step_s is not None else scene.integrator.step_s
     rate = sample_rate_hz or scene.sample_rate_hz
     system = build_system(scene, solver)
-    p = scene.gripper
     base_inputs = Inputs(joint_motion=None if scene.effects.finger_dynamics
                          else scene.joint_motion)
-    inputs = base_inputs                   # the closures below see each segment's inputs
     y = system.state_from_full(scene.initial_q())
-    rows: list = []
+    blocks: list = []
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
+    settings = dict(rtol=rtol, step_s=step_s)
     t_wall = time.perf_counter()
+
+    def finish(diag=None):
+        return _finish(scene, system, name, blocks, y, counters, t_wall, diag, settings)
+
+    try:
+        stepper = make_stepper(name, system, rtol=rtol, atol=atol, step_s=step_s,
+                               jacobian=jacobian)
+    except StepperRefused as e:
+        raise SimulationError(e.diagnosis, finish(e.diagnosis)) from None
+    # the one loop: every integrator behind the segment-stepper contract
     dt_sample = 1.0 / rate
     n_total = int(round(scene.duration_s * rate))
     next_k = 0                                 # index of the next sample time
-    sys_jac = getattr(system, "jacobian", None) if jacobian else None
-    jac = None if sys_jac is None else (lambda t, yy: sys_jac(t, yy, inputs))  # noqa: E731
-
-    def sample(t, yv):
-        ev = system.evaluate(t, yv, inputs)
-        q, qd = ev.q, ev.qd
-        T, U = system.kinetic(qd), system.potential(q)
-        rows.append((t, q[X], q[Y], q[TH], q[TH1], q[TH2], q[DN1], q[DN2], q[DT1], q[DT2],
-                     qd[X], qd[Y], qd[TH], qd[TH1], qd[TH2],
-                     inputs.theta_d[0], inputs.theta_d[1], ev.u[0], ev.u[1],
-                     *ev.lam, *ev.C, inputs.force[0], inputs.force[1], T, U))
-
-    def partial(diag):
-        res = _finish(scene, system, name, rows, y, counters, t_wall, diag,
-                      dict(rtol=rtol, step_s=step_s))
-        return SimulationError(diag, res)
-
-    if name == "rodas4":
-        return _simulate_rodas4(scene, system, base_inputs, y, rate, rtol, atol, step_s, t_wall)
-
     for t0, t1, inputs in held_segments(scene, base_inputs):
-        fun = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
-        if name in STABILITY_FUNCTIONS:
-            h = step_s if step_s is not None else DEFAULT_STEP_S[name]
-            lim = explicit_step_limit(name, system.jacobian(t0, y, inputs))
-            if h > lim.h_max_s:
-                diag = Diagnosis(t0, "step_size", None, float(h), lim.h_max_s,
-                                 f"{lim.explain(h)} (checked at the start of the segment "
-                                 f"t = {t0:.6f} s)")
-                res = _finish(scene, system, name, rows, y, counters, t_wall, diag,
-                              dict(rtol=rtol, step_s=step_s))
-                raise StepSizeRefused(diag, res)
-        try:
-            solver_obj = make_integrator(name, fun, t0, y, t1, rtol=rtol, atol=atol,
-                                         step_s=step_s, jac=jac)
-        except ValueError as e:
-            raise partial(Diagnosis(t0, "integrator", None, None, None, str(e))) from None
+        first = None
         if next_k == 0:
-            sample(t0, y)
+            first = stepper.sample(np.array([t0]), y[None, :], inputs)
             next_k = 1
-        while solver_obj.status == "running":
-            msg = solver_obj.step()
-            counters["steps"] += 1
-            if solver_obj.status == "failed":
-                diag = Diagnosis(solver_obj.t, "integrator", None, None, None,
-                                 f"{name} failed: {msg}")
-                raise partial(diag)
-            y = solver_obj.y
-            q9, _, _ = system.full(solver_obj.t, y, inputs)
-            diag = check_state(p, solver_obj.t, q9, y)
-            if diag is not None:
-                raise partial(diag)
-            if next_k <= n_total and next_k * dt_sample <= solver_obj.t + 1e-12:
-                dense = solver_obj.dense_output()
-                while next_k <= n_total and next_k * dt_sample <= solver_obj.t + 1e-12:
-                    ts = next_k * dt_sample
-                    sample(ts, y if abs(ts - solver_obj.t) < 1e-12 else dense(ts))
-                    next_k += 1
-        for key in ("nfev", "njev", "nlu"):
-            counters[key] += getattr(solver_obj, key, 0)
-    return _finish(scene, system, name, rows, y, counters, t_wall, None,
-                   dict(rtol=rtol, step_s=step_s))
+        k_end = min(n_total, int(math.floor((t1 + 1e-12) / dt_sample)))
+        out = stepper.run(t0, t1, y, inputs, np.arange(next_k, k_end + 1) * dt_sample)
+        if first is not None and not out.refused:   # a refused run has no samples at all
+            blocks.append(first)
+        for key in counters:
+            counters[key] += int(out.counters.get(key, 0))
+        blocks.append(out.samples)
+        next_k += len(out.samples)
+        y = out.y
+        if out.diagnosis is not None:
+            raise (StepSizeRefused if out.refused else SimulationError)(
+                out.diagnosis, finish(out.diagnosis))
+    return finish()
 
 
 #: Initial step of the compiled Rodas4 in every constant-input segment (s).
@@ -279,80 +251,209 @@ RODAS4_H0_S = 1e-5
 RODAS4_MAX_STEPS = 10 ** 6
 
 
-def _simulate_rodas4(scene, system, base_inputs, y, rate, rtol, atol, step_s, t_wall):
-    """:func:`simulate` with the compiled adaptive Rodas4 (:mod:`~soft_gripper.core.fast`).
+@dataclass
+class SegmentOutcome:
+    """What a segment stepper returns for one piece of constant input.
 
-    One kernel call per constant-input segment: error-controlled steps with
-    the analytic Jacobian, samples at the scene's rate from the method's
-    continuous extension, docs/model.md §9 checked after every accepted step (the
-    kernel stops there; :func:`check_state` then writes the diagnosis), and
-    the samples' extra columns computed vectorised (:func:`sample_block`).
+    Attributes
+    ----------
+    y : ndarray, shape (ny,)
+        State at the end of the piece, or where the stepper stopped.
+    samples : ndarray, shape (n, len(SAMPLE_COLUMNS))
+        Rows at the first ``n`` requested sample times (dense output).
+    counters : dict
+        ``steps``, ``nfev``, ``njev``, ``nlu`` spent on the piece.
+    diagnosis : Diagnosis or None
+        Why the stepper stopped before the end (validity left, integrator
+        failed, step refused); None when it reached the end.
+    refused : bool
+        The piece was refused before integrating it (an explicit step beyond
+        the stability limit): :class:`StepSizeRefused`.
     """
-    from . import fast
-    name = "rodas4"
-    p = scene.gripper
-    blocks: list = []
-    counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
-    settings = dict(rtol=rtol, step_s=step_s)
 
-    def fail(diag):
-        res = _finish(scene, system, name, blocks, y, counters, t_wall, diag, settings)
-        return SimulationError(diag, res)
+    y: np.ndarray
+    samples: np.ndarray
+    counters: dict
+    diagnosis: Optional[Diagnosis] = None
+    refused: bool = False
 
-    if not fast.HAVE_NUMBA:
-        raise fail(Diagnosis(0.0, "integrator", None, None, None,
-                             "rodas4 is compiled with numba, which is not installed"))
-    if not scene.effects.finger_dynamics:
-        raise fail(Diagnosis(0.0, "integrator", None, None, None,
-                             "rodas4 holds the inputs constant per segment and needs dynamic "
-                             "fingers (finger_dynamics: true); use radau or bdf"))
-    rtol = INTEGRATORS_RTOL_DEFAULT if rtol is None else float(rtol)
-    atol = rtol * 1e-3 if atol is None else atol
-    if not rtol > 0 or np.ndim(atol) != 0 or not float(atol) > 0:
-        raise fail(Diagnosis(0.0, "integrator", None, None, None,
-                             f"rodas4 needs rtol > 0 and a scalar atol > 0 "
-                             f"(rtol = {rtol!r}, atol = {atol!r})"))
-    fp = fast.fast_for(system)
-    kern = getattr(fast.kernels(), f"rodas4s_{fp.variant}")
-    V = np.array([p.delta_c, p.a])
-    dt_sample = 1.0 / rate
-    n_total = int(round(scene.duration_s * rate))
-    next_k = 0
-    for t0, t1, inputs in held_segments(scene, base_inputs):
+
+class StepperRefused(Exception):
+    """A stepper cannot run at all (missing numba, bad tolerances): its diagnosis."""
+
+    def __init__(self, diagnosis: Diagnosis):
+        super().__init__(diagnosis.message)
+        self.diagnosis = diagnosis
+
+
+def make_stepper(name: str, system: PinchSystem, *, rtol=None, atol=None, step_s=None,
+                 jacobian: bool = False):
+    """The segment stepper of integrator ``name`` for ``system``.
+
+    The contract (both classes below): ``run(t0, t1, y, inputs, ts)``
+    integrates one piece of held input from a fresh start, checks docs/model.md
+    §9 after every accepted step, samples the dense output at the times
+    ``ts`` and returns a :class:`SegmentOutcome`; ``sample(ts, Ys, inputs)``
+    gives the sample rows of given states.
+
+    Raises
+    ------
+    StepperRefused
+        The stepper cannot run (its diagnosis says why).
+    """
+    if INTEGRATORS[name][1] == "compiled":
+        return Rodas4Segments(system, rtol=rtol, atol=atol)
+    return OdeSolverSegments(name, system, rtol=rtol, atol=atol, step_s=step_s,
+                             jacobian=jacobian)
+
+
+class OdeSolverSegments:
+    """The ``OdeSolver`` integrators (rk4, rosenbrock_w2, scipy's) as a segment stepper.
+
+    Explicit fixed-step methods are checked against their stability limit at
+    the start of every piece (the piece is refused, not integrated).
+    """
+
+    def __init__(self, name, system, *, rtol=None, atol=None, step_s=None, jacobian=False):
+        self.name, self.system = name, system
+        self.rtol, self.atol, self.step_s = rtol, atol, step_s
+        self.jacobian = jacobian and getattr(system, "jacobian", None) is not None
+
+    def _row(self, t, yv, inputs):
+        system = self.system
+        ev = system.evaluate(t, yv, inputs)
+        q, qd = ev.q, ev.qd
+        T, U = system.kinetic(qd), system.potential(q)
+        return (t, q[X], q[Y], q[TH], q[TH1], q[TH2], q[DN1], q[DN2], q[DT1], q[DT2],
+                qd[X], qd[Y], qd[TH], qd[TH1], qd[TH2],
+                inputs.theta_d[0], inputs.theta_d[1], ev.u[0], ev.u[1],
+                *ev.lam, *ev.C, inputs.force[0], inputs.force[1], T, U)
+
+    def sample(self, ts, Ys, inputs) -> np.ndarray:
+        """Sample rows (n, len(SAMPLE_COLUMNS)) of states ``Ys`` at times ``ts``."""
+        return _rows([self._row(float(t), yv, inputs) for t, yv in zip(ts, Ys)])
+
+    def run(self, t0, t1, y, inputs, ts) -> SegmentOutcome:
+        """Integrate [t0, t1] with ``inputs`` held; samples at ``ts``."""
+        system, name = self.system, self.name
+        p = system.params
+        cnt = {"steps": 0, "nfev": 0, "njev": 0, "nlu": 0}
+        rows: list = []
+        solver_obj = None
+
+        def outcome(yv, diag=None, refused=False):
+            if solver_obj is not None:
+                for key in ("nfev", "njev", "nlu"):
+                    cnt[key] = getattr(solver_obj, key, 0)
+            return SegmentOutcome(np.array(yv, float), _rows(rows), cnt, diag, refused)
+
+        if name in STABILITY_FUNCTIONS:
+            h = self.step_s if self.step_s is not None else DEFAULT_STEP_S[name]
+            lim = explicit_step_limit(name, system.jacobian(t0, y, inputs))
+            if h > lim.h_max_s:
+                return outcome(y, Diagnosis(t0, "step_size", None, float(h), lim.h_max_s,
+                                            f"{lim.explain(h)} (checked at the start of the "
+                                            f"segment t = {t0:.6f} s)"), refused=True)
+        fun = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
+        jac = (lambda t, yy: system.jacobian(t, yy, inputs)) if self.jacobian else None  # noqa: E731
+        try:
+            solver_obj = make_integrator(name, fun, t0, y, t1, rtol=self.rtol, atol=self.atol,
+                                         step_s=self.step_s, jac=jac)
+        except ValueError as e:
+            return outcome(y, Diagnosis(t0, "integrator", None, None, None, str(e)))
+        k = 0
+        while solver_obj.status == "running":
+            msg = solver_obj.step()
+            cnt["steps"] += 1
+            if solver_obj.status == "failed":
+                return outcome(y, Diagnosis(solver_obj.t, "integrator", None, None, None,
+                                            f"{name} failed: {msg}"))
+            y = solver_obj.y
+            q9, _, _ = system.full(solver_obj.t, y, inputs)
+            diag = check_state(p, solver_obj.t, q9, y)
+            if diag is not None:
+                return outcome(y, diag)
+            if k < len(ts) and ts[k] <= solver_obj.t + 1e-12:
+                dense = solver_obj.dense_output()
+                while k < len(ts) and ts[k] <= solver_obj.t + 1e-12:
+                    tk = float(ts[k])
+                    rows.append(self._row(tk, y if abs(tk - solver_obj.t) < 1e-12
+                                          else dense(tk), inputs))
+                    k += 1
+        return outcome(y)
+
+
+class Rodas4Segments:
+    """The compiled adaptive Rodas4 (:mod:`~soft_gripper.core.fast`) as a segment stepper.
+
+    One kernel call per piece: error-controlled steps with the analytic
+    Jacobian, samples from the method's continuous extension, docs/model.md
+    §9 checked after every accepted step (the kernel stops there;
+    :func:`check_state` then writes the diagnosis), and the samples' extra
+    columns computed vectorised (:func:`sample_block`).  Dynamic fingers
+    only: the kernel holds every input constant over the piece.
+    """
+
+    def __init__(self, system, *, rtol=None, atol=None):
+        from . import fast
+
+        def refuse(msg):
+            raise StepperRefused(Diagnosis(0.0, "integrator", None, None, None, msg))
+
+        if not fast.HAVE_NUMBA:
+            refuse("rodas4 is compiled with numba, which is not installed")
+        if not system.effects.finger_dynamics:
+            refuse("rodas4 holds the inputs constant per segment and needs dynamic "
+                   "fingers (finger_dynamics: true); use radau or bdf")
+        rtol = INTEGRATORS_RTOL_DEFAULT if rtol is None else float(rtol)
+        atol = rtol * 1e-3 if atol is None else atol
+        if not rtol > 0 or np.ndim(atol) != 0 or not float(atol) > 0:
+            refuse(f"rodas4 needs rtol > 0 and a scalar atol > 0 "
+                   f"(rtol = {rtol!r}, atol = {atol!r})")
+        self.system, self.rtol, self.atol = system, rtol, float(atol)
+        self.fp = fast.fast_for(system)
+        self.kernel = getattr(fast.kernels(), f"rodas4s_{self.fp.variant}")
+        self.V = np.array([system.params.delta_c, system.params.a])
+
+    def sample(self, ts, Ys, inputs) -> np.ndarray:
+        """Sample rows (n, len(SAMPLE_COLUMNS)) of states ``Ys`` at times ``ts``."""
+        U, G = self.fp.vectors(float(ts[0]) if len(ts) else 0.0, inputs)
+        return sample_block(self.system, self.fp, np.asarray(ts, float), np.asarray(Ys, float),
+                            inputs, U, G)
+
+    def run(self, t0, t1, y, inputs, ts) -> SegmentOutcome:
+        """Integrate [t0, t1] with ``inputs`` held; samples at ``ts``."""
+        system, fp = self.system, self.fp
         U, G = fp.vectors(t0, inputs)
-        if next_k == 0:
-            blocks.append(sample_block(system, fp, np.array([t0]), y[None, :], inputs, U, G))
-            next_k = 1
-        k_end = min(n_total, int(math.floor((t1 + 1e-12) / dt_sample)))
-        ts = np.arange(next_k, k_end + 1) * dt_sample
+        ts = np.asarray(ts, float)
+        empty = np.zeros((0, len(SAMPLE_COLUMNS)))
         try:
             # a fresh start at every input jump, as the OdeSolver integrators
-            y_new, t_end, Ys, nout, cnt, _, status = kern(
-                float(t0), float(t1), np.asarray(y, float), fp.P, U, G, rtol, float(atol),
-                RODAS4_H0_S, ts, RODAS4_MAX_STEPS, V)
+            y_new, t_end, Ys, nout, cnt, _, status = self.kernel(
+                float(t0), float(t1), np.asarray(y, float), fp.P, U, G, self.rtol, self.atol,
+                RODAS4_H0_S, ts, RODAS4_MAX_STEPS, self.V)
         except ZeroDivisionError as e:
-            raise fail(Diagnosis(float(t0), "integrator", None, None, None,
-                                 f"{name} failed in the segment from t = {t0:.6f} s: {e}")) \
-                from None
-        counters["steps"] += int(cnt[0])
-        counters["nfev"] += int(cnt[2])
-        counters["njev"] += int(cnt[3])
-        counters["nlu"] += int(cnt[4])
-        if nout:
-            blocks.append(sample_block(system, fp, ts[:nout], Ys[:nout], inputs, U, G))
-        next_k += nout
+            return SegmentOutcome(np.array(y, float), empty, {}, Diagnosis(
+                float(t0), "integrator", None, None, None,
+                f"rodas4 failed in the segment from t = {t0:.6f} s: {e}"))
+        counters = {"steps": int(cnt[0]), "nfev": int(cnt[2]), "njev": int(cnt[3]),
+                    "nlu": int(cnt[4])}
+        samples = (sample_block(system, fp, ts[:nout], Ys[:nout], inputs, U, G) if nout
+                   else empty)
+        diag = None
         if status == 3:
-            y = y_new
-            q9, _, _ = system.full(t_end, y, inputs)
-            diag = check_state(p, t_end, q9, y) or Diagnosis(
+            q9, _, _ = system.full(t_end, y_new, inputs)
+            diag = check_state(system.params, t_end, q9, y_new) or Diagnosis(
                 t_end, "state", None, None, None, "rodas4 left the model's validity")
-            raise fail(diag)
-        if status != 0:
+        elif status != 0:
             why = "too many steps" if status == 1 else "step size underflow or non-finite state"
-            diag = Diagnosis(t_end, "integrator", None, None, None, f"{name} failed: {why}")
-            raise fail(diag)
-        y = y_new
-    return _finish(scene, system, name, blocks, y, counters, t_wall, None, settings)
+            diag = Diagnosis(t_end, "integrator", None, None, None, f"rodas4 failed: {why}")
+            y_new = y
+        return SegmentOutcome(np.array(y_new, float), samples, counters, diag)
+
+
+def _rows(rows) -> np.ndarray:
+    return np.array(rows, float).reshape(-1, len(SAMPLE_COLUMNS))
 
 
 def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:

@@ -28,8 +28,10 @@ rodas4         Rodas4, 6-stage L-stable Rosenbrock order 4(3) with   adaptive
 
 ``rodas4`` is no ``OdeSolver``: its registry entry has no class and
 :func:`make_integrator` refuses it; :func:`~soft_gripper.core.simulation.simulate`
-has a dedicated branch that reports the same counters (nfev, njev, nlu,
-steps) and checks validity after every accepted step inside the kernel.
+runs it through the same segment-stepper contract as the others
+(:class:`~soft_gripper.core.simulation.Rodas4Segments`: the same counters
+nfev, njev, nlu, steps, validity checked after every accepted step inside
+the kernel, dense output at the sample times).
 
 The fixed-step Rosenbrock-W method was called ``ros2`` (its name in the
 literature) until that clashed with ROS 2 in a ROS 2 package; the old name is
