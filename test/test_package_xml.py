@@ -109,7 +109,9 @@ def test_run_dependencies_cover_the_nodes_imports():
                          f"{missing}: rosdep install would leave the nodes unable to start")
 
 
-def test_every_rosdep_key_is_used():
+def test_every_python_rosdep_key_is_used():
+    """No python3-* run dependency that no module needs (ROS packages may serve launch files)."""
     run, _ = package_xml()
     used = {ROSDEP_KEY.get(m, m) for m in node_imports()}
-    assert not sorted(run - used), f"package.xml lists run dependencies no node needs: {run - used}"
+    unused = sorted(k for k in run - used if k.startswith("python3-"))
+    assert not unused, f"package.xml lists Python run dependencies no module needs: {unused}"
