@@ -17,8 +17,15 @@ Keys (SI; degrees only in keys ending ``_deg``)::
               rolling_stabilisation}
     joint_limits_deg: [lo, hi]     default [-30, 30]
     initial_state: {x, y, theta_deg, theta1_deg, theta2_deg}
-                                   default Fig. 9(a); the deformations follow
-                                   from (M3), d_t = 0, κ from (M4′) at this state
+                                   default: the undeformed contact of this
+                                   scene's geometry (:func:`undeformed_contact`;
+                                   Fig. 9(a) for Table I); the deformations
+                                   follow from (M3), d_t = 0, κ from (M4′) there
+    initial_state: grasp           or {grasp_deg: [θ1, θ2]}: start from the held
+                                   static equilibrium (§8) at the first motion's
+                                   set-point (or the given angles), fingers
+                                   pressed in, at rest; κ stays that of the
+                                   undeformed contact
     schedule:
       hold_s: 1.0                  default duration of each motion
       ramp_s: 0.3                  prescribed fingers: minimum-jerk ramp time
@@ -32,6 +39,7 @@ Keys (SI; degrees only in keys ending ``_deg``)::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional
@@ -40,7 +48,7 @@ import numpy as np
 
 from .dynamics import kappa_from_state
 from .integrators import INTEGRATORS
-from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y, constraints
+from .kinematics import DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, constraints, fingertip_centres
 from .params import Effects, GripperParams, ParameterError, PidGains, from_mapping
 
 TABLE2_DEG = ((6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5))
@@ -96,6 +104,9 @@ class Scene:
     joint_limits: tuple = tuple(math.radians(v) for v in DEFAULT_JOINT_LIMITS_DEG)
     initial_pose: tuple = (0.0, 0.0762, 0.0)
     initial_joints: tuple = (0.0, 0.0)
+    #: (θ₁, θ₂), rad: start from the static grasp at these joint angles
+    #: (``initial_state: grasp``); None starts from the contact state above
+    initial_grasp: Optional[tuple] = None
     motions: tuple = tuple(Motion(tuple(math.radians(v) for v in m), 1.0) for m in TABLE2_DEG)
     ramp_s: float = 0.3
     forces: tuple = ()
@@ -108,8 +119,9 @@ class Scene:
     def duration_s(self) -> float:
         return float(sum(m.duration_s for m in self.motions))
 
-    def initial_q(self) -> np.ndarray:
-        """Full initial coordinates (9,): deformations from (M3), d_t = 0."""
+    def contact_q(self) -> np.ndarray:
+        """Coordinates of the contact state (9,): pose and joints of
+        ``initial_state``, deformations from (M3), d_t = 0."""
         q = np.zeros(9)
         q[X], q[Y], q[TH] = self.initial_pose
         q[TH1], q[TH2] = self.initial_joints
@@ -117,9 +129,31 @@ class Scene:
         q[DN1], q[DN2] = -C[0], -C[1]
         return q
 
+    def initial_q(self) -> np.ndarray:
+        """Full initial coordinates (9,): the contact state, or the held grasp.
+
+        With :attr:`initial_grasp`, the static equilibrium (MODEL.md §8) at
+        those joint angles under this scene's contact constants.
+
+        Raises
+        ------
+        NoEquilibrium
+            There is no stable grasp at :attr:`initial_grasp` (a scene built
+            by :func:`scene_from_dict` has been checked for this already).
+        """
+        if self.initial_grasp is None:
+            return self.contact_q()
+        return np.array(_grasp_q(self.gripper, self.effects, self.kappa(),
+                                 tuple(self.initial_pose), tuple(self.initial_grasp)))
+
+    def initial_joint_angles(self) -> tuple:
+        """θ₁, θ₂ of the initial state, rad."""
+        q = self.initial_q()
+        return float(q[TH1]), float(q[TH2])
+
     def kappa(self) -> tuple:
-        """Contact constants at the initial state (MODEL.md §6)."""
-        return kappa_from_state(self.gripper, self.initial_q())
+        """Contact constants at the contact state (MODEL.md §6)."""
+        return kappa_from_state(self.gripper, self.contact_q())
 
     def motion_starts(self) -> np.ndarray:
         """Start time of each motion, s, shape (n_motions,)."""
@@ -135,7 +169,7 @@ class Scene:
         starts = self.motion_starts()
         k = int(np.searchsorted(starts, t, side="right") - 1)
         k = min(max(k, 0), len(self.motions) - 1)
-        prev = self.initial_joints if k == 0 else self.motions[k - 1].theta_d
+        prev = self.initial_joint_angles() if k == 0 else self.motions[k - 1].theta_d
         goal = self.motions[k].theta_d
         T = min(self.ramp_s, self.motions[k].duration_s)
         s = (t - starts[k]) / T if T > 0 else 1.0
@@ -169,6 +203,49 @@ class Scene:
         end = self.duration_s
         pts.add(end)
         return sorted(p for p in pts if 0.0 <= p <= end)
+
+
+def undeformed_contact(p: GripperParams) -> tuple:
+    """Joint angle θc (rad, both fingers) and object height y (m) of first contact.
+
+    With the object centred and upright (x = 0, θ = 0) and both fingers at
+    θc, each fingertip touches its face without deformation (dn = 0 in M3)::
+
+        W_fi − L sin θc − d_fi cos θc = a + W_obj / 2
+        ⇔  R sin(θc + φ) = W_fi − a − W_obj / 2,   R = hypot(L, d_fi), φ = atan2(d_fi, L)
+
+    and the object's centre is level with the fingertip centres,
+    y = L cos θc − d_fi sin θc.  Table I gives θc = 0, y = L (Fig. 9(a)).
+
+    Raises
+    ------
+    ValueError
+        The fingers cannot reach the object (|W_fi − a − W_obj/2| > R).
+    """
+    R, phi = math.hypot(p.L, p.d_fi), math.atan2(p.d_fi, p.L)
+    k = (p.W_fi - p.a - 0.5 * p.W_obj) / R
+    if abs(k) > 1.0:
+        raise ValueError(f"no joint angle brings the fingertips to the object: "
+                         f"W_fi - a - W_obj/2 = {k * R:.4e} m exceeds hypot(L, d_fi) = {R:.4e} m")
+    th = math.asin(k) - phi
+    return th, p.L * math.cos(th) - p.d_fi * math.sin(th)
+
+
+@functools.lru_cache(maxsize=64)
+def _grasp_q(gripper, effects, kappa, pose0, angles) -> tuple:
+    """Coordinates (9,) of the static grasp at ``angles`` (cached: scenes are immutable)."""
+    from .equilibrium import EquilibriumSolver, NoEquilibrium
+    solver = EquilibriumSolver(gripper, effects, kappa, initial_pose=pose0)
+    r = solver.solve(*angles)
+    if not r.is_grasp:
+        raise NoEquilibrium(angles[0], angles[1], "stability",
+                            f"the equilibrium is a {r.stability}, not a grasp")
+    q = np.zeros(9)
+    q[X], q[Y], q[TH], q[TH1], q[TH2] = r.x, r.y, r.theta, angles[0], angles[1]
+    q[DN1], q[DN2] = r.dn
+    if effects.has_dt:
+        q[DT1], q[DT2] = r.dt
+    return tuple(float(v) for v in q)
 
 
 # ------------------------------------------------------------------ building
@@ -258,14 +335,41 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
                              f"[{lim[0]}, {lim[1]}] deg (joint_limits_deg)")
         return math.radians(deg)
 
-    init = _mapping(source, "initial_state", data.get("initial_state"))
-    _unknown(source, "initial_state.", init, {"x", "y", "theta_deg", "theta1_deg", "theta2_deg"})
-    pose = (_num(source, "initial_state.x", init.get("x", 0.0)),
-            _num(source, "initial_state.y", init.get("y", gripper.L)),
-            math.radians(_num(source, "initial_state.theta_deg", init.get("theta_deg", 0.0))))
+    init = data.get("initial_state")
+    grasp = None
+    if init == "grasp":
+        init, grasp = {}, "first motion"
+    init = _mapping(source, "initial_state", init)
+    _unknown(source, "initial_state.", init,
+             {"x", "y", "theta_deg", "theta1_deg", "theta2_deg", "grasp_deg"})
+    if "grasp_deg" in init:
+        grasp = tuple(in_limits(f"initial_state.grasp_deg[{i}]", v) for i, v in
+                      enumerate(_pair(source, "initial_state.grasp_deg", init["grasp_deg"])))
+        if set(init) - {"grasp_deg"}:
+            raise SceneError(source, "initial_state", dict(init),
+                             "grasp_deg starts from the equilibrium; it takes no pose or "
+                             "joint keys beside it")
+    # the contact state: what the file gives, else this geometry's undeformed contact
+    try:
+        th_c, y_c = undeformed_contact(gripper)
+    except ValueError as exc:
+        th_c, y_c = 0.0, gripper.L
+        if kind == "pinch" and not {"theta1_deg", "theta2_deg"} <= set(init):
+            raise SceneError(source, "gripper", dict(_mapping(source, "gripper",
+                                                              data.get("gripper"))),
+                             str(exc)) from None
     joints = tuple(in_limits(f"initial_state.{k}", _num(source, f"initial_state.{k}",
-                                                         init.get(k, 0.0)))
+                                                         init.get(k, math.degrees(th_c))))
                    for k in ("theta1_deg", "theta2_deg"))
+    if "y" in init:
+        y0 = _num(source, "initial_state.y", init["y"])
+    elif "theta1_deg" in init or "theta2_deg" in init:
+        c1, c2 = fingertip_centres(gripper, joints[0], joints[1])[1::2]
+        y0 = 0.5 * (float(c1) + float(c2))
+    else:
+        y0 = y_c
+    pose = (_num(source, "initial_state.x", init.get("x", 0.0)), y0,
+            math.radians(_num(source, "initial_state.theta_deg", init.get("theta_deg", 0.0))))
     kw["initial_pose"], kw["initial_joints"] = pose, joints
 
     sched = _mapping(source, "schedule", data.get("schedule"))
@@ -293,6 +397,10 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
         motions.append(Motion(tuple(in_limits(f"{key}[{j}]", deg[j]) for j in range(2)),
                               dur, torque))
     kw["motions"] = tuple(motions)
+    if grasp == "first motion":
+        grasp = motions[0].theta_d
+    if grasp is not None and kind == "pinch":
+        kw["initial_grasp"] = tuple(grasp)
 
     forces = data.get("external_force", [])
     if not isinstance(forces, (list, tuple)):
@@ -357,7 +465,7 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
 
     scene = Scene(**kw)
     if kind == "pinch":
-        q = scene.initial_q()
+        q = scene.contact_q()
         for i, tip in enumerate(("right", "left")):
             if q[DN1 + i] < -gripper.delta_c:
                 raise SceneError(source, "initial_state", dict(init),
@@ -367,6 +475,14 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
                 raise SceneError(source, "initial_state", dict(init),
                                  f"the {tip} fingertip deformation {q[DN1 + i]:.4e} m "
                                  f"reaches the radius a")
+        if scene.initial_grasp is not None:
+            from .equilibrium import NoEquilibrium
+            try:
+                scene.initial_q()
+            except NoEquilibrium as exc:
+                deg = [round(math.degrees(v), 6) for v in scene.initial_grasp]
+                raise SceneError(source, "initial_state", data.get("initial_state"),
+                                 f"no stable grasp to start from at {deg} deg: {exc}") from None
     return scene
 
 
