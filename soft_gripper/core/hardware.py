@@ -213,3 +213,63 @@ class SimulatedGripper:
     def contact_wrenches(self) -> np.ndarray:
         """Force and torque on the object from each fingertip, shape (2, 3)."""
         return self.system.contact_wrenches(self.evaluation())
+
+
+def sampled_loop(sim: SimulatedGripper, pid, references, duration_s: float, *,
+                 period_s: float = 1e-3, delay_periods: int = 0):
+    """The closed loop of the node suite, offline: a sampled PID over the simulated hardware.
+
+    What ``gripper_sim`` + ``pid_controller`` compute in synchronous pacing,
+    period by period: the state at ``t_k`` is answered with
+    ``u_k = pid.step(θ_k − θ_d(t_k), θ̇_k, period_s)``, and the plant advances
+    one period under ``u_{k − delay_periods}`` (the first answer fills the
+    delay line), zero-order hold.
+
+    Parameters
+    ----------
+    sim : SimulatedGripper
+        The plant, in its current state (normally just reset).
+    pid : soft_gripper.core.pid.Pid
+        The controller, in its current state (normally just reset).
+    references : sequence of (float, array_like)
+        ``(t_start_s, θ_d)`` in rad, sorted by time; θ_d applies from its
+        start until the next one.
+    duration_s : float
+        Simulated time to run, s.
+    period_s : float
+        Sample and hold period, s.
+    delay_periods : int
+        Transport delay of the torque, periods (``transport_delay_periods``).
+
+    Returns
+    -------
+    t : ndarray, shape (n + 1,)
+        Sample times, s (the last one is where the run ended).
+    q : ndarray, shape (n + 1, 2)
+        Joint angles at the samples, rad.
+    pose : ndarray, shape (n + 1, 3)
+        Object pose (x, y, θ) at the samples, m and rad.
+    fault : Diagnosis or None
+        Why the run stopped early (the model left its validity), else None.
+    """
+    n = int(round(duration_s / period_s))
+    starts = np.array([float(r[0]) for r in references])
+    refs = [np.asarray(r[1], float) for r in references]
+    line = []
+    t_out, q_out, p_out = [sim.t], [sim.joint_positions()], [sim.object_pose()]
+    fault = None
+    for k in range(n):
+        t = k * period_s
+        j = int(np.searchsorted(starts, t + 1e-12, side="right") - 1)
+        u = pid.step(sim.joint_positions() - refs[max(j, 0)], sim.joint_velocities(), period_s)
+        line = line + [u] if line else [u] * (delay_periods + 1)
+        u_applied, line = line[0], line[1:]
+        try:
+            sim.advance(u_applied, period_s)
+        except SimulationError as exc:
+            fault = exc.diagnosis
+            break
+        t_out.append(sim.t)
+        q_out.append(sim.joint_positions())
+        p_out.append(sim.object_pose())
+    return np.array(t_out), np.array(q_out), np.array(p_out), fault
