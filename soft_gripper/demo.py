@@ -140,6 +140,30 @@ def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=
     return rows
 
 
+_ANGLES_RE = re.compile(r'\(([-0-9.]+), ([-0-9.]+)\) deg')
+
+
+def _refusals(predictor_log: str) -> list:
+    """``[(angles_deg, reason)]`` of the predictor's "no pose published" lines."""
+    out = []
+    for ln in predictor_log.splitlines():
+        if 'no pose published: ' in ln:
+            reason = ln.split('no pose published: ', 1)[1]
+            found = _ANGLES_RE.findall(reason)
+            if found:
+                out.append(((float(found[-1][0]), float(found[-1][1])), reason))
+    return out
+
+
+def _refusal_for(refusals, reached_deg, tol_deg: float = 1.0):
+    """The predictor's last refusal near the motion's reached angles, or None."""
+    if not reached_deg:
+        return None
+    near = [r for a, r in refusals
+            if abs(a[0] - reached_deg[0]) < tol_deg and abs(a[1] - reached_deg[1]) < tol_deg]
+    return near[-1] if near else None
+
+
 def format_table(rows, predictor_log: str = '') -> str:
     def f3(v, w=8, p=3):
         return ' '.join(f'{x:>{w}.{p}f}' for x in v) if v is not None else f'{"—":>{w}}' * 1
@@ -148,18 +172,28 @@ def format_table(rows, predictor_log: str = '') -> str:
             f"{'predicted − simulated':>29}")
     lines = [head, '-' * len(head)]
     why = None
+    refusals = _refusals(predictor_log)
     for r in rows:
-        pred = f3(r['predicted'], 9, 4) if r['predicted'] else f'{"none (no grasp, see below)":>29}'
+        if r['predicted']:
+            pred = f3(r['predicted'], 9, 4)
+        else:
+            said = _refusal_for(refusals, r['reached_deg'])
+            r['no_prediction'] = 'no stable grasp' if said else 'no prediction received'
+            pred = f'{"none (no grasp, see below)" if said else "no prediction received":>29}'
         diff = f3(r['difference'], 9, 5) if r['difference'] else f'{"—":>29}'
         lines.append(f"{r['motion']:>6} | {f3(r['desired_deg'], 7, 2)} | "
                      f"{f3(r['reached_deg'], 8, 3) if r['reached_deg'] else '—':>17} | "
                      f"{f3(r['simulated'], 9, 4) if r['simulated'] else '—':>29} | "
                      f"{pred} | {diff}")
-        if not r['predicted']:
+        if not r['predicted'] and r['no_prediction'] == 'no stable grasp':
             why = r['motion']
+    if any(not r['predicted'] and r['no_prediction'] != 'no stable grasp' for r in rows):
+        lines.append('')
+        lines.append('no prediction received: the predictor published no pose in the '
+                     'motion\'s last part and did not say there is no grasp (was it running?)')
     if why is not None:
-        said = [ln for ln in predictor_log.splitlines() if 'no pose published' in ln]
-        reason = said[-1].split('no pose published: ', 1)[-1] if said else '(no reason logged)'
+        row = next(r for r in rows if r['motion'] == why)
+        reason = _refusal_for(refusals, row['reached_deg'])
         lines.append('')
         lines.append(f'motion {why}: the predictor published no pose in the motion\'s last part; '
                      f'it said: {reason}')
@@ -229,15 +263,21 @@ def run(args) -> int:
             procs['bag_recorder'] = _Proc('bag_recorder', [
                 exes['bag_recorder'], '--ros-args', *simtime, '-p', f'output:={args.record}'],
                 env, log_dir)
+        # lockstep: as fast as the loop allows; the paper's start (Fig. 9(a) contact)
         procs['gripper_sim'] = _Proc('gripper_sim', [
-            exes['gripper_sim'], '--ros-args', '-p', 'pacing:=lockstep', *simtime], env, log_dir)
+            exes['gripper_sim'], '--ros-args', '-p', 'pacing:=lockstep',
+            '-p', 'initial_state:=scene', *simtime], env, log_dir)
         procs['pid_controller'] = _Proc('pid_controller', [
             exes['pid_controller'], '--ros-args', *simtime], env, log_dir)
         procs['pose_predictor'] = _Proc('pose_predictor', [
             exes['pose_predictor'], '--ros-args', *simtime], env, log_dir)
-        for n in ('gripper_sim', 'pid_controller', 'pose_predictor'):
-            if not _wait_log(procs[n], rf'\]: {n}: ', min(deadline, time.monotonic() + 60)):
-                return _fail(f'{n} did not start', procs)
+        # every node ready before the sequence plays: the predictor's line comes after
+        # its first solve (compiled kernels loaded), so motion 1 is predicted too
+        ready = {'gripper_sim': r'\]: gripper_sim: ', 'pid_controller': r'\]: pid_controller: ',
+                 'pose_predictor': r'\]: pose_predictor: ready'}
+        for n, pattern in ready.items():
+            if not _wait_log(procs[n], pattern, min(deadline, time.monotonic() + 120)):
+                return _fail(f'{n} did not become ready', procs)
         seq_args = ['--ros-args', *simtime, '-p', f'sequence:={args.sequence}']
         if args.hold_s:
             seq_args += ['-p', f'hold_s:={float(args.hold_s)}']

@@ -2,10 +2,12 @@
 
 Loads ``config/sequences/<sequence>.yaml`` (default Table II: eight motions,
 1.0 s each, degrees in ``_deg`` keys), waits until a controller subscribes to
-``/pid_controller/reference`` (and, with ``use_sim_time``, until ``/clock``
-runs), then publishes motion k at ``t0 + sum(hold[:k])`` of the node's clock
-— simulated time with ``use_sim_time:=true``, so it follows a lockstep
-simulator at whatever speed it runs. It watches ``/joint_states`` to report,
+``/pid_controller/reference`` and the plant publishes ``/joint_states``, then
+publishes motion k at ``t0 + sum(hold[:k])`` of the node's clock — simulated
+time when a simulator publishes ``/clock`` (it switches to it by itself, see
+:func:`~soft_gripper.nodes.node_support.follow_sim_clock`; an explicit
+``use_sim_time`` is respected), so it follows a synchronous simulator at
+whatever speed it runs. It watches ``/joint_states`` to report,
 per motion, the angles reached at the end of the motion and when they settled
 to within ``settle_tolerance_deg``, prints that summary and exits 0.
 
@@ -22,8 +24,8 @@ from typing import List, Optional
 
 import numpy as np
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -34,7 +36,6 @@ REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 #: The current reference is published again this often (wall time), so that a
 #: controller restarted in the middle of a motion picks it up.
 REPUBLISH_S = 0.5
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 SPECS = (
     ParamSpec('sequence', 'table2',
@@ -80,16 +81,13 @@ class GraspSequencer(Node):
         self.k = -1
         self.done = False
         self.exit_code = 0
-        self._use_sim_time = self.get_parameter('use_sim_time').value
-        self._clock_seen = not self._use_sim_time
+        self._plant_stamp: Optional[float] = None   # latest /joint_states stamp
         self._waited = 0.0
         self._since_publish = 0.0
 
         self._pub = self.create_publisher(Float64MultiArray, '/pid_controller/reference',
                                           REFERENCE_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, 10)
-        if self._use_sim_time:
-            self.create_subscription(Clock, '/clock', self._on_clock, CLOCK_QOS)
         self._tick_s = 0.002
         self.create_timer(self._tick_s, self._on_tick, clock=steady_clock())
         self.get_logger().info(
@@ -100,11 +98,26 @@ class GraspSequencer(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_clock(self, msg: Clock) -> None:
-        self._clock_seen = True
+    def _use_sim_time(self) -> bool:
+        """Simulated time if set, or now if a simulator publishes /clock (not overridden)."""
+        if self.get_parameter('use_sim_time').value:
+            return True
+        if 'use_sim_time' not in self._parameter_overrides and \
+                self.count_publishers('/clock') > 0:
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+            self.get_logger().info('/clock is published: playing in simulated time')
+            return True
+        return False
+
+    def _start_time(self) -> float:
+        """t0: now, and not before the plant's latest state (a /clock not received yet)."""
+        if self._use_sim_time():
+            return max(self._now(), self._plant_stamp)
+        return self._now()
 
     def _on_joint_state(self, msg: JointState) -> None:
         if self.t0 is None:
+            self._plant_stamp = m.time_to_seconds(msg.header.stamp)
             return
         try:
             q, _, _ = m.joint_state_to_arrays(msg, self.joint_names, require=('position',))
@@ -125,16 +138,16 @@ class GraspSequencer(Node):
         if self.done:
             return
         if self.t0 is None:
-            if self._pub.get_subscription_count() > 0 and self._clock_seen:
-                self.t0 = self._now()
+            if self._pub.get_subscription_count() > 0 and self._plant_stamp is not None:
+                self.t0 = self._start_time()
                 self._start(0)
             else:
                 self._waited += self._tick_s
                 if self._waited > self.wait_s:
                     self.get_logger().error(
                         f'no controller subscribed to /pid_controller/reference'
-                        f'{"" if self._clock_seen else " (and no /clock)"} within '
-                        f'{self.wait_s} s: giving up')
+                        f'{"" if self._plant_stamp is not None else " (and no /joint_states)"}'
+                        f' within {self.wait_s} s: giving up')
                     self.exit_code, self.done = 1, True
             return
         self._since_publish += self._tick_s

@@ -21,10 +21,11 @@ behind a 100:1 gearbox) is added to each finger's inertia so that the 1 kHz
 loop is stable (K_D·T/I = 0.28). Its margin for transport delay is a few
 periods: with the torque delayed by d periods (measured offline) it holds
 d = 3 and loses contact at d = 8; 0.2 kg·m² would hold d = 8 but then Table II
-motion 7 drives the left cap edge past 90° — so ``realtime`` pacing on a
+motion 7 drives the left cap edge past 90° — so ``free_run`` pacing on a
 loaded machine, where answers come several periods late, can fault (it is
-reported; see docs/performance.md), and ``lockstep`` is the mode for runs that
-must not. It changes only the fingers' transient: the settled
+reported), and the synchronous modes, where the delay is exactly
+``transport_delay_periods``, are the ones for runs that must not
+(the margin measured with that parameter is in docs/performance.md). It changes only the fingers' transient: the settled
 grasp is static and does not depend on inertia, and the joints still settle
 on the paper's time scale K_D/K_P ≈ 47 ms (measured on Table II: every motion
 within 0.17 s to 2°, offsets 0.4°–1.4°, equal to the equilibrium to < 1e-6 m).
@@ -43,10 +44,18 @@ from . import messages as m
 from .hardware_node import HardwareNode
 from .node_support import ParamSpec, run
 
+INITIAL_STATES = ('grasp', 'scene')
+
 SIM_SPECS = (
     ParamSpec('scene', 'table2',
               'Scene name (config/scenes/<name>.yaml) or YAML path: physics, initial state',
               read_only=True),
+    ParamSpec('initial_state', 'grasp',
+              "'grasp' (start and reset holding the object at initial_grasp_deg) or "
+              "'scene' (the scene's own initial state)", read_only=True,
+              additional='one of: grasp, scene'),
+    ParamSpec('initial_grasp_deg', [6.0, 6.0],
+              'Joint angles of the held start (initial_state: grasp), deg', read_only=True),
     ParamSpec('actuator_inertia', 0.05,
               'Reflected motor inertia added to each finger joint, kg·m² (see the module '
               'docstring: needed for a stable sampled torque loop)', 0.0, 100.0,
@@ -81,7 +90,10 @@ class GripperSim(HardwareNode):
         from ..io.scene_files import load_scene
         scene = load_scene(p['scene'])
         g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + p['actuator_inertia'])
-        self.scene = dataclasses.replace(scene, gripper=g)
+        scene = dataclasses.replace(scene, gripper=g)
+        if p['initial_state'] == 'grasp':
+            scene = dataclasses.replace(scene, initial_grasp=self._grasp_angles(scene, p))
+        self.scene = scene
         self.sim = SimulatedGripper(self.scene, integrator=p['integrator'])
         # warm up (first-call costs: caches, compiled kernels) so that the first real
         # period is not late; then back to the initial state
@@ -90,10 +102,37 @@ class GripperSim(HardwareNode):
         self.frame_id = p['frame_id']
         self._rates = (p['wrench_rate_hz'], p['marker_rate_hz'])
 
+    @staticmethod
+    def _grasp_angles(scene, p) -> tuple:
+        """initial_grasp_deg in rad, checked: two angles within the limits, a stable grasp."""
+        from ..core.equilibrium import NoEquilibrium
+        deg = list(p['initial_grasp_deg'])
+        lo, hi = (math.degrees(v) for v in scene.joint_limits)
+        if len(deg) != 2 or not all(isinstance(v, (int, float)) and lo <= v <= hi
+                                    for v in deg):
+            raise ValueError(f'initial_grasp_deg = {deg!r}: need two angles within the '
+                             f'joint limits [{lo:g}, {hi:g}] deg')
+        angles = tuple(math.radians(v) for v in deg)
+        try:
+            dataclasses.replace(scene, initial_grasp=angles).initial_q()
+        except NoEquilibrium as exc:
+            raise ValueError(f'initial_grasp_deg = {deg!r}: no stable grasp to start from '
+                             f'({exc}); choose other angles or initial_state: scene') from None
+        return angles
+
+    def check_model_values(self, values: dict):
+        if values['initial_state'] not in INITIAL_STATES:
+            return (f"initial_state = {values['initial_state']!r}: must be one of "
+                    f"{', '.join(INITIAL_STATES)}")
+        return None
+
     def describe_model(self) -> str:
+        start = ('undeformed contact' if self.scene.initial_grasp is None else
+                 'grasp at ' + str([round(math.degrees(v), 3) for v in self.scene.initial_grasp])
+                 + ' deg')
         return (f"gripper_sim: scene {self.scene.name!r} ({self.scene.source}), "
                 f"integrator {self.sim.integrator_name}, finger inertia "
-                f"{self.scene.gripper.I_f:g} kg·m²")
+                f"{self.scene.gripper.I_f:g} kg·m², initial state: {start}")
 
     def apply_model_values(self, values: dict) -> None:
         self._rates = (values['wrench_rate_hz'], values['marker_rate_hz'])

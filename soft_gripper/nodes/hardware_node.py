@@ -1,44 +1,64 @@
 """The hardware side of the topic contract, shared by ``gripper_sim`` and ``dc_motor_driver``.
 
 :class:`HardwareNode` is everything a joint-torque driven plant needs to be
-swappable (INTERFACES.md, "Hardware side"): it publishes ``/joint_states``,
-receives torques on ``/effort_controller/commands`` (and, optionally, by
-name on ``/joint_commands``), validates them, and paces the plant in one of
-two modes:
+swappable (docs/interfaces.md, "Hardware side"): it publishes
+``/joint_states``, receives torques on ``/effort_controller/commands`` (and,
+optionally, by name on ``/joint_commands``), validates them, and paces the
+plant in one of three modes (docs/interfaces.md, "Pacing"):
 
-``realtime``
-    A steady (wall-clock) timer at ``state_rate_hz``; each tick advances the
-    plant by one period with the last valid torque held (zero-order hold).
-    Each tick's interval and compute time are measured; a tick that starts
-    more than half a period late or whose step takes longer than a period is
-    an *overrun*. Every overrun is counted and reported on ``/diagnostics``
-    (with the achieved real-time factor and jitter percentiles) and in a
-    throttled warning. A torque stream that goes stale for
-    ``torque_timeout_s`` makes the plant hold zero torque, with a warning.
+``synchronous`` (default)
+    Simulated time, as Gazebo's or MuJoCo's ros2_control loops step the
+    controller with the plant: publish ``/clock`` and the state, wait for the
+    torque command that answers it, advance exactly one period, and publish
+    the next state no earlier than ``real_time_factor`` allows on the wall
+    clock (1.0: simulated time keeps pace with the wall clock; 0: as fast as
+    the loop goes). A slow host lowers the achieved real-time factor
+    (reported on ``/diagnostics``); the physics never sees a delay the
+    scene did not ask for. ``transport_delay_periods`` = k applies each
+    answer k periods late, deterministically, to measure a loop's delay
+    margin.
 
 ``lockstep``
-    Simulated time: publish ``/clock`` and the state, wait for the torque
-    command that answers it (the first valid one received after the state
-    was published), then advance one period. No answer within
-    ``lockstep_timeout_s`` (wall time) is reported as a warning and on
-    ``/diagnostics`` and the state is published again (``lockstep_on_timeout:
-    wait``, the default: simulated time stands still until a controller
-    answers, so a restarted controller resumes the loop) or the plant is
-    advanced with zero torque (``zero_torque``). Never silently skipped.
+    ``synchronous`` at ``real_time_factor`` 0 (as fast as possible), kept
+    as a name for tests and bag production.
 
-In both modes the plant holds its initial state (time does not advance)
-until the first valid torque command after start-up or ``~/reset``: a
-controller that has no reference yet does not answer, and the object is not
-left to fall meanwhile.
+``free_run``
+    A steady (wall-clock) timer at ``state_rate_hz``; each tick advances the
+    plant by one period with the last valid torque held (zero-order hold),
+    whether or not the controller has answered: late answers are a real
+    transport delay, as on a real drive bus. For studying a driver's delay
+    tolerance, not for runs that must not fault. Ticks more than half a
+    period late, or longer than a period, are overruns (counted, reported
+    with the real-time factor and jitter percentiles). A torque stream
+    stale for ``torque_timeout_s`` makes the plant hold zero torque.
 
-A subclass provides the plant: :meth:`model_advance`, :meth:`model_reset`,
-:meth:`model_positions`, :meth:`model_velocities`, and may publish more per
-step in :meth:`publish_extras`.
+In the synchronous modes an unanswered state is offered again after
+``answer_timeout_s`` (``on_answer_timeout: wait``, the default: simulated
+time stands still until a controller answers, so a restarted controller
+resumes the loop) or the plant advances with zero torque (``zero_torque``);
+a refused answer (non-finite, wrong length) makes the plant offer the state
+again at once. Never silently skipped.
+
+Torques beyond ``max_abs_torque`` are clamped to it (as ros2_control's
+joint-limit enforcement does), with a throttled warning; non-finite or
+wrong-length commands are refused and the previous torque is kept.
+
+In every mode the plant holds its initial state (time does not advance)
+until the first valid torque command after start-up or ``~/reset``. A plant
+that left its model's validity is *faulted*: it stops, publishes its frozen
+position with zero velocity and zero effort, says so on ``/diagnostics``, and
+waits for ``~/reset``. ``~/reset`` returns the plant to its initial state,
+calls the controller's reset service (``controller_reset_service``: its
+integral and cached command are cleared) and then waits for a fresh answer.
+
+A subclass provides the plant: :meth:`build_model`, :meth:`model_advance`,
+:meth:`model_reset`, :meth:`model_positions`, :meth:`model_velocities`, and
+may publish more per step in :meth:`publish_extras`.
 """
 
 from __future__ import annotations
 
-import math
+import collections
 import time
 from typing import Optional, Sequence
 
@@ -52,38 +72,63 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from . import messages as m
-from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, declare,
-                           param_values, refuse, steady_clock)
+from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, check_specs,
+                           declare, param_values, refuse, steady_clock)
 
-PACING_MODES = ('realtime', 'lockstep')
-LOCKSTEP_ON_TIMEOUT = ('wait', 'zero_torque')
+PACING_MODES = ('synchronous', 'lockstep', 'free_run')
+SYNCHRONOUS_MODES = ('synchronous', 'lockstep')
+ON_ANSWER_TIMEOUT = ('wait', 'zero_torque')
 
 JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
+#: Longest sleep inside one callback when pacing to the wall clock, s (a
+#: real-time factor far below 1 sleeps in pieces of this; services wait as long).
+MAX_PACING_SLEEP_S = 0.1
+#: Behind the wall-clock schedule by more than this, the schedule restarts from
+#: now (a stalled host is not followed by a burst faster than real time), s.
+PACING_SLIP_S = 0.02
+#: How often a state nobody answered yet is offered again before the first
+#: command (and a faulted state is re-published), wall s.
+OFFER_PERIOD_S = 0.2
+#: Wait for the controller's reset service at most this long, wall s.
+CONTROLLER_RESET_TIMEOUT_S = 2.0
+
 HARDWARE_SPECS = (
     ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES),
-              'Joint names, right finger first (INTERFACES.md)', read_only=True),
-    ParamSpec('pacing', 'realtime',
-              "'realtime' (wall-clock timer at state_rate_hz) or 'lockstep' "
-              "(simulated time on /clock, one period per answered state)",
-              read_only=True, additional="one of: realtime, lockstep"),
+              'Joint names, right finger first (docs/interfaces.md)', read_only=True),
+    ParamSpec('pacing', 'synchronous',
+              "'synchronous' (simulated time on /clock, one period per answered state, "
+              "paced at real_time_factor), 'lockstep' (synchronous, as fast as possible) or "
+              "'free_run' (wall-clock timer at state_rate_hz, answers applied when they come)",
+              read_only=True, additional='one of: synchronous, lockstep, free_run'),
+    ParamSpec('real_time_factor', 1.0,
+              'synchronous: target simulated seconds per wall second (0: as fast as the '
+              'loop allows)', 0.0, 1000.0),
+    ParamSpec('transport_delay_periods', 0,
+              'synchronous/lockstep: apply each torque answer this many periods late '
+              '(deterministic transport delay, to measure a loop\'s delay margin)', 0, 10000,
+              read_only=True),
     ParamSpec('state_rate_hz', 1000.0,
               'Control/state rate, Hz: one /joint_states per period', 1.0, 100000.0,
               read_only=True),
     ParamSpec('torque_timeout_s', 0.1,
-              'realtime: hold zero torque when no valid command arrived for this long '
+              'free_run: hold zero torque when no valid command arrived for this long '
               '(wall time), s', 1e-4, 3600.0),
-    ParamSpec('lockstep_timeout_s', 1.0,
-              'lockstep: report a state left unanswered this long (wall time), s',
+    ParamSpec('answer_timeout_s', 1.0,
+              'synchronous/lockstep: report a state left unanswered this long (wall time), s',
               1e-3, 3600.0),
-    ParamSpec('lockstep_on_timeout', 'wait',
-              "lockstep, after a timeout: 'wait' (publish the state again, time stands "
-              "still) or 'zero_torque' (advance one period with zero torque)",
+    ParamSpec('on_answer_timeout', 'wait',
+              "synchronous/lockstep, after a timeout: 'wait' (offer the state again, time "
+              "stands still) or 'zero_torque' (advance one period with zero torque)",
               additional='one of: wait, zero_torque'),
     ParamSpec('max_abs_torque', 500.0,
-              'Commands with any |torque| above this, N·m, are dropped', 1e-6, 1e9),
+              'Torque limit, N·m: larger commands are clamped to it (with a warning)',
+              1e-6, 1e9),
+    ParamSpec('controller_reset_service', '/pid_controller/reset',
+              "std_srvs/Trigger service called by ~/reset to clear the controller's "
+              "integral and cached command ('' for none)", read_only=True),
     ParamSpec('diagnostics_period_s', 1.0,
               'Period of /diagnostics and of the loop-statistics window (wall), s',
               0.01, 3600.0, read_only=True),
@@ -91,7 +136,7 @@ HARDWARE_SPECS = (
 
 
 class HardwareNode(Node):
-    """Pacing, torque input, watchdogs and diagnostics of a joint-torque plant.
+    """Pacing, torque input, watchdogs, reset and diagnostics of a joint-torque plant.
 
     Parameters
     ----------
@@ -112,8 +157,12 @@ class HardwareNode(Node):
         self.joint_names = list(p['joint_names'])
         self.n = len(self.joint_names)
         self.pacing = p['pacing']
+        self.synchronous = self.pacing in SYNCHRONOUS_MODES
+        #: run() does not make this node follow /clock: it is the clock
+        self.publishes_clock = self.synchronous
         self.period_s = 1.0 / p['state_rate_hz']
         self._cfg = p
+        self._delay_k = int(p['transport_delay_periods'])
         self.build_model(p)
         self._log = Throttle(1.0)
 
@@ -123,38 +172,48 @@ class HardwareNode(Node):
         self.torque = np.zeros(self.n)            # held over the next period
         self._cmd: Optional[np.ndarray] = None     # last valid command
         self._cmd_wall: Optional[float] = None
+        self._pipeline: collections.deque = collections.deque(maxlen=self._delay_k + 1)
         self._torque_stale = False
         self._faulted: Optional[str] = None
+        self._resetting = False
+        self._reset_timer = None
         self._awaiting = False
+        self._offered_again = False
         self._sent_wall = 0.0
         self._republished = 0
         self._dups_expected = 0
         self._started = False
         self._said_waiting = False
-        self.lockstep_timeouts = 0
+        self._pace_anchor: Optional[tuple] = None   # (wall, sim t) of the pacing schedule
+        self.answer_timeouts = 0
         self.dropped_commands = 0
+        self.clamped_commands = 0
         self.overruns = 0
         self._stats_reset(time.monotonic())
 
         self._js_pub = self.create_publisher(JointState, '/joint_states', JOINT_STATES_QOS)
         self._clock_pub = (self.create_publisher(Clock, '/clock', CLOCK_QOS)
-                           if self.pacing == 'lockstep' else None)
+                           if self.synchronous else None)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._cmd_sub = self.create_subscription(
             Float64MultiArray, '/effort_controller/commands', self._on_command, COMMAND_QOS)
         self.create_subscription(JointState, '/joint_commands', self._on_joint_command,
                                  COMMAND_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        service = p['controller_reset_service']
+        self._ctrl_reset = self.create_client(Trigger, service) if service else None
         wall = steady_clock()
-        if self.pacing == 'realtime':
-            self.create_timer(self.period_s, self._on_tick, clock=wall)
+        if self.synchronous:
+            self.create_timer(0.02, self._on_watch, clock=wall)
         else:
-            self.create_timer(0.02, self._on_lockstep_watch, clock=wall)
+            self.create_timer(self.period_s, self._on_tick, clock=wall)
         self.create_timer(p['diagnostics_period_s'], self._on_diagnostics, clock=wall)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        pace = (f"at real-time factor {p['real_time_factor']:g}"
+                if self.pacing == 'synchronous' else '')
         self.get_logger().info(
-            f'{self.describe_model()}; pacing {self.pacing} at {1.0 / self.period_s:g} Hz; '
-            f'joints {self.joint_names}')
+            f'{self.describe_model()}; pacing {self.pacing} {pace} at '
+            f'{1.0 / self.period_s:g} Hz; joints {self.joint_names}')
 
     # ------------------------------------------------------------ subclass API
     def build_model(self, p: dict) -> None:  # pragma: no cover - abstract
@@ -188,20 +247,27 @@ class HardwareNode(Node):
     # ------------------------------------------------------------ parameters
     def _check_values(self, v: dict) -> Optional[str]:
         if v['pacing'] not in PACING_MODES:
-            return f"pacing = {v['pacing']!r}: must be one of {PACING_MODES}"
-        if v['lockstep_on_timeout'] not in LOCKSTEP_ON_TIMEOUT:
-            return (f"lockstep_on_timeout = {v['lockstep_on_timeout']!r}: must be one of "
-                    f"{LOCKSTEP_ON_TIMEOUT}")
+            return (f"pacing = {v['pacing']!r}: must be one of {', '.join(PACING_MODES)} "
+                    f"(free_run was called realtime before)")
+        if v['on_answer_timeout'] not in ON_ANSWER_TIMEOUT:
+            return (f"on_answer_timeout = {v['on_answer_timeout']!r}: must be one of "
+                    f"{', '.join(ON_ANSWER_TIMEOUT)}")
+        if v['pacing'] == 'free_run' and v['transport_delay_periods']:
+            return (f"transport_delay_periods = {v['transport_delay_periods']}: only with "
+                    f"pacing synchronous or lockstep (free_run's delay is the host's)")
         if len(v['joint_names']) != 2 or len(set(v['joint_names'])) != 2:
             return f"joint_names = {list(v['joint_names'])!r}: need two distinct names"
         return self.check_model_values(v)
 
     def _on_set_parameters(self, params):
-        values = param_values(self, [s.name for s in self._specs], params)
-        reason = self._check_values(values)
+        values, reason = check_specs(self._specs, param_values(
+            self, [s.name for s in self._specs], params))
+        reason = reason or self._check_values(values)
         if reason:
             self.get_logger().warn(f'parameter update refused: {reason}')
             return refuse(reason)
+        if values['real_time_factor'] != self._cfg['real_time_factor']:
+            self._pace_anchor = None
         self._cfg = values
         self.apply_model_values(values)
         return accept()
@@ -209,35 +275,55 @@ class HardwareNode(Node):
     # ------------------------------------------------------------ input
     def _accept_command(self, u: np.ndarray, source: str) -> None:
         lim = self._cfg['max_abs_torque']
-        try:
-            m.check_within(u, [-lim] * self.n, [lim] * self.n, source, self.joint_names,
-                           ' N·m')
-        except ValueError as exc:
-            self._drop(source, str(exc))
-            return
+        if np.any(np.abs(u) > lim):
+            self.clamped_commands += 1
+            self._log(self.get_logger().warn, 'clamp:' + source,
+                      f'{source}: torque {np.array2string(u, precision=4)} N·m beyond '
+                      f'max_abs_torque = {lim:g} N·m: clamped')
+            u = np.clip(u, -lim, lim)
+        if self._resetting:
+            return                                  # an answer to a state before ~/reset
         now = time.monotonic()
         if self._torque_stale:
             self._torque_stale = False
             self.get_logger().info(f'{source}: torque commands resumed')
-        if (self.pacing == 'lockstep' and self._dups_expected > 0 and self._cmd is not None
+        if (self.synchronous and self._dups_expected > 0 and self._cmd is not None
                 and np.array_equal(u, self._cmd)):
-            # the controller's second answer to a state we published twice
+            # the controller's second answer to a state we offered twice
             self._dups_expected -= 1
             return
         self._cmd, self._cmd_wall = u, now
-        if self.pacing == 'lockstep' and self._awaiting and not self._faulted:
+        if self.synchronous and self._awaiting and not self._faulted:
             self._awaiting = False
             self._dups_expected = self._republished
             self._republished = 0
-            self._step(u)
+            self._wait_times.append(now - self._sent_wall)
+            self._step(self._delayed(u))
+            self._pace()
             self._publish_state()
+
+    def _delayed(self, u: np.ndarray) -> np.ndarray:
+        """The torque to apply now: ``u`` from ``transport_delay_periods`` answers ago."""
+        if not self._pipeline:
+            self._pipeline.extend([u] * (self._delay_k + 1))
+        else:
+            self._pipeline.append(u)
+        return self._pipeline[0]
 
     def _drop(self, source: str, reason: str) -> None:
         self.dropped_commands += 1
         kept = 'none yet' if self._cmd is None else np.array2string(self._cmd, precision=4)
+        again = ''
+        if self.synchronous and self._awaiting and not self._offered_again \
+                and not self._faulted:
+            # offer the state again at once (once per state; later ones wait for the timeout)
+            self._offered_again = True
+            self._republished += 1
+            again = '; offering the state again'
+            self._publish_state()
         self._log(self.get_logger().warn, 'drop:' + source,
-                  f'dropped a command on {source}: {reason}; keeping the last valid torques '
-                  f'({kept} N·m)')
+                  f'refused a command on {source}: {reason}; keeping the last valid torques '
+                  f'({kept} N·m){again}')
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
@@ -267,29 +353,51 @@ class HardwareNode(Node):
             self._faulted = str(diag if diag is not None else exc)
             self.get_logger().error(
                 f'the model left its validity at t = {self.t:.4f} s: {self._faulted}; '
-                f'the state is frozen at the last valid step until ~/reset')
+                f'the plant stops: frozen position, zero velocity and effort, until ~/reset')
             return
         finally:
             self._step_times.append(time.perf_counter() - t0)
         self.steps += 1
         self.t = self.steps * self.period_s
 
+    def _pace(self) -> None:
+        """Synchronous pacing: hold the next state until the wall clock allows it."""
+        rtf = self._cfg['real_time_factor'] if self.pacing == 'synchronous' else 0.0
+        if rtf <= 0.0:
+            return
+        now = time.monotonic()
+        if self._pace_anchor is None:
+            self._pace_anchor = (now, self.t)
+            return
+        due = self._pace_anchor[0] + (self.t - self._pace_anchor[1]) / rtf
+        if now > due + PACING_SLIP_S:
+            self._pace_anchor = (now, self.t)       # behind: run on from here, no burst
+        elif due > now:
+            time.sleep(min(due - now, MAX_PACING_SLEEP_S))
+
     def _stamp(self):
-        return self.t if self.pacing == 'lockstep' else self.get_clock().now()
+        return self.t if self.synchronous else self.get_clock().now()
 
     def _publish_state(self) -> None:
+        t0 = time.perf_counter()
         stamp = self._stamp()
         if self._clock_pub is not None:
             self._clock_pub.publish(m.clock_msg(self.t))
+        if self._faulted:
+            # a stopped plant: nothing moves and no torque acts
+            vel, eff = np.zeros(self.n), np.zeros(self.n)
+        else:
+            vel, eff = self.model_velocities(), self.torque
         self._js_pub.publish(m.arrays_to_joint_state(
-            stamp, self.joint_names, self.model_positions(), self.model_velocities(),
-            self.torque))
+            stamp, self.joint_names, self.model_positions(), vel, eff))
         self.publish_extras(stamp, self.steps)
-        if self.pacing == 'lockstep' and not self._faulted:
+        if self.synchronous and not self._faulted and not self._resetting:
             self._awaiting = True
+            self._offered_again = False
             self._sent_wall = time.monotonic()
+        self._publish_times.append(time.perf_counter() - t0)
 
-    # realtime -----------------------------------------------------------
+    # free_run -----------------------------------------------------------
     def _on_tick(self) -> None:
         now = time.monotonic()
         if self._last_tick is not None:
@@ -328,11 +436,16 @@ class HardwareNode(Node):
                 'waiting for the first torque command on /effort_controller/commands: '
                 'the plant holds its initial state (time does not advance) until then')
 
-    # lockstep -----------------------------------------------------------
-    def _on_lockstep_watch(self) -> None:
-        if self._faulted:
+    # synchronous --------------------------------------------------------
+    def _on_watch(self) -> None:
+        if self._resetting:
             return
         now = time.monotonic()
+        if self._faulted:
+            if now - self._sent_wall > OFFER_PERIOD_S:   # keep showing the stopped plant
+                self._publish_state()
+                self._sent_wall = now
+            return
         if not self._started:
             # first state once a controller is there (else it would be lost and the
             # start would wait for a timeout)
@@ -343,23 +456,24 @@ class HardwareNode(Node):
             return
         if self._awaiting and self._cmd is None:
             # nothing commanded yet: the plant holds its initial state; offer it again
-            if now - self._sent_wall > min(self._cfg['lockstep_timeout_s'], 0.2):
+            if now - self._sent_wall > min(self._cfg['answer_timeout_s'], OFFER_PERIOD_S):
                 self._note_waiting()
                 self._publish_state()
             return
-        if self._awaiting and now - self._sent_wall > self._cfg['lockstep_timeout_s']:
-            self.lockstep_timeouts += 1
+        if self._awaiting and now - self._sent_wall > self._cfg['answer_timeout_s']:
+            self.answer_timeouts += 1
             self._window_timeouts += 1
             controllers = self._cmd_sub.get_publisher_count()
-            action = ('publishing it again and waiting'
-                      if self._cfg['lockstep_on_timeout'] == 'wait'
+            wait = self._cfg['on_answer_timeout'] == 'wait'
+            action = ('offering it again and waiting' if wait
                       else 'advancing one period with zero torque')
-            self._log(self.get_logger().warn, 'lockstep-timeout',
-                      f'lockstep: no torque command answered the state at t = {self.t:.4f} s '
-                      f"within lockstep_timeout_s = {self._cfg['lockstep_timeout_s']} s "
-                      f'(timeout #{self.lockstep_timeouts}; {controllers} publisher(s) on '
-                      f'/effort_controller/commands); {action}')
-            if self._cfg['lockstep_on_timeout'] == 'wait':
+            self._log(self.get_logger().warn, 'answer-timeout',
+                      f'{self.pacing}: no torque command answered the state at t = '
+                      f'{self.t:.4f} s within answer_timeout_s = '
+                      f"{self._cfg['answer_timeout_s']} s (timeout #{self.answer_timeouts}; "
+                      f'{controllers} publisher(s) on /effort_controller/commands); {action}')
+            self._pace_anchor = None
+            if wait:
                 self._republished += 1
                 self._publish_state()
             else:
@@ -373,21 +487,63 @@ class HardwareNode(Node):
         self.steps, self.t = 0, 0.0
         self.torque = np.zeros(self.n)
         self._cmd, self._cmd_wall = None, None
+        self._pipeline.clear()
         self._faulted = None
         self._awaiting = False
         self._republished = self._dups_expected = 0
         self._said_waiting = False
+        self._pace_anchor = None
         response.success = True
         response.message = f'{self.describe_model()}: back to the initial state, t = 0'
+        if self._ctrl_reset is not None and self._ctrl_reset.service_is_ready():
+            # answers to states before the reset are ignored until the controller
+            # confirms that its integral and cached command are cleared
+            self._resetting = True
+            self._reset_wall = time.monotonic()
+            future = self._ctrl_reset.call_async(Trigger.Request())
+            future.add_done_callback(self._on_controller_reset)
+            self._reset_timer = self.create_timer(
+                CONTROLLER_RESET_TIMEOUT_S, self._on_controller_reset_timeout,
+                clock=steady_clock())
+            response.message += f'; resetting the controller ({self._ctrl_reset.srv_name})'
+        else:
+            self._resume_after_reset()
         self.get_logger().info(response.message)
-        if self.pacing == 'lockstep' and self._started:
-            self._publish_state()
         return response
+
+    def _on_controller_reset(self, future) -> None:
+        if not self._resetting:
+            return
+        try:
+            res = future.result()
+            text = f'controller reset: {res.message}' if res is not None else 'no answer'
+        except Exception as exc:  # the service went away meanwhile
+            text = f'controller reset failed: {exc}'
+        self.get_logger().info(text)
+        self._resume_after_reset()
+
+    def _on_controller_reset_timeout(self) -> None:
+        if self._resetting:
+            self.get_logger().warn(
+                f'the controller did not confirm its reset within '
+                f'{CONTROLLER_RESET_TIMEOUT_S} s: resuming without it')
+            self._resume_after_reset()
+
+    def _resume_after_reset(self) -> None:
+        if self._reset_timer is not None:          # one-shot
+            self.destroy_timer(self._reset_timer)
+            self._reset_timer = None
+        self._resetting = False
+        self._cmd, self._cmd_wall = None, None
+        if self.synchronous and self._started:
+            self._publish_state()                  # a fresh state for a fresh answer
 
     def _stats_reset(self, now: float) -> None:
         self._win_wall, self._win_t = now, getattr(self, 't', 0.0)
         self._intervals = []
         self._step_times = []
+        self._publish_times = []
+        self._wait_times = []
         self._last_tick = getattr(self, '_last_tick', None)
         self._window_overruns = 0
         self._window_timeouts = 0
@@ -399,18 +555,28 @@ class HardwareNode(Node):
         wall = max(now - self._win_wall, 1e-9)
         iv = np.asarray(self._intervals) if self._intervals else np.zeros(0)
         jit = np.abs(iv - self.period_s) if iv.size else np.zeros(1)
+
+        def mean_us(v):
+            return float(np.mean(v) * 1e6) if v else 0.0
         st = np.asarray(self._step_times) if self._step_times else np.zeros(1)
         return {
             'pacing': self.pacing, 'sim_time_s': self.t, 'steps': self.steps,
             'window_s': wall, 'real_time_factor': (self.t - self._win_t) / wall,
+            'target_real_time_factor': (self._cfg['real_time_factor']
+                                        if self.pacing == 'synchronous' else
+                                        (0.0 if self.pacing == 'lockstep' else 1.0)),
             'steps_per_s': (self.t - self._win_t) / self.period_s / wall,
             'overruns_total': self.overruns, 'overruns_window': self._window_overruns,
             'jitter_p50_us': float(np.percentile(jit, 50) * 1e6),
             'jitter_p99_us': float(np.percentile(jit, 99) * 1e6),
             'jitter_max_us': float(jit.max() * 1e6),
             'step_mean_us': float(st.mean() * 1e6), 'step_max_us': float(st.max() * 1e6),
-            'lockstep_timeouts_total': self.lockstep_timeouts,
+            'publish_mean_us': mean_us(self._publish_times),
+            'answer_wait_mean_us': mean_us(self._wait_times),
+            'transport_delay_periods': self._delay_k,
+            'answer_timeouts_total': self.answer_timeouts,
             'dropped_commands_total': self.dropped_commands,
+            'clamped_commands_total': self.clamped_commands,
             'torque_stale': self._torque_stale, 'faulted': self._faulted or '',
         }
 
@@ -419,16 +585,17 @@ class HardwareNode(Node):
         s = self.loop_statistics(now)
         level, text = 0, 'ok'
         if self._faulted:
-            level, text = 2, f'model left validity: {self._faulted}'
+            level, text = 2, (f'faulted (model left validity): {self._faulted}; stopped, '
+                              f'zero velocity and effort published; call ~/reset')
         elif self._torque_stale:
             level, text = 1, 'torque commands stale: holding zero torque'
         elif self._window_timeouts:
-            level, text = 1, f'{self._window_timeouts} lockstep timeout(s)'
+            level, text = 1, f'{self._window_timeouts} answer timeout(s)'
         elif self._window_overruns:
             level, text = 1, f'{self._window_overruns} overrun(s)'
         if self._window_overruns:
             self.get_logger().warn(
-                f'realtime: {self._window_overruns} overrun(s) in the last {s["window_s"]:.2f} s '
+                f'free_run: {self._window_overruns} overrun(s) in the last {s["window_s"]:.2f} s '
                 f'(worst tick interval {self._worst_late * 1e3:.2f} ms, worst tick '
                 f'{self._worst_busy * 1e3:.2f} ms, period {self.period_s * 1e3:.3f} ms); '
                 f'real-time factor {s["real_time_factor"]:.3f}; {self.overruns} in total')

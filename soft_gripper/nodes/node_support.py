@@ -11,6 +11,10 @@
   and still says how many were dropped.
 * :func:`steady_clock` — timers that keep running when simulated time stops
   (watchdogs must not depend on ``/clock``).
+* :func:`follow_sim_clock` — a node follows ``/clock`` as soon as a simulator
+  publishes it, unless the user set ``use_sim_time`` explicitly.
+* :func:`make_executor` — rclpy's C++ ``EventsExecutor`` (measured faster than
+  the ``SingleThreadedExecutor``, docs/performance.md), with a fallback.
 """
 
 from __future__ import annotations
@@ -27,9 +31,11 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
-__all__ = ['ParamSpec', 'declare', 'param_values', 'Throttle', 'steady_clock',
-           'run', 'refuse', 'accept', 'SetParametersResult']
+__all__ = ['ParamSpec', 'declare', 'param_values', 'check_specs', 'Throttle', 'steady_clock',
+           'follow_sim_clock', 'make_executor', 'run', 'refuse', 'accept',
+           'SetParametersResult']
 
 _NUMBERS = re.compile(r'[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?)', re.IGNORECASE)
 
@@ -55,12 +61,21 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
 
     A numeric spec with ``lo``/``hi`` gets a floating-point or integer range
     in its descriptor (rclpy refuses values outside it, at start-up and at
-    run time, with a reason naming the range).
+    run time, with a reason naming the range). A floating-point spec is
+    declared with dynamic typing so that an integer, as users type it
+    (``ros2 param set /pid_controller gains.right_finger_joint.p 300``), is
+    accepted; :func:`check_specs` converts it and checks its range.
+
+    Raises
+    ------
+    ValueError
+        A start-up value is refused by :func:`check_specs` (named).
     """
     out = {}
     for s in specs:
         d = ParameterDescriptor(description=s.description, read_only=s.read_only,
-                                additional_constraints=s.additional)
+                                additional_constraints=s.additional,
+                                dynamic_typing=_is_float(s))
         if s.lo is not None and s.hi is not None:
             if isinstance(s.default, bool):
                 pass
@@ -70,8 +85,39 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
                 d.floating_point_range = [FloatingPointRange(
                     from_value=float(s.lo), to_value=float(s.hi), step=0.0)]
         out[s.name] = node.declare_parameter(s.name, s.default, d).value
-    return out
+    values, reason = check_specs(specs, out)
+    if reason:
+        raise ValueError(reason)
+    return values
 
+
+def _is_float(spec: ParamSpec) -> bool:
+    return isinstance(spec.default, float)
+
+
+def check_specs(specs: Sequence[ParamSpec], values: Dict[str, Any]):
+    """Convert integers given for floating-point parameters and check their ranges.
+
+    Returns
+    -------
+    values : dict
+        A copy of ``values`` with every floating-point parameter a float.
+    reason : str or None
+        Why a value is refused (naming the parameter, the value and the
+        range), or None.
+    """
+    out = dict(values)
+    for s in specs:
+        if not _is_float(s) or s.name not in out:
+            continue
+        v = out[s.name]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return out, f'{s.name} = {v!r}: must be a number'
+        v = float(v)
+        if s.lo is not None and s.hi is not None and not s.lo <= v <= s.hi:
+            return out, f'{s.name} = {v!r}: out of range [{s.lo:g}, {s.hi:g}]'
+        out[s.name] = v
+    return out, None
 
 def param_values(node: Node, names: Sequence[str], updates=()) -> Dict[str, Any]:
     """Current values of ``names`` with the pending ``updates`` (Parameter list) applied."""
@@ -129,6 +175,48 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
+    """Switch ``node`` to simulated time once ``/clock`` has a publisher.
+
+    A synchronous simulator publishes ``/clock``; every node of the package
+    then follows it without ``use_sim_time`` being passed by hand. A value
+    the user set (``-p use_sim_time:=...``, a parameter file, a launch file)
+    is left alone. The switch happens once: a simulator that stops makes the
+    clock stand still, it does not jump back to the wall clock.
+    """
+    if 'use_sim_time' in node._parameter_overrides or \
+            node.get_parameter('use_sim_time').value:
+        return
+    holder = {}
+
+    def check():
+        if node.count_publishers('/clock') > 0:
+            node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+            node.get_logger().info('/clock is published: following simulated time '
+                                   '(use_sim_time set to true)')
+            node.destroy_timer(holder['timer'])
+    holder['timer'] = node.create_timer(period_s, check, clock=steady_clock())
+
+
+def make_executor():
+    """rclpy's EventsExecutor (C++) where available, else the SingleThreadedExecutor.
+
+    The EventsExecutor is ``rclpy.experimental`` in Jazzy; measured on the
+    closed loop it carries about 1.7 times the cycles of the
+    SingleThreadedExecutor, whose wait set is rebuilt in Python on every spin
+    (docs/performance.md). ``SOFT_GRIPPER_EXECUTOR=single`` selects the
+    SingleThreadedExecutor.
+    """
+    import os
+    if os.environ.get('SOFT_GRIPPER_EXECUTOR', 'events') == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except (ImportError, AttributeError):  # pragma: no cover - older rclpy
+            pass
+    return SingleThreadedExecutor()
+
+
 def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = None) -> int:
     """Init rclpy, build the node(s), spin until Ctrl-C or ``done``; return an exit code.
 
@@ -141,10 +229,12 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
     rclpy.init(args=args)
     nodes = []
     code = 0
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     try:
         for factory in node_factories:
             nodes.append(factory())
+            if not getattr(nodes[-1], 'publishes_clock', False):
+                follow_sim_clock(nodes[-1])
             executor.add_node(nodes[-1])
         while rclpy.ok() and not any(getattr(n, 'done', False) for n in nodes):
             executor.spin_once(timeout_sec=0.1)

@@ -7,11 +7,17 @@ Subscribes ``/joint_states`` (matched by name) and ``/pid_controller/reference``
 :class:`soft_gripper.core.pid.Pid` (MODEL.md M15), one step per joint state:
 
 * every valid joint state is answered by exactly one command (what the
-  simulator's lockstep relies on); a state with the stamp of the previous one
-  (the simulator publishing an unanswered state again) is answered with the
-  same command, without integrating twice;
+  simulator's synchronous pacing relies on); the very same state offered
+  again (same stamp, positions and velocities) is answered with the same
+  command, without integrating twice;
 * the sample time is the difference of the states' stamps (clamped to
-  ``max_dt_s``); a stamp that goes back (simulator reset) resets the integral;
+  ``max_dt_s``); a stamp that goes back, or a different state with the same
+  stamp (a simulator reset), resets the integral;
+* the output saturates at ``u_clamp`` (default 500 N·m, the simulator's
+  ``max_abs_torque``) with anti-windup: the integral stops growing while the
+  output is clamped (control_toolbox's behaviour);
+* ``~/reset`` (std_srvs/Trigger; the simulator's ``~/reset`` calls it)
+  clears the integral and the cached command and keeps the reference;
 * with ``wait_for_reference`` (default) nothing is commanded before the
   first valid reference; the latest joint state is then answered at once;
 * a joint state older than ``joint_state_timeout_s`` (wall time: a stopped
@@ -22,7 +28,9 @@ Parameters (ros2_controllers naming, per joint): ``gains.<joint>.p``, ``.i``,
 ``.d``, ``.u_clamp`` (|u| limit, N·m, ``.inf`` for none), ``.i_clamp`` (integral
 limit, rad·s), ``.antiwindup``; ``limits.<joint>.min_position`` /
 ``.max_position`` (rad) bound the accepted references. All are validated at
-run time; an invalid update is refused with its reason and nothing changes.
+run time; an invalid update is refused with its reason (naming the
+parameter) and nothing changes; an integer is accepted where a double is
+declared. ``/diagnostics`` carries the callback's cost once a second.
 """
 
 from __future__ import annotations
@@ -32,16 +40,24 @@ import time
 from typing import Optional
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 from . import messages as m
-from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, declare,
-                           param_values, refuse, run, steady_clock)
+from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, check_specs,
+                           declare, param_values, refuse, run, steady_clock)
 
 PAPER_GAINS = {'p': 300.0, 'i': 0.1, 'd': 14.0}
+#: Default output limit, N·m: gripper_sim's max_abs_torque, so that the
+#: controller saturates (with anti-windup) before the plant clamps.
+DEFAULT_U_CLAMP = 500.0
+#: PidGains field -> parameter suffix, to name the parameter in a refusal.
+_GAIN_PARAM = {'kp': 'p', 'ki': 'i', 'kd': 'd', 'u_max': 'u_clamp', 'i_max': 'i_clamp',
+               'anti_windup': 'antiwindup'}
 JOINT_LIMIT_RAD = math.radians(30.0)
 
 JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -55,12 +71,13 @@ def _joint_specs(joint: str):
         ParamSpec(g + 'p', PAPER_GAINS['p'], f'K_P of {joint}, N·m/rad', 0.0, 1e7),
         ParamSpec(g + 'i', PAPER_GAINS['i'], f'K_I of {joint}, N·m/(rad·s)', 0.0, 1e7),
         ParamSpec(g + 'd', PAPER_GAINS['d'], f'K_D of {joint}, N·m·s/rad', 0.0, 1e7),
-        ParamSpec(g + 'u_clamp', math.inf,
+        ParamSpec(g + 'u_clamp', DEFAULT_U_CLAMP,
                   f'Output limit |u| of {joint}, N·m (> 0; .inf: none)'),
         ParamSpec(g + 'i_clamp', math.inf,
                   f'Integral clamp of {joint}, rad·s (> 0; .inf: none)'),
-        ParamSpec(g + 'antiwindup', False,
-                  f'Conditional-integration anti-windup for {joint}'),
+        ParamSpec(g + 'antiwindup', True,
+                  f'Anti-windup for {joint}: the integral stops growing while the output '
+                  f'is clamped'),
         ParamSpec(lim + 'min_position', -JOINT_LIMIT_RAD,
                   f'Lowest reference accepted for {joint}, rad', -math.pi, math.pi),
         ParamSpec(lim + 'max_position', JOINT_LIMIT_RAD,
@@ -115,7 +132,9 @@ class PidControllerNode(Node):
         self._pending: Optional[JointState] = None
         self._log = Throttle(1.0)
         self._last_stamp: Optional[float] = None
+        self._last_key: Optional[tuple] = None
         self._last_cmd: Optional[np.ndarray] = None
+        self._busy: list = []
         self._last_js_wall: Optional[float] = None
         self._stale = False
         self._count = 0
@@ -129,7 +148,10 @@ class PidControllerNode(Node):
                                  JOINT_STATES_QOS)
         self.create_subscription(Float64MultiArray, '/pid_controller/reference',
                                  self._on_reference, COMMAND_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(0.05, self._on_watchdog, clock=steady_clock())
+        self.create_timer(1.0, self._on_diagnostics, clock=steady_clock())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         g = self.pid.gains[0]
         self.get_logger().info(
@@ -141,12 +163,19 @@ class PidControllerNode(Node):
         """PidGains per joint and the joint limits from parameter values (raises ValueError)."""
         from ..core.params import PidGains
         gains, lo, hi = [], [], []
+        from ..core.params import ParameterError
+        v, reason = check_specs(self._specs, v)
+        if reason:
+            raise ValueError(reason)
         for j in self.joint_names:
             g = f'gains.{j}.'
-            gains.append(PidGains(kp=float(v[g + 'p']), kd=float(v[g + 'd']),
-                                  ki=float(v[g + 'i']), u_max=float(v[g + 'u_clamp']),
-                                  i_max=float(v[g + 'i_clamp']),
-                                  anti_windup=bool(v[g + 'antiwindup'])))
+            try:
+                gains.append(PidGains(kp=v[g + 'p'], kd=v[g + 'd'], ki=v[g + 'i'],
+                                      u_max=v[g + 'u_clamp'], i_max=v[g + 'i_clamp'],
+                                      anti_windup=v[g + 'antiwindup']))
+            except ParameterError as exc:   # name the ROS parameter, not the core's field
+                name = g + _GAIN_PARAM.get(exc.key.split('.')[-1], exc.key)
+                raise ValueError(f'{name} = {exc.value!r}: {exc.reason}') from None
             a, b = v[f'limits.{j}.min_position'], v[f'limits.{j}.max_position']
             if not a < b:
                 raise ValueError(f'limits.{j}: min_position {a!r} must be below '
@@ -159,6 +188,7 @@ class PidControllerNode(Node):
         values = param_values(self, [s.name for s in self._specs], params)
         try:
             gains, lo, hi = self._build(values)
+            values = check_specs(self._specs, values)[0]
         except ValueError as exc:  # ParameterError is a ValueError
             reason = str(exc)
             self.get_logger().warn(f'parameter update refused: {reason}')
@@ -209,23 +239,25 @@ class PidControllerNode(Node):
         if self._stale:
             self._stale = False
             self.get_logger().info('joint states are back: commanding again')
+        t0 = time.perf_counter()
         stamp = m.time_to_seconds(msg.header.stamp)
-        if self._last_stamp is not None and stamp == self._last_stamp \
-                and self._last_cmd is not None:
-            u = self._last_cmd                      # the same state, published again
+        key = (stamp, q.tobytes(), qd.tobytes())
+        if key == self._last_key and self._last_cmd is not None:
+            u = self._last_cmd                      # the same state, offered again
         else:
             if self._last_stamp is None:
                 dt = self._cfg['nominal_dt_s']
-            elif stamp < self._last_stamp:
+            elif stamp <= self._last_stamp:
                 self.get_logger().info(
-                    f'joint-state time went back ({self._last_stamp:.4f} s -> {stamp:.4f} s): '
+                    f'joint-state time went back ({self._last_stamp:.4f} s -> {stamp:.4f} s) '
+                    f'or a different state came with the same stamp (a plant reset): '
                     f'resetting the integral')
                 self.pid.reset()
                 dt = self._cfg['nominal_dt_s']
             else:
                 dt = min(stamp - self._last_stamp, self._cfg['max_dt_s'])
             u = self.pid.step(q - self.reference, qd, dt)
-            self._last_stamp = stamp
+            self._last_stamp, self._last_key = stamp, key
         self._last_cmd = u
         self._cmd_pub.publish(m.make_float64_multiarray(u))
         self.answered += 1
@@ -234,6 +266,30 @@ class PidControllerNode(Node):
         if dec and self._count % dec == 0:
             self._state_pub.publish(m.controller_state(
                 self.joint_names, self.reference, q, qd, q - self.reference, u))
+        self._busy.append(time.perf_counter() - t0)
+
+    def _on_reset(self, request, response):
+        """Clear the integral and the cached command; keep the reference."""
+        self.pid.reset()
+        self._last_stamp = self._last_key = self._last_cmd = None
+        response.success = True
+        response.message = (f'pid_controller: integral and cached command cleared; reference '
+                            f'kept at {np.degrees(self.reference).round(3).tolist()} deg')
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_diagnostics(self) -> None:
+        busy = self._busy
+        self._busy = []
+        values = {'answered_total': self.answered, 'callbacks_window': len(busy),
+                  'callback_mean_us': float(np.mean(busy) * 1e6) if busy else 0.0,
+                  'callback_max_us': float(np.max(busy) * 1e6) if busy else 0.0,
+                  'integral': np.array2string(self.pid.integral, precision=6),
+                  'stale': self._stale}
+        level, text = (1, 'joint states stale: not commanding') if self._stale else (0, 'ok')
+        self._diag_pub.publish(m.diagnostic_array(
+            self.get_clock().now(), 'pid_controller: loop', 'pid_controller', level, text,
+            values))
 
     def _on_watchdog(self) -> None:
         if self._last_js_wall is None or self._stale:

@@ -5,10 +5,13 @@ Subscribes ``/joint_states`` (angles only, never ground truth) and publishes
 state's stamp) from the core's warm-started
 :class:`soft_gripper.core.equilibrium.EquilibriumSolver`.
 
-It keeps up by dropping, not queueing: the subscription has depth 1, so a
-state that arrives while a solve runs replaces the one waiting, and each
-callback solves the latest state only. Repeated angles (a lockstep simulator
-offering the same state again) reuse the last answer.
+It runs at its own rate and never slows the loop it observes: the
+subscription is raw (serialized bytes, depth 1 — taking a message costs no
+decoding), and a timer at ``rate_hz`` (wall time) decodes and solves only
+the latest state. Repeated angles (a synchronous simulator offering the same
+state again, a held grasp) reuse the last answer. Before it subscribes it
+solves once (loading the compiled kernels) and logs ``pose_predictor: ready``,
+which ``soft-gripper demo`` waits for.
 
 When there is no grasp — :class:`NoEquilibrium` (contact lost, cap edge,
 beyond the fold of minima), or a stationary point that is a saddle — it
@@ -23,13 +26,17 @@ import math
 from typing import Optional
 
 import numpy as np
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from . import messages as m
-from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run
+from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
 
 LATEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -42,6 +49,9 @@ SPECS = (
     ParamSpec('frame_id', 'gripper_base', 'Frame of the published pose', read_only=True),
     ParamSpec('log_throttle_s', 1.0, 'Least wall time between two "no grasp" lines, s',
               0.0, 3600.0),
+    ParamSpec('rate_hz', 100.0,
+              'Most solves per wall second (the latest joint state each time)', 0.1, 10000.0,
+              read_only=True),
 )
 
 
@@ -62,15 +72,43 @@ class PosePredictor(Node):
         self._last_q: Optional[np.ndarray] = None
         self._last_pose = None
         self.solved = self.published = self.refused = 0
+        self._latest: Optional[bytes] = None
+        self._solve_times: list = []
+        t0 = time.perf_counter()
+        q0 = self.scene.initial_joint_angles()
+        self.solver.solve(*q0)          # loads the compiled kernels before the first state
+        self.solver.reset()
+        warm = time.perf_counter() - t0
         self._pub = self.create_publisher(PoseStamped, '/object_pose/predicted', 10)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
-                                 LATEST_ONLY_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, '/joint_states', self._on_raw_state,
+                                 LATEST_ONLY_QOS, raw=True)
+        self.create_timer(1.0 / p['rate_hz'], self._on_timer, clock=steady_clock())
+        self.create_timer(1.0, self._on_diagnostics, clock=steady_clock())
         self.get_logger().info(
-            f"pose_predictor: scene {self.scene.name!r}, joints {self.joint_names}")
+            f"pose_predictor: ready (first solve {warm:.3f} s); scene {self.scene.name!r}, "
+            f"joints {self.joint_names}, at most {p['rate_hz']:g} solves/s")
 
     def _no_grasp(self, text: str) -> None:
         self.refused += 1
         self._log(self.get_logger().warn, 'no-grasp', f'no pose published: {text}')
+
+    def _on_raw_state(self, data: bytes) -> None:
+        self._latest = data
+
+    def _on_timer(self) -> None:
+        data, self._latest = self._latest, None
+        if data is not None:
+            self._on_joint_state(deserialize_message(data, JointState))
+
+    def _on_diagnostics(self) -> None:
+        st, self._solve_times = self._solve_times, []
+        values = {'solved_total': self.solved, 'published_total': self.published,
+                  'no_grasp_total': self.refused, 'solves_window': len(st),
+                  'solve_mean_us': float(np.mean(st) * 1e6) if st else 0.0}
+        self._diag_pub.publish(m.diagnostic_array(
+            self.get_clock().now(), 'pose_predictor: solver', 'pose_predictor', 0, 'ok',
+            values))
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
@@ -90,16 +128,19 @@ class PosePredictor(Node):
     def _solve(self, q):
         from ..core.equilibrium import NoEquilibrium
         self.solved += 1
+        t0 = time.perf_counter()
         try:
             r = self.solver.solve(float(q[0]), float(q[1]))
         except NoEquilibrium as exc:
             self._no_grasp(str(exc))
             return None
+        finally:
+            self._solve_times.append(time.perf_counter() - t0)
         if not r.is_grasp:
+            ev = np.array2string(r.hessian_eigenvalues, precision=3)
             self._no_grasp(
                 f'the equilibrium at ({math.degrees(q[0]):.3f}, {math.degrees(q[1]):.3f}) deg '
-                f'is a {r.stability} (Hessian eigenvalues {np.array2string(r.hessian_eigenvalues, precision=3)}), '
-                f'not a grasp')
+                f'is a {r.stability} (Hessian eigenvalues {ev}), not a grasp')
             return None
         return (r.x, r.y, r.theta)
 

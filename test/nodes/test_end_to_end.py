@@ -87,8 +87,11 @@ def test_table2_lockstep_end_to_end(ros_processes, ros_node):
             continue
         assert stamps, f'motion {k}: no predicted pose in its last 0.2 s'
         t = stamps[-1]
-        assert t in sims, f'no simulated pose with stamp {t}'
-        d = planar(preds[t]) - planar(sims[t])
+        # the simulated pose of that stamp (the test node may have missed a few of the
+        # 1 kHz poses; the grasp is settled, so the nearest within 2 ms serves)
+        ts = min(sims, key=lambda s: abs(s - t))
+        assert abs(ts - t) <= 0.002, f'no simulated pose near stamp {t}'
+        d = planar(preds[t]) - planar(sims[ts])
         gaps.append((k, d[0] * 1e3, d[1] * 1e3, math.degrees(d[2])))
     print('predicted - simulated (mm, mm, deg):', gaps)
     for k, dx, dy, dth in gaps:

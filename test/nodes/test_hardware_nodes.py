@@ -32,11 +32,13 @@ def _torque(data):
     return Float64MultiArray(data=[float(v) for v in data])
 
 
-def test_sim_drops_bad_torques_and_refuses_bad_parameters(ros_processes, ros_node):
+def test_sim_refuses_bad_torques_clamps_large_ones_and_refuses_bad_parameters(
+        ros_processes, ros_node):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
-                              '-p', 'torque_timeout_s:=60.0')
+                              '-p', 'pacing:=free_run', '-p', 'torque_timeout_s:=60.0',
+                              '-p', 'max_abs_torque:=2.0')
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
@@ -47,16 +49,20 @@ def test_sim_drops_bad_torques_and_refuses_bad_parameters(ros_processes, ros_nod
                       pub.publish(_torque([0.5, 0.5])), what='effort 0.5')
     for bad, logged in [([math.nan, 0.5], 'non-finite value nan at index 0'),
                         ([0.5, -math.inf], 'non-finite value -inf at index 1'),
-                        ([0.5], 'expected 2 values, got 1'),
-                        ([1.0e6, 0.0], "1000000.0 N·m for right_finger_joint is outside")]:
+                        ([0.5], 'expected 2 values, got 1')]:
         pub.publish(_torque(bad))
         ros_processes.wait_for_log(sim, re.escape(logged), timeout=10)
         n = len(js)
         ros_node.wait_for(lambda: len(js) > n + 2, what='more joint states')
         assert list(js[-1].effort) == [0.5, 0.5], (bad, js[-1].effort)
     assert 'keeping the last valid torques ([0.5 0.5] N·m)' in sim.output()
+    # beyond max_abs_torque: clamped to the limit (as ros2_control's limit enforcement)
+    pub.publish(_torque([1.0e6, -0.25]))
+    ros_processes.wait_for_log(sim, re.escape('beyond max_abs_torque = 2 N·m: clamped'),
+                               timeout=10)
+    ros_node.wait_for(lambda: list(js[-1].effort) == [2.0, -0.25], what='clamped effort')
     # run-time parameters: validated, refused with a reason
-    for update, reason in [({'lockstep_on_timeout': 'sometimes'}, "must be one of"),
+    for update, reason in [({'on_answer_timeout': 'sometimes'}, "must be one of"),
                            ({'max_abs_torque': -1.0}, 'out of range'),
                            ({'pacing': 'lockstep'}, 'read-only')]:
         (res,) = set_parameters(ros_node, 'gripper_sim', **update)
@@ -65,8 +71,10 @@ def test_sim_drops_bad_torques_and_refuses_bad_parameters(ros_processes, ros_nod
     assert res.successful, res.reason
     # (the same kind of fault is logged at most once a second: keep sending)
     ros_node.node.create_timer(0.2, lambda: pub.publish(_torque([0.2, 0.2])))
-    ros_node.wait_for(lambda: '0.2 N·m for right_finger_joint is outside [-0.1, 0.1]'
-                      in sim.output(), what='the new limit to apply')
+    # (the free fingers pushed by held torques may since have left the model's validity:
+    # the clamp is checked where it is decided, in the node's log)
+    ros_node.wait_for(lambda: 'beyond max_abs_torque = 0.1 N·m: clamped' in sim.output(),
+                      what='the new limit to apply')
     assert sim.running()
 
 
@@ -75,6 +83,7 @@ def test_sim_holds_zero_torque_when_torques_go_stale(ros_processes, ros_node):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
+                              '-p', 'pacing:=free_run',
                               '-p', 'torque_timeout_s:=0.3', '-p', 'diagnostics_period_s:=0.2')
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
@@ -97,7 +106,7 @@ def test_killing_a_node_never_hangs_the_other_and_restart_resumes(ros_processes,
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float64MultiArray
     sim = ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP,
-                              '-p', 'lockstep_timeout_s:=0.3')
+                              '-p', 'answer_timeout_s:=0.3')
     pid = ros_processes.start('pid_controller', *SIMTIME, '-p', 'joint_state_timeout_s:=0.3')
     clock = ros_node.subscribe('/clock', Clock, deep_qos(best_effort=True))
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
@@ -109,7 +118,7 @@ def test_killing_a_node_never_hangs_the_other_and_restart_resumes(ros_processes,
     ros_processes.kill(pid, signal.SIGKILL)
     ros_processes.wait_for_exit(pid, 10)
     ros_processes.wait_for_log(sim, r'lockstep: no torque command answered the state at '
-                                    r't = \d+\.\d+ s within lockstep_timeout_s = 0\.3 s')
+                                    r't = \d+\.\d+ s within answer_timeout_s = 0\.3 s')
     ros_node.spin_for(0.5)          # take what was published before the kill
     frozen = _clock_time(clock)
     ros_node.spin_for(0.5)
@@ -160,7 +169,8 @@ def test_reset_service_markers_wrenches_and_truth(ros_processes, ros_node):
     assert res.success and 'initial state' in res.message
     ros_node.wait_for(lambda: stamp_s(js[-1]) < 0.05, what='a state from t = 0 again')
     after = [s for s in js if stamp_s(s) == 0.0]
-    assert after and np.allclose(after[-1].position, 0.0, atol=1e-12)
+    # the default initial state: the held grasp at initial_grasp_deg = (6, 6)
+    assert after and np.allclose(after[-1].position, deg(6, 6), atol=1e-12)
     ros_node.wait_for(lambda: stamp_s(js[-1]) > 0.1, timeout=30, what='the loop after reset')
 
 
@@ -203,7 +213,7 @@ def test_in_process_composition(ros_processes, ros_node):
     proc = ros_processes.start_command(
         [sys.executable, '-m', 'soft_gripper.nodes.composed', '--ros-args', *LOCKSTEP],
         name='composed')
-    ros_processes.wait_for_log(proc, r'pose_predictor: scene')
+    ros_processes.wait_for_log(proc, r'pose_predictor: ready')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     pred = ros_node.subscribe('/object_pose/predicted', PoseStamped)
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
@@ -221,7 +231,7 @@ def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
     joint name, whatever the order; a message naming an unknown joint set is dropped."""
     from sensor_msgs.msg import JointState
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
-                              '-p', 'torque_timeout_s:=60.0')
+                              '-p', 'pacing:=free_run', '-p', 'torque_timeout_s:=60.0')
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     pub = ros_node.publisher('/joint_commands', JointState)

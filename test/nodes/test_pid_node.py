@@ -129,7 +129,10 @@ def test_paper_gains_from_config_runtime_change_and_refusals(ros_processes, ros_
     assert _close(hw.exchange(), [10.0, 30.0], rel=1e-2)
     # invalid updates are refused with a reason, and nothing changes
     for update, reason in [({'gains.right_finger_joint.p': -5.0}, 'out of range'),
-                           ({'gains.left_finger_joint.u_clamp': 0.0}, 'pid.u_max'),
+                           ({'gains.left_finger_joint.u_clamp': 0.0},
+                            'gains.left_finger_joint.u_clamp = 0.0: must be a positive'),
+                           ({'gains.left_finger_joint.u_clamp': 'big'}, 'must be a number'),
+                           ({'gains.left_finger_joint.p': -3}, 'out of range'),
                            ({'gains.left_finger_joint.d': math.nan}, 'value: nan'),
                            ({'limits.left_finger_joint.min_position': 0.6}, 'min_position'),
                            ({'limits.left_finger_joint.max_position': 0.05},
@@ -141,3 +144,7 @@ def test_paper_gains_from_config_runtime_change_and_refusals(ros_processes, ros_
     assert _close(hw.exchange(), [10.0, 30.0], rel=1e-2)
     assert get_parameters(ros_node, 'pid_controller', 'gains.right_finger_joint.p') == \
         {'gains.right_finger_joint.p': 100.0}
+    # an integer where a double is declared, as users type it: accepted as 200.0
+    (res,) = set_parameters(ros_node, 'pid_controller', **{'gains.right_finger_joint.p': 200})
+    assert res.successful, res.reason
+    assert _close(hw.exchange(), [20.0, 30.0], rel=1e-2)

@@ -1,0 +1,294 @@
+"""The closed loop over ROS never faults from scheduling (synchronous pacing), saturates
+its torques, republishes a refused answer at once, stops cleanly on a fault, and comes
+back from ~/reset without a new fault or a stale command."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from node_helpers import (SUMMARY_RE, deep_qos, deg, motion_starts, planar, reference_msg,
+                          stamp_s)
+
+pytestmark = pytest.mark.ros
+
+SYNC = ('--ros-args', '-p', 'pacing:=synchronous')
+
+#: Motion ends of the node loop against the offline run of the same sampled loop
+#: (core.hardware.sampled_loop: same plant, same 1 ms zero-order hold, same PID law and
+#: sample time). What may differ is only *when* the sequencer's reference change reaches
+#: the controller: it polls the simulated clock every 2 ms of wall time, so a switch can
+#: land up to a few periods after its scheduled time. A transient shifted by δ has decayed
+#: by the motion's end (1 s ≫ K_D/K_P ≈ 47 ms), and the integral differs by K_I·e·δ
+#: (≈ 0.1 · 0.02 · 0.005 = 1e-5 N·m, i.e. ~3e-8 rad over K_P). 1e-3 deg and 1e-3 mm are
+#: ~100 times above that and ~1e4 times below the poses' own changes between motions, so a
+#: physics fault, a lost period or a doubled step (1 ms of a moving finger) fails it.
+END_TOL_DEG, END_TOL_MM = 1e-3, 1e-3
+#: Motion 7 lies beyond the fold (no stable grasp): the object creeps, so its end state
+#: moves with the switching time; compared with a tolerance 100 times wider.
+BEYOND_FOLD = 7
+
+
+def _burners(n=2, seconds=240):
+    """CPU-bound processes loading the machine; each ends itself after ``seconds``."""
+    code = ('import time\nend = time.monotonic() + %d\nwhile time.monotonic() < end:\n'
+            '    sum(i * i for i in range(1000))\n' % seconds)
+    return [subprocess.Popen([sys.executable, '-c', code]) for _ in range(n)]
+
+
+def _offline_table2(initial_state):
+    from soft_gripper.core.hardware import SimulatedGripper, sampled_loop
+    from soft_gripper.core.pid import Pid
+    from soft_gripper.core.params import PidGains
+    from soft_gripper.io.scene_files import load_scene
+    scene = load_scene('table2')
+    g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)  # actuator_inertia
+    scene = dataclasses.replace(scene, gripper=g, initial_grasp=initial_state)
+    refs = [(float(t), mo.theta_d) for t, mo in zip(scene.motion_starts(), scene.motions)]
+    return sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_max=500.0, anti_windup=True)),
+                        refs, scene.duration_s)
+
+
+def _diag(values, key, default=''):
+    return values.get(key, default)
+
+
+def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
+        ros_processes, ros_node):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    from soft_gripper.nodes.messages import diagnostic_values
+    from rclpy.serialization import deserialize_message
+    burners = _burners()
+    try:
+        # raw (undecoded) takes: the test node must keep up with 2 kHz of messages on a
+        # machine that the test itself loads
+        raw_js, raw_truth = [], []
+        ros_node.node.create_subscription(JointState, '/joint_states', raw_js.append,
+                                          deep_qos(), raw=True)
+        ros_node.node.create_subscription(PoseStamped, '/object_pose/simulated',
+                                          raw_truth.append, deep_qos(), raw=True)
+        diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
+        # the user's command lines: no use_sim_time anywhere
+        sim = ros_processes.start('gripper_sim', *SYNC, '-p', 'initial_state:=scene')
+        pid = ros_processes.start('pid_controller')
+        pred = ros_processes.start('pose_predictor')
+        ros_processes.wait_for_log(pred, r'pose_predictor: ready', timeout=60)
+        ros_processes.wait_for_log(sim, r'\]: gripper_sim: ', timeout=60)
+        seq = ros_processes.start('grasp_sequencer')
+        ros_node.wait_for(lambda: not seq.running(), timeout=240,
+                          what='the sequencer to play Table II under load and exit')
+        assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
+        ros_node.spin_for(1.5)
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
+    assert 'left its validity' not in sim.output(), sim.describe()
+    loop = [diagnostic_values(d) for d in diags if d.status[0].name == 'gripper_sim: loop']
+    assert loop and all(_diag(v, 'faulted') == '' for v in loop), loop[-1]
+    rtf = [float(v['real_time_factor']) for v in loop if float(v['steps']) > 0]
+    print(f'achieved real-time factor under two CPU burners: median {np.median(rtf):.3f}, '
+          f'min {min(rtf):.3f}, max {max(rtf):.3f} (target 1.0)')
+    assert 'following simulated time' in pid.output() + pid.stderr()
+    assert len(SUMMARY_RE.findall(seq.stdout())) == 8
+
+    js = [deserialize_message(b, JointState) for b in raw_js]
+    truth = [deserialize_message(b, PoseStamped) for b in raw_truth]
+    t_off, q_off, p_off, fault = _offline_table2(None)
+    assert fault is None, fault
+    t_js = np.array([stamp_s(x) for x in js])
+    q_js = np.array([x.position for x in js])
+    poses = {round(stamp_s(x), 6): planar(x) for x in truth}
+    starts = motion_starts(seq.stdout())
+    assert [k for k, _, _ in starts] == list(range(1, 9))
+    for k, t0, _ in starts:
+        t_end = round(t0 + 1.0 - 0.001, 6)        # the motion's last state
+        i = int(np.argmin(np.abs(t_js - t_end)))
+        assert abs(t_js[i] - t_end) < 1e-9, f'motion {k}: no joint state at {t_end} s'
+        j = int(round(t_end / 0.001))
+        scale = 100.0 if k == BEYOND_FOLD else 1.0
+        dq = np.degrees(q_js[i] - q_off[j])
+        assert np.max(np.abs(dq)) < END_TOL_DEG * scale, f'motion {k}: joints off by {dq} deg'
+        dp = poses[t_end] - p_off[j]
+        assert np.max(np.abs(dp[:2])) * 1e3 < END_TOL_MM * scale and \
+            abs(math.degrees(dp[2])) < END_TOL_DEG * scale, f'motion {k}: pose off by {dp}'
+
+
+def test_pid_saturates_with_antiwindup_and_the_sim_clamps(ros_processes, ros_node):
+    """A reference far from the state: the PID's output stays at u_clamp and its integral
+    does not grow while clamped; without anti-windup it does (the test can fail)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from soft_gripper.nodes.messages import arrays_to_joint_state, diagnostic_values
+    ros_processes.start('pid_controller', '--ros-args',
+                        '-p', 'gains.right_finger_joint.u_clamp:=20.0',
+                        '-p', 'gains.left_finger_joint.u_clamp:=20.0',
+                        '-p', 'gains.left_finger_joint.antiwindup:=false')
+    cmds = ros_node.subscribe('/effort_controller/commands', Float64MultiArray, deep_qos())
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray)
+    js = ros_node.publisher('/joint_states', JointState, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_node.wait_for_subscribers(js, 1)
+    ros_node.wait_for(lambda: ref.publish(reference_msg(*deg(25, 25))) or
+                      ros_node.node.count_subscribers('/pid_controller/reference'),
+                      what='the reference to be taken')
+    ros_node.spin_for(0.3)
+    # 1 s of states at 1 ms, 25 deg below the reference: K_P e = 131 N·m >> 20 N·m
+    for k in range(1000):     # one state, one answer (as the synchronous simulator does)
+        js.publish(arrays_to_joint_state(k * 1e-3, ['right_finger_joint', 'left_finger_joint'],
+                                         [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]))
+        ros_node.wait_for(lambda: len(cmds) > k, what=f'the answer to state {k}')
+    u = np.array([c.data for c in cmds])
+    np.testing.assert_array_equal(u, 20.0)          # clamped, every answer
+    ros_node.wait_for(lambda: any('integral' in diagnostic_values(d) and
+                                  float(diagnostic_values(d)['answered_total']) >= len(cmds)
+                                  for d in diags), what='diagnostics after the answers')
+    last = [diagnostic_values(d) for d in diags][-1]
+    z = np.array(last['integral'].strip('[]').split(), float)
+    assert z[0] == 0.0, last                         # anti-windup: frozen at zero
+    # without anti-windup the integral of e = -25 deg over ~1 s: -0.436 rad·s
+    assert z[1] == pytest.approx(-math.radians(25) * 1.0, rel=0.01), last
+
+
+def test_refused_answer_is_offered_again_at_once_then_a_good_one_steps(ros_processes, ros_node):
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
+                              '-p', 'answer_timeout_s:=30.0')
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    cmd = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
+    ros_node.wait_for_subscribers(cmd, 1)
+    ros_node.wait_for(lambda: js, what='the first offered state')
+    cmd.publish(Float64MultiArray(data=[0.0, 0.0]))          # one good answer: t = 1 ms
+    ros_node.wait_for(lambda: stamp_s(js[-1]) == pytest.approx(1e-3), what='t = 1 ms')
+    n = len(js)
+    t_sent = time.monotonic()
+    cmd.publish(Float64MultiArray(data=[math.nan, 0.0]))
+    ros_node.wait_for(lambda: len(js) > n, timeout=5, what='the state offered again')
+    assert time.monotonic() - t_sent < 2.0          # at once, not after answer_timeout_s
+    assert stamp_s(js[-1]) == pytest.approx(1e-3)   # the same state: time did not advance
+    assert 'offering the state again' in sim.output() or \
+        ros_processes.wait_for_log(sim, 'offering the state again', timeout=5)
+    cmd.publish(Float64MultiArray(data=[0.0, 0.0]))
+    ros_node.wait_for(lambda: stamp_s(js[-1]) == pytest.approx(2e-3), what='t = 2 ms')
+
+
+def test_fault_publishes_zero_velocity_and_effort_and_says_so(ros_processes, ros_node):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from soft_gripper.nodes.messages import diagnostic_values
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
+                              '-p', 'diagnostics_period_s:=0.2')
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
+    cmd = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
+    ros_node.wait_for_subscribers(cmd, 1)
+    ros_node.wait_for(lambda: js, what='the first offered state')
+    # open both fingers hard: the object is let go (contact lost) within a few periods
+    answered = []
+
+    def answer(msg):
+        answered.append(msg)
+        cmd.publish(Float64MultiArray(data=[-400.0, -400.0]))
+    ros_node.node.create_subscription(JointState, '/joint_states', answer, deep_qos())
+    cmd.publish(Float64MultiArray(data=[-400.0, -400.0]))
+    ros_node.wait_for(lambda: 'left its validity' in sim.output(), timeout=30,
+                      what='the fault')
+    ros_node.wait_for(lambda: any(diagnostic_values(d).get('faulted') for d in diags),
+                      what='/diagnostics to report the fault')
+    d = next(d for d in diags if diagnostic_values(d).get('faulted'))
+    assert d.status[0].level == bytes([2]) and 'zero velocity' in d.status[0].message
+    moving = [s for s in js if max(abs(v) for v in s.velocity) > 1.0]
+    assert moving, 'the fingers never moved before the fault'
+    n = len(js)
+    ros_node.wait_for(lambda: len(js) > n, timeout=5, what='the stopped plant to be shown')
+    last = js[-1]
+    assert list(last.velocity) == [0.0, 0.0] and list(last.effort) == [0.0, 0.0]
+    frozen = stamp_s(last)
+    ros_node.spin_for(0.5)
+    assert stamp_s(js[-1]) == frozen, 'time advanced after the fault'
+
+
+@pytest.mark.parametrize('pacing', ['synchronous', 'free_run'])
+def test_reset_under_a_held_reference_keeps_the_grasp_and_the_loop_runs(
+        ros_processes, ros_node, pacing):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import Trigger
+    from soft_gripper.nodes.messages import diagnostic_values
+    args = ['--ros-args', '-p', f'pacing:={pacing}', '-p', 'diagnostics_period_s:=0.2']
+    if pacing == 'free_run':     # a shared CI machine: late ticks are overruns, not faults
+        args += ['-p', 'torque_timeout_s:=2.0']
+    sim = ros_processes.start('gripper_sim', *args)
+    pid = ros_processes.start('pid_controller', '--ros-args', '-p', 'joint_state_timeout_s:=2.0')
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(20, -10))))
+    ros_node.wait_for(lambda: js and np.degrees(js[-1].position[1]) < -9.0, timeout=60,
+                      what='the grasp at (20, -10) deg')
+    ros_node.spin_for(0.5)
+    for _ in range(2):
+        res = ros_node.call_service(Trigger, '/gripper_sim/reset')
+        assert res.success, res.message
+        ros_processes.wait_for_log(pid, r'integral and cached command cleared', timeout=10)
+        n = len(js)
+        ros_node.wait_for(lambda: len(js) > n + 10 and
+                          np.degrees(js[-1].position[1]) < -9.0, timeout=60,
+                          what='the loop back at (20, -10) deg after the reset')
+    assert 'left its validity' not in sim.output(), sim.describe()
+    ros_node.spin_for(0.5)
+    assert all(diagnostic_values(d).get('faulted', '') == '' for d in diags)
+
+
+def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_node):
+    """The PID caches its answer to a state offered again; a different state with the same
+    stamp (a plant reset), or its own ~/reset, must be answered afresh."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import Trigger
+    from soft_gripper.nodes.messages import arrays_to_joint_state
+    names = ['right_finger_joint', 'left_finger_joint']
+    ros_processes.start('pid_controller', '--ros-args', '-p', 'gains.right_finger_joint.i:=0.0',
+                        '-p', 'gains.left_finger_joint.i:=0.0')
+    cmds = ros_node.subscribe('/effort_controller/commands', Float64MultiArray, deep_qos())
+    js = ros_node.publisher('/joint_states', JointState, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(js, 1)
+    ros_node.wait_for_subscribers(ref, 1)
+    ros_node.wait_for(lambda: ros_node.node.count_publishers('/effort_controller/commands'),
+                      what='the controller')
+    ref.publish(reference_msg(0.0, 0.0))
+    ros_node.spin_for(0.3)
+
+    def answer_to(q, qd, t=0.0):
+        n = len(cmds)
+        js.publish(arrays_to_joint_state(t, names, q, qd, [0.0, 0.0]))
+        ros_node.wait_for(lambda: len(cmds) > n, what='an answer')
+        return np.array(cmds[-1].data)
+    # u = -K_P e - K_D θ̇ (K_I = 0): the law, independently
+    u1 = answer_to([0.1, -0.1], [0.0, 0.0])
+    np.testing.assert_allclose(u1, [-30.0, 30.0])
+    np.testing.assert_allclose(answer_to([0.1, -0.1], [0.0, 0.0]), u1)   # offered again
+    u2 = answer_to([0.0, 0.05], [1.0, 0.0])          # same stamp, another state: a reset
+    np.testing.assert_allclose(u2, [-14.0, -15.0])
+    res = ros_node.call_service(Trigger, '/pid_controller/reset')
+    assert res.success and 'cleared' in res.message
+    u3 = answer_to([0.0, 0.05], [1.0, 0.0])          # after ~/reset: computed again
+    np.testing.assert_allclose(u3, [-14.0, -15.0])
