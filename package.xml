@@ -23,6 +23,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- yourdfpy (test/test_urdf.py): pip-only, no rosdep key; the test extra of setup.py -->
 
   <export>
     <build_type>ament_python</build_type>

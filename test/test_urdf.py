@@ -1,0 +1,133 @@
+"""The robot description (``soft_gripper.description``, ``urdf/soft_gripper.urdf``).
+
+The URDF is parsed by a third-party parser (yourdfpy), whose forward
+kinematics is compared with the core's fingertip centres (MODEL.md M1): two
+independent computations of the same points. The geometry is checked on the
+default scene and on a scene with every length changed, so that a number
+typed into the generator instead of read from the scene would fail.
+"""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from soft_gripper.core.kinematics import fingertip_centres
+from soft_gripper.description import JOINT_NAMES, OBJECT_HEIGHT, scene_urdf
+from soft_gripper.io.scene_files import load_scene, resolve_scene_path
+
+try:
+    import yourdfpy
+except ModuleNotFoundError:        # a missing test dependency fails under CI
+    if os.environ.get('CI'):
+        raise
+    pytest.skip('yourdfpy is not installed (make venv installs it)', allow_module_level=True)
+
+REPO = Path(__file__).resolve().parent.parent
+COMMITTED = REPO / 'urdf' / 'soft_gripper.urdf'
+
+#: every length of Table I changed (and still touching at zero angles:
+#: W_fi − d_fi = W_obj/2 + a = 45 mm), and asymmetric joint limits
+OTHER_GEOMETRY = {'L': 0.09, 'd_fi': 0.005, 'W_fi': 0.05, 'W_obj': 0.06, 'a': 0.015}
+OTHER_LIMITS_DEG = [-20.0, 35.0]
+
+
+@pytest.fixture(scope='module')
+def other_scene_path(tmp_path_factory):
+    data = yaml.safe_load(resolve_scene_path('table2').read_text())
+    data['name'] = 'other_geometry'
+    data['gripper'].update(OTHER_GEOMETRY)
+    data['joint_limits_deg'] = OTHER_LIMITS_DEG
+    data['initial_state']['y'] = OTHER_GEOMETRY['L']
+    data['schedule']['motions_deg'] = [[5, 5]]
+    path = tmp_path_factory.mktemp('scene') / 'other_geometry.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _parse(text: str, tmp_path: Path) -> 'yourdfpy.URDF':
+    f = tmp_path / 'robot.urdf'
+    f.write_text(text)
+    return yourdfpy.URDF.load(str(f), build_scene_graph=True, load_meshes=False)
+
+
+def test_committed_urdf_is_the_generators_output_for_the_default_scene():
+    assert COMMITTED.read_text() == scene_urdf('table2'), (
+        'urdf/soft_gripper.urdf is stale: soft-gripper urdf table2 --out urdf/soft_gripper.urdf')
+
+
+def test_joint_names_are_the_nodes_defaults():
+    if not os.environ.get('CI'):
+        pytest.importorskip('rclpy')
+    from soft_gripper.nodes.node_support import DEFAULT_JOINT_NAMES
+    assert list(JOINT_NAMES) == list(DEFAULT_JOINT_NAMES)
+
+
+@pytest.mark.parametrize('which', ['table2', 'other'])
+def test_joints_links_and_geometry_match_the_scene(which, other_scene_path, tmp_path):
+    source = 'table2' if which == 'table2' else other_scene_path
+    scene = load_scene(source)
+    p = scene.gripper
+    robot = _parse(scene_urdf(source), tmp_path)
+    assert robot.validate()
+    assert robot.base_link == 'gripper_base'
+    assert robot.actuated_joint_names[:2] == list(JOINT_NAMES)
+    lo, hi = scene.joint_limits
+    if which == 'other':
+        assert (math.degrees(lo), math.degrees(hi)) == pytest.approx(OTHER_LIMITS_DEG)
+    # right: pivot (+W_fi, 0), turning counter-clockwise (+z) is inward; left: mirrored
+    for name, side in zip(JOINT_NAMES, (1.0, -1.0)):
+        j = robot.joint_map[name]
+        assert j.type == 'revolute' and j.parent == 'gripper_base'
+        np.testing.assert_array_equal(j.axis, [0.0, 0.0, side])
+        np.testing.assert_allclose(j.origin, np.array(
+            [[1, 0, 0, side * p.W_fi], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]), atol=0)
+        assert (j.limit.lower, j.limit.upper) == (lo, hi)
+    for tip in ('right_fingertip', 'left_fingertip'):
+        (visual,), (collision,) = robot.link_map[tip].visuals, robot.link_map[tip].collisions
+        assert visual.geometry.sphere.radius == p.a
+        assert collision.geometry.sphere.radius == p.a
+    obj = robot.joint_map['object_joint']
+    assert obj.type == 'floating' and obj.parent == 'gripper_base' and obj.child == 'object'
+    (box,) = robot.link_map['object'].visuals
+    np.testing.assert_allclose(box.geometry.box.size[:2], [p.W_obj, OBJECT_HEIGHT])
+
+
+@pytest.mark.parametrize('which', ['table2', 'other'])
+def test_forward_kinematics_of_the_fingertip_centres_is_the_cores(which, other_scene_path,
+                                                                  tmp_path):
+    source = 'table2' if which == 'table2' else other_scene_path
+    scene = load_scene(source)
+    robot = _parse(scene_urdf(source), tmp_path)
+    lo, hi = scene.joint_limits
+    rng = np.random.default_rng(14)
+    for th1, th2 in rng.uniform(lo, hi, size=(50, 2)):
+        robot.update_cfg({JOINT_NAMES[0]: th1, JOINT_NAMES[1]: th2})
+        o1x, o1y, o2x, o2y = fingertip_centres(scene.gripper, th1, th2)
+        for tip, expected in (('right_fingertip', (o1x, o1y)), ('left_fingertip', (o2x, o2y))):
+            t = robot.get_transform(tip, 'gripper_base')
+            np.testing.assert_allclose(t[:3, 3], [*expected, 0.0], rtol=0, atol=1e-12,
+                                       err_msg=f'{tip} at ({th1}, {th2}) rad')
+
+
+def test_positive_angles_move_both_fingertips_inward(tmp_path):
+    robot = _parse(scene_urdf('table2'), tmp_path)
+
+    def tips_x(th1, th2):
+        robot.update_cfg({JOINT_NAMES[0]: th1, JOINT_NAMES[1]: th2})
+        return [robot.get_transform(t, 'gripper_base')[0, 3]
+                for t in ('right_fingertip', 'left_fingertip')]
+
+    (r0, l0), (r1, l1) = tips_x(0.0, 0.0), tips_x(0.1, 0.1)
+    assert r1 < r0 and l1 > l0 and r0 > 0 > l0
+
+
+def test_bad_joint_limits_are_refused():
+    from soft_gripper.core.params import GripperParams
+    from soft_gripper.description import urdf
+    with pytest.raises(ValueError, match='joint_limits'):
+        urdf(GripperParams(), (0.5, -0.5))
