@@ -1,0 +1,57 @@
+"""``sim.launch.py`` plus ``grasp_sequencer``; everything stops when the sequence is done.
+
+::
+
+    ros2 launch soft_gripper sequence.launch.py                 # Table II, simulated time
+    ros2 launch soft_gripper sequence.launch.py sequence:=my.yaml hold_s:=2.0 rviz:=true
+
+The sequencer prints one line per motion and the per-motion summary, then
+exits; its exit shuts the launch down (the other nodes get SIGINT).
+"""
+from launch import LaunchDescription
+from launch.actions import (DeclareLaunchArgument, EmitEvent, IncludeLaunchDescription,
+                            RegisterEventHandler)
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.launch_description_sources import PythonLaunchDescriptionSource
+from launch.substitutions import LaunchConfiguration, NotEqualsSubstitution, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackageShare
+
+SHARE = FindPackageShare('soft_gripper')
+
+
+def generate_launch_description():
+    pacing = LaunchConfiguration('pacing')
+    sim_time = NotEqualsSubstitution(pacing, 'free_run')
+    sequencer = Node(
+        package='soft_gripper', executable='grasp_sequencer', name='grasp_sequencer',
+        output='screen',
+        parameters=[{'sequence': ParameterValue(LaunchConfiguration('sequence'), value_type=str),
+                     'hold_s': ParameterValue(LaunchConfiguration('hold_s'), value_type=float),
+                     'use_sim_time': sim_time}])
+    return LaunchDescription([
+        DeclareLaunchArgument('scene', default_value='table2',
+                              description='scene name (config/scenes) or YAML path'),
+        DeclareLaunchArgument('pacing', default_value='synchronous',
+                              choices=['synchronous', 'lockstep', 'free_run'],
+                              description='gripper_sim pacing; use_sim_time unless free_run'),
+        DeclareLaunchArgument('record_dir', default_value='',
+                              description='record to this bag directory (empty: no)'),
+        DeclareLaunchArgument('rviz', default_value='false', description='open RViz'),
+        DeclareLaunchArgument('sequence', default_value='table2',
+                              description='sequence name (config/sequences) or YAML path'),
+        DeclareLaunchArgument('hold_s', default_value='0.0',
+                              description='override every motion\'s hold, s (0: as in the file)'),
+        IncludeLaunchDescription(
+            PythonLaunchDescriptionSource(PathJoinSubstitution([SHARE, 'launch',
+                                                                'sim.launch.py'])),
+            launch_arguments={'scene': LaunchConfiguration('scene'), 'pacing': pacing,
+                              'record_dir': LaunchConfiguration('record_dir'),
+                              'rviz': LaunchConfiguration('rviz')}.items()),
+        sequencer,
+        RegisterEventHandler(OnProcessExit(
+            target_action=sequencer,
+            on_exit=[EmitEvent(event=Shutdown(reason='grasp_sequencer finished'))])),
+    ])
