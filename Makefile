@@ -1,24 +1,31 @@
 # Two commands on a fresh machine: `make demo` and `make test`.
 #
 # `make venv` builds .venv once; the stamp file is keyed on setup.py, so a
-# re-run is a no-op until setup.py (its dependencies) changes.
+# re-run is a no-op until setup.py (its dependencies) changes. It then
+# registers the package in the venv's ament index (tools/register_ament.py),
+# so that `ros2 run soft_gripper <node>` works with the venv on AMENT_PREFIX_PATH.
 
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+# the pip route's ament index entry (tools/register_ament.py): ros2 run / ros2 launch
+AMENT  := $(VENV)/share/ament_index/resource_index/packages/soft_gripper
 EXTRAS := ros,test,bags,plot
 NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver
 
 .PHONY: venv test demo colcon-check clean-venv
 
-venv: $(STAMP)
+venv: $(STAMP) $(AMENT)
 
 $(STAMP): setup.py
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install -e '.[$(EXTRAS)]'
 	@touch $@
+
+$(AMENT): $(STAMP) tools/register_ament.py
+	$(PY) tools/register_ament.py
 
 test: venv
 	$(PY) -m pytest -q test
