@@ -34,16 +34,29 @@ demo: venv
 	$(VENV)/bin/soft-gripper demo
 
 # Build with colcon into a throw-away directory and check that the node
-# executables land where `ros2 run soft_gripper <node>` looks for them.
+# executables land where `ros2 run soft_gripper <node>` looks for them, and the
+# launch files, URDF, RViz view and parameter files where `ros2 launch` does.
+SHARE_FILES := package.xml $(wildcard launch/*.launch.py urdf/*.urdf rviz/*.rviz config/*.yaml)
 colcon-check: venv
 	@set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
-	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" colcon --log-base "$$tmp/log" build \
+	export PATH="$(CURDIR)/$(VENV)/bin:$$PATH"; \
+	colcon --log-base "$$tmp/log" list --base-paths . | tee "$$tmp/list"; \
+	grep -q '(ros.ament_python)' "$$tmp/list" \
+	    || { echo "colcon-check: colcon list does not say ros.ament_python" >&2; exit 1; }; \
+	colcon --log-base "$$tmp/log" build \
 	    --base-paths . --build-base "$$tmp/build" --install-base "$$tmp/install"; \
 	for exe in $(NODES); do \
 	    test -x "$$tmp/install/soft_gripper/lib/soft_gripper/$$exe" \
 	        || { echo "colcon-check: $$exe not installed under lib/soft_gripper" >&2; exit 1; }; \
 	done; \
-	echo "colcon-check: OK ($$(ls "$$tmp/install/soft_gripper/lib/soft_gripper" | tr '\n' ' '))"
+	for f in $(SHARE_FILES); do \
+	    cmp -s "$$f" "$$tmp/install/soft_gripper/share/soft_gripper/$$f" \
+	        || { echo "colcon-check: $$f not installed under share/soft_gripper" >&2; exit 1; }; \
+	done; \
+	test -f "$$tmp/install/soft_gripper/share/ament_index/resource_index/packages/soft_gripper" \
+	    || { echo "colcon-check: no ament index entry" >&2; exit 1; }; \
+	echo "colcon-check: OK (lib/soft_gripper: $$(ls "$$tmp/install/soft_gripper/lib/soft_gripper" | tr '\n' ' '))"; \
+	echo "colcon-check: OK (share/soft_gripper: $(SHARE_FILES))"
 
 clean-venv:
 	rm -rf $(VENV)
