@@ -1,0 +1,77 @@
+"""What ``sequence.launch.py`` starts, started here as ``launch_ros`` would start it.
+
+``launch`` is not on PyPI, so ``ros2 launch`` cannot run on this machine; the
+processes it would start can. Every node of this package that
+``sim.launch.py`` and ``sequence.launch.py`` describe is started from the
+launch files' own executables, names, parameter files and parameters (their
+substitutions performed for the arguments below; ``robot_state_publisher``
+and RViz are not on PyPI and are left out), as separate processes over DDS.
+The real nodes then accept every parameter the launch sets, with its type,
+and play a sequence to the end: the sequencer exits 0 after every motion,
+which is what ends ``sequence.launch.py``.
+"""
+from __future__ import annotations
+
+import pytest
+
+from launch_structure import REPO, calls, defaults, launch_description, node_command
+from node_helpers import motion_starts
+
+pytestmark = pytest.mark.ros
+
+#: ``lockstep`` (simulated time, as fast as possible) exists before and after the
+#: pacing rework; a short hold keeps the run to a few seconds of simulated time.
+ARGS = {'pacing': 'lockstep', 'hold_s': '0.3'}
+
+
+def test_sequence_launch_processes_play_the_sequence_and_exit(ros_processes, ros_node):
+    sim = launch_description(REPO / 'launch' / 'sim.launch.py')
+    seq = launch_description(REPO / 'launch' / 'sequence.launch.py')
+    args = {**defaults(sim), **defaults(seq), **ARGS}
+    commands = [c for n in calls(sim, 'Node') + calls(seq, 'Node')
+                if (c := node_command(n, args)) is not None]
+    started = [exe for exe, _ in commands]
+    assert sorted(started) == ['grasp_sequencer', 'gripper_sim', 'pid_controller',
+                               'pose_predictor']
+    procs = {exe: ros_processes.start(exe, *argv) for exe, argv in commands}
+    sequencer = procs['grasp_sequencer']
+    ros_node.wait_for(lambda: not sequencer.running(), timeout=300,
+                      what='the sequencer to play the sequence and exit')
+    assert ros_processes.wait_for_exit(sequencer, 5) == 0, ros_processes.describe()
+    starts = motion_starts(sequencer.stdout())
+    assert [k for k, _, _ in starts] == list(range(1, 9)), sequencer.stdout()
+    # hold_s reached the sequencer as a float: the motions start 0.3 s apart
+    t = [t for _, t, _ in starts]
+    assert [b - a for a, b in zip(t, t[1:])] == pytest.approx([0.3] * 7, abs=1e-6)
+    for exe, p in procs.items():
+        if exe != 'grasp_sequencer':
+            assert p.running(), f'{exe} stopped before the sequence ended:\n{p.describe()}'
+
+
+def test_hardware_launch_processes_close_the_loop_on_the_dc_motor(ros_processes, ros_node):
+    """hardware.launch.py's default driver, PID and predictor: a reference is followed.
+
+    The DC-motor stand-in has no object, so the joints go where the PID sends
+    them; the predictor answers the joint states it publishes.
+    """
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    ld = launch_description(REPO / 'launch' / 'hardware.launch.py')
+    args = {**defaults(ld), 'pacing': 'lockstep'}
+    commands = [c for n in calls(ld, 'Node') if (c := node_command(n, args)) is not None]
+    assert sorted(exe for exe, _ in commands) == ['dc_motor_driver', 'pid_controller',
+                                                  'pose_predictor']
+    for exe, argv in commands:
+        ros_processes.start(exe, *argv)
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1, timeout=60)
+    target = 0.1                                     # rad, both joints
+    ref.publish(Float64MultiArray(data=[target, target]))   # the PID keeps the last one
+    near = ros_node.wait_for_message(
+        '/joint_states', JointState, timeout=120,
+        predicate=lambda m: len(m.position) == 2 and all(abs(p - target) < 0.01
+                                                         for p in m.position))
+    assert list(near.name) == ['right_finger_joint', 'left_finger_joint']
+    ros_node.wait_for_message('/object_pose/predicted', PoseStamped, timeout=60)
