@@ -131,3 +131,12 @@ def test_bad_joint_limits_are_refused():
     from soft_gripper.description import urdf
     with pytest.raises(ValueError, match='joint_limits'):
         urdf(GripperParams(), (0.5, -0.5))
+
+
+def test_cli_writes_the_urdf_and_refuses_an_unknown_scene(tmp_path, capsys):
+    from soft_gripper.cli import main
+    out = tmp_path / 'r.urdf'
+    assert main(['urdf', '--out', str(out)]) == 0
+    assert out.read_text() == scene_urdf('table2')
+    assert main(['urdf', 'no_such_scene']) == 2
+    assert "scene 'no_such_scene'" in capsys.readouterr().err
