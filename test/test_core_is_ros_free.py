@@ -1,4 +1,4 @@
-"""soft_gripper.core (and the offline CLI paths) never import rclpy.
+"""soft_gripper.core (and the offline CLI paths, the URDF generator too) never import rclpy.
 
 Two independent checks: a static scan of every source file under core/, and
 a fresh interpreter that imports every core module (and runs the offline
@@ -32,6 +32,8 @@ from soft_gripper import cli
 with contextlib.redirect_stdout(io.StringIO()):
     rc = cli.main(['predict', '--angles-deg', '6', '6', '--json'])
 assert rc == 0, rc
+import os
+assert cli.main(['urdf', '--out', os.devnull]) == 0      # the robot description, ROS-free
 ros = sorted(n for n in sys.modules if n.split('.')[0] in ('rclpy', 'rosidl_runtime_py', 'rpyutils'))
 print('ROS_MODULES', ros)
 """
