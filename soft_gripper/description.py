@@ -24,8 +24,10 @@ origins the fingertip centres are MODEL.md (M1)::
     O₁ = (W_fi − L sin θ₁ − d_fi cos θ₁,  L cos θ₁ − d_fi sin θ₁)
     O₂ = (−W_fi + L sin θ₂ + d_fi cos θ₂,  L cos θ₂ − d_fi sin θ₂)
 
-Each fingertip is drawn as a sphere of radius a centred at Oᵢ (URDF has no
-hemisphere primitive; the model only ever touches the inward half). The
+Each fingertip is drawn as a hemisphere of radius a: its flat face on the
+finger's inner face through Oᵢ, its dome inward (a unit hemisphere mesh,
+``urdf/meshes/fingertip_hemisphere.stl`` from :func:`hemisphere_stl`, scaled
+by a); its collision shape is the sphere of radius a about Oᵢ. The
 object is a floating body: ``robot_state_publisher`` publishes no transform
 for a floating joint, so the ``object`` frame is whoever broadcasts the pose
 of ``/object_pose/simulated`` as a transform (see README, "Launch, URDF, RViz").
@@ -58,6 +60,11 @@ OBJECT_DEPTH = 0.01
 EFFORT_LIMIT = 500.0       # N·m
 VELOCITY_LIMIT = 10.0      # rad/s
 
+#: The fingertip mesh: a unit hemisphere, flat face in z = 0, dome along +z.
+HEMISPHERE_MESH = 'urdf/meshes/fingertip_hemisphere.stl'
+HEMISPHERE_URI = 'package://soft_gripper/' + HEMISPHERE_MESH
+HEMISPHERE_RINGS, HEMISPHERE_SEGMENTS = 6, 24
+
 _COLOURS = {'frame': '0.3 0.3 0.35 1', 'tip': '0.9 0.5 0.1 1', 'object': '0.2 0.5 0.9 0.8'}
 
 
@@ -70,13 +77,14 @@ def _xyz(*v: float) -> str:
     return ' '.join(_f(x) for x in v)
 
 
-def _visual(geometry: str, xyz, colour: str, collision: bool = False) -> list:
-    origin = f'<origin xyz="{_xyz(*xyz)}" rpy="0 0 0"/>'
-    out = ['    <visual>', f'      {origin}', f'      <geometry>{geometry}</geometry>',
+def _visual(geometry: str, xyz, colour: str, collision=None, rpy=(0.0, 0.0, 0.0)) -> list:
+    """A ``<visual>`` and, if ``collision`` is a geometry, a ``<collision>`` at the origin."""
+    out = ['    <visual>', f'      <origin xyz="{_xyz(*xyz)}" rpy="{_xyz(*rpy)}"/>',
+           f'      <geometry>{geometry}</geometry>',
            f'      <material name="{colour}"/>', '    </visual>']
     if collision:
-        out += ['    <collision>', f'      {origin}', f'      <geometry>{geometry}</geometry>',
-                '    </collision>']
+        out += ['    <collision>', f'      <origin xyz="{_xyz(*xyz)}" rpy="0 0 0"/>',
+                f'      <geometry>{collision}</geometry>', '    </collision>']
     return out
 
 
@@ -139,7 +147,10 @@ def urdf(params, joint_limits: Sequence[float] = (-math.radians(30.0), math.radi
             f'    <origin xyz="{_xyz(-side * dfi, L, 0.0)}" rpy="0 0 0"/>',
             '  </joint>',
             f'  <link name="{tip}">',
-            *_visual(f'<sphere radius="{_f(a)}"/>', (0.0, 0.0, 0.0), 'tip', collision=True),
+            # the mesh's dome (+z) turned inward: to -x on the right, +x on the left
+            *_visual(f'<mesh filename="{HEMISPHERE_URI}" scale="{_xyz(a, a, a)}"/>',
+                     (0.0, 0.0, 0.0), 'tip', collision=f'<sphere radius="{_f(a)}"/>',
+                     rpy=(0.0, -side * 0.5 * math.pi, 0.0)),
             '  </link>']
     lines += ['  <joint name="object_joint" type="floating">',
               f'    <parent link={quoteattr(frame_id)}/>',
@@ -147,10 +158,47 @@ def urdf(params, joint_limits: Sequence[float] = (-math.radians(30.0), math.radi
               '  </joint>',
               '  <link name="object">',
               *_visual(_box(params.W_obj, OBJECT_HEIGHT, OBJECT_DEPTH), (0.0, 0.0, 0.0),
-                       'object', collision=True),
+                       'object', collision=_box(params.W_obj, OBJECT_HEIGHT, OBJECT_DEPTH)),
               '  </link>',
               '</robot>']
     return '\n'.join(lines) + '\n'
+
+
+def hemisphere_stl(rings: int = HEMISPHERE_RINGS, segments: int = HEMISPHERE_SEGMENTS) -> str:
+    """The unit hemisphere as an ASCII STL: flat face in z = 0, dome along +z.
+
+    The dome is ``rings`` bands of polar angle from the pole to the equator by
+    ``segments`` in azimuth, p = (sin t cos φ, sin t sin φ, cos t); the flat
+    face is a fan about the origin. Triangles are counter-clockwise seen from
+    outside, normals outward; a closed surface (every edge in two triangles).
+    """
+    def point(i, j):
+        if i == 0:
+            return (0.0, 0.0, 1.0)
+        t, ph = 0.5 * math.pi * i / rings, 2.0 * math.pi * (j % segments) / segments
+        z = 0.0 if i == rings else math.cos(t)
+        return (math.sin(t) * math.cos(ph), math.sin(t) * math.sin(ph), z)
+
+    tris = []
+    for j in range(segments):
+        tris.append((point(0, 0), point(1, j), point(1, j + 1)))
+        for i in range(1, rings):
+            a, b = point(i, j), point(i, j + 1)
+            c, d = point(i + 1, j), point(i + 1, j + 1)
+            tris += [(a, c, d), (a, d, b)]
+        tris.append(((0.0, 0.0, 0.0), point(rings, j + 1), point(rings, j)))
+    lines = ['solid fingertip_hemisphere']
+    for p, q, r in tris:
+        u = [q[k] - p[k] for k in range(3)]
+        v = [r[k] - p[k] for k in range(3)]
+        n = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+        norm = math.sqrt(sum(c * c for c in n))
+        lines.append('facet normal ' + ' '.join(f'{c / norm:.6f}' for c in n))
+        lines.append('outer loop')
+        lines += ['vertex ' + ' '.join(f'{c:.6f}' for c in vtx) for vtx in (p, q, r)]
+        lines += ['endloop', 'endfacet']
+    lines.append('endsolid fingertip_hemisphere')
+    return '\n'.join(lines).replace('-0.000000', '0.000000') + '\n'
 
 
 def scene_urdf(scene=None) -> str:
@@ -164,13 +212,16 @@ def scene_urdf(scene=None) -> str:
 
 # ---------------------------------------------------------------- command line
 def cmd_urdf(args) -> int:
-    """``soft-gripper urdf [SCENE] [--out FILE]``: print or write the URDF."""
+    """``soft-gripper urdf [SCENE] [--out FILE] [--mesh FILE]``: print or write the URDF."""
     from .core.scene import SceneError
     try:
         text = scene_urdf(args.scene)
     except (SceneError, FileNotFoundError) as e:
         print(f'soft-gripper urdf: scene refused: {e}', file=sys.stderr)
         return 2
+    if args.mesh:
+        with open(args.mesh, 'w', encoding='utf-8') as fh:
+            fh.write(hemisphere_stl())
     if args.out:
         with open(args.out, 'w', encoding='utf-8') as fh:
             fh.write(text)
@@ -185,4 +236,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument('scene', nargs='?', default=None,
                    help='scene YAML file or name in config/scenes (default table2)')
     p.add_argument('--out', help='write the URDF to this file instead of standard output')
+    p.add_argument('--mesh', metavar='FILE',
+                   help=f'also write the fingertip mesh ({HEMISPHERE_MESH}) to FILE')
     p.set_defaults(func=cmd_urdf)

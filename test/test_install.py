@@ -32,7 +32,8 @@ PREFIX = Path(sys.prefix)
 MARKER = PREFIX / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'soft_gripper'
 SHARED = ('package.xml', 'config/gripper.yaml', 'config/controller.yaml',
           'config/scenes/table2.yaml', 'launch/sim.launch.py', 'launch/sequence.launch.py',
-          'launch/hardware.launch.py', 'urdf/soft_gripper.urdf', 'rviz/soft_gripper.rviz')
+          'launch/hardware.launch.py', 'urdf/soft_gripper.urdf',
+          'urdf/meshes/fingertip_hemisphere.stl', 'rviz/soft_gripper.rviz')
 FIX = 'run `make venv` (or .venv/bin/python tools/register_ament.py)'
 
 

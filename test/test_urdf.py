@@ -17,7 +17,8 @@ import pytest
 import yaml
 
 from soft_gripper.core.kinematics import fingertip_centres
-from soft_gripper.description import JOINT_NAMES, OBJECT_HEIGHT, scene_urdf
+from soft_gripper.description import (HEMISPHERE_MESH, HEMISPHERE_URI, JOINT_NAMES, OBJECT_HEIGHT,
+                                      hemisphere_stl, scene_urdf)
 from soft_gripper.io.scene_files import load_scene, resolve_scene_path
 
 try:
@@ -60,6 +61,43 @@ def test_committed_urdf_is_the_generators_output_for_the_default_scene():
         'urdf/soft_gripper.urdf is stale: soft-gripper urdf table2 --out urdf/soft_gripper.urdf')
 
 
+def test_committed_mesh_is_the_generators_unit_hemisphere():
+    assert (REPO / HEMISPHERE_MESH).read_text() == hemisphere_stl(), (
+        f'{HEMISPHERE_MESH} is stale: soft-gripper urdf --mesh {HEMISPHERE_MESH}')
+    assert HEMISPHERE_URI == 'package://soft_gripper/' + HEMISPHERE_MESH
+
+
+def _stl_triangles(text: str) -> np.ndarray:
+    """(n, 3, 3) vertices and the (n, 3) normals of an ASCII STL."""
+    rows = [line.split() for line in text.splitlines()]
+    normals = np.array([[float(v) for v in r[2:]] for r in rows if r[:2] == ['facet', 'normal']])
+    verts = np.array([[float(v) for v in r[1:]] for r in rows if r[:1] == ['vertex']])
+    return verts.reshape(-1, 3, 3), normals
+
+
+def test_the_mesh_is_a_closed_outward_unit_hemisphere():
+    tris, normals = _stl_triangles(hemisphere_stl())
+    pts = tris.reshape(-1, 3)
+    radius = np.linalg.norm(pts, axis=1)
+    assert pts[:, 2].min() == 0.0 and radius.max() <= 1.0 + 1e-6
+    on_dome = radius > 1e-9
+    np.testing.assert_allclose(radius[on_dome], 1.0, atol=1e-6)     # all but the centre
+    # closed and consistently oriented: every directed edge once, its reverse once
+    edges = {}
+    for t in np.round(tris, 6):
+        for k in range(3):
+            e = (tuple(t[k]), tuple(t[(k + 1) % 3]))
+            edges[e] = edges.get(e, 0) + 1
+    assert set(edges.values()) == {1} and all((b, a) in edges for a, b in edges)
+    # outward: positive enclosed volume (divergence theorem), close to 2π/3 for this
+    # inscribed polyhedron; the stored normals agree with the winding
+    volume = np.einsum('ij,ij->i', tris[:, 0], np.cross(tris[:, 1], tris[:, 2])).sum() / 6.0
+    assert 0.9 * 2.0 * math.pi / 3.0 < volume < 2.0 * math.pi / 3.0
+    winding = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    winding /= np.linalg.norm(winding, axis=1)[:, None]
+    np.testing.assert_allclose(normals, winding, atol=1e-5)   # vertices rounded to 1e-6
+
+
 def test_joint_names_are_the_nodes_defaults():
     if not os.environ.get('CI'):
         pytest.importorskip('rclpy')
@@ -87,9 +125,13 @@ def test_joints_links_and_geometry_match_the_scene(which, other_scene_path, tmp_
         np.testing.assert_allclose(j.origin, np.array(
             [[1, 0, 0, side * p.W_fi], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]), atol=0)
         assert (j.limit.lower, j.limit.upper) == (lo, hi)
-    for tip in ('right_fingertip', 'left_fingertip'):
+    for tip, side in (('right_fingertip', 1.0), ('left_fingertip', -1.0)):
         (visual,), (collision,) = robot.link_map[tip].visuals, robot.link_map[tip].collisions
-        assert visual.geometry.sphere.radius == p.a
+        # the unit hemisphere scaled by a, its dome (+z of the mesh) turned inward
+        assert visual.geometry.mesh.filename == HEMISPHERE_URI
+        np.testing.assert_array_equal(visual.geometry.mesh.scale, [p.a] * 3)
+        np.testing.assert_allclose(visual.origin[:3, :3] @ [0, 0, 1], [-side, 0, 0], atol=1e-15)
+        np.testing.assert_array_equal(visual.origin[:3, 3], [0, 0, 0])
         assert collision.geometry.sphere.radius == p.a
     obj = robot.joint_map['object_joint']
     assert obj.type == 'floating' and obj.parent == 'gripper_base' and obj.child == 'object'
@@ -136,7 +178,8 @@ def test_bad_joint_limits_are_refused():
 def test_cli_writes_the_urdf_and_refuses_an_unknown_scene(tmp_path, capsys):
     from soft_gripper.cli import main
     out = tmp_path / 'r.urdf'
-    assert main(['urdf', '--out', str(out)]) == 0
-    assert out.read_text() == scene_urdf('table2')
+    mesh = tmp_path / 'm.stl'
+    assert main(['urdf', '--out', str(out), '--mesh', str(mesh)]) == 0
+    assert out.read_text() == scene_urdf('table2') and mesh.read_text() == hemisphere_stl()
     assert main(['urdf', 'no_such_scene']) == 2
     assert "scene 'no_such_scene'" in capsys.readouterr().err

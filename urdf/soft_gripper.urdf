@@ -7,7 +7,7 @@
   <material name="object"><color rgba="0.2 0.5 0.9 0.8"/></material>
   <link name="gripper_base">
     <visual>
-      <origin xyz="0.0 -0.005 0.0" rpy="0 0 0"/>
+      <origin xyz="0.0 -0.005 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><box size="0.097 0.01 0.02"/></geometry>
       <material name="frame"/>
     </visual>
@@ -21,7 +21,7 @@
   </joint>
   <link name="right_finger">
     <visual>
-      <origin xyz="-0.002 0.0381 0.0" rpy="0 0 0"/>
+      <origin xyz="-0.002 0.0381 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><box size="0.004 0.0762 0.02"/></geometry>
       <material name="frame"/>
     </visual>
@@ -33,8 +33,8 @@
   </joint>
   <link name="right_fingertip">
     <visual>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.02"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -1.5707963267948966 0.0"/>
+      <geometry><mesh filename="package://soft_gripper/urdf/meshes/fingertip_hemisphere.stl" scale="0.02 0.02 0.02"/></geometry>
       <material name="tip"/>
     </visual>
     <collision>
@@ -51,7 +51,7 @@
   </joint>
   <link name="left_finger">
     <visual>
-      <origin xyz="0.002 0.0381 0.0" rpy="0 0 0"/>
+      <origin xyz="0.002 0.0381 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><box size="0.004 0.0762 0.02"/></geometry>
       <material name="frame"/>
     </visual>
@@ -63,8 +63,8 @@
   </joint>
   <link name="left_fingertip">
     <visual>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.02"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
+      <geometry><mesh filename="package://soft_gripper/urdf/meshes/fingertip_hemisphere.stl" scale="0.02 0.02 0.02"/></geometry>
       <material name="tip"/>
     </visual>
     <collision>
@@ -78,7 +78,7 @@
   </joint>
   <link name="object">
     <visual>
-      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><box size="0.049 0.06 0.01"/></geometry>
       <material name="object"/>
     </visual>
