@@ -11,11 +11,12 @@ a test checks that it is up to date).
 
 Tree (frame ``gripper_base`` of the contract: x right, y up, z out of the plane)::
 
-    gripper_base ─ right_finger_joint (revolute, pivot (+W_fi, 0), axis +z) ─ right_finger
-                   │                      └ right_fingertip_joint (fixed, (−d_fi, L)) ─ right_fingertip
-                   ├ left_finger_joint  (revolute, pivot (−W_fi, 0), axis −z) ─ left_finger
-                   │                      └ left_fingertip_joint  (fixed, (+d_fi, L)) ─ left_fingertip
-                   └ object_joint (floating) ─ object
+    gripper_base
+    ├ right_finger_joint (revolute, pivot (+W_fi, 0), axis +z) ─ right_finger
+    │   └ right_fingertip_joint (fixed, at (−d_fi, L)) ─ right_fingertip
+    ├ left_finger_joint (revolute, pivot (−W_fi, 0), axis −z) ─ left_finger
+    │   └ left_fingertip_joint (fixed, at (+d_fi, L)) ─ left_fingertip
+    └ object_joint (floating) ─ object
 
 Positive joint angle = the fingertip moves inward (the right finger turns
 counter-clockwise, the left one clockwise), hence the axes ±z. With these

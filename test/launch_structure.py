@@ -107,7 +107,12 @@ def calls(value, name):
 
 
 def share_path(value) -> Path | None:
-    """The repository file of a ``PathJoinSubstitution([FindPackageShare('soft_gripper'), ...])``."""
+    """The checkout's file of ``PathJoinSubstitution([FindPackageShare('soft_gripper'), ...])``.
+
+    ``share/soft_gripper`` mirrors the checkout's ``config``, ``launch``, ``urdf``
+    and ``rviz`` (setup.py's data_files; ``make colcon-check`` checks it), so
+    the file a launch would open is the checkout's one.
+    """
     if not (isinstance(value, Call) and value.name == 'PathJoinSubstitution'):
         return None
     head, *parts = value.args[0]

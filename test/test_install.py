@@ -19,7 +19,6 @@ venv``) it fails.
 """
 from __future__ import annotations
 
-import ast
 import os
 import subprocess
 import sys
@@ -27,7 +26,8 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parent.parent
+from launch_structure import REPO, console_scripts
+
 PREFIX = Path(sys.prefix)
 MARKER = PREFIX / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'soft_gripper'
 SHARED = ('package.xml', 'config/gripper.yaml', 'config/controller.yaml',
@@ -35,15 +35,6 @@ SHARED = ('package.xml', 'config/gripper.yaml', 'config/controller.yaml',
           'launch/hardware.launch.py', 'urdf/soft_gripper.urdf',
           'urdf/meshes/fingertip_hemisphere.stl', 'rviz/soft_gripper.rviz')
 FIX = 'run `make venv` (or .venv/bin/python tools/register_ament.py)'
-
-
-def _console_scripts() -> list:
-    tree = ast.parse((REPO / 'setup.py').read_text())
-    for kw in (n for n in ast.walk(tree) if isinstance(n, ast.keyword)):
-        if kw.arg == 'entry_points':
-            return [line.split('=')[0].strip()
-                    for line in ast.literal_eval(kw.value)['console_scripts']]
-    raise AssertionError('setup.py has no entry_points')
 
 
 @pytest.fixture(scope='module')
@@ -65,8 +56,8 @@ def only_the_venv(monkeypatch, registered):
 def test_ament_index_finds_the_package_in_the_venv(only_the_venv):
     if not os.environ.get('CI'):
         pytest.importorskip('ament_index_python')
-    from ament_index_python.packages import (get_package_prefix,
-                                             get_package_share_directory, get_packages_with_prefixes)
+    from ament_index_python.packages import (get_package_prefix, get_package_share_directory,
+                                             get_packages_with_prefixes)
     assert get_packages_with_prefixes()['soft_gripper'] == str(PREFIX)
     assert Path(get_package_prefix('soft_gripper')) == PREFIX
     share = Path(get_package_share_directory('soft_gripper'))
@@ -79,7 +70,7 @@ def test_ament_index_finds_the_package_in_the_venv(only_the_venv):
 
 def test_every_console_script_is_where_ros2_run_looks(registered):
     libdir = registered / 'lib' / 'soft_gripper'
-    for exe in _console_scripts():
+    for exe in console_scripts():
         path = libdir / exe
         assert path.is_file() and os.access(path, os.X_OK), f'{path} missing: {FIX}'
     # and it runs from there (the CLI: no ROS graph needed)

@@ -61,7 +61,8 @@ def test_nodes_are_console_scripts_under_their_own_names(path):
                 f'{path.name}: node {executable!r} renamed to {name!r}'
             assert not n.kw('remappings'), f'{path.name}: {executable} is remapped off the contract'
         else:
-            assert package in depends, f'{path.name}: {package} is not an exec_depend in package.xml'
+            assert package in depends, \
+                f'{path.name}: {package} is not an exec_depend in package.xml'
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
@@ -115,7 +116,8 @@ def test_configurations_are_declared_and_named_files_exist(path):
     for p in walk(ld):
         if isinstance(p, Call) and p.name == 'PathJoinSubstitution' \
                 and p.args[0][0].name == 'FindPackageShare':
-            assert share_path(p).is_file(), f'{path.name}: {share_path(p).relative_to(REPO)} missing'
+            file = share_path(p)
+            assert file.is_file(), f'{path.name}: {file.relative_to(REPO)} missing'
 
 
 def test_sim_launch_describes_the_robot_with_soft_gripper_urdf_of_the_scene():
