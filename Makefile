@@ -36,7 +36,8 @@ demo: venv
 # Build with colcon into a throw-away directory and check that the node
 # executables land where `ros2 run soft_gripper <node>` looks for them, and the
 # launch files, URDF, RViz view and parameter files where `ros2 launch` does.
-SHARE_FILES := package.xml $(wildcard launch/*.launch.py urdf/*.urdf urdf/meshes/*.stl rviz/*.rviz config/*.yaml)
+SHARE_FILES := package.xml $(wildcard launch/*.launch.py urdf/*.urdf urdf/meshes/*.stl \
+                 rviz/*.rviz config/*.yaml)
 colcon-check: venv
 	@set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
 	export PATH="$(CURDIR)/$(VENV)/bin:$$PATH"; \
