@@ -12,7 +12,8 @@ STAMP  := $(VENV)/.installed-stamp
 # the pip route's ament index entry (tools/register_ament.py): ros2 run / ros2 launch
 AMENT  := $(VENV)/share/ament_index/resource_index/packages/soft_gripper
 EXTRAS := ros,test,bags,plot
-NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver
+NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver \
+          object_joint_states
 
 .PHONY: venv test demo colcon-check clean-venv
 

@@ -60,6 +60,7 @@ setup(
             'grasp_sequencer = soft_gripper.nodes.grasp_sequencer:main',
             'bag_recorder = soft_gripper.nodes.bag_recorder:main',
             'dc_motor_driver = soft_gripper.nodes.dc_motor_driver:main',
+            'object_joint_states = soft_gripper.nodes.object_joint_states:main',
         ],
     },
 )

@@ -1,7 +1,9 @@
 """Simulated bring-up: ``gripper_sim``, ``pid_controller``, ``pose_predictor``.
 
 Also ``robot_state_publisher`` (the URDF of the scene's geometry, from
-``soft-gripper urdf``, and ``/joint_states`` -> ``/tf``), and optionally
+``soft-gripper urdf``, and ``/joint_states`` -> ``/tf``), the object's frame
+(``object_joint_states``: ``/object_pose/simulated`` -> ``/object_joint_states``,
+and a second state publisher, ``object_state_publisher``), and optionally
 ``bag_recorder`` and RViz::
 
     ros2 launch soft_gripper sim.launch.py
@@ -59,6 +61,16 @@ def generate_launch_description():
              parameters=[{'scene': scene, 'use_sim_time': sim_time}]),
         Node(package='robot_state_publisher', executable='robot_state_publisher',
              name='robot_state_publisher', output='screen',
+             parameters=[{'robot_description': ParameterValue(urdf, value_type=str),
+                          'use_sim_time': sim_time}]),
+        # the object's frame: its pose as joint states, through a second state publisher
+        Node(package='soft_gripper', executable='object_joint_states',
+             name='object_joint_states', output='screen',
+             parameters=[{'use_sim_time': sim_time}]),
+        Node(package='robot_state_publisher', executable='robot_state_publisher',
+             name='object_state_publisher', output='screen',
+             remappings=[('joint_states', '/object_joint_states'),
+                         ('robot_description', 'object_state_publisher/robot_description')],
              parameters=[{'robot_description': ParameterValue(urdf, value_type=str),
                           'use_sim_time': sim_time}]),
         Node(package='soft_gripper', executable='bag_recorder', name='bag_recorder',

@@ -16,7 +16,8 @@ Tree (frame ``gripper_base`` of the contract: x right, y up, z out of the plane)
     │   └ right_fingertip_joint (fixed, at (−d_fi, L)) ─ right_fingertip
     ├ left_finger_joint (revolute, pivot (−W_fi, 0), axis −z) ─ left_finger
     │   └ left_fingertip_joint (fixed, at (+d_fi, L)) ─ left_fingertip
-    └ object_joint (floating) ─ object
+    └ object_x_joint (prismatic, x) ─ object_x ─ object_y_joint (prismatic, y) ─ object_y
+        └ object_theta_joint (continuous, axis +z) ─ object
 
 Positive joint angle = the fingertip moves inward (the right finger turns
 counter-clockwise, the left one clockwise), hence the axes ±z. With these
@@ -28,10 +29,15 @@ origins the fingertip centres are MODEL.md (M1)::
 Each fingertip is drawn as a hemisphere of radius a: its flat face on the
 finger's inner face through Oᵢ, its dome inward (a unit hemisphere mesh,
 ``urdf/meshes/fingertip_hemisphere.stl`` from :func:`hemisphere_stl`, scaled
-by a); its collision shape is the sphere of radius a about Oᵢ. The
-object is a floating body: ``robot_state_publisher`` publishes no transform
-for a floating joint, so the ``object`` frame is whoever broadcasts the pose
-of ``/object_pose/simulated`` as a transform (see README, "Launch, URDF, RViz").
+by a); its collision shape is the sphere of radius a about Oᵢ.
+
+The object is a free planar body: its three joints ``OBJECT_JOINT_NAMES`` are
+the pose (x, y, θ) in ``gripper_base``, driven by no actuator. They are not
+on ``/joint_states`` (the contract's topic carries the two fingers):
+``object_joint_states`` republishes ``/object_pose/simulated`` as a
+JointState of these three joints on ``/object_joint_states``, and a second
+``robot_state_publisher`` turns that into the ``object`` frame (a floating
+URDF joint would get no transform from ``robot_state_publisher`` at all).
 """
 from __future__ import annotations
 
@@ -46,6 +52,10 @@ from xml.sax.saxutils import quoteattr
 #: kept here so that this module stays free of rclpy; a test compares the two.
 JOINT_NAMES = ('right_finger_joint', 'left_finger_joint')
 FRAME_ID = 'gripper_base'
+#: The object's planar pose as joints: x (m), y (m), θ (rad) in ``gripper_base``.
+OBJECT_JOINT_NAMES = ('object_x_joint', 'object_y_joint', 'object_theta_joint')
+#: The prismatic joints' travel, m (display only: URDF needs limits; the model has none).
+OBJECT_TRAVEL = 1.0
 
 #: Display-only sizes, m: the model is planar, so depth (z) and the palm and
 #: object heights are not in it. The object's drawn height matches the
@@ -153,11 +163,24 @@ def urdf(params, joint_limits: Sequence[float] = (-math.radians(30.0), math.radi
                      (0.0, 0.0, 0.0), 'tip', collision=f'<sphere radius="{_f(a)}"/>',
                      rpy=(0.0, -side * 0.5 * math.pi, 0.0)),
             '  </link>']
-    lines += ['  <joint name="object_joint" type="floating">',
-              f'    <parent link={quoteattr(frame_id)}/>',
-              '    <child link="object"/>',
-              '  </joint>',
-              '  <link name="object">',
+    # the object: x and y prismatic, θ continuous, through two massless links
+    parent = frame_id
+    for joint, child, kind, axis in zip(OBJECT_JOINT_NAMES, ('object_x', 'object_y', 'object'),
+                                        ('prismatic', 'prismatic', 'continuous'),
+                                        ('1 0 0', '0 1 0', '0 0 1')):
+        lines += [f'  <joint name="{joint}" type="{kind}">',
+                  f'    <parent link={quoteattr(parent)}/>',
+                  f'    <child link="{child}"/>',
+                  '    <origin xyz="0 0 0" rpy="0 0 0"/>',
+                  f'    <axis xyz="{axis}"/>']
+        if kind == 'prismatic':
+            lines.append(f'    <limit lower="{_f(-OBJECT_TRAVEL)}" upper="{_f(OBJECT_TRAVEL)}" '
+                         f'effort="0.0" velocity="{_f(VELOCITY_LIMIT)}"/>')
+        lines.append('  </joint>')
+        if child != 'object':
+            lines.append(f'  <link name="{child}"/>')
+        parent = child
+    lines += ['  <link name="object">',
               *_visual(_box(params.W_obj, OBJECT_HEIGHT, OBJECT_DEPTH), (0.0, 0.0, 0.0),
                        'object', collision=_box(params.W_obj, OBJECT_HEIGHT, OBJECT_DEPTH)),
               '  </link>',

@@ -122,9 +122,17 @@ def test_configurations_are_declared_and_named_files_exist(path):
 
 def test_sim_launch_describes_the_robot_with_soft_gripper_urdf_of_the_scene():
     ld = launch_description(REPO / 'launch' / 'sim.launch.py')
-    (rsp,) = [n for n in calls(ld, 'Node') if n.kw('package') == 'robot_state_publisher']
+    rsp, obj = [n for n in calls(ld, 'Node') if n.kw('package') == 'robot_state_publisher']
     (desc,) = [e['robot_description'] for e in rsp.kw('parameters') if 'robot_description' in e]
     assert desc.name == 'ParameterValue' and desc.kw('value_type') == Unknown('str')
+    # the object's frame: the same description, fed the relay's joint states
+    assert not rsp.kw('remappings')
+    assert [e['robot_description'] for e in obj.kw('parameters') if 'robot_description' in e] \
+        == [desc]
+    remap = dict(obj.kw('remappings'))
+    relay = (REPO / 'soft_gripper/nodes/object_joint_states.py').read_text()
+    assert f"JointState, '{remap['joint_states']}'" in relay
+    assert 'object_joint_states' in [n.kw('executable') for n in calls(ld, 'Node')]
     (command,) = desc.args
     cli, sub, scene = command.args[0]
     prefix, *parts = cli.args[0]

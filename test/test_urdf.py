@@ -17,8 +17,9 @@ import pytest
 import yaml
 
 from soft_gripper.core.kinematics import fingertip_centres
-from soft_gripper.description import (HEMISPHERE_MESH, HEMISPHERE_URI, JOINT_NAMES, OBJECT_HEIGHT,
-                                      hemisphere_stl, scene_urdf)
+from soft_gripper.description import (HEMISPHERE_MESH, HEMISPHERE_URI, JOINT_NAMES,
+                                      OBJECT_HEIGHT, OBJECT_JOINT_NAMES, hemisphere_stl,
+                                      scene_urdf)
 from soft_gripper.io.scene_files import load_scene, resolve_scene_path
 
 try:
@@ -133,8 +134,11 @@ def test_joints_links_and_geometry_match_the_scene(which, other_scene_path, tmp_
         np.testing.assert_allclose(visual.origin[:3, :3] @ [0, 0, 1], [-side, 0, 0], atol=1e-15)
         np.testing.assert_array_equal(visual.origin[:3, 3], [0, 0, 0])
         assert collision.geometry.sphere.radius == p.a
-    obj = robot.joint_map['object_joint']
-    assert obj.type == 'floating' and obj.parent == 'gripper_base' and obj.child == 'object'
+    x, y, th = (robot.joint_map[j] for j in OBJECT_JOINT_NAMES)
+    assert (x.type, x.parent, list(x.axis)) == ('prismatic', 'gripper_base', [1, 0, 0])
+    assert (y.type, y.parent, list(y.axis)) == ('prismatic', x.child, [0, 1, 0])
+    assert (th.type, th.parent, list(th.axis), th.child) == ('continuous', y.child, [0, 0, 1],
+                                                             'object')
     (box,) = robot.link_map['object'].visuals
     np.testing.assert_allclose(box.geometry.box.size[:2], [p.W_obj, OBJECT_HEIGHT])
 
@@ -154,6 +158,19 @@ def test_forward_kinematics_of_the_fingertip_centres_is_the_cores(which, other_s
             t = robot.get_transform(tip, 'gripper_base')
             np.testing.assert_allclose(t[:3, 3], [*expected, 0.0], rtol=0, atol=1e-12,
                                        err_msg=f'{tip} at ({th1}, {th2}) rad')
+
+
+def test_the_object_joints_put_the_object_at_its_pose(tmp_path):
+    """The object frame for joint values (x, y, θ) is the planar pose of MODEL.md §1."""
+    robot = _parse(scene_urdf('table2'), tmp_path)
+    rng = np.random.default_rng(3)
+    for x, y, th in zip(rng.uniform(-0.02, 0.02, 20), rng.uniform(0.05, 0.1, 20),
+                        rng.uniform(-math.pi, math.pi, 20)):
+        robot.update_cfg(dict(zip(OBJECT_JOINT_NAMES, (x, y, th))))
+        t = robot.get_transform('object', 'gripper_base')
+        c, s = math.cos(th), math.sin(th)
+        np.testing.assert_allclose(t, [[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, 0], [0, 0, 0, 1]],
+                                   atol=1e-15)
 
 
 def test_positive_angles_move_both_fingertips_inward(tmp_path):

@@ -72,9 +72,27 @@
       <geometry><sphere radius="0.02"/></geometry>
     </collision>
   </link>
-  <joint name="object_joint" type="floating">
+  <joint name="object_x_joint" type="prismatic">
     <parent link="gripper_base"/>
+    <child link="object_x"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-1.0" upper="1.0" effort="0.0" velocity="10.0"/>
+  </joint>
+  <link name="object_x"/>
+  <joint name="object_y_joint" type="prismatic">
+    <parent link="object_x"/>
+    <child link="object_y"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-1.0" upper="1.0" effort="0.0" velocity="10.0"/>
+  </joint>
+  <link name="object_y"/>
+  <joint name="object_theta_joint" type="continuous">
+    <parent link="object_y"/>
     <child link="object"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
   </joint>
   <link name="object">
     <visual>

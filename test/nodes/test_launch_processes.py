@@ -12,10 +12,12 @@ which is what ends ``sequence.launch.py``.
 """
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from launch_structure import REPO, calls, defaults, launch_description, node_command
-from node_helpers import motion_starts
+from node_helpers import deep_qos, motion_starts, stamp_s
 
 pytestmark = pytest.mark.ros
 
@@ -25,14 +27,19 @@ ARGS = {'pacing': 'lockstep', 'hold_s': '0.3'}
 
 
 def test_sequence_launch_processes_play_the_sequence_and_exit(ros_processes, ros_node):
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+
+    simulated = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
+    object_joints = ros_node.subscribe('/object_joint_states', JointState, deep_qos())
     sim = launch_description(REPO / 'launch' / 'sim.launch.py')
     seq = launch_description(REPO / 'launch' / 'sequence.launch.py')
     args = {**defaults(sim), **defaults(seq), **ARGS}
     commands = [c for n in calls(sim, 'Node') + calls(seq, 'Node')
                 if (c := node_command(n, args)) is not None]
     started = [exe for exe, _ in commands]
-    assert sorted(started) == ['grasp_sequencer', 'gripper_sim', 'pid_controller',
-                               'pose_predictor']
+    assert sorted(started) == ['grasp_sequencer', 'gripper_sim', 'object_joint_states',
+                               'pid_controller', 'pose_predictor']
     procs = {exe: ros_processes.start(exe, *argv) for exe, argv in commands}
     sequencer = procs['grasp_sequencer']
     ros_node.wait_for(lambda: not sequencer.running(), timeout=300,
@@ -46,6 +53,18 @@ def test_sequence_launch_processes_play_the_sequence_and_exit(ros_processes, ros
     for exe, p in procs.items():
         if exe != 'grasp_sequencer':
             assert p.running(), f'{exe} stopped before the sequence ended:\n{p.describe()}'
+    # the object's frame follows the simulated pose: same stamp, same x, y, theta
+    ros_node.spin_for(0.5)
+    by_stamp = {stamp_s(s): s.pose for s in simulated}
+    matched = 0
+    for js in object_joints:
+        pose = by_stamp.get(stamp_s(js))
+        if pose is not None:
+            theta = 2.0 * math.atan2(pose.orientation.z, pose.orientation.w)
+            assert list(js.position) == pytest.approx(
+                [pose.position.x, pose.position.y, theta], abs=1e-12)
+            matched += 1
+    assert matched > 100, (len(simulated), len(object_joints), matched)
 
 
 def test_hardware_launch_processes_close_the_loop_on_the_dc_motor(ros_processes, ros_node):
