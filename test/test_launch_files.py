@@ -158,7 +158,7 @@ def test_sequence_launch_includes_sim_and_shuts_down_when_the_sequencer_exits():
         == 'Shutdown'
 
 
-def test_hardware_launch_offers_only_drivers_that_areconsole_scripts():
+def test_hardware_launch_offers_only_drivers_that_are_console_scripts():
     ld = launch_description(REPO / 'launch' / 'hardware.launch.py')
     args = {a.args[0]: a for a in calls(ld, 'DeclareLaunchArgument')}
     choices = args['driver'].kw('choices')
