@@ -2,15 +2,22 @@
 """Closed-loop rate of the node suite, written to ``docs/performance.md``.
 
 Starts the real executables as separate processes on an isolated ROS domain
-(localhost discovery), holds the Table II grasp ``(6°, 6°)`` and reads the
-simulator's own loop statistics from ``/diagnostics`` (one window a second):
+(localhost discovery), holds the grasp ``(6°, 6°)`` (the simulator's default
+held start) and reads the nodes' own statistics from ``/diagnostics`` (one
+window a second). In one run:
 
-* ``lockstep``: control cycles per wall second (one cycle = state published
-  → torque received → one 1 ms period integrated), with and without the
-  pose predictor running beside the loop;
-* ``realtime`` at 1 kHz: achieved real-time factor, tick-interval jitter
-  (|interval − 1 ms|: median, 99th percentile, max) and overruns (a tick
-  more than half a period late, or longer than a period).
+* ``lockstep`` (synchronous, uncapped): control cycles per wall second, sim +
+  PID and sim + PID + predictor, on the EventsExecutor (the default) and on
+  the SingleThreadedExecutor (``SOFT_GRIPPER_EXECUTOR=single``);
+* ``synchronous`` at 1 kHz (real-time factor 1) with every node and the bag
+  recorder: the achieved real-time factor, idle and with two CPU-bound
+  processes loading the machine (faults reported);
+* ``free_run`` at 1 kHz, sim + PID: tick jitter (|interval − 1 ms|: median,
+  99th percentile, max), overruns, real-time factor;
+* the delay margin: the largest ``transport_delay_periods`` with which Table II
+  runs without a fault, over ROS and offline (``sampled_loop``);
+* a per-cycle breakdown: model step, state publication, wait for the answer
+  (simulator), the PID's callback, the predictor's solve.
 
 Usage::
 
@@ -20,6 +27,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as _dt
 import math
 import os
@@ -27,13 +35,15 @@ import platform
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'test'))
 
 from ros_harness import RosProcesses, RosTestNode, allocate_domain_id  # noqa: E402
+
+WATCHDOGS = ['-p', 'torque_timeout_s:=2.0', '-p', 'answer_timeout_s:=2.0']
+PID_ARGS = ['--ros-args', '-p', 'joint_state_timeout_s:=2.0']
 
 
 def _machine() -> str:
@@ -45,60 +55,118 @@ def _machine() -> str:
                 break
     except OSError:
         pass
-    try:
-        load = os.getloadavg()
-    except OSError:
-        load = (math.nan,) * 3
-    import rclpy  # noqa: F401
     from importlib.metadata import version
     return (f'{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, '
             f'Python {platform.python_version()}, rclpy {version("ros-jazzy-rclpy")} '
-            f'(PyPI wheels, rmw_fastrtps_cpp); load average at start {load[0]:.2f} '
-            f'(the machine is shared with other test runs)')
+            f'(PyPI wheels, rmw_fastrtps_cpp)')
 
 
-def _run(mode: str, seconds: float, predictor: bool, log_dir: Path) -> list:
+def _load() -> str:
+    try:
+        return '%.2f' % os.getloadavg()[0]
+    except OSError:
+        return 'n/a'
+
+
+def _burners(n=2):
+    code = 'while True:\n    sum(i * i for i in range(1000))\n'
+    return [subprocess.Popen([sys.executable, '-c', code]) for _ in range(n)]
+
+
+def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorder=False,
+         sequencer=False, executor='events', load=False, delay=0, hold_s=None):
+    """One bring-up; returns {node name: [diagnostic values per window]} and the sim's log."""
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
     from soft_gripper.nodes.messages import diagnostic_values
 
+    env_exec = {'SOFT_GRIPPER_EXECUTOR': executor}
+    burners = _burners() if load else []
     with allocate_domain_id() as lease:
         os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
                            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        procs = RosProcesses(lease.domain_id, log_dir / f'{mode}-{int(predictor)}')
+        tag = f'{pacing}-{predictor:d}{recorder:d}-{executor}-{load:d}-{delay}'
+        procs = RosProcesses(lease.domain_id, log_dir / tag)
         node = RosTestNode(lease.domain_id, name='loop_rate_bench')
         try:
-            # watchdogs wide enough that a scheduling stall of the shared machine is
-            # measured as an overrun instead of tripping the fault path
-            sim_args = ['--ros-args', '-p', f'pacing:={mode}', '-p', 'torque_timeout_s:=2.0']
-            other = ['--ros-args', '-p', 'joint_state_timeout_s:=2.0']
-            if mode == 'lockstep':
-                sim_args += ['-p', 'use_sim_time:=true']
-                other += ['-p', 'use_sim_time:=true']
-            sim = procs.start('gripper_sim', *sim_args)
-            procs.start('pid_controller', *other)
+            sim = procs.start('gripper_sim', '--ros-args', '-p', f'pacing:={pacing}',
+                              '-p', f'transport_delay_periods:={delay}', *WATCHDOGS,
+                              env_extra=env_exec)
+            procs.start('pid_controller', *PID_ARGS, env_extra=env_exec)
             if predictor:
-                procs.start('pose_predictor', *other)
-            procs.wait_for_log(sim, r'\]: gripper_sim: ')
+                procs.start('pose_predictor', env_extra=env_exec)
+            if recorder:
+                procs.start('bag_recorder', '--ros-args', '-p',
+                            f'output:={log_dir / (tag + "-bag")}')
+            procs.wait_for_log(sim, r'\]: gripper_sim: ', timeout=120)
             diags = node.subscribe('/diagnostics', DiagnosticArray)
-            pub = node.publisher('/pid_controller/reference', Float64MultiArray)
-            node.wait_for_subscribers(pub, 1)
-            node.wait_for(lambda: [d for d in diags
-                                   if float(diagnostic_values(d).get('steps', '0')) > 0]
-                          or pub.publish(Float64MultiArray(
-                              data=[math.radians(6.0)] * 2)), timeout=30,
-                          what='the loop to start')
-            node.spin_for(2.0)                      # let start-up transients pass
-            diags.clear()
-            node.spin_for(seconds)
-            return [diagnostic_values(d) for d in diags]
+            if sequencer:
+                seq_args = ['--ros-args'] + (['-p', f'hold_s:={hold_s}'] if hold_s else [])
+                seq = procs.start('grasp_sequencer', *seq_args, env_extra=env_exec)
+                node.wait_for(lambda: not seq.running() or 'left its validity' in sim.output(),
+                              timeout=600, what='the sequence')
+                node.spin_for(1.2)
+            else:
+                pub = node.publisher('/pid_controller/reference', Float64MultiArray)
+                node.wait_for_subscribers(pub, 1)
+                node.wait_for(lambda: [d for d in diags if d.status[0].name.startswith(
+                    'gripper_sim') and float(diagnostic_values(d).get('steps', '0')) > 0]
+                    or pub.publish(Float64MultiArray(data=[math.radians(6.0)] * 2)),
+                    timeout=60, what='the loop to start')
+                node.spin_for(2.0)                      # start-up transients
+                diags.clear()
+                node.spin_for(seconds)
+            out = {}
+            for d in diags:
+                out.setdefault(d.status[0].hardware_id, []).append(diagnostic_values(d))
+            return out, sim.output()
         finally:
             node.close()
             procs.close()
+            for b in burners:
+                b.kill()
+                b.wait()
 
 
 def _f(rows, key):
     return [float(r[key]) for r in rows if key in r]
+
+
+def _stat(v, fmt='{:.0f}'):
+    if not v:
+        return 'n/a'
+    v = sorted(v)
+    med = v[len(v) // 2]
+    return f'{fmt.format(med)} ({fmt.format(v[0])}–{fmt.format(v[-1])})'
+
+
+def _sim_rows(out):
+    return [r for r in out.get('gripper_sim', []) if float(r.get('steps', 0)) > 0]
+
+
+def _faults(out):
+    return sorted({r.get('faulted', '') for r in out.get('gripper_sim', [])} - {''})
+
+
+def _offline_margin(max_k=10):
+    from soft_gripper.core.hardware import SimulatedGripper, sampled_loop
+    from soft_gripper.core.params import PidGains
+    from soft_gripper.core.pid import Pid
+    from soft_gripper.io.scene_files import load_scene
+    scene = load_scene('table2')
+    g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)
+    scene = dataclasses.replace(scene, gripper=g,
+                                initial_grasp=(math.radians(6.0), math.radians(6.0)))
+    refs = [(float(t), mo.theta_d) for t, mo in zip(scene.motion_starts(), scene.motions)]
+    ok = -1
+    for k in range(max_k + 1):
+        *_, fault = sampled_loop(SimulatedGripper(scene),
+                                 Pid(PidGains(u_max=500.0, anti_windup=True)), refs,
+                                 scene.duration_s, delay_periods=k)
+        if fault is not None:
+            return ok, k, fault
+        ok = k
+    return ok, None, None
 
 
 def main(argv=None) -> int:
@@ -107,96 +175,151 @@ def main(argv=None) -> int:
     ap.add_argument('--output', default=str(ROOT / 'docs' / 'performance.md'))
     args = ap.parse_args(argv)
     command = 'python bench/loop_rate.py ' + ' '.join(argv if argv is not None else sys.argv[1:])
-    machine = _machine()
     log_dir = Path(tempfile.mkdtemp(prefix='loop_rate_'))
+    machine, load0 = _machine(), _load()
+    S = args.seconds
 
-    lines = []
-    lock = {}
-    for predictor in (False, True):
-        rows = _run('lockstep', args.seconds, predictor, log_dir)
-        rate = _f(rows, 'steps_per_s')
-        lock[predictor] = rate
-        print(f'lockstep predictor={predictor}: {rate}', flush=True)
-    rt_np = _run('realtime', args.seconds, False, log_dir)
-    rt = _run('realtime', args.seconds, True, log_dir)
-    print('realtime:', rt_np, rt, flush=True)
+    def case(name, **kw):
+        print(f'{name} ...', flush=True)
+        out, log = _run(log_dir, S, **kw)
+        print(f'  sim: {_stat(_f(_sim_rows(out), "steps_per_s"))} steps/s; faults {_faults(out)}',
+              flush=True)
+        return out, log
 
-    def stat(v):
-        return (f'{sum(v) / len(v):.0f} (min {min(v):.0f}, max {max(v):.0f})' if v else 'n/a')
+    lock = {(p, ex): case(f'lockstep predictor={p} executor={ex}', pacing='lockstep',
+                          predictor=p, executor=ex)[0]
+            for ex in ('events', 'single') for p in (False, True)}
+    sync_idle, _ = case('synchronous 1 kHz, all nodes + recorder, idle', pacing='synchronous',
+                        predictor=True, recorder=True)
+    sync_load, _ = case('synchronous 1 kHz, all nodes + recorder, 2 CPU burners',
+                        pacing='synchronous', predictor=True, recorder=True, load=True)
+    seq_load, seq_log = case('synchronous Table II with the sequencer, 2 CPU burners',
+                             pacing='synchronous', predictor=True, sequencer=True, load=True)
+    free, _ = case('free_run 1 kHz, sim + PID', pacing='free_run')
+    ok_off, bad_off, fault_off = _offline_margin()
+    margin = {}
+    for k in sorted({max(ok_off, 0), ok_off + 1}):
+        out, log = _run(log_dir, S, pacing='lockstep', sequencer=True, delay=k, hold_s=None)
+        margin[k] = _faults(out) or (['left its validity'] if 'left its validity' in log else [])
+        print(f'delay {k}: faults {margin[k]}', flush=True)
 
-    def rt_table(rows):
-        rtf = _f(rows, 'real_time_factor')
+    def rate_row(label, out):
+        rows = _sim_rows(out)
+        return f'| {label} | {_stat(_f(rows, "steps_per_s"))} |'
+
+    def rt_table(out):
+        rows = _sim_rows(out)
         over, win = _f(rows, 'overruns_window'), _f(rows, 'window_s')
-        st = [v for v in _f(rows, 'step_mean_us') if v > 0]
-        faults = sorted({r.get('faulted', '') for r in rows} - {''})
-        out = [
-            '| quantity | value (mean over windows; min, max) |',
+        return [
+            '| quantity | median over windows (min–max) |',
             '|---|---|',
-            f'| real-time factor | {stat([100 * v for v in rtf])} % |',
-            f'| overruns per second | {stat([o / w for o, w in zip(over, win)])} |',
-            f"| tick jitter, median | {stat(_f(rows, 'jitter_p50_us'))} µs |",
-            f"| tick jitter, 99th percentile | {stat(_f(rows, 'jitter_p99_us'))} µs |",
-            f"| tick jitter, max | {stat(_f(rows, 'jitter_max_us'))} µs |",
-            f'| model step (mean, windows with steps) | {stat(st)} µs |',
-            '',
-        ]
-        if faults:
-            out += [f'**This run faulted** (the model left its validity, after which the '
-                    f'simulator only publishes the frozen state, so the later windows time '
-                    f'ticks without a model step): {faults[0]}', '']
-        return out, st
-    tab_np, step_np = rt_table(rt_np)
-    tab, step = rt_table(rt)
-    step = step or step_np
-    lines += [
+            f"| real-time factor | {_stat(_f(rows, 'real_time_factor'), '{:.3f}')} |",
+            f'| overruns per second | {_stat([o / w for o, w in zip(over, win)])} |',
+            f"| tick jitter, median | {_stat(_f(rows, 'jitter_p50_us'))} µs |",
+            f"| tick jitter, 99th percentile | {_stat(_f(rows, 'jitter_p99_us'))} µs |",
+            f"| tick jitter, max | {_stat(_f(rows, 'jitter_max_us'))} µs |",
+            '']
+
+    def breakdown(out):
+        sim = _sim_rows(out)
+        pid = [r for r in out.get('pid_controller', []) if float(r.get('callbacks_window', 0))]
+        pred = [r for r in out.get('pose_predictor', []) if float(r.get('solves_window', 0))]
+        return [
+            '| per cycle | mean µs (median over windows, min–max) |',
+            '|---|---|',
+            f"| gripper_sim: model step | {_stat(_f(sim, 'step_mean_us'))} |",
+            f"| gripper_sim: build + publish /clock, /joint_states, pose (+ wrenches, markers "
+            f"at their rates) | {_stat(_f(sim, 'publish_mean_us'))} |",
+            f"| gripper_sim: wait for the answer (transport both ways + executors + PID) | "
+            f"{_stat(_f(sim, 'answer_wait_mean_us'))} |",
+            f"| pid_controller: its callback (decode, law, publish) | "
+            f"{_stat(_f(pid, 'callback_mean_us'))} |",
+            f"| pose_predictor: one solve (at its own {100} Hz, off the loop) | "
+            f"{_stat(_f(pred, 'solve_mean_us'))} |",
+            '']
+
+    e2 = _stat(_f(_sim_rows(lock[(False, 'events')]), 'steps_per_s'))
+    e3 = _stat(_f(_sim_rows(lock[(True, 'events')]), 'steps_per_s'))
+    rtf_idle = _stat(_f(_sim_rows(sync_idle), 'real_time_factor'), '{:.3f}')
+    rtf_load = _stat(_f(_sim_rows(sync_load), 'real_time_factor'), '{:.3f}')
+    rtf_seq = _stat(_f(_sim_rows(seq_load), 'real_time_factor'), '{:.3f}')
+    lines = [
         '# Closed-loop performance of the node suite',
         '',
-        f'Produced by `{command.strip()}` on {_dt.date.today().isoformat()}.',
+        f'Produced by `{command.strip()}` on {_dt.date.today().isoformat()}, in one run.',
         '',
-        f'Machine: {machine}.',
+        f'Machine: {machine}; load average at start {load0}, at the end {_load()} (the',
+        'machine is shared with other work; the figures are what this load allowed).',
         '',
-        'Setup: `gripper_sim` (Table II scene, ros2 integrator, 1 ms period), `pid_controller`',
-        "(the paper's gains) and, where stated, `pose_predictor`, each a separate process on an",
-        'isolated ROS domain with localhost discovery, holding the grasp (6°, 6°). Figures are',
-        "the simulator's own loop statistics from `/diagnostics`, one window per wall second,",
-        '(watchdogs widened to 2 s so that a stall of the shared machine counts as an overrun),',
-        f'{args.seconds:g} s measured per case after 2 s of warm-up.',
+        'Setup: `gripper_sim` (Table II scene, ros2 integrator, 1 ms period, held start at',
+        "(6°, 6°)), `pid_controller` (the paper's gains) and, where stated, `pose_predictor`,",
+        '`bag_recorder` and `grasp_sequencer`, each a separate process on an isolated ROS domain',
+        "with localhost discovery. Figures are the nodes' own statistics from `/diagnostics`,",
+        f'one window per wall second, {S:g} s per case after 2 s of warm-up (watchdogs widened',
+        'to 2 s so that a stall counts as an overrun or a slower window, not a stale stream).',
         '',
-        '## lockstep: control cycles per wall second',
+        '## Targets',
         '',
-        'One cycle: `/clock` + `/joint_states` published → the PID answers on',
-        '`/effort_controller/commands` → one 1 ms period integrated (the model step itself costs',
-        f'{stat(step) if step else "~260"} µs of it in the realtime run below).',
-        '',
-        '| processes | cycles per wall second (mean, min/max over windows) | real-time factor |',
+        '| target | measured | met |',
         '|---|---|---|',
-        f'| sim + PID | {stat(lock[False])} | {sum(lock[False]) / max(len(lock[False]), 1) / 1000:.3f} |',
-        f'| sim + PID + predictor | {stat(lock[True])} | {sum(lock[True]) / max(len(lock[True]), 1) / 1000:.3f} |',
+        f'| lockstep sim + PID ≥ 2,000 cycles/s | {e2} | '
+        f'{"yes" if _med(lock[(False, "events")]) >= 2000 else "no"} |',
+        f'| lockstep sim + PID + predictor ≥ 1,500 cycles/s | {e3} | '
+        f'{"yes" if _med(lock[(True, "events")]) >= 1500 else "no"} |',
+        f'| synchronous 1 kHz, every node + recorder, idle: real-time factor ≥ 0.99 | '
+        f'{rtf_idle} | {"yes" if _med(sync_idle, "real_time_factor") >= 0.99 else "no"} |',
+        f'| the same under two CPU-bound processes: no fault | factor {rtf_load}; faults: '
+        f'{_faults(sync_load) or "none"} | {"yes" if not _faults(sync_load) else "no"} |',
+        f'| Table II through the sequencer under two CPU-bound processes: no fault | factor '
+        f'{rtf_seq}; faults: {_faults(seq_load) or "none"} | '
+        f'{"yes" if not _faults(seq_load) else "no"} |',
         '',
-        'Table II (8 s of simulated time, 8000 cycles) therefore takes about '
-        f'{8000 / max(sum(lock[True]) / max(len(lock[True]), 1), 1):.0f} s of wall time with all '
-        'nodes running.',
+        '## Lockstep: control cycles per wall second, by executor',
         '',
-        '## realtime at 1 kHz: sim + PID',
+        'One cycle: `/clock` + `/joint_states` (+ pose) published → the PID answers on',
+        '`/effort_controller/commands` → one 1 ms period integrated.',
         '',
-        *tab_np,
-        '## realtime at 1 kHz: sim + PID + predictor',
+        '| processes, executor | cycles per wall second, median (min–max) |',
+        '|---|---|',
+        rate_row('sim + PID, EventsExecutor (default)', lock[(False, 'events')]),
+        rate_row('sim + PID + predictor, EventsExecutor', lock[(True, 'events')]),
+        rate_row('sim + PID, SingleThreadedExecutor', lock[(False, 'single')]),
+        rate_row('sim + PID + predictor, SingleThreadedExecutor', lock[(True, 'single')]),
         '',
-        *tab,
-        'An overrun is a tick that starts more than half a period late (a missed period) or',
-        'takes longer than a period; the simulator still advances exactly one period per tick',
-        '(zero-order hold), so a real-time factor below 100 % means simulated time runs slower',
-        'than the wall clock, never that steps are skipped. Every overrun is counted in',
-        "`/diagnostics` (`overruns_window`, `overruns_total`) and summarised in a throttled warning.",
+        'Per-cycle breakdown (lockstep, sim + PID + predictor, EventsExecutor):',
         '',
-        'Reading: a Python rclpy node pays a few hundred µs per callback in the executor and the',
-        'middleware on top of the model step (tables above), and three processes share two cores, so a',
-        "1 kHz realtime loop is not sustained on this machine; `lockstep` is the mode for tests",
-        'and bag production (deterministic, as fast as the loop allows). The model step is',
-        'already compiled (core: ~37 µs per period); the executor overhead remains. A realtime run can',
-        'also *fault*: when answers come several periods late, the delayed derivative term',
-        'destabilises the finger (the actuator inertia of gripper_sim leaves margin for about',
-        'three periods of delay, see its docstring); the fault is reported with its diagnosis.',
+        *breakdown(lock[(True, 'events')]),
+        '## Synchronous at 1 kHz (real-time factor 1) with every node and the recorder',
+        '',
+        '| case | achieved real-time factor, median (min–max) | faults |',
+        '|---|---|---|',
+        f'| idle | {rtf_idle} | {_faults(sync_idle) or "none"} |',
+        f'| two CPU-bound processes beside it | {rtf_load} | {_faults(sync_load) or "none"} |',
+        f'| Table II played by the sequencer, two CPU-bound processes | {rtf_seq} | '
+        f'{_faults(seq_load) or "none"} |',
+        '',
+        'A loaded host lowers the achieved factor (simulated time runs slower than the wall);',
+        'the physics sees exactly one period per answered state whatever the host does.',
+        '',
+        '## free_run at 1 kHz, sim + PID',
+        '',
+        *rt_table(free),
+        'An overrun is a tick that starts more than half a period late or takes longer than a',
+        'period. In free_run a late answer is a real transport delay of the torque.',
+        '',
+        '## Delay margin',
+        '',
+        'Table II (from the held start at (6°, 6°)) with every torque applied k periods late',
+        '(`transport_delay_periods`, lockstep pacing, so the delay is exactly k):',
+        '',
+        f'- offline (`core.hardware.sampled_loop`): holds up to k = {ok_off}; '
+        f'k = {bad_off} faults: {fault_off}',
+        *[f'- over ROS, k = {k}: {"no fault" if not f else "fault: " + f[0]}'
+          for k, f in sorted(margin.items())],
+        '',
+        f'So the loop (actuator inertia 0.05 kg·m², the paper\'s gains) tolerates {ok_off} '
+        'periods of delay; `free_run` on a host that answers later than that can fault, the',
+        'synchronous modes cannot.',
         '',
     ]
     out = Path(args.output)
@@ -204,6 +327,11 @@ def main(argv=None) -> int:
     out.write_text('\n'.join(lines))
     print(f'wrote {out}')
     return 0
+
+
+def _med(out, key='steps_per_s'):
+    v = sorted(_f(_sim_rows(out), key))
+    return v[len(v) // 2] if v else 0.0
 
 
 if __name__ == '__main__':

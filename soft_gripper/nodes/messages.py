@@ -23,6 +23,7 @@ Conventions
 from __future__ import annotations
 
 import math
+from array import array
 from typing import Iterable, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -96,7 +97,9 @@ def seconds_to_time_msg(seconds: float) -> TimeMsg:
     sec, nanosec = divmod(int(round(seconds * _NS_PER_S)), _NS_PER_S)
     if not -(2 ** 31) <= sec < 2 ** 31:
         raise ValueError(f'time {seconds!r} s does not fit builtin_interfaces/Time')
-    return TimeMsg(sec=sec, nanosec=nanosec)
+    msg = TimeMsg()          # (setting fields is cheaper than the keyword constructor)
+    msg.sec, msg.nanosec = sec, nanosec
+    return msg
 
 
 def seconds_to_time(seconds: float,
@@ -193,10 +196,28 @@ def clock_msg(seconds: float) -> Clock:
     -------
     rosgraph_msgs.msg.Clock
     """
-    return Clock(clock=seconds_to_time_msg(seconds))
+    msg = Clock()
+    msg.clock = seconds_to_time_msg(seconds)
+    return msg
 
 
 # --------------------------------------------------------------------------- helpers
+
+def _finite_list(values: Iterable[float], what: str, expected_len: int) -> list:
+    """``values`` as a list of ``expected_len`` finite floats, or raise ValueError naming
+    ``what`` (the same checks as :func:`_finite_vector`, without numpy: this runs once per
+    message in the 1 kHz loop, where numpy's per-call overhead on 2-vectors dominates)."""
+    try:
+        out = [float(v) for v in values]
+    except (TypeError, ValueError):
+        return _finite_vector(values, what, expected_len).tolist()
+    if len(out) != expected_len:
+        raise ValueError(f'{what}: expected {expected_len} values, got {len(out)}')
+    for i, v in enumerate(out):
+        if not math.isfinite(v):
+            raise ValueError(f'{what}: non-finite value {v!r} at index {i}')
+    return out
+
 
 def _finite_vector(values: Iterable[float], what: str,
                    expected_len: Optional[int] = None) -> np.ndarray:
@@ -271,6 +292,26 @@ def joint_state_to_arrays(
     if unknown:
         raise ValueError(f'require: unknown JointState field(s) {sorted(unknown)}')
     names = list(msg.name)
+    n = len(joint_names)
+    if names == list(joint_names):
+        # the usual case, once per state in the 1 kHz loop: the joints in order
+        out = []
+        for field in JOINT_STATE_FIELDS:
+            data = getattr(msg, field)
+            if len(data) == 0:
+                if field in require:
+                    raise ValueError(f'/joint_states: field {field!r} is empty')
+                out.append(np.full(n, np.nan))
+                continue
+            if len(data) != n:
+                raise ValueError(f'/joint_states: {field!r} has {len(data)} values '
+                                 f'for {n} names')
+            for j, v in zip(joint_names, data):
+                if not math.isfinite(v):
+                    raise ValueError(
+                        f'/joint_states: non-finite {field} {float(v)!r} for joint {j!r}')
+            out.append(np.array(data, dtype=np.float64))
+        return out[0], out[1], out[2]
     index = {}
     for i, n in enumerate(names):
         if n in index:
@@ -339,11 +380,12 @@ def arrays_to_joint_state(
     msg = JointState()
     msg.header.stamp = to_time_msg(stamp)
     msg.name = [str(s) for s in names]
-    msg.position = _finite_vector(position, 'joint_state.position', n).tolist()
+    # array('d') takes rosidl's fast path (no per-element type checks in the setter)
+    msg.position = array('d', _finite_list(position, 'joint_state.position', n))
     if velocity is not None:
-        msg.velocity = _finite_vector(velocity, 'joint_state.velocity', n).tolist()
+        msg.velocity = array('d', _finite_list(velocity, 'joint_state.velocity', n))
     if effort is not None:
-        msg.effort = _finite_vector(effort, 'joint_state.effort', n).tolist()
+        msg.effort = array('d', _finite_list(effort, 'joint_state.effort', n))
     return msg
 
 
@@ -375,6 +417,8 @@ def float64_array(msg: Float64MultiArray, expected_len: Optional[int],
         If the length is wrong or a value is not finite; the message names
         ``name`` and the offending value.
     """
+    if expected_len is not None:
+        return np.array(_finite_list(msg.data, name, expected_len))
     return _finite_vector(msg.data, name, expected_len).copy()
 
 
@@ -405,7 +449,7 @@ def make_float64_multiarray(
     """
     data = np.asarray(values, dtype=np.float64).reshape(-1)
     msg = Float64MultiArray()
-    msg.data = data.tolist()
+    msg.data = array('d', data.tobytes())
     if layout:
         sizes = [int(s) for _, s in layout]
         if int(np.prod(sizes)) != data.size:
