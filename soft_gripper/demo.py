@@ -1,6 +1,7 @@
 """``soft-gripper demo``: Table II in simulated time, with every node a process of its own.
 
-Starts ``gripper_sim`` (lockstep), ``pid_controller``, ``pose_predictor`` and
+Starts ``gripper_sim`` (lockstep; synchronous at real-time factor 1 with
+``--record``), ``pid_controller``, ``pose_predictor`` and
 ``grasp_sequencer`` as separate processes on an isolated ROS domain (a free
 ``ROS_DOMAIN_ID`` leased with a file lock, discovery restricted to this
 machine), all on simulated time, watches ``/joint_states``,
@@ -263,9 +264,11 @@ def run(args) -> int:
             procs['bag_recorder'] = _Proc('bag_recorder', [
                 exes['bag_recorder'], '--ros-args', *simtime, '-p', f'output:={args.record}'],
                 env, log_dir)
-        # lockstep: as fast as the loop allows; the paper's start (Fig. 9(a) contact)
+        # lockstep (as fast as the loop allows), or with a recorder synchronous at
+        # real-time factor 1, which a Python recorder keeps up with; the paper's start
+        pacing = 'synchronous' if args.record else 'lockstep'
         procs['gripper_sim'] = _Proc('gripper_sim', [
-            exes['gripper_sim'], '--ros-args', '-p', 'pacing:=lockstep',
+            exes['gripper_sim'], '--ros-args', '-p', f'pacing:={pacing}',
             '-p', 'initial_state:=scene', *simtime], env, log_dir)
         procs['pid_controller'] = _Proc('pid_controller', [
             exes['pid_controller'], '--ros-args', *simtime], env, log_dir)

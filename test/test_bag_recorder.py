@@ -252,8 +252,11 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     out = tmp_path / 'bag'
     rec = _start(ros_processes, out, '-p', 'use_sim_time:=true')
     mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000))
-    sim = ros_processes.start('gripper_sim', *simtime, '-p', 'pacing:=lockstep')
-    # lockstep time stands still until the controller answers: start it only once the
+    # synchronous at real-time factor 1 (the default): uncapped lockstep outruns a Python
+    # recorder on two cores (the recorder's docstring)
+    sim = ros_processes.start('gripper_sim', *simtime, '-p', 'pacing:=synchronous',
+                              '-p', 'initial_state:=scene')
+    # synchronous time stands still until the controller answers: start it only once the
     # recorder has found the simulator (as the demo should), so no state is published
     # before the recorder can match it
     ros_processes.wait_for_log(rec, r'/joint_states: 1 publisher\(s\) found \(gripper_sim\)')

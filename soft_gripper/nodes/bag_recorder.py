@@ -56,8 +56,8 @@ Behaviour
   skipping the latched sample if it was recorded already). The
   publishers' offered QoS profiles are stored in the bag, as rosbag2 does.
 * Each message's bag timestamp is its receive time on the node's clock:
-  wall time by default, simulated time (``/clock``) with
-  ``use_sim_time:=true`` — which is how the demo records, so that the bag
+  wall time by default, simulated time (``/clock``) as soon as a synchronous
+  simulator publishes it or with ``use_sim_time:=true`` — which is how the demo records, so that the bag
   time axis is simulated time. Before the first ``/clock`` message
   simulated time is 0. A timestamp that would go backwards (the simulation
   was reset) is clamped to the previous one, see
@@ -65,7 +65,12 @@ Behaviour
 * The node spins rclpy's ``EventsExecutor`` (``rclpy.experimental``, C++),
   which keeps up with the demo's ~3-4 k messages/s on two cores where the
   ``SingleThreadedExecutor`` loses messages above ~1.5 k/s; the environment
-  variable ``SOFT_GRIPPER_RECORDER_EXECUTOR=single`` selects the latter.
+  variable ``SOFT_GRIPPER_EXECUTOR=single`` selects the latter (as for every
+  node, :func:`~soft_gripper.nodes.node_support.make_executor`). It keeps up
+  with the simulator in its default synchronous pacing at real-time factor 1
+  (~3 k messages/s); an uncapped ``lockstep`` loop can outrun it on a small
+  machine (messages beyond ``depth`` per topic are then lost): record at a
+  real-time factor the recorder sustains.
 * SIGINT (Ctrl-C) or SIGTERM closes the bag cleanly (MCAP summary and final
   ``metadata.yaml``); the node logs the message counts and exits 0.
 """
@@ -78,11 +83,12 @@ import time
 from typing import Dict, List, Optional, Tuple
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
 from ..io import bags
+from .node_support import follow_sim_clock, make_executor
 
 __all__ = ['BagRecorder', 'main', 'rosbags_qos', 'message_class']
 
@@ -337,20 +343,6 @@ def _definition_from_share(msgtype: str):
     return None, None
 
 
-def _make_executor():
-    """rclpy's EventsExecutor where available (C++: several times the message rate of
-    the SingleThreadedExecutor, whose per-message wait-set rebuild limits a Python
-    recorder to ~1-2 kHz on a small machine); else the SingleThreadedExecutor."""
-    import os
-    if os.environ.get('SOFT_GRIPPER_RECORDER_EXECUTOR', 'events') == 'events':
-        try:
-            from rclpy.experimental import EventsExecutor
-            return EventsExecutor()
-        except (ImportError, AttributeError):
-            pass
-    return SingleThreadedExecutor()
-
-
 def main(args=None) -> int:
     """Console script ``bag_recorder``."""
     rclpy.init(args=args)
@@ -363,7 +355,8 @@ def main(args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         rclpy.try_shutdown()
         return 0
-    executor = _make_executor()
+    executor = make_executor()
+    follow_sim_clock(node)          # a synchronous simulator's /clock, unless set by hand
     executor.add_node(node)
     # not the node's logger: after Ctrl-C the context (and /rosout) is gone
     log = rclpy.logging.get_logger('soft_gripper.bag_recorder')

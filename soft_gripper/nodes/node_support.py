@@ -179,7 +179,13 @@ def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
     """Switch ``node`` to simulated time once ``/clock`` has a publisher.
 
     A synchronous simulator publishes ``/clock``; every node of the package
-    then follows it without ``use_sim_time`` being passed by hand. A value
+    that stamps or schedules by its own clock (sequencer, recorder, object
+    frame) then follows it without ``use_sim_time`` being passed by hand.
+    Nodes that set ``follows_clock = False`` (the PID and the predictor work
+    from the joint states' stamps alone; their watchdogs are steady-clock) are
+    left on the wall clock unless the user sets ``use_sim_time``: each
+    ``/clock`` subscription would cost their process one more message per
+    period. A value
     the user set (``-p use_sim_time:=...``, a parameter file, a launch file)
     is left alone. The switch happens once: a simulator that stops makes the
     clock stand still, it does not jump back to the wall clock.
@@ -233,7 +239,8 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
     try:
         for factory in node_factories:
             nodes.append(factory())
-            if not getattr(nodes[-1], 'publishes_clock', False):
+            if getattr(nodes[-1], 'follows_clock', True) and \
+                    not getattr(nodes[-1], 'publishes_clock', False):
                 follow_sim_clock(nodes[-1])
             executor.add_node(nodes[-1])
         while rclpy.ok() and not any(getattr(n, 'done', False) for n in nodes):

@@ -111,6 +111,10 @@ COMMON_SPECS = (
 class PidControllerNode(Node):
     """The PID node; see the module docstring."""
 
+    #: works from the joint states' stamps alone (watchdogs on the steady clock): no
+    #: /clock subscription unless use_sim_time is set (node_support.follow_sim_clock)
+    follows_clock = False
+
     def __init__(self, **kwargs):
         super().__init__('pid_controller', **kwargs)
         base = declare(self, COMMON_SPECS)

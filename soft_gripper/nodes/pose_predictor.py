@@ -58,6 +58,10 @@ SPECS = (
 class PosePredictor(Node):
     """The predictor node; see the module docstring."""
 
+    #: works from the joint states' stamps alone (watchdogs on the steady clock): no
+    #: /clock subscription unless use_sim_time is set (node_support.follow_sim_clock)
+    follows_clock = False
+
     def __init__(self, **kwargs):
         super().__init__('pose_predictor', **kwargs)
         p = declare(self, SPECS)

@@ -97,7 +97,7 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
     rtf = [float(v['real_time_factor']) for v in loop if float(v['steps']) > 0]
     print(f'achieved real-time factor under two CPU burners: median {np.median(rtf):.3f}, '
           f'min {min(rtf):.3f}, max {max(rtf):.3f} (target 1.0)')
-    assert 'following simulated time' in pid.output() + pid.stderr()
+    assert 'simulated time' in seq.output()      # it followed /clock by itself
     assert len(SUMMARY_RE.findall(seq.stdout())) == 8
 
     js = [deserialize_message(b, JointState) for b in raw_js]
