@@ -24,6 +24,12 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <!-- launch/*.launch.py: ros2 launch, the robot description, the RViz view -->
+  <exec_depend>ros2launch</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>robot_state_publisher</exec_depend>
+  <exec_depend>rviz2</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
@@ -35,6 +41,7 @@
   <test_depend>python3-hypothesis</test_depend>
   <!-- the generator tools/gen_dynamics.py and test/test_generated.py need sympy -->
   <test_depend>python3-sympy</test_depend>
+  <!-- yourdfpy (test/test_urdf.py): pip-only, no rosdep key; the test extra of setup.py -->
 
   <export>
     <build_type>ament_python</build_type>
