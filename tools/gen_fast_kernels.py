@@ -63,6 +63,16 @@ def pid_torques(y, nq, G, Ul, out, D):
         if D is not None:
             D[i, 0], D[i, 1], D[i, 2], D[i, 3] = pid_partials(G[1], G[2], G[3], G[4], e, uu, zd)
 
+
+@njit(cache=True)
+def pid_torques_batch(Y, nq, G, U, OUT):
+    """Torques (N, 2) at the states Y (N, ny): the law per row, or U's held torques."""
+    for k in range(Y.shape[0]):
+        Ul = U.copy()
+        pid_torques(Y[k], nq, G, Ul, None, None)
+        OUT[k, 0] = Ul[0]
+        OUT[k, 1] = Ul[1]
+
 '''
 
 TEMPLATE = '''

@@ -14,8 +14,9 @@ saturated and the error would drive it further into saturation).
 :func:`pid_output` and :func:`pid_zdot` are the law, written once, by
 arithmetic only, so that the same source serves every caller: on floats
 (:func:`pid_law`, :func:`integral_rate`, the reference right-hand side and
-the controller node's :class:`Pid`), on arrays (the vectorised sample table
-of :func:`soft_gripper.core.simulation.sample_block`) and compiled:
+the controller node's :class:`Pid`) and compiled (the kernels, and through
+them the vectorised sample table of
+:func:`soft_gripper.core.simulation.sample_block`):
 ``tools/gen_fast_kernels.py`` copies the source of :data:`COMPILED_LAW` into
 ``core/generated/fast_kernels.py`` (numba's disk cache then follows a change
 of the law, and ``test/test_generated.py`` fails until the kernels are
@@ -34,15 +35,16 @@ from .params import PidGains
 def pid_output(kp, kd, ki, u_max, error, rate, integral):
     """The PID output of docs/model.md M15, by arithmetic only.
 
-    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_max, u_max)``.  Scalars or
-    broadcasting arrays; compiles unchanged with numba (no branches, no
-    Python objects).
+    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_max, u_max)``.  Scalars
+    (plain ``min``/``max``: no numpy overhead in the controller's cycle);
+    compiles unchanged with numba, which is how arrays of states get it
+    (``pid_torques_batch`` of the generated kernels).
 
     Parameters
     ----------
     kp, kd, ki, u_max : float
         Gains (N·m/rad, N·m·s/rad, N·m/(rad·s)) and output limit (N·m, may be inf).
-    error, rate, integral : float or ndarray
+    error, rate, integral : float
         ``e = theta - theta_d`` (rad), ``theta_dot`` (rad/s), ``z`` (rad·s).
 
     Returns
@@ -51,7 +53,7 @@ def pid_output(kp, kd, ki, u_max, error, rate, integral):
         Saturated output and output before saturation, N·m.
     """
     u_unsat = -kp * error - kd * rate - ki * integral
-    return np.minimum(np.maximum(u_unsat, -u_max), u_max), u_unsat
+    return min(max(u_unsat, -u_max), u_max), u_unsat
 
 
 def pid_zdot(u_max, i_max, anti_windup, error, integral, u_unsat):
@@ -59,8 +61,8 @@ def pid_zdot(u_max, i_max, anti_windup, error, integral, u_unsat):
 
     ``e``, or 0 while the integral is clamped (``|z| >= i_max`` and ``e``
     pushing further) or, with anti-windup (nonzero ``anti_windup``), while the
-    output is saturated and ``e`` would drive it deeper.  Same conventions as
-    :func:`pid_output`.
+    output is saturated and ``e`` would drive it deeper.  Arithmetic on the
+    comparisons only (scalars or arrays; numba).
     """
     clamped = ((integral >= i_max) & (error > 0)) | ((integral <= -i_max) & (error < 0))
     # u = ... - K_I z: a negative error lowers z and raises u

@@ -39,7 +39,6 @@ from . import fingertip as ft
 from .dynamics import Inputs, PinchSystem
 from .integrators import DEFAULT_RTOL as INTEGRATORS_RTOL_DEFAULT
 from .integrators import DEFAULT_STEP_S, INTEGRATORS, check_name, make_integrator
-from .pid import pid_output
 from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, Geometry, constraint_values,
                          jacobian_rows)
 from .scene import Scene
@@ -490,12 +489,9 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
                 + ft.parallel_energy_cs(dn2, dt2, cp2, tp2, E, eff.sigma))
     if eff.gravity:
         Upot = Upot + p.m * p.g * yy
-    # torques: PID (M15) or the motion's constant torque
-    if G[0] != 0.0:
-        u, _ = pid_output(G[1], G[2], G[3], G[4], q[:, [TH1, TH2]] - G[7:9],
-                          qd[:, [TH1, TH2]], Ys[:, 2 * nq:2 * nq + 2])
-    else:
-        u = np.broadcast_to(np.asarray(U[:2], float), (N, 2))
+    # torques: the PID law (M15, compiled from core/pid.py) or the motion's constant torque
+    u = np.empty((N, 2))
+    fp_kernels().pid_torques_batch(np.ascontiguousarray(Ys), nq, G, np.asarray(U, float), u)
     f = np.zeros((N, 9))
     f[:, TH] = g1[2] - g2[2]
     f[:, TH1] = -g1[2] + u[:, 0]

@@ -77,8 +77,8 @@ def test_gain_update_is_validated_and_keeps_the_old_gains_on_error():
         pid.step([0, 0], [0, 0], 0.0)
 
 
-def test_compiled_and_vectorised_pid_are_the_one_law():
-    """The kernels' pid_torques and the array form agree with pid_law/integral_rate.
+def test_compiled_and_batched_pid_are_the_one_law():
+    """The kernels' pid_torques (per state and batched) agree with pid_law/integral_rate.
 
     Random errors, rates and integrals around saturation (u_max = 2 N·m,
     i_max = 0.01 rad·s, anti-windup on) so that every branch is taken.
@@ -98,8 +98,10 @@ def test_compiled_and_vectorised_pid_are_the_one_law():
         Ul, out, D = np.zeros(12), np.zeros(2 * nq + 2), np.zeros((2, 4))
         k.pid_torques(y, nq, G, Ul, out, D)
         e, r, z = y[3:5] - G[7:9], y[nq + 3:nq + 5], y[2 * nq:]
-        uv, uuv = pidmod.pid_output(g.kp, g.kd, g.ki, g.u_max, e, r, z)
-        zv = pidmod.pid_zdot(g.u_max, g.i_max, g.anti_windup, e, z, uuv)
+        uv = np.empty((1, 2))
+        k.pid_torques_batch(y[None, :], nq, G, np.zeros(12), uv)
+        uv = uv[0]
+        zv = pidmod.pid_zdot(g.u_max, g.i_max, g.anti_windup, e, z, -g.kp * e - g.kd * r - g.ki * z)
         for i in range(2):
             u, uu = pid_law(g, e[i], r[i], z[i])
             zd = integral_rate(g, e[i], z[i], uu)

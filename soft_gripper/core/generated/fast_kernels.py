@@ -20,15 +20,16 @@ from .._fast_common import qdd_dt_dyn, jac_dt_dyn as jac_dt_dyn_raw, qdd_dt_pre,
 def pid_output(kp, kd, ki, u_max, error, rate, integral):
     """The PID output of docs/model.md M15, by arithmetic only.
 
-    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_max, u_max)``.  Scalars or
-    broadcasting arrays; compiles unchanged with numba (no branches, no
-    Python objects).
+    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_max, u_max)``.  Scalars
+    (plain ``min``/``max``: no numpy overhead in the controller's cycle);
+    compiles unchanged with numba, which is how arrays of states get it
+    (``pid_torques_batch`` of the generated kernels).
 
     Parameters
     ----------
     kp, kd, ki, u_max : float
         Gains (N·m/rad, N·m·s/rad, N·m/(rad·s)) and output limit (N·m, may be inf).
-    error, rate, integral : float or ndarray
+    error, rate, integral : float
         ``e = theta - theta_d`` (rad), ``theta_dot`` (rad/s), ``z`` (rad·s).
 
     Returns
@@ -37,7 +38,7 @@ def pid_output(kp, kd, ki, u_max, error, rate, integral):
         Saturated output and output before saturation, N·m.
     """
     u_unsat = -kp * error - kd * rate - ki * integral
-    return np.minimum(np.maximum(u_unsat, -u_max), u_max), u_unsat
+    return min(max(u_unsat, -u_max), u_max), u_unsat
 
 
 @njit(cache=True)
@@ -46,8 +47,8 @@ def pid_zdot(u_max, i_max, anti_windup, error, integral, u_unsat):
 
     ``e``, or 0 while the integral is clamped (``|z| >= i_max`` and ``e``
     pushing further) or, with anti-windup (nonzero ``anti_windup``), while the
-    output is saturated and ``e`` would drive it deeper.  Same conventions as
-    :func:`pid_output`.
+    output is saturated and ``e`` would drive it deeper.  Arithmetic on the
+    comparisons only (scalars or arrays; numba).
     """
     clamped = ((integral >= i_max) & (error > 0)) | ((integral <= -i_max) & (error < 0))
     # u = ... - K_I z: a negative error lowers z and raises u
@@ -87,6 +88,16 @@ def pid_torques(y, nq, G, Ul, out, D):
             out[2 * nq + i] = zd
         if D is not None:
             D[i, 0], D[i, 1], D[i, 2], D[i, 3] = pid_partials(G[1], G[2], G[3], G[4], e, uu, zd)
+
+
+@njit(cache=True)
+def pid_torques_batch(Y, nq, G, U, OUT):
+    """Torques (N, 2) at the states Y (N, ny): the law per row, or U's held torques."""
+    for k in range(Y.shape[0]):
+        Ul = U.copy()
+        pid_torques(Y[k], nq, G, Ul, None, None)
+        OUT[k, 0] = Ul[0]
+        OUT[k, 1] = Ul[1]
 
 _GENERATED_SHA256 = '6f3cd611cc3f8fb87a4221d524b1c0efcb60a0d3e6c91c0691bbbe5bdf753456'   # of dynamics.py, see tools/gen_fast_kernels.py
 
