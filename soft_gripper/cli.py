@@ -28,7 +28,7 @@ _PLUGINS = (("soft_gripper.demo", "add_parser"), ("soft_gripper.bag_commands", "
 def _fmt_motion_table(result) -> str:
     head = (f"{'motion':>6} {'desired (deg)':>16} {'reached (deg)':>18} {'offset (deg)':>16} "
             f"{'x (mm)':>9} {'y (mm)':>9} {'theta (deg)':>11} {'settle (s)':>10} "
-            f"{'max |C| (m)':>11}")
+            f"{'max |C| (m)':>11} {'min lamH (N)':>12} {'tension':>13}")
     lines = [head]
     for m in result.motions:
         d = [math.degrees(v) for v in m.desired]
@@ -36,8 +36,29 @@ def _fmt_motion_table(result) -> str:
         lines.append(f"{m.index:>6} {d[0]:>7.2f} {d[1]:>8.2f} {r[0]:>8.3f} {r[1]:>9.3f} "
                      f"{r[0] - d[0]:>7.3f} {r[1] - d[1]:>8.3f} {m.pose[0] * 1e3:>9.4f} "
                      f"{m.pose[1] * 1e3:>9.4f} {math.degrees(m.pose[2]):>11.4f} "
-                     f"{m.settle_time_s:>10.3f} {m.max_constraint_residual:>11.2e}")
+                     f"{_fmt_settle(m):>10} {m.max_constraint_residual:>11.2e} "
+                     f"{m.min_normal_force:>12.3f} {_fmt_tension(m):>13}")
     return "\n".join(lines)
+
+
+def _fmt_settle(m) -> str:
+    return f"{m.settle_time_s:.3f}" if m.settled else "not settled"
+
+
+def _fmt_tension(m) -> str:
+    return f"{m.tension_fingertip} {m.tension_duration_s * 1e3:.3g} ms" if m.tension else "-"
+
+
+def _warn_tension(result) -> None:
+    """One stderr line per motion whose fingertip pulled on the object (policy ``warn``)."""
+    pol = result.scene.tension
+    for m in result.motions:
+        if m.tension:
+            print(f"soft-gripper: warning: motion {m.index}: the {m.tension_fingertip} "
+                  f"fingertip pulls on the object (normal force down to "
+                  f"{m.min_normal_force:.3f} N, below -{pol.tolerance_N:g} N for "
+                  f"{m.tension_duration_s * 1e3:.3g} ms): a real fingertip would separate "
+                  f"(validity.tension.policy: stop ends the run here)", file=sys.stderr)
 
 
 def _load_scene(name):
@@ -77,6 +98,7 @@ def cmd_simulate(args) -> int:
         return EXIT_INVALID
     if args.out:
         write_csv(result, args.out)
+    _warn_tension(result)
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
     else:

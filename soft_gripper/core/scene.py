@@ -27,6 +27,9 @@ Keys (SI; degrees only in keys ending ``_deg``)::
     external_force: [{t_start_s, t_end_s, force_N: [Fx, Fy], point_m: [rx, ry]}]
     integrator: {name, rtol, atol, step_s}
     output: {sample_rate_hz}
+    validity: {tension: {policy: warn | stop, tolerance_N: 0.1, min_duration_s: 0.5e-3}}
+                                   what a tensile normal force does (MODEL.md §9;
+                                   :class:`~soft_gripper.core.validity.TensionPolicy`)
     press: {d_m: [...], theta_p_deg: [...]}     (kind: fingertip_press)
 """
 from __future__ import annotations
@@ -42,6 +45,7 @@ from .dynamics import kappa_from_state
 from .integrators import INTEGRATORS
 from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y, constraints
 from .params import Effects, GripperParams, ParameterError, PidGains, from_mapping
+from .validity import TENSION_POLICIES, TensionPolicy
 
 TABLE2_DEG = ((6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5))
 DEFAULT_JOINT_LIMITS_DEG = (-30.0, 30.0)
@@ -103,6 +107,7 @@ class Scene:
     sample_rate_hz: float = 1000.0
     press_d: tuple = ()
     press_theta_p: tuple = ()
+    tension: TensionPolicy = TensionPolicy()
 
     @property
     def duration_s(self) -> float:
@@ -173,7 +178,8 @@ class Scene:
 
 # ------------------------------------------------------------------ building
 _TOP_KEYS = {"name", "kind", "description", "gripper", "pid", "effects", "joint_limits_deg",
-             "initial_state", "schedule", "external_force", "integrator", "output", "press"}
+             "initial_state", "schedule", "external_force", "integrator", "output", "press",
+             "validity"}
 
 
 def _num(source, key, v, *, positive=False, nonneg=False):
@@ -331,6 +337,21 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     _unknown(source, "output.", out, {"sample_rate_hz"})
     kw["sample_rate_hz"] = _num(source, "output.sample_rate_hz", out.get("sample_rate_hz", 1000.0),
                                 positive=True)
+
+    val = _mapping(source, "validity", data.get("validity"))
+    _unknown(source, "validity.", val, {"tension"})
+    ten = _mapping(source, "validity.tension", val.get("tension"))
+    _unknown(source, "validity.tension.", ten, {"policy", "tolerance_N", "min_duration_s"})
+    policy = ten.get("policy", TensionPolicy.policy)
+    if policy not in TENSION_POLICIES:
+        raise SceneError(source, "validity.tension.policy", policy,
+                         f"must be one of {', '.join(TENSION_POLICIES)}")
+    kw["tension"] = TensionPolicy(
+        policy,
+        _num(source, "validity.tension.tolerance_N",
+             ten.get("tolerance_N", TensionPolicy.tolerance_N), positive=True),
+        _num(source, "validity.tension.min_duration_s",
+             ten.get("min_duration_s", TensionPolicy.min_duration_s), nonneg=True))
 
     press = _mapping(source, "press", data.get("press"))
     _unknown(source, "press.", press, {"d_m", "theta_p_deg"})

@@ -34,11 +34,17 @@ from .integrators import DEFAULT_STEP_S, INTEGRATORS, make_integrator
 from .kinematics import DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y
 from .scene import Scene
 from .stability import STABILITY_FUNCTIONS, explicit_step_limit
-from .validity import Diagnosis, SimulationError, StepSizeRefused, check_state
+from .validity import (Diagnosis, SimulationError, StepSizeRefused, check_state,
+                       NonFiniteWatch, integrator_failure, tension_diagnosis, tension_event)
 
-#: Joint angles count as settled once they stay within this of their final
-#: value (issue #2: 0.01°).
+#: Joint angles count as settled once they stay within this band around their
+#: value at the motion's end (issue #2: 0.01°) ...
 SETTLE_TOL_RAD = math.radians(0.01)
+#: ... for at least this long before the motion ends; a motion that has not stayed in
+#: the band this long has not settled (settle time ``inf``).  Without the dwell the band
+#: around the last sample always holds at the last sample, and every motion would
+#: "settle" within its hold time.
+SETTLE_DWELL_S = 0.2
 
 #: Columns of :attr:`SimulationResult.samples` (SI).
 SAMPLE_COLUMNS = ("t", "x", "y", "theta", "theta1", "theta2", "dn1", "dn2", "dt1", "dt2",
@@ -67,6 +73,15 @@ class MotionSummary:
     min_normal_force: float            # smallest λH over the motion, N
     max_friction_ratio: float          # largest |λN|/λH over the motion
     max_cap_edge_angle: float          # rad
+    #: a normal force below −tolerance for longer than the scene's tension policy allows
+    #: (MODEL.md §9, :class:`~soft_gripper.core.validity.TensionPolicy`)
+    tension: bool = False
+    tension_duration_s: float = 0.0    # duration of the first such tension, s
+    tension_fingertip: Optional[str] = None
+
+    @property
+    def settled(self) -> bool:
+        return math.isfinite(self.settle_time_s)
 
     def to_json(self) -> dict:
         """The documented ``simulate --json`` motion entry."""
@@ -77,13 +92,15 @@ class MotionSummary:
                 "x_m": float(self.pose[0]), "y_m": float(self.pose[1]),
                 "theta_obj_rad": float(self.pose[2]),
                 "dn_m": [float(v) for v in self.dn], "dt_m": [float(v) for v in self.dt],
-                "settle_time_s": self.settle_time_s,
+                "settle_time_s": self.settle_time_s if self.settled else None,
                 "max_constraint_residual": self.max_constraint_residual,
                 "max_holonomic_residual_m": self.max_holonomic_residual,
                 "max_rolling_drift_m": self.max_rolling_drift,
                 "min_normal_force_N": self.min_normal_force,
                 "max_friction_ratio": self.max_friction_ratio,
-                "max_cap_edge_angle_deg": math.degrees(self.max_cap_edge_angle)}
+                "max_cap_edge_angle_deg": math.degrees(self.max_cap_edge_angle),
+                "tension": self.tension, "tension_duration_s": self.tension_duration_s,
+                "tension_fingertip": self.tension_fingertip}
 
 
 @dataclass
@@ -222,10 +239,11 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
         return SimulationError(diag, res)
 
     if name == "rodas4":
-        return _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
+        return _apply_tension_policy(
+            _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall))
 
     for t0, t1 in held_segments(scene, inputs):
-        fun = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
+        fun = NonFiniteWatch(lambda t, yy: system.rhs(t, yy, inputs))
         if name in STABILITY_FUNCTIONS:
             h = step_s if step_s is not None else DEFAULT_STEP_S[name]
             lim = explicit_step_limit(name, system.jacobian(t0, y, inputs))
@@ -245,12 +263,14 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
             sample(t0, y)
             next_k = 1
         while solver_obj.status == "running":
-            msg = solver_obj.step()
+            failure = _step(solver_obj)
             counters["steps"] += 1
-            if solver_obj.status == "failed":
-                diag = Diagnosis(solver_obj.t, "integrator", None, None, None,
-                                 f"{name} failed: {msg}")
-                raise partial(diag)
+            if failure is None and not np.all(np.isfinite(solver_obj.y)):
+                failure = "the state went non-finite"
+            if failure is not None:
+                raise partial(integrator_failure(
+                    name, solver_obj.t, failure, solver_obj.y, state_names(system),
+                    scene.effects.finger_dynamics, fun))
             y = solver_obj.y
             q9, _, _ = system.full(solver_obj.t, y, inputs)
             diag = check_state(p, solver_obj.t, q9, y)
@@ -264,8 +284,8 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
                     next_k += 1
         for key in ("nfev", "njev", "nlu"):
             counters[key] += getattr(solver_obj, key, 0)
-    return _finish(scene, system, name, rows, y, counters, t_wall, None,
-                   dict(rtol=rtol, step_s=step_s))
+    return _apply_tension_policy(_finish(scene, system, name, rows, y, counters, t_wall, None,
+                                         dict(rtol=rtol, step_s=step_s)))
 
 
 #: Initial step of the compiled Rodas4 in every constant-input segment (s).
@@ -325,10 +345,10 @@ def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
             y_new, t_end, Ys, nout, cnt, _, status = kern(
                 float(t0), float(t1), np.asarray(y, float), fp.P, U, G, rtol, float(atol),
                 RODAS4_H0_S, ts, RODAS4_MAX_STEPS, V)
-        except ZeroDivisionError as e:
-            raise fail(Diagnosis(float(t0), "integrator", None, None, None,
-                                 f"{name} failed in the segment from t = {t0:.6f} s: {e}")) \
-                from None
+        except (ZeroDivisionError, ValueError, FloatingPointError) as e:
+            raise fail(integrator_failure(
+                name, float(t0), f"the segment from t = {t0:.6f} s raised "
+                f"{type(e).__name__}", y, state_names(system))) from None
         counters["steps"] += int(cnt[0])
         counters["nfev"] += int(cnt[2])
         counters["njev"] += int(cnt[3])
@@ -343,11 +363,68 @@ def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
                 t_end, "state", None, None, None, "rodas4 left the model's validity")
             raise fail(diag)
         if status != 0:
-            why = "too many steps" if status == 1 else "step size underflow or non-finite state"
-            diag = Diagnosis(t_end, "integrator", None, None, None, f"{name} failed: {why}")
-            raise fail(diag)
+            why = (f"more than {RODAS4_MAX_STEPS} steps in one segment" if status == 1
+                   else "step size underflow or non-finite state")
+            raise fail(integrator_failure(name, t_end, why, y_new, state_names(system)))
         y = y_new
     return _finish(scene, system, name, blocks, y, counters, t_wall, None, settings)
+
+
+def _step(solver) -> Optional[str]:
+    """One ``solver.step()``; why it failed (a short clause), or None.
+
+    scipy's implicit methods factorise the Newton matrix with input checks: a
+    trial state beyond the model's validity (where the closed forms give NaN)
+    raises ``ValueError: array must not contain infs or NaNs`` from inside the
+    step, and overflows warn.  Both are the integrator's failure, reported as a
+    diagnosis by the caller, never as bad input or a library warning.
+    """
+    try:
+        with np.errstate(all="ignore"):
+            msg = solver.step()
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
+        solver.status = "failed"
+        return f"its step raised {type(e).__name__}"
+    if solver.status == "failed":
+        if "step size" in str(msg).lower():
+            return ("its step size fell below the spacing of floating-point numbers at this "
+                    "time (it cannot resolve the solution here)")
+        return str(msg).rstrip(".")
+    return None
+
+
+def state_names(system) -> tuple:
+    """Names of the integrated state's entries (coordinates, velocities, PID integrals)."""
+    q = tuple(system.coordinate_names)
+    return q + tuple(f"{n}_dot" for n in q) + tuple(f"z{i + 1}" for i in range(system.nz))
+
+
+def _apply_tension_policy(result: "SimulationResult") -> "SimulationResult":
+    """Stop a finished run at its first tension where the scene's policy is ``stop``.
+
+    The motions are flagged by :func:`summarise_motions` under either policy; with
+    ``stop`` the run ends (``SimulationError``, quantity ``"tension"``) at the sample
+    where the tension outlasted ``min_duration_s``, with the samples up to it as the
+    partial result (the integration is deterministic, so those are the samples a run
+    stopped there would have).
+    """
+    policy = result.scene.tension
+    if policy.policy != "stop" or not any(m.tension for m in result.motions):
+        return result
+    S = result.samples
+    ev = tension_event(S[:, 0], S[:, [SAMPLE_COLUMNS.index("lam1H"),
+                                      SAMPLE_COLUMNS.index("lam2H")]], policy,
+                       _sample_interval(result.scene, S))
+    diag = tension_diagnosis(ev, policy)
+    keep = S[:, 0] <= ev.t_report_s + 1e-12
+    result.samples = S[keep]
+    result.motions = summarise_motions(result.scene, result.samples)
+    result.diagnosis = diag
+    raise SimulationError(diag, result)
+
+
+def _sample_interval(scene, S) -> float:
+    return float(np.median(np.diff(S[:, 0]))) if len(S) > 1 else 1.0 / scene.sample_rate_hz
 
 
 def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
@@ -491,6 +568,7 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
     out = []
     starts = scene.motion_starts()
     a = scene.gripper.a
+    dt_sample = _sample_interval(scene, S)
     for k, m in enumerate(scene.motions):
         t0, t1 = starts[k], starts[k] + m.duration_s
         sel = (S[:, 0] >= t0 - 1e-12) & (S[:, 0] <= t1 + 1e-12)
@@ -510,10 +588,13 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
                         W[:, col["theta2"]] + W[:, col["theta"]]], 1)
         dn = np.clip(W[:, [col["dn1"], col["dn2"]]], 0, None)
         cap = np.abs(thp) + np.arccos(np.clip(1 - dn / a, -1, 1))
+        ev = tension_event(W[:, 0], lamH, scene.tension, dt_sample)
         out.append(MotionSummary(
             k + 1, float(t0), float(end[0]), np.array(m.theta_d),
             end[[col["theta1"], col["theta2"]]], end[[col["x"], col["y"], col["theta"]]],
             end[[col["dn1"], col["dn2"]]], end[[col["dt1"], col["dt2"]]], settle,
             float(C.max()), float(C[:, :2].max()), float(C[:, 2:].max()),
-            float(lamH.min()), float(ratio.max()), float(cap.max())))
+            float(lamH.min()), float(ratio.max()), float(cap.max()),
+            ev is not None, 0.0 if ev is None else ev.duration_s,
+            None if ev is None else ev.fingertip))
     return out

@@ -115,3 +115,192 @@ def check_state(p: GripperParams, t: float, q9, y) -> Optional[Diagnosis]:
                              f"(theta_p = {math.degrees(thp[i]):.3f} deg, dn = {dn:.4e} m): "
                              f"the closed forms of (M5) no longer hold")
     return None
+
+
+# ------------------------------------------------------------------ integrator failure
+#: Integrators suited to the pinch's stiff spectrum (−α, −β, −K_D/I_f, the pads'
+#: stiffness over the object's mass), in the order to try them.  rodas4 needs dynamic
+#: fingers; the explicit methods (rk4, rk45, dop853) are not suggested: on a stiff
+#: grasp their step is bounded by stability, not accuracy.
+STIFF_INTEGRATORS = ("rodas4", "radau", "lsoda", "bdf")
+
+
+def suitable_integrators(failed: str, finger_dynamics: bool = True) -> tuple:
+    """The stiff integrators to try after ``failed`` failed, best first."""
+    return tuple(n for n in STIFF_INTEGRATORS
+                 if n != failed and (finger_dynamics or n != "rodas4"))
+
+
+class NonFiniteWatch:
+    """Wrap a right-hand side ``fun(t, y)``; remember its first non-finite evaluation.
+
+    Implicit integrators evaluate the right-hand side at trial states that are
+    never accepted; one beyond the model's validity (arccos of a cap beyond the
+    hemisphere) gives NaN, and the integrator fails later, inside its linear
+    algebra.  The watch keeps what went non-finite there, for the diagnosis.
+
+    Attributes
+    ----------
+    first : tuple (t, y, ydot) or None
+        The first evaluation whose input or output had a non-finite entry.
+    """
+
+    def __init__(self, fun):
+        self.fun = fun
+        self.first = None
+
+    def __call__(self, t, y):
+        out = self.fun(t, y)
+        if self.first is None and not (np.all(np.isfinite(out)) and np.all(np.isfinite(y))):
+            self.first = (float(t), np.array(y, float), np.array(out, float))
+        return out
+
+
+def _non_finite(v, names, suffix=""):
+    v = np.asarray(v, float)
+    return [(names[i] if i < len(names) else f"[{i}]") + suffix
+            for i in np.flatnonzero(~np.isfinite(v))]
+
+
+def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
+                       finger_dynamics: bool = True,
+                       watch: Optional[NonFiniteWatch] = None) -> Diagnosis:
+    """The diagnosis of an integrator that failed (or went non-finite) at time ``t``.
+
+    Quantity ``"integrator"``; the message names the integrator, the time, what
+    went non-finite in ``y`` (by ``state_names`` where given, else by index) and
+    the integrators to try instead (:func:`suitable_integrators`).  ``value``
+    is the first non-finite entry of ``y``, if any.  Library messages are not
+    repeated: ``reason`` is the package's own clause.
+
+    Parameters
+    ----------
+    name : str
+        The integrator that failed.
+    t : float
+        Simulated time of the failure, s (the last accepted step's end).
+    reason : str
+        What the integrator reported (one short clause, no library traceback).
+    y : ndarray (ny,), optional
+        The state at the failure (or the trial state that went non-finite).
+    state_names : sequence of str, optional
+        Names of the entries of ``y``.
+    watch : NonFiniteWatch, optional
+        The watched right-hand side: where ``y`` is finite, what went non-finite
+        at a trial state.
+    """
+    value, what = None, ""
+    if y is not None and not np.all(np.isfinite(y)):
+        bad = _non_finite(y, state_names)
+        value = float(np.asarray(y, float)[~np.isfinite(np.asarray(y, float))][0])
+        what = f"; non-finite in the state: {', '.join(bad)}"
+    elif watch is not None and watch.first is not None:
+        tw, yw, fw = watch.first
+        bad = _non_finite(yw, state_names) or _non_finite(fw, state_names, " rate")
+        what = (f"; a trial state at t = {tw:.6f} s gave non-finite "
+                f"{', '.join(bad)} (it lies beyond the model's validity)")
+    alt = ", ".join(suitable_integrators(name, finger_dynamics))
+    return Diagnosis(float(t), "integrator", None, value, None,
+                     f"integrator {name} failed at t = {t:.6f} s: {reason}{what}. "
+                     f"This is a numerical failure, not a property of the scene: try "
+                     f"another stiff integrator ({alt}) or a tighter rtol")
+
+
+# ------------------------------------------------------------------ tension
+#: Scene-level tension policies (key ``validity.tension``).
+TENSION_POLICIES = ("warn", "stop")
+
+
+@dataclass(frozen=True)
+class TensionPolicy:
+    """When a tensile normal force counts, and what to do about it (MODEL.md §9).
+
+    The model has no unilateral contact: with viscosity, λᴴᵢ turns negative
+    (the fingertip pulls on the object) when a finger retracts fast, while
+    d_n > 0.  A real fingertip would separate.  A normal force below
+    ``−tolerance_N`` for longer than ``min_duration_s`` is reported: ``warn``
+    flags the motion (``MotionSummary.tension``) and the run goes on,
+    ``stop`` ends the run with a diagnosis (quantity ``"tension"``).
+
+    The duration is measured on the output samples: each sample below the
+    tolerance counts for one sample interval ``1/sample_rate_hz``, so the time
+    resolution is the sampling's (the default 1 kHz resolves 1 ms).
+
+    Attributes
+    ----------
+    policy : {"warn", "stop"}
+    tolerance_N : float
+        Tensile force below which a sample counts, N (> 0).
+    min_duration_s : float
+        A tension lasting longer than this is reported, s (>= 0).
+    """
+
+    policy: str = "warn"
+    tolerance_N: float = 0.1
+    min_duration_s: float = 0.5e-3
+
+    def __post_init__(self):
+        if self.policy not in TENSION_POLICIES:
+            raise ValueError(f"policy = {self.policy!r}: must be one of "
+                             f"{', '.join(TENSION_POLICIES)}")
+        if not (math.isfinite(self.tolerance_N) and self.tolerance_N > 0):
+            raise ValueError(f"tolerance_N = {self.tolerance_N!r}: must be > 0")
+        if not (math.isfinite(self.min_duration_s) and self.min_duration_s >= 0):
+            raise ValueError(f"min_duration_s = {self.min_duration_s!r}: must be >= 0")
+
+
+@dataclass(frozen=True)
+class TensionEvent:
+    """A tension of one fingertip: consecutive samples below the tolerance (SI)."""
+
+    fingertip: str
+    t_start_s: float        # first sample below −tolerance
+    duration_s: float       # consecutive samples x sample interval
+    min_force_N: float      # most tensile λᴴ in the stretch
+    t_report_s: float       # when the duration first exceeded min_duration_s
+
+
+def tension_event(t, lamH, policy: TensionPolicy, dt_sample: float) -> Optional[TensionEvent]:
+    """The first tension longer than ``policy.min_duration_s``, or None.
+
+    Parameters
+    ----------
+    t : ndarray (n,)
+        Sample times, s.
+    lamH : ndarray (n, 2)
+        Normal forces λ1H, λ2H at those times, N.
+    dt_sample : float
+        The sample interval, s (a sample below the tolerance counts this long).
+    """
+    t = np.asarray(t, float)
+    lamH = np.asarray(lamH, float).reshape(len(t), 2)
+    first = None
+    for i, tip in enumerate(FINGERTIPS):
+        below = lamH[:, i] < -policy.tolerance_N
+        if not below.any():
+            continue
+        # runs of consecutive samples below the tolerance
+        edges = np.diff(np.r_[0, below.astype(np.int8), 0])
+        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        for s, e in zip(starts, ends):
+            n_needed = int(math.floor(policy.min_duration_s / dt_sample + 1e-9)) + 1
+            if e - s < n_needed:
+                continue
+            k = s + n_needed - 1          # the sample at which the duration exceeds it
+            ev = TensionEvent(tip, float(t[s]), float((e - s) * dt_sample),
+                              float(lamH[s:e, i].min()), float(t[k]))
+            if first is None or ev.t_report_s < first.t_report_s:
+                first = ev
+            break
+    return first
+
+
+def tension_diagnosis(ev: TensionEvent, policy: TensionPolicy) -> Diagnosis:
+    """The diagnosis (quantity ``"tension"``) of a tension event."""
+    return Diagnosis(ev.t_report_s, "tension", ev.fingertip, ev.min_force_N,
+                     -policy.tolerance_N,
+                     f"{ev.fingertip} fingertip pulls on the object: normal force down to "
+                     f"{ev.min_force_N:.3f} N, below -{policy.tolerance_N:g} N for "
+                     f"{ev.duration_s * 1e3:.3g} ms from t = {ev.t_start_s:.6f} s "
+                     f"(longer than {policy.min_duration_s * 1e3:g} ms): a real fingertip "
+                     f"would separate; the model has no unilateral contact (MODEL.md §9)")

@@ -75,8 +75,15 @@ def load_scene(name_or_path: str | os.PathLike | None = None) -> Scene:
     FileNotFoundError
         No such file or scene name.
     SceneError
-        The file is not valid YAML or a key/value is refused; the message
+        The file is empty, not valid YAML, or a key/value is refused; the message
         names the file, the key and the value.
     """
     path = resolve_scene_path(name_or_path)
-    return scene_from_dict(load_yaml(path), source=str(path))
+    data = load_yaml(path)
+    if not data:
+        # an empty mapping would silently be the Table II defaults: a file the user meant to
+        # fill in (or truncated) must not run as a different scene
+        raise SceneError(str(path), "<top>", None,
+                         "the file is empty: a scene file must set at least one key "
+                         "(e.g. name: table2 for the Table II defaults)")
+    return scene_from_dict(data, source=str(path))
