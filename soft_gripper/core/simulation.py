@@ -578,7 +578,11 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
         end = W[-1]
         th = W[:, [col["theta1"], col["theta2"]]]
         far = np.any(np.abs(th - th[-1]) > SETTLE_TOL_RAD, axis=1)
-        settle = float(W[np.flatnonzero(far)[-1], 0] - t0) if np.any(far) else 0.0
+        # settled at the first sample after the last one outside the band, if the band
+        # then held for the dwell (a motion cut short by a stop has not settled)
+        t_in = float(W[np.flatnonzero(far)[-1] + 1, 0]) if np.any(far) else float(W[0, 0])
+        done = end[0] >= t1 - 1e-9 and end[0] - t_in >= SETTLE_DWELL_S - 1e-9
+        settle = t_in - float(t0) if done else math.inf
         C = np.abs(W[:, [col["C1H"], col["C2H"], col["R1"], col["R2"]]])
         lamH = W[:, [col["lam1H"], col["lam2H"]]]
         lamN = W[:, [col["lam1N"], col["lam2N"]]]

@@ -2,13 +2,14 @@
 
 One run of the shipped scene (its own integrator settings) is shared by the tests of this module.
 """
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from soft_gripper.core.equilibrium import EquilibriumSolver, NoEquilibrium
-from soft_gripper.core.simulation import simulate
+from soft_gripper.core.simulation import SETTLE_DWELL_S, simulate
 from soft_gripper.io.scene_files import load_scene
 
 FOLD_MOTION = 7      # MODEL.md §8: Table II motion 7 lies beyond the fold of minima
@@ -24,9 +25,28 @@ def test_every_motion_settles_within_one_second(run):
     _, r = run
     assert len(r.motions) == 8
     for m in r.motions:
-        # settle_time_s: last sample more than 0.01 deg from the motion's final angles
-        assert m.settle_time_s < 1.0, (m.index, m.settle_time_s)
+        # settled: within 0.01 deg of the motion's final angles from settle_time_s on, and
+        # for at least SETTLE_DWELL_S before the motion ends -- inf otherwise, so this fails
+        # for a motion still moving in its last 0.2 s (see the next test)
+        assert m.settled, (m.index, m.settle_time_s)
+        assert m.settle_time_s <= 1.0 - SETTLE_DWELL_S + 1e-9, (m.index, m.settle_time_s)
         assert m.t_end_s == pytest.approx(m.index * 1.0)
+
+
+def test_a_motion_still_moving_at_its_end_has_not_settled():
+    # Motion 1 of Table II cut to 0.3 s: its joints enter the 0.01 deg band at 0.28 s (the
+    # full run above), so the band has not held for the 0.2 s dwell by 0.3 s.  Cut to 0.6 s,
+    # it has, and the settle time is the full run's.
+    scene = load_scene("table2")
+    full = simulate(dataclasses.replace(scene, motions=scene.motions[:1]))
+    short = simulate(dataclasses.replace(
+        scene, motions=(dataclasses.replace(scene.motions[0], duration_s=0.3),)))
+    assert not short.motions[0].settled and short.motions[0].to_json()["settle_time_s"] is None
+    assert full.motions[0].settled and 0.2 < full.motions[0].settle_time_s < 0.5
+    mid = simulate(dataclasses.replace(
+        scene, motions=(dataclasses.replace(scene.motions[0], duration_s=0.6),)))
+    assert mid.motions[0].settle_time_s == pytest.approx(full.motions[0].settle_time_s,
+                                                         abs=2e-3)
 
 
 def test_proportional_offset_is_at_most_about_one_and_a_half_degrees(run, capsys):
@@ -101,4 +121,24 @@ def test_diagnostics_are_reported(run):
     # MODEL.md §9: settled ratio ~0.7, several times larger right after set-point steps
     assert 0.3 < r.motions[2].max_friction_ratio < 5
     assert m2.max_cap_edge_angle < math.pi / 2
-    assert all(m.min_normal_force < 1e3 for m in r.motions)
+
+
+
+def test_normal_forces_are_the_predictors_and_compressive_where_the_grasp_holds(run):
+    scene, r = run
+    pred = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa())
+    t = r.column("t")
+    for m in r.motions:
+        if m.index == FOLD_MOTION:
+            # the fingertip pulls on the object after the step (the tension flag, MODEL.md §9)
+            assert m.min_normal_force < -1.0 and m.tension
+            continue
+        # compressive over the whole motion (motion 1 starts at the undeformed contact: 0)
+        assert m.min_normal_force >= -1e-9 and not m.tension, m.index
+        # at the motion's end, lambda_H is the equilibrium's normal force for the reached
+        # joint angles (an independent computation: Newton on the static pose); the joints
+        # still creep by K_I (~1e-5 rad/s), measured differences <= 9e-5 N of ~40 N
+        k = int(np.argmin(np.abs(t - m.t_end_s)))
+        lam = [r.column("lam1H")[k], r.column("lam2H")[k]]
+        e = pred.solve(*m.theta)
+        np.testing.assert_allclose(lam, e.normal_force, atol=1e-3, err_msg=str(m.index))
