@@ -17,8 +17,12 @@ SIM = ('--ros-args', '-p', 'pacing:=lockstep', '-p', 'use_sim_time:=true')
 SIMTIME = ('--ros-args', '-p', 'use_sim_time:=true')
 
 #: Settling criterion of the issue: within 2 deg of the desired angles within 1 s
-#: of simulated time (the paper's gains leave up to ~1.5 deg proportional offset).
-SETTLE_DEG, SETTLE_S = 2.0, 1.0
+#: of simulated time (the paper's gains leave up to ~1.5 deg proportional offset),
+#: and staying there for at least SETTLE_DWELL_S before the motion ends: without the
+#: dwell, "the last sample outside the band" is always inside the 1 s window, and
+#: ``t_settle < 1 s`` could never fail.  The joints settle on the time scale
+#: K_D/K_P ~ 47 ms (docs/interfaces.md), so 0.2 s of dwell leaves 0.8 s to get there.
+SETTLE_DEG, SETTLE_S, SETTLE_DWELL_S = 2.0, 1.0, 0.2
 
 #: Predicted vs simulated pose after each settled motion. Both are the same static
 #: equilibrium for the same joint angles (the settled grasp is static, and rolling
@@ -72,10 +76,13 @@ def test_table2_lockstep_end_to_end(ros_processes, ros_node):
         assert window.sum() > 900, f'motion {k}: only {window.sum()} joint states'
         err = np.degrees(np.abs(q_js[window] - des)).max(axis=1)
         bad = np.flatnonzero(err >= SETTLE_DEG)
-        t_settle = (t_js[window][bad[-1]] - t0) if bad.size else 0.0
-        assert bad.size == 0 or bad[-1] < window.sum() - 1, \
-            f'motion {k}: not within {SETTLE_DEG} deg at the end (error {err[-1]:.3f} deg)'
-        assert t_settle < SETTLE_S, f'motion {k}: settled only after {t_settle:.3f} s'
+        # settled from the first joint state after the last one outside the band
+        t_w = t_js[window]
+        t_settle = (t_w[bad[-1] + 1] - t0) if bad.size and bad[-1] + 1 < t_w.size else \
+            (math.inf if bad.size else 0.0)
+        assert t_settle <= SETTLE_S - SETTLE_DWELL_S, \
+            (f'motion {k}: within {SETTLE_DEG} deg only from {t_settle:.3f} s, less than '
+             f'{SETTLE_DWELL_S} s before the motion ends (final error {err[-1]:.3f} deg)')
         # the sequencer's own summary agrees
         s = summary[k - 1]
         assert abs(float(s[5])) < SETTLE_DEG and abs(float(s[6])) < SETTLE_DEG, s
