@@ -7,7 +7,8 @@ the case settles.  Integrators not suitable (rk4 beyond its linear stability lim
 with the cause and the time.  Cases where the model itself leaves its validity must be
 reported identically (quantity, fingertip, time within tolerance) by every integrator.
 Finally, scenes sampled from declared parameter ranges either run with bounded residuals or
-stop with a documented diagnosis, each in bounded wall time.
+stop where the model leaves its validity (never an integrator failure), each in bounded wall
+time, and enough of them run to the end.
 
 Every run is done once per module (``_run`` is cached) and shared by the tests that look at
 it.  Horizons are the scene files' own (0.1-0.8 s) except the 60 s hold, which uses the
@@ -26,6 +27,7 @@ import signal
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.equilibrium import EquilibriumSolver
@@ -375,11 +377,12 @@ def test_table2_repeated_ten_times_stays_bounded_and_on_the_equilibria():
 
 
 # ----------------------------------------------------------------------------- fuzzing
-hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
-
-#: Diagnoses a run may stop with (validity.py, simulation.py).
-DOCUMENTED = {"state", "dn", "cap_edge_angle", "integrator", "step_size"}
+#: Diagnoses a fuzzed run may stop with: the model leaving its validity (validity.py) and,
+#: for rk4 only, a step beyond its stability limit (refused input).  An integrator failure
+#: ("integrator") or a non-finite state ("state") is NOT a pass: the adaptive methods run
+#: at rtol 1e-6 and ros2 at 1 ms on scenes within these ranges either finish or report
+#: where the model stops being valid.
+VALIDITY = {"dn", "cap_edge_angle", "tension"}
 #: Declared fuzzing ranges (multiples of Table I / the paper's gains; angles in degrees
 #: within the joint limits).
 RANGES = {"E": (0.3, 30.0), "alpha": (0.3, 30.0), "beta": (0.3, 30.0), "m": (0.1, 3.0),
@@ -387,6 +390,11 @@ RANGES = {"E": (0.3, 30.0), "alpha": (0.3, 30.0), "beta": (0.3, 30.0), "m": (0.1
           "theta1_deg": (-15.0, 20.0), "theta2_deg": (-15.0, 20.0)}
 FUZZ_HORIZON_S = 0.03
 FUZZ_DEADLINE_S = 60.0
+FUZZ_EXAMPLES = 12
+#: At least this many of the FUZZ_EXAMPLES runs must reach the horizon (measured: 8 of 12
+#: with the fixed derandomized sequence): a run that stops at once on every example would
+#: otherwise pass.
+FUZZ_MIN_FINISHED = 4
 
 
 def _f(name):
@@ -394,36 +402,46 @@ def _f(name):
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
 
-@settings(max_examples=12, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(E=_f("E"), alpha=_f("alpha"), beta=_f("beta"), m=_f("m"), I_f=_f("I_f"), kp=_f("kp"),
-       c=_f("c"), th1=_f("theta1_deg"), th2=_f("theta2_deg"), gravity=st.booleans(),
-       integ=st.sampled_from(["bdf", "radau", "ros2", "rk4"]),
-       h_rk4=st.sampled_from([1e-5, 5e-5]))
-def test_fuzzed_scenes_run_or_stop_with_a_documented_diagnosis(E, alpha, beta, m, I_f, kp, c,
-                                                               th1, th2, gravity, integ, h_rk4):
-    scene = scene_from_dict({
-        "gripper": {"E": 0.232e6 * E, "alpha": 2e4 * alpha, "beta": 1e4 * beta, "m": 0.3 * m,
-                    "I_obj": 125e-6 * m, "I_f": 125e-6 * I_f, "c_n": 300.0 * c,
-                    "c_t": 300.0 * c},
-        # K_D scaled by sqrt(K_P) keeps the finger mode's damping ratio
-        "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp)},
-        "effects": {"gravity": gravity},
-        "schedule": {"motions_deg": [{"theta_deg": [th1, th2], "hold_s": FUZZ_HORIZON_S}]}},
-        source="<fuzz>")
-    kw = {"rk4": dict(step_s=h_rk4), "ros2": dict(step_s=1e-3)}.get(integ, dict(rtol=1e-6))
-    with wall_deadline(FUZZ_DEADLINE_S, f"{integ} on a fuzzed scene"):
-        try:
-            r = simulate(scene, integrator=integ, jacobian=True, **kw)
-        except SimulationError as e:
-            d = e.diagnosis
-            assert d.quantity in DOCUMENTED, d
-            assert math.isfinite(d.time_s) and 0.0 <= d.time_s <= FUZZ_HORIZON_S
-            assert d.message
-            return
-    assert r.sim_time_s == pytest.approx(FUZZ_HORIZON_S)
-    assert np.all(np.isfinite(r.samples))
-    hol = max(m.max_holonomic_residual for m in r.motions)
-    # bounded residual: the loosest of the per-integrator bounds above (ros2's); rk4 inside
-    # its limit and the adaptive methods are orders below it
-    assert hol < HOLONOMIC_BOUND["ros2"], (integ, hol)
+def test_fuzzed_scenes_run_or_stop_with_a_validity_diagnosis():
+    outcomes = []
+
+    @settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True, database=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(E=_f("E"), alpha=_f("alpha"), beta=_f("beta"), m=_f("m"), I_f=_f("I_f"),
+           kp=_f("kp"), c=_f("c"), th1=_f("theta1_deg"), th2=_f("theta2_deg"),
+           gravity=st.booleans(), integ=st.sampled_from(["bdf", "radau", "ros2", "rk4"]),
+           h_rk4=st.sampled_from([1e-5, 5e-5]))
+    def one(E, alpha, beta, m, I_f, kp, c, th1, th2, gravity, integ, h_rk4):
+        scene = scene_from_dict({
+            "gripper": {"E": 0.232e6 * E, "alpha": 2e4 * alpha, "beta": 1e4 * beta,
+                        "m": 0.3 * m, "I_obj": 125e-6 * m, "I_f": 125e-6 * I_f,
+                        "c_n": 300.0 * c, "c_t": 300.0 * c},
+            # K_D scaled by sqrt(K_P) keeps the finger mode's damping ratio
+            "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp)},
+            "effects": {"gravity": gravity},
+            "schedule": {"motions_deg": [{"theta_deg": [th1, th2],
+                                          "hold_s": FUZZ_HORIZON_S}]}},
+            source="<fuzz>")
+        kw = {"rk4": dict(step_s=h_rk4), "ros2": dict(step_s=1e-3)}.get(integ,
+                                                                        dict(rtol=1e-6))
+        with wall_deadline(FUZZ_DEADLINE_S, f"{integ} on a fuzzed scene"):
+            try:
+                r = simulate(scene, integrator=integ, jacobian=True, **kw)
+            except SimulationError as e:
+                d = e.diagnosis
+                allowed = VALIDITY | ({"step_size"} if integ == "rk4" else set())
+                assert d.quantity in allowed, (integ, d)
+                assert math.isfinite(d.time_s) and 0.0 <= d.time_s <= FUZZ_HORIZON_S
+                assert d.message
+                outcomes.append(d.quantity)
+                return
+        assert r.sim_time_s == pytest.approx(FUZZ_HORIZON_S)
+        assert np.all(np.isfinite(r.samples))
+        hol = max(m.max_holonomic_residual for m in r.motions)
+        # bounded residual: the loosest of the per-integrator bounds above (ros2's); rk4
+        # inside its limit and the adaptive methods are orders below it
+        assert hol < HOLONOMIC_BOUND["ros2"], (integ, hol)
+        outcomes.append("finished")
+
+    one()
+    assert outcomes.count("finished") >= FUZZ_MIN_FINISHED, outcomes
