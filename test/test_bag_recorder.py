@@ -15,10 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from deps import require
 import yaml
 
-pytest.importorskip('rclpy')
-pytest.importorskip('rosbags')
+require('rclpy')
+require('rosbags')
 
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402

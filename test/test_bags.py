@@ -19,9 +19,11 @@ import math
 
 import numpy as np
 import pytest
+
+from deps import require
 import yaml
 
-pytest.importorskip('rosbags')
+require('rosbags')
 
 from soft_gripper import bag_commands  # noqa: E402
 from soft_gripper.core.simulation import simulate  # noqa: E402
@@ -164,7 +166,7 @@ def test_extraction_equals_the_simulation(run):
 
 def test_offline_messages_decode_like_the_nodes_messages():
     """Offline (rosbags typestore) and live (rclpy + messages.py) messages agree."""
-    pytest.importorskip('rclpy')
+    require('rclpy')
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from rclpy.serialization import deserialize_message, serialize_message
     from rosgraph_msgs.msg import Clock
@@ -307,7 +309,7 @@ def test_fingertip_model_figure_data(tmp_path):
 
 
 def test_soft_gripper_cli_registers_the_bag_commands(run, capsys):
-    cli = pytest.importorskip('soft_gripper.cli')
+    from soft_gripper import cli
     _, _, path, counts = run
     assert cli.main(['bag-info', str(path), '--json']) == 0
     info = json.loads(capsys.readouterr().out)

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip('rclpy')
+from deps import require
+
+require('rclpy')
 
 pytestmark = pytest.mark.ros
 

@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip('rclpy')
+from deps import require
+
+require('rclpy')
 
 from hypothesis import given, strategies as st  # noqa: E402
 from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402

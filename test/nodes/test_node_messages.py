@@ -8,7 +8,9 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip('rclpy')
+from deps import require
+
+require('rclpy')
 
 from soft_gripper.nodes import messages as m  # noqa: E402
 
