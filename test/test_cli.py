@@ -60,7 +60,15 @@ def test_predict_json_schema():
     for k in ("x_m", "y_m", "theta_obj_rad", "dn_m", "dt_m", "converged", "iterations"):
         assert k in d
     assert d["converged"] and d["is_grasp"] and len(d["dn_m"]) == 2
+    # Regression value: 10.744 deg is what `soft-gripper predict --angles-deg -2 13 --json`
+    # printed at commit 3bf8e15 (the predictor itself; the Table II run settles on the same
+    # pose, test_table2.py).  Independently of that number: the mirror image (swap the
+    # fingers' angles) mirrors x and theta_obj and keeps y (the gripper is symmetric).
     assert math.degrees(d["theta_obj_rad"]) == pytest.approx(10.744, abs=0.01)
+    m = json.loads(run("predict", "--angles-deg", "13", "-2", "--json").stdout)
+    assert m["theta_obj_rad"] == pytest.approx(-d["theta_obj_rad"], abs=1e-9)
+    assert m["x_m"] == pytest.approx(-d["x_m"], abs=1e-12)
+    assert m["y_m"] == pytest.approx(d["y_m"], abs=1e-12)
 
 
 def test_predict_beyond_the_fold_says_so():

@@ -53,11 +53,15 @@ def test_object_rotates_opposite_to_the_fingers():
 
 
 def test_warm_start_takes_fewer_iterations():
+    # Newton converges quadratically: started from the neighbouring grasp 0.1 deg away it
+    # needs strictly fewer iterations than from the default start (measured 3 vs 8).  (From
+    # (6, 6) to (8, 4.5) both take 4: there warm and cold starts are equally far.)
     s = EquilibriumSolver()
-    s.solve(R(6), R(6))
-    cold = EquilibriumSolver().solve(R(8), R(4.5)).iterations
-    warm = s.solve(R(8), R(4.5)).iterations
-    assert warm <= cold
+    s.solve(R(-2), R(13))
+    cold = EquilibriumSolver().solve(R(-2.1), R(13.1))
+    warm = s.solve(R(-2.1), R(13.1))
+    assert warm.iterations < cold.iterations
+    assert warm.pose == pytest.approx(cold.pose, abs=1e-9)      # the same grasp
 
 
 def test_fold_beyond_table2_motion7_is_reported():
@@ -67,8 +71,23 @@ def test_fold_beyond_table2_motion7_is_reported():
         EquilibriumSolver().solve(R(-15), R(25))
     e = ei.value
     assert e.quantity == "fold"
-    assert 17.0 < math.degrees(e.value) < 19.6
     assert "no stable grasp" in str(e)
+    # Where the fold is, located independently: bisection on "is a grasp" with fresh
+    # solvers at mean angle 5 deg, from D = 17.5 deg (a minimum, next test) to D = 20 deg
+    # (motion 7).  The reported value is the continuation's last minimum, so the fold lies
+    # at most one continuation step (0.5 deg) beyond it; both lie in MODEL.md §8's
+    # 17.6-19.5 deg.
+    lo, hi = 17.5, 20.0
+    while hi - lo > 1e-3:
+        D = 0.5 * (lo + hi)
+        try:
+            grasp = EquilibriumSolver().solve(R(5 - D), R(5 + D)).is_grasp
+        except NoEquilibrium:
+            grasp = False
+        lo, hi = (D, hi) if grasp else (lo, D)
+    last = math.degrees(e.value)
+    assert last <= lo and hi - last <= 0.5 + 1e-3, (last, lo, hi)
+    assert 17.6 <= last and hi <= 19.5
 
 
 def test_just_before_the_fold_there_is_a_minimum():

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
+from soft_gripper.core.equilibrium import EquilibriumSolver
 from soft_gripper.core.scene import ForcePulse, Motion, Scene, SceneError
 from soft_gripper.core.simulation import simulate
 from soft_gripper.core.validity import SimulationError
@@ -100,7 +101,9 @@ def test_external_force_rotates_the_object_and_it_returns():
     r = simulate(s, integrator="radau", rtol=1e-7)
     t, th = r.column("t"), r.column("theta")
     before, during = th[np.searchsorted(t, 0.6) - 1], th[np.searchsorted(t, 0.9) - 1]
-    assert math.degrees(during - before) > 0.3            # ccw, measured ~0.45 deg
+    # regression threshold: measured 0.45 deg (this run, radau rtol 1e-7, commit 3bf8e15);
+    # 0.3 deg only asserts a clear ccw rotation, the sign being the physics checked here
+    assert math.degrees(during - before) > 0.3
     # released: back to the orientation it had, within the velocity-level rolling drift
     assert th[-1] == pytest.approx(before, abs=1e-7)
 
@@ -130,6 +133,13 @@ def test_radial_model_orientation_follows_the_joint_angles():
     r = simulate(s, integrator="radau", rtol=1e-6)
     assert r.system.ny == 16 and "dt1" not in r.system.coordinate_names
     assert r.motions[1].pose[2] > math.radians(3)      # measured 3.58 deg at (3.47, 7.43)
+    # Independently (another model and method): the parallel model without d_t, solved
+    # statically at the same joint angles, has the same orientation -- in both, rolling
+    # alone sets theta (MODEL.md §8)
+    nt = load_scene("no_tangential")
+    eq = EquilibriumSolver(nt.gripper, nt.effects, nt.kappa(), initial_pose=nt.initial_pose)
+    assert r.motions[1].pose[2] == pytest.approx(eq.solve(*r.motions[1].theta).theta,
+                                                 abs=1e-6)
 
 
 def test_fingertip_press_scene_tabulates_both_models():

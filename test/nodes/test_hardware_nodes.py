@@ -210,6 +210,9 @@ def test_in_process_composition(ros_processes, ros_node):
     ros_node.wait_for_subscribers(ref, 1)
     ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
     ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.4, timeout=60, what='0.4 s simulated')
+    # Regression value, from another method: 5.459 deg is where the offline continuous-time
+    # run (`soft-gripper simulate table2`, no actuator inertia, rodas4) settles in motion 1;
+    # the settled grasp does not depend on inertia, so the 1 kHz node loop must agree.
     assert np.degrees(js[-1].position) == pytest.approx([5.46, 5.46], abs=0.1)
     ros_node.wait_for(lambda: pred, what='a predicted pose')
     assert set(ros_node.node.get_node_names()) >= {'gripper_sim', 'pid_controller',
