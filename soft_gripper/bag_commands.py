@@ -62,6 +62,12 @@ def cmd_record(args) -> int:
 
 def cmd_plot(args) -> int:
     """Figures from a bag and/or from the fingertip model."""
+    try:
+        import matplotlib  # noqa: F401  (the plot extra; io.plots imports it lazily)
+    except ModuleNotFoundError:
+        _err("plot needs matplotlib, which is not installed: install the `plot` extra "
+             "(pip install 'soft_gripper[plot]', or pip install -e '.[plot]' in a checkout)")
+        return EXIT_USAGE
     from .io import bags, plots
     if args.bag is None and args.model is None:
         _err('plot: give a BAG, or --model fingertip, or both')

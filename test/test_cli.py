@@ -103,3 +103,13 @@ def test_leaving_validity_prints_the_diagnosis_not_numbers(tmp_path):
 def test_fingertip_press_scene():
     r = run("simulate", "fingertip_press")
     assert r.returncode == 0 and "par d=2mm" in r.stdout
+
+
+def test_plot_without_matplotlib_says_install_the_plot_extra(monkeypatch, capsys, tmp_path):
+    from soft_gripper import cli
+    monkeypatch.setitem(sys.modules, "matplotlib", None)       # as if not installed
+    rc = cli.main(["plot", "--model", "fingertip", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "install the `plot` extra" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
