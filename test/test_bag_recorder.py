@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from deps import require
 import yaml
 
+from deps import require  # noqa: E402
 require('rclpy')
 require('rosbags')
 
@@ -30,6 +29,7 @@ from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from soft_gripper.io import bags  # noqa: E402
 from soft_gripper.nodes import messages  # noqa: E402
+from soft_gripper.nodes.bag_recorder import RECORDED_TOPICS  # noqa: E402
 
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
@@ -277,8 +277,9 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     info = bags.bag_info(out)
     types = {t['name']: t['type'] for t in info['topics']}
     counts = {t['name']: t['count'] for t in info['topics']}
-    assert types == bags.CONTRACT_TOPICS                 # the offline bag's topics and types
-    for topic in bags.CONTRACT_TOPICS:
+    # the offline bag's topics and types, and the PID's controller state
+    assert types == RECORDED_TOPICS
+    for topic in RECORDED_TOPICS:
         assert counts[topic] > 0, (topic, counts)
     data = bags.extract(out)
     js = data.topics['/joint_states']
@@ -316,8 +317,8 @@ def test_demo_record_yields_a_readable_bag(tmp_path):
     info = bags.bag_info(out)
     assert info['complete'] and info['version'] == 9 and info['storage'] == 'mcap'
     counts = {t['name']: t['count'] for t in info['topics']}
-    assert {t['name']: t['type'] for t in info['topics']} == bags.CONTRACT_TOPICS
-    for topic in bags.CONTRACT_TOPICS:
+    assert {t['name']: t['type'] for t in info['topics']} == RECORDED_TOPICS
+    for topic in RECORDED_TOPICS:
         assert counts[topic] > 0, (topic, counts)
     assert counts['/joint_states'] > 900                     # 1 s of simulated time at 1 kHz
     meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
@@ -334,3 +335,13 @@ def test_demo_record_yields_a_readable_bag(tmp_path):
     js = bags.extract(out, ['/joint_states']).topics['/joint_states']
     # stamps in simulated time (which runs on while the demo stops the nodes), not epoch
     assert 1.0 <= js.t[-1] < 60.0 and 1.0 <= js.t_bag[-1] < 60.0
+
+
+def test_default_topics_cover_the_documented_ros2_bag_record_line():
+    """docs/interfaces.md's ``ros2 bag record`` line and the recorder's defaults agree."""
+    doc = (Path(__file__).resolve().parent.parent / 'docs' / 'interfaces.md').read_text()
+    line = doc[doc.index('ros2 bag record'):]
+    line = line[:line.index('```')].replace('\\\n', ' ')
+    documented = {w for w in line.split() if w.startswith('/')}
+    assert '/pid_controller/controller_state' in documented
+    assert documented == set(RECORDED_TOPICS)

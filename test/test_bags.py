@@ -19,10 +19,9 @@ import math
 
 import numpy as np
 import pytest
-
-from deps import require
 import yaml
 
+from deps import require  # noqa: E402
 require('rosbags')
 
 from soft_gripper import bag_commands  # noqa: E402

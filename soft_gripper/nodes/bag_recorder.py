@@ -20,7 +20,8 @@ topics : string array
     Topics to record; default the topic contract (``/joint_states``,
     ``/pid_controller/reference``, ``/effort_controller/commands``,
     ``/object_pose/predicted``, ``/object_pose/simulated``, both fingertip
-    wrenches, ``/clock``). A contract topic's type is known, so it is
+    wrenches, ``/clock``) and ``/pid_controller/controller_state``. The type
+    of those is known, so each is
     subscribed at once; any other topic is subscribed when a publisher
     appears (its type is discovered), or at once if given as
     ``topic:pkg/msg/Type``.
@@ -131,13 +132,21 @@ def rosbags_qos(profile: QoSProfile):
                bool(profile.avoid_ros_namespace_conventions))
 
 
+#: The recorder's default topics: the contract and the PID's controller state, which
+#: docs/interfaces.md's ``ros2 bag record`` line records too (a live run's extra; the
+#: offline bags of :func:`soft_gripper.io.bags.record_offline` hold the contract only).
+CONTROLLER_STATE_TOPIC = '/pid_controller/controller_state'
+RECORDED_TOPICS: Dict[str, str] = {**bags.CONTRACT_TOPICS,
+                                   CONTROLLER_STATE_TOPIC: 'std_msgs/msg/Float64MultiArray'}
+
+
 def _parse_topic(entry: str) -> Tuple[str, Optional[str]]:
     """``'/t'`` or ``'/t:pkg/msg/T'`` → (topic, type or None); contract types filled in."""
     entry = entry.strip()
     topic, _, msgtype = entry.partition(':')
     if not topic.startswith('/'):
         topic = '/' + topic
-    return topic, (msgtype or bags.CONTRACT_TOPICS.get(topic))
+    return topic, (msgtype or RECORDED_TOPICS.get(topic))
 
 
 class BagRecorder(Node):
@@ -153,7 +162,7 @@ class BagRecorder(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('bag_recorder', **kwargs)
         self.declare_parameter('output', '')
-        self.declare_parameter('topics', list(bags.DEFAULT_TOPICS))
+        self.declare_parameter('topics', list(RECORDED_TOPICS))
         self.declare_parameter('overwrite', False)
         self.declare_parameter('discovery_timeout_s', 5.0)
         self.declare_parameter('discovery_period_s', 1.0)

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from deps import require
-
+from deps import require  # noqa: E402
 require('rclpy')
 
 pytestmark = pytest.mark.ros

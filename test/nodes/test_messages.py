@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from deps import require
-
+from deps import require  # noqa: E402
 require('rclpy')
 
 from hypothesis import given, strategies as st  # noqa: E402

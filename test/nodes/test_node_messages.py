@@ -8,8 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from deps import require
-
+from deps import require  # noqa: E402
 require('rclpy')
 
 from soft_gripper.nodes import messages as m  # noqa: E402
