@@ -35,7 +35,8 @@ from .kinematics import DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y
 from .scene import Scene
 from .stability import STABILITY_FUNCTIONS, explicit_step_limit
 from .validity import (Diagnosis, SimulationError, StepSizeRefused, check_state,
-                       NonFiniteWatch, integrator_failure, tension_diagnosis, tension_event)
+                       NonFiniteWatch, integrator_failure, releasing_fingertip,
+                       tension_diagnosis, tension_event)
 
 #: Joint angles count as settled once they stay within this band around their
 #: value at the motion's end (issue #2: 0.01°) ...
@@ -270,7 +271,8 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
             if failure is not None:
                 raise partial(integrator_failure(
                     name, solver_obj.t, failure, solver_obj.y, state_names(system),
-                    scene.effects.finger_dynamics, fun))
+                    scene.effects.finger_dynamics, fun,
+                    _releasing(system, solver_obj.t, y, inputs)))
             y = solver_obj.y
             q9, _, _ = system.full(solver_obj.t, y, inputs)
             diag = check_state(p, solver_obj.t, q9, y)
@@ -365,7 +367,8 @@ def _simulate_rodas4(scene, system, inputs, y, rate, rtol, atol, step_s, t_wall)
         if status != 0:
             why = (f"more than {RODAS4_MAX_STEPS} steps in one segment" if status == 1
                    else "step size underflow or non-finite state")
-            raise fail(integrator_failure(name, t_end, why, y_new, state_names(system)))
+            raise fail(integrator_failure(name, t_end, why, y_new, state_names(system),
+                                          releasing=_releasing(system, t_end, y_new, inputs)))
         y = y_new
     return _finish(scene, system, name, blocks, y, counters, t_wall, None, settings)
 
@@ -391,6 +394,15 @@ def _step(solver) -> Optional[str]:
                     "time (it cannot resolve the solution here)")
         return str(msg).rstrip(".")
     return None
+
+
+def _releasing(system, t, y, inputs) -> Optional[tuple]:
+    """(fingertip, dn) of a contact about to open at a failure, or None (finite y only)."""
+    if not np.all(np.isfinite(y)):
+        return None
+    q9, _, _ = system.full(t, y, inputs)
+    tip = releasing_fingertip(system.params, q9)
+    return None if tip is None else (tip, float(q9[DN1 if tip == "right" else DN2]))
 
 
 def state_names(system) -> tuple:

@@ -162,9 +162,30 @@ def _non_finite(v, names, suffix=""):
             for i in np.flatnonzero(~np.isfinite(v))]
 
 
+#: A deformation below this fraction of the radius counts as "about to open" when an
+#: integrator fails: the pad's normal and tangential stiffnesses (∝ E·d_n) vanish there.
+RELEASE_DN_FRACTION = 1e-3
+
+
+def releasing_fingertip(p: GripperParams, q9) -> Optional[str]:
+    """The fingertip whose contact is about to open (0 <= d_n < 1e-3 a), or None.
+
+    With a tangential load on the object (gravity), the model holds it by friction
+    without limit (MODEL.md §9): as d_n -> 0 the normal force goes to zero while the
+    tangential one stays, the pad's tangential stiffness 2πE·d_n vanishes and d_t has
+    to grow without bound -- the equations are singular there, and every integrator's
+    step size collapses at the same time.
+    """
+    for i, dn in enumerate((q9[DN1], q9[DN2])):
+        if -p.delta_c <= dn < RELEASE_DN_FRACTION * p.a:
+            return FINGERTIPS[i]
+    return None
+
+
 def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
                        finger_dynamics: bool = True,
-                       watch: Optional[NonFiniteWatch] = None) -> Diagnosis:
+                       watch: Optional[NonFiniteWatch] = None,
+                       releasing: Optional[tuple] = None) -> Diagnosis:
     """The diagnosis of an integrator that failed (or went non-finite) at time ``t``.
 
     Quantity ``"integrator"``; the message names the integrator, the time, what
@@ -188,6 +209,9 @@ def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
     watch : NonFiniteWatch, optional
         The watched right-hand side: where ``y`` is finite, what went non-finite
         at a trial state.
+    releasing : (fingertip, dn) or None
+        A contact about to open at the failure (:func:`releasing_fingertip`): the
+        model, not the integrator, is singular there; the message says so.
     """
     value, what = None, ""
     if y is not None and not np.all(np.isfinite(y)):
@@ -200,10 +224,20 @@ def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
         what = (f"; a trial state at t = {tw:.6f} s gave non-finite "
                 f"{', '.join(bad)} (it lies beyond the model's validity)")
     alt = ", ".join(suitable_integrators(name, finger_dynamics))
+    head = f"integrator {name} failed at t = {t:.6f} s: {reason}{what}. "
+    if releasing is not None:
+        tip, dn = releasing
+        return Diagnosis(float(t), "integrator", tip, float(dn), None,
+                         head + f"The {tip} fingertip's contact is about to open (dn = "
+                         f"{dn:.3e} m) while it still carries the object: the normal force "
+                         f"and the pad's stiffness vanish, the friction the model assumes "
+                         f"grows without bound (no friction limit, MODEL.md §9) and the "
+                         f"equations are singular -- another integrator does not help "
+                         f"(measured: rodas4 and bdf stop at the same time); a real object "
+                         f"would slip out of the grasp")
     return Diagnosis(float(t), "integrator", None, value, None,
-                     f"integrator {name} failed at t = {t:.6f} s: {reason}{what}. "
-                     f"This is a numerical failure, not a property of the scene: try "
-                     f"another stiff integrator ({alt}) or a tighter rtol")
+                     head + f"This is a numerical failure, not a property of the scene: "
+                     f"try another stiff integrator ({alt}) or a tighter rtol")
 
 
 # ------------------------------------------------------------------ tension

@@ -19,16 +19,15 @@ module: 40 s wall idle (measured: `.venv/bin/python -m pytest test/core/test_har
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import math
-import signal
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from bounded import wall_deadline
 from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.equilibrium import EquilibriumSolver
 from soft_gripper.core.scene import Motion, scene_from_dict
@@ -122,20 +121,6 @@ ROLLING_BOUND = {"radau": 1e-7, "bdf": 1e-7, "ros2": 3e-5}
 
 
 # ----------------------------------------------------------------------------- helpers
-@contextlib.contextmanager
-def wall_deadline(seconds: float, what: str):
-    """Fail (not hang) if the block takes longer than ``seconds`` of wall time."""
-    def _alarm(signum, frame):
-        raise TimeoutError(f"{what} did not finish within {seconds} s of wall time")
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
-
-
 @functools.lru_cache(maxsize=None)
 def _run(case: str, integ: str):
     """(result, diagnosis or None) of one case under one integrator, run once per session."""
@@ -154,7 +139,8 @@ def test_the_catalogue_is_complete():
     required = {"baumgarte_x10", "baumgarte_x100", "kp_x10", "hard_rubber", "light_masses",
                 "step_to_joint_limit", "alternating_setpoints", "force_impulse",
                 "zero_deformation_gravity", "theta_p_near_limit", "contact_about_to_open",
-                "zero_viscosity", "long_hold_60s", "table2_x10", "contact_opens"}
+                "zero_viscosity", "long_hold_60s", "table2_x10", "contact_opens",
+                "release_under_gravity"}
     assert required <= set(HARD)
     for case in HARD:
         text = (config_dir() / "scenes" / "hard" / f"{case}.yaml").read_text()
@@ -320,6 +306,21 @@ def test_every_integrator_reports_the_same_validity_event_at_the_same_time(case)
         # contact opening).  1.5 ms bounds that lateness.
         assert t >= ref - h_ref - 1e-12, (case, events)
         assert t - ref <= 1.5e-3, (case, events)
+
+
+# ----------------------------------------------------------------------------- singular release
+def test_release_under_gravity_is_diagnosed_as_the_model_singularity():
+    # found by the energy property (test_properties.py): the PID returns d_n to 0 from above
+    # with the weight on the pads; bdf's step size collapses where the model is singular
+    r, d = _run("release_under_gravity", "bdf")
+    assert d is not None and (d.quantity, d.fingertip) == ("integrator", "right"), d
+    assert 0.90 < d.time_s < 0.92, d
+    assert "about to open" in d.message and "singular" in d.message
+    assert "numerical failure" not in d.message           # not "try another integrator"
+    assert -r.scene.gripper.delta_c <= d.value < 1e-3 * r.scene.gripper.a   # dn there
+    # the samples up to there: the joints near 0, the right pad nearly undeformed
+    assert abs(r.column("theta1")[-1]) < math.radians(0.1)
+    assert np.all(np.isfinite(r.samples))
 
 
 # ----------------------------------------------------------------------------- long horizon
