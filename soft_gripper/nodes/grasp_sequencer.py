@@ -28,7 +28,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from . import messages as m
-from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, declare, run, steady_clock
+from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
 
 REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 #: The current reference is published again this often (wall time), so that a
@@ -84,6 +84,7 @@ class GraspSequencer(Node):
         self._clock_seen = not self._use_sim_time
         self._waited = 0.0
         self._since_publish = 0.0
+        self._log = Throttle(1.0)
 
         self._pub = self.create_publisher(Float64MultiArray, '/pid_controller/reference',
                                           REFERENCE_QOS)
@@ -108,7 +109,10 @@ class GraspSequencer(Node):
             return
         try:
             q, _, _ = m.joint_state_to_arrays(msg, self.joint_names, require=('position',))
-        except ValueError:
+        except ValueError as exc:
+            # not silently: a summary built without these states would look like a stall
+            self._log(self.get_logger().warn, 'bad-input',
+                      f'dropped a joint state (not counted in the summary): {exc}')
             return
         t = m.time_to_seconds(msg.header.stamp) - self.t0
         k = int(np.searchsorted(self.ends, t, side='right'))
