@@ -221,7 +221,8 @@ def test_in_process_composition(ros_processes, ros_node):
 
 def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
     """The optional /joint_commands input (topic_based_ros2_control): efforts matched by
-    joint name, whatever the order; a message naming an unknown joint set is dropped."""
+    joint name, whatever the order; a message naming an unknown joint set, or with a NaN
+    effort, is dropped."""
     from sensor_msgs.msg import JointState
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
                               '-p', 'torque_timeout_s:=60.0')
@@ -234,9 +235,13 @@ def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
                       what='efforts applied by name (right 0.4, left 0.2)')
     pub.publish(JointState(name=['elbow', 'wrist'], effort=[1.0, 1.0]))
     ros_processes.wait_for_log(sim, r'/joint_commands.*right_finger_joint', timeout=10)
+    # a NaN effort is dropped with the topic and the value named (issue 12)
+    pub.publish(JointState(name=JOINTS, effort=[math.nan, 0.1]))
+    ros_processes.wait_for_log(sim, r'/joint_commands.*nan', timeout=10)
     n = len(js)
     ros_node.wait_for(lambda: len(js) > n + 5, what='more joint states')
     assert list(js[-1].effort) == [0.4, 0.2]
+    assert np.all(np.isfinite(js[-1].position))
     assert sim.running()
 
 

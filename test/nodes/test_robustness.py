@@ -2,8 +2,8 @@
 
 Real executables over DDS, the test node as the other side:
 
-* NaN on ``/joint_commands`` into gripper_sim: dropped with the topic and value named, the
-  previous torques stay applied;
+* (NaN on ``/joint_commands`` into gripper_sim: test_hardware_nodes.py,
+  test_sim_takes_torques_by_name_on_joint_commands;)
 * a NaN velocity, a joint state missing a joint, one with an extra joint: into
   pid_controller (dropped and named / dropped and named / answered), pose_predictor
   (positions only: missing joint dropped and named, extra joint ignored) and
@@ -35,25 +35,6 @@ def _js(JointState, names, position, velocity, t):
     msg.header.stamp.sec = int(t)
     msg.header.stamp.nanosec = int(round((t % 1.0) * 1e9))
     return msg
-
-
-def test_sim_drops_a_nan_joint_command_and_keeps_the_last_torques(ros_processes, ros_node):
-    from sensor_msgs.msg import JointState
-    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
-                              '-p', 'torque_timeout_s:=60.0')
-    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
-    pub = ros_node.publisher('/joint_commands', JointState)
-    ros_node.wait_for_subscribers(pub, 1)
-    good = JointState(name=JOINTS, effort=[0.4, 0.2])
-    ros_node.wait_for(lambda: (js and list(js[-1].effort) == [0.4, 0.2]) or pub.publish(good),
-                      what='the good efforts applied')
-    pub.publish(JointState(name=JOINTS, effort=[math.nan, 0.1]))
-    ros_processes.wait_for_log(sim, r'/joint_commands.*nan', timeout=10)
-    n = len(js)
-    ros_node.wait_for(lambda: len(js) > n + 5, what='more joint states')
-    assert list(js[-1].effort) == [0.4, 0.2]
-    assert np.all(np.isfinite(js[-1].position)) and sim.running()
 
 
 def test_pid_drops_nan_velocity_and_missing_joints_and_ignores_extra_ones(ros_processes,
