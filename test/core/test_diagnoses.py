@@ -29,7 +29,9 @@ from soft_gripper.io.scene_files import load_scene
 
 #: A valid PID grasp (6 deg, then a step to (12.12, -13.29) deg) with K_P x62, K_D x4.2,
 #: found by a random search over gains: scipy's BDF (rtol 1e-6, analytic Jacobian) fails at
-#: t = 0.2753 s, its step size below the spacing of floating-point numbers (measured).
+#: t = 0.2753 s, its step size below the spacing of floating-point numbers (measured), where
+#: the right fingertip's d_n has come down to 0 under load -- the singular release of
+#: config/scenes/hard/release_under_gravity.yaml.
 HIGH_GAIN = {"pid": {"kp": 18757.9, "kd": 58.88, "ki": 0.024},
              "schedule": {"hold_s": 0.2, "motions_deg": [[6, 6], [12.12, -13.29]]}}
 
@@ -41,17 +43,16 @@ def _cli(monkeypatch, capsys, *argv):
 
 
 # ----------------------------------------------------------------------------- integrator
-def test_bdf_failing_mid_run_is_a_diagnosis_naming_the_integrator_and_alternatives():
+def test_bdf_failing_mid_run_is_a_diagnosis_naming_the_integrator_and_the_cause():
     scene = scene_from_dict(HIGH_GAIN, source="<high gain>")
     with pytest.raises(SimulationError) as ei:
         simulate(scene, integrator="bdf", rtol=1e-6, jacobian=True)
     d = ei.value.diagnosis
     assert not isinstance(ei.value, ValueError)          # not "bad input"
-    assert d.quantity == "integrator"
+    assert d.quantity == "integrator" and d.fingertip == "right"
     assert 0.2 < d.time_s < 0.4                          # mid-run, in the second motion
     assert f"integrator bdf failed at t = {d.time_s:.6f} s" in d.message
-    for alt in ("rodas4", "radau", "lsoda"):
-        assert alt in d.message
+    assert "about to open" in d.message and "singular" in d.message
     assert "Required step size" not in d.message        # scipy's wording is translated
     # the partial result holds the samples up to the failure, all finite
     assert ei.value.partial.sim_time_s == pytest.approx(d.time_s, abs=2e-3)
@@ -90,6 +91,7 @@ def test_cli_integrator_exception_exits_1_with_a_diagnosis_not_a_numpy_message(
     assert "integrator bdf failed at t = 0.005" in err
     assert "non-finite" in err and "dn1" in err          # what went non-finite
     assert "radau" in err and "rodas4" in err            # what to try
+    assert "numerical failure" in err                    # not a release: y is fine there
     assert "array must not contain" not in err and "Traceback" not in err
     assert out == ""
     rc, out, err = _cli(monkeypatch, capsys, "simulate", str(scene), "--integrator", "bdf",
