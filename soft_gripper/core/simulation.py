@@ -263,9 +263,16 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
         if next_k == 0:
             sample(t0, y)
             next_k = 1
+        tiny = 0
         while solver_obj.status == "running":
             failure = _step(solver_obj)
             counters["steps"] += 1
+            h = getattr(solver_obj, "step_size", None)
+            tiny = tiny + 1 if h is not None and h < STEP_FLOOR_REL * max(
+                1.0, abs(solver_obj.t)) else 0
+            if failure is None and tiny >= STEP_FLOOR_STEPS:
+                failure = (f"its step size stayed below {STEP_FLOOR_REL:g} s for "
+                           f"{STEP_FLOOR_STEPS} steps in a row (stalled)")
             if failure is None and not np.all(np.isfinite(solver_obj.y)):
                 failure = "the state went non-finite"
             if failure is not None:
@@ -289,6 +296,13 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     return _apply_tension_policy(_finish(scene, system, name, rows, y, counters, t_wall, None,
                                          dict(rtol=rtol, step_s=step_s)))
 
+
+#: An adaptive scipy method whose step stays below STEP_FLOOR_REL * max(1 s, |t|) for
+#: STEP_FLOOR_STEPS accepted steps in a row has stalled: LSODA does not report failure
+#: there (measured on release_under_gravity: 1e5 steps of 1e-14-1e-13 s, no progress in
+#: 50 s of wall time), BDF reports its own underflow at 10 eps |t|.
+STEP_FLOOR_REL = 1e-12
+STEP_FLOOR_STEPS = 100
 
 #: Initial step of the compiled Rodas4 in every constant-input segment (s).
 RODAS4_H0_S = 1e-5

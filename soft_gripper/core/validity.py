@@ -233,7 +233,7 @@ def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
                          f"and the pad's stiffness vanish, the friction the model assumes "
                          f"grows without bound (no friction limit, MODEL.md §9) and the "
                          f"equations are singular -- another integrator does not help "
-                         f"(measured: rodas4 and bdf stop at the same time); a real object "
+                         f"(measured: rodas4, bdf and lsoda stop at the same time); a real object "
                          f"would slip out of the grasp")
     return Diagnosis(float(t), "integrator", None, value, None,
                      head + f"This is a numerical failure, not a property of the scene: "

@@ -46,6 +46,7 @@ HARD = sorted(p.stem for p in (config_dir() / "scenes" / "hard").glob("*.yaml"))
 SETTINGS = {
     "radau": dict(integrator="radau", rtol=1e-6),
     "bdf": dict(integrator="bdf", rtol=1e-6),
+    "lsoda": dict(integrator="lsoda", rtol=1e-6),
     "ros2": dict(integrator="ros2", step_s=1e-3),
     # rk4 within its limit (2.18e-5 s with the PID, 1.39e-4 s with prescribed joints): the
     # timing reference of the validity events (its steps are 1e-5 / 1e-4 s)
@@ -321,6 +322,19 @@ def test_release_under_gravity_is_diagnosed_as_the_model_singularity():
     # the samples up to there: the joints near 0, the right pad nearly undeformed
     assert abs(r.column("theta1")[-1]) < math.radians(0.1)
     assert np.all(np.isfinite(r.samples))
+
+
+@pytest.mark.skipif(os.environ.get("SOFT_GRIPPER_SKIP_LONG_TESTS") == "1",
+                    reason="SOFT_GRIPPER_SKIP_LONG_TESTS=1: lsoda takes ~40 s to get there")
+def test_release_under_gravity_lsoda_stall_is_stopped_not_a_hang():
+    # LSODA's steps collapse to 1e-14 s without scipy reporting failure; simulate() stops
+    # it (STEP_FLOOR_STEPS steps below STEP_FLOOR_REL) at the same time as bdf
+    _, d_bdf = _run("release_under_gravity", "bdf")
+    with wall_deadline(300.0, "lsoda on release_under_gravity"):
+        _, d = _run("release_under_gravity", "lsoda")
+    assert d is not None and (d.quantity, d.fingertip) == ("integrator", "right"), d
+    assert "stalled" in d.message and "about to open" in d.message
+    assert d.time_s == pytest.approx(d_bdf.time_s, abs=1e-3)
 
 
 # ----------------------------------------------------------------------------- long horizon

@@ -9,8 +9,9 @@
 # Expected: every stiff integrator stops at the same time with quantity "integrator",
 # fingertip "right", the message saying the contact is about to open and the model is
 # singular (not "try another integrator"): measured bdf at t = 0.91099 s (3 s wall),
-# rodas4 at 0.91132 s (1e6 steps, 6.5 s wall).  lsoda does not stop within 120 s of wall
-# time here (its step size collapses without scipy reporting failure): not suitable.
+# rodas4 at 0.91132 s (1e6 steps, 6.5 s wall), lsoda at 0.91101 s (its steps stall at
+# 1e-14-1e-13 s without scipy reporting failure; simulate() stops it after 100 steps below
+# 1e-12 s: 39 s wall on a loaded machine).
 name: release_under_gravity
 description: "PID grasp 6 deg released to 0 deg with gravity: d_n -> 0 under load"
 pid:
