@@ -108,12 +108,13 @@ def test_sequencer_names_bad_joint_states_and_a_kill_mid_sequence_leaves_the_loo
         _js(JointState, [JOINTS[0]], [0.0], [0.0], stamp_s(js[-1]))), timeout=20,
         what='the sequencer to name the bad joint state')
     assert "missing joint 'left_finger_joint'" in seq.output()
+    # (the sequencer republishes its reference every 0.5 s: wait until the test node has it)
+    ros_node.wait_for(lambda: refs and np.allclose(np.degrees(refs[-1].data), [20.0, -10.0]),
+                      timeout=20, what="motion 2's reference at the test node")
     # killed in motion 2 (20, -10) deg: it exits at once ...
     ros_processes.kill(seq, signal.SIGINT)
     assert ros_processes.wait_for_exit(seq, 10) == 0, seq.describe()
-    assert 'done: 8 motions' not in seq.stdout()
-    last_ref = np.degrees(refs[-1].data)
-    assert last_ref == pytest.approx([20.0, -10.0])
+    assert 'done: 8 motions' not in seq.stdout() and 'motion 3/8' not in seq.stdout()
     # ... and the loop keeps running on the last reference: simulated time goes on and the
     # joints settle near it (offset <= 1.5 deg, as in Table II)
     t_kill = stamp_s(js[-1])
