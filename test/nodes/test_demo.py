@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip('rclpy')
+from deps import require  # noqa: E402
+require('rclpy')
 
 pytestmark = pytest.mark.ros
 

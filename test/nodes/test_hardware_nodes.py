@@ -220,6 +220,9 @@ def test_in_process_composition(ros_processes, ros_node):
     ros_node.wait_for_subscribers(ref, 1)
     ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
     ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.4, timeout=60, what='0.4 s simulated')
+    # Regression value, from another method: 5.459 deg is where the offline continuous-time
+    # run (`soft-gripper simulate table2`, no actuator inertia, rodas4) settles in motion 1;
+    # the settled grasp does not depend on inertia, so the 1 kHz node loop must agree.
     assert np.degrees(js[-1].position) == pytest.approx([5.46, 5.46], abs=0.1)
     ros_node.wait_for(lambda: pred, what='a predicted pose')
     assert set(ros_node.node.get_node_names()) >= {'gripper_sim', 'pid_controller',
@@ -228,7 +231,8 @@ def test_in_process_composition(ros_processes, ros_node):
 
 def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
     """The optional /joint_commands input (topic_based_ros2_control): efforts matched by
-    joint name, whatever the order; a message naming an unknown joint set is dropped."""
+    joint name, whatever the order; a message naming an unknown joint set, or with a NaN
+    effort, is dropped."""
     from sensor_msgs.msg import JointState
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'state_rate_hz:=100.0',
                               '-p', 'pacing:=free_run', '-p', 'torque_timeout_s:=60.0')
@@ -241,9 +245,13 @@ def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
                       what='efforts applied by name (right 0.4, left 0.2)')
     pub.publish(JointState(name=['elbow', 'wrist'], effort=[1.0, 1.0]))
     ros_processes.wait_for_log(sim, r'/joint_commands.*right_finger_joint', timeout=10)
+    # a NaN effort is dropped with the topic and the value named (issue 12)
+    pub.publish(JointState(name=JOINTS, effort=[math.nan, 0.1]))
+    ros_processes.wait_for_log(sim, r'/joint_commands.*nan', timeout=10)
     n = len(js)
     ros_node.wait_for(lambda: len(js) > n + 5, what='more joint states')
     assert list(js[-1].effort) == [0.4, 0.2]
+    assert np.all(np.isfinite(js[-1].position))
     assert sim.running()
 
 

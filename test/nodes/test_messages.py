@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip('rclpy')
+from deps import require  # noqa: E402
+require('rclpy')
 
 from hypothesis import given, strategies as st  # noqa: E402
 from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402
