@@ -1,7 +1,7 @@
 """``soft-gripper demo``: Table II in simulated time, with every node a process of its own.
 
-Starts ``gripper_sim`` (lockstep; synchronous at real-time factor 1 with
-``--record``), ``pid_controller``, ``pose_predictor`` and
+Starts ``gripper_sim`` (synchronous pacing at real-time factor 1),
+``pid_controller``, ``pose_predictor`` and
 ``grasp_sequencer`` as separate processes on an isolated ROS domain (a free
 ``ROS_DOMAIN_ID`` leased with a file lock, discovery restricted to this
 machine), all on simulated time, watches ``/joint_states``,
@@ -96,9 +96,37 @@ def _stamp(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=0.2):
-    """Per-motion rows from the sequencer's start lines and the recorded messages."""
+def normal_forces(wrenches, sim_poses):
+    """``{stamp: (λ1H, λ2H)}`` from the fingertip wrenches and the object's pose.
+
+    The wrench of fingertip i on the object is Φᵢᴴ λᵢᴴ + Φᵢᴺ λᵢᴺ (pose rows); along the
+    face normal e = (cos θ, sin θ) the tangential part vanishes, so
+    λ1H = −F_right·e and λ2H = F_left·e (MODEL.md M3: C1H's pose row is (−e, ·), C2H's (e, ·)).
+    """
     from .nodes.messages import pose_from_msg
+    sims = {round(_stamp(x), 6): x for x in sim_poses}
+    by_tip = [{round(_stamp(w), 6): w for w in ws} for ws in wrenches]
+    out = {}
+    for t in sorted(set(by_tip[0]) & set(by_tip[1]) & set(sims)):
+        th = pose_from_msg(sims[t])[2]
+        c, s_ = math.cos(th), math.sin(th)
+        fr, fl = by_tip[0][t].wrench.force, by_tip[1][t].wrench.force
+        out[t] = (-(fr.x * c + fr.y * s_), fl.x * c + fl.y * s_)
+    return out
+
+
+def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=0.2,
+            wrenches=None):
+    """Per-motion rows from the sequencer's start lines and the recorded messages.
+
+    ``wrenches`` (right, left lists of WrenchStamped, one per period) adds the tension
+    check of MODEL.md §9 (:func:`soft_gripper.core.validity.tension_event`, default policy).
+    """
+    import numpy as np
+    from .core.validity import TensionPolicy, tension_event
+    from .nodes.messages import pose_from_msg
+    lam = normal_forces(wrenches, sim_poses) if wrenches else {}
+    lam_t = np.array(sorted(lam)) if lam else np.zeros(0)
     starts = [(int(m.group(1)), float(m.group(3)), (float(m.group(4)), float(m.group(5))))
               for m in _MOTION_RE.finditer(seq_stdout)]
     js = sorted(((_stamp(x), x) for x in joint_states), key=lambda p: p[0])
@@ -111,7 +139,15 @@ def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=
             t1 = t0 + ((t0 - starts[i - 1][1]) if i else 1.0)
         row = {'motion': k, 'start_s': t0, 'end_s': t1, 'desired_deg': list(des),
                'reached_deg': None, 'settle_s': None, 'simulated': None, 'predicted': None,
-               'difference': None}
+               'difference': None, 'tension': None}
+        if lam:
+            ts = lam_t[(lam_t >= t0) & (lam_t < t1)]
+            if ts.size:
+                ev = tension_event(ts, [lam[t] for t in ts], TensionPolicy(),
+                                   float(np.median(np.diff(lam_t))) if lam_t.size > 1 else 1e-3)
+                row['tension'] = (None if ev is None else
+                                  {'fingertip': ev.fingertip, 'duration_s': ev.duration_s,
+                                   'min_normal_force_N': ev.min_force_N})
         window = [(t, x) for t, x in js if t0 <= t < t1]
         if window:
             t_last, last = window[-1]
@@ -139,6 +175,13 @@ def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=
                 row['difference'] = [(x - sx) * 1e3, (y - sy) * 1e3, math.degrees(th - sth)]
         rows.append(row)
     return rows
+
+
+def _tension_text(t) -> str:
+    if not t:
+        return 'no'
+    return (f"YES: {t['fingertip']} pulls, {t['min_normal_force_N']:.1f} N for "
+            f"{t['duration_s'] * 1e3:.0f} ms")
 
 
 _ANGLES_RE = re.compile(r'\(([-0-9.]+), ([-0-9.]+)\) deg')
@@ -170,7 +213,7 @@ def format_table(rows, predictor_log: str = '') -> str:
         return ' '.join(f'{x:>{w}.{p}f}' for x in v) if v is not None else f'{"—":>{w}}' * 1
     head = (f"{'motion':>6} | {'desired (deg)':>15} | {'reached (deg)':>17} | "
             f"{'simulated x, y (mm), θ (deg)':>29} | {'predicted x, y (mm), θ (deg)':>29} | "
-            f"{'predicted − simulated':>29}")
+            f"{'predicted − simulated':>29} | tension")
     lines = [head, '-' * len(head)]
     why = None
     refusals = _refusals(predictor_log)
@@ -185,13 +228,13 @@ def format_table(rows, predictor_log: str = '') -> str:
         lines.append(f"{r['motion']:>6} | {f3(r['desired_deg'], 7, 2)} | "
                      f"{f3(r['reached_deg'], 8, 3) if r['reached_deg'] else '—':>17} | "
                      f"{f3(r['simulated'], 9, 4) if r['simulated'] else '—':>29} | "
-                     f"{pred} | {diff}")
+                     f"{pred} | {diff} | {_tension_text(r.get('tension'))}")
         if not r['predicted'] and r['no_prediction'] == 'no stable grasp':
             why = r['motion']
     if any(not r['predicted'] and r['no_prediction'] != 'no stable grasp' for r in rows):
         lines.append('')
         lines.append('no prediction received: the predictor published no pose in the '
-                     'motion\'s last part and did not say there is no grasp (was it running?)')
+                     'motion\'s last part and gave no reason (was it running and ready?)')
     if why is not None:
         row = next(r for r in rows if r['motion'] == why)
         reason = _refusal_for(refusals, row['reached_deg'])
@@ -200,6 +243,12 @@ def format_table(rows, predictor_log: str = '') -> str:
                      f'it said: {reason}')
         lines.append('(MODEL.md §8: beyond the fold of the branch of minima there is no stable '
                      'static grasp for these joint angles; the simulated object creeps.)')
+    pulled = [r['motion'] for r in rows if r.get('tension')]
+    if pulled:
+        lines.append('')
+        lines.append(f'tension in motion(s) {", ".join(map(str, pulled))}: a fingertip\'s normal '
+                     f'force was below -0.1 N for longer than 0.5 ms (the model pulls on the '
+                     f'object where a real fingertip would separate; MODEL.md §9)')
     return '\n'.join(lines)
 
 
@@ -264,12 +313,12 @@ def run(args) -> int:
             procs['bag_recorder'] = _Proc('bag_recorder', [
                 exes['bag_recorder'], '--ros-args', *simtime, '-p', f'output:={args.record}'],
                 env, log_dir)
-        # lockstep (as fast as the loop allows), or with a recorder synchronous at
-        # real-time factor 1, which a Python recorder keeps up with; the paper's start
-        pacing = 'synchronous' if args.record else 'lockstep'
+        # synchronous at real-time factor 1 (the default): Table II takes its 8 s, the
+        # predictor (at its own rate) and a recorder keep up; the paper's start
         procs['gripper_sim'] = _Proc('gripper_sim', [
-            exes['gripper_sim'], '--ros-args', '-p', f'pacing:={pacing}',
-            '-p', 'initial_state:=scene', *simtime], env, log_dir)
+            exes['gripper_sim'], '--ros-args', '-p', 'pacing:=synchronous',
+            '-p', 'initial_state:=scene', '-p', 'wrench_rate_hz:=1000.0', *simtime],
+            env, log_dir)
         procs['pid_controller'] = _Proc('pid_controller', [
             exes['pid_controller'], '--ros-args', *simtime], env, log_dir)
         procs['pose_predictor'] = _Proc('pose_predictor', [
@@ -301,7 +350,8 @@ def run(args) -> int:
         observer.spin(0.5)
         if seq.popen.returncode != 0:
             return _fail(f'grasp_sequencer exited with {seq.popen.returncode}', procs)
-        rows = analyse(seq.text(), observer.js, observer.sim, observer.pred)
+        rows = analyse(seq.text(), observer.js, observer.sim, observer.pred,
+                       wrenches=(observer.wrench_r, observer.wrench_l))
         print()
         print(format_table(rows, procs['pose_predictor'].text()))
         summary = [ln for ln in seq.text().splitlines() if ln.startswith('summary ')]
@@ -366,27 +416,32 @@ def _fail(reason: str, procs: Dict[str, _Proc]) -> int:
 
 
 class _Observer:
-    """The demo's own node: records joint states and both poses."""
+    """The demo's own node: records joint states, both poses and the fingertip wrenches."""
 
     def __init__(self, domain: int):
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
-        from geometry_msgs.msg import PoseStamped
+        from geometry_msgs.msg import PoseStamped, WrenchStamped
+        from .nodes.node_support import make_executor
         from sensor_msgs.msg import JointState
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('demo_observer', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         self.js, self.sim, self.pred = [], [], []
         self.node.create_subscription(JointState, '/joint_states', self.js.append, qos)
         self.node.create_subscription(PoseStamped, '/object_pose/simulated', self.sim.append, qos)
         self.node.create_subscription(PoseStamped, '/object_pose/predicted', self.pred.append, qos)
+        self.wrench_r, self.wrench_l = [], []
+        self.node.create_subscription(WrenchStamped, '/fingertip/right/wrench',
+                                      self.wrench_r.append, qos)
+        self.node.create_subscription(WrenchStamped, '/fingertip/left/wrench',
+                                      self.wrench_l.append, qos)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds

@@ -204,7 +204,7 @@ def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
     holder['timer'] = node.create_timer(period_s, check, clock=steady_clock())
 
 
-def make_executor():
+def make_executor(context=None):
     """rclpy's EventsExecutor (C++) where available, else the SingleThreadedExecutor.
 
     The EventsExecutor is ``rclpy.experimental`` in Jazzy; measured on the
@@ -217,10 +217,10 @@ def make_executor():
     if os.environ.get('SOFT_GRIPPER_EXECUTOR', 'events') == 'events':
         try:
             from rclpy.experimental import EventsExecutor
-            return EventsExecutor()
+            return EventsExecutor(context=context)
         except (ImportError, AttributeError):  # pragma: no cover - older rclpy
             pass
-    return SingleThreadedExecutor()
+    return SingleThreadedExecutor(context=context)
 
 
 def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = None) -> int:

@@ -73,3 +73,47 @@ def test_demo_record_without_recorder_is_a_clear_error(monkeypatch, capsys):
     args = p.parse_args(['demo', '--record', '/tmp/nowhere'])
     assert args.func(args) == demo.EXIT_USAGE
     assert 'bag_recorder' in capsys.readouterr().err
+
+
+def test_demo_normal_forces_from_the_wrench_topics_equal_the_core_multipliers():
+    """The demo's tension check reads λᴴ back from the published wrenches and pose: it must
+    give the core's multipliers (an independent path: Φᵀλ projected on the face normal)."""
+    import dataclasses
+    import math as _m
+    from soft_gripper.core.hardware import SimulatedGripper
+    from soft_gripper.demo import normal_forces
+    from soft_gripper.io.scene_files import load_scene
+    from soft_gripper.nodes import messages as msgs
+    scene = load_scene('table2')
+    scene = dataclasses.replace(scene, initial_grasp=(_m.radians(20), _m.radians(-10)))
+    sim = SimulatedGripper(scene)
+
+    def read_back(t):
+        w = sim.contact_wrenches()
+        x, y, th = sim.object_pose()
+        pose = msgs.pose_stamped(t, 'gripper_base', x, y, th)
+        wr = [msgs.wrench_stamped(t, 'gripper_base', *w[0])]
+        wl = [msgs.wrench_stamped(t, 'gripper_base', *w[1])]
+        return normal_forces((wr, wl), [pose])[t], sim.evaluation().lam
+    got, lam = read_back(0.0)                      # the held grasp: both pressed
+    assert got == pytest.approx((lam[0], lam[1]), rel=1e-12, abs=1e-12)
+    assert min(got) > 1.0
+    sim.advance([5.0, -3.0], 1e-3)                 # the left finger opens: it pulls
+    got, lam = read_back(0.001)
+    assert got == pytest.approx((lam[0], lam[1]), rel=1e-12, abs=1e-12)
+    assert got[1] < -1.0
+
+
+def test_demo_table_tells_no_prediction_from_no_grasp():
+    from soft_gripper.demo import format_table
+    base = {'desired_deg': [-15.0, 25.0], 'reached_deg': [-15.99, 23.6], 'simulated': None,
+            'predicted': None, 'difference': None, 'tension': None}
+    log = ('[WARN] [1.0] [pose_predictor]: no pose published: the equilibrium at '
+           '(-15.987, 23.585) deg is a saddle (Hessian eigenvalues [-6.7e+02]), not a grasp')
+    said = format_table([dict(base, motion=7)], log)
+    assert 'none (no grasp, see below)' in said and 'is a saddle' in said
+    silent = format_table([dict(base, motion=1)], '')
+    assert 'no prediction received' in silent and 'no grasp' not in silent
+    pulled = format_table([dict(base, motion=2, tension={
+        'fingertip': 'right', 'duration_s': 0.002, 'min_normal_force_N': -3.0})], log)
+    assert 'YES: right pulls, -3.0 N for 2 ms' in pulled and 'tension in motion(s) 2' in pulled

@@ -1,5 +1,6 @@
-"""Table II end to end: gripper_sim (lockstep), pid_controller, pose_predictor and
-grasp_sequencer as four processes over DDS, all on simulated time."""
+"""Table II end to end: gripper_sim (synchronous, the default), pid_controller,
+pose_predictor and grasp_sequencer as four processes over DDS, started as a user types
+them (no use_sim_time), from the paper's first contact."""
 
 from __future__ import annotations
 
@@ -13,8 +14,10 @@ from node_helpers import (JOINTS, SUMMARY_RE, by_stamp, deep_qos, motion_starts,
 
 pytestmark = pytest.mark.ros
 
-SIM = ('--ros-args', '-p', 'pacing:=lockstep', '-p', 'use_sim_time:=true')
-SIMTIME = ('--ros-args', '-p', 'use_sim_time:=true')
+#: real-time factor 1: the predictor runs at its own rate (100 solves per wall second), so
+#: the last 0.2 s of each motion carry ~20 predictions
+SIM = ('--ros-args', '-p', 'initial_state:=scene')
+SIMTIME = ()
 
 #: Settling criterion of the issue: within 2 deg of the desired angles within 1 s
 #: of simulated time (the paper's gains leave up to ~1.5 deg proportional offset),
@@ -38,7 +41,7 @@ POSE_TOL_MM, POSE_TOL_DEG = 1e-3, 1e-3
 BEYOND_FOLD = 7
 
 
-def test_table2_lockstep_end_to_end(ros_processes, ros_node):
+def test_table2_end_to_end(ros_processes, ros_node):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
 

@@ -65,7 +65,7 @@ def test_predictor_needs_positions_by_name_only(ros_processes, ros_node):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
     pred = ros_processes.start('pose_predictor')
-    ros_processes.wait_for_log(pred, r'pose_predictor: scene')
+    ros_processes.wait_for_log(pred, r'pose_predictor: ready')
     poses = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
     pub = ros_node.publisher('/joint_states', JointState, deep_qos())
     ros_node.wait_for_subscribers(pub, 1)
