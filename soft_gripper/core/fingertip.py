@@ -163,6 +163,10 @@ def cap_edge_angle(d, theta_p, a):
 
     The closed forms hold while this is below pi/2 and d < a.
     """
+    if isinstance(d, float) and isinstance(theta_p, float):
+        # the same expression on scalars (the validity check of every control period,
+        # where numpy's per-call cost on scalars was ~60 % of the period's Python time)
+        return abs(theta_p) + math.acos(min(max(1.0 - max(d, 0.0) / a, -1.0), 1.0))
     d, theta_p = _as(d), _as(theta_p)
     return np.abs(theta_p) + np.arccos(np.clip(1.0 - _pos(d) / a, -1.0, 1.0))
 
