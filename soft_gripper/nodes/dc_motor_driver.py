@@ -6,9 +6,9 @@ first order in speed, with no fingertip or object physics at all::
 
     J dω/dt = τ − b ω,      dθ/dt = ω
 
-integrated exactly over each period with the torque held (zero-order hold):
-with a = exp(−b T / J) and ω∞ = τ / b,
-ω⁺ = ω∞ + (ω − ω∞) a and θ⁺ = θ + ω∞ T + (ω − ω∞)(1 − a) J / b.
+integrated exactly over each period with the torque held (zero-order hold;
+the law is :func:`soft_gripper.core.dc_motor.dc_motor_step`, shared with the
+CiA 402 drive emulator).
 
 It speaks only the hardware rows of the contract (``/joint_states``,
 ``/effort_controller/commands``, ``/joint_commands``; ``/clock`` in
@@ -19,10 +19,9 @@ no wrenches, no markers. The PID and the predictor run against it unchanged.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from ..core.dc_motor import dc_motor_step
 from .hardware_node import HardwareNode
 from .node_support import ParamSpec, run
 
@@ -58,11 +57,7 @@ class DcMotorDriver(HardwareNode):
         self.w = np.zeros(2)
 
     def model_advance(self, torque, dt_s):
-        a = math.exp(-self.b * dt_s / self.J)
-        w_inf = np.asarray(torque, dtype=np.float64) / self.b
-        dw = self.w - w_inf
-        self.q = self.q + w_inf * dt_s + dw * (1.0 - a) * self.J / self.b
-        self.w = w_inf + dw * a
+        self.q, self.w = dc_motor_step(self.q, self.w, torque, dt_s, self.J, self.b)
 
     def model_positions(self):
         return self.q.copy()
