@@ -7,8 +7,8 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
-EXTRAS := ros,test,bags,plot
-NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver
+EXTRAS := ros,test,bags,plot,can
+NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver cia402_driver
 
 .PHONY: venv test demo colcon-check clean-venv
 

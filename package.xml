@@ -20,6 +20,10 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- cia402_driver: python-can and pyserial have rosdep keys; canopen has none
+       (pip-only: pip install canopen, or the setup.py extra 'can') -->
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -32,6 +32,7 @@ setup(
         ('share/' + package_name + '/config/scenes', _files('config/scenes/*.yaml')),
         ('share/' + package_name + '/config/scenes/hard', _files('config/scenes/hard/*.yaml')),
         ('share/' + package_name + '/config/sequences', _files('config/sequences/*.yaml')),
+        ('share/' + package_name + '/config/drives', _files('config/drives/*.yaml')),
     ],
     python_requires='>=3.10',
     install_requires=['numpy', 'scipy', 'PyYAML', 'numba'],
@@ -41,6 +42,8 @@ setup(
         'bags': ['rosbags', 'mcap', 'mcap-ros2-support'],
         'plot': ['matplotlib'],
         'codegen': ['sympy'],
+        # cia402_driver: CANopen over python-can (pyserial for slcan USB-CAN adapters)
+        'can': ['canopen>=2.3', 'python-can>=4.3', 'pyserial'],
     },
     zip_safe=True,
     maintainer='soft_gripper maintainers',
@@ -56,6 +59,7 @@ setup(
             'grasp_sequencer = soft_gripper.nodes.grasp_sequencer:main',
             'bag_recorder = soft_gripper.nodes.bag_recorder:main',
             'dc_motor_driver = soft_gripper.nodes.dc_motor_driver:main',
+            'cia402_driver = soft_gripper.nodes.cia402_driver:main',
         ],
     },
 )

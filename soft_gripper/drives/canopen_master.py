@@ -163,6 +163,7 @@ class Cia402Master:
         self.fault: Optional[Fault] = None
         self._stop_cycles = 0
         self.enabled = False
+        self._closed = False
         self.cycles = 0
         self.syncs_seen = 0
         self._last_sync: Optional[float] = None
@@ -221,7 +222,7 @@ class Cia402Master:
         if optional:
             try:
                 go()
-            except SdoAbortedError:
+            except (SdoAbortedError, SdoCommunicationError):
                 return False
             return True
         self._sdo(ax, what or f'writing 0x{index:04X} = {value}', go)
@@ -467,10 +468,7 @@ class Cia402Master:
                 self._send_rpdos()
         # a drive also takes the quick stop by SDO at once (the RPDO waits for a SYNC)
         for ax in self.axes:
-            try:
-                self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP, optional=True)
-            except DriveError:
-                pass                  # a lost drive: nothing answers
+            self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP, optional=True)
 
     def reset(self) -> None:
         """Fault reset and the enable sequence for every drive; raises :class:`DriveError`."""
@@ -488,6 +486,9 @@ class Cia402Master:
 
         Returns one line per drive saying the state it was left in.
         """
+        if self._closed:
+            return ['already shut down']
+        self._closed = True
         lines = []
         with self._lock:
             self.enabled = False
