@@ -85,8 +85,8 @@ class EmulatedDrive:
     log : callable(str)
     """
 
-    def __init__(self, network: canopen.Network, joint: c.JointDrive, *, inertia: float = 0.1,
-                 damping: float = 0.05, supported_modes: int = (1 << 9) | (1 << 3),
+    def __init__(self, network: canopen.Network, joint: c.JointDrive, *, inertia: float = 0.5,
+                 damping: float = 20.0, supported_modes: int = (1 << 9) | (1 << 3),
                  sync_timeout_s: float = 0.5, q0: float = 0.0,
                  log: Callable[[str], None] = print) -> None:
         self.j, self.J, self.b, self.log = joint, inertia, damping, log
@@ -467,8 +467,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description='CiA 402 drive emulator (test fixture) on an '
                                  'SLCAN pseudo-terminal')
     ap.add_argument('--config', default='emulated', help='drive parameter file')
-    ap.add_argument('--inertia', type=float, default=0.1, help='joint-side J, kg·m²')
-    ap.add_argument('--damping', type=float, default=0.05, help='b, N·m·s/rad')
+    ap.add_argument('--inertia', type=float, default=0.5, help='joint-side J, kg·m²')
+    ap.add_argument('--damping', type=float, default=20.0, help='b, N·m·s/rad')
     ap.add_argument('--sync-timeout-s', type=float, default=0.5)
     ap.add_argument('--no-cst', action='store_true', help='offer profile torque only')
     ap.add_argument('--inject', type=_parse_inject, action='append', default=[])

@@ -164,6 +164,8 @@ class Cia402Master:
         self._stop_cycles = 0
         self.enabled = False
         self._closed = False
+        self._sync_wall = 0.0
+        self._enabled_wall = 0.0
         self.cycles = 0
         self.syncs_seen = 0
         self._last_sync: Optional[float] = None
@@ -327,6 +329,7 @@ class Cia402Master:
             self._stop_cycles = 0
             self._torque_pm = [0] * len(self.axes)
             self.enabled = True
+            self._enabled_wall = time.time()
             self._last_sync = None
 
     def _enable(self, ax: _Axis, allow_fault_reset: bool) -> None:
@@ -385,8 +388,25 @@ class Cia402Master:
             self._torque_pm = [ax.cfg.torque_to_permille(t) for ax, t in zip(self.axes, torques_nm)]
             if self.config.bus.sync == 'producer':
                 self._send_rpdos()
+                self._sync_wall = time.time()
                 self.network.sync.transmit()
             self.cycles += 1
+
+    def wait_for_answers(self, timeout_s: float) -> bool:
+        """Wait (bounded) until every drive's TPDOs answered the last SYNC.
+
+        Publishing the answer of *this* SYNC rather than of the previous one
+        takes a period out of the control loop's delay.
+        """
+        end = time.monotonic() + timeout_s
+        t_sync = self._sync_wall
+        while True:
+            if all(ax.tpdo2 is not None and (ax.tpdo2.timestamp or 0.0) >= t_sync
+                   and (ax.tpdo1.timestamp or 0.0) >= t_sync for ax in self.axes):
+                return True
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.0001)
 
     def positions(self) -> List[float]:
         return [ax.cfg.counts_to_rad(ax.tpdo1[c.OBJ_POSITION_ACTUAL].raw) if ax.tpdo1 else 0.0
@@ -429,8 +449,9 @@ class Cia402Master:
                 return Fault(j.joint, j.node_id, 'heartbeat',
                              f'no heartbeat for {now - ax.last_hb:.3f} s (heartbeat_timeout_s '
                              f'= {b.heartbeat_timeout_s} s): drive lost')
-            if not self.enabled or ax.tpdo1 is None or not ax.tpdo1.is_received:
-                continue
+            if not self.enabled or ax.tpdo1 is None or not ax.tpdo1.is_received \
+                    or (ax.tpdo1.timestamp or 0.0) < self._enabled_wall:
+                continue           # nothing received since the drives were (re-)enabled
             age = now - _monotonic_of(ax.tpdo1.timestamp)
             if age > max(b.heartbeat_timeout_s, 20 * self.period_s):
                 return Fault(j.joint, j.node_id, 'tpdo',
@@ -439,9 +460,10 @@ class Cia402Master:
             state = c.decode_statusword(sw)
             if state in (c.State.FAULT, c.State.FAULT_REACTION_ACTIVE):
                 code = ax.tpdo2[c.OBJ_ERROR_CODE].raw if ax.tpdo2.is_received else 0
+                code = code or next((e.code for e in ax.emcys if e.code), 0)
                 return Fault(j.joint, j.node_id, 'fault', f'drive in {state.value} '
                              f'(statusword 0x{sw:04X})', code)
-            if state is not c.State.OPERATION_ENABLED and self.cycles > 5:
+            if state is not c.State.OPERATION_ENABLED:
                 return Fault(j.joint, j.node_id, 'state', f'drive left Operation enabled: '
                              f'{state.value} (statusword 0x{sw:04X})')
             q = j.counts_to_rad(ax.tpdo1[c.OBJ_POSITION_ACTUAL].raw)

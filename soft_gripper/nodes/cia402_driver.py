@@ -166,6 +166,7 @@ class Cia402Driver(Node):
         torque = self._cmd if (self._cmd is not None and self.master.fault is None) \
             else np.zeros(self.n)
         self.master.cycle(torque)
+        self.master.wait_for_answers(0.4 * self.period_s)
         self._js_pub.publish(m.arrays_to_joint_state(
             self.get_clock().now(), self.joint_names, self.master.positions(),
             self.master.velocities(), self.master.torques()))

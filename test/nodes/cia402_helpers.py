@@ -1,0 +1,25 @@
+"""Start the CiA 402 drive emulator (tools/cia402_emulator.py, a test fixture) as a process
+and ``cia402_driver`` on its SLCAN pseudo-terminal."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+EMULATOR = Path(__file__).resolve().parents[2] / 'tools' / 'cia402_emulator.py'
+
+
+def start_emulator(ros_processes, *args: str):
+    """The emulator process and the pty path the driver must open."""
+    emu = ros_processes.start_command([sys.executable, str(EMULATOR), *args], name='emulator')
+    m = ros_processes.wait_for_log(emu, r'SLCAN adapter on (/dev/pts/\d+)', timeout=30)
+    return emu, m.group(1)
+
+
+def start_driver(ros_processes, pty: str, *params: str, rate_hz: float = 200.0):
+    drv = ros_processes.start(
+        'cia402_driver', '--ros-args', '-p', 'drive_config:=emulated',
+        '-p', f'can_channel:={pty}', '-p', 'pacing:=realtime',
+        '-p', f'state_rate_hz:={rate_hz}', *params)
+    ros_processes.wait_for_log(drv, r'cia402_driver: 2 drives on slcan', timeout=30)
+    return drv
