@@ -263,3 +263,74 @@ def test_killing_the_predictor_leaves_the_loop_running_and_a_restart_resumes(ros
     ros_node.wait_for(lambda: len(poses) > 5, timeout=30,
                       what='the restarted predictor to publish')
     assert stamp_s(poses[-1]) > t_kill
+
+
+#: The three plants of the swap, all on the wall clock (a real drive cannot be lockstepped),
+#: at 200 Hz: the PID in Python over DDS keeps up with that on a loaded two-core machine.
+#: gripper_sim and dc_motor_driver get the emulated drives' joint-side inertia, so that the
+#: paper's K_D stays stable with a loop delay of a few periods (docs/real_gripper.md).
+SWAP_PLANTS = {
+    'gripper_sim': ('-p', 'pacing:=realtime', '-p', 'state_rate_hz:=200.0',
+                    '-p', 'actuator_inertia:=0.5'),
+    'dc_motor_driver': ('-p', 'pacing:=realtime', '-p', 'state_rate_hz:=200.0',
+                        '-p', 'inertia:=0.5', '-p', 'damping:=20.0'),
+    'cia402_driver': (),
+}
+
+
+def test_swap_three_plants_under_the_same_controller_processes(ros_processes, ros_node,
+                                                               tmp_path):
+    """One pid_controller and one pose_predictor process, never restarted, and the same
+    grasp_sequencer command line, against gripper_sim, dc_motor_driver and cia402_driver
+    (emulated CiA 402 drives over an SLCAN pty) in turn."""
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    from cia402_helpers import start_driver, start_emulator
+    from node_helpers import SUMMARY_RE
+    from soft_gripper.core.equilibrium import EquilibriumSolver
+    from soft_gripper.io.scene_files import load_scene
+    seq_file = tmp_path / 'two_motions.yaml'
+    # motion 1 also covers the new sequencer discovering the new plant (not asserted)
+    seq_file.write_text('name: swap\nhold_s: 1.0\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n'
+                        '  - [-2, 13]\n')
+    wall = ('--ros-args', '-p', 'use_sim_time:=false')
+    pid = ros_processes.start('pid_controller', *wall)
+    pred = ros_processes.start('pose_predictor', *wall)
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    poses = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
+    scene = load_scene()
+    solver = EquilibriumSolver(params=scene.gripper, effects=scene.effects,
+                               kappa=scene.kappa())
+    for name, args in SWAP_PLANTS.items():
+        if name == 'cia402_driver':
+            emu, pty = start_emulator(ros_processes)
+            plant = start_driver(ros_processes, pty)
+        else:
+            plant = ros_processes.start(name, '--ros-args', *args)
+            ros_processes.wait_for_log(plant, rf'\]: {name}: ')
+        js.clear()
+        poses.clear()
+        seq = ros_processes.start('grasp_sequencer', *wall, '-p', f'sequence:={seq_file}')
+        ros_node.wait_for(lambda: not seq.running(), timeout=90,
+                          what=f'the sequence on {name}')
+        assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
+        summary = SUMMARY_RE.findall(seq.stdout())
+        assert len(summary) == 3, seq.stdout()
+        # the fingertip load leaves the paper's proportional offset (< 1.5°, README) on the
+        # simulator; the unloaded motors reach the set-points
+        tol = 1.5 if name == 'gripper_sim' else 0.1
+        for row in summary[1:]:
+            assert abs(float(row[5])) < tol and abs(float(row[6])) < tol, (name, row)
+        # the predictor answered this plant's joint states, with the core's equilibrium
+        # (the first solve compiles the predictor's kernels: allow for a loaded machine)
+        ros_node.wait_for(lambda: len(poses) > 10, timeout=120, what=f'predictions on {name}')
+        p = poses[-1]
+        ros_node.wait_for(lambda: any(stamp_s(s) == stamp_s(p) for s in js),
+                          what='the joint state the prediction was made from')
+        q = next(s for s in js if stamp_s(s) == stamp_s(p)).position
+        np.testing.assert_allclose(planar(p), solver.solve(*q).pose, atol=1e-9)
+        ros_processes.kill(plant, signal.SIGINT)
+        assert ros_processes.wait_for_exit(plant, 20) == 0, plant.describe()
+        if name == 'cia402_driver':
+            assert 'left_finger_joint (node 2): disabled, Switch on disabled' in plant.output()
+    assert pid.running() and pred.running()
