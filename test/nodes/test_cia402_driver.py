@@ -39,8 +39,12 @@ def test_table2_through_pid_and_cia402_driver(ros_processes, ros_node):
     emu, pty = start_emulator(ros_processes)
     start_driver(ros_processes, pty)
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
-    ros_processes.start('pid_controller', *WALL)
+    # the sequencer first: it waits for the controller, and meanwhile finds the driver
     seq = ros_processes.start('grasp_sequencer', *WALL)
+    ros_node.wait_for(lambda: ros_node.node.count_subscribers('/joint_states') >= 2,
+                      what='the sequencer to subscribe to /joint_states')
+    ros_node.spin_for(1.0)
+    ros_processes.start('pid_controller', *WALL)
     ros_node.wait_for(lambda: not seq.running(), timeout=120,
                       what='the sequencer to play Table II on the wall clock')
     assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()

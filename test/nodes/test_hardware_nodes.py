@@ -290,9 +290,10 @@ def test_swap_three_plants_under_the_same_controller_processes(ros_processes, ro
     from soft_gripper.core.equilibrium import EquilibriumSolver
     from soft_gripper.io.scene_files import load_scene
     seq_file = tmp_path / 'two_motions.yaml'
-    # motion 1 also covers the new sequencer discovering the new plant (not asserted)
-    seq_file.write_text('name: swap\nhold_s: 1.0\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n'
-                        '  - [-2, 13]\n')
+    # motion 1 also covers the new sequencer discovering the new plant, which can take
+    # seconds on a loaded machine (not asserted)
+    seq_file.write_text('name: swap\nhold_s: 1.0\nmotions_deg:\n  - {deg: [6, 6], hold_s: 5.0}\n'
+                        '  - [20, -10]\n  - [-2, 13]\n')
     wall = ('--ros-args', '-p', 'use_sim_time:=false')
     pid = ros_processes.start('pid_controller', *wall)
     pred = ros_processes.start('pose_predictor', *wall)
