@@ -58,7 +58,8 @@ SPECS = (
               read_only=True, additional='one of: realtime'),
     ParamSpec('state_rate_hz', 1000.0, 'Loop = SYNC rate, Hz', 1.0, 10000.0, read_only=True),
     ParamSpec('torque_timeout_s', 0.1,
-              'No valid torque command for this long (wall) stops the drives, s', 1e-3, 3600.0),
+              'No valid torque command for this long (wall) stops the drives, s', 1e-3, 3600.0,
+              read_only=True),
     ParamSpec('diagnostics_period_s', 1.0, 'Period of /diagnostics, s', 0.01, 3600.0,
               read_only=True),
 )
