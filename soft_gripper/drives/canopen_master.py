@@ -164,6 +164,7 @@ class Cia402Master:
         self._stop_cycles = 0
         self.enabled = False
         self._closed = False
+        self._reported: set = set()
         self._sync_wall = 0.0
         self._enabled_wall = 0.0
         self.cycles = 0
@@ -481,6 +482,19 @@ class Cia402Master:
                              f'{now - ref:.3f} s ({b.sync_timeout_periods:g} periods)')
         return None
 
+    def new_emcys(self) -> List[Fault]:
+        """EMCY messages not reported yet (while stopped: what else the drives said)."""
+        out = []
+        for ax in self.axes:
+            for e in ax.emcys:
+                key = (ax.cfg.node_id, e.code, e.timestamp)
+                if e.code and key not in self._reported:
+                    self._reported.add(key)
+                    out.append(Fault(ax.cfg.joint, ax.cfg.node_id, 'emcy',
+                                     f'emergency message (error register 0x{e.register:02X})',
+                                     e.code))
+        return out
+
     def stop(self, fault: Fault) -> None:
         """Latch ``fault``: zero torque, quick stop, then disable voltage, until :meth:`reset`."""
         with self._lock:
@@ -488,6 +502,12 @@ class Cia402Master:
                 self.fault = fault
                 self._stop_cycles = 0
                 self._send_rpdos()
+        if fault.kind == 'emcy':
+            for ax in self.axes:
+                for e in ax.emcys:
+                    if ax.cfg.node_id == fault.node_id and e.code == fault.error_code:
+                        self._reported.add((ax.cfg.node_id, e.code, e.timestamp))
+                        break
         # a drive also takes the quick stop by SDO at once (the RPDO waits for a SYNC)
         for ax in self.axes:
             self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP, optional=True)

@@ -390,6 +390,17 @@ def _value(source: str, key: str, raw, kind, lo, hi):
     return v
 
 
+def _section(source: str, prefix: str, raw: dict, keys: dict) -> dict:
+    """Validate the values of one mapping of the file against ``keys``."""
+    out = {}
+    for k, v in raw.items():
+        if k not in keys:
+            raise DriveConfigError(source, f'{prefix}.{k}', v,
+                                   f'unknown key (known: {", ".join(keys)})')
+        out[k] = _value(source, f'{prefix}.{k}', v, *keys[k])
+    return out
+
+
 def drive_config_from_dict(data, source: str = '<dict>',
                            joint_names: Optional[Sequence[str]] = None) -> DriveConfig:
     """Validate a parsed parameter file; see ``config/drives/*.yaml`` for the layout.
@@ -412,12 +423,7 @@ def drive_config_from_dict(data, source: str = '<dict>',
     bus_raw = data.get('bus') or {}
     if not isinstance(bus_raw, dict):
         raise DriveConfigError(source, 'bus', bus_raw, 'must be a mapping')
-    bus_kw = {}
-    for k, raw in bus_raw.items():
-        if k not in _BUS_KEYS:
-            raise DriveConfigError(source, f'bus.{k}', raw,
-                                   f'unknown key (known: {", ".join(_BUS_KEYS)})')
-        bus_kw[k] = _value(source, f'bus.{k}', raw, *_BUS_KEYS[k])
+    bus_kw = _section(source, 'bus', bus_raw, _BUS_KEYS)
     if bus_kw.get('sync', 'producer') not in SYNC_MODES:
         raise DriveConfigError(source, 'bus.sync', bus_kw['sync'], f'must be one of {SYNC_MODES}')
     bus = BusConfig(**bus_kw)
@@ -439,12 +445,7 @@ def drive_config_from_dict(data, source: str = '<dict>',
         j = joints_raw[name]
         if not isinstance(j, dict):
             raise DriveConfigError(source, f'joints.{name}', j, 'must be a mapping')
-        kw = {}
-        for k, raw in j.items():
-            if k not in _JOINT_KEYS:
-                raise DriveConfigError(source, f'joints.{name}.{k}', raw,
-                                       f'unknown key (known: {", ".join(_JOINT_KEYS)})')
-            kw[k] = _value(source, f'joints.{name}.{k}', raw, *_JOINT_KEYS[k])
+        kw = _section(source, f'joints.{name}', j, _JOINT_KEYS)
         for k in _REQUIRED_JOINT:
             if k not in kw:
                 raise DriveConfigError(source, f'joints.{name}.{k}', None, 'missing')

@@ -99,6 +99,7 @@ class Cia402Driver(Node):
         self._cmd_wall: Optional[float] = None
         self.dropped_commands = 0
         self.stops = 0
+        self._also = []
         self._last_tick: Optional[float] = None
         self._intervals, self._busy = [], []
         self._overruns_total = 0
@@ -135,19 +136,19 @@ class Cia402Driver(Node):
                   f'dropped a command on {source}: {reason}; keeping the last valid torques')
 
     def _on_command(self, msg: Float64MultiArray) -> None:
-        try:
-            self._accept(m.float64_array(msg, self.n, '/effort_controller/commands'),
-                         '/effort_controller/commands')
-        except ValueError as exc:
-            self._drop('/effort_controller/commands', str(exc))
+        self._take('/effort_controller/commands',
+                   lambda: m.float64_array(msg, self.n, '/effort_controller/commands'))
 
     def _on_joint_command(self, msg: JointState) -> None:
+        self._take('/joint_commands', lambda: m.joint_command_efforts(msg, self.joint_names))
+
+    def _take(self, source: str, convert) -> None:
         try:
-            _, _, u = m.joint_state_to_arrays(msg, self.joint_names, require=('effort',))
+            u = convert()
         except ValueError as exc:
-            self._drop('/joint_commands', str(exc).replace('/joint_states', '/joint_commands'))
+            self._drop(source, str(exc))
             return
-        self._accept(u, '/joint_commands')
+        self._accept(u, source)
 
     # ------------------------------------------------------------ loop
     def _on_tick(self) -> None:
@@ -164,6 +165,10 @@ class Cia402Driver(Node):
                               f'(torque_timeout_s = {self.torque_timeout_s} s)')
             if fault is not None:
                 self._stop(fault)
+        else:
+            for also in self.master.new_emcys():    # what else the drives report meanwhile
+                self._also.append(also.describe())
+                self.get_logger().error(f'also: {also.describe()}')
         torque = self._cmd if (self._cmd is not None and self.master.fault is None) \
             else np.zeros(self.n)
         self.master.cycle(torque)
@@ -184,6 +189,7 @@ class Cia402Driver(Node):
     def _on_reset(self, request, response):
         self._cmd, self._cmd_wall = None, None
         was = self.master.fault
+        self._also = []
         try:
             self.master.reset()
         except DriveError as exc:
@@ -228,7 +234,8 @@ class Cia402Driver(Node):
         s = self.loop_statistics(now)
         f = self.master.fault
         if f is not None:
-            level, text = 2, f'drives stopped: {f.describe()}; ~/reset to re-enable'
+            also = ''.join(f'; also: {a}' for a in self._also)
+            level, text = 2, f'drives stopped: {f.describe()}{also}; ~/reset to re-enable'
         elif s['overruns_window']:
             level, text = 1, f"{s['overruns_window']} overrun(s)"
         else:

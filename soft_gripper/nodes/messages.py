@@ -303,6 +303,21 @@ def joint_state_to_arrays(
     return out[0], out[1], out[2]
 
 
+def joint_command_efforts(msg: JointState, joint_names: Sequence[str]) -> np.ndarray:
+    """Torques by name from a ``/joint_commands`` message (its ``effort``), N·m.
+
+    Raises
+    ------
+    ValueError
+        As :func:`joint_state_to_arrays`, naming ``/joint_commands``.
+    """
+    try:
+        _, _, u = joint_state_to_arrays(msg, joint_names, require=('effort',))
+    except ValueError as exc:
+        raise ValueError(str(exc).replace('/joint_states', '/joint_commands')) from None
+    return u
+
+
 def arrays_to_joint_state(
     stamp: Stamp,
     names: Sequence[str],

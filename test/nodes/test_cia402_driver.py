@@ -72,8 +72,9 @@ def _enabled_rig(ros_processes, ros_node, *emu_args, driver_params=()):
     return emu, drv, diags, timer
 
 
-def _assert_stopped(ros_processes, ros_node, emu, drv, diags, cause_re, alive=(1, 2)):
-    ros_processes.wait_for_log(drv, r'drives stopped: ' + cause_re, timeout=20)
+def _assert_stopped(ros_processes, ros_node, emu, drv, diags, cause_re, alive=(1, 2),
+                    prefix=r'drives stopped: '):
+    ros_processes.wait_for_log(drv, prefix + cause_re, timeout=20)
     # every drive still on the bus: zero torque and disabled (a faulted one stays in Fault)
     for node in alive:
         ros_processes.wait_for_log(emu, rf'node {node}: Operation enabled -> '
@@ -118,8 +119,11 @@ def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
         ros_processes.wait_for_log(emu, r'node 1: SYNC late by 0\.\d+ s', timeout=10)
     finally:
         os.kill(drv.pid, signal.SIGCONT)
+    # (after the stall the driver may first find its own torque stream stale; the drives'
+    # EMCY is then reported as well, in the log and on /diagnostics)
     _assert_stopped(ros_processes, ros_node, emu, drv, diags,
-                    r'\w+_finger_joint \(node \d\): emcy: .*error code 0x8100 \(communication\)')
+                    r'\w+_finger_joint \(node \d\): emcy: .*error code 0x8100 \(communication\)',
+                    prefix=r'(drives stopped|also): ')
     res = ros_node.call_service(Trigger, '/cia402_driver/reset')
     assert res.success, res.message
     ros_node.spin_for(0.5)

@@ -118,3 +118,11 @@ def test_time_edge_cases():
         m.seconds_to_time(-1.0)
     with pytest.raises(TypeError):
         m.time_to_seconds('1.0')
+
+
+def test_joint_command_efforts_by_name_and_errors_name_the_topic():
+    msg = JointState(name=[JOINTS[1], JOINTS[0]], effort=[0.2, 0.4])
+    np.testing.assert_array_equal(m.joint_command_efforts(msg, JOINTS), [0.4, 0.2])
+    with pytest.raises(ValueError, match='/joint_commands') as e:
+        m.joint_command_efforts(JointState(name=['elbow', 'wrist'], effort=[1.0, 1.0]), JOINTS)
+    assert '/joint_states' not in str(e.value)
