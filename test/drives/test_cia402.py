@@ -193,7 +193,7 @@ def test_start_refuses_a_drive_without_a_torque_mode_or_with_another_rated_torqu
 
 
 def test_counts_and_torque_scaling_round_trip_through_the_bus(rig):
-    master, emu, _ = rig()
+    master, emu, _ = rig(inertia=0.1, damping=0.05)      # a light finger: it moves fast
     master.start()
     tau = [0.7, 0.7]
     assert _run(master, tau, 0.3) is None

@@ -39,12 +39,13 @@ def test_table2_through_pid_and_cia402_driver(ros_processes, ros_node):
     emu, pty = start_emulator(ros_processes)
     start_driver(ros_processes, pty)
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
-    # the sequencer first: it waits for the controller, and meanwhile finds the driver
-    seq = ros_processes.start('grasp_sequencer', *WALL)
-    ros_node.wait_for(lambda: ros_node.node.count_subscribers('/joint_states') >= 2,
-                      what='the sequencer to subscribe to /joint_states')
-    ros_node.spin_for(1.0)
+    # the controller first, connected to the driver, then the sequencer (which starts as
+    # soon as the controller subscribes to its reference)
     ros_processes.start('pid_controller', *WALL)
+    ros_node.wait_for(lambda: ros_node.node.count_subscribers('/joint_states') >= 2,
+                      what='the controller to subscribe to /joint_states')
+    ros_node.spin_for(1.0)
+    seq = ros_processes.start('grasp_sequencer', *WALL)
     ros_node.wait_for(lambda: not seq.running(), timeout=120,
                       what='the sequencer to play Table II on the wall clock')
     assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
@@ -60,11 +61,12 @@ def test_table2_through_pid_and_cia402_driver(ros_processes, ros_node):
     assert 'Fault' not in emu.output()
 
 
-def _enabled_rig(ros_processes, ros_node, *emu_args, driver_params=()):
+def _enabled_rig(ros_processes, ros_node, *emu_args, torque_timeout_s=1.0):
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
     emu, pty = start_emulator(ros_processes, *emu_args)
-    drv = start_driver(ros_processes, pty, '-p', 'diagnostics_period_s:=0.2', *driver_params)
+    drv = start_driver(ros_processes, pty, '-p', 'diagnostics_period_s:=0.2',
+                       torque_timeout_s=torque_timeout_s)
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray)
     pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
     ros_node.wait_for_subscribers(pub, 1)
@@ -111,7 +113,8 @@ def test_drive_fault_and_lost_heartbeat_stop_the_drives(ros_processes, ros_node,
 
 def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
     from std_srvs.srv import Trigger
-    emu, drv, diags, timer = _enabled_rig(ros_processes, ros_node, '--sync-timeout-s', '0.2')
+    emu, drv, diags, timer = _enabled_rig(ros_processes, ros_node, '--sync-timeout-s', '0.2',
+                                          torque_timeout_s=0.3)
     ros_node.spin_for(1.0)
     # the driver stalls (as a loaded host would): the drives see SYNC late and fault
     os.kill(drv.pid, signal.SIGSTOP)
@@ -131,7 +134,7 @@ def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
     timer.cancel()
     _assert_stopped(ros_processes, ros_node, emu, drv, diags,
                     r'controller \(node 0\): torque_timeout: no valid torque command for '
-                    r'0\.\d+ s \(torque_timeout_s = 0\.1 s\)')
+                    r'0\.\d+ s \(torque_timeout_s = 0\.3 s\)')
 
 
 def test_ctrl_c_disables_the_drives_before_exit(ros_processes, ros_node):
