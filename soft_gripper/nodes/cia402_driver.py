@@ -56,7 +56,9 @@ SPECS = (
               read_only=True),
     ParamSpec('pacing', 'realtime', "'realtime' only: a drive runs on the wall clock",
               read_only=True, additional='one of: realtime'),
-    ParamSpec('state_rate_hz', 1000.0, 'Loop = SYNC rate, Hz', 1.0, 10000.0, read_only=True),
+    ParamSpec('state_rate_hz', 200.0,
+              'Loop = SYNC rate, Hz (200: what the Python PID over DDS keeps up with; '
+              'docs/real_gripper.md)', 1.0, 10000.0, read_only=True),
     ParamSpec('torque_timeout_s', 0.1,
               'No valid torque command for this long (wall) stops the drives, s', 1e-3, 3600.0,
               read_only=True),

@@ -134,6 +134,7 @@ def rig():
                             **emu_kwargs)
         master = Cia402Master(cfg, period_s, bus=can.Bus(interface='virtual', channel=ch),
                               log=log.append)
+        master.test_channel = ch       # for a third party on the same bus
         made.append((master, emu))
         return master, emu, log
     yield make
@@ -272,3 +273,36 @@ def test_shutdown_disables_every_drive(rig):
                      'left_finger_joint (node 2): disabled, Switch on disabled']
     assert all(d.state is S.SWITCH_ON_DISABLED and d.joint_torque() == 0.0
                for d in emu.drives.values())
+
+
+def test_external_sync_is_followed_and_its_loss_stops_the_drives(rig):
+    """bus.sync: external — another device produces SYNC; the master sends its RPDOs on
+    each SYNC it sees, and a SYNC that stops for sync_timeout_periods is a fault."""
+    cfg = c.load_drive_config('emulated')
+    cfg = dataclasses.replace(cfg, bus=dataclasses.replace(cfg.bus, sync='external',
+                                                           sync_timeout_periods=25.0))
+    master, emu, _ = rig(cfg, period_s=0.002)
+    master.start()
+    producer = can.Bus(interface='virtual', channel=master.test_channel)
+    try:
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            master.cycle([0.5, 0.5])          # latches the torque; sends nothing by itself
+            producer.send(can.Message(arbitration_id=0x80, data=b'', is_extended_id=False))
+            time.sleep(0.002)
+            assert master.check() is None
+        assert master.syncs_seen > 50
+        for d in emu.drives.values():
+            assert abs(d.joint_torque() - 0.5) <= 0.0168 / 2 + 1e-12
+        # the producer stops: no SYNC for 25 periods (50 ms) is a fault
+        t0 = time.monotonic()
+        fault = None
+        while fault is None and time.monotonic() - t0 < 2.0:
+            master.cycle([0.5, 0.5])
+            time.sleep(0.002)
+            fault = master.check()
+        assert fault is not None and fault.kind == 'sync', fault
+        assert 'no SYNC from the external producer for 0.' in fault.describe()
+        assert time.monotonic() - t0 < 0.05 + 0.5          # bounded (loaded machine)
+    finally:
+        producer.shutdown()
