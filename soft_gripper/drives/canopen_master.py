@@ -32,10 +32,11 @@ enable sequence again).
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, List, Optional, Sequence
 
 import canopen
 from canopen import objectdictionary as od
@@ -130,11 +131,11 @@ class _Axis:
     cfg: c.JointDrive
     node: canopen.RemoteNode
     mode: int = 0
-    rpdo = None
-    cw_var = None
-    torque_var = None
-    tpdo1 = None
-    tpdo2 = None
+    rpdo: Any = None            # canopen PdoMap / PdoVariable, set by _map_pdos
+    cw_var: Any = None
+    torque_var: Any = None
+    tpdo1: Any = None
+    tpdo2: Any = None
     emcys: List = field(default_factory=list)
     last_hb: Optional[float] = None
 
@@ -454,7 +455,9 @@ class Cia402Master:
                     or (ax.tpdo1.timestamp or 0.0) < self._enabled_wall:
                 continue           # nothing received since the drives were (re-)enabled
             age = now - _monotonic_of(ax.tpdo1.timestamp)
-            if age > max(b.heartbeat_timeout_s, 20 * self.period_s):
+            # later than the heartbeat timeout: a drive gone from the bus is reported as
+            # such, a drive that still beats but ignores SYNC as this
+            if age > max(1.5 * b.heartbeat_timeout_s, 20 * self.period_s):
                 return Fault(j.joint, j.node_id, 'tpdo',
                              f'no TPDO for {age:.3f} s: the drive stopped answering SYNC')
             sw = ax.tpdo1[c.OBJ_STATUSWORD].raw
@@ -469,7 +472,6 @@ class Cia402Master:
                              f'{state.value} (statusword 0x{sw:04X})')
             q = j.counts_to_rad(ax.tpdo1[c.OBJ_POSITION_ACTUAL].raw)
             if not j.min_position_rad <= q <= j.max_position_rad:
-                import math
                 return Fault(j.joint, j.node_id, 'position_limit',
                              f'position {math.degrees(q):.2f}° outside the allowed travel '
                              f'[{math.degrees(j.min_position_rad):.2f}°, '
@@ -477,7 +479,6 @@ class Cia402Master:
         if b.sync == 'external' and self.enabled:
             ref = self._last_sync
             if ref is not None and now - ref > b.sync_timeout_periods * self.period_s:
-                ax = self.axes[0]
                 return Fault('bus', 0, 'sync', f'no SYNC from the external producer for '
                              f'{now - ref:.3f} s ({b.sync_timeout_periods:g} periods)')
         return None

@@ -28,7 +28,6 @@ before the process exits.
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Optional
 
