@@ -77,7 +77,12 @@ class EmulatedDrive:
     joint : cia402.JointDrive
         Its entry of the parameter file (node id, gear, encoder, rated torque, sign).
     inertia, damping : float
-        Joint-side J (kg·m²) and b (N·m·s/rad) of motor + gearbox + finger.
+        Joint-side J (kg·m²) and b (N·m·s/rad) of motor + gearbox + finger. The
+        defaults (0.5, 20) keep the paper's PID (K_P = 300, K_D = 14) stable with the
+        tens of milliseconds of loop delay that Python processes over DDS reach on a
+        loaded two-core machine (closed loop J s² + (b + K_D) s + K_P: poles at
+        −10 and −58 1/s, no overshoot); with dc_motor_driver's 0.05/0.05 the delayed
+        derivative term oscillates.
     supported_modes : int
         0x6502 (default: CST and profile torque).
     sync_timeout_s : float
