@@ -180,7 +180,11 @@ class Cia402Master:
                 self.network.connect()
         except Exception as exc:
             raise DriveError(f'cannot open the CAN bus {b.interface}:{b.channel} at {b.bitrate} '
-                             f'bit/s: {exc}') from None
+                             f'bit/s: {exc}; is the adapter plugged in and up (socketcan: '
+                             f'ip link set {b.channel} up type can bitrate {b.bitrate})? '
+                             f'Another adapter: set bus.interface/bus.channel in '
+                             f'{config.source} or the can_interface/can_channel '
+                             f'parameters') from None
         for j in config.joints:
             node = canopen.RemoteNode(j.node_id, cia402_object_dictionary(j.node_id))
             self.network.add_node(node)

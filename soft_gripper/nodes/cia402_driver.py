@@ -44,6 +44,9 @@ from . import messages as m
 from .hardware_node import COMMAND_QOS, JOINT_STATES_QOS
 from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
 
+#: The wall-clock pacing of HardwareNode, the only one a drive can follow.
+WALL_CLOCK_PACING = 'realtime'
+
 SPECS = (
     ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES),
               'Joint names, right finger first (each must be in the drive file)', read_only=True),
@@ -53,8 +56,9 @@ SPECS = (
               "('' = as in the file)", read_only=True),
     ParamSpec('can_channel', '', "CAN channel, overrides bus.channel ('' = as in the file)",
               read_only=True),
-    ParamSpec('pacing', 'realtime', "'realtime' only: a drive runs on the wall clock",
-              read_only=True, additional='one of: realtime'),
+    ParamSpec('pacing', WALL_CLOCK_PACING,
+              f"'{WALL_CLOCK_PACING}' only: a drive runs on the wall clock",
+              read_only=True, additional=f'one of: {WALL_CLOCK_PACING}'),
     ParamSpec('state_rate_hz', 200.0,
               'Loop = SYNC rate, Hz (200: what the Python PID over DDS keeps up with; '
               'docs/real_gripper.md)', 1.0, 10000.0, read_only=True),
@@ -72,9 +76,9 @@ class Cia402Driver(Node):
     def __init__(self, **kwargs):
         super().__init__('cia402_driver', **kwargs)
         p = declare(self, SPECS)
-        if p['pacing'] != 'realtime':
+        if p['pacing'] != WALL_CLOCK_PACING:
             raise ValueError(f"pacing = {p['pacing']!r}: cia402_driver runs on the wall clock "
-                             f"(pacing 'realtime'); drives cannot be lockstepped")
+                             f"(pacing '{WALL_CLOCK_PACING}'); drives cannot be lockstepped")
         self.joint_names = list(p['joint_names'])
         self.n = len(self.joint_names)
         self.period_s = 1.0 / p['state_rate_hz']
