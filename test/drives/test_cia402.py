@@ -193,6 +193,23 @@ def test_start_refuses_a_drive_without_a_torque_mode_or_with_another_rated_torqu
         master.start()
 
 
+def test_a_drive_that_does_not_answer_is_named_with_what_to_check(rig):
+    from soft_gripper.drives.canopen_master import Cia402Master, DriveError
+    cfg = c.load_drive_config('emulated')
+    missing = dataclasses.replace(cfg.joints[1], node_id=5)     # nobody on the bus has id 5
+    master, emu, _ = rig()
+    other = Cia402Master(dataclasses.replace(cfg, joints=(cfg.joints[0], missing)), 0.002,
+                         bus=can.Bus(interface='virtual', channel=master.test_channel),
+                         log=lambda s: None)
+    try:
+        with pytest.raises(DriveError, match=r'left_finger_joint \(node 5\): no SDO answer '
+                                             r'while reading the device type 0x1000.*check '
+                                             r'power, wiring and termination, the node id'):
+            other.start()
+    finally:
+        other.shutdown()
+
+
 def test_counts_and_torque_scaling_round_trip_through_the_bus(rig):
     master, emu, _ = rig(inertia=0.1, damping=0.05)      # a light finger: it moves fast
     master.start()
