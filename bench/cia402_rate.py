@@ -11,7 +11,7 @@ two drives):
 * ``node``: the ``cia402_driver`` executable at ``state_rate_hz:=1000``, the
   emulator as a separate process behind an SLCAN pseudo-terminal, and
   ``pid_controller`` holding (6°, 6°): the driver's own ``/diagnostics``
-  windows (one a second).
+  windows (one a second); then the same at 200 Hz, the rate the tests use.
 
 Cold = the first second of a fresh process; warm = the seconds after it.
 The section it writes is appended to (or replaced at the end of)
@@ -31,7 +31,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,7 +91,7 @@ print(json.dumps(windows))
     return {'cold': rows[:1], 'warm': rows[1:]}
 
 
-def _node(seconds: float, log_dir: Path) -> dict:
+def _node(seconds: float, log_dir: Path, rate_hz: float = 1000.0) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
     from cia402_helpers import start_driver, start_emulator
@@ -102,24 +101,22 @@ def _node(seconds: float, log_dir: Path) -> dict:
     with allocate_domain_id() as lease:
         os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
                            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        procs = RosProcesses(lease.domain_id, log_dir / 'node')
+        procs = RosProcesses(lease.domain_id, log_dir / f'node-{rate_hz:g}')
         node = RosTestNode(lease.domain_id, name='cia402_rate_bench')
         try:
             diags = node.subscribe('/diagnostics', DiagnosticArray)
             emu, pty = start_emulator(procs)
-            start_driver(procs, pty, '-p', 'torque_timeout_s:=2.0', rate_hz=1000.0)
-            t_enabled = time.monotonic()
+            start_driver(procs, pty, rate_hz=rate_hz, torque_timeout_s=2.0)
             procs.start('pid_controller', '--ros-args', '-p', 'joint_state_timeout_s:=2.0')
             pub = node.publisher('/pid_controller/reference', Float64MultiArray)
             node.wait_for_subscribers(pub, 1)
             node.node.create_timer(0.2, lambda: pub.publish(
                 Float64MultiArray(data=[math.radians(6.0)] * 2)))
             node.spin_for(seconds + 1.0)
-            rows = [(time.monotonic(), diagnostic_values(d)) for d in diags
+            rows = [diagnostic_values(d) for d in diags
                     if d.status and d.status[0].hardware_id == 'cia402_driver']
-            rows = [r for _, r in rows]
             return {'cold': rows[:1], 'warm': rows[1:], 'faults': sorted(
-                {r.get('fault', '') for r in rows} - {''}), 't_enabled': t_enabled}
+                {r.get('fault', '') for r in rows} - {''})}
         finally:
             node.close()
             procs.close()
@@ -143,8 +140,11 @@ def main(argv=None) -> int:
     machine = _machine()
     ip = _in_process(args.seconds)
     print('in-process', ip, flush=True)
-    nd = _node(args.seconds, Path(tempfile.mkdtemp(prefix='cia402_rate_')))
+    log_dir = Path(tempfile.mkdtemp(prefix='cia402_rate_'))
+    nd = _node(args.seconds, log_dir)
     print('node', nd, flush=True)
+    nd200 = _node(args.seconds, log_dir, 200.0)
+    print('node 200 Hz', nd200, flush=True)
 
     def f(rows, key):
         return [float(r[key]) for r in rows if key in r]
@@ -192,7 +192,21 @@ def main(argv=None) -> int:
                      f"{_stat(f(nd['warm'], key))}{unit} |")
     lines += [
         '',
-        'Faults during the run: ' + ('; '.join(nd['faults']) if nd['faults'] else 'none') + '.',
+        'The same node at the 200 Hz the tests use (`state_rate_hz:=200.0`):',
+        '',
+        '| quantity | cold | warm |',
+        '|---|---|---|',
+    ]
+    for key, label, unit in (('cycles_per_s', 'cycles per second (target 200)', ''),
+                             ('overruns_window', 'overruns per window', ''),
+                             ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
+                             ('tick_mean_us', 'tick cost (mean)', ' µs')):
+        lines.append(f"| {label} | {_stat(f(nd200['cold'], key))}{unit} | "
+                     f"{_stat(f(nd200['warm'], key))}{unit} |")
+    nd['faults'] = nd['faults'] + nd200['faults']
+    lines += [
+        '',
+        'Faults during the runs: ' + ('; '.join(nd['faults']) if nd['faults'] else 'none') + '.',
         '',
         'Reading: the CANopen protocol itself (canopen + python-can, in-process) fits in a '
         '1 ms period; the node adds the rclpy executor, the SLCAN text framing (python-can '

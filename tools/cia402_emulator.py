@@ -43,6 +43,7 @@ seconds after the drive first reaches Operation enabled).
 from __future__ import annotations
 
 import argparse
+import collections
 import math
 import os
 import signal
@@ -115,6 +116,8 @@ class EmulatedDrive:
         self.silent = False
         self.syncs = 0
         self.refused: List[str] = []
+        self.answer_delay_syncs = 0
+        self.backlog = collections.deque()
         self.transitions: List[str] = []
         st = self.node.sdo
         st[c.OBJ_DEVICE_TYPE].raw = 0x00020192          # CiA 402, servo drive
@@ -318,11 +321,18 @@ class EmulatedDrive:
                 self.applied_pm = 0
             if self.node.nmt.state != 'OPERATIONAL':
                 return
+            frames = []
             for m in self.node.tpdo.map.values():
                 if m.enabled and m.trans_type is not None and 1 <= m.trans_type <= 240:
                     for var in m.map:
                         var.raw = self._on_read(var.index, 0, None) or 0
-                    m.transmit()
+                    frames.append((m.cob_id, bytes(m.data)))
+            # answer_delay_syncs > 0: the answers come that many SYNCs late, as through an
+            # adapter or a host that cannot keep up (a backlog of ever older positions)
+            self.backlog.append(frames)
+            while len(self.backlog) > self.answer_delay_syncs:
+                for cob_id, data in self.backlog.popleft():
+                    self.network.send_message(cob_id, data)
 
     def watch(self, now: float) -> None:
         """Late-SYNC watchdog (call every few ms)."""

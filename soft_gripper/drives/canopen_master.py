@@ -138,6 +138,7 @@ class _Axis:
     tpdo2: Any = None
     emcys: List = field(default_factory=list)
     last_hb: Optional[float] = None
+    answers: int = 0            # TPDO1 received since the drives were (re-)enabled
 
 
 class Cia402Master:
@@ -168,6 +169,10 @@ class Cia402Master:
         self._reported: set = set()
         self._sync_wall = 0.0
         self._enabled_wall = 0.0
+        self._syncs_at_enable = 0
+        #: TPDO answers may trail the SYNCs by at most this many (a bus, an adapter or a
+        #: host that cannot keep up delivers ever older positions: stop, do not steer on them)
+        self.max_lag = max(10, int(math.ceil(0.02 / self.period_s)))
         self.cycles = 0
         self.syncs_seen = 0
         self._last_sync: Optional[float] = None
@@ -198,6 +203,9 @@ class Cia402Master:
     # ------------------------------------------------------------ callbacks (notifier thread)
     def _on_emcy(self, ax: _Axis, err) -> None:
         ax.emcys.append(err)
+
+    def _on_answer(self, ax: _Axis) -> None:
+        ax.answers += 1
 
     def _on_heartbeat(self, ax: _Axis) -> None:
         ax.last_hb = time.monotonic()
@@ -322,6 +330,8 @@ class Cia402Master:
         ax.cw_var = ax.rpdo[c.OBJ_CONTROLWORD]
         ax.torque_var = ax.rpdo[c.OBJ_TARGET_TORQUE]
         ax.tpdo1, ax.tpdo2 = node.tpdo.map[1], node.tpdo.map[2]
+        if not ax.tpdo1.callbacks:
+            ax.tpdo1.add_callback(lambda _m, ax=ax: self._on_answer(ax))
 
     def _enable_all(self, allow_fault_reset: bool) -> None:
         for ax in self.axes:
@@ -336,6 +346,9 @@ class Cia402Master:
             self._torque_pm = [0] * len(self.axes)
             self.enabled = True
             self._enabled_wall = time.time()
+            self._syncs_at_enable = self._syncs_total()
+            for ax in self.axes:
+                ax.answers = 0
             self._last_sync = None
 
     def _enable(self, ax: _Axis, allow_fault_reset: bool) -> None:
@@ -439,6 +452,14 @@ class Cia402Master:
                 out.append(str(exc))
         return out
 
+    def _syncs_total(self) -> int:
+        return self.cycles if self.config.bus.sync == 'producer' else self.syncs_seen
+
+    def lags(self) -> List[int]:
+        """Per drive: SYNCs since enable not yet answered by a TPDO1."""
+        sent = self._syncs_total() - self._syncs_at_enable
+        return [sent - ax.answers for ax in self.axes]
+
     # ------------------------------------------------------------ safety
     def check(self, now: Optional[float] = None) -> Optional[Fault]:
         """The first reason to stop the drives, or ``None`` (does not latch it)."""
@@ -464,6 +485,14 @@ class Cia402Master:
             if age > max(1.5 * b.heartbeat_timeout_s, 20 * self.period_s):
                 return Fault(j.joint, j.node_id, 'tpdo',
                              f'no TPDO for {age:.3f} s: the drive stopped answering SYNC')
+            lag = self._syncs_total() - self._syncs_at_enable - ax.answers
+            # (only while answers keep coming: a drive gone silent is the heartbeat's case)
+            if lag > self.max_lag and age < 0.5 * self.max_lag * self.period_s:
+                return Fault(j.joint, j.node_id, 'lag',
+                             f'its answers trail the SYNCs by {lag} periods (limit '
+                             f'{self.max_lag}): the positions are stale; the bus, the adapter '
+                             f'or this host cannot keep up at {1.0 / self.period_s:g} Hz: '
+                             f'lower state_rate_hz')
             sw = ax.tpdo1[c.OBJ_STATUSWORD].raw
             state = c.decode_statusword(sw)
             if state in (c.State.FAULT, c.State.FAULT_REACTION_ACTIVE):

@@ -234,7 +234,7 @@ def test_counts_and_torque_scaling_round_trip_through_the_bus(rig):
         [d.joint_torque() for d in (d1, d2)], abs=1e-12)
 
 
-@pytest.mark.parametrize('what', ['fault', 'heartbeat', 'late_sync', 'position_limit'])
+@pytest.mark.parametrize('what', ['fault', 'heartbeat', 'late_sync', 'position_limit', 'lag'])
 def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, what):
     master, emu, log = rig(sync_timeout_s=0.1)
     master.start()
@@ -249,6 +249,10 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
     elif what == 'late_sync':
         time.sleep(0.3)               # the master stalls: no SYNC for 3 sync timeouts
         want = r'emcy: .*error code 0x8100 \(communication\)'
+    elif what == 'lag':
+        d1.answer_delay_syncs = master.max_lag + 5     # its answers fall behind the SYNCs
+        want = (r'right_finger_joint \(node 1\): lag: its answers trail the SYNCs by \d+ '
+                r'periods \(limit 10\): the positions are stale')
     else:
         want = r'right_finger_joint \(node 1\): position_limit: position 4\d\.\d\d° outside'
     t0 = time.monotonic()
@@ -266,6 +270,9 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
     # latched: further torque commands change nothing until reset
     _run(master, [0.5, 0.5], 0.05, stop_on_fault=False)
     assert all(d.joint_torque() == 0.0 for d in alive)
+    if what == 'lag':
+        d1.answer_delay_syncs = 0                       # the backlog drains
+        _run(master, [0.0, 0.0], 0.05, stop_on_fault=False)
     if what == 'position_limit':
         # the finger is still outside its travel: re-enabled, the driver stops it again
         master.reset()
