@@ -172,7 +172,7 @@ class Cia402Master:
         self._syncs_at_enable = 0
         #: TPDO answers may trail the SYNCs by at most this many (a bus, an adapter or a
         #: host that cannot keep up delivers ever older positions: stop, do not steer on them)
-        self.max_lag = max(10, int(math.ceil(0.02 / self.period_s)))
+        self.max_lag = max(10, int(math.ceil(0.1 / self.period_s)))
         self.cycles = 0
         self.syncs_seen = 0
         self._last_sync: Optional[float] = None

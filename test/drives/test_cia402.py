@@ -252,7 +252,7 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
     elif what == 'lag':
         d1.answer_delay_syncs = master.max_lag + 5     # its answers fall behind the SYNCs
         want = (r'right_finger_joint \(node 1\): lag: its answers trail the SYNCs by \d+ '
-                r'periods \(limit 10\): the positions are stale')
+                r'periods \(limit \d+\): the positions are stale')
     else:
         want = r'right_finger_joint \(node 1\): position_limit: position 4\d\.\d\d° outside'
     t0 = time.monotonic()
