@@ -208,11 +208,15 @@ def main(argv=None) -> int:
         '',
         'Faults during the runs: ' + ('; '.join(nd['faults']) if nd['faults'] else 'none') + '.',
         '',
-        'Reading: the CANopen protocol itself (canopen + python-can, in-process) fits in a '
-        '1 ms period; the node adds the rclpy executor, the SLCAN text framing (python-can '
-        'reads a serial port byte by byte) and three processes on two shared cores. The '
-        'tests run the driver at 200 Hz, where the Python PID over DDS keeps up '
-        '(docs/real_gripper.md).',
+        'Reading: in-process, the CANopen protocol (canopen + python-can) fits in a 1 ms '
+        'period, most of a cycle being the wait for the emulated drives\' answers. As a node '
+        'behind the SLCAN pty, 1 kHz is not sustained on this machine: the rclpy executor, '
+        'python-can\'s byte-by-byte reading of the serial port and three processes on two '
+        'shared cores take more than the period; where the drives\' answers fall behind the '
+        'SYNCs, the driver\'s lag check stops the drives (faults above) rather than steer on '
+        'stale positions. At 200 Hz, the rate of the tests and the default, the loop holds '
+        'its rate. A SocketCAN adapter (framing in the kernel) removes the serial part; this '
+        'machine has none to measure.',
         MARK,
     ]
     section = '\n'.join(lines) + '\n'
