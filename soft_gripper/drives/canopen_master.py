@@ -23,7 +23,8 @@ and answer with their TPDOs, read asynchronously by ``canopen``'s notifier.
 
 Safety: :meth:`Cia402Master.check` finds what must stop the drives — an EMCY,
 a drive in *Fault* or out of *Operation enabled*, a heartbeat older than
-``heartbeat_timeout_s``, TPDOs stopped, a position outside the joint's
+``heartbeat_timeout_s``, TPDOs stopped or trailing the SYNCs by more than
+:attr:`Cia402Master.max_lag` periods, a position outside the joint's
 travel, an external SYNC that stopped — and :meth:`Cia402Master.stop`
 latches it: every drive gets target torque 0 with *quick stop*, then
 *disable voltage*, until :meth:`Cia402Master.reset` (fault reset and the

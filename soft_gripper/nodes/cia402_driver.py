@@ -17,7 +17,8 @@ RPDOs go out when the other producer's SYNC arrives.
 
 Safety (latched until ``~/reset``): a torque stream older than
 ``torque_timeout_s``, a drive fault or EMCY message, a lost heartbeat, a
-drive that stops answering SYNC, a joint outside its travel
+drive that stops answering SYNC or whose answers trail the SYNCs (stale
+positions), a joint outside its travel
 (``min/max_position_deg`` of the file) or a stopped external SYNC → zero
 torque, quick stop, disable voltage on every drive; ``/diagnostics`` at level
 ERROR names the joint, node, cause and the drive's error code with its text;
