@@ -130,6 +130,17 @@ def _stat(values, fmt='{:.0f}'):
             if len(values) > 1 else fmt.format(mean))
 
 
+def _table(case: dict, spec) -> list:
+    """Markdown rows ``quantity | cold | warm`` of ``case`` for ``(key, label, unit)``."""
+    def f(rows, key):
+        return [float(r[key]) for r in rows if key in r]
+    out = ['| quantity | cold | warm |', '|---|---|---|']
+    for key, label, unit in spec:
+        out.append(f"| {label} | {_stat(f(case['cold'], key))}{unit} | "
+                   f"{_stat(f(case['warm'], key))}{unit} |")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=10.0, help='warm seconds per case')
@@ -145,9 +156,6 @@ def main(argv=None) -> int:
     print('node', nd, flush=True)
     nd200 = _node(args.seconds, log_dir, 200.0)
     print('node 200 Hz', nd200, flush=True)
-
-    def f(rows, key):
-        return [float(r[key]) for r in rows if key in r]
 
     lines = [
         MARK,
@@ -165,44 +173,27 @@ def main(argv=None) -> int:
         '',
         '### In-process (master + emulator, python-can `virtual` bus, no ROS)',
         '',
-        '| quantity | cold | warm |',
-        '|---|---|---|',
-        f"| cycles per second (target 1000) | {_stat(f(ip['cold'], 'rate'))} | "
-        f"{_stat(f(ip['warm'], 'rate'))} |",
-        f"| cycle cost (RPDOs + SYNC + wait for TPDOs), median | "
-        f"{_stat(f(ip['cold'], 'cost_p50_us'))} µs | {_stat(f(ip['warm'], 'cost_p50_us'))} µs |",
-        f"| cycle cost, 99th percentile | {_stat(f(ip['cold'], 'cost_p99_us'))} µs | "
-        f"{_stat(f(ip['warm'], 'cost_p99_us'))} µs |",
-        f"| cycles answered within 0.8 ms | {_stat([100 * v for v in f(ip['cold'], 'answered')])} % "
-        f"| {_stat([100 * v for v in f(ip['warm'], 'answered')])} % |",
-        '',
-        '### The node (`cia402_driver`, emulator behind an SLCAN pty, `pid_controller` '
-        'holding 6°, 6°)',
-        '',
-        '| quantity | cold | warm |',
-        '|---|---|---|',
     ]
-    for key, label, unit in (('cycles_per_s', 'cycles per second (target 1000)', ''),
-                             ('overruns_window', 'overruns per window', ''),
-                             ('jitter_p50_us', 'tick jitter, median', ' µs'),
-                             ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
-                             ('jitter_max_us', 'tick jitter, max', ' µs'),
-                             ('tick_mean_us', 'tick cost (mean)', ' µs')):
-        lines.append(f"| {label} | {_stat(f(nd['cold'], key))}{unit} | "
-                     f"{_stat(f(nd['warm'], key))}{unit} |")
-    lines += [
-        '',
-        'The same node at the 200 Hz the tests use (`state_rate_hz:=200.0`):',
-        '',
-        '| quantity | cold | warm |',
-        '|---|---|---|',
-    ]
-    for key, label, unit in (('cycles_per_s', 'cycles per second (target 200)', ''),
-                             ('overruns_window', 'overruns per window', ''),
-                             ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
-                             ('tick_mean_us', 'tick cost (mean)', ' µs')):
-        lines.append(f"| {label} | {_stat(f(nd200['cold'], key))}{unit} | "
-                     f"{_stat(f(nd200['warm'], key))}{unit} |")
+    ip['cold'] = [dict(r, answered_pct=100 * r['answered']) for r in ip['cold']]
+    ip['warm'] = [dict(r, answered_pct=100 * r['answered']) for r in ip['warm']]
+    lines += _table(ip, (('rate', 'cycles per second (target 1000)', ''),
+                         ('cost_p50_us', 'cycle cost (RPDOs + SYNC + wait for TPDOs), median',
+                          ' µs'),
+                         ('cost_p99_us', 'cycle cost, 99th percentile', ' µs'),
+                         ('answered_pct', 'cycles answered within 0.8 ms', ' %')))
+    lines += ['', '### The node (`cia402_driver`, emulator behind an SLCAN pty, '
+              '`pid_controller` holding 6°, 6°)', '']
+    lines += _table(nd, (('cycles_per_s', 'cycles per second (target 1000)', ''),
+                         ('overruns_window', 'overruns per window', ''),
+                         ('jitter_p50_us', 'tick jitter, median', ' µs'),
+                         ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
+                         ('jitter_max_us', 'tick jitter, max', ' µs'),
+                         ('tick_mean_us', 'tick cost (mean)', ' µs')))
+    lines += ['', 'The same node at the 200 Hz the tests use (`state_rate_hz:=200.0`):', '']
+    lines += _table(nd200, (('cycles_per_s', 'cycles per second (target 200)', ''),
+                            ('overruns_window', 'overruns per window', ''),
+                            ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
+                            ('tick_mean_us', 'tick cost (mean)', ' µs')))
     nd['faults'] = nd['faults'] + nd200['faults']
     lines += [
         '',
