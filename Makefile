@@ -11,9 +11,9 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 # the pip route's ament index entry (tools/register_ament.py): ros2 run / ros2 launch
 AMENT  := $(VENV)/share/ament_index/resource_index/packages/soft_gripper
-EXTRAS := ros,test,bags,plot
+EXTRAS := ros,test,bags,plot,can
 NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver \
-          object_joint_states
+          object_joint_states cia402_driver
 
 .PHONY: venv test demo colcon-check clean-venv
 

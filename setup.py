@@ -36,6 +36,7 @@ setup(
         ('share/' + package_name + '/urdf', _files('urdf/*.urdf')),
         ('share/' + package_name + '/urdf/meshes', _files('urdf/meshes/*.stl')),
         ('share/' + package_name + '/rviz', _files('rviz/*.rviz')),
+        ('share/' + package_name + '/config/drives', _files('config/drives/*.yaml')),
     ],
     python_requires='>=3.10',
     install_requires=['numpy', 'scipy', 'PyYAML', 'numba'],
@@ -45,6 +46,8 @@ setup(
         'bags': ['rosbags', 'mcap', 'mcap-ros2-support'],
         'plot': ['matplotlib'],
         'codegen': ['sympy'],
+        # cia402_driver: CANopen over python-can (pyserial for slcan USB-CAN adapters)
+        'can': ['canopen>=2.3', 'python-can>=4.3', 'pyserial'],
     },
     zip_safe=True,
     maintainer='soft_gripper maintainers',
@@ -61,6 +64,7 @@ setup(
             'bag_recorder = soft_gripper.nodes.bag_recorder:main',
             'dc_motor_driver = soft_gripper.nodes.dc_motor_driver:main',
             'object_joint_states = soft_gripper.nodes.object_joint_states:main',
+            'cia402_driver = soft_gripper.nodes.cia402_driver:main',
         ],
     },
 )
