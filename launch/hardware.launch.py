@@ -3,6 +3,7 @@
 ::
 
     ros2 launch soft_gripper hardware.launch.py                       # dc_motor_driver
+    ros2 launch soft_gripper hardware.launch.py driver:=cia402_driver pacing:=free_run
     ros2 launch soft_gripper hardware.launch.py pacing:=free_run      # wall clock
 
 The driver speaks the hardware rows of the contract (``/joint_states``,
@@ -32,8 +33,12 @@ def generate_launch_description():
     sim_time = NotEqualsSubstitution(pacing, 'free_run')
     return LaunchDescription([
         DeclareLaunchArgument('driver', default_value='dc_motor_driver',
-                              choices=['dc_motor_driver'],
-                              description='the hardware-side node'),
+                              choices=['dc_motor_driver', 'cia402_driver'],
+                              description='the hardware-side node (cia402_driver: real '
+                                          'CiA 402 drives, with pacing:=free_run)'),
+        DeclareLaunchArgument('drive_config', default_value='epos4',
+                              description='cia402_driver: drive parameter file '
+                                          '(config/drives/<name>.yaml or a path)'),
         DeclareLaunchArgument('pacing', default_value='synchronous',
                               choices=['synchronous', 'lockstep', 'free_run'],
                               description='driver pacing; use_sim_time unless free_run'),
@@ -42,6 +47,11 @@ def generate_launch_description():
         Node(package='soft_gripper', executable='dc_motor_driver', name='dc_motor_driver',
              output='screen', condition=IfCondition(EqualsSubstitution(driver, 'dc_motor_driver')),
              parameters=[{'pacing': pacing, 'use_sim_time': sim_time}]),
+        Node(package='soft_gripper', executable='cia402_driver', name='cia402_driver',
+             output='screen', condition=IfCondition(EqualsSubstitution(driver, 'cia402_driver')),
+             parameters=[{'drive_config': ParameterValue(LaunchConfiguration('drive_config'),
+                                                         value_type=str),
+                          'pacing': pacing, 'use_sim_time': sim_time}]),
         Node(package='soft_gripper', executable='pid_controller', name='pid_controller',
              output='screen',
              parameters=[PathJoinSubstitution([SHARE, 'config', 'controller.yaml']),

@@ -172,6 +172,8 @@ def declared_parameters(executable: str) -> set:
         from soft_gripper.nodes.pose_predictor import SPECS as specs
     elif executable == 'grasp_sequencer':
         from soft_gripper.nodes.grasp_sequencer import SPECS as specs
+    elif executable == 'cia402_driver':
+        from soft_gripper.nodes.cia402_driver import SPECS as specs
     elif executable == 'object_joint_states':
         from soft_gripper.nodes.object_joint_states import SPECS as specs
     elif executable == 'bag_recorder':
