@@ -78,6 +78,7 @@ class GripperSim(HardwareNode):
     def __init__(self, **kwargs):
         super().__init__('gripper_sim', SIM_SPECS, **kwargs)
         self._pose_pub = self.create_publisher(PoseStamped, '/object_pose/simulated', 10)
+        self._pose_msg = m.pose_stamped(0.0, self.frame_id, 0.0, 0.0, 0.0)   # refilled
         self._wrench_pubs = (
             self.create_publisher(WrenchStamped, '/fingertip/right/wrench', 10),
             self.create_publisher(WrenchStamped, '/fingertip/left/wrench', 10))
@@ -155,7 +156,7 @@ class GripperSim(HardwareNode):
 
     def publish_extras(self, stamp, step: int) -> None:
         x, y, th = self.sim.object_pose()
-        self._pose_pub.publish(m.pose_stamped(stamp, self.frame_id, x, y, th))
+        self._pose_pub.publish(m.refill_pose_stamped(self._pose_msg, stamp, x, y, th))
         if step == self._extras_step:
             return                          # the state was published before (held or offered again)
         self._extras_step = step

@@ -192,6 +192,10 @@ class HardwareNode(Node):
         self._stats_reset(time.monotonic())
 
         self._js_pub = self.create_publisher(JointState, '/joint_states', JOINT_STATES_QOS)
+        # refilled and published every period (no message construction in the loop)
+        self._js_msg = m.arrays_to_joint_state(0.0, self.joint_names, [0.0] * self.n,
+                                               [0.0] * self.n, [0.0] * self.n)
+        self._clock_msg = m.clock_msg(0.0)
         self._clock_pub = (self.create_publisher(Clock, '/clock', CLOCK_QOS)
                            if self.synchronous else None)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -382,14 +386,14 @@ class HardwareNode(Node):
         t0 = time.perf_counter()
         stamp = self._stamp()
         if self._clock_pub is not None:
-            self._clock_pub.publish(m.clock_msg(self.t))
+            self._clock_pub.publish(m.refill_clock(self._clock_msg, self.t))
         if self._faulted:
             # a stopped plant: nothing moves and no torque acts
             vel, eff = np.zeros(self.n), np.zeros(self.n)
         else:
             vel, eff = self.model_velocities(), self.torque
-        self._js_pub.publish(m.arrays_to_joint_state(
-            stamp, self.joint_names, self.model_positions(), vel, eff))
+        self._js_pub.publish(m.refill_joint_state(
+            self._js_msg, stamp, self.model_positions(), vel, eff))
         self.publish_extras(stamp, self.steps)
         if self.synchronous and not self._faulted and not self._resetting:
             self._awaiting = True

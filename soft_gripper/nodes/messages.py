@@ -404,6 +404,46 @@ def arrays_to_joint_state(
     return msg
 
 
+def set_stamp(stamp_msg: TimeMsg, seconds: float) -> None:
+    """Write ``seconds`` into an existing ``builtin_interfaces/msg/Time`` (in place).
+
+    The per-period path of the hardware nodes refills the messages it
+    publishes instead of constructing new ones (a rosidl constructor costs
+    several µs per nested message, at 1 kHz). Same rounding and checks as
+    :func:`seconds_to_time_msg`.
+    """
+    seconds = float(seconds)
+    if not math.isfinite(seconds):
+        raise ValueError(f'time must be finite, got {seconds!r} s')
+    sec, nanosec = divmod(int(round(seconds * _NS_PER_S)), _NS_PER_S)
+    if not -(2 ** 31) <= sec < 2 ** 31:
+        raise ValueError(f'time {seconds!r} s does not fit builtin_interfaces/Time')
+    stamp_msg.sec, stamp_msg.nanosec = sec, nanosec
+
+
+def refill_joint_state(msg: JointState, stamp: Stamp, position: Sequence[float],
+                       velocity: Sequence[float], effort: Sequence[float]) -> JointState:
+    """Refill a JointState built by :func:`arrays_to_joint_state` (same names) in place.
+
+    Same checks as :func:`arrays_to_joint_state`; returns ``msg``.
+    """
+    n = len(msg.name)
+    if isinstance(stamp, (float, int)) and not isinstance(stamp, bool):
+        set_stamp(msg.header.stamp, stamp)
+    else:
+        msg.header.stamp = to_time_msg(stamp)
+    msg.position = array('d', _finite_list(position, 'joint_state.position', n))
+    msg.velocity = array('d', _finite_list(velocity, 'joint_state.velocity', n))
+    msg.effort = array('d', _finite_list(effort, 'joint_state.effort', n))
+    return msg
+
+
+def refill_clock(msg: Clock, seconds: float) -> Clock:
+    """Refill a ``rosgraph_msgs/msg/Clock`` in place (see :func:`set_stamp`)."""
+    set_stamp(msg.clock, seconds)
+    return msg
+
+
 # --------------------------------------------------------------------------- Float64MultiArray
 
 def float64_array(msg: Float64MultiArray, expected_len: Optional[int],
@@ -506,12 +546,21 @@ def pose_stamped(stamp: Stamp, frame_id: str, x: float, y: float,
     ValueError
         If any of ``x``, ``y``, ``theta`` is not finite.
     """
+    msg = PoseStamped()
+    msg.header.frame_id = str(frame_id)
+    return refill_pose_stamped(msg, stamp, x, y, theta)
+
+
+def refill_pose_stamped(msg: PoseStamped, stamp: Stamp, x: float, y: float,
+                        theta: float) -> PoseStamped:
+    """Refill a planar PoseStamped in place (same checks as :func:`pose_stamped`)."""
     x = _finite_scalar(x, 'pose.x')
     y = _finite_scalar(y, 'pose.y')
     theta = _finite_scalar(theta, 'pose.theta')
-    msg = PoseStamped()
-    msg.header.stamp = to_time_msg(stamp)
-    msg.header.frame_id = str(frame_id)
+    if isinstance(stamp, (float, int)) and not isinstance(stamp, bool):
+        set_stamp(msg.header.stamp, stamp)
+    else:
+        msg.header.stamp = to_time_msg(stamp)
     msg.pose.position.x = x
     msg.pose.position.y = y
     msg.pose.position.z = 0.0
