@@ -33,9 +33,13 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- pip-only (no rosdep key), Python modules rosbags and ruamel: bag_recorder and the
-       `soft-gripper bag` commands write and read rosbag2 MCAP with them
-       (pip install rosbags, which brings ruamel.yaml) -->
+  <!-- pip-only (no rosdep key), Python modules rosbags, ruamel and canopen: bag_recorder and the
+       `soft-gripper bag` commands write and read rosbag2 MCAP with the first two
+       (pip install rosbags, which brings ruamel.yaml); cia402_driver needs canopen -->
+  <!-- cia402_driver: python-can and pyserial have rosdep keys; canopen has none
+       (pip-only: pip install canopen, or the setup.py extra 'can') -->
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

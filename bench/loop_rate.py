@@ -42,6 +42,8 @@ sys.path.insert(0, str(ROOT / 'test'))
 
 from ros_harness import RosProcesses, RosTestNode, allocate_domain_id  # noqa: E402
 
+#: Where the sections of other benches begin (kept when this file is rewritten).
+KEEP_MARK = '<!-- cia402_rate -->'
 WATCHDOGS = ['-p', 'torque_timeout_s:=2.0', '-p', 'answer_timeout_s:=2.0']
 PID_ARGS = ['--ros-args', '-p', 'joint_state_timeout_s:=2.0']
 
@@ -324,7 +326,10 @@ def main(argv=None) -> int:
     ]
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text('\n'.join(lines))
+    # keep the sections other benches write between their markers (bench/cia402_rate.py)
+    old = out.read_text() if out.exists() else ''
+    kept = old[old.index(KEEP_MARK):] if KEEP_MARK in old else ''
+    out.write_text('\n'.join(lines) + ('\n' + kept if kept else ''))
     print(f'wrote {out}')
     return 0
 

@@ -20,7 +20,8 @@ PKG = os.path.join(ROOT, "soft_gripper")
 
 #: Python module -> rosdep key, where they differ (ROS packages are their own key).
 ROSDEP_KEY = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
-              "numba": "python3-numba", "matplotlib": "python3-matplotlib"}
+              "numba": "python3-numba", "matplotlib": "python3-matplotlib",
+              "can": "python3-can", "serial": "python3-serial"}
 
 
 def _module_file(dotted):
@@ -109,9 +110,15 @@ def test_run_dependencies_cover_the_nodes_imports():
                          f"{missing}: rosdep install would leave the nodes unable to start")
 
 
+#: Run dependencies no soft_gripper module imports itself: what needs them.
+INDIRECT = {"python3-can": "canopen's CAN bus layer (cia402_driver)",
+            "python3-serial": "python-can's SLCAN interface (cia402_driver on a serial adapter)"}
+
+
 def test_every_python_rosdep_key_is_used():
-    """No python3-* run dependency that no module needs (ROS packages may serve launch files)."""
+    """No python3-* run dependency that no module needs (ROS packages may serve launch
+    files; INDIRECT ones are needed by a dependency)."""
     run, _ = package_xml()
-    used = {ROSDEP_KEY.get(m, m) for m in node_imports()}
+    used = {ROSDEP_KEY.get(m, m) for m in node_imports()} | set(INDIRECT)
     unused = sorted(k for k in run - used if k.startswith("python3-"))
     assert not unused, f"package.xml lists Python run dependencies no module needs: {unused}"

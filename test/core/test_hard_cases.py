@@ -7,7 +7,8 @@ the case settles.  Integrators not suitable (rk4 beyond its linear stability lim
 with the cause and the time.  Cases where the model itself leaves its validity must be
 reported identically (quantity, fingertip, time within tolerance) by every integrator.
 Finally, scenes sampled from declared parameter ranges either run with bounded residuals or
-stop with a documented diagnosis, each in bounded wall time.
+stop where the model leaves its validity (never an integrator failure), each in bounded wall
+time, and enough of them run to the end.
 
 Every run is done once per module (``_run`` is cached) and shared by the tests that look at
 it.  Horizons are the scene files' own (0.1-0.8 s) except the 60 s hold, which uses the
@@ -18,15 +19,15 @@ module: 40 s wall idle (measured: `.venv/bin/python -m pytest test/core/test_har
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import functools
 import math
-import signal
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
+from bounded import wall_deadline
 from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.equilibrium import EquilibriumSolver
 from soft_gripper.core.scene import Motion, scene_from_dict
@@ -45,6 +46,7 @@ HARD = sorted(p.stem for p in (config_dir() / "scenes" / "hard").glob("*.yaml"))
 SETTINGS = {
     "radau": dict(integrator="radau", rtol=1e-6),
     "bdf": dict(integrator="bdf", rtol=1e-6),
+    "lsoda": dict(integrator="lsoda", rtol=1e-6),
     "rosenbrock_w2": dict(integrator="rosenbrock_w2", step_s=1e-3),
     # rk4 within its limit (2.18e-5 s with the PID, 1.39e-4 s with prescribed joints): the
     # timing reference of the validity events (its steps are 1e-5 / 1e-4 s)
@@ -120,20 +122,6 @@ ROLLING_BOUND = {"radau": 1e-7, "bdf": 1e-7, "rosenbrock_w2": 3e-5}
 
 
 # ----------------------------------------------------------------------------- helpers
-@contextlib.contextmanager
-def wall_deadline(seconds: float, what: str):
-    """Fail (not hang) if the block takes longer than ``seconds`` of wall time."""
-    def _alarm(signum, frame):
-        raise TimeoutError(f"{what} did not finish within {seconds} s of wall time")
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
-
-
 @functools.lru_cache(maxsize=None)
 def _run(case: str, integ: str):
     """(result, diagnosis or None) of one case under one integrator, run once per session."""
@@ -152,7 +140,8 @@ def test_the_catalogue_is_complete():
     required = {"baumgarte_x10", "baumgarte_x100", "kp_x10", "hard_rubber", "light_masses",
                 "step_to_joint_limit", "alternating_setpoints", "force_impulse",
                 "zero_deformation_gravity", "theta_p_near_limit", "contact_about_to_open",
-                "zero_viscosity", "long_hold_60s", "table2_x10", "contact_opens"}
+                "zero_viscosity", "long_hold_60s", "table2_x10", "contact_opens",
+                "release_under_gravity"}
     assert required <= set(HARD)
     for case in HARD:
         text = (config_dir() / "scenes" / "hard" / f"{case}.yaml").read_text()
@@ -320,6 +309,34 @@ def test_every_integrator_reports_the_same_validity_event_at_the_same_time(case)
         assert t - ref <= 1.5e-3, (case, events)
 
 
+# ----------------------------------------------------------------------------- singular release
+def test_release_under_gravity_is_diagnosed_as_the_model_singularity():
+    # found by the energy property (test_properties.py): the PID returns d_n to 0 from above
+    # with the weight on the pads; bdf's step size collapses where the model is singular
+    r, d = _run("release_under_gravity", "bdf")
+    assert d is not None and (d.quantity, d.fingertip) == ("integrator", "right"), d
+    assert 0.90 < d.time_s < 0.92, d
+    assert "about to open" in d.message and "singular" in d.message
+    assert "numerical failure" not in d.message           # not "try another integrator"
+    assert -r.scene.gripper.delta_c <= d.value < 1e-3 * r.scene.gripper.a   # dn there
+    # the samples up to there: the joints near 0, the right pad nearly undeformed
+    assert abs(r.column("theta1")[-1]) < math.radians(0.1)
+    assert np.all(np.isfinite(r.samples))
+
+
+@pytest.mark.skipif(os.environ.get("SOFT_GRIPPER_SKIP_LONG_TESTS") == "1",
+                    reason="SOFT_GRIPPER_SKIP_LONG_TESTS=1: lsoda takes ~40 s to get there")
+def test_release_under_gravity_lsoda_stall_is_stopped_not_a_hang():
+    # LSODA's steps collapse to 1e-14 s without scipy reporting failure; simulate() stops
+    # it (STEP_FLOOR_STEPS steps below STEP_FLOOR_REL) at the same time as bdf
+    _, d_bdf = _run("release_under_gravity", "bdf")
+    with wall_deadline(300.0, "lsoda on release_under_gravity"):
+        _, d = _run("release_under_gravity", "lsoda")
+    assert d is not None and (d.quantity, d.fingertip) == ("integrator", "right"), d
+    assert "stalled" in d.message and "about to open" in d.message
+    assert d.time_s == pytest.approx(d_bdf.time_s, abs=1e-3)
+
+
 # ----------------------------------------------------------------------------- long horizon
 def test_long_hold_stays_on_the_equilibrium_of_its_joint_angles():
     r, d = _run("long_hold_60s", "radau")
@@ -375,11 +392,12 @@ def test_table2_repeated_ten_times_stays_bounded_and_on_the_equilibria():
 
 
 # ----------------------------------------------------------------------------- fuzzing
-hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
-
-#: Diagnoses a run may stop with (validity.py, simulation.py).
-DOCUMENTED = {"state", "dn", "cap_edge_angle", "integrator", "step_size"}
+#: Diagnoses a fuzzed run may stop with: the model leaving its validity (validity.py) and,
+#: for rk4 only, a step beyond its stability limit (refused input).  An integrator failure
+#: ("integrator") or a non-finite state ("state") is NOT a pass: the adaptive methods run
+#: at rtol 1e-6 and rosenbrock_w2 at 1 ms on scenes within these ranges either finish or report
+#: where the model stops being valid.
+VALIDITY = {"dn", "cap_edge_angle", "tension"}
 #: Declared fuzzing ranges (multiples of Table I / the paper's gains; angles in degrees
 #: within the joint limits).
 RANGES = {"E": (0.3, 30.0), "alpha": (0.3, 30.0), "beta": (0.3, 30.0), "m": (0.1, 3.0),
@@ -387,6 +405,11 @@ RANGES = {"E": (0.3, 30.0), "alpha": (0.3, 30.0), "beta": (0.3, 30.0), "m": (0.1
           "theta1_deg": (-15.0, 20.0), "theta2_deg": (-15.0, 20.0)}
 FUZZ_HORIZON_S = 0.03
 FUZZ_DEADLINE_S = 60.0
+FUZZ_EXAMPLES = 12
+#: At least this many of the FUZZ_EXAMPLES runs must reach the horizon (measured: 8 of 12
+#: with the fixed derandomized sequence): a run that stops at once on every example would
+#: otherwise pass.
+FUZZ_MIN_FINISHED = 4
 
 
 def _f(name):
@@ -394,36 +417,46 @@ def _f(name):
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
 
-@settings(max_examples=12, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(E=_f("E"), alpha=_f("alpha"), beta=_f("beta"), m=_f("m"), I_f=_f("I_f"), kp=_f("kp"),
-       c=_f("c"), th1=_f("theta1_deg"), th2=_f("theta2_deg"), gravity=st.booleans(),
-       integ=st.sampled_from(["bdf", "radau", "rosenbrock_w2", "rk4"]),
-       h_rk4=st.sampled_from([1e-5, 5e-5]))
-def test_fuzzed_scenes_run_or_stop_with_a_documented_diagnosis(E, alpha, beta, m, I_f, kp, c,
-                                                               th1, th2, gravity, integ, h_rk4):
-    scene = scene_from_dict({
-        "gripper": {"E": 0.232e6 * E, "alpha": 2e4 * alpha, "beta": 1e4 * beta, "m": 0.3 * m,
-                    "I_obj": 125e-6 * m, "I_f": 125e-6 * I_f, "c_n": 300.0 * c,
-                    "c_t": 300.0 * c},
-        # K_D scaled by sqrt(K_P) keeps the finger mode's damping ratio
-        "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp)},
-        "effects": {"gravity": gravity},
-        "schedule": {"motions_deg": [{"theta_deg": [th1, th2], "hold_s": FUZZ_HORIZON_S}]}},
-        source="<fuzz>")
-    kw = {"rk4": dict(step_s=h_rk4), "rosenbrock_w2": dict(step_s=1e-3)}.get(integ, dict(rtol=1e-6))
-    with wall_deadline(FUZZ_DEADLINE_S, f"{integ} on a fuzzed scene"):
-        try:
-            r = simulate(scene, integrator=integ, jacobian=True, **kw)
-        except SimulationError as e:
-            d = e.diagnosis
-            assert d.quantity in DOCUMENTED, d
-            assert math.isfinite(d.time_s) and 0.0 <= d.time_s <= FUZZ_HORIZON_S
-            assert d.message
-            return
-    assert r.sim_time_s == pytest.approx(FUZZ_HORIZON_S)
-    assert np.all(np.isfinite(r.samples))
-    hol = max(m.max_holonomic_residual for m in r.motions)
-    # bounded residual: the loosest of the per-integrator bounds above (rosenbrock_w2's); rk4 inside
-    # its limit and the adaptive methods are orders below it
-    assert hol < HOLONOMIC_BOUND["rosenbrock_w2"], (integ, hol)
+def test_fuzzed_scenes_run_or_stop_with_a_validity_diagnosis():
+    outcomes = []
+
+    @settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True, database=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(E=_f("E"), alpha=_f("alpha"), beta=_f("beta"), m=_f("m"), I_f=_f("I_f"),
+           kp=_f("kp"), c=_f("c"), th1=_f("theta1_deg"), th2=_f("theta2_deg"),
+           gravity=st.booleans(), integ=st.sampled_from(["bdf", "radau", "rosenbrock_w2", "rk4"]),
+           h_rk4=st.sampled_from([1e-5, 5e-5]))
+    def one(E, alpha, beta, m, I_f, kp, c, th1, th2, gravity, integ, h_rk4):
+        scene = scene_from_dict({
+            "gripper": {"E": 0.232e6 * E, "alpha": 2e4 * alpha, "beta": 1e4 * beta,
+                        "m": 0.3 * m, "I_obj": 125e-6 * m, "I_f": 125e-6 * I_f,
+                        "c_n": 300.0 * c, "c_t": 300.0 * c},
+            # K_D scaled by sqrt(K_P) keeps the finger mode's damping ratio
+            "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp)},
+            "effects": {"gravity": gravity},
+            "schedule": {"motions_deg": [{"theta_deg": [th1, th2],
+                                          "hold_s": FUZZ_HORIZON_S}]}},
+            source="<fuzz>")
+        kw = {"rk4": dict(step_s=h_rk4), "rosenbrock_w2": dict(step_s=1e-3)}.get(integ,
+                                                                        dict(rtol=1e-6))
+        with wall_deadline(FUZZ_DEADLINE_S, f"{integ} on a fuzzed scene"):
+            try:
+                r = simulate(scene, integrator=integ, jacobian=True, **kw)
+            except SimulationError as e:
+                d = e.diagnosis
+                allowed = VALIDITY | ({"step_size"} if integ == "rk4" else set())
+                assert d.quantity in allowed, (integ, d)
+                assert math.isfinite(d.time_s) and 0.0 <= d.time_s <= FUZZ_HORIZON_S
+                assert d.message
+                outcomes.append(d.quantity)
+                return
+        assert r.sim_time_s == pytest.approx(FUZZ_HORIZON_S)
+        assert np.all(np.isfinite(r.samples))
+        hol = max(m.max_holonomic_residual for m in r.motions)
+        # bounded residual: the loosest of the per-integrator bounds above (rosenbrock_w2's); rk4
+        # inside its limit and the adaptive methods are orders below it
+        assert hol < HOLONOMIC_BOUND["rosenbrock_w2"], (integ, hol)
+        outcomes.append("finished")
+
+    one()
+    assert outcomes.count("finished") >= FUZZ_MIN_FINISHED, outcomes

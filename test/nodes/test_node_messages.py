@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip('rclpy')
+from deps import require  # noqa: E402
+require('rclpy')
 
 from soft_gripper.core.drawing import deformed_fingertip_outline  # noqa: E402
 from soft_gripper.nodes import messages as m  # noqa: E402
