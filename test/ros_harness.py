@@ -400,6 +400,30 @@ class RosProcesses:
 
 # --------------------------------------------------------------------------- the test's own node
 
+class _Decoded(list):
+    """A list of serialized messages that reads as the decoded messages (cached)."""
+
+    def __init__(self, msg_type: type):
+        super().__init__()
+        self._type = msg_type
+
+    def _get(self, i: int) -> Any:
+        item = list.__getitem__(self, i)
+        if isinstance(item, bytes):
+            from rclpy.serialization import deserialize_message
+            item = deserialize_message(item, self._type)
+            list.__setitem__(self, i, item)
+        return item
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self._get(k) for k in range(*i.indices(len(self)))]
+        return self._get(i if i >= 0 else len(self) + i)
+
+    def __iter__(self):
+        return (self._get(k) for k in range(len(self)))
+
+
 class RosTestNode:
     """An rclpy node in its own context, on the test's domain.
 
@@ -496,14 +520,17 @@ class RosTestNode:
         """Create a publisher on the test node."""
         return self.node.create_publisher(msg_type, topic, qos)
 
-    def subscribe(self, topic: str, msg_type: type, qos: Any = 10) -> List[Any]:
+    def subscribe(self, topic: str, msg_type: type, qos: Any = 10,
+                  raw: bool = False) -> List[Any]:
         """Subscribe for the rest of the test; returns the list messages are appended to.
 
         Messages arrive only while something spins (:meth:`wait_for`,
-        :meth:`spin_for`, ...).
+        :meth:`spin_for`, ...). With ``raw`` the messages are taken undecoded
+        (cheap enough for a test node to keep up with a 1-2 kHz loop on a
+        loaded machine) and decoded when the list is read.
         """
-        received: List[Any] = []
-        self.node.create_subscription(msg_type, topic, received.append, qos)
+        received: List[Any] = _Decoded(msg_type) if raw else []
+        self.node.create_subscription(msg_type, topic, received.append, qos, raw=raw)
         return received
 
     def wait_for_message(self, topic: str, msg_type: type,

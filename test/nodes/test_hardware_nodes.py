@@ -181,11 +181,11 @@ def test_swap_dc_motor_driver_for_the_simulator(ros_processes, ros_node):
     from std_msgs.msg import Float64MultiArray
     from soft_gripper.core.equilibrium import EquilibriumSolver
     from soft_gripper.io.scene_files import load_scene
-    drv = ros_processes.start('dc_motor_driver', '--ros-args', *LOCKSTEP)
+    drv = ros_processes.start('dc_motor_driver')      # synchronous at real-time factor 1
     ros_processes.start('pid_controller', *SIMTIME)
     ros_processes.start('pose_predictor', *SIMTIME)
     ros_processes.wait_for_log(drv, r'dc_motor_driver: J = ')
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
     pred = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
     ros_node.wait_for_subscribers(ref, 1)
