@@ -19,16 +19,17 @@ motor's rotor inertia reflected through its gearbox, which the paper's model
 leaves out. ``actuator_inertia`` (default 0.05 kg·m², e.g. a 5 g·cm² rotor
 behind a 100:1 gearbox) is added to each finger's inertia so that the 1 kHz
 loop is stable (K_D·T/I = 0.28). Its margin for transport delay is a few
-periods: with the torque delayed by d periods (measured offline) it holds
-d = 3 and loses contact at d = 8; 0.2 kg·m² would hold d = 8 but then Table II
-motion 7 drives the left cap edge past 90° — so ``free_run`` pacing on a
-loaded machine, where answers come several periods late, can fault (it is
-reported), and the synchronous modes, where the delay is exactly
-``transport_delay_periods``, are the ones for runs that must not
-(the margin measured with that parameter is in docs/performance.md). It changes only the fingers' transient: the settled
+periods: Table II from the held start runs with the torque delayed by up to 4
+periods and faults at 5 (the cap edge of the right fingertip passes 90° in
+motion 2), measured with ``transport_delay_periods`` over ROS and offline with
+:func:`soft_gripper.core.hardware.sampled_loop` (docs/performance.md, "Delay
+margin"). So ``free_run`` pacing on a loaded machine, where answers come
+several periods late, can fault (it is reported), and the synchronous modes,
+where the delay is exactly ``transport_delay_periods``, are the ones for runs
+that must not. The inertia changes only the fingers' transient: the settled
 grasp is static and does not depend on inertia, and the joints still settle
-on the paper's time scale K_D/K_P ≈ 47 ms (measured on Table II: every motion
-within 0.17 s to 2°, offsets 0.4°–1.4°, equal to the equilibrium to < 1e-6 m).
+on the paper's time scale K_D/K_P ≈ 47 ms (Table II: every motion within
+0.17 s to 2°, offsets 0.4°–1.4°, equal to the equilibrium to < 1e-6 m).
 """
 
 from __future__ import annotations

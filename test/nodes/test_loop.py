@@ -292,3 +292,33 @@ def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_n
     assert res.success and 'cleared' in res.message
     u3 = answer_to([0.0, 0.05], [1.0, 0.0])          # after ~/reset: computed again
     np.testing.assert_allclose(u3, [-14.0, -15.0])
+
+
+def test_transport_delay_is_exact_and_reproduces_the_offline_margin(ros_processes, ros_node):
+    """transport_delay_periods = 5 on the step to (20, -10) deg from the held start: the
+    node loop leaves the model's validity at the very period the offline sampled loop does
+    (core.hardware.sampled_loop, same delay line), which a delay that were not exactly k
+    periods could not reproduce; k = 4 holds (docs/performance.md, "Delay margin")."""
+    import re
+    from std_msgs.msg import Float64MultiArray
+    from soft_gripper.core.hardware import SimulatedGripper, sampled_loop
+    from soft_gripper.core.params import PidGains
+    from soft_gripper.core.pid import Pid
+    from soft_gripper.io.scene_files import load_scene
+    scene = load_scene('table2')
+    g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)
+    scene = dataclasses.replace(scene, gripper=g, initial_grasp=tuple(deg(6, 6)))
+    step = [(0.0, tuple(deg(20, -10)))]
+    *_, fault = sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_max=500.0, anti_windup=True)),
+                             step, 1.0, delay_periods=5)
+    assert fault is not None
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
+                              '-p', 'transport_delay_periods:=5')
+    ros_processes.start('pid_controller', '--ros-args', '-p', 'wait_for_reference:=false',
+                        '-p', f'initial_reference:=[{deg(20, -10)[0]!r}, {deg(20, -10)[1]!r}]')
+    ros_node.wait_for(lambda: 'left its validity' in sim.output(), timeout=60,
+                      what='the delayed loop to fault')
+    t_node = float(re.search(r'left its validity at t = [0-9.]+ s: t = ([0-9.]+) s',
+                             sim.output()).group(1))
+    assert t_node == pytest.approx(fault.time_s, abs=1e-9), (t_node, fault)
+    assert fault.quantity in sim.output() or 'arccos' in sim.output()
