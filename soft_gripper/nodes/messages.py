@@ -91,14 +91,8 @@ def seconds_to_time_msg(seconds: float) -> TimeMsg:
         If ``seconds`` is not finite or does not fit the message's int32
         ``sec`` field.
     """
-    seconds = float(seconds)
-    if not math.isfinite(seconds):
-        raise ValueError(f'time must be finite, got {seconds!r} s')
-    sec, nanosec = divmod(int(round(seconds * _NS_PER_S)), _NS_PER_S)
-    if not -(2 ** 31) <= sec < 2 ** 31:
-        raise ValueError(f'time {seconds!r} s does not fit builtin_interfaces/Time')
     msg = TimeMsg()          # (setting fields is cheaper than the keyword constructor)
-    msg.sec, msg.nanosec = sec, nanosec
+    set_stamp(msg, seconds)
     return msg
 
 
@@ -407,7 +401,8 @@ def arrays_to_joint_state(
 def set_stamp(stamp_msg: TimeMsg, seconds: float) -> None:
     """Write ``seconds`` into an existing ``builtin_interfaces/msg/Time`` (in place).
 
-    The per-period path of the hardware nodes refills the messages it
+    Rounded to the nearest nanosecond; ValueError if not finite or beyond the
+    int32 ``sec`` field. The per-period path of the hardware nodes refills the messages it
     publishes instead of constructing new ones (a rosidl constructor costs
     several µs per nested message, at 1 kHz). Same rounding and checks as
     :func:`seconds_to_time_msg`.
