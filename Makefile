@@ -1,23 +1,33 @@
 # Two commands on a fresh machine: `make demo` and `make test`.
 #
 # `make venv` builds .venv once; the stamp file is keyed on setup.py, so a
-# re-run is a no-op until setup.py (its dependencies) changes.
+# re-run is a no-op until setup.py (its dependencies) changes.  It then
+# compiles the numba kernels (JIT cache and the ahead-of-time module of
+# `soft-gripper simulate`, soft_gripper/precompile.py), so that no user
+# command compiles; that stamp is keyed on the kernel sources.
 
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+KSTAMP := $(VENV)/.precompiled-stamp
+KERNEL_SOURCES := $(wildcard soft_gripper/core/_generated.py soft_gripper/core/_fast_*.py \
+                    soft_gripper/core/fast.py soft_gripper/precompile.py)
 EXTRAS := ros,test,bags,plot
 NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver
 
 .PHONY: venv test demo colcon-check clean-venv
 
-venv: $(STAMP)
+venv: $(KSTAMP)
 
 $(STAMP): setup.py
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install -e '.[$(EXTRAS)]'
+	@touch $@
+
+$(KSTAMP): $(STAMP) $(KERNEL_SOURCES)
+	$(PY) -m soft_gripper.precompile
 	@touch $@
 
 test: venv

@@ -16,7 +16,13 @@ import argparse
 import importlib
 import json
 import math
+import os
 import sys
+import time
+
+# Start-up matters here: a command imports only what it uses (scipy, numba,
+# rclpy stay out of ``--help``, ``predict`` and ``simulate`` with the
+# default integrator; docs/startup.md has the figures).
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
@@ -38,6 +44,17 @@ def _fmt_motion_table(result) -> str:
                      f"{m.pose[1] * 1e3:>9.4f} {math.degrees(m.pose[2]):>11.4f} "
                      f"{m.settle_time_s:>10.3f} {m.max_constraint_residual:>11.2e}")
     return "\n".join(lines)
+
+
+def process_age_s():
+    """Seconds since this process started (Linux ``/proc``, ±10 ms), or None elsewhere."""
+    try:
+        with open("/proc/self/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        start = int(fields[19]) / os.sysconf("SC_CLK_TCK")     # field 22: starttime
+        return max(time.clock_gettime(time.CLOCK_BOOTTIME) - start, 0.0)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
 
 
 def _load_scene(name):
@@ -62,6 +79,10 @@ def cmd_simulate(args) -> int:
         table = press_table(scene)
         print(json.dumps(table, indent=2) if args.json else table["text"])
         return EXIT_OK
+    from .core import fast
+    # the kernels are loaded before the run, so that its wall time is the integration's
+    kernel_load_s = fast.preload(scene.effects, args.integrator or scene.integrator.name)
+    startup_s = process_age_s()
     try:
         result = simulate(scene, integrator=args.integrator, rtol=args.rtol, step_s=args.step)
     except ValueError as e:
@@ -78,7 +99,11 @@ def cmd_simulate(args) -> int:
     if args.out:
         write_csv(result, args.out)
     if args.json:
-        print(json.dumps(result.to_json(), indent=2))
+        out = result.to_json()
+        out["timing"] = {"startup_s": startup_s, "kernel_load_s": kernel_load_s,
+                         "integration_wall_s": result.wall_time_s,
+                         "process_s": process_age_s()}
+        print(json.dumps(out, indent=2))
     else:
         print(f"scene {scene.name} ({scene.source}); integrator {result.integrator}; "
               f"state size {result.system.ny} ({', '.join(result.system.coordinate_names)}); "
@@ -101,8 +126,10 @@ def cmd_predict(args) -> int:
             print(f"soft-gripper: --angles-deg {name} = {v}: outside the joint limits "
                   f"[{lo:g}, {hi:g}] deg of {scene.source}", file=sys.stderr)
             return EXIT_USAGE
+    # one solve: the reference (numpy) Newton takes ~0.3 ms, loading the compiled
+    # one (numba) ~0.3-0.5 s; both agree to rounding (test/core/test_equilibrium_fast.py)
     solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                               initial_pose=scene.initial_pose)
+                               initial_pose=scene.initial_pose, fast=False)
     try:
         r = solver.solve(math.radians(a), math.radians(b))
     except NoEquilibrium as e:

@@ -8,12 +8,15 @@ Two implementations of the same mathematics:
   sympy from MODEL.md by ``tools/gen_dynamics.py``, see its docstring for why
   generated rather than hand-differentiated) in plain Python;
 * the *fast path* :class:`FastPinch` runs the same generated code compiled
-  by numba (``cache=True``: compiled once per machine, then loaded from
-  ``__pycache__``), plus the stepping loops of
+  by numba (``cache=True``: compiled once per checkout by ``make venv``'s
+  ``python -m soft_gripper.precompile``, then loaded from ``__pycache__``;
+  the kernels of ``soft-gripper simulate`` also ahead of time into an
+  extension module that loads without numba, see :data:`AOT_KERNELS`),
+  plus the stepping loops of
   :mod:`soft_gripper.core._fast_kernels`: fixed-step ROS2 with the exact
   Jacobian for control periods and adaptive Rodas4 for whole motions.
 
-numba is optional: :data:`HAVE_NUMBA` says whether it is importable, and
+numba is optional: :data:`HAVE_NUMBA` says whether it is installed, and
 everything here falls back to (or is only defined for) the reference path
 without it.  Tests check that both paths agree to rounding.
 
@@ -23,30 +26,159 @@ Vectors passed to the generated code (layouts are fixed by the generator):
 """
 from __future__ import annotations
 
+import functools
+import hashlib
+import importlib.util
+import json
 import math
+import os
+import sys
 
 import numpy as np
 
 from . import _generated as _g
 
-try:  # optional compiled path
-    import numba  # noqa: F401
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - depends on the environment
-    HAVE_NUMBA = False
+# ``find_spec``, not ``import numba``: importing numba costs ~0.2-0.5 s of a
+# command's start-up, and a command served by the ahead-of-time module (or
+# by no kernel at all) never needs it
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+
+#: numba signatures of the kernels of :mod:`._fast_kernels`, by name prefix
+#: (the variant suffix ``_dt_dyn`` ... follows).  The same strings serve the
+#: build at install (:mod:`soft_gripper.precompile`: JIT cache and the
+#: ahead-of-time module) and :func:`preload`; ``::1`` is a C-contiguous array,
+#: what every caller passes.
+KERNEL_SIGNATURES = {
+    "rhs": "(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])",
+    "jac": "(f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1])",
+    "rhs_batch": "(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:, ::1])",
+    "ros2": "(f8[::1], f8[::1], f8[::1], f8[::1], f8, i8, f8[:, ::1], i8[::1], f8[::1])",
+    "rodas4": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, f8, f8[::1], i8)",
+    "rodas4s": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, f8, f8[::1], i8, "
+               "f8[::1])",
+}
+
+#: kernels compiled ahead of time into :data:`AOT_MODULE` by
+#: ``python -m soft_gripper.precompile``: what ``soft-gripper simulate`` needs
+#: with the default integrator (the sampled Rodas4 of each dynamic-finger
+#: variant and the batch right-hand side of the sample rows), so that a
+#: command-line run loads neither numba nor a JIT cache
+AOT_KERNELS = ("rodas4s_dt_dyn", "rodas4s_nodt_dyn", "rhs_batch_nodt_dyn")
+
+#: the ahead-of-time module (an extension beside this file) and its stamp
+AOT_MODULE = "_fast_aot"
+_HERE = os.path.dirname(os.path.abspath(__file__))
+AOT_STAMP = os.path.join(_HERE, AOT_MODULE + ".json")
+#: the sources the compiled kernels are built from: a change to any of them
+#: makes the ahead-of-time module stale (it is then not used)
+KERNEL_SOURCES = ("_generated.py", "_fast_common.py", "_fast_kernels.py")
+
+
+def kernel_source_hash() -> str:
+    """sha256 over :data:`KERNEL_SOURCES`, the signatures and :data:`AOT_KERNELS`."""
+    h = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        with open(os.path.join(_HERE, name), "rb") as fh:
+            h.update(fh.read())
+    h.update(json.dumps([KERNEL_SIGNATURES, AOT_KERNELS], sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def _load_aot():
+    """The ahead-of-time module if it is built and matches the sources, else None."""
+    try:
+        with open(AOT_STAMP) as fh:
+            stamp = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    if stamp.get("sha256") != kernel_source_hash():
+        print("soft_gripper: the ahead-of-time kernels are stale (the kernel sources "
+              "changed); using numba's JIT -- run `python -m soft_gripper.precompile` "
+              "(make venv does)", file=sys.stderr)
+        return None
+    try:
+        return importlib.import_module(f"{__package__}.{AOT_MODULE}")
+    except ImportError:
+        return None
+
+
+class _Kernels:
+    """The kernels by name: ahead-of-time compiled where built, else numba's JIT.
+
+    Attribute lookup resolves one kernel; :mod:`._fast_kernels` (and with it
+    numba) is imported only when a kernel outside the ahead-of-time module is
+    asked for.
+    """
+
+    def __init__(self):
+        self._aot = _load_aot()
+        self._jit = None
+
+    @property
+    def aot(self):
+        """The ahead-of-time module, or None."""
+        return self._aot
+
+    def jit(self):
+        """:mod:`._fast_kernels` (imported, and so compiled or loaded, here)."""
+        if self._jit is None:
+            if not HAVE_NUMBA:
+                raise RuntimeError("the compiled fast path needs numba (pip install numba)")
+            from . import _fast_kernels
+            self._jit = _fast_kernels
+        return self._jit
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        if self._aot is not None and name in AOT_KERNELS:
+            return getattr(self._aot, name)
+        return getattr(self.jit(), name)
+
 
 _kernels = None
 
 
 def kernels():
-    """The compiled kernel module (imported, and so compiled or loaded, lazily)."""
+    """The compiled kernels (:class:`_Kernels`): ``kernels().rodas4s_dt_dyn`` ..."""
     global _kernels
     if _kernels is None:
-        if not HAVE_NUMBA:
+        if not HAVE_NUMBA and _load_aot() is None:
             raise RuntimeError("the compiled fast path needs numba (pip install numba)")
-        from . import _fast_kernels
-        _kernels = _fast_kernels
+        _kernels = _Kernels()
     return _kernels
+
+
+def kernel_signature(name: str) -> str:
+    """The numba signature string of kernel ``name`` (e.g. ``rodas4s_dt_dyn``)."""
+    prefix = name.rsplit("_", 2)[0]
+    return KERNEL_SIGNATURES[prefix]
+
+
+def preload(effects, integrator: str = "rodas4") -> float:
+    """Load the kernels a ``simulate`` run of these effects will call; the seconds it took.
+
+    With the ahead-of-time module that is an attribute lookup; with the JIT
+    it imports numba and loads the kernels from numba's cache (or compiles
+    them) -- which ``simulate`` would otherwise do inside its own wall time.
+    Nothing to load (0.0) without a compiled path.
+    """
+    import time
+    t0 = time.perf_counter()
+    v = variant(effects)
+    if integrator == "rodas4" and effects.finger_dynamics:
+        names = [f"rodas4s_{v}"] + ([] if effects.has_dt else [f"rhs_batch_{v}"])
+    else:
+        names = [f"jac_{v}"]
+    try:
+        k = kernels()
+    except RuntimeError:
+        return 0.0
+    for name in names:
+        f = getattr(k, name, None)
+        if f is not None and hasattr(f, "compile"):     # a JIT dispatcher
+            f.compile(kernel_signature(name))
+    return time.perf_counter() - t0
 
 
 def variant(effects) -> str:
@@ -177,14 +309,28 @@ class FastPinch:
     """
 
     def __init__(self, system):
-        k = kernels()
+        self._k = kernels()
         self.system = system
         self.variant = variant(system.effects)
         self.P = param_vector(system)
-        self._rhs = getattr(k, f"rhs_{self.variant}")
-        self._jac = getattr(k, f"jac_{self.variant}")
-        self._ros2 = getattr(k, f"ros2_{self.variant}", None)
-        self._rodas4 = getattr(k, f"rodas4_{self.variant}", None)
+
+    # the kernels are looked up when first used: a run that only needs the
+    # sampled Rodas4 (ahead-of-time) never imports the JIT module
+    @functools.cached_property
+    def _rhs(self):
+        return getattr(self._k, f"rhs_{self.variant}")
+
+    @functools.cached_property
+    def _jac(self):
+        return getattr(self._k, f"jac_{self.variant}")
+
+    @functools.cached_property
+    def _ros2(self):
+        return getattr(self._k, f"ros2_{self.variant}", None)
+
+    @functools.cached_property
+    def _rodas4(self):
+        return getattr(self._k, f"rodas4_{self.variant}", None)
 
     def vectors(self, t, inputs):
         return input_vector(self.system, t, inputs), pid_vector(self.system, inputs)
@@ -240,7 +386,7 @@ _FAST_CACHE: dict = {}
 
 def fast_for(system):
     """A cached :class:`FastPinch` for ``system`` (or None without numba)."""
-    if not HAVE_NUMBA:
+    if not HAVE_NUMBA and kernels().aot is None:
         return None
     key = id(system)
     fp = _FAST_CACHE.get(key)
@@ -250,5 +396,6 @@ def fast_for(system):
     return fp
 
 
-__all__ = ["HAVE_NUMBA", "FastPinch", "fast_for", "python_jacobian", "python_rhs",
+__all__ = ["HAVE_NUMBA", "AOT_KERNELS", "KERNEL_SIGNATURES", "kernel_source_hash", "preload",
+           "FastPinch", "fast_for", "python_jacobian", "python_rhs",
            "param_vector", "input_vector", "pid_vector", "variant", "kernels"]

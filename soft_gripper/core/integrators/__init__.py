@@ -32,21 +32,56 @@ steps) and checks validity after every accepted step inside the kernel.
 """
 from __future__ import annotations
 
-from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+import importlib
+from collections.abc import Mapping
 
-from .fixed_step import ROS2, RK4, FixedStepSolver
+#: name -> (module, class, kind); the classes are imported on first use, so
+#: that a command that never builds an OdeSolver (``--help``, ``predict``,
+#: ``simulate`` with rodas4) does not pay for importing scipy.integrate
+_REGISTRY = {
+    "rk4": (".fixed_step", "RK4", "fixed"),
+    "ros2": (".fixed_step", "ROS2", "fixed"),
+    "rk45": ("scipy.integrate", "RK45", "adaptive"),
+    "dop853": ("scipy.integrate", "DOP853", "adaptive"),
+    "radau": ("scipy.integrate", "Radau", "adaptive"),
+    "bdf": ("scipy.integrate", "BDF", "adaptive"),
+    "lsoda": ("scipy.integrate", "LSODA", "adaptive"),
+    "rodas4": (None, None, "compiled"),
+}
+
+
+class _Registry(Mapping):
+    """``name -> (class, kind)``, the class imported when first looked up."""
+
+    def __getitem__(self, name):
+        module, cls, kind = _REGISTRY[name]
+        if module is None:
+            return None, kind
+        return getattr(importlib.import_module(module, __package__), cls), kind
+
+    def __iter__(self):
+        return iter(_REGISTRY)
+
+    def __len__(self):
+        return len(_REGISTRY)
+
 
 #: name -> (class, kind)
-INTEGRATORS = {
-    "rk4": (RK4, "fixed"),
-    "ros2": (ROS2, "fixed"),
-    "rk45": (RK45, "adaptive"),
-    "dop853": (DOP853, "adaptive"),
-    "radau": (Radau, "adaptive"),
-    "bdf": (BDF, "adaptive"),
-    "lsoda": (LSODA, "adaptive"),
-    "rodas4": (None, "compiled"),
-}
+INTEGRATORS = _Registry()
+
+
+def integrator_kind(name: str) -> str:
+    """``"fixed" | "adaptive" | "compiled"`` for a known name, without importing its class."""
+    return _REGISTRY[name][2]
+
+
+def __getattr__(name):
+    # RK4, ROS2, FixedStepSolver subclass scipy's OdeSolver: imported on demand
+    if name in ("RK4", "ROS2", "FixedStepSolver"):
+        from . import fixed_step
+        return getattr(fixed_step, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: Defaults per integrator: rtol/atol for adaptive methods, step for fixed ones.
 DEFAULT_RTOL = 1e-6
@@ -76,7 +111,7 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
     """
     if name not in INTEGRATORS:
         raise ValueError(f"integrator {name!r} is unknown (known: {', '.join(INTEGRATORS)})")
-    cls, kind = INTEGRATORS[name]
+    kind = integrator_kind(name)
     if kind == "compiled":
         raise ValueError(f"integrator {name!r} is compiled and runs inside simulate() only "
                          f"(no OdeSolver object)")
@@ -84,6 +119,7 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
         h = DEFAULT_STEP_S[name] if step_s is None else float(step_s)
         if not h > 0:
             raise ValueError(f"step_s = {step_s!r}: must be > 0 s")
+        cls = INTEGRATORS[name][0]
         kw = {"jac": jac} if name == "ros2" else {}
         return cls(fun, t0, y0, t_bound, step_s=h, **kw)
     rtol = DEFAULT_RTOL if rtol is None else float(rtol)
@@ -92,8 +128,8 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
     kw = {"rtol": rtol, "atol": rtol * 1e-3 if atol is None else atol}
     if jac is not None and name in ("radau", "bdf", "lsoda"):
         kw["jac"] = jac
-    return cls(fun, t0, y0, t_bound, **kw)
+    return INTEGRATORS[name][0](fun, t0, y0, t_bound, **kw)
 
 
 __all__ = ["INTEGRATORS", "make_integrator", "RK4", "ROS2", "FixedStepSolver",
-           "DEFAULT_RTOL", "DEFAULT_STEP_S"]
+           "DEFAULT_RTOL", "DEFAULT_STEP_S", "integrator_kind"]

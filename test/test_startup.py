@@ -1,0 +1,98 @@
+"""The cold path: what a fresh command imports, and the ahead-of-time kernels.
+
+``make venv`` builds the ahead-of-time module (``python -m soft_gripper.precompile``);
+under CI (CI=true) its absence fails these tests instead of skipping them.
+No timings are asserted here (docs/startup.md has them, from bench/startup.py).
+"""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from soft_gripper.core import fast
+from soft_gripper.core.dynamics import Inputs
+from soft_gripper.core.simulation import build_system
+from soft_gripper.io.scene_files import load_scene
+
+CI = os.environ.get("CI") == "true"
+
+
+def _aot_or_skip():
+    k = fast.kernels()
+    if k.aot is None:
+        if CI:
+            pytest.fail("the ahead-of-time kernels are not built (make venv runs "
+                        "python -m soft_gripper.precompile)")
+        pytest.skip("ahead-of-time kernels not built (python -m soft_gripper.precompile)")
+    return k
+
+
+def _modules_after(args):
+    """The heavy modules a fresh process has imported after running the CLI with ``args``."""
+    code = ("import sys, json\nfrom soft_gripper.cli import main\n"
+            "try:\n    main(%r)\nexcept SystemExit:\n    pass\n"
+            "print(json.dumps([m for m in ('numba', 'scipy', 'scipy.integrate', 'rclpy', "
+            "'matplotlib') if m in sys.modules]))" % (args,))
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("args, allowed", [
+    (["--help"], []),
+    (["predict", "--angles-deg", "6", "6"], []),
+    (["simulate", "table2"], ["scipy"]),      # scipy's top level only if numpy pulls it
+])
+def test_a_command_imports_only_what_it_uses(args, allowed):
+    if args[0] == "simulate":
+        _aot_or_skip()
+    loaded = _modules_after(args)
+    assert set(loaded) <= set(allowed), f"{' '.join(args)} imported {loaded}"
+
+
+def test_aot_kernel_is_the_jit_kernel():
+    """The same Rodas4 segment through the ahead-of-time and the JIT kernel: equal to rounding."""
+    k = _aot_or_skip()
+    scene = load_scene("table2")
+    system = build_system(scene)
+    fp = fast.FastPinch(system)
+    inp = Inputs(theta_d=np.asarray(scene.motions[0].theta_d, float))
+    U, G = fp.vectors(0.0, inp)
+    y0 = system.state_from_full(scene.initial_q())
+    ts = np.arange(1, 201) * 1e-3
+    V = np.array([scene.gripper.delta_c, scene.gripper.a])
+    args = (0.0, 0.2, y0, fp.P, U, G, 1e-6, 1e-9, 1e-5, ts, 10 ** 6, V)
+    aot = k.aot.rodas4s_dt_dyn(*args)
+    jit = k.jit().rodas4s_dt_dyn(*args)
+    assert aot[6] == jit[6] == 0                      # status
+    assert np.array_equal(aot[4], jit[4])             # counters: the same steps
+    np.testing.assert_allclose(aot[0], jit[0], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(aot[2][:aot[3]], jit[2][:jit[3]], rtol=0, atol=1e-13)
+
+
+def test_a_stale_aot_module_is_not_used(tmp_path, monkeypatch):
+    _aot_or_skip()
+    stamp = tmp_path / "stamp.json"
+    stamp.write_text(json.dumps({"sha256": "0" * 64}))
+    monkeypatch.setattr(fast, "AOT_STAMP", str(stamp))
+    assert fast._load_aot() is None
+    stamp.write_text(json.dumps({"sha256": fast.kernel_source_hash()}))
+    assert fast._load_aot() is not None
+
+
+def test_simulate_json_reports_startup_and_integration_apart():
+    exe = os.path.join(os.path.dirname(sys.executable), "soft-gripper")
+    p = subprocess.run([exe, "simulate", "table2", "--json"], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    t = d["timing"]
+    assert set(t) == {"startup_s", "kernel_load_s", "integration_wall_s", "process_s"}
+    assert t["integration_wall_s"] == d["wall_time_s"]
+    if t["startup_s"] is not None:          # /proc present (Linux)
+        assert 0 < t["startup_s"] < t["process_s"]
+        # the integration and the kernel load happen inside the process's life
+        assert t["integration_wall_s"] + t["kernel_load_s"] < t["process_s"] + 0.02
