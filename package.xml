@@ -23,6 +23,8 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- pip-only, optional, benchmark only: mujoco (setup.py extra "peers", the peer of
+       bench/work_precision.py); no rosdep key, not needed to build, run or test -->
 
   <export>
     <build_type>ament_python</build_type>

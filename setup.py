@@ -41,6 +41,8 @@ setup(
         'bags': ['rosbags', 'mcap', 'mcap-ros2-support'],
         'plot': ['matplotlib'],
         'codegen': ['sympy'],
+        # the peer of bench/work_precision.py (not needed by CI or at run time)
+        'peers': ['mujoco'],
     },
     zip_safe=True,
     maintainer='soft_gripper maintainers',

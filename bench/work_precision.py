@@ -1,30 +1,48 @@
-"""Work–precision benchmark of the pinch integrators (issue 4).
+"""Work–precision curves of the pinch integrators, the peers in the same run (issue 10).
 
-    .venv/bin/python bench/work_precision.py [--quick] [--out docs]
+    .venv/bin/python bench/work_precision.py [--quick] [--out docs] [--no-peers]
     soft-gripper bench accuracy [--quick] [--out docs]
 
-Table II scene (8 s, PID, velocity-level rolling as in the paper):
+In the manner of the SciMLBenchmarks diagrams: for each method a curve over
+a tolerance (or step) sweep, all on the same problem, log error against log
+wall time, one panel per problem:
 
-* reference: compiled Rodas4 at rtol 1e-10 and scipy Radau at rtol 1e-8 with
-  the analytic Jacobian; their agreement at the motion ends is reported and
-  bounds every error below it;
-* each method over a sweep of tolerances / steps: error at the 8 motion ends
-  (x, y, θ_obj, θ₁, θ₂ against the reference), largest constraint residual,
-  wall time, nfev / njev / nlu, real-time factor;
-* explicit methods (rk4, rk45, dop853) need h < ~2e-5 s (MODEL.md §5): they
-  run a 0.1 s horizon of motion 1 only and are compared there against the
-  compiled Rodas4 at rtol 1e-10 on the same horizon;
-* the stability limit of each explicit method from the spectrum of the
-  analytic Jacobian at the end of motion 1.
+(a) ``table2``: the paper's Table II, the full 8 s, PID (every method; the
+    explicit rk4/rk45/dop853 at their stable steps, the full run only:
+    minutes each);
+(b) ``external_force``: prescribed joints, a 2 N push (3 s);
+(c) ``step``: violent set-point steps: after a 0.2 s grasp the set-point
+    jumps between (8, 4) and (4, 8)° every 10 ms for 0.1 s
+    (``hard/alternating_setpoints``, 0.3 s), every method.
+
+Each run goes through :func:`simulate` with the scene's 1 kHz samples, as
+``soft-gripper simulate`` does (validity checks and summaries included);
+wall times are in-process and warm (the first, loading run is not counted):
+the median of repeats (5 below 0.3 s, 3 below 3 s — 1 s with ``--quick`` —,
+else 1) with the range.
+Errors against each problem's reference (a tighter run of another method,
+cross-checked against a second one; the difference between the two is the
+*resolution floor*: an error below it is reported as the floor, flagged):
+
+* ``err_end_theta_obj_rad``: largest |Δθ_obj| at the motion ends;
+* ``err_traj_theta_obj_rad`` / ``err_traj_xy_m``: largest |Δθ_obj| / largest
+  of |Δx|, |Δy| over the 1 kHz samples.
+
+With the optional extra ``peers`` (``pip install -e '.[peers]'``) the same
+Table II runs on MuJoCo (``bench/peers/mujoco_pinch.py``) and its curve is
+placed on panel (a); without it the peer is skipped with a printed reason.
 
 Writes ``work_precision.csv``, ``work_precision.png`` and ``accuracy.md`` into
-``--out``.
+``--out`` (the stability-limits section of accuracy.md, written by
+``bench/stability_limits.py``, is kept), and docs/startup.md's cold-start
+section (``bench/startup.py``).
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import dataclasses
+import math
 import os
 import platform
 import statistics
@@ -33,169 +51,238 @@ import time
 
 import numpy as np
 
-from soft_gripper.core import fast
-from soft_gripper.core.dynamics import Inputs
-from soft_gripper.core.kinematics import constraints
-from soft_gripper.core.simulation import build_system, simulate
-from soft_gripper.io.scene_files import load_scene
+HERE = os.path.dirname(os.path.abspath(__file__))
+if HERE not in sys.path:
+    sys.path.insert(0, HERE)
 
-#: real-axis stability boundaries |h λ| of the explicit methods
-#: (Hairer–Nørsett–Wanner I, §IV.2: RK4 2.785; DOPRI5 ≈ 3.31; DOP853 ≈ 6.0)
-EXPLICIT_BOUND = {"rk4": 2.785, "rk45": 3.31, "dop853": 6.0}
+from soft_gripper.core.simulation import simulate  # noqa: E402
+from soft_gripper.io.scene_files import load_scene  # noqa: E402
 
-
-def rodas4_scene(scene, rtol, horizon=None, repeats=1):
-    """Compiled Rodas4 through the scene's motions: (ends (k, 5), wall, counters, max|C|)."""
-    system = build_system(scene)
-    fp = fast.FastPinch(system)
-    starts = scene.motion_starts()
-    walls = []
-    for _ in range(repeats):
-        t_w = time.perf_counter()
-        y = system.state_from_full(scene.initial_q())
-        inp = Inputs()
-        ends, cnt, h, cmax = [], np.zeros(5, int), 1e-5, 0.0
-        for k, m in enumerate(scene.motions):
-            t0, t1 = starts[k], starts[k] + m.duration_s
-            if horizon is not None:
-                if t0 >= horizon:
-                    break
-                t1 = min(t1, horizon)
-            inp.theta_d = np.asarray(m.theta_d, float)
-            U, G = fp.vectors(t0, inp)
-            y, _, c, h, st = fp.rodas4(t0, t1, y, U, G, rtol, rtol * 1e-3, h0=h)
-            if st != 0:
-                raise RuntimeError(f"rodas4 failed (status {st}) in motion {k + 1}")
-            cnt += c
-            ends.append(np.r_[y[:3], y[3:5]])
-        walls.append(time.perf_counter() - t_w)
-    q9, qd9, _ = system.full(0.0, y, inp)
-    C, _, _, _ = constraints(system.params, q9, qd9, system.kappa)
-    cmax = float(np.max(np.abs(C)))
-    return np.array(ends), statistics.median(walls), cnt, cmax
+#: the target of the "which integrator for what" table, rad
+TARGET_RAD = 1e-6
+#: methods given the analytic Jacobian
+WITH_JACOBIAN = ("radau", "bdf", "lsoda", "ros2")
+#: sample columns compared: x, y, theta_obj (SAMPLE_COLUMNS 1, 2, 3)
+XY, THETA = [1, 2], 3
 
 
-def simulate_scene(scene, name, rtol=None, step=None, horizon=None, rate=100.0,
-                   with_samples=False, repeats=1):
-    sc = scene if horizon is None else _truncate(scene, horizon)
-    walls = []
-    for _ in range(repeats):
-        r = simulate(sc, integrator=name, rtol=rtol, atol=None if rtol is None else rtol * 1e-3,
-                     step_s=step, jacobian=name in ("radau", "bdf", "lsoda", "ros2"),
-                     sample_rate_hz=rate)
-        walls.append(r.wall_time_s)
-    ends = np.array([np.r_[m.pose, m.theta] for m in r.motions])
-    cmax = max(m.max_constraint_residual for m in r.motions)
-    out = (ends, statistics.median(walls), np.array([r.steps, 0, r.nfev, r.njev, r.nlu]), cmax)
-    return out + (r.samples,) if with_samples else out
+@dataclasses.dataclass
+class Problem:
+    """One panel: a scene, its reference and cross-check, the method sweeps."""
+
+    key: str
+    scene: str
+    title: str
+    reference: tuple          # (method, rtol)
+    cross_check: tuple        # (method, rtol)
+    sweeps: dict              # method -> ("rtol" | "step", values)
 
 
-#: sample columns compared along the trajectory: x, y | theta | theta1, theta2
-_TRAJ = ([1, 2], [3], [4, 5])
+def _decades(a, b):
+    return tuple(10.0 ** -k for k in range(a, b + 1))
 
 
-def traj_errors(samples, ref_samples):
-    """Largest error along the trajectory (x, y; θ_obj), on the coarser of the two grids."""
-    step = int(round((ref_samples[1, 0] - ref_samples[0, 0]) ** -1
-                     / (samples[1, 0] - samples[0, 0]) ** -1))
-    R = ref_samples[::max(step, 1)][:len(samples)]
-    n = min(len(R), len(samples))
-    assert np.allclose(R[:n, 0], samples[:n, 0]), "sample grids differ"
-    d = np.abs(samples[:n] - R[:n])
-    return float(d[:, _TRAJ[0]].max()), float(d[:, _TRAJ[1]].max())
-
-
-def _truncate(scene, horizon):
-    m0 = dataclasses.replace(scene.motions[0], duration_s=horizon)
-    return dataclasses.replace(scene, motions=(m0,) if isinstance(scene.motions, tuple) else [m0])
-
-
-def errors(ends, ref):
-    d = np.abs(ends - ref[:len(ends)])
-    return float(d[:, :2].max()), float(d[:, 2].max()), float(d[:, 3:].max())
-
-
-def stability_limits(scene):
-    system = build_system(scene)
-    fp = fast.FastPinch(system)
-    inp = Inputs(theta_d=np.asarray(scene.motions[0].theta_d, float))
-    y = system.state_from_full(scene.initial_q())
-    U, G = fp.vectors(0.0, inp)
-    y, _, _, _, _ = fp.rodas4(0.0, scene.motions[0].duration_s, y, U, G, 1e-8, 1e-11)
-    ev = np.linalg.eigvals(system.jacobian(1.0, y, inp))
-    lam = float(np.max(np.abs(ev)))
-    return lam, {k: b / lam for k, b in EXPLICIT_BOUND.items()}, ev
-
-
-def run(out_dir="docs", quick=False, log=print):
-    os.makedirs(out_dir, exist_ok=True)
-    scene = load_scene("table2")
-    T = scene.duration_s
-    rows = []
-    t_start = time.perf_counter()
-    # ---- reference
-    ref, w_ref, _, _ = rodas4_scene(scene, 1e-10)
-    ref_radau, w_rad, c_rad, _ = simulate_scene(scene, "radau", rtol=1e-8 if not quick else 1e-7)
-    log(f"  radau reference {w_rad:.1f} s")
-    agree = errors(ref_radau, ref)
-    log(f"reference: rodas4 rtol 1e-10 ({w_ref:.2f} s) vs radau ({w_rad:.1f} s): "
-        f"xy {agree[0]:.1e} m, theta {agree[1]:.1e} rad, joints {agree[2]:.1e} rad")
-    # reference samples at the scene's 1 kHz, for the errors along the trajectory
-    ends_s, w_refs, _, _, ref_S = simulate_scene(scene, "rodas4", rtol=1e-10, rate=1000.0,
-                                                with_samples=True)
-    log(f"reference through simulate (rodas4 rtol 1e-10, 1 kHz samples): {w_refs:.1f} s; "
-        f"its motion ends differ from the kernel's by {max(errors(ends_s, ref)):.1e}")
-    nan2 = (float("nan"), float("nan"))
-    # ---- sweeps over the full scene
-    for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
-        ends, w, c, cm = rodas4_scene(scene, rtol, repeats=5)
-        rows.append(("table2", "rodas4 (kernel only)", f"rtol={rtol:g}", *errors(ends, ref),
-                     *nan2, cm, w, *c[[2, 3, 4]], T / w))
-    for rtol in ((1e-3, 1e-4, 1e-5) if quick else (1e-3, 1e-4, 1e-5, 1e-6)):
-        ends, w, c, cm, S = simulate_scene(scene, "rodas4", rtol=rtol, rate=1000.0,
-                                           with_samples=True, repeats=5)
-        rows.append(("table2", "rodas4 simulate() 1 kHz", f"rtol={rtol:g}", *errors(ends, ref),
-                     *traj_errors(S, ref_S), cm, w, *c[[2, 3, 4]], T / w))
-        log(f"  rodas4 simulate rtol {rtol:g}: {w * 1e3:.1f} ms")
-    sweeps = {"radau": (1e-4, 1e-6), "bdf": (1e-4, 1e-6), "lsoda": (1e-4,)}
+def problems(quick: bool) -> list:
+    """The three panels; ``quick`` trims the sweeps (and drops Table II's explicit methods)."""
     if quick:
-        sweeps = {"radau": (1e-4,), "bdf": (1e-4,)}
-    for name, tols in sweeps.items():
-        for rtol in tols:
-            ends, w, c, cm, S = simulate_scene(scene, name, rtol=rtol, with_samples=True)
-            rows.append(("table2", name + " (analytic J)", f"rtol={rtol:g}", *errors(ends, ref),
-                         *traj_errors(S, ref_S), cm, w, *c[[2, 3, 4]], T / w))
-            log(f"  {name} rtol {rtol:g}: {w:.2f} s")
-    ends, w, c, cm, S = simulate_scene(scene, "ros2", step=1e-3, with_samples=True)
-    rows.append(("table2", "ros2 (analytic J)", "h=1e-3", *errors(ends, ref),
-                 *traj_errors(S, ref_S), cm, w, *c[[2, 3, 4]], T / w))
-    # ---- explicit methods on a short horizon
-    H = 0.1
-    ref_h, _, _, _ = rodas4_scene(scene, 1e-10, horizon=H)
-    for name, kw in (("rk4", dict(step=1e-5)), ("rk45", dict(rtol=1e-6)),
-                     ("dop853", dict(rtol=1e-8))):
-        try:
-            ends, w, c, cm = simulate_scene(scene, name, horizon=H, **kw)
-            rows.append((f"table2[0,{H}s]", name, ", ".join(f"{k}={v:g}" for k, v in kw.items()),
-                         *errors(ends, ref_h), *nan2, cm, w, *c[[2, 3, 4]], H / w))
-        except Exception as e:  # noqa: BLE001 - reported, not hidden
-            log(f"  {name}: {e}")
-    # ---- the external-force scene (prescribed joints: OdeSolver integrators only)
-    ext = load_scene("external_force")
-    Te = ext.duration_s
-    e_rt = 1e-9 if quick else 1e-10
-    e_ref, w_eref, _, _, e_S = simulate_scene(ext, "radau", rtol=e_rt, with_samples=True)
-    e_bdf, _, _, _ = simulate_scene(ext, "bdf", rtol=e_rt)
-    e_agree = errors(e_bdf, e_ref)
-    log(f"external_force reference: radau rtol {e_rt:g} ({w_eref:.1f} s) vs bdf: "
-        f"{max(e_agree):.1e}")
-    for name, rtol in (("radau", 1e-4), ("radau", 1e-7), ("bdf", 1e-6)) + \
-            (() if quick else (("lsoda", 1e-6), ("bdf", 1e-4))):
-        ends, w, c, cm, S = simulate_scene(ext, name, rtol=rtol, with_samples=True)
-        rows.append(("external_force", name + " (analytic J)", f"rtol={rtol:g}",
-                     *errors(ends, e_ref), *traj_errors(S, e_S), cm, w, *c[[2, 3, 4]], Te / w))
-    # ---- what each effect costs: Table II with one effect off (not comparable in error)
-    effect_rows = []
+        t2 = {"rodas4": ("rtol", _decades(3, 7)), "radau": ("rtol", _decades(3, 5)),
+              "bdf": ("rtol", _decades(3, 5)), "lsoda": ("rtol", (1e-4,)),
+              "ros2": ("step", (1e-3, 5e-4))}
+        ef = {"radau": ("rtol", _decades(3, 7)), "bdf": ("rtol", _decades(3, 6)),
+              "lsoda": ("rtol", (1e-5,)), "ros2": ("step", (1e-3,))}
+        st = {"rodas4": ("rtol", _decades(3, 8)), "radau": ("rtol", (1e-3, 1e-5, 1e-7)),
+              "bdf": ("rtol", (1e-3, 1e-5)), "lsoda": ("rtol", (1e-6,)),
+              "ros2": ("step", (1e-3, 5e-4, 2.5e-4)), "rk4": ("step", (2e-5,)),
+              "rk45": ("rtol", (1e-6,)), "dop853": ("rtol", (1e-6,))}
+        refs = (("rodas4", 1e-10), ("radau", 1e-8)), (("radau", 1e-9), ("bdf", 1e-9)), \
+            (("rodas4", 1e-10), ("radau", 1e-10))
+    else:
+        t2 = {"rodas4": ("rtol", _decades(3, 8)), "radau": ("rtol", _decades(3, 7)),
+              "bdf": ("rtol", _decades(3, 7)), "lsoda": ("rtol", (1e-4, 1e-6)),
+              "ros2": ("step", (1e-3, 5e-4, 2.5e-4, 1.25e-4)), "rk4": ("step", (2e-5,)),
+              "rk45": ("rtol", (1e-6,)), "dop853": ("rtol", (1e-8,))}
+        ef = {"radau": ("rtol", _decades(3, 8)), "bdf": ("rtol", _decades(3, 8)),
+              "lsoda": ("rtol", (1e-4, 1e-6, 1e-8)), "ros2": ("step", (1e-3, 5e-4, 2.5e-4))}
+        st = {"rodas4": ("rtol", _decades(3, 9)), "radau": ("rtol", _decades(3, 9)),
+              "bdf": ("rtol", _decades(3, 8)), "lsoda": ("rtol", (1e-4, 1e-6, 1e-8)),
+              "ros2": ("step", (1e-3, 5e-4, 2.5e-4, 1.25e-4)),
+              "rk4": ("step", (2e-5, 1e-5, 5e-6)), "rk45": ("rtol", (1e-4, 1e-6, 1e-8)),
+              "dop853": ("rtol", (1e-5, 1e-7, 1e-9, 1e-11))}
+        refs = (("rodas4", 1e-10), ("radau", 1e-10)), (("radau", 1e-10), ("bdf", 1e-10)), \
+            (("rodas4", 1e-11), ("radau", 1e-11))
+    return [Problem("table2", "table2", "(a) Table II, 8 s, PID", *refs[0], t2),
+            Problem("external_force", "external_force",
+                    "(b) external force, 3 s, prescribed joints", *refs[1], ef),
+            Problem("step", "hard/alternating_setpoints",
+                    "(c) set-point steps every 10 ms, 0.3 s",
+                    *refs[2], st)]
+
+
+@dataclasses.dataclass
+class Run:
+    """One method at one setting on one problem (what the CSV row is made of)."""
+
+    problem: str
+    method: str
+    setting: str
+    walls: list
+    ends: np.ndarray = None           # (n_motions, 5): x, y, theta_obj, theta1, theta2
+    samples: np.ndarray = None        # (n, >= 4): t, x, y, theta_obj, ...
+    counters: tuple = (0, 0, 0, 0)    # nfev, njev, nlu, steps
+    status: str = "ok"
+    sim_time_s: float = 0.0
+
+
+#: repeats by the first run's wall time (``--quick`` repeats less)
+REPEATS = {False: ((0.3, 5), (3.0, 3)), True: ((0.3, 5), (1.0, 3))}
+QUICK = False
+
+
+def _repeats(first_wall):
+    for limit, n in REPEATS[QUICK]:
+        if first_wall < limit:
+            return n
+    return 1
+
+
+def run_simulate(problem, scene, method, kind=None, value=None, log=print, repeats=None):
+    """``simulate`` at one setting, repeated by :func:`_repeats`: a :class:`Run`."""
+    kw = dict(integrator=method, jacobian=method in WITH_JACOBIAN)
+    if kind == "rtol":
+        kw.update(rtol=value, atol=value * 1e-3)
+    elif kind == "step":
+        kw.update(step_s=value)
+    setting = "" if kind is None else f"{'rtol' if kind == 'rtol' else 'h'}={value:g}"
+    walls, r = [], None
+    try:
+        n = 1 if repeats is None else repeats
+        k = 0
+        while k < n:
+            r = simulate(scene, **kw)
+            walls.append(r.wall_time_s)
+            if k == 0 and repeats is None:
+                n = _repeats(r.wall_time_s)
+            k += 1
+    except Exception as e:  # noqa: BLE001 - a failed setting is a result, reported
+        d = getattr(e, "diagnosis", None)
+        why = (f"stopped at t = {d.time_s:.4f} s: {d.quantity}" if d is not None
+               else f"{type(e).__name__}: {e}")
+        log(f"  {problem} {method} {setting}: {why}")
+        return Run(problem, method, setting, walls, status=why)
+    ends = np.array([np.r_[m.pose, m.theta] for m in r.motions])
+    # t, x, y, θ_obj, θ1, θ2, dn1, dn2, dt1, dt2 (SAMPLE_COLUMNS[:10])
+    return Run(problem, method, setting, walls, ends, r.samples[:, :10].copy(),
+               (r.nfev, r.njev, r.nlu, r.steps), "ok", r.sim_time_s)
+
+
+def errors(run: Run, ref: Run) -> dict:
+    """Errors of ``run`` against ``ref``: motion ends and along the common 1 kHz grid.
+
+    Returns
+    -------
+    dict with ``end_xy`` (m), ``end_theta_obj`` (rad), ``end_joints`` (rad),
+    ``traj_xy`` (m), ``traj_theta_obj`` (rad); NaN where ``run`` has no data.
+    """
+    nan = float("nan")
+    if run.ends is None:
+        return dict(end_xy=nan, end_theta_obj=nan, end_joints=nan, traj_xy=nan,
+                    traj_theta_obj=nan)
+    d = np.abs(run.ends - ref.ends[:len(run.ends)])
+    n = min(len(run.samples), len(ref.samples))
+    if not np.allclose(run.samples[:n, 0], ref.samples[:n, 0], rtol=0, atol=1e-9):
+        raise ValueError(f"{run.method} {run.setting}: sample grid differs from the reference's")
+    D = np.abs(run.samples[:n, 1:4] - ref.samples[:n, 1:4])
+    return dict(end_xy=float(d[:, :2].max()), end_theta_obj=float(d[:, 2].max()),
+                end_joints=float(d[:, 3:5].max()) if d.shape[1] >= 5 else nan,
+                traj_xy=float(D[:, :2].max()), traj_theta_obj=float(D[:, 2].max()))
+
+
+#: the error measures that are floored and plotted, in this order
+MEASURES = ("end_theta_obj", "traj_theta_obj", "traj_xy")
+
+
+def floored(err: dict, floor: dict):
+    """``err`` with each measure below the reference's resolution raised to it; the raised."""
+    out, low = dict(err), []
+    for k in MEASURES + ("end_xy",):
+        if out[k] == out[k] and out[k] < floor[k]:
+            out[k] = floor[k]
+            low.append(k)
+    return out, low
+
+
+HEAD = ("problem", "method", "setting", "status", "repeats", "wall_median_s", "wall_min_s",
+        "wall_max_s", "err_end_xy_m", "err_end_theta_obj_rad", "err_end_joints_rad",
+        "err_traj_xy_m", "err_traj_theta_obj_rad", "at_reference_floor", "nfev", "njev",
+        "nlu", "steps", "realtime_factor")
+
+
+def row(run: Run, err: dict, low) -> dict:
+    w = statistics.median(run.walls) if run.walls else float("nan")
+    nan = float("nan")
+    return dict(problem=run.problem, method=run.method, setting=run.setting, status=run.status,
+                repeats=len(run.walls), wall_median_s=w,
+                wall_min_s=min(run.walls) if run.walls else nan,
+                wall_max_s=max(run.walls) if run.walls else nan,
+                err_end_xy_m=err["end_xy"], err_end_theta_obj_rad=err["end_theta_obj"],
+                err_end_joints_rad=err["end_joints"], err_traj_xy_m=err["traj_xy"],
+                err_traj_theta_obj_rad=err["traj_theta_obj"],
+                at_reference_floor=";".join(low), nfev=run.counters[0], njev=run.counters[1],
+                nlu=run.counters[2], steps=run.counters[3],
+                realtime_factor=run.sim_time_s / w if run.walls and w > 0 else nan)
+
+
+def run_problem(pb: Problem, log=print):
+    """Reference, cross-check and every sweep of one problem: (rows, meta)."""
+    scene = load_scene(pb.scene)
+    t0 = time.perf_counter()
+    ref = run_simulate(pb.key, scene, pb.reference[0], "rtol", pb.reference[1], log, repeats=1)
+    cross = run_simulate(pb.key, scene, pb.cross_check[0], "rtol", pb.cross_check[1], log,
+                         repeats=1)
+    if ref.status != "ok" or cross.status != "ok":
+        raise RuntimeError(f"{pb.key}: reference run failed ({ref.status}; {cross.status})")
+    floor = errors(cross, ref)
+    log(f"{pb.key}: reference {pb.reference[0]} rtol {pb.reference[1]:g} vs "
+        f"{pb.cross_check[0]} rtol {pb.cross_check[1]:g}: " +
+        ", ".join(f"{k} {v:.1e}" for k, v in floor.items()))
+    rows = []
+    for method, (kind, values) in pb.sweeps.items():
+        if method == "rodas4" and not scene.effects.finger_dynamics:
+            continue
+        if method in ("rodas4",) or method in WITH_JACOBIAN:
+            run_simulate(pb.key, scene, method, kind, values[0], log, repeats=1)  # warm-up
+        for v in values:
+            run = run_simulate(pb.key, scene, method, kind, v, log)
+            e, low = floored(errors(run, ref), floor)
+            rows.append(row(run, e, low))
+            if run.walls:
+                log(f"  {pb.key} {method} {run.setting}: {rows[-1]['wall_median_s']:.3f} s, "
+                    f"traj θ {rows[-1]['err_traj_theta_obj_rad']:.1e}")
+    meta = dict(problem=pb, floor=floor, ref=ref, scene=scene, wall=time.perf_counter() - t0)
+    return rows, meta
+
+
+def peer_rows(meta, quick, log=print):
+    """MuJoCo's rows on Table II (empty, with a printed reason, without the extra)."""
+    try:
+        from peers import mujoco_pinch
+    except ImportError as e:
+        log(f"peer MuJoCo skipped: {e} (pip install -e '.[peers]')")
+        return [], None
+    runs, info = mujoco_pinch.sweep(meta["scene"], meta["ref"], quick=quick, log=log)
+    rows = []
+    for run in runs:
+        e, low = floored(errors(run, meta["ref"]), meta["floor"])
+        rows.append(row(run, e, low))
+    return rows, info
+
+
+# ---------------------------------------------------------------- effects
+def effect_rows(rtol=1e-6, log=print):
+    """Table II with one effect off, every variant asked the same rtol; state size beside."""
+    from soft_gripper.core.simulation import build_system
+    scene = load_scene("table2")
+    out = []
     for label, change, name in (("all effects (default)", {}, "rodas4"),
                                 ("tangential_deformation off",
                                  {"tangential_deformation": False}, "rodas4"),
@@ -204,55 +291,197 @@ def run(out_dir="docs", quick=False, log=print):
                                 ("finger_dynamics off (prescribed joints)",
                                  {"finger_dynamics": False, "controller": "none"}, "radau")):
         sc = dataclasses.replace(scene, effects=dataclasses.replace(scene.effects, **change))
-        rtol = 1e-4 if name == "rodas4" else 1e-6
+        ny = build_system(sc).ny
+        if name == "rodas4":
+            simulate(sc, integrator=name, rtol=1e-3)       # kernel load, not timed
         t_w = time.perf_counter()
         try:
-            r = simulate(sc, integrator=name, rtol=rtol, jacobian=True)
-            outcome = f"ran {r.sim_time_s:.1f} s"
-            res = r
-        except Exception as e:  # noqa: BLE001 - reported: leaving validity is an outcome
+            r = simulate(sc, integrator=name, rtol=rtol, atol=rtol * 1e-3, jacobian=True)
+            outcome, res = f"ran {r.sim_time_s:.1f} s", r
+        except Exception as e:  # noqa: BLE001 - leaving validity is an outcome
             res = getattr(e, "partial", None)
             d = getattr(e, "diagnosis", None)
             outcome = (f"stopped at t = {d.time_s:.3f} s: {d.quantity} ({d.fingertip})"
                        if d is not None else f"failed: {e}")
         w = time.perf_counter() - t_w
         sim_t = res.sim_time_s if res is not None else 0.0
-        effect_rows.append((label, f"{name} rtol={rtol:g}", outcome, w,
-                            res.nfev if res else 0, res.njev if res else 0,
-                            res.nlu if res else 0, sim_t / w if w > 0 else 0.0))
+        out.append(dict(variant=label, integrator=f"{name} rtol={rtol:g}", state_size=ny,
+                        outcome=outcome, wall_s=w, nfev=res.nfev if res else 0,
+                        njev=res.njev if res else 0, nlu=res.nlu if res else 0,
+                        realtime=sim_t / w if w > 0 else 0.0))
         log(f"  effect {label}: {w:.3f} s, {outcome}")
-    timings = hot_path_timings(scene)
-    for k, v in timings.items():
-        log(f"  {k}: {v:.1f} us")
-    lam, hmax, _ = stability_limits(scene)
+    return out
+
+
+# ---------------------------------------------------------------- derived table
+def cheapest(rows, problem, target=TARGET_RAD, methods=None):
+    """The cheapest row of ``problem`` whose θ_obj errors (end and trajectory) are ≤ target."""
+    ok = [r for r in rows if r["problem"] == problem and r["status"] == "ok"
+          and (methods is None or r["method"] in methods)
+          and r["err_end_theta_obj_rad"] <= target and r["err_traj_theta_obj_rad"] <= target]
+    return min(ok, key=lambda r: r["wall_median_s"]) if ok else None
+
+
+def best_of(rows, problem, method_prefix):
+    """The row of ``method_prefix`` with the smallest trajectory θ_obj error."""
+    c = [r for r in rows if r["problem"] == problem and r["method"].startswith(method_prefix)
+         and r["status"] == "ok"]
+    return min(c, key=lambda r: (r["err_traj_theta_obj_rad"], r["wall_median_s"])) if c else None
+
+
+def which_integrator(rows, peer_prefix="mujoco"):
+    """Rows of the "which integrator for what" table, derived from the curves."""
+    out = []
+    for pb in ("table2", "external_force", "step"):
+        ours = [r for r in rows if r["problem"] == pb and not r["method"].startswith(peer_prefix)]
+        best = cheapest(ours, pb)
+        peer = best_of(rows, pb, peer_prefix)
+        vs = None
+        if peer is not None:
+            e = max(peer["err_traj_theta_obj_rad"], peer["err_end_theta_obj_rad"])
+            match = cheapest(ours, pb, target=e)
+            if match is not None:
+                vs = (peer, match, peer["wall_median_s"] / match["wall_median_s"])
+        out.append((pb, best, vs))
+    return out
+
+
+# ---------------------------------------------------------------- output
+def _e(v):
+    return "—" if v != v else f"{v:.1e}"
+
+
+def write_csv(path, rows):
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=HEAD)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+_LABELS = {"end_theta_obj": "motion-end |Δθ_obj| (rad)",
+           "traj_theta_obj": "max |Δθ_obj| on 1 kHz samples (rad)",
+           "traj_xy": "max |Δx|, |Δy| on 1 kHz samples (m)"}
+_COL = {"end_theta_obj": "err_end_theta_obj_rad", "traj_theta_obj": "err_traj_theta_obj_rad",
+        "traj_xy": "err_traj_xy_m"}
+
+
+def plot(path, rows, metas):
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    cmap = plt.get_cmap("tab10")
+    style = {m: (cmap(i % 10), "os^vD<>ph*"[i % 10]) for i, m in
+             enumerate(m for m in methods if not m.startswith("mujoco"))}
+    for i, m in enumerate(m for m in methods if m.startswith("mujoco")):
+        style[m] = (("0.0", "0.35", "0.6")[i % 3], "XPd"[i % 3])
+    probs = [m["problem"] for m in metas]
+    fig, axes = plt.subplots(len(MEASURES), len(probs), figsize=(5.2 * len(probs), 11),
+                             squeeze=False)
+    for j, meta in enumerate(metas):
+        pb = meta["problem"]
+        for i, meas in enumerate(MEASURES):
+            ax = axes[i, j]
+            for m in methods:
+                rs = sorted((r for r in rows if r["problem"] == pb.key and r["method"] == m
+                             and r["status"] == "ok"), key=lambda r: r["wall_median_s"])
+                if not rs:
+                    continue
+                col, mk = style[m]
+                x = np.array([r["wall_median_s"] for r in rs])
+                y = np.array([r[_COL[meas]] for r in rs])
+                xerr = np.array([[r["wall_median_s"] - r["wall_min_s"] for r in rs],
+                                 [r["wall_max_s"] - r["wall_median_s"] for r in rs]])
+                ax.errorbar(x, y, xerr=xerr, color=col, marker=mk, ms=5, lw=1.2, capsize=2,
+                            label=m, ls="--" if m.startswith("mujoco") else "-")
+                low = [k for k, r in enumerate(rs) if meas in r["at_reference_floor"]]
+                if low:
+                    ax.plot(x[low], y[low], ls="", marker=mk, ms=9, mfc="none", mec="k")
+            fl = meta["floor"][meas]
+            ax.axhspan(1e-17, fl, color="0.85", zorder=0)
+            if meas != "traj_xy":
+                ax.axhline(TARGET_RAD, color="k", lw=0.6, ls=":")
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_ylim(bottom=max(fl / 3, 1e-16))
+            ax.grid(True, which="major", lw=0.3)
+            if i == 0:
+                ax.set_title(pb.title, fontsize=10)
+            if i == len(MEASURES) - 1:
+                ax.set_xlabel("wall time, warm, in-process (s; median, bar = range)")
+            if j == 0:
+                ax.set_ylabel(_LABELS[meas])
+    h, lab = [], []
+    for ax in axes.flat:
+        for hh, ll in zip(*ax.get_legend_handles_labels()):
+            if ll not in lab:
+                h.append(hh)
+                lab.append(ll)
+    fig.legend(h, lab, loc="lower center", ncol=min(len(lab), 8), fontsize=8)
+    fig.suptitle("Work–precision: error against each problem's reference vs wall time "
+                 "(grey band: below the reference's resolution; hollow ring: at that floor; "
+                 "dotted: 1e-6 rad)", fontsize=9)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.97))
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
+def run(out_dir="docs", quick=False, log=print, peers=True, cold=True):
+    global QUICK
+    QUICK = quick
+    os.makedirs(out_dir, exist_ok=True)
+    t_start = time.perf_counter()
+    load0 = os.getloadavg()
+    rows, metas = [], []
+    for pb in problems(quick):
+        r, m = run_problem(pb, log)
+        rows += r
+        metas.append(m)
+    info = None
+    if peers:
+        prow, info = peer_rows(metas[0], quick, log)
+        rows += prow
+    effects = effect_rows(log=log)
+    timings = hot_path_timings(load_scene("table2"))
+    startup = None
+    if cold:
+        import startup as su
+        startup = su.measure(runs=5, log=log)
+        su.write(os.path.join(out_dir, "startup.md"), su.section(startup, 5))
     wall_total = time.perf_counter() - t_start
-    _write(out_dir, rows, agree, lam, hmax, wall_total, quick, effect_rows=effect_rows,
-           timings=timings, e_agree=(e_agree, e_rt))
+    write_csv(os.path.join(out_dir, "work_precision.csv"), rows)
+    plot(os.path.join(out_dir, "work_precision.png"), rows, metas)
+    write_md(os.path.join(out_dir, "accuracy.md"), rows, metas, info, effects, timings, startup,
+             quick, wall_total, load0, os.getloadavg())
+    log(f"work_precision: {wall_total:.0f} s")
     return rows
 
 
 def hot_path_timings(scene, n=2000):
-    """Medians (µs): warm equilibrium solve; 1 ms control period; a gripper_sim-like cycle."""
-    import math as _m
+    """Medians (µs), warm: equilibrium solve; one 1 ms control period; a gripper_sim cycle."""
     from soft_gripper.core.equilibrium import EquilibriumSolver
     from soft_gripper.core.hardware import SimulatedGripper
     out = {}
     for fast_path in (True, False):
         s = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(), fast=fast_path)
-        s.solve(_m.radians(5.0), _m.radians(7.0))
+        s.solve(math.radians(5.0), math.radians(7.0))
         ts = []
         for k in range(n if fast_path else n // 10):
-            a = _m.radians(5.0 + 0.01 * (k % 2))
+            a = math.radians(5.0 + 0.01 * (k % 2))
             t0 = time.perf_counter()
-            s.solve(a, _m.radians(7.0))
+            s.solve(a, math.radians(7.0))
             ts.append(time.perf_counter() - t0)
         out["warm equilibrium solve (" + ("compiled" if fast_path else "reference")
             + ")"] = 1e6 * statistics.median(ts)
     g = SimulatedGripper(scene)
     g.advance([0.0, 0.0], 1e-3)
     adv, cyc_min, cyc_all = [], [], []
-    # a small squeeze held open loop (contact holds for ~0.7 s): restart every 0.5 s
-    tau = [0.05, 0.05]
+    tau = [0.05, 0.05]      # a small squeeze held open loop: restart every 0.5 s
     for k in range(n):
         if k % 500 == 499:
             g.reset()
@@ -261,7 +490,7 @@ def hot_path_timings(scene, n=2000):
         g.advance(tau, 1e-3)
         t1 = time.perf_counter()
         g.joint_positions(), g.joint_velocities(), g.applied_torque()
-        x, y, th = g.object_pose()
+        g.object_pose()
         t2 = time.perf_counter()
         g.contact_wrenches()
         g.full_coordinates()
@@ -276,165 +505,159 @@ def hot_path_timings(scene, n=2000):
     return out
 
 
-HEAD = ("scene", "method", "setting", "err_xy_m", "err_theta_obj_rad", "err_joints_rad",
-        "traj_err_xy_m", "traj_err_theta_obj_rad",
-        "max_constraint_m", "wall_s", "nfev", "njev", "nlu", "realtime_factor")
-W = {k: i for i, k in enumerate(HEAD)}
+def _fmt_row(r):
+    rng = (f"{r['wall_min_s']:.3g}–{r['wall_max_s']:.3g}" if r["repeats"] > 1 else "1 run")
+    if r["status"] != "ok":
+        return (f"| {r['method']} | {r['setting']} | {r['status']} | — | — | — | — | — | — | "
+                f"— | — |")
+    fl = ", ".join(r["at_reference_floor"].split(";")) if r["at_reference_floor"] else ""
+    return (f"| {r['method']} | {r['setting']} | {r['wall_median_s']:.4g} ({rng}) | "
+            f"{_e(r['err_end_theta_obj_rad'])} | {_e(r['err_traj_theta_obj_rad'])} | "
+            f"{_e(r['err_traj_xy_m'])} | {_e(r['err_end_joints_rad'])} | {fl or '—'} | "
+            f"{r['nfev']} | {r['njev']}/{r['nlu']} | {r['realtime_factor']:.3g} |")
 
 
-def _e(v):
-    return "—" if v != v else f"{v:.1e}"
-
-
-def _write(out_dir, rows, agree, lam, hmax, wall_total, quick, effect_rows=(), timings=None,
-           e_agree=None):
-    with open(os.path.join(out_dir, "work_precision.csv"), "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(HEAD)
-        w.writerows(rows)
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(7, 5))
-        for meth in dict.fromkeys(r[1] for r in rows):
-            pts = sorted((r[W["wall_s"]], max(r[4], 1e-16)) for r in rows if r[1] == meth)
-            ax.loglog([p[0] for p in pts], [p[1] for p in pts], "o-", label=meth)
-        ax.axhline(1e-6, color="k", lw=0.5, ls="--")
-        ax.set_xlabel("wall time (s)")
-        ax.set_ylabel("max |θ_obj error| at motion ends (rad)")
-        ax.set_title("Table II work–precision (explicit methods: 0.1 s horizon)")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, "work_precision.png"), dpi=110)
-    except ImportError:
-        pass
-    lines = ["# Accuracy and cost of the integrators", "",
-             "Generated by `bench/work_precision.py` (`soft-gripper bench accuracy`"
-             f"{' --quick' if quick else ''}); total bench wall time {wall_total:.0f} s.", "",
-             f"Command: `.venv/bin/python bench/work_precision.py{' --quick' if quick else ''}`"
-             + (" (--quick drops the radau 1e-6, "
-                "bdf 1e-6, lsoda rows of Table II and uses rtol 1e-9 for the external_force "
-                "reference)" if quick else "")
-             + ".  The 2-core machine was shared with other jobs; wall times are medians "
-             "where stated, otherwise single runs.", "",
-             f"Machine: {platform.machine()}, {os.cpu_count()} cores, "
-             f"{platform.processor() or platform.platform()}, Python {sys.version.split()[0]}, "
-             f"numpy {np.__version__}.", "",
-             "Reference (Table II): compiled Rodas4 at rtol 1e-10 vs scipy Radau (analytic "
-             f"Jacobian): they agree to {agree[0]:.1e} m in x, y, {agree[1]:.1e} rad in θ_obj, "
-             f"{agree[2]:.1e} rad in the joints at the motion ends.", "",
-             "Errors: at the motion ends (x, y; θ_obj; joints) and, where a run samples, the "
-             "largest along the trajectory (x, y; θ_obj) over its samples against the "
-             "reference's 1 kHz samples (compiled Rodas4 at rtol 1e-10 through `simulate()`).", "",
-             "| scene | method | setting | err x,y (m) | err θ_obj (rad) | err joints (rad) | "
-             "traj err x,y (m) | traj err θ_obj (rad) | "
-             "max constraint (m) | wall (s) | nfev | njev | nlu | × real time |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r[0]} | {r[1]} | {r[2]} | {_e(r[3])} | {_e(r[4])} | {_e(r[5])} | "
-                     f"{_e(r[6])} | {_e(r[7])} | {_e(r[8])} | {r[9]:.4f} | {r[10]} | {r[11]} | "
-                     f"{r[12]} | {r[13]:.1f} |")
-    lines += ["", "`rodas4 (kernel only)`: the compiled loop called directly, motion by motion, no "
-              "samples; `rodas4 simulate() 1 kHz`: the named integrator through `simulate()` with "
-              "the scene's 1 kHz samples (dense output, all 31 columns), validity checks and "
-              "summaries included — what `soft-gripper simulate` costs.  Both medians of 5 runs; "
-              "the others single runs of `simulate()` (sampling at 100 Hz).", ""]
-    if e_agree is not None:
-        (e_agree, e_rt) = e_agree
-        lines += [f"external_force (3 s, prescribed joints, a 2 N push): reference scipy Radau "
-                  f"at rtol {e_rt:g}, which BDF at the same rtol matches to {max(e_agree):.1e}; "
-                  f"trajectory errors on the 100 Hz samples.  rodas4 holds the inputs per "
-                  f"segment and needs dynamic fingers, so it does not run this scene.", ""]
-    if effect_rows:
-        lines += ["## What each effect costs (Table II, one effect off)", "",
-                  "| scene variant | integrator | outcome | wall (s) | nfev | njev | nlu | "
-                  "× real time |", "|---|---|---|---|---|---|---|---|"]
-        for r in effect_rows:
-            lines.append(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.4f} | {r[4]} | {r[5]} | {r[6]} | "
-                         f"{r[7]:.1f} |")
-        lines += ["", "Single runs, 1 kHz samples.  Motion 7 lies beyond the fold of minima "
-                  "(MODEL.md §8): with every effect on the grasp survives it; with one of them "
-                  "off the object creeps out of the closed forms' validity during motion 7 and "
-                  "the run stops with the diagnosis shown (MODEL.md §9) — that stop is the "
-                  "outcome, not a failure of the integrator.", ""]
-    if timings:
-        lines += ["## Hot paths (medians)", "", "| what | µs |", "|---|---|"]
-        lines += [f"| {k} | {v:.1f} |" for k, v in timings.items()]
-        lines += [""]
-    lines += ["## Compiled path", "",
-              "numba (`cache=True`): the right-hand side and its Jacobian are straight-line "
-              "scalar code generated with sympy (`tools/gen_dynamics.py`) that numba compiles "
-              "unchanged; it is a plain PyPI wheel; the first compilation (~30–60 s) is paid "
-              "once per checkout.  Kernels: `core/_fast_kernels.py` (generated by "
-              "`tools/gen_fast_kernels.py`: ROS2, Rodas4 with dense output and validity checks), "
-              "`core/_fast_equilibrium.py` (the equilibrium Newton).  The numpy/scalar code "
-              "stays as the readable reference; tests check that both agree.", ""]
-    lines += _targets(rows, timings or {})
-    lines += ["", "## Left to do", "",
-              "* rodas4 for prescribed joints (the external_force scene, `finger_dynamics: "
-              "false`): the kernel holds the inputs per segment; the joint ramp needs them "
-              "evaluated inside it.",
-              "* rodas4 as a `SimulatedGripper`/`gripper_sim` integrator (it uses the compiled "
-              "ROS2 at a fixed 1 ms period; `FastPinch.rodas4` over one period would do).",
-              "* The gripper_sim cycle above is the model's share; contact wrenches still go "
-              "through one Python `evaluate` (~70 µs) and could use `sample_block`."]
-    lines += ["",
-              f"Stability limits of the explicit methods at the end of motion 1: spectral radius "
-              f"of the Jacobian {lam:.3e} s⁻¹, so h_max ≈ "
-              + ", ".join(f"{k} {v:.2e} s" for k, v in hmax.items())
-              + " (real-axis boundary / spectral radius).", ""]
-    path = os.path.join(out_dir, "accuracy.md")
-    # the stability-limits section (bench/stability_limits.py) is kept as it is
+def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_total, load0,
+             load1):
+    cmd = f".venv/bin/python bench/work_precision.py{' --quick' if quick else ''}"
+    L = ["# Accuracy and cost of the integrators", "",
+         f"Generated by `{cmd}` (also `soft-gripper bench accuracy{' --quick' if quick else ''}`)"
+         f" in {wall_total:.0f} s; it writes this file, `work_precision.csv`, "
+         "`work_precision.png` and the cold-start section of `startup.md`.", "",
+         f"Machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}, Python "
+         f"{sys.version.split()[0]}, numpy {np.__version__}.  Load average (1, 5, 15 min) at "
+         f"the start {load0[0]:.2f}, {load0[1]:.2f}, {load0[2]:.2f}, at the end {load1[0]:.2f}, "
+         f"{load1[1]:.2f}, {load1[2]:.2f}: "
+         + ("a shared machine — the wall times are upper bounds and their ratios are what "
+            "carries over." if max(load0[0], load1[0]) > 1.2 else "a quiet machine."), ""]
+    if quick:
+        L += ["`--quick`: fewer settings per method, looser references, and Table II without "
+              "the explicit methods (rk4, rk45, dop853 need h ≲ 2e-5 s: 1–3 min each for the "
+              "8 s; the full run has them).", ""]
+    L += ["![work-precision](work_precision.png)", "",
+          "How to read it: one column per problem, one row per error measure; each curve is one "
+          "method over its tolerance (rtol, atol = 1e-3·rtol) or step sweep; x is the warm, "
+          "in-process wall time of `simulate()` with the scene's 1 kHz samples (what "
+          "`soft-gripper simulate` spends integrating: sampling, validity checks and summaries "
+          "included; the cold, whole-process cost is in `startup.md`), the median of repeats "
+          "with the range as a bar.  Errors are integration errors against a tighter run of "
+          "the same model; an error below the reference's resolution (the grey band: the "
+          "difference between the reference and an independent cross-check) is reported as "
+          "that floor and ringed.", "",
+          "## References", "",
+          "| problem | reference | cross-check | resolution: end θ_obj (rad) | traj θ_obj (rad) |"
+          " traj x,y (m) |", "|---|---|---|---|---|---|"]
+    for m in metas:
+        pb, fl = m["problem"], m["floor"]
+        L.append(f"| {pb.title} | {pb.reference[0]} rtol {pb.reference[1]:g} | "
+                 f"{pb.cross_check[0]} rtol {pb.cross_check[1]:g} | {fl['end_theta_obj']:.1e} | "
+                 f"{fl['traj_theta_obj']:.1e} | {fl['traj_xy']:.1e} |")
+    L += ["", "## Which integrator for what", "",
+          f"Derived from the curves: the cheapest measured setting whose θ_obj error is ≤ "
+          f"{TARGET_RAD:g} rad both at the motion ends and along the 1 kHz trajectory, and "
+          "against the peer at the peer's best error.", "",
+          "| problem | cheapest to 1e-6 rad | wall (s) | × real time | vs the peer at equal "
+          "error |", "|---|---|---|---|---|"]
+    titles = {m["problem"].key: m["problem"].title for m in metas}
+    for pb, best, vs in which_integrator(rows):
+        if pb not in titles:
+            continue
+        b = (f"{best['method']} {best['setting']}", f"{best['wall_median_s']:.3g}",
+             f"{best['realtime_factor']:.3g}") if best else ("none reached it", "—", "—")
+        if vs is None:
+            v = ("no peer on this problem" if pb != "table2" else
+                 "peer not run (extra `peers` absent)" if info is None else
+                 "no method of ours measured at the peer's error")
+        else:
+            peer, match, ratio = vs
+            e = max(peer["err_traj_theta_obj_rad"], peer["err_end_theta_obj_rad"])
+            v = (f"MuJoCo's best ({peer['method']} {peer['setting']}) reaches {e:.1e} rad in "
+                 f"{peer['wall_median_s']:.3g} s; {match['method']} {match['setting']} reaches "
+                 f"it in {match['wall_median_s']:.3g} s: **{ratio:.3g}×** faster")
+        L.append(f"| {titles[pb]} | {b[0]} | {b[1]} | {b[2]} | {v} |")
+    for m in metas:
+        pb = m["problem"]
+        L += ["", f"## {pb.title}", "",
+              "| method | setting | wall (s), median (range) | end θ_obj (rad) | traj θ_obj (rad) "
+              "| traj x,y (m) | end joints (rad) | at floor | nfev | njev/nlu | × real time |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+        L += [_fmt_row(r) for r in rows if r["problem"] == pb.key]
+        if pb.key == "table2" and info is not None:
+            L += ["", info["note"]]
+    L += ["", "## What each effect costs (Table II, one effect off)", "",
+          "Every variant is asked the same accuracy (rtol 1e-6, atol 1e-9; rodas4 where the "
+          "fingers are dynamic, radau where they are prescribed); warm, one run each, 1 kHz "
+          "samples.", "",
+          "| scene variant | state size | integrator | outcome | wall (s) | nfev | njev | nlu |"
+          " × real time |", "|---|---|---|---|---|---|---|---|---|"]
+    for e in effects:
+        L.append(f"| {e['variant']} | {e['state_size']} | {e['integrator']} | {e['outcome']} | "
+                 f"{e['wall_s']:.4f} | {e['nfev']} | {e['njev']} | {e['nlu']} | "
+                 f"{e['realtime']:.1f} |")
+    L += ["", "Motion 7 lies beyond the fold of minima (MODEL.md §8): with every effect on the "
+          "grasp survives it; with one of them off the object creeps out of the closed forms' "
+          "validity and the run stops with the diagnosis shown (MODEL.md §9) — an outcome, not a "
+          "failure of the integrator.", ""]
+    L += ["## Hot paths (warm, in-process medians)", "", "| what | µs |", "|---|---|"]
+    L += [f"| {k} | {v:.1f} |" for k, v in timings.items()]
+    if startup:
+        L += ["", "## Cold: the same work as a fresh process", "",
+              "| command | whole process, median of 5 (s) | range (s) |", "|---|---|---|"]
+        L += [f"| `{r['label']}` | {r['median_s']:.3f} | {r['min_s']:.3f}–{r['max_s']:.3f} |"
+              for r in startup]
+        L += ["", "Details, targets and what makes the cold path fast: `startup.md`."]
+    L += [""] + _targets(rows, timings)
+    L += ["", "## Compiled path", "",
+          "numba: the right-hand side and its Jacobian are straight-line scalar code generated "
+          "with sympy (`tools/gen_dynamics.py`) that numba compiles unchanged; "
+          "`core/_fast_kernels.py` (generated by `tools/gen_fast_kernels.py`: ROS2, Rodas4 with "
+          "dense output and validity checks) and `core/_fast_equilibrium.py`.  `make venv` "
+          "compiles them once (`python -m soft_gripper.precompile`: numba's cache, plus an "
+          "ahead-of-time module for `simulate`), so no user command compiles.  The numpy code "
+          "stays the readable reference; tests check that both agree.", ""]
     kept = ""
     if os.path.exists(path):
-        with open(path) as fh:
-            old = fh.read()
+        old = open(path).read()
         b, e = "<!-- stability-limits:begin -->", "<!-- stability-limits:end -->"
         if b in old and e in old:
             kept = old[old.index(b):old.index(e) + len(e)] + "\n"
     with open(path, "w") as fh:
-        fh.write("\n".join(lines) + ("\n" + kept if kept else ""))
+        fh.write("\n".join(L) + ("\n" + kept if kept else ""))
 
 
 def _targets(rows, timings):
-    """The issue's targets, each with its status, from this run's figures."""
-    sim = [r for r in rows if r[1] == "rodas4 simulate() 1 kHz" and r[2] == "rtol=0.0001"]
+    """The issue-4 targets, each with its status, from this run's figures."""
     out = ["## Targets (issue 4)", ""]
-    if sim:
-        r = sim[0]
-        ok = r[4] < 1e-6 and r[3] < 1e-7 and r[W["realtime_factor"]] >= 100
-        out.append(f"* Default integrator (Table II scene: rodas4, rtol 1e-4) through `simulate()` "
-                   f"with 1 kHz samples: {r[W['wall_s']] * 1e3:.1f} ms = "
-                   f"{r[W['realtime_factor']]:.0f}× real time; motion ends within "
-                   f"{r[3]:.1e} m / {r[4]:.1e} rad, whole trajectory within "
-                   f"{r[6]:.1e} m / {r[7]:.1e} rad (target 1e-7 m, 1e-6 rad, ≥ 100×): "
+    r = next((r for r in rows if r["problem"] == "table2" and r["method"] == "rodas4"
+              and r["setting"] == "rtol=0.0001" and r["status"] == "ok"), None)
+    if r is not None:
+        ok = (r["err_traj_theta_obj_rad"] < 1e-6 and r["err_traj_xy_m"] < 1e-7
+              and r["realtime_factor"] >= 100)
+        out.append(f"* Default integrator (Table II: rodas4, rtol 1e-4) through `simulate()` with "
+                   f"1 kHz samples: {r['wall_median_s'] * 1e3:.1f} ms = "
+                   f"{r['realtime_factor']:.0f}× real time (warm); along the whole 1 kHz "
+                   f"trajectory within {r['err_traj_xy_m']:.1e} m / "
+                   f"{r['err_traj_theta_obj_rad']:.1e} rad (target 1e-7 m, 1e-6 rad, ≥ 100×): "
                    f"**{'met' if ok else 'missed'}**.")
-    eq = timings.get("warm equilibrium solve (compiled)")
-    if eq is not None:
-        out.append(f"* Warm-started equilibrium solve: {eq:.1f} µs (reference path "
-                   f"{timings.get('warm equilibrium solve (reference)', float('nan')):.0f} µs; "
-                   f"target < 50 µs): **{'met' if eq < 50 else 'missed'}**.")
-    adv = timings.get("SimulatedGripper.advance, 1 ms period (compiled ros2)")
-    if adv is not None:
-        out.append(f"* One 1 ms control period: {adv:.1f} µs (target < 100 µs): "
-                   f"**{'met' if adv < 100 else 'missed'}**.")
-    cyc = [v for k, v in timings.items() if k.startswith("gripper_sim cycle: ...")]
-    if cyc:
-        out.append(f"* A gripper_sim-like cycle with every topic's numbers (advance, joint states, "
-                   f"pose, contact wrenches from one Python `evaluate`, markers' coordinates): "
-                   f"{cyc[0]:.1f} µs (target < 300 µs): **{'met' if cyc[0] < 300 else 'missed'}**"
-                   f" — the model's share; ROS message building and publishing come on top "
-                   f"and are measured by the node benchmarks.")
+    for key, lim, label in (("warm equilibrium solve (compiled)", 50, "Warm-started equilibrium "
+                             "solve"),
+                            ("SimulatedGripper.advance, 1 ms period (compiled ros2)", 100,
+                             "One 1 ms control period")):
+        v = timings.get(key)
+        if v is not None:
+            out.append(f"* {label}: {v:.1f} µs (target < {lim} µs): "
+                       f"**{'met' if v < lim else 'missed'}**.")
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", default="docs")
-    ap.add_argument("--quick", action="store_true", help="fewer settings, looser radau check")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(HERE), "docs"))
+    ap.add_argument("--quick", action="store_true", help="fewer settings (a few minutes)")
+    ap.add_argument("--no-peers", action="store_true", help="skip MuJoCo even if installed")
+    ap.add_argument("--no-cold", action="store_true", help="skip the fresh-process timings")
     a = ap.parse_args(argv)
-    run(a.out, a.quick)
+    run(a.out, a.quick, peers=not a.no_peers, cold=not a.no_cold)
     return 0
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
 
 
 def _load_bench():
@@ -17,6 +18,7 @@ def _load_bench():
         raise FileNotFoundError(f"{path}: the benchmark runs from a source checkout")
     spec = importlib.util.spec_from_file_location("work_precision", path)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules["work_precision"] = mod        # its dataclasses look their module up
     spec.loader.exec_module(mod)
     return mod
 

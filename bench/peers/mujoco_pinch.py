@@ -1,0 +1,212 @@
+"""The Table II pinch on MuJoCo: the peer a user would pick instead (issue 10).
+
+Optional: ``pip install -e '.[peers]'`` (PyPI ``mujoco``); importing this
+module without it raises ImportError, and ``bench/work_precision.py`` skips
+the peer with that reason.
+
+The model is written the way a MuJoCo user would write a soft pad, from the
+scene's own parameters (:func:`mjcf`, one source of numbers):
+
+* the object: a box of width ``W_obj`` (mass ``m``, inertia ``I_obj`` about
+  z) on planar joints (slide x, slide y, hinge z), gravity along −y;
+* each finger: a hinge at (±W_fi, 0) with inertia ``I_f`` about its axis and
+  its centre of mass on the axis, a sphere of radius ``a`` (the
+  hemispherical pad) at (∓d_fi, L) from the joint;
+* the controller: the paper's PID, as MuJoCo users write it: a ``position``
+  actuator (kp, kv = kd, force limit u_max; its velocity term is implicit
+  in ``implicitfast``) and the integral term ki·∫e applied once per 1 ms
+  sample through ``qfrc_applied``;
+* the contact: soft, ``solref = (timeconst, 1)``, ``solimp = (0.95, 0.99,
+  0.01, 0.5, 2)`` (the impedance rising over the first 10 mm: a stiffening
+  pad), elliptic friction cones (``condim 3``, μ = 1).  ``timeconst`` is
+  tuned once (:func:`tune`) so that the pad's penetration at the end of
+  motion 1 equals the model's normal deformation dn there.
+
+What it cannot represent: the pad is a point contact whose force grows with
+penetration only.  The parallel distributed model's back-plate moment (the
+elastic moment of the pad's deformation about the contact, which depends on
+the finger–object angle θp and is what orients the object in the paper's
+Fig. 14) and its tangential deformation dt (a tangential spring; MuJoCo's
+friction is a velocity-level constraint that creeps under a sustained load)
+have no counterpart.  So θ_obj is set by the contact points' geometry and
+friction alone; its error against this package's reference is a modelling
+error, not an integration error, and it does not shrink with the time step.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+import mujoco  # noqa: F401  (ImportError here: the extra is absent)
+
+#: the pad's impedance (MuJoCo ``solimp``): dmin, dmax, width (m), midpoint, power
+SOLIMP = (0.95, 0.99, 0.01, 0.5, 2.0)
+FRICTION = 1.0
+#: friction rows' time constant (s): stiff, so that the grasp does not creep
+#: (MuJoCo's friction is a velocity-level constraint); at least 2 dt (refsafe)
+SOLREF_FRICTION = 0.002
+#: frictional-to-normal impedance ratio: MuJoCo's advice against slip with elliptic cones
+IMPRATIO = 10
+#: samples per second (the reference's grid)
+RATE_HZ = 1000
+INTEGRATORS = {"euler": "Euler", "implicitfast": "implicitfast", "rk4": "RK4"}
+
+
+def mjcf(scene, timeconst: float, dt: float, integrator: str) -> str:
+    """The MJCF of the pinch, every number from ``scene``."""
+    p, g = scene.gripper, scene.pid
+    w = 0.5 * p.W_obj
+    umax = g.u_max if math.isfinite(g.u_max) else 1e6
+    pad = f'type="sphere" size="{p.a}"'
+    contact = (f'condim="3" friction="{FRICTION} {FRICTION} 0 0 0" solref="{timeconst} 1" '
+               f'solreffriction="{SOLREF_FRICTION} 1" '
+               f'solimp="{" ".join(str(v) for v in SOLIMP)}"')
+    fin = f'<inertial pos="0 0 0" mass="0.01" diaginertia="{p.I_f / 2} {p.I_f / 2} {p.I_f}"/>'
+    return f"""<mujoco model="soft_gripper_pinch">
+  <option timestep="{dt}" integrator="{INTEGRATORS[integrator]}" cone="elliptic" impratio="{IMPRATIO}"
+          gravity="0 {-p.g} 0"/>
+  <worldbody>
+    <body name="object" pos="0 {scene.initial_pose[1]} 0">
+      <joint name="ox" type="slide" axis="1 0 0"/>
+      <joint name="oy" type="slide" axis="0 1 0"/>
+      <joint name="oth" type="hinge" axis="0 0 1"/>
+      <inertial pos="0 0 0" mass="{p.m}" diaginertia="{p.I_obj} {p.I_obj} {p.I_obj}"/>
+      <geom name="box" type="box" size="{w} 0.03 0.02" contype="0" conaffinity="0"/>
+    </body>
+    <body name="finger1" pos="{p.W_fi} 0 0">
+      <joint name="th1" type="hinge" axis="0 0 1"/>
+      {fin}
+      <geom name="pad1" pos="{-p.d_fi} {p.L} 0" {pad} contype="0" conaffinity="0"/>
+    </body>
+    <body name="finger2" pos="{-p.W_fi} 0 0">
+      <joint name="th2" type="hinge" axis="0 0 -1"/>
+      {fin}
+      <geom name="pad2" pos="{p.d_fi} {p.L} 0" {pad} contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <contact>
+    <pair geom1="pad1" geom2="box" {contact}/>
+    <pair geom1="pad2" geom2="box" {contact}/>
+  </contact>
+  <actuator>
+    <position name="u1" joint="th1" kp="{g.kp}" kv="{g.kd}" forcelimited="true"
+              forcerange="{-umax} {umax}"/>
+    <position name="u2" joint="th2" kp="{g.kp}" kv="{g.kd}" forcelimited="true"
+              forcerange="{-umax} {umax}"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def run(scene, timeconst, dt, integrator, t_end=None):
+    """Integrate the schedule; samples (n, 6): t, x, y, θ_obj, penetration 1, 2; wall (s)."""
+    import mujoco
+    m = mujoco.MjModel.from_xml_string(mjcf(scene, timeconst, dt, integrator))
+    d = mujoco.MjData(m)
+    g = scene.pid
+    per = int(round(1.0 / (RATE_HZ * dt)))
+    if abs(per * dt * RATE_HZ - 1.0) > 1e-9:
+        raise ValueError(f"dt = {dt:g} s must divide the 1 ms sample period")
+    T = scene.duration_s if t_end is None else t_end
+    n = int(round(T * RATE_HZ))
+    starts = scene.motion_starts()
+    pad = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad{i}") for i in (1, 2)]
+    out = np.empty((n + 1, 6))
+    z = np.zeros(2)
+    imax = g.i_max if math.isfinite(g.i_max) else math.inf
+
+    def record(k):
+        pen = [0.0, 0.0]
+        for c in d.contact[:d.ncon]:
+            for i in (0, 1):
+                if pad[i] in (c.geom1, c.geom2):
+                    pen[i] = max(pen[i], -c.dist)
+        out[k] = (d.time, d.qpos[0], scene.initial_pose[1] + d.qpos[1], d.qpos[2], *pen)
+
+    mujoco.mj_forward(m, d)
+    record(0)
+    t_w = time.perf_counter()
+    for k in range(1, n + 1):
+        mi = int(np.searchsorted(starts, d.time + 1e-12, side="right") - 1)
+        thd = scene.motions[mi].theta_d
+        d.ctrl[:] = thd
+        e = d.qpos[3:5] - np.asarray(thd)
+        d.qfrc_applied[3:5] = -g.ki * z
+        mujoco.mj_step(m, d, nstep=per)
+        z = np.clip(z + e / RATE_HZ, -imax, imax)
+        if not np.all(np.isfinite(d.qpos)):
+            raise FloatingPointError(f"state not finite at t = {d.time:.4f} s")
+        record(k)
+    return out, time.perf_counter() - t_w
+
+
+def tune(scene, target_dn, dt=2.5e-4, log=print):
+    """``timeconst`` whose penetration at the end of motion 1 equals ``target_dn`` (bisection)."""
+    t1 = scene.motions[0].duration_s
+    lo, hi = math.log(0.005), math.log(0.3)
+    pen = None
+    for _ in range(10):
+        mid = 0.5 * (lo + hi)
+        S, _ = run(scene, math.exp(mid), dt, "implicitfast", t_end=t1)
+        pen = 0.5 * (S[-1, 4] + S[-1, 5])
+        if pen > target_dn:      # too soft
+            hi = mid
+        else:
+            lo = mid
+    tc = math.exp(0.5 * (lo + hi))
+    log(f"  mujoco: timeconst {tc:.4g} s gives a penetration of {pen * 1e3:.3f} mm at "
+        f"t = {t1:g} s (model dn {target_dn * 1e3:.3f} mm)")
+    return tc, pen
+
+
+def sweep(scene, ref, quick=False, log=print):
+    """Time step × integrator sweep on Table II: (Runs, info) for the work–precision bench."""
+    from work_precision import Run  # the bench's record type
+    k1 = int(round(scene.motions[0].duration_s * RATE_HZ))
+    # the reference's normal deformation at the end of motion 1 (columns dn1, dn2: 6, 7)
+    target = 0.5 * (ref.samples[k1, 6] + ref.samples[k1, 7]) if ref.samples.shape[1] > 7 \
+        else None
+    if target is None:
+        raise ValueError("the reference run needs its dn columns")
+    tc, pen = tune(scene, target, log=log)
+    steps = (1e-3, 2.5e-4, 6.25e-5) if quick else (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)
+    runs = []
+    starts = scene.motion_starts()
+    ends_idx = [int(round((s + mo.duration_s) * RATE_HZ)) for s, mo in
+                zip(starts, scene.motions)]
+    for integ in ("euler", "implicitfast", "rk4"):
+        for dt in steps:
+            name, setting = f"mujoco {integ}", f"dt={dt:g}"
+            walls, S = [], None
+            try:
+                for _ in range(1 if quick else 3):
+                    S, w = run(scene, tc, max(dt, 0), integ)
+                    walls.append(w)
+            except (FloatingPointError, ValueError) as e:
+                log(f"  {name} {setting}: {e}")
+                runs.append(Run("table2", name, setting, [], status=f"failed: {e}"))
+                continue
+            # motion-end pose; the joints are not compared (θ1, θ2 in MuJoCo are
+            # positions of the actuated hinges too, but kept out: NaN)
+            ends = np.column_stack([S[ends_idx, 1:4], np.full((len(ends_idx), 2), np.nan)])
+            runs.append(Run("table2", name, setting, walls, ends, S[:, :4],
+                            (0, 0, 0, int(round(scene.duration_s / dt))), "ok",
+                            scene.duration_s))
+            log(f"  {name} {setting}: {statistics_median(walls):.3f} s")
+    note = (f"MuJoCo {mujoco.__version__} (`bench/peers/mujoco_pinch.py`; MJCF from the scene's "
+            f"parameters): the pads are spheres with soft contacts (solref = ({tc:.4g} s, 1), "
+            f"timeconst tuned once so that the penetration at the end of motion 1 is "
+            f"{pen * 1e3:.3f} mm against the model's dn = {target * 1e3:.3f} mm; solimp "
+            f"{SOLIMP}; elliptic cones, μ = {FRICTION}); PID as a position actuator (kp, kv = "
+            f"kd) plus ki·∫e through qfrc_applied per 1 ms.  Its errors are against this "
+            f"package's reference and are *model* errors: a point contact has no back-plate "
+            f"moment and no tangential deformation, so θ_obj follows the contact geometry and "
+            f"friction only, and the gap does not close with the step.  `steps` = number of "
+            f"MuJoCo steps; the MuJoCo joints are not compared (—).")
+    return runs, dict(note=note, timeconst=tc, penetration=pen, target=target)
+
+
+def statistics_median(v):
+    return float(np.median(v))
