@@ -76,6 +76,8 @@ class Problem:
     reference: tuple          # (method, rtol)
     cross_check: tuple        # (method, rtol)
     sweeps: dict              # method -> ("rtol" | "step", values)
+    motions: int = 0          # keep only the first ``motions`` motions (0: all)
+    peer: bool = False        # the peers run on this problem
 
 
 def _decades(a, b):
@@ -109,13 +111,16 @@ def problems(quick: bool) -> list:
               "rk4": ("step", (2e-5, 1e-5, 5e-6)), "rk45": ("rtol", (1e-4, 1e-6, 1e-8)),
               "dop853": ("rtol", (1e-5, 1e-7, 1e-9, 1e-11))}
         refs = (("rodas4", 1e-10), ("radau", 1e-10)), (("radau", 1e-10), ("bdf", 1e-10)), \
-            (("rodas4", 1e-11), ("radau", 1e-11))
+            (("rodas4", 1e-10), ("radau", 1e-10))
+    m1 = {k: v for k, v in t2.items() if k in ("rodas4", "radau", "bdf", "ros2")}
     return [Problem("table2", "table2", "(a) Table II, 8 s, PID", *refs[0], t2),
             Problem("external_force", "external_force",
                     "(b) external force, 3 s, prescribed joints", *refs[1], ef),
             Problem("step", "hard/alternating_setpoints",
                     "(c) set-point steps every 10 ms, 0.3 s",
-                    *refs[2], st)]
+                    *refs[2], st),
+            Problem("table2_m1", "table2", "(d) Table II motion 1 (step to 6°, settle), 1 s",
+                    *refs[0], m1, motions=1, peer=True)]
 
 
 @dataclasses.dataclass
@@ -170,7 +175,7 @@ def run_simulate(problem, scene, method, kind=None, value=None, log=print, repea
         log(f"  {problem} {method} {setting}: {why}")
         return Run(problem, method, setting, walls, status=why)
     ends = np.array([np.r_[m.pose, m.theta] for m in r.motions])
-    # t, x, y, θ_obj, θ1, θ2, dn1, dn2, dt1, dt2 (SAMPLE_COLUMNS[:10])
+    # t, x, y, θ_obj, θ1, θ2, dn1, dn2, dt1, dt2, ... (SAMPLE_COLUMNS[:10])
     return Run(problem, method, setting, walls, ends, r.samples[:, :10].copy(),
                (r.nfev, r.njev, r.nlu, r.steps), "ok", r.sim_time_s)
 
@@ -235,6 +240,8 @@ def row(run: Run, err: dict, low) -> dict:
 def run_problem(pb: Problem, log=print):
     """Reference, cross-check and every sweep of one problem: (rows, meta)."""
     scene = load_scene(pb.scene)
+    if pb.motions:
+        scene = dataclasses.replace(scene, motions=tuple(scene.motions[:pb.motions]))
     t0 = time.perf_counter()
     ref = run_simulate(pb.key, scene, pb.reference[0], "rtol", pb.reference[1], log, repeats=1)
     cross = run_simulate(pb.key, scene, pb.cross_check[0], "rtol", pb.cross_check[1], log,
@@ -263,13 +270,14 @@ def run_problem(pb: Problem, log=print):
 
 
 def peer_rows(meta, quick, log=print):
-    """MuJoCo's rows on Table II (empty, with a printed reason, without the extra)."""
+    """MuJoCo's rows on ``meta``'s problem (empty, with a printed reason, without the extra)."""
     try:
         from peers import mujoco_pinch
     except ImportError as e:
         log(f"peer MuJoCo skipped: {e} (pip install -e '.[peers]')")
         return [], None
-    runs, info = mujoco_pinch.sweep(meta["scene"], meta["ref"], quick=quick, log=log)
+    runs, info = mujoco_pinch.sweep(meta["scene"], meta["ref"], load_scene("table2"),
+                                    meta["problem"].key, quick=quick, log=log)
     rows = []
     for run in runs:
         e, low = floored(errors(run, meta["ref"]), meta["floor"])
@@ -293,7 +301,10 @@ def effect_rows(rtol=1e-6, log=print):
         sc = dataclasses.replace(scene, effects=dataclasses.replace(scene.effects, **change))
         ny = build_system(sc).ny
         if name == "rodas4":
-            simulate(sc, integrator=name, rtol=1e-3)       # kernel load, not timed
+            try:
+                simulate(sc, integrator=name, rtol=1e-3)   # kernel load, not timed
+            except Exception:  # noqa: BLE001 - the timed run below reports the outcome
+                pass
         t_w = time.perf_counter()
         try:
             r = simulate(sc, integrator=name, rtol=rtol, atol=rtol * 1e-3, jacobian=True)
@@ -322,26 +333,39 @@ def cheapest(rows, problem, target=TARGET_RAD, methods=None):
     return min(ok, key=lambda r: r["wall_median_s"]) if ok else None
 
 
-def best_of(rows, problem, method_prefix):
-    """The row of ``method_prefix`` with the smallest trajectory θ_obj error."""
-    c = [r for r in rows if r["problem"] == problem and r["method"].startswith(method_prefix)
-         and r["status"] == "ok"]
-    return min(c, key=lambda r: (r["err_traj_theta_obj_rad"], r["wall_median_s"])) if c else None
+def cheapest_within(rows, problem, bounds: dict):
+    """The cheapest ok row of ``problem`` whose errors are all ≤ ``bounds`` (column -> value)."""
+    ok = [r for r in rows if r["problem"] == problem and r["status"] == "ok"
+          and all(r[c] <= v for c, v in bounds.items())]
+    return min(ok, key=lambda r: r["wall_median_s"]) if ok else None
+
+
+#: the error columns compared with the peer at equal error
+PEER_COLUMNS = ("err_end_theta_obj_rad", "err_traj_theta_obj_rad", "err_traj_xy_m")
 
 
 def which_integrator(rows, peer_prefix="mujoco"):
-    """Rows of the "which integrator for what" table, derived from the curves."""
+    """Rows of the "which integrator for what" table, derived from the curves.
+
+    For each problem: the cheapest setting of ours that reaches :data:`TARGET_RAD`
+    in θ_obj; where a peer ran, its most accurate setting (smallest trajectory
+    x, y error) and our cheapest setting at least as accurate in every one of
+    :data:`PEER_COLUMNS`, with the ratio of wall times.
+    """
     out = []
-    for pb in ("table2", "external_force", "step"):
+    for pb in dict.fromkeys(r["problem"] for r in rows):
         ours = [r for r in rows if r["problem"] == pb and not r["method"].startswith(peer_prefix)]
         best = cheapest(ours, pb)
-        peer = best_of(rows, pb, peer_prefix)
+        peers = [r for r in rows if r["problem"] == pb and r["method"].startswith(peer_prefix)
+                 and r["status"] == "ok"]
         vs = None
-        if peer is not None:
-            e = max(peer["err_traj_theta_obj_rad"], peer["err_end_theta_obj_rad"])
-            match = cheapest(ours, pb, target=e)
+        if peers:
+            peer = min(peers, key=lambda r: (r["err_traj_xy_m"], r["wall_median_s"]))
+            match = cheapest_within(ours, pb, {c: peer[c] for c in PEER_COLUMNS})
             if match is not None:
                 vs = (peer, match, peer["wall_median_s"] / match["wall_median_s"])
+            else:
+                vs = (peer, None, None)
         out.append((pb, best, vs))
     return out
 
@@ -393,7 +417,7 @@ def plot(path, rows, metas):
                     continue
                 col, mk = style[m]
                 x = np.array([r["wall_median_s"] for r in rs])
-                y = np.array([r[_COL[meas]] for r in rs])
+                y = np.maximum([r[_COL[meas]] for r in rs], 1e-16)     # 0 on a log axis
                 xerr = np.array([[r["wall_median_s"] - r["wall_min_s"] for r in rs],
                                  [r["wall_max_s"] - r["wall_median_s"] for r in rs]])
                 ax.errorbar(x, y, xerr=xerr, color=col, marker=mk, ms=5, lw=1.2, capsize=2,
@@ -444,8 +468,11 @@ def run(out_dir="docs", quick=False, log=print, peers=True, cold=True):
         metas.append(m)
     info = None
     if peers:
-        prow, info = peer_rows(metas[0], quick, log)
-        rows += prow
+        for m in metas:
+            if m["problem"].peer:
+                prow, info = peer_rows(m, quick, log)
+                rows += prow
+    write_csv(os.path.join(out_dir, "work_precision.csv"), rows)    # early: the curves' data
     effects = effect_rows(log=log)
     timings = hot_path_timings(load_scene("table2"))
     startup = None
@@ -554,8 +581,9 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
                  f"{fl['traj_theta_obj']:.1e} | {fl['traj_xy']:.1e} |")
     L += ["", "## Which integrator for what", "",
           f"Derived from the curves: the cheapest measured setting whose θ_obj error is ≤ "
-          f"{TARGET_RAD:g} rad both at the motion ends and along the 1 kHz trajectory, and "
-          "against the peer at the peer's best error.", "",
+          f"{TARGET_RAD:g} rad both at the motion ends and along the 1 kHz trajectory; where "
+          "the peer ran, our cheapest setting at least as accurate as the peer's most accurate "
+          "one in every measure (end and trajectory θ_obj, trajectory x, y).", "",
           "| problem | cheapest to 1e-6 rad | wall (s) | × real time | vs the peer at equal "
           "error |", "|---|---|---|---|---|"]
     titles = {m["problem"].key: m["problem"].title for m in metas}
@@ -564,16 +592,17 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
             continue
         b = (f"{best['method']} {best['setting']}", f"{best['wall_median_s']:.3g}",
              f"{best['realtime_factor']:.3g}") if best else ("none reached it", "—", "—")
+        peer_pb = any(m["problem"].key == pb and m["problem"].peer for m in metas)
         if vs is None:
-            v = ("no peer on this problem" if pb != "table2" else
-                 "peer not run (extra `peers` absent)" if info is None else
-                 "no method of ours measured at the peer's error")
+            v = ("peer not run (extra `peers` absent)" if peer_pb else "no peer on this problem")
         else:
             peer, match, ratio = vs
-            e = max(peer["err_traj_theta_obj_rad"], peer["err_end_theta_obj_rad"])
-            v = (f"MuJoCo's best ({peer['method']} {peer['setting']}) reaches {e:.1e} rad in "
-                 f"{peer['wall_median_s']:.3g} s; {match['method']} {match['setting']} reaches "
-                 f"it in {match['wall_median_s']:.3g} s: **{ratio:.3g}×** faster")
+            v = (f"MuJoCo's most accurate ({peer['method']} {peer['setting']}): "
+                 f"{peer['err_traj_xy_m']:.1e} m, {peer['err_traj_theta_obj_rad']:.1e} rad in "
+                 f"{peer['wall_median_s']:.3g} s; ")
+            v += (f"{match['method']} {match['setting']} is at least as accurate in every "
+                  f"measure in {match['wall_median_s']:.3g} s: **{ratio:.3g}×** faster"
+                  if match is not None else "none of ours measured at that error")
         L.append(f"| {titles[pb]} | {b[0]} | {b[1]} | {b[2]} | {v} |")
     for m in metas:
         pb = m["problem"]
@@ -582,8 +611,13 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
               "| traj x,y (m) | end joints (rad) | at floor | nfev | njev/nlu | × real time |",
               "|---|---|---|---|---|---|---|---|---|---|---|"]
         L += [_fmt_row(r) for r in rows if r["problem"] == pb.key]
-        if pb.key == "table2" and info is not None:
-            L += ["", info["note"]]
+        if pb.peer and info is not None:
+            L += ["", "### The peer: MuJoCo", "", info["note"]]
+            L += ["", "What the missing moment does to θ_obj: motion 1 is symmetric, so θ_obj "
+                  "stays 0 in both models and its error there says nothing; in the asymmetric "
+                  "motions the model's θ_obj (−0.29 rad at the end of motion 2) comes from the "
+                  "pads' moments and rolling, which MuJoCo's point contacts cannot produce — and "
+                  "there it drops the object."]
     L += ["", "## What each effect costs (Table II, one effect off)", "",
           "Every variant is asked the same accuracy (rtol 1e-6, atol 1e-9; rodas4 where the "
           "fingers are dynamic, radau where they are prescribed); warm, one run each, 1 kHz "
@@ -614,7 +648,14 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
           "dense output and validity checks) and `core/_fast_equilibrium.py`.  `make venv` "
           "compiles them once (`python -m soft_gripper.precompile`: numba's cache, plus an "
           "ahead-of-time module for `simulate`), so no user command compiles.  The numpy code "
-          "stays the readable reference; tests check that both agree.", ""]
+          "stays the readable reference; tests check that both agree.", "",
+          "## Left to do", "",
+          "* rodas4 for prescribed joints (panel b): the kernel holds the inputs per segment; "
+          "the joint ramp needs them evaluated inside it.  Until then radau is the choice there.",
+          "* The OdeSolver integrators pay ~70 µs of Python per 1 kHz sample (`evaluate`); on "
+          "Table II that is ~0.6 s of every radau/bdf/lsoda/ros2/rk* point, a floor under their "
+          "curves that rodas4 (vectorised samples) does not have.",
+          "* A second peer (e.g. a DAE solver on the same equations) was not added.", ""]
     kept = ""
     if os.path.exists(path):
         old = open(path).read()

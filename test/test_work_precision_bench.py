@@ -92,22 +92,22 @@ def test_csv_columns_hold_what_they_are_named(wp, tiny, tmp_path):
                                                         rel=1e-4)
 
 
-def _r(method, wall, err, problem="p"):
+def _r(method, wall, err, problem="p", xy=None):
     return dict(problem=problem, method=method, setting="", status="ok", wall_median_s=wall,
-                err_end_theta_obj_rad=err, err_traj_theta_obj_rad=err)
+                err_end_theta_obj_rad=err, err_traj_theta_obj_rad=err,
+                err_traj_xy_m=err if xy is None else xy)
 
 
 def test_which_integrator_picks_the_cheapest_that_reaches_the_target(wp):
     rows = [_r("a", 1.0, 1e-7), _r("b", 0.5, 1e-7), _r("c", 0.1, 1e-5),
-            _r("mujoco euler", 2.0, 1e-3), _r("mujoco rk4", 3.0, 5e-4)]
+            _r("d", 0.05, 1e-5, xy=1e-2),
+            _r("mujoco euler", 2.0, 1e-3, xy=1e-3), _r("mujoco rk4", 3.0, 5e-4, xy=5e-4)]
     assert wp.cheapest(rows, "p")["method"] == "b"          # c is cheaper but misses 1e-6
     assert wp.cheapest(rows, "p", target=1e-8) is None
-    assert wp.best_of(rows, "p", "mujoco")["method"] == "mujoco rk4"
-    # at the peer's best error (5e-4), c (0.1 s) is our cheapest: 3.0 / 0.1 = 30x
-    for r in rows:
-        r["problem"] = "table2"
-    (pb, best, vs), = [t for t in wp.which_integrator(rows) if t[0] == "table2"]
-    assert best["method"] == "b"
+    (pb, best, vs), = wp.which_integrator(rows)
+    assert pb == "p" and best["method"] == "b"
+    # the peer's most accurate is rk4 (5e-4 in x, y); d is cheaper but worse in x, y:
+    # c (0.1 s) is our cheapest at least as accurate in every measure: 3.0 / 0.1 = 30x
     peer, match, ratio = vs
     assert peer["method"] == "mujoco rk4" and match["method"] == "c"
     assert ratio == pytest.approx(30.0)

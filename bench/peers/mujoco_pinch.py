@@ -22,6 +22,9 @@ scene's own parameters (:func:`mjcf`, one source of numbers):
   tuned once (:func:`tune`) so that the pad's penetration at the end of
   motion 1 equals the model's normal deformation dn there.
 
+On the whole Table II the object is lost at motion 2 (see :func:`sweep`); the
+peer's curve is therefore measured on Table II's motion 1.
+
 What it cannot represent: the pad is a point contact whose force grows with
 penetration only.  The parallel distributed model's back-plate moment (the
 elastic moment of the pad's deformation about the contact, which depends on
@@ -52,15 +55,17 @@ IMPRATIO = 10
 #: samples per second (the reference's grid)
 RATE_HZ = 1000
 INTEGRATORS = {"euler": "Euler", "implicitfast": "implicitfast", "rk4": "RK4"}
+#: the step of the whole-Table-II check (stable for every integrator)
+LOSS_CHECK_DT = 6.25e-5
 
 
-def mjcf(scene, timeconst: float, dt: float, integrator: str) -> str:
+def mjcf(scene, timeconst: float, dt: float, integrator: str, dampratio: float = 1.0) -> str:
     """The MJCF of the pinch, every number from ``scene``."""
     p, g = scene.gripper, scene.pid
     w = 0.5 * p.W_obj
     umax = g.u_max if math.isfinite(g.u_max) else 1e6
     pad = f'type="sphere" size="{p.a}"'
-    contact = (f'condim="3" friction="{FRICTION} {FRICTION} 0 0 0" solref="{timeconst} 1" '
+    contact = (f'condim="3" friction="{FRICTION} {FRICTION} 0 0 0" solref="{timeconst} {dampratio}" '
                f'solreffriction="{SOLREF_FRICTION} 1" '
                f'solimp="{" ".join(str(v) for v in SOLIMP)}"')
     fin = f'<inertial pos="0 0 0" mass="0.01" diaginertia="{p.I_f / 2} {p.I_f / 2} {p.I_f}"/>'
@@ -100,10 +105,10 @@ def mjcf(scene, timeconst: float, dt: float, integrator: str) -> str:
 """
 
 
-def run(scene, timeconst, dt, integrator, t_end=None):
+def run(scene, timeconst, dt, integrator, t_end=None, dampratio=1.0):
     """Integrate the schedule; samples (n, 6): t, x, y, θ_obj, penetration 1, 2; wall (s)."""
     import mujoco
-    m = mujoco.MjModel.from_xml_string(mjcf(scene, timeconst, dt, integrator))
+    m = mujoco.MjModel.from_xml_string(mjcf(scene, timeconst, dt, integrator, dampratio))
     d = mujoco.MjData(m)
     g = scene.pid
     per = int(round(1.0 / (RATE_HZ * dt)))
@@ -111,34 +116,42 @@ def run(scene, timeconst, dt, integrator, t_end=None):
         raise ValueError(f"dt = {dt:g} s must divide the 1 ms sample period")
     T = scene.duration_s if t_end is None else t_end
     n = int(round(T * RATE_HZ))
+    # the set-point of every sample period, looked up once
     starts = scene.motion_starts()
-    pad = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad{i}") for i in (1, 2)]
+    tk = np.arange(n) / RATE_HZ
+    mi = np.clip(np.searchsorted(starts, tk + 1e-12, side="right") - 1, 0, len(starts) - 1)
+    thd = np.array([scene.motions[i].theta_d for i in mi], float)
+    pad1, pad2 = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad{i}") for i in (1, 2))
     out = np.empty((n + 1, 6))
     z = np.zeros(2)
     imax = g.i_max if math.isfinite(g.i_max) else math.inf
+    y0 = scene.initial_pose[1]
 
     def record(k):
-        pen = [0.0, 0.0]
-        for c in d.contact[:d.ncon]:
-            for i in (0, 1):
-                if pad[i] in (c.geom1, c.geom2):
-                    pen[i] = max(pen[i], -c.dist)
-        out[k] = (d.time, d.qpos[0], scene.initial_pose[1] + d.qpos[1], d.qpos[2], *pen)
+        nc = d.ncon
+        pen1 = pen2 = 0.0
+        if nc:
+            dist, geom = d.contact.dist[:nc], d.contact.geom[:nc]
+            for j in range(nc):
+                if geom[j, 0] == pad1 or geom[j, 1] == pad1:
+                    pen1 = max(pen1, -dist[j])
+                elif geom[j, 0] == pad2 or geom[j, 1] == pad2:
+                    pen2 = max(pen2, -dist[j])
+        q = d.qpos
+        out[k] = (d.time, q[0], y0 + q[1], q[2], pen1, pen2)
 
     mujoco.mj_forward(m, d)
     record(0)
     t_w = time.perf_counter()
-    for k in range(1, n + 1):
-        mi = int(np.searchsorted(starts, d.time + 1e-12, side="right") - 1)
-        thd = scene.motions[mi].theta_d
-        d.ctrl[:] = thd
-        e = d.qpos[3:5] - np.asarray(thd)
+    for k in range(n):
+        d.ctrl[:] = thd[k]
+        e = d.qpos[3:5] - thd[k]
         d.qfrc_applied[3:5] = -g.ki * z
         mujoco.mj_step(m, d, nstep=per)
         z = np.clip(z + e / RATE_HZ, -imax, imax)
-        if not np.all(np.isfinite(d.qpos)):
-            raise FloatingPointError(f"state not finite at t = {d.time:.4f} s")
-        record(k)
+        record(k + 1)
+    if not np.all(np.isfinite(out)):
+        raise FloatingPointError("the state became non-finite")
     return out, time.perf_counter() - t_w
 
 
@@ -161,10 +174,22 @@ def tune(scene, target_dn, dt=2.5e-4, log=print):
     return tc, pen
 
 
-def sweep(scene, ref, quick=False, log=print):
-    """Time step × integrator sweep on Table II: (Runs, info) for the work–precision bench."""
+def grasp_lost_at(S, t_min=0.05):
+    """The first sample time after ``t_min`` at which a pad has no contact, or None."""
+    k = np.nonzero((S[:, 0] > t_min) & ((S[:, 4] <= 0.0) | (S[:, 5] <= 0.0)))[0]
+    return float(S[k[0], 0]) if len(k) else None
+
+
+def sweep(scene, ref, full_scene, problem, quick=False, log=print):
+    """Time step × integrator sweep on ``scene`` (Table II's motion 1): (Runs, info).
+
+    Also runs the whole Table II (``full_scene``) once per integrator and
+    reports when the grasp is lost.
+    """
     from work_precision import Run  # the bench's record type
     k1 = int(round(scene.motions[0].duration_s * RATE_HZ))
+    if len(ref.samples) <= k1:
+        raise ValueError("the reference does not reach the end of motion 1")
     # the reference's normal deformation at the end of motion 1 (columns dn1, dn2: 6, 7)
     target = 0.5 * (ref.samples[k1, 6] + ref.samples[k1, 7]) if ref.samples.shape[1] > 7 \
         else None
@@ -186,16 +211,47 @@ def sweep(scene, ref, quick=False, log=print):
                     walls.append(w)
             except (FloatingPointError, ValueError) as e:
                 log(f"  {name} {setting}: {e}")
-                runs.append(Run("table2", name, setting, [], status=f"failed: {e}"))
+                runs.append(Run(problem, name, setting, [], status=f"failed: {e}"))
+                continue
+            t_lost = grasp_lost_at(S)
+            if t_lost is not None:
+                why = f"lost the object at t = {t_lost:.3f} s"
+                log(f"  {name} {setting}: {why}")
+                runs.append(Run(problem, name, setting, walls, status=why))
                 continue
             # motion-end pose; the joints are not compared (θ1, θ2 in MuJoCo are
             # positions of the actuated hinges too, but kept out: NaN)
             ends = np.column_stack([S[ends_idx, 1:4], np.full((len(ends_idx), 2), np.nan)])
-            runs.append(Run("table2", name, setting, walls, ends, S[:, :4],
+            runs.append(Run(problem, name, setting, walls, ends, S[:, :4],
                             (0, 0, 0, int(round(scene.duration_s / dt))), "ok",
                             scene.duration_s))
             log(f"  {name} {setting}: {statistics_median(walls):.3f} s")
-    note = (f"MuJoCo {mujoco.__version__} (`bench/peers/mujoco_pinch.py`; MJCF from the scene's "
+    lost = {}
+    for integ in ("euler", "implicitfast", "rk4"):
+        try:
+            S, _ = run(full_scene, tc, LOSS_CHECK_DT, integ)
+            lost[integ] = grasp_lost_at(S)
+        except FloatingPointError as e:
+            lost[integ] = f"failed: {e}"
+    log(f"  mujoco on the whole Table II (dt {LOSS_CHECK_DT:g}): grasp lost at {lost}")
+    ok = [r for r in runs if r.status == "ok" and r.method == "mujoco implicitfast"]
+    best = ok[-1] if ok else None
+    compare = None if best is None else dict(
+        setting=best.setting, mujoco=best.ends[:, :3].copy(), reference=ref.ends[:, :3].copy())
+    lost_txt = "; ".join(f"{k}: " + (f"t = {v:.3f} s" if isinstance(v, float) else
+                                      "never" if v is None else v) for k, v in lost.items())
+    note = (f"**On the whole Table II MuJoCo loses the object** (a pad leaves contact; dt "
+            f"{LOSS_CHECK_DT:g} s, where all three integrators are stable; {lost_txt}): at the "
+            f"step to (20, −10)° of motion 2 the retracting finger separates from the box and "
+            f"the object falls — the model's contact "
+            f"is bilateral (dn is a coordinate; opening is a validity stop, MODEL.md §9) and "
+            f"its pads carry a moment, a point contact neither.  So the peer runs on Table "
+            f"II's motion 1 (panel d), the step to 6° and the settling of the grasp that it "
+            f"is tuned to.  Euler and RK4 lose it already in motion 1 at the larger steps "
+            f"(rows 'lost the object'): the position actuator's velocity feedback kv = kd = "
+            f"{scene.pid.kd:g} N·m·s/rad on the small finger inertia is explicit in them and "
+            f"unstable there; implicitfast integrates it implicitly.  "
+            f"MuJoCo {mujoco.__version__} (`bench/peers/mujoco_pinch.py`; MJCF from the scene's "
             f"parameters): the pads are spheres with soft contacts (solref = ({tc:.4g} s, 1), "
             f"timeconst tuned once so that the penetration at the end of motion 1 is "
             f"{pen * 1e3:.3f} mm against the model's dn = {target * 1e3:.3f} mm; solimp "
@@ -205,7 +261,8 @@ def sweep(scene, ref, quick=False, log=print):
             f"moment and no tangential deformation, so θ_obj follows the contact geometry and "
             f"friction only, and the gap does not close with the step.  `steps` = number of "
             f"MuJoCo steps; the MuJoCo joints are not compared (—).")
-    return runs, dict(note=note, timeconst=tc, penetration=pen, target=target)
+    return runs, dict(note=note, timeconst=tc, penetration=pen, target=target, compare=compare,
+                      lost=lost)
 
 
 def statistics_median(v):
