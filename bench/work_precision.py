@@ -395,6 +395,7 @@ def plot(path, rows, metas):
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        import matplotlib.ticker
     except ImportError:
         return False
     methods = list(dict.fromkeys(r["method"] for r in rows))
@@ -431,6 +432,7 @@ def plot(path, rows, metas):
                 ax.axhline(TARGET_RAD, color="k", lw=0.6, ls=":")
             ax.set_xscale("log")
             ax.set_yscale("log")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             ax.set_ylim(bottom=max(fl / 3, 1e-16))
             ax.grid(True, which="major", lw=0.3)
             if i == 0:
@@ -538,6 +540,11 @@ def _fmt_row(r):
         return (f"| {r['method']} | {r['setting']} | {r['status']} | — | — | — | — | — | — | "
                 f"— | — |")
     fl = ", ".join(r["at_reference_floor"].split(";")) if r["at_reference_floor"] else ""
+    if r["method"].startswith("mujoco"):        # no solver counters: its steps instead
+        return (f"| {r['method']} | {r['setting']} | {r['wall_median_s']:.4g} ({rng}) | "
+                f"{_e(r['err_end_theta_obj_rad'])} | {_e(r['err_traj_theta_obj_rad'])} | "
+                f"{_e(r['err_traj_xy_m'])} | — | {fl or '—'} | {r['steps']} steps | — | "
+                f"{r['realtime_factor']:.3g} |")
     return (f"| {r['method']} | {r['setting']} | {r['wall_median_s']:.4g} ({rng}) | "
             f"{_e(r['err_end_theta_obj_rad'])} | {_e(r['err_traj_theta_obj_rad'])} | "
             f"{_e(r['err_traj_xy_m'])} | {_e(r['err_end_joints_rad'])} | {fl or '—'} | "
@@ -594,7 +601,9 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
              f"{best['realtime_factor']:.3g}") if best else ("none reached it", "—", "—")
         peer_pb = any(m["problem"].key == pb and m["problem"].peer for m in metas)
         if vs is None:
-            v = ("peer not run (extra `peers` absent)" if peer_pb else "no peer on this problem")
+            v = ("peer not run (extra `peers` absent)" if peer_pb else
+                 "MuJoCo drops the object at motion 2 (see the peer under (d))"
+                 if pb == "table2" and info is not None else "no peer on this problem")
         else:
             peer, match, ratio = vs
             v = (f"MuJoCo's most accurate ({peer['method']} {peer['setting']}): "

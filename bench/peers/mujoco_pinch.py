@@ -259,8 +259,9 @@ def sweep(scene, ref, full_scene, problem, quick=False, log=print):
             f"kd) plus ki·∫e through qfrc_applied per 1 ms.  Its errors are against this "
             f"package's reference and are *model* errors: a point contact has no back-plate "
             f"moment and no tangential deformation, so θ_obj follows the contact geometry and "
-            f"friction only, and the gap does not close with the step.  `steps` = number of "
-            f"MuJoCo steps; the MuJoCo joints are not compared (—).")
+            f"friction only, and the gap does not close with the step; in x, y it is the "
+            f"linear soft contact against the pad's F ∝ dn² law.  The MuJoCo joints are not "
+            f"compared (—).")
     return runs, dict(note=note, timeconst=tc, penetration=pen, target=target, compare=compare,
                       lost=lost)
 
