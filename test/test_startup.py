@@ -96,3 +96,33 @@ def test_simulate_json_reports_startup_and_integration_apart():
         assert 0 < t["startup_s"] < t["process_s"]
         # the integration and the kernel load happen inside the process's life
         assert t["integration_wall_s"] + t["kernel_load_s"] < t["process_s"] + 0.02
+
+
+def test_no_kernel_compiles_after_precompile():
+    """The nodes' and the other integrators' kernels load from numba's cache, never compile.
+
+    ``make venv`` ran ``python -m soft_gripper.precompile``; a fresh process that
+    steps the simulated hardware (compiled ROS2), asks for the analytic Jacobian
+    and solves an equilibrium with the compiled Newton must save nothing to the cache.
+    """
+    if not fast.HAVE_NUMBA:
+        pytest.fail("numba is missing") if CI else pytest.skip("numba not installed")
+    code = ("import math\n"
+            "from soft_gripper.io.scene_files import load_scene\n"
+            "from soft_gripper.core.hardware import SimulatedGripper\n"
+            "from soft_gripper.core.equilibrium import EquilibriumSolver\n"
+            "from soft_gripper.core.simulation import build_system\n"
+            "from soft_gripper.core.dynamics import Inputs\n"
+            "sc = load_scene('table2')\n"
+            "g = SimulatedGripper(sc)\n"
+            "g.advance([0.05, 0.05], 1e-3)\n"
+            "s = build_system(sc)\n"
+            "s.jacobian(0.0, s.state_from_full(sc.initial_q()), Inputs())\n"
+            "EquilibriumSolver(fast=True).solve(math.radians(6), math.radians(6))\n")
+    env = dict(os.environ, NUMBA_DEBUG_CACHE="1")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=600, env=env)
+    assert p.returncode == 0, p.stderr
+    saved = [ln for ln in (p.stdout + p.stderr).splitlines() if "data saved" in ln]
+    assert not saved, ("compiled in a user command (run python -m soft_gripper.precompile):\n"
+                       + "\n".join(saved[:5]))
