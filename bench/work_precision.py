@@ -96,8 +96,6 @@ def problems(quick: bool) -> list:
               "bdf": ("rtol", (1e-3, 1e-5)), "lsoda": ("rtol", (1e-6,)),
               "ros2": ("step", (1e-3, 5e-4, 2.5e-4)), "rk4": ("step", (2e-5,)),
               "rk45": ("rtol", (1e-6,)), "dop853": ("rtol", (1e-6,))}
-        refs = (("rodas4", 1e-10), ("radau", 1e-8)), (("radau", 1e-9), ("bdf", 1e-9)), \
-            (("rodas4", 1e-10), ("radau", 1e-10))
     else:
         t2 = {"rodas4": ("rtol", _decades(3, 8)), "radau": ("rtol", _decades(3, 7)),
               "bdf": ("rtol", _decades(3, 7)), "lsoda": ("rtol", (1e-4, 1e-6)),
@@ -110,8 +108,10 @@ def problems(quick: bool) -> list:
               "ros2": ("step", (1e-3, 5e-4, 2.5e-4, 1.25e-4)),
               "rk4": ("step", (2e-5, 1e-5, 5e-6)), "rk45": ("rtol", (1e-4, 1e-6, 1e-8)),
               "dop853": ("rtol", (1e-5, 1e-7, 1e-9, 1e-11))}
-        refs = (("rodas4", 1e-10), ("radau", 1e-10)), (("radau", 1e-10), ("bdf", 1e-10)), \
-            (("rodas4", 1e-10), ("radau", 1e-10))
+    # references and cross-checks (the same in both modes: radau at rtol < 1e-8 on the
+    # 8 s costs minutes; its agreement with rodas4 1e-10 is the resolution floor)
+    refs = (("rodas4", 1e-10), ("radau", 1e-8)), (("radau", 1e-9), ("bdf", 1e-9)), \
+        (("rodas4", 1e-10), ("radau", 1e-10))
     m1 = {k: v for k, v in t2.items() if k in ("rodas4", "radau", "bdf", "ros2")}
     return [Problem("table2", "table2", "(a) Table II, 8 s, PID", *refs[0], t2),
             Problem("external_force", "external_force",
@@ -249,8 +249,8 @@ def run_problem(pb: Problem, log=print):
     if ref.status != "ok" or cross.status != "ok":
         raise RuntimeError(f"{pb.key}: reference run failed ({ref.status}; {cross.status})")
     floor = errors(cross, ref)
-    log(f"{pb.key}: reference {pb.reference[0]} rtol {pb.reference[1]:g} vs "
-        f"{pb.cross_check[0]} rtol {pb.cross_check[1]:g}: " +
+    log(f"{pb.key}: reference {pb.reference[0]} rtol {pb.reference[1]:g} ({ref.walls[0]:.1f} s) "
+        f"vs {pb.cross_check[0]} rtol {pb.cross_check[1]:g} ({cross.walls[0]:.1f} s): " +
         ", ".join(f"{k} {v:.1e}" for k, v in floor.items()))
     rows = []
     for method, (kind, values) in pb.sweeps.items():
@@ -565,7 +565,7 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
          + ("a shared machine — the wall times are upper bounds and their ratios are what "
             "carries over." if max(load0[0], load1[0]) > 1.2 else "a quiet machine."), ""]
     if quick:
-        L += ["`--quick`: fewer settings per method, looser references, and Table II without "
+        L += ["`--quick`: fewer settings per method, fewer repeats, and Table II without "
               "the explicit methods (rk4, rk45, dop853 need h ≲ 2e-5 s: 1–3 min each for the "
               "8 s; the full run has them).", ""]
     L += ["![work-precision](work_precision.png)", "",
