@@ -34,6 +34,8 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <!-- yourdfpy (test/test_urdf.py): pip-only, no rosdep key; the test extra of setup.py -->
+  <!-- pip-only, optional, benchmark only: mujoco (setup.py extra "peers", the peer of
+       bench/work_precision.py); no rosdep key, not needed to build, run or test -->
 
   <export>
     <build_type>ament_python</build_type>
