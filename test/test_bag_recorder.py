@@ -249,11 +249,13 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     seq_file = tmp_path / 'short.yaml'
-    seq_file.write_text('name: short\nhold_s: 0.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
+    # 1.5 s per motion: the sequencer republishes its reference every 0.5 s (wall), so the
+    # recorder records it even when DDS matching is slow on a loaded machine
+    seq_file.write_text('name: short\nhold_s: 1.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
     simtime = ('--ros-args', '-p', 'use_sim_time:=true')
     out = tmp_path / 'bag'
     rec = _start(ros_processes, out, '-p', 'use_sim_time:=true')
-    mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000))
+    mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000), raw=True)
     # synchronous at real-time factor 1 (the default): uncapped lockstep outruns a Python
     # recorder on two cores (the recorder's docstring)
     sim = ros_processes.start('gripper_sim', *simtime, '-p', 'pacing:=synchronous',
@@ -310,7 +312,9 @@ def test_demo_record_yields_a_readable_bag(tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     seq_file = tmp_path / 'short.yaml'
-    seq_file.write_text('name: short\nhold_s: 0.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
+    # 1.5 s per motion: the sequencer republishes its reference every 0.5 s (wall), so the
+    # recorder records it even when DDS matching is slow on a loaded machine
+    seq_file.write_text('name: short\nhold_s: 1.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
     out = tmp_path / 'demo_bag'
     proc = subprocess.run(
         [sys.executable, '-m', 'soft_gripper.demo', '--record', str(out),

@@ -45,8 +45,9 @@ def test_table2_end_to_end(ros_processes, ros_node):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
 
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
-    sim_pose = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
+    # raw takes: the test node keeps up with the 1 kHz topics on a loaded machine
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
+    sim_pose = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos(), raw=True)
     pred_pose = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
 
     sim = ros_processes.start('gripper_sim', *SIM)
