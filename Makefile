@@ -3,7 +3,10 @@
 # `make venv` builds .venv once; the stamp file is keyed on setup.py, so a
 # re-run is a no-op until setup.py (its dependencies) changes. It then
 # registers the package in the venv's ament index (tools/register_ament.py),
-# so that `ros2 run soft_gripper <node>` works with the venv on AMENT_PREFIX_PATH.
+# so that `ros2 run soft_gripper <node>` works with the venv on AMENT_PREFIX_PATH,
+# and compiles the numba kernels (JIT cache and the ahead-of-time module of
+# `soft-gripper simulate`, soft_gripper/precompile.py), so that no user
+# command compiles; that stamp is keyed on the kernel sources.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -11,13 +14,16 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 # the pip route's ament index entry (tools/register_ament.py): ros2 run / ros2 launch
 AMENT  := $(VENV)/share/ament_index/resource_index/packages/soft_gripper
+KSTAMP := $(VENV)/.precompiled-stamp
+KERNEL_SOURCES := $(wildcard soft_gripper/core/generated/*.py soft_gripper/core/_fast_*.py \
+                    soft_gripper/core/fast.py soft_gripper/precompile.py)
 EXTRAS := ros,test,bags,plot,can
 NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver \
           object_joint_states cia402_driver
 
 .PHONY: venv test demo colcon-check clean-venv
 
-venv: $(STAMP) $(AMENT)
+venv: $(AMENT) $(KSTAMP)
 
 $(STAMP): setup.py
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -27,6 +33,10 @@ $(STAMP): setup.py
 
 $(AMENT): $(STAMP) tools/register_ament.py
 	$(PY) tools/register_ament.py
+
+$(KSTAMP): $(STAMP) $(KERNEL_SOURCES)
+	$(PY) -m soft_gripper.precompile
+	@touch $@
 
 test: venv
 	$(PY) -m pytest -q test

@@ -46,6 +46,8 @@
   <!-- the generator tools/gen_dynamics.py and test/test_generated.py need sympy -->
   <test_depend>python3-sympy</test_depend>
   <!-- yourdfpy (test/test_urdf.py): pip-only, no rosdep key; the test extra of setup.py -->
+  <!-- pip-only, optional, benchmark only: mujoco (setup.py extra "peers", the peer of
+       bench/work_precision.py); no rosdep key, not needed to build, run or test -->
 
   <export>
     <build_type>ament_python</build_type>

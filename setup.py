@@ -48,6 +48,8 @@ setup(
         'codegen': ['sympy'],
         # cia402_driver: CANopen over python-can (pyserial for slcan USB-CAN adapters)
         'can': ['canopen>=2.3', 'python-can>=4.3', 'pyserial'],
+        # the peer of bench/work_precision.py (not needed by CI or at run time)
+        'peers': ['mujoco'],
     },
     zip_safe=True,
     maintainer='soft_gripper maintainers',

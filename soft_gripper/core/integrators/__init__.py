@@ -40,21 +40,56 @@ refused with a message naming the new one (:data:`RENAMED`,
 """
 from __future__ import annotations
 
-from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
+import importlib
+from collections.abc import Mapping
 
-from .fixed_step import RK4, FixedStepSolver, RosenbrockW2
+#: name -> (module, class, kind); the classes are imported on first use, so
+#: that a command that never builds an OdeSolver (``--help``, ``predict``,
+#: ``simulate`` with rodas4) does not pay for importing scipy.integrate
+_REGISTRY = {
+    "rk4": (".fixed_step", "RK4", "fixed"),
+    "rosenbrock_w2": (".fixed_step", "RosenbrockW2", "fixed"),
+    "rk45": ("scipy.integrate", "RK45", "adaptive"),
+    "dop853": ("scipy.integrate", "DOP853", "adaptive"),
+    "radau": ("scipy.integrate", "Radau", "adaptive"),
+    "bdf": ("scipy.integrate", "BDF", "adaptive"),
+    "lsoda": ("scipy.integrate", "LSODA", "adaptive"),
+    "rodas4": (None, None, "compiled"),
+}
+
+
+class _Registry(Mapping):
+    """``name -> (class, kind)``, the class imported when first looked up."""
+
+    def __getitem__(self, name):
+        module, cls, kind = _REGISTRY[name]
+        if module is None:
+            return None, kind
+        return getattr(importlib.import_module(module, __package__), cls), kind
+
+    def __iter__(self):
+        return iter(_REGISTRY)
+
+    def __len__(self):
+        return len(_REGISTRY)
+
 
 #: name -> (class, kind)
-INTEGRATORS = {
-    "rk4": (RK4, "fixed"),
-    "rosenbrock_w2": (RosenbrockW2, "fixed"),
-    "rk45": (RK45, "adaptive"),
-    "dop853": (DOP853, "adaptive"),
-    "radau": (Radau, "adaptive"),
-    "bdf": (BDF, "adaptive"),
-    "lsoda": (LSODA, "adaptive"),
-    "rodas4": (None, "compiled"),
-}
+INTEGRATORS = _Registry()
+
+
+def integrator_kind(name: str) -> str:
+    """``"fixed" | "adaptive" | "compiled"`` for a known name, without importing its class."""
+    return _REGISTRY[name][2]
+
+
+def __getattr__(name):
+    # RK4, RosenbrockW2, FixedStepSolver subclass scipy's OdeSolver: imported on demand
+    if name in ("RK4", "RosenbrockW2", "FixedStepSolver"):
+        from . import fixed_step
+        return getattr(fixed_step, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: Defaults per integrator: rtol/atol for adaptive methods, step for fixed ones.
 DEFAULT_RTOL = 1e-6
@@ -70,12 +105,12 @@ def check_name(name: str, where: str = "integrator") -> str:
     A renamed integrator (:data:`RENAMED`) gets a message with its new name.
     ``where`` says which key or parameter held the name.
     """
-    if name in INTEGRATORS:
+    if name in _REGISTRY:
         return name
     if name in RENAMED:
         raise ValueError(f"{where} {name!r} was renamed {RENAMED[name]!r} (Verwer et al.'s "
                          f"2-stage Rosenbrock-W method ROS2; the short name clashed with ROS 2)")
-    raise ValueError(f"{where} {name!r} is unknown (known: {', '.join(INTEGRATORS)})")
+    raise ValueError(f"{where} {name!r} is unknown (known: {', '.join(_REGISTRY)})")
 
 
 def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: float | None = None,
@@ -100,7 +135,7 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
         Unknown name, or a tolerance/step that is not positive.
     """
     check_name(name)
-    cls, kind = INTEGRATORS[name]
+    kind = integrator_kind(name)
     if kind == "compiled":
         raise ValueError(f"integrator {name!r} is compiled and runs inside simulate() only "
                          f"(no OdeSolver object)")
@@ -108,6 +143,7 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
         h = DEFAULT_STEP_S[name] if step_s is None else float(step_s)
         if not h > 0:
             raise ValueError(f"step_s = {step_s!r}: must be > 0 s")
+        cls = INTEGRATORS[name][0]
         kw = {"jac": jac} if name == "rosenbrock_w2" else {}
         return cls(fun, t0, y0, t_bound, step_s=h, **kw)
     rtol = DEFAULT_RTOL if rtol is None else float(rtol)
@@ -116,9 +152,8 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
     kw = {"rtol": rtol, "atol": rtol * 1e-3 if atol is None else atol}
     if jac is not None and name in ("radau", "bdf", "lsoda"):
         kw["jac"] = jac
-    return cls(fun, t0, y0, t_bound, **kw)
+    return INTEGRATORS[name][0](fun, t0, y0, t_bound, **kw)
 
 
 __all__ = ["INTEGRATORS", "RENAMED", "check_name", "make_integrator", "RK4", "RosenbrockW2",
-           "FixedStepSolver",
-           "DEFAULT_RTOL", "DEFAULT_STEP_S"]
+           "FixedStepSolver", "DEFAULT_RTOL", "DEFAULT_STEP_S", "integrator_kind"]
