@@ -66,7 +66,8 @@ class Geometry:
 
     def __init__(self, p: GripperParams, x, y, th, th1, th2):
         L, dfi, W = p.L, p.d_fi, p.W_fi
-        scalar = all(isinstance(v, float) for v in (x, y, th, th1, th2))
+        # only the angles decide: math on floats (the inner loop), numpy on arrays
+        scalar = isinstance(th, float) and isinstance(th1, float) and isinstance(th2, float)
         cos, sin = (math.cos, math.sin) if scalar else (np.cos, np.sin)
         c, s = cos(th), sin(th)
         c1, s1 = cos(th1), sin(th1)
@@ -162,14 +163,19 @@ def contact_wrenches(p: GripperParams, q, lam, kappa=(0.0, 0.0)):
         ``[..., tip, :] = (F_x, F_y, tau_z)``, tips right, left.
     """
     q, lam = np.asarray(q, float), np.asarray(lam, float)
-    g = Geometry(p, *(q[..., i] for i in (X, Y, TH, TH1, TH2)))
+    if q.ndim == 1:      # one configuration (a control period): plain floats
+        g = Geometry(p, *(float(q[i]) for i in (X, Y, TH, TH1, TH2)))
+        lam = lam.tolist()
+    else:
+        g = Geometry(p, *(q[..., i] for i in (X, Y, TH, TH1, TH2)))
+        lam = [lam[..., r] for r in range(4)]
     rows = jacobian_rows(p, g)
     out = np.zeros(q.shape[:-1] + (2, 3))
     for tip in range(2):
         for r in (tip, 2 + tip):
             for j, v in rows[r]:
                 if j < 3:
-                    out[..., tip, j] += v * lam[..., r]
+                    out[..., tip, j] += v * lam[r]
     return out
 
 
