@@ -33,7 +33,7 @@ steps) and checks validity after every accepted step inside the kernel.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping
+from collections.abc import MutableMapping
 
 #: name -> (module, class, kind); the classes are imported on first use, so
 #: that a command that never builds an OdeSolver (``--help``, ``predict``,
@@ -50,20 +50,42 @@ _REGISTRY = {
 }
 
 
-class _Registry(Mapping):
-    """``name -> (class, kind)``, the class imported when first looked up."""
+class _Registry(MutableMapping):
+    """``name -> (class, kind)``, the class imported when first looked up.
+
+    An entry assigned here (a user's own ``OdeSolver``, or a test's stand-in)
+    takes precedence over the built-in one of the same name; deleting it
+    restores the built-in.
+    """
+
+    def __init__(self):
+        self._own = {}
+
+    def __setitem__(self, name, value):
+        cls, kind = value
+        self._own[name] = (cls, kind)
+
+    def __delitem__(self, name):
+        if name in self._own:
+            del self._own[name]
+        elif name in _REGISTRY:
+            raise KeyError(f"{name!r} is a built-in integrator and cannot be removed")
+        else:
+            raise KeyError(name)
 
     def __getitem__(self, name):
+        if name in self._own:
+            return self._own[name]
         module, cls, kind = _REGISTRY[name]
         if module is None:
             return None, kind
         return getattr(importlib.import_module(module, __package__), cls), kind
 
     def __iter__(self):
-        return iter(_REGISTRY)
+        return iter(list(_REGISTRY) + [n for n in self._own if n not in _REGISTRY])
 
     def __len__(self):
-        return len(_REGISTRY)
+        return len(set(_REGISTRY) | set(self._own))
 
 
 #: name -> (class, kind)
@@ -72,6 +94,8 @@ INTEGRATORS = _Registry()
 
 def integrator_kind(name: str) -> str:
     """``"fixed" | "adaptive" | "compiled"`` for a known name, without importing its class."""
+    if name in INTEGRATORS._own:
+        return INTEGRATORS._own[name][1]
     return _REGISTRY[name][2]
 
 
