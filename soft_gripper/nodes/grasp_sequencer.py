@@ -128,6 +128,9 @@ class GraspSequencer(Node):
                       f'dropped a joint state (not counted in the summary): {exc}')
             return
         t = m.time_to_seconds(msg.header.stamp) - self.t0
+        # switch on the plant's own time, as soon as a state shows the motion's end (the
+        # timer below would react only at its next wall-clock tick, late on a busy host)
+        self._advance(t)
         k = int(np.searchsorted(self.ends, t, side='right'))
         if t < 0 or not 0 <= k < len(self.ends):
             return
@@ -169,13 +172,15 @@ class GraspSequencer(Node):
                 return
         else:
             self._last_now, self._stalled = now, 0.0
-        t = now - self.t0
-        while self.k < len(self.ends) and t >= self.ends[self.k]:
+        self._advance(now - self.t0)
+
+    def _advance(self, t: float) -> None:
+        """Start every motion whose predecessor has ended by ``t`` (s since t0)."""
+        while not self.done and self.k < len(self.ends) and t >= self.ends[self.k]:
             if self.k + 1 < len(self.ends):
                 self._start(self.k + 1)
             else:
                 self._finish()
-                return
 
     def _start(self, k: int) -> None:
         self.k = k
