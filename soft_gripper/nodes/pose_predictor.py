@@ -5,10 +5,11 @@ Subscribes ``/joint_states`` (angles only, never ground truth) and publishes
 state's stamp) from the core's warm-started
 :class:`soft_gripper.core.equilibrium.EquilibriumSolver`.
 
-It runs at its own rate and never slows the loop it observes: the
-subscription is raw (serialized bytes, depth 1 — taking a message costs no
-decoding), and a timer at ``rate_hz`` (wall time) decodes and solves only
-the latest state. Repeated angles (a synchronous simulator offering the same
+It runs at its own rate and never slows the loop it observes: its
+``/joint_states`` subscription (raw, depth 1) belongs to a hidden helper node
+(``_pose_predictor_input``) that no executor spins, so the 1 kHz stream wakes
+nothing in this process — the middleware just keeps the latest sample — and a
+timer at ``rate_hz`` (wall time) takes that sample, decodes it and solves. Repeated angles (a synchronous simulator offering the same
 state again, a held grasp) reuse the last answer. Before it subscribes it
 solves once (loading the compiled kernels) and logs ``pose_predictor: ready``,
 which ``soft-gripper demo`` waits for.
@@ -76,7 +77,6 @@ class PosePredictor(Node):
         self._last_q: Optional[np.ndarray] = None
         self._last_pose = None
         self.solved = self.published = self.refused = 0
-        self._latest: Optional[bytes] = None
         self._solve_times: list = []
         t0 = time.perf_counter()
         q0 = self.scene.initial_joint_angles()
@@ -85,8 +85,12 @@ class PosePredictor(Node):
         warm = time.perf_counter() - t0
         self._pub = self.create_publisher(PoseStamped, '/object_pose/predicted', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, '/joint_states', self._on_raw_state,
-                                 LATEST_ONLY_QOS, raw=True)
+        # polled, not spun: the stream costs this process nothing between two solves
+        self._input = Node('_pose_predictor_input', context=self.context,
+                           namespace=self.get_namespace())
+        self._sub = self._input.create_subscription(JointState, '/joint_states',
+                                                    self._on_raw_state, LATEST_ONLY_QOS,
+                                                    raw=True)
         self.create_timer(1.0 / p['rate_hz'], self._on_timer, clock=steady_clock())
         self.create_timer(1.0, self._on_diagnostics, clock=steady_clock())
         self.get_logger().info(
@@ -97,13 +101,18 @@ class PosePredictor(Node):
         self.refused += 1
         self._log(self.get_logger().warn, 'no-grasp', f'no pose published: {text}')
 
-    def _on_raw_state(self, data: bytes) -> None:
-        self._latest = data
+    def _on_raw_state(self, data: bytes) -> None:  # pragma: no cover - never spun
+        """Not called: the input node is polled by :meth:`_on_timer`."""
 
     def _on_timer(self) -> None:
-        data, self._latest = self._latest, None
-        if data is not None:
-            self._on_joint_state(deserialize_message(data, JointState))
+        with self._sub.handle:     # rclpy's own take (what an executor does before a callback)
+            taken = self._sub.handle.take_message(self._sub.msg_type, True)
+        if taken is not None:
+            self._on_joint_state(deserialize_message(taken[0], JointState))
+
+    def destroy_node(self):
+        self._input.destroy_node()
+        return super().destroy_node()
 
     def _on_diagnostics(self) -> None:
         st, self._solve_times = self._solve_times, []
