@@ -191,7 +191,8 @@ def main(argv=None) -> int:
     lock = {(p, ex): case(f'lockstep predictor={p} executor={ex}', pacing='lockstep',
                           predictor=p, executor=ex)[0]
             for ex in ('events', 'single') for p in (False, True)}
-    sync_idle, _ = case('synchronous 1 kHz, all nodes + recorder, idle', pacing='synchronous',
+    sync_idle, _ = case('synchronous 1 kHz, all nodes + recorder, no added load',
+                        pacing='synchronous',
                         predictor=True, recorder=True)
     sync_load, _ = case('synchronous 1 kHz, all nodes + recorder, 2 CPU burners',
                         pacing='synchronous', predictor=True, recorder=True, load=True)
@@ -268,7 +269,7 @@ def main(argv=None) -> int:
         f'{"yes" if _med(lock[(False, "events")]) >= 2000 else "no"} |',
         f'| lockstep sim + PID + predictor ≥ 1,500 cycles/s | {e3} | '
         f'{"yes" if _med(lock[(True, "events")]) >= 1500 else "no"} |',
-        f'| synchronous 1 kHz, every node + recorder, idle: real-time factor ≥ 0.99 | '
+        f'| synchronous 1 kHz, every node + recorder, no load added (target idle): real-time factor ≥ 0.99 | '
         f'{rtf_idle} | {"yes" if _med(sync_idle, "real_time_factor") >= 0.99 else "no"} |',
         f'| the same under two CPU-bound processes: no fault | factor {rtf_load}; faults: '
         f'{_faults(sync_load) or "none"} | {"yes" if not _faults(sync_load) else "no"} |',
@@ -295,7 +296,7 @@ def main(argv=None) -> int:
         '',
         '| case | achieved real-time factor, median (min–max) | faults |',
         '|---|---|---|',
-        f'| idle | {rtf_idle} | {_faults(sync_idle) or "none"} |',
+        f'| no load added by the bench | {rtf_idle} | {_faults(sync_idle) or "none"} |',
         f'| two CPU-bound processes beside it | {rtf_load} | {_faults(sync_load) or "none"} |',
         f'| Table II played by the sequencer, two CPU-bound processes | {rtf_seq} | '
         f'{_faults(seq_load) or "none"} |',
