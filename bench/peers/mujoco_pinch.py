@@ -244,7 +244,7 @@ def sweep(scene, ref, full_scene, problem, quick=False, log=print):
             f"{LOSS_CHECK_DT:g} s, where all three integrators are stable; {lost_txt}): at the "
             f"step to (20, −10)° of motion 2 the retracting finger separates from the box and "
             f"the object falls — the model's contact "
-            f"is bilateral (dn is a coordinate; opening is a validity stop, MODEL.md §9) and "
+            f"is bilateral (dn is a coordinate; opening is a validity stop, docs/model.md §9) and "
             f"its pads carry a moment, a point contact neither.  So the peer runs on Table "
             f"II's motion 1 (panel d), the step to 6° and the settling of the grasp that it "
             f"is tuned to.  Euler and RK4 lose it already in motion 1 at the larger steps "
