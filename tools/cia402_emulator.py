@@ -125,6 +125,10 @@ class EmulatedDrive:
         st[c.OBJ_MOTOR_RATED_TORQUE].raw = int(round(joint.rated_torque_nm * 1000))
         self.node.add_read_callback(self._on_read)
         self.node.add_write_callback(self._on_write)
+        # every frame the drive sends goes through _send, which drops it once the drive is
+        # silent: an SDO answer computed just before the silence must not leave after it
+        self.node.sdo.send_response = lambda data, cob=self.node.sdo.tx_cobid: \
+            self._send(cob, data)
         network.subscribe(0x80, self._on_sync)
         network.subscribe(0, self._on_nmt)
         self._rpdo_subscribed: List = []
@@ -233,15 +237,32 @@ class EmulatedDrive:
                 self.node.emcy.send(code, self.error_register)
 
     def lose_heartbeat(self) -> None:
-        """Stop the heartbeat and stop answering (a drive gone from the bus)."""
+        """Stop the heartbeat and stop answering (a drive gone from the bus).
+
+        Atomic under :attr:`lock` with everything that sends (:meth:`_send`): from
+        here on not one frame of this node reaches the bus — a real drive without logic
+        supply sends nothing, in particular no statusword of the state it fell into.
+        """
         with self.lock:
             self.log(f'node {self.j.node_id}: heartbeat lost (drive gone silent)')
             self.silent = True
+            beat = getattr(self.node.nmt, '_send_task', None)
             self.node.nmt.stop_heartbeat()
+            # python-can's cyclic sender may be past its stop check: wait for its thread,
+            # so that no heartbeat leaves after this point either
+            thread = getattr(getattr(beat, '_task', None), 'thread', None)
+            if thread is not None and thread is not threading.current_thread():
+                thread.join(1.0)
             self.network.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
             self.advance(time.monotonic())
             self.applied_pm = 0
             self.state = S.NOT_READY_TO_SWITCH_ON      # power stage off, no logic
+
+    def _send(self, cob_id: int, data: bytes) -> None:
+        """Put one frame on the bus, unless the drive went silent (checked under the lock)."""
+        with self.lock:
+            if not self.silent:
+                self.network.send_message(cob_id, data)
 
     # ---------------------------------------------------------------- CANopen callbacks
     def _on_read(self, index, subindex, od):
@@ -302,10 +323,12 @@ class EmulatedDrive:
                     self.target_pm = var.raw
 
     def _on_sync(self, can_id, data, timestamp):
-        if self.silent:
-            return
         now = time.monotonic()
         with self.lock:
+            # (checked under the lock: a SYNC handled while lose_heartbeat runs would
+            # otherwise answer with the statusword of the silent drive, 0x0200)
+            if self.silent:
+                return
             self.syncs += 1
             self.advance(now)           # the torque held since the previous SYNC
             self.last_sync = now
@@ -332,7 +355,7 @@ class EmulatedDrive:
             self.backlog.append(frames)
             while len(self.backlog) > self.answer_delay_syncs:
                 for cob_id, data in self.backlog.popleft():
-                    self.network.send_message(cob_id, data)
+                    self._send(cob_id, data)
 
     def watch(self, now: float) -> None:
         """Late-SYNC watchdog (call every few ms)."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import re
 import subprocess
 import sys
 import time
@@ -258,7 +259,6 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
     t0 = time.monotonic()
     fault = _run(master, [0.2, 0.2] if what != 'position_limit' else [20.0, 0.0], 5.0)
     assert fault is not None, what
-    import re
     assert re.search(want, fault.describe()), fault.describe()
     if what == 'heartbeat':   # detected within the heartbeat timeout (+ a loaded machine)
         assert time.monotonic() - t0 < master.config.bus.heartbeat_timeout_s + 0.5
@@ -330,3 +330,38 @@ def test_external_sync_is_followed_and_its_loss_stops_the_drives(rig):
         assert time.monotonic() - t0 < 0.05 + 0.5          # bounded (loaded machine)
     finally:
         producer.shutdown()
+
+
+def test_a_drive_gone_silent_sends_nothing_even_from_a_sync_it_was_answering(rig):
+    """The emulator's lost drive is silent at once: a SYNC being handled when it goes
+    silent is not answered with the statusword of the state it fell into (0x0200, *Not
+    ready to switch on*, which the master would rightly report as a state fault)."""
+    import threading
+    master, emu, _ = rig()
+    master.start()
+    assert _run(master, [0.2, 0.2], 0.05) is None
+    d1 = emu.by_node(1)
+    spy = can.Bus(interface='virtual', channel=master.test_channel)
+    try:
+        # force the interleaving: the SYNC handler starts, then the drive goes silent
+        with d1.lock:
+            t = threading.Thread(target=d1._on_sync, args=(0x80, b'', time.time()))
+            t.start()
+            t.join(0.05)                    # it waits for the lock the drive holds
+            d1.lose_heartbeat()
+            silent_since = time.time()      # (virtual-bus frames carry time.time())
+        t.join(5.0)
+        assert not t.is_alive()
+        # and an SDO request arriving later is not answered either
+        master.network.send_message(0x600 + 1, bytes([0x40, 0x41, 0x60, 0, 0, 0, 0, 0]))
+        end = time.monotonic() + 0.3
+        frames = []
+        while time.monotonic() < end:
+            msg = spy.recv(0.05)
+            if msg is not None and msg.timestamp >= silent_since:
+                frames.append(msg.arbitration_id)
+        assert not {0x181, 0x281, 0x581, 0x701} & set(frames), [hex(f) for f in frames]
+        assert 0x702 in frames              # while node 2 still beats
+    finally:
+        spy.shutdown()
+
