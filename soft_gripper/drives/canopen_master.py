@@ -29,11 +29,21 @@ travel, an external SYNC that stopped — and :meth:`Cia402Master.stop`
 latches it: every drive gets target torque 0 with *quick stop*, then
 *disable voltage*, until :meth:`Cia402Master.reset` (fault reset and the
 enable sequence again).
+
+``canopen`` logs its own view of failures (``Transfer aborted by client with
+code 0x05040000`` after an SDO timeout, which Python's last-resort handler
+prints raw to stderr). :class:`LibraryLog` keeps those records from the user:
+every SDO failure reaches the master as an exception and is reported as a
+:class:`DriveError` or a warning naming joint, node and what was being done;
+any other record of the library becomes a warning saying which part of the
+CAN stack reported it and when.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -107,6 +117,51 @@ def cia402_object_dictionary(node_id: int) -> od.ObjectDictionary:
     return d
 
 
+class LibraryLog(logging.Handler):
+    """Takes the records of the ``canopen`` logger so that none reaches the user raw.
+
+    Installed once per process on the ``canopen`` logger (which then stops
+    propagating to the root logger); each :class:`Cia402Master` adds its
+    warning sink while open. Records of the SDO client are dropped: its
+    failures are raised to the master as well, which names the drive and the
+    access (:meth:`Cia402Master._sdo`). Other records at WARNING or above go to
+    the sinks as one line naming the library module and the wall time.
+    """
+
+    #: loggers whose failures the master also receives as exceptions
+    RAISED_TOO = ('canopen.sdo.client',)
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.sinks: List[Callable[[str], None]] = []
+        self.dropped = 0
+
+    @classmethod
+    def install(cls) -> 'LibraryLog':
+        lib = logging.getLogger('canopen')
+        for h in lib.handlers:
+            if isinstance(h, cls):
+                return h
+        h = cls()
+        lib.addHandler(h)
+        lib.propagate = False
+        return h
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.name.startswith(self.RAISED_TOO):
+            self.dropped += 1
+            return
+        try:
+            what = record.getMessage()
+        except Exception:                   # a malformed record: still say where it came from
+            what = str(record.msg)
+        when = time.strftime('%H:%M:%S', time.localtime(record.created))
+        line = (f'CAN stack ({record.name}, {record.levelname.lower()} at {when}'
+                f'.{int(record.msecs):03d}): {what}')
+        for sink in list(self.sinks) or [lambda t: print(t, file=sys.stderr, flush=True)]:
+            sink(line)
+
+
 class DriveError(RuntimeError):
     """A drive refused, faulted or cannot be reached; the message says which and what to do."""
 
@@ -155,11 +210,18 @@ class Cia402Master:
         ``config.bus``.
     log : callable(str), optional
         Where progress lines go.
+    warn : callable(str), optional
+        Where warnings go (what the CAN library reports, a quick stop a drive did not
+        acknowledge); default ``log``.
     """
 
     def __init__(self, config: c.DriveConfig, period_s: float, bus=None,
-                 log: Callable[[str], None] = print) -> None:
+                 log: Callable[[str], None] = print,
+                 warn: Optional[Callable[[str], None]] = None) -> None:
         self.config, self.period_s, self.log = config, float(period_s), log
+        self.warn = warn or log
+        self._library_log = LibraryLog.install()
+        self._library_log.sinks.append(self.warn)
         self.network = canopen.Network(bus)
         self._lock = threading.Lock()
         self.axes: List[_Axis] = []
@@ -221,11 +283,12 @@ class Cia402Master:
     def _sdo(self, ax: _Axis, what: str, fn):
         try:
             return fn()
-        except SdoCommunicationError as exc:
+        except SdoCommunicationError:
             raise DriveError(
-                f'{ax.cfg.joint} (node {ax.cfg.node_id}): no SDO answer while {what} ({exc}); '
-                f'check power, wiring and termination, the node id and the bitrate '
-                f'({self.config.bus.bitrate} bit/s)') from None
+                f'{ax.cfg.joint} (node {ax.cfg.node_id}): no SDO answer while {what} '
+                f'(waited {ax.node.sdo.RESPONSE_TIMEOUT:g} s); check power, wiring and '
+                f'termination, the node id and the bitrate ({self.config.bus.bitrate} '
+                f'bit/s)') from None
         except SdoAbortedError as exc:
             raise DriveError(f'{ax.cfg.joint} (node {ax.cfg.node_id}): the drive refused '
                              f'{what}: {exc}') from None
@@ -543,17 +606,30 @@ class Cia402Master:
                     if ax.cfg.node_id == fault.node_id and e.code == fault.error_code:
                         self._reported.add((ax.cfg.node_id, e.code, e.timestamp))
                         break
-        # a drive also takes the quick stop by SDO at once (the RPDO waits for a SYNC)
+        # a drive also takes the quick stop by SDO at once (the RPDO waits for a SYNC);
+        # not a drive whose heartbeat is gone: it cannot answer, and waiting for the SDO
+        # timeout would hold the loop (and the other drives' stop RPDOs) that long
+        now = time.monotonic()
         for ax in self.axes:
-            self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP, optional=True)
+            if self._heartbeat_age(ax, now) > self.config.bus.heartbeat_timeout_s:
+                continue
+            try:
+                self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP,
+                            f'sending quick stop (controlword 0x{c.CW_QUICK_STOP:04X})')
+            except DriveError as exc:
+                self.warn(f'{exc}; the quick stop and disable voltage also go out by RPDO '
+                          f'at every SYNC')
+
+    def _heartbeat_age(self, ax: _Axis, now: float) -> float:
+        """Seconds since the drive's last heartbeat (infinite if none was ever seen)."""
+        return math.inf if ax.last_hb is None else now - ax.last_hb
 
     def reset(self) -> None:
         """Fault reset and the enable sequence for every drive; raises :class:`DriveError`."""
         with self._lock:
             self.enabled = False
         for ax in self.axes:
-            if ax.last_hb is None or time.monotonic() - ax.last_hb > \
-                    self.config.bus.heartbeat_timeout_s:
+            if self._heartbeat_age(ax, time.monotonic()) > self.config.bus.heartbeat_timeout_s:
                 raise DriveError(f'{ax.cfg.joint} (node {ax.cfg.node_id}): no heartbeat; '
                                  f'the drive is not on the bus, not re-enabling')
         self._enable_all(allow_fault_reset=True)
@@ -592,6 +668,8 @@ class Cia402Master:
             self.network.disconnect()
         except Exception:
             pass
+        if self.warn in self._library_log.sinks:
+            self._library_log.sinks.remove(self.warn)
         return lines
 
 

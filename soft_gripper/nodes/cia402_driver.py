@@ -93,7 +93,8 @@ class Cia402Driver(Node):
             cfg = dataclasses.replace(cfg, bus=dataclasses.replace(bus, **overrides))
         self.cfg = cfg
         self._log = Throttle(1.0)
-        self.master = Cia402Master(cfg, self.period_s, log=self.get_logger().info)
+        self.master = Cia402Master(cfg, self.period_s, log=self.get_logger().info,
+                                   warn=self.get_logger().warn)
         try:
             self.master.start()
         except Exception:

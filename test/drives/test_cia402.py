@@ -127,14 +127,14 @@ def rig():
     from soft_gripper.drives.canopen_master import Cia402Master
     made = []
 
-    def make(cfg=None, period_s=0.002, **emu_kwargs):
+    def make(cfg=None, period_s=0.002, warn=None, **emu_kwargs):
         cfg = cfg or c.load_drive_config('emulated')
         ch = f'cia402-test-{next(_channels)}'
         log = []
         emu = DriveEmulator(cfg, can.Bus(interface='virtual', channel=ch), log=log.append,
                             **emu_kwargs)
         master = Cia402Master(cfg, period_s, bus=can.Bus(interface='virtual', channel=ch),
-                              log=log.append)
+                              log=log.append, warn=warn)
         master.test_channel = ch       # for a third party on the same bus
         made.append((master, emu))
         return master, emu, log
@@ -365,3 +365,50 @@ def test_a_drive_gone_silent_sends_nothing_even_from_a_sync_it_was_answering(rig
     finally:
         spy.shutdown()
 
+
+def test_a_lost_drive_is_a_heartbeat_fault_without_raw_library_messages(rig, capfd):
+    """The drive goes silent: the master reports the lost heartbeat (nothing the silent
+    drive could not have sent), does not wait on an SDO to it, and nothing the canopen
+    library logs (its SDO timeouts: 'Transfer aborted by client ...') reaches stderr."""
+    import logging
+    from soft_gripper.drives.canopen_master import DriveError
+    warnings = []
+    master, emu, log = rig(warn=warnings.append)
+    master.start()
+    assert _run(master, [0.2, 0.2], 0.1) is None
+    emu.by_node(1).lose_heartbeat()
+    t0 = time.monotonic()
+    fault = None
+    while fault is None and time.monotonic() - t0 < 5.0:
+        master.cycle([0.2, 0.2])
+        time.sleep(0.002)
+        fault = master.check()
+    assert fault is not None and fault.kind == 'heartbeat', fault
+    hb = master.config.bus.heartbeat_timeout_s
+    assert re.search(rf'right_finger_joint \(node 1\): heartbeat: no heartbeat for '
+                     rf'\d+\.\d+ s \(heartbeat_timeout_s = {hb} s\)', fault.describe())
+    assert float(re.search(r'for (\d+\.\d+) s', fault.text).group(1)) > hb
+    t1 = time.monotonic()
+    master.stop(fault)
+    # the live drive got its quick stop by SDO; the lost one was not waited for (an SDO
+    # timeout is 0.3 s)
+    assert time.monotonic() - t1 < master.axes[0].node.sdo.RESPONSE_TIMEOUT
+    assert emu.by_node(2).state is S.QUICK_STOP_ACTIVE        # by SDO, before any SYNC
+    with pytest.raises(DriveError, match='no heartbeat; the drive is not on the bus'):
+        master.reset()
+    # Ctrl-C: the lost drive cannot confirm its disable, and says so in our words
+    lines = master.shutdown()
+    assert re.match(r'right_finger_joint \(node 1\): could not confirm the disable: .*no SDO '
+                    r'answer while writing 0x6040 = 0 \(waited 0\.3 s\); check power',
+                    lines[0]), lines
+    assert lines[1] == 'left_finger_joint (node 2): disabled, Switch on disabled'
+    # another library record (not one the master also gets as an exception) becomes a
+    # warning saying where and when it came from
+    logging.getLogger('canopen.network').error('An error has caused receiving of messages '
+                                               'to stop')
+    out, err = capfd.readouterr()
+    assert 'Transfer aborted' not in out + err and 'SDO' not in err, err
+    assert master._library_log.dropped >= 1        # the SDO timeouts of the shutdown
+    assert warnings == [], warnings     # the master closed: it no longer takes the records
+    assert re.search(r'CAN stack \(canopen\.network, error at \d\d:\d\d:\d\d\.\d{3}\): An '
+                     r'error has caused receiving', err), err
