@@ -24,7 +24,7 @@ and answer with their TPDOs, read asynchronously by ``canopen``'s notifier.
 Safety: :meth:`Cia402Master.check` finds what must stop the drives — an EMCY,
 a drive in *Fault* or out of *Operation enabled*, a heartbeat older than
 ``heartbeat_timeout_s``, TPDOs stopped or trailing the SYNCs by more than
-:attr:`Cia402Master.max_lag` periods, a position outside the joint's
+:attr:`Cia402Master.max_lag` periods for as long, a position outside the joint's
 travel, an external SYNC that stopped — and :meth:`Cia402Master.stop`
 latches it: every drive gets target torque 0 with *quick stop*, then
 *disable voltage*, until :meth:`Cia402Master.reset` (fault reset and the
@@ -195,6 +195,7 @@ class _Axis:
     emcys: List = field(default_factory=list)
     last_hb: Optional[float] = None
     answers: int = 0            # TPDO1 received since the drives were (re-)enabled
+    lag_since: Optional[float] = None   # monotonic time the answers began to trail > max_lag
 
 
 class Cia402Master:
@@ -233,8 +234,10 @@ class Cia402Master:
         self._sync_wall = 0.0
         self._enabled_wall = 0.0
         self._syncs_at_enable = 0
-        #: TPDO answers may trail the SYNCs by at most this many (a bus, an adapter or a
-        #: host that cannot keep up delivers ever older positions: stop, do not steer on them)
+        #: TPDO answers may trail the SYNCs by at most this many, for at most this many
+        #: periods (a bus, an adapter or a host that cannot keep up delivers ever older
+        #: positions: stop, do not steer on them; a backlog that drains within that time
+        #: is a stall that ended — the answers of the SYNCs sent meanwhile arrive together)
         self.max_lag = max(10, int(math.ceil(0.1 / self.period_s)))
         self.cycles = 0
         self.syncs_seen = 0
@@ -413,6 +416,7 @@ class Cia402Master:
             self._syncs_at_enable = self._syncs_total()
             for ax in self.axes:
                 ax.answers = 0
+                ax.lag_since = None
             self._last_sync = None
 
     def _enable(self, ax: _Axis, allow_fault_reset: bool) -> None:
@@ -550,13 +554,21 @@ class Cia402Master:
                 return Fault(j.joint, j.node_id, 'tpdo',
                              f'no TPDO for {age:.3f} s: the drive stopped answering SYNC')
             lag = self._syncs_total() - self._syncs_at_enable - ax.answers
-            # (only while answers keep coming: a drive gone silent is the heartbeat's case)
-            if lag > self.max_lag and age < 0.5 * self.max_lag * self.period_s:
+            # behind while answers keep coming (a drive gone silent is the heartbeat's
+            # case), and for max_lag periods: a backlog that persists, not the burst of
+            # answers after a stall of the drive's or this host's receiving side, which
+            # drains within a few ms
+            if lag <= self.max_lag or age >= 0.5 * self.max_lag * self.period_s:
+                ax.lag_since = None
+            elif ax.lag_since is None:
+                ax.lag_since = now
+            trailing = 0.0 if ax.lag_since is None else now - ax.lag_since
+            if ax.lag_since is not None and trailing >= self.max_lag * self.period_s:
                 return Fault(j.joint, j.node_id, 'lag',
                              f'its answers trail the SYNCs by {lag} periods (limit '
-                             f'{self.max_lag}): the positions are stale; the bus, the adapter '
-                             f'or this host cannot keep up at {1.0 / self.period_s:g} Hz: '
-                             f'lower state_rate_hz')
+                             f'{self.max_lag}) for {trailing:.3f} s: the positions are stale; '
+                             f'the bus, the adapter or this host cannot keep up at '
+                             f'{1.0 / self.period_s:g} Hz: lower state_rate_hz')
             sw = ax.tpdo1[c.OBJ_STATUSWORD].raw
             state = c.decode_statusword(sw)
             if state in (c.State.FAULT, c.State.FAULT_REACTION_ACTIVE):

@@ -253,7 +253,7 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
     elif what == 'lag':
         d1.answer_delay_syncs = master.max_lag + 5     # its answers fall behind the SYNCs
         want = (r'right_finger_joint \(node 1\): lag: its answers trail the SYNCs by \d+ '
-                r'periods \(limit \d+\): the positions are stale')
+                r'periods \(limit \d+\) for 0\.\d+ s: the positions are stale')
     else:
         want = r'right_finger_joint \(node 1\): position_limit: position 4\d\.\d\d° outside'
     t0 = time.monotonic()
@@ -387,7 +387,7 @@ def test_a_lost_drive_is_a_heartbeat_fault_without_raw_library_messages(rig, cap
     hb = master.config.bus.heartbeat_timeout_s
     assert re.search(rf'right_finger_joint \(node 1\): heartbeat: no heartbeat for '
                      rf'\d+\.\d+ s \(heartbeat_timeout_s = {hb} s\)', fault.describe())
-    assert float(re.search(r'for (\d+\.\d+) s', fault.text).group(1)) > hb
+    assert float(re.search(r'for (\d+\.\d+) s', fault.text).group(1)) >= hb   # (3 digits)
     t1 = time.monotonic()
     master.stop(fault)
     # the live drive got its quick stop by SDO; the lost one was not waited for (an SDO
@@ -412,3 +412,28 @@ def test_a_lost_drive_is_a_heartbeat_fault_without_raw_library_messages(rig, cap
     assert warnings == [], warnings     # the master closed: it no longer takes the records
     assert re.search(r'CAN stack \(canopen\.network, error at \d\d:\d\d:\d\d\.\d{3}\): An '
                      r'error has caused receiving', err), err
+
+
+def test_a_stall_whose_backlog_drains_is_not_a_lag_fault(rig):
+    """The drives' side stalls (a starved process, an adapter that buffers) for more than
+    max_lag SYNCs, then answers them all at once: the backlog drains within a few ms, so
+    the positions were stale for the stall only — no lag fault (a backlog that persists
+    is one: test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause[lag])."""
+    master, emu, _ = rig()
+    master.start()
+    assert _run(master, [0.2, 0.2], 0.05) is None
+    d1 = emu.by_node(1)
+    with d1.lock:            # the emulator's receive thread waits in node 1's SYNC handler
+        for _ in range(master.max_lag + 10):
+            master.cycle([0.2, 0.2])
+            time.sleep(0.002)
+            assert master.check() is None
+        assert min(master.lags()) > master.max_lag
+    worst = 0
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        master.cycle([0.2, 0.2])
+        time.sleep(0.002)
+        assert master.check() is None, master.lags()
+        worst = max(worst, max(master.lags()))
+    assert max(master.lags()) <= 2, master.lags()       # drained
