@@ -388,10 +388,10 @@ class DriveEmulator:
         for d in self.drives.values():
             d.node.nmt.state = 'INITIALISING'    # boot-up message; heartbeat once 0x1017 set
             d.node.nmt.state = 'PRE-OPERATIONAL'
+        self.events: List = []          # (before the thread that reads them starts)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, daemon=True)
         self._thread.start()
-        self.events: List = []
 
     def by_node(self, node_id: int) -> EmulatedDrive:
         return next(d for d in self.drives.values() if d.j.node_id == node_id)
