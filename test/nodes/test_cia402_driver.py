@@ -108,6 +108,9 @@ def test_drive_fault_and_lost_heartbeat_stop_the_drives(ros_processes, ros_node,
                           what='/diagnostics back to OK after ~/reset')
     else:
         assert not res.success and 'no heartbeat' in res.message, res.message
+    # a library's own messages (canopen's 'Transfer aborted by client with code ...' after
+    # an SDO timeout) do not reach the user raw
+    assert 'Transfer aborted' not in drv.output(), drv.output()
 
 
 def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
