@@ -157,6 +157,17 @@ def _run(master, torques, seconds, period_s=0.002, stop_on_fault=True):
     return None
 
 
+def _cycle_until_fault(master, torques, timeout_s, period_s=0.002):
+    """Cycle until the master reports a fault (returned, not latched) or ``timeout_s``."""
+    end = time.monotonic() + timeout_s
+    fault = None
+    while fault is None and time.monotonic() < end:
+        master.cycle(torques)
+        time.sleep(period_s)
+        fault = master.check()
+    return fault
+
+
 def test_enable_sequence_mode_selection_and_refused_transitions(rig):
     master, emu, log = rig()
     d1 = emu.by_node(1)
@@ -320,11 +331,7 @@ def test_external_sync_is_followed_and_its_loss_stops_the_drives(rig):
             assert abs(d.joint_torque() - 0.5) <= 0.0168 / 2 + 1e-12
         # the producer stops: no SYNC for 25 periods (50 ms) is a fault
         t0 = time.monotonic()
-        fault = None
-        while fault is None and time.monotonic() - t0 < 2.0:
-            master.cycle([0.5, 0.5])
-            time.sleep(0.002)
-            fault = master.check()
+        fault = _cycle_until_fault(master, [0.5, 0.5], 2.0)
         assert fault is not None and fault.kind == 'sync', fault
         assert 'no SYNC from the external producer for 0.' in fault.describe()
         assert time.monotonic() - t0 < 0.05 + 0.5          # bounded (loaded machine)
@@ -377,12 +384,7 @@ def test_a_lost_drive_is_a_heartbeat_fault_without_raw_library_messages(rig, cap
     master.start()
     assert _run(master, [0.2, 0.2], 0.1) is None
     emu.by_node(1).lose_heartbeat()
-    t0 = time.monotonic()
-    fault = None
-    while fault is None and time.monotonic() - t0 < 5.0:
-        master.cycle([0.2, 0.2])
-        time.sleep(0.002)
-        fault = master.check()
+    fault = _cycle_until_fault(master, [0.2, 0.2], 5.0)
     assert fault is not None and fault.kind == 'heartbeat', fault
     hb = master.config.bus.heartbeat_timeout_s
     assert re.search(rf'right_finger_joint \(node 1\): heartbeat: no heartbeat for '
