@@ -510,6 +510,8 @@ def main(argv=None) -> int:
     ap.add_argument('--sync-timeout-s', type=float, default=0.5)
     ap.add_argument('--no-cst', action='store_true', help='offer profile torque only')
     ap.add_argument('--inject', type=_parse_inject, action='append', default=[])
+    ap.add_argument('--nice', type=int, default=-10,
+                    help='scheduling priority change (see below; 0 = none)')
     a = ap.parse_args(argv)
     cfg = c.load_drive_config(a.config)
     channel = f'cia402-emulator-{os.getpid()}'
@@ -518,6 +520,18 @@ def main(argv=None) -> int:
 
     def log(line):
         print(f'[{time.monotonic():.4f}] {line}', flush=True)
+
+    # Real drives and adapters run on their own processors; this process stands for them but
+    # shares the host's cores with the processes under test. Starved on a loaded machine, it
+    # answers SYNCs in late bursts and integrates the motor over the gap with a stale torque
+    # — faults of the fixture, not of the driver. A higher priority (where permitted) keeps
+    # it closer to hardware; without the permission it runs as it is and says so.
+    if a.nice:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) + a.nice)
+            log(f'priority raised (nice {os.getpriority(os.PRIO_PROCESS, 0)})')
+        except OSError as exc:
+            log(f'priority unchanged (nice {os.getpriority(os.PRIO_PROCESS, 0)}): {exc.strerror}')
 
     modes = (1 << 3) if a.no_cst else (1 << 9) | (1 << 3)
     emu = DriveEmulator(cfg, drives_bus, log=log, inertia=a.inertia, damping=a.damping,
