@@ -73,15 +73,32 @@ def _enabled_rig(ros_processes, ros_node, *emu_args, torque_timeout_s=1.0):
     return emu, drv, diags, timer
 
 
+def _mark(*procs):
+    """Where each process's output ends now: a later wait looks only at what follows."""
+    return {id(p): (len(p.stdout()), len(p.stderr())) for p in procs}
+
+
+def _wait_for_new_log(ros_node, proc, regex, mark, timeout=20.0):
+    """Bounded wait for ``regex`` in what ``proc`` logged after ``mark`` (``_mark``)."""
+    n_out, n_err = mark.get(id(proc), (0, 0))
+    ros_node.wait_for(lambda: re.search(regex, proc.stdout()[n_out:], re.MULTILINE)
+                      or re.search(regex, proc.stderr()[n_err:], re.MULTILINE),
+                      timeout=timeout, what=f'{proc.name} to log /{regex}/')
+
+
 def _assert_stopped(ros_processes, ros_node, emu, drv, diags, cause_re, alive=(1, 2),
-                    prefix=r'drives stopped: '):
-    ros_processes.wait_for_log(drv, prefix + cause_re, timeout=20)
+                    prefix=r'drives stopped: ', mark=None):
+    # (mark: only what the processes logged since; a second stop in one test must not be
+    # found in the lines of the first)
+    mark = mark or {}
+    n_diags = len(diags) if mark else 0
+    _wait_for_new_log(ros_node, drv, prefix + cause_re, mark)
     # every drive still on the bus: zero torque and disabled (a faulted one stays in Fault)
     for node in alive:
-        ros_processes.wait_for_log(emu, rf'node {node}: Operation enabled -> '
-                                        rf'(Quick stop active|Fault reaction active)')
+        _wait_for_new_log(ros_node, emu, rf'node {node}: Operation enabled -> '
+                                         rf'(Quick stop active|Fault reaction active)', mark)
     ros_node.wait_for(lambda: any(s.level == b'\x02' and re.search(cause_re, s.message)
-                                  for s in _diag(diags)),
+                                  for s in _diag(diags[n_diags:])),
                       what='/diagnostics at ERROR naming the cause')
     # latched: torque commands keep coming, the drives stay disabled
     n = len(re.findall(r'-> Operation enabled', emu.output()))
@@ -115,13 +132,15 @@ def test_drive_fault_and_lost_heartbeat_stop_the_drives(ros_processes, ros_node,
 
 def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
     from std_srvs.srv import Trigger
-    emu, drv, diags, timer = _enabled_rig(ros_processes, ros_node, '--sync-timeout-s', '0.2',
-                                          torque_timeout_s=0.3)
+    # (timeouts sized for a loaded machine: a stall of the test's publisher or of the driver
+    # shorter than these must not stop the drives before the test provokes it)
+    emu, drv, diags, timer = _enabled_rig(ros_processes, ros_node, '--sync-timeout-s', '0.5',
+                                          torque_timeout_s=1.0)
     ros_node.spin_for(1.0)
     # the driver stalls (as a loaded host would): the drives see SYNC late and fault
     os.kill(drv.pid, signal.SIGSTOP)
     try:
-        ros_processes.wait_for_log(emu, r'node 1: SYNC late by 0\.\d+ s', timeout=10)
+        ros_processes.wait_for_log(emu, r'node 1: SYNC late by \d+\.\d+ s', timeout=10)
     finally:
         os.kill(drv.pid, signal.SIGCONT)
     # (after the stall the driver may first find its own torque stream stale; the drives'
@@ -132,11 +151,16 @@ def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
     res = ros_node.call_service(Trigger, '/cia402_driver/reset')
     assert res.success, res.message
     ros_node.spin_for(0.5)
-    # the torque stream stops: the driver stops the drives
+    # the torque stream stops: the driver stops the drives (found in the lines logged from
+    # here on: the first stop may have been a torque timeout too)
+    mark = _mark(emu, drv)
     timer.cancel()
     _assert_stopped(ros_processes, ros_node, emu, drv, diags,
                     r'controller \(node 0\): torque_timeout: no valid torque command for '
-                    r'0\.\d+ s \(torque_timeout_s = 0\.3 s\)')
+                    r'(\d+\.\d+) s \(torque_timeout_s = 1\.0 s\)', mark=mark)
+    stale = re.findall(r'drives stopped: controller \(node 0\): torque_timeout: no valid '
+                       r'torque command for (\d+\.\d+) s', drv.stderr()[mark[id(drv)][1]:])
+    assert stale and float(stale[0]) >= 1.0, stale
 
 
 def test_ctrl_c_disables_the_drives_before_exit(ros_processes, ros_node):
