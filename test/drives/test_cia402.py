@@ -248,7 +248,10 @@ def test_counts_and_torque_scaling_round_trip_through_the_bus(rig):
 
 @pytest.mark.parametrize('what', ['fault', 'heartbeat', 'late_sync', 'position_limit', 'lag'])
 def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, what):
-    master, emu, log = rig(sync_timeout_s=0.1)
+    # the drives' late-SYNC watchdog: short where the test provokes it, else far beyond what
+    # a loaded machine stalls this loop (a 0.1 s watchdog faulted the other cases under load)
+    sync_timeout_s = 0.3 if what == 'late_sync' else 5.0
+    master, emu, log = rig(sync_timeout_s=sync_timeout_s)
     master.start()
     assert _run(master, [0.2, 0.2], 0.1) is None
     d1, d2 = emu.by_node(1), emu.by_node(2)
@@ -259,7 +262,7 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
         d2.lose_heartbeat()
         want = r'left_finger_joint \(node 2\): heartbeat: no heartbeat for 0\.\d+ s'
     elif what == 'late_sync':
-        time.sleep(0.3)               # the master stalls: no SYNC for 3 sync timeouts
+        time.sleep(3 * sync_timeout_s)      # the master stalls: no SYNC for 3 sync timeouts
         want = r'emcy: .*error code 0x8100 \(communication\)'
     elif what == 'lag':
         d1.answer_delay_syncs = master.max_lag + 5     # its answers fall behind the SYNCs
