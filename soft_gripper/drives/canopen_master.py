@@ -24,16 +24,26 @@ and answer with their TPDOs, read asynchronously by ``canopen``'s notifier.
 Safety: :meth:`Cia402Master.check` finds what must stop the drives — an EMCY,
 a drive in *Fault* or out of *Operation enabled*, a heartbeat older than
 ``heartbeat_timeout_s``, TPDOs stopped or trailing the SYNCs by more than
-:attr:`Cia402Master.max_lag` periods, a position outside the joint's
+:attr:`Cia402Master.max_lag` periods for as long, a position outside the joint's
 travel, an external SYNC that stopped — and :meth:`Cia402Master.stop`
 latches it: every drive gets target torque 0 with *quick stop*, then
 *disable voltage*, until :meth:`Cia402Master.reset` (fault reset and the
 enable sequence again).
+
+``canopen`` logs its own view of failures (``Transfer aborted by client with
+code 0x05040000`` after an SDO timeout, which Python's last-resort handler
+prints raw to stderr). :class:`LibraryLog` keeps those records from the user:
+every SDO failure reaches the master as an exception and is reported as a
+:class:`DriveError` or a warning naming joint, node and what was being done;
+any other record of the library becomes a warning saying which part of the
+CAN stack reported it and when.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -107,6 +117,51 @@ def cia402_object_dictionary(node_id: int) -> od.ObjectDictionary:
     return d
 
 
+class LibraryLog(logging.Handler):
+    """Takes the records of the ``canopen`` logger so that none reaches the user raw.
+
+    Installed once per process on the ``canopen`` logger (which then stops
+    propagating to the root logger); each :class:`Cia402Master` adds its
+    warning sink while open. Records of the SDO client are dropped: its
+    failures are raised to the master as well, which names the drive and the
+    access (:meth:`Cia402Master._sdo`). Other records at WARNING or above go to
+    the sinks as one line naming the library module and the wall time.
+    """
+
+    #: loggers whose failures the master also receives as exceptions
+    RAISED_TOO = ('canopen.sdo.client',)
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.sinks: List[Callable[[str], None]] = []
+        self.dropped = 0
+
+    @classmethod
+    def install(cls) -> 'LibraryLog':
+        lib = logging.getLogger('canopen')
+        for h in lib.handlers:
+            if isinstance(h, cls):
+                return h
+        h = cls()
+        lib.addHandler(h)
+        lib.propagate = False
+        return h
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.name.startswith(self.RAISED_TOO):
+            self.dropped += 1
+            return
+        try:
+            what = record.getMessage()
+        except Exception:                   # a malformed record: still say where it came from
+            what = str(record.msg)
+        when = time.strftime('%H:%M:%S', time.localtime(record.created))
+        line = (f'CAN stack ({record.name}, {record.levelname.lower()} at {when}'
+                f'.{int(record.msecs):03d}): {what}')
+        for sink in list(self.sinks) or [lambda t: print(t, file=sys.stderr, flush=True)]:
+            sink(line)
+
+
 class DriveError(RuntimeError):
     """A drive refused, faulted or cannot be reached; the message says which and what to do."""
 
@@ -140,6 +195,7 @@ class _Axis:
     emcys: List = field(default_factory=list)
     last_hb: Optional[float] = None
     answers: int = 0            # TPDO1 received since the drives were (re-)enabled
+    lag_since: Optional[float] = None   # monotonic time the answers began to trail > max_lag
 
 
 class Cia402Master:
@@ -155,11 +211,18 @@ class Cia402Master:
         ``config.bus``.
     log : callable(str), optional
         Where progress lines go.
+    warn : callable(str), optional
+        Where warnings go (what the CAN library reports, a quick stop a drive did not
+        acknowledge); default ``log``.
     """
 
     def __init__(self, config: c.DriveConfig, period_s: float, bus=None,
-                 log: Callable[[str], None] = print) -> None:
+                 log: Callable[[str], None] = print,
+                 warn: Optional[Callable[[str], None]] = None) -> None:
         self.config, self.period_s, self.log = config, float(period_s), log
+        self.warn = warn or log
+        self._library_log = LibraryLog.install()
+        self._library_log.sinks.append(self.warn)
         self.network = canopen.Network(bus)
         self._lock = threading.Lock()
         self.axes: List[_Axis] = []
@@ -171,8 +234,10 @@ class Cia402Master:
         self._sync_wall = 0.0
         self._enabled_wall = 0.0
         self._syncs_at_enable = 0
-        #: TPDO answers may trail the SYNCs by at most this many (a bus, an adapter or a
-        #: host that cannot keep up delivers ever older positions: stop, do not steer on them)
+        #: TPDO answers may trail the SYNCs by at most this many, for at most this many
+        #: periods (a bus, an adapter or a host that cannot keep up delivers ever older
+        #: positions: stop, do not steer on them; a backlog that drains within that time
+        #: is a stall that ended — the answers of the SYNCs sent meanwhile arrive together)
         self.max_lag = max(10, int(math.ceil(0.1 / self.period_s)))
         self.cycles = 0
         self.syncs_seen = 0
@@ -221,11 +286,12 @@ class Cia402Master:
     def _sdo(self, ax: _Axis, what: str, fn):
         try:
             return fn()
-        except SdoCommunicationError as exc:
+        except SdoCommunicationError:
             raise DriveError(
-                f'{ax.cfg.joint} (node {ax.cfg.node_id}): no SDO answer while {what} ({exc}); '
-                f'check power, wiring and termination, the node id and the bitrate '
-                f'({self.config.bus.bitrate} bit/s)') from None
+                f'{ax.cfg.joint} (node {ax.cfg.node_id}): no SDO answer while {what} '
+                f'(waited {ax.node.sdo.RESPONSE_TIMEOUT:g} s); check power, wiring and '
+                f'termination, the node id and the bitrate ({self.config.bus.bitrate} '
+                f'bit/s)') from None
         except SdoAbortedError as exc:
             raise DriveError(f'{ax.cfg.joint} (node {ax.cfg.node_id}): the drive refused '
                              f'{what}: {exc}') from None
@@ -350,6 +416,7 @@ class Cia402Master:
             self._syncs_at_enable = self._syncs_total()
             for ax in self.axes:
                 ax.answers = 0
+                ax.lag_since = None
             self._last_sync = None
 
     def _enable(self, ax: _Axis, allow_fault_reset: bool) -> None:
@@ -487,13 +554,21 @@ class Cia402Master:
                 return Fault(j.joint, j.node_id, 'tpdo',
                              f'no TPDO for {age:.3f} s: the drive stopped answering SYNC')
             lag = self._syncs_total() - self._syncs_at_enable - ax.answers
-            # (only while answers keep coming: a drive gone silent is the heartbeat's case)
-            if lag > self.max_lag and age < 0.5 * self.max_lag * self.period_s:
+            # behind while answers keep coming (a drive gone silent is the heartbeat's
+            # case), and for max_lag periods: a backlog that persists, not the burst of
+            # answers after a stall of the drive's or this host's receiving side, which
+            # drains within a few ms
+            if lag <= self.max_lag or age >= 0.5 * self.max_lag * self.period_s:
+                ax.lag_since = None
+            elif ax.lag_since is None:
+                ax.lag_since = now
+            trailing = 0.0 if ax.lag_since is None else now - ax.lag_since
+            if ax.lag_since is not None and trailing >= self.max_lag * self.period_s:
                 return Fault(j.joint, j.node_id, 'lag',
                              f'its answers trail the SYNCs by {lag} periods (limit '
-                             f'{self.max_lag}): the positions are stale; the bus, the adapter '
-                             f'or this host cannot keep up at {1.0 / self.period_s:g} Hz: '
-                             f'lower state_rate_hz')
+                             f'{self.max_lag}) for {trailing:.3f} s: the positions are stale; '
+                             f'the bus, the adapter or this host cannot keep up at '
+                             f'{1.0 / self.period_s:g} Hz: lower state_rate_hz')
             sw = ax.tpdo1[c.OBJ_STATUSWORD].raw
             state = c.decode_statusword(sw)
             if state in (c.State.FAULT, c.State.FAULT_REACTION_ACTIVE):
@@ -543,17 +618,30 @@ class Cia402Master:
                     if ax.cfg.node_id == fault.node_id and e.code == fault.error_code:
                         self._reported.add((ax.cfg.node_id, e.code, e.timestamp))
                         break
-        # a drive also takes the quick stop by SDO at once (the RPDO waits for a SYNC)
+        # a drive also takes the quick stop by SDO at once (the RPDO waits for a SYNC);
+        # not a drive whose heartbeat is gone: it cannot answer, and waiting for the SDO
+        # timeout would hold the loop (and the other drives' stop RPDOs) that long
+        now = time.monotonic()
         for ax in self.axes:
-            self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP, optional=True)
+            if self._heartbeat_age(ax, now) > self.config.bus.heartbeat_timeout_s:
+                continue
+            try:
+                self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP,
+                            f'sending quick stop (controlword 0x{c.CW_QUICK_STOP:04X})')
+            except DriveError as exc:
+                self.warn(f'{exc}; the quick stop and disable voltage also go out by RPDO '
+                          f'at every SYNC')
+
+    def _heartbeat_age(self, ax: _Axis, now: float) -> float:
+        """Seconds since the drive's last heartbeat (infinite if none was ever seen)."""
+        return math.inf if ax.last_hb is None else now - ax.last_hb
 
     def reset(self) -> None:
         """Fault reset and the enable sequence for every drive; raises :class:`DriveError`."""
         with self._lock:
             self.enabled = False
         for ax in self.axes:
-            if ax.last_hb is None or time.monotonic() - ax.last_hb > \
-                    self.config.bus.heartbeat_timeout_s:
+            if self._heartbeat_age(ax, time.monotonic()) > self.config.bus.heartbeat_timeout_s:
                 raise DriveError(f'{ax.cfg.joint} (node {ax.cfg.node_id}): no heartbeat; '
                                  f'the drive is not on the bus, not re-enabling')
         self._enable_all(allow_fault_reset=True)
@@ -592,6 +680,8 @@ class Cia402Master:
             self.network.disconnect()
         except Exception:
             pass
+        if self.warn in self._library_log.sinks:
+            self._library_log.sinks.remove(self.warn)
         return lines
 
 
