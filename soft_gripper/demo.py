@@ -115,10 +115,12 @@ def normal_forces(wrenches, sim_poses):
     return out
 
 
-def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=0.2,
+def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=0.5,
             wrenches=None):
     """Per-motion rows from the sequencer's start lines and the recorded messages.
 
+    The prediction is the latest one in the last ``hold_fraction`` of the motion (settled by
+    then; the predictor runs at its own rate, so a short window can hold none on a busy host).
     ``wrenches`` (right, left lists of WrenchStamped, one per period) adds the tension
     check of MODEL.md §9 (:func:`soft_gripper.core.validity.tension_event`, default policy).
     """

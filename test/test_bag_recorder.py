@@ -293,6 +293,9 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     seen = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in mine]
     running = [t for t in seen if t > 0]
     assert len(running) > 900                               # >= 1 s at 1 kHz
+    missing = sorted(set(np.round(running, 6)) - set(np.round(js.t, 6)))
+    assert not missing, f'{len(missing)} joint states not in the bag, e.g. {missing[:5]} ... ' \
+        f'{missing[-5:]}; {rec.stderr()[-2000:]}'
     np.testing.assert_array_equal(js.t[js.t > 0], running)
     assert np.all(np.diff(js.t_bag) >= 0)
     # bag timestamps are receive times on simulated time: at or just after the stamps

@@ -41,8 +41,9 @@ flush_period_s : float, default 0.5
     readable up to its last flush (at most this long before the kill).
 chunk_bytes : int, default 262144
     A chunk is also flushed as soon as it holds this many bytes.
-depth : int, default 1000
-    Subscription queue depth.
+depth : int, default 10000
+    Subscription queue depth: 10 s of a 1 kHz topic, so that a recorder
+    starved for a while on a busy host catches up instead of losing messages.
 
 Behaviour
 ---------
@@ -174,7 +175,7 @@ class BagRecorder(Node):
         self.declare_parameter('discovery_period_s', 1.0)
         self.declare_parameter('flush_period_s', 0.5)
         self.declare_parameter('chunk_bytes', bags.DEFAULT_CHUNK_BYTES)
-        self.declare_parameter('depth', 1000)
+        self.declare_parameter('depth', 10000)
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         output = str(gp('output'))
         if not output:

@@ -42,7 +42,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from visualization_msgs.msg import MarkerArray
 
 from . import messages as m
-from .hardware_node import HardwareNode
+from .hardware_node import PUBLISH_DEPTH, HardwareNode
 from .node_support import ParamSpec, run
 
 INITIAL_STATES = ('grasp', 'scene')
@@ -78,11 +78,12 @@ class GripperSim(HardwareNode):
 
     def __init__(self, **kwargs):
         super().__init__('gripper_sim', SIM_SPECS, **kwargs)
-        self._pose_pub = self.create_publisher(PoseStamped, '/object_pose/simulated', 10)
+        self._pose_pub = self.create_publisher(PoseStamped, '/object_pose/simulated',
+                                               PUBLISH_DEPTH)
         self._pose_msg = m.pose_stamped(0.0, self.frame_id, 0.0, 0.0, 0.0)   # refilled
         self._wrench_pubs = (
-            self.create_publisher(WrenchStamped, '/fingertip/right/wrench', 10),
-            self.create_publisher(WrenchStamped, '/fingertip/left/wrench', 10))
+            self.create_publisher(WrenchStamped, '/fingertip/right/wrench', PUBLISH_DEPTH),
+            self.create_publisher(WrenchStamped, '/fingertip/left/wrench', PUBLISH_DEPTH))
         self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 1)
         self._extras_step = -1
 

@@ -79,7 +79,11 @@ PACING_MODES = ('synchronous', 'lockstep', 'free_run')
 SYNCHRONOUS_MODES = ('synchronous', 'lockstep')
 ON_ANSWER_TIMEOUT = ('wait', 'zero_torque')
 
-JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Reliable with a deep writer history: a subscriber whose process was starved for a
+#: while (a recorder on a busy host) is repaired from it instead of losing states
+#: (with depth 10 a 0.2 s stall lost ~160 states of a 1 kHz stream).
+PUBLISH_DEPTH = 1000
+JOINT_STATES_QOS = QoSProfile(depth=PUBLISH_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 

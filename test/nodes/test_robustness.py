@@ -93,7 +93,9 @@ def test_sequencer_names_bad_joint_states_and_a_kill_mid_sequence_leaves_the_loo
         ros_processes, ros_node):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    ros_processes.start('gripper_sim', *LOCKSTEP)
+    # synchronous at real-time factor 1 (the default): each motion lasts 1 s of wall time,
+    # so the test can act inside motion 2 (lockstep would play it in ~0.5 s)
+    ros_processes.start('gripper_sim')
     pid = ros_processes.start('pid_controller', *SIMTIME)
     ros_processes.wait_for_log(pid, r'pid_controller: joints')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
@@ -124,9 +126,11 @@ def test_sequencer_names_bad_joint_states_and_a_kill_mid_sequence_leaves_the_loo
     assert np.all(np.abs(q - [20.0, -10.0]) < 1.5), q
     assert pid.running()
     # a new sequencer starts over from motion 1
+    n_refs = len(refs)
     seq2 = ros_processes.start('grasp_sequencer', *SIMTIME)
     ros_processes.wait_for_log(seq2, r'motion 1/8 start', timeout=60)
-    ros_node.wait_for(lambda: np.degrees(refs[-1].data) == pytest.approx([6.0, 6.0]),
+    ros_node.wait_for(lambda: any(np.degrees(r.data) == pytest.approx([6.0, 6.0])
+                                  for r in refs[n_refs:]),
                       timeout=20, what='the restarted sequence to command motion 1')
     ros_processes.kill(seq2, signal.SIGINT)
     ros_processes.wait_for_exit(seq2, 10)
