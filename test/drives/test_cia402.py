@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import re
 import subprocess
 import sys
 import time
@@ -126,14 +127,14 @@ def rig():
     from soft_gripper.drives.canopen_master import Cia402Master
     made = []
 
-    def make(cfg=None, period_s=0.002, **emu_kwargs):
+    def make(cfg=None, period_s=0.002, warn=None, **emu_kwargs):
         cfg = cfg or c.load_drive_config('emulated')
         ch = f'cia402-test-{next(_channels)}'
         log = []
         emu = DriveEmulator(cfg, can.Bus(interface='virtual', channel=ch), log=log.append,
                             **emu_kwargs)
         master = Cia402Master(cfg, period_s, bus=can.Bus(interface='virtual', channel=ch),
-                              log=log.append)
+                              log=log.append, warn=warn)
         master.test_channel = ch       # for a third party on the same bus
         made.append((master, emu))
         return master, emu, log
@@ -154,6 +155,17 @@ def _run(master, torques, seconds, period_s=0.002, stop_on_fault=True):
             master.stop(f)
             return f
     return None
+
+
+def _cycle_until_fault(master, torques, timeout_s, period_s=0.002):
+    """Cycle until the master reports a fault (returned, not latched) or ``timeout_s``."""
+    end = time.monotonic() + timeout_s
+    fault = None
+    while fault is None and time.monotonic() < end:
+        master.cycle(torques)
+        time.sleep(period_s)
+        fault = master.check()
+    return fault
 
 
 def test_enable_sequence_mode_selection_and_refused_transitions(rig):
@@ -236,7 +248,10 @@ def test_counts_and_torque_scaling_round_trip_through_the_bus(rig):
 
 @pytest.mark.parametrize('what', ['fault', 'heartbeat', 'late_sync', 'position_limit', 'lag'])
 def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, what):
-    master, emu, log = rig(sync_timeout_s=0.1)
+    # the drives' late-SYNC watchdog: short where the test provokes it, else far beyond what
+    # a loaded machine stalls this loop (a 0.1 s watchdog faulted the other cases under load)
+    sync_timeout_s = 0.3 if what == 'late_sync' else 5.0
+    master, emu, log = rig(sync_timeout_s=sync_timeout_s)
     master.start()
     assert _run(master, [0.2, 0.2], 0.1) is None
     d1, d2 = emu.by_node(1), emu.by_node(2)
@@ -247,18 +262,17 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
         d2.lose_heartbeat()
         want = r'left_finger_joint \(node 2\): heartbeat: no heartbeat for 0\.\d+ s'
     elif what == 'late_sync':
-        time.sleep(0.3)               # the master stalls: no SYNC for 3 sync timeouts
+        time.sleep(3 * sync_timeout_s)      # the master stalls: no SYNC for 3 sync timeouts
         want = r'emcy: .*error code 0x8100 \(communication\)'
     elif what == 'lag':
         d1.answer_delay_syncs = master.max_lag + 5     # its answers fall behind the SYNCs
         want = (r'right_finger_joint \(node 1\): lag: its answers trail the SYNCs by \d+ '
-                r'periods \(limit \d+\): the positions are stale')
+                r'periods \(limit \d+\) for 0\.\d+ s: the positions are stale')
     else:
         want = r'right_finger_joint \(node 1\): position_limit: position 4\d\.\d\d° outside'
     t0 = time.monotonic()
     fault = _run(master, [0.2, 0.2] if what != 'position_limit' else [20.0, 0.0], 5.0)
     assert fault is not None, what
-    import re
     assert re.search(want, fault.describe()), fault.describe()
     if what == 'heartbeat':   # detected within the heartbeat timeout (+ a loaded machine)
         assert time.monotonic() - t0 < master.config.bus.heartbeat_timeout_s + 0.5
@@ -320,13 +334,111 @@ def test_external_sync_is_followed_and_its_loss_stops_the_drives(rig):
             assert abs(d.joint_torque() - 0.5) <= 0.0168 / 2 + 1e-12
         # the producer stops: no SYNC for 25 periods (50 ms) is a fault
         t0 = time.monotonic()
-        fault = None
-        while fault is None and time.monotonic() - t0 < 2.0:
-            master.cycle([0.5, 0.5])
-            time.sleep(0.002)
-            fault = master.check()
+        fault = _cycle_until_fault(master, [0.5, 0.5], 2.0)
         assert fault is not None and fault.kind == 'sync', fault
         assert 'no SYNC from the external producer for 0.' in fault.describe()
         assert time.monotonic() - t0 < 0.05 + 0.5          # bounded (loaded machine)
     finally:
         producer.shutdown()
+
+
+def test_a_drive_gone_silent_sends_nothing_even_from_a_sync_it_was_answering(rig):
+    """The emulator's lost drive is silent at once: a SYNC being handled when it goes
+    silent is not answered with the statusword of the state it fell into (0x0200, *Not
+    ready to switch on*, which the master would rightly report as a state fault)."""
+    import threading
+    master, emu, _ = rig()
+    master.start()
+    assert _run(master, [0.2, 0.2], 0.05) is None
+    d1 = emu.by_node(1)
+    spy = can.Bus(interface='virtual', channel=master.test_channel)
+    try:
+        # force the interleaving: the SYNC handler starts, then the drive goes silent
+        with d1.lock:
+            t = threading.Thread(target=d1._on_sync, args=(0x80, b'', time.time()))
+            t.start()
+            t.join(0.05)                    # it waits for the lock the drive holds
+            d1.lose_heartbeat()
+            silent_since = time.time()      # (virtual-bus frames carry time.time())
+        t.join(5.0)
+        assert not t.is_alive()
+        # and an SDO request arriving later is not answered either
+        master.network.send_message(0x600 + 1, bytes([0x40, 0x41, 0x60, 0, 0, 0, 0, 0]))
+        end = time.monotonic() + 0.3
+        frames = []
+        while time.monotonic() < end:
+            msg = spy.recv(0.05)
+            if msg is not None and msg.timestamp >= silent_since:
+                frames.append(msg.arbitration_id)
+        assert not {0x181, 0x281, 0x581, 0x701} & set(frames), [hex(f) for f in frames]
+        assert 0x702 in frames              # while node 2 still beats
+    finally:
+        spy.shutdown()
+
+
+def test_a_lost_drive_is_a_heartbeat_fault_without_raw_library_messages(rig, capfd):
+    """The drive goes silent: the master reports the lost heartbeat (nothing the silent
+    drive could not have sent), does not wait on an SDO to it, and nothing the canopen
+    library logs (its SDO timeouts: 'Transfer aborted by client ...') reaches stderr."""
+    import logging
+    from soft_gripper.drives.canopen_master import DriveError
+    warnings = []
+    master, emu, log = rig(warn=warnings.append)
+    master.start()
+    assert _run(master, [0.2, 0.2], 0.1) is None
+    emu.by_node(1).lose_heartbeat()
+    fault = _cycle_until_fault(master, [0.2, 0.2], 5.0)
+    assert fault is not None and fault.kind == 'heartbeat', fault
+    hb = master.config.bus.heartbeat_timeout_s
+    assert re.search(rf'right_finger_joint \(node 1\): heartbeat: no heartbeat for '
+                     rf'\d+\.\d+ s \(heartbeat_timeout_s = {hb} s\)', fault.describe())
+    assert float(re.search(r'for (\d+\.\d+) s', fault.text).group(1)) >= hb   # (3 digits)
+    t1 = time.monotonic()
+    master.stop(fault)
+    # the live drive got its quick stop by SDO; the lost one was not waited for (an SDO
+    # timeout is 0.3 s)
+    assert time.monotonic() - t1 < master.axes[0].node.sdo.RESPONSE_TIMEOUT
+    assert emu.by_node(2).state is S.QUICK_STOP_ACTIVE        # by SDO, before any SYNC
+    with pytest.raises(DriveError, match='no heartbeat; the drive is not on the bus'):
+        master.reset()
+    # Ctrl-C: the lost drive cannot confirm its disable, and says so in our words
+    lines = master.shutdown()
+    assert re.match(r'right_finger_joint \(node 1\): could not confirm the disable: .*no SDO '
+                    r'answer while writing 0x6040 = 0 \(waited 0\.3 s\); check power',
+                    lines[0]), lines
+    assert lines[1] == 'left_finger_joint (node 2): disabled, Switch on disabled'
+    # another library record (not one the master also gets as an exception) becomes a
+    # warning saying where and when it came from
+    logging.getLogger('canopen.network').error('An error has caused receiving of messages '
+                                               'to stop')
+    out, err = capfd.readouterr()
+    assert 'Transfer aborted' not in out + err and 'SDO' not in err, err
+    assert master._library_log.dropped >= 1        # the SDO timeouts of the shutdown
+    assert warnings == [], warnings     # the master closed: it no longer takes the records
+    assert re.search(r'CAN stack \(canopen\.network, error at \d\d:\d\d:\d\d\.\d{3}\): An '
+                     r'error has caused receiving', err), err
+
+
+def test_a_stall_whose_backlog_drains_is_not_a_lag_fault(rig):
+    """The drives' side stalls (a starved process, an adapter that buffers) for more than
+    max_lag SYNCs, then answers them all at once: the backlog drains within a few ms, so
+    the positions were stale for the stall only — no lag fault (a backlog that persists
+    is one: test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause[lag])."""
+    master, emu, _ = rig()
+    master.start()
+    assert _run(master, [0.2, 0.2], 0.05) is None
+    d1 = emu.by_node(1)
+    with d1.lock:            # the emulator's receive thread waits in node 1's SYNC handler
+        for _ in range(master.max_lag + 10):
+            master.cycle([0.2, 0.2])
+            time.sleep(0.002)
+            assert master.check() is None
+        assert min(master.lags()) > master.max_lag
+    worst = 0
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        master.cycle([0.2, 0.2])
+        time.sleep(0.002)
+        assert master.check() is None, master.lags()
+        worst = max(worst, max(master.lags()))
+    assert max(master.lags()) <= 2, master.lags()       # drained
