@@ -45,7 +45,7 @@ class ObjectJointStates(Node):
         self.frame_id = p['frame_id']
         self._log = Throttle(1.0)
         self._pub = self.create_publisher(JointState, '/object_joint_states', 10)
-        self.create_subscription(PoseStamped, '/object_pose/simulated', self._on_pose, 10)
+        self.create_subscription(PoseStamped, '/object_pose/simulated', self._on_pose, 100)
         self.get_logger().info(f'object_joint_states: {self.joint_names} in {self.frame_id!r}')
 
     def _on_pose(self, msg: PoseStamped) -> None:

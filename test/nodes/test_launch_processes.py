@@ -21,17 +21,19 @@ from node_helpers import deep_qos, motion_starts, stamp_s
 
 pytestmark = pytest.mark.ros
 
-#: ``lockstep`` (simulated time, as fast as possible) exists before and after the
-#: pacing rework; a short hold keeps the run to a few seconds of simulated time.
-ARGS = {'pacing': 'lockstep', 'hold_s': '0.3'}
+#: The launch files' default pacing (synchronous, real-time factor 1): every node keeps
+#: up with a 1 kHz loop (uncapped lockstep outruns the object-frame republisher and the
+#: test's own subscriptions on a small machine); a short hold keeps the run to 2.4 s.
+ARGS = {'pacing': 'synchronous', 'hold_s': '0.3'}
 
 
 def test_sequence_launch_processes_play_the_sequence_and_exit(ros_processes, ros_node):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
 
-    simulated = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
-    object_joints = ros_node.subscribe('/object_joint_states', JointState, deep_qos())
+    simulated = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos(), raw=True)
+    object_joints = ros_node.subscribe('/object_joint_states', JointState, deep_qos(),
+                                       raw=True)
     sim = launch_description(REPO / 'launch' / 'sim.launch.py')
     seq = launch_description(REPO / 'launch' / 'sequence.launch.py')
     args = {**defaults(sim), **defaults(seq), **ARGS}

@@ -93,9 +93,9 @@ def test_sequencer_names_bad_joint_states_and_a_kill_mid_sequence_leaves_the_loo
         ros_processes, ros_node):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    # synchronous at real-time factor 1 (the default): each motion lasts 1 s of wall time,
-    # so the test can act inside motion 2 (lockstep would play it in ~0.5 s)
-    ros_processes.start('gripper_sim')
+    # synchronous at real-time factor 0.25: each 1 s motion lasts 4 s of wall time, so
+    # the test can act inside motion 2 on a loaded machine (lockstep plays it in ~0.5 s)
+    ros_processes.start('gripper_sim', '--ros-args', '-p', 'real_time_factor:=0.25')
     pid = ros_processes.start('pid_controller', *SIMTIME)
     ros_processes.wait_for_log(pid, r'pid_controller: joints')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
