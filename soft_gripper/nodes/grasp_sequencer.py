@@ -24,13 +24,13 @@ from typing import List, Optional
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from . import messages as m
-from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
+from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock,
+                           switch_to_sim_clock)
 
 REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 #: The current reference is published again this often (wall time), so that a
@@ -99,20 +99,9 @@ class GraspSequencer(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _use_sim_time(self) -> bool:
-        """Simulated time if set, or now if a simulator publishes /clock (not overridden)."""
-        if self.get_parameter('use_sim_time').value:
-            return True
-        if 'use_sim_time' not in self._parameter_overrides and \
-                self.count_publishers('/clock') > 0:
-            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-            self.get_logger().info('/clock is published: playing in simulated time')
-            return True
-        return False
-
     def _start_time(self) -> float:
         """t0: now, and not before the plant's latest state (a /clock not received yet)."""
-        if self._use_sim_time():
+        if switch_to_sim_clock(self):
             return max(self._now(), self._plant_stamp)
         return self._now()
 

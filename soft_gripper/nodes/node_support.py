@@ -34,7 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 __all__ = ['ParamSpec', 'declare', 'param_values', 'check_specs', 'Throttle', 'steady_clock',
-           'follow_sim_clock', 'make_executor', 'run', 'refuse', 'accept',
+           'follow_sim_clock', 'switch_to_sim_clock', 'make_executor', 'run', 'refuse', 'accept',
            'SetParametersResult']
 
 _NUMBERS = re.compile(r'[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?)', re.IGNORECASE)
@@ -175,6 +175,22 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+def switch_to_sim_clock(node: Node) -> bool:
+    """Whether ``node`` runs on simulated time, switching it now if ``/clock`` is published.
+
+    A ``use_sim_time`` the user set (``-p use_sim_time:=...``, a parameter
+    file, a launch file) is left alone.
+    """
+    if node.get_parameter('use_sim_time').value:
+        return True
+    if 'use_sim_time' in node._parameter_overrides or node.count_publishers('/clock') == 0:
+        return False
+    node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+    node.get_logger().info('/clock is published: following simulated time '
+                           '(use_sim_time set to true)')
+    return True
+
+
 def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
     """Switch ``node`` to simulated time once ``/clock`` has a publisher.
 
@@ -196,10 +212,7 @@ def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
     holder = {}
 
     def check():
-        if node.count_publishers('/clock') > 0:
-            node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-            node.get_logger().info('/clock is published: following simulated time '
-                                   '(use_sim_time set to true)')
+        if switch_to_sim_clock(node):
             node.destroy_timer(holder['timer'])
     holder['timer'] = node.create_timer(period_s, check, clock=steady_clock())
 
