@@ -332,6 +332,14 @@ def run(args) -> int:
         for n, pattern in ready.items():
             if not _wait_log(procs[n], pattern, min(deadline, time.monotonic() + 120)):
                 return _fail(f'{n} did not become ready', procs)
+        # and this process (the table's source) matched to every publisher it reads
+        missing = observer.wait_matched(min(deadline, time.monotonic() + 60))
+        if missing:
+            return _fail(f'the demo found no publisher on {", ".join(missing)} '
+                         f'(ROS domain {domain}) within 60 s of the nodes being ready', procs)
+        if args.record and not _wait_log(procs['bag_recorder'], r'subscribed to /joint_states ',
+                                         min(deadline, time.monotonic() + 60)):
+            return _fail('bag_recorder did not subscribe to /joint_states', procs)
         seq_args = ['--ros-args', *simtime, '-p', f'sequence:={args.sequence}']
         if args.hold_s:
             seq_args += ['-p', f'hold_s:={float(args.hold_s)}']
@@ -444,6 +452,22 @@ class _Observer:
                                       self.wrench_r.append, qos)
         self.node.create_subscription(WrenchStamped, '/fingertip/left/wrench',
                                       self.wrench_l.append, qos)
+
+    def unmatched(self) -> List[str]:
+        """Topics on which no publisher is matched to this node yet (discovery still going)."""
+        return [s.topic_name for s in self.node.subscriptions if s.get_publisher_count() == 0]
+
+    def wait_matched(self, deadline: float) -> List[str]:
+        """Spin until every subscription has a matched publisher; the topics still without.
+
+        Readiness lines say a node is up, not that this process has discovered it: on a
+        busy host matching can take seconds, and what is published before it is lost.
+        """
+        while (missing := self.unmatched()) and time.monotonic() < deadline:
+            if _INTERRUPTED.is_set():
+                raise KeyboardInterrupt
+            self.spin(0.05)
+        return missing
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
