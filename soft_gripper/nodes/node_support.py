@@ -20,7 +20,9 @@
 from __future__ import annotations
 
 import re
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, Optional, Sequence
@@ -245,7 +247,21 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
     A node may set ``node.done = True`` and ``node.exit_code`` to end the
     spin by itself (the sequencer does when its sequence is over).
     """
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+    # Ctrl-C / SIGTERM end the spin loop between two callbacks: rclpy's own handler shuts
+    # the context down at once, so a callback caught publishing dies with a traceback
+    # (EventsExecutor logs it as FATAL) and destroy_node can no longer send anything
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {}
+
+    def _on_signal(signum, frame):
+        if stop.is_set():          # a second Ctrl-C: do not wait for a hung callback
+            raise KeyboardInterrupt
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, _on_signal)
     nodes = []
     code = 0
     executor = make_executor()
@@ -256,7 +272,8 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
                     not getattr(nodes[-1], 'publishes_clock', False):
                 follow_sim_clock(nodes[-1])
             executor.add_node(nodes[-1])
-        while rclpy.ok() and not any(getattr(n, 'done', False) for n in nodes):
+        while not stop.is_set() and rclpy.ok() and \
+                not any(getattr(n, 'done', False) for n in nodes):
             executor.spin_once(timeout_sec=0.1)
         code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] or [0])
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -277,4 +294,6 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
                 pass
         executor.shutdown(timeout_sec=1.0)
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code

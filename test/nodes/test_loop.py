@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import signal
 import subprocess
 import sys
 import time
@@ -322,3 +323,26 @@ def test_transport_delay_is_exact_and_reproduces_the_offline_margin(ros_processe
                              sim.output()).group(1))
     assert t_node == pytest.approx(fault.time_s, abs=1e-9), (t_node, fault)
     assert fault.quantity in sim.output() or 'arccos' in sim.output()
+
+
+def test_ctrl_c_mid_loop_ends_every_node_cleanly(ros_processes, ros_node):
+    """SIGINT to a loop that is always inside a callback (lockstep: as fast as possible) ends
+    the spin between two callbacks: exit 0, and no traceback or FATAL line -- before, rclpy
+    shut the context down under a publishing callback and the executor logged the error."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(20, -10))))
+    for _ in range(3):
+        sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep')
+        pid = ros_processes.start('pid_controller')
+        js.clear()
+        ros_node.wait_for(lambda: len(js) > 500, timeout=60, what='the loop running')
+        for p in (sim, pid):         # at once: the other keeps calling back meanwhile
+            ros_processes.kill(p, signal.SIGINT)
+        for p in (sim, pid):
+            assert ros_processes.wait_for_exit(p, 20) == 0, p.describe()
+            text = p.output()
+            for bad in ('Traceback', 'FATAL', 'Exception in'):
+                assert bad not in text, p.describe()
