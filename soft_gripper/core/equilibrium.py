@@ -52,6 +52,12 @@ MAX_ITERATIONS = 60
 NEUTRAL_RTOL = 1e-9
 #: Sub-steps of the continuation from the symmetric grasp.
 CONTINUATION_STEPS = 40
+#: A static grasp needs a squeeze: dn at or below this fraction of the radius a is a
+#: fingertip that only touches (undeformed contact, dn = 0 up to rounding ~1e-17 m).
+#: There nothing holds the object, and Newton's "stationary point" has a tangential
+#: deformation of ~1e11 m (the object fallen without end); 1e-9 of a (1e-11 m for
+#: a = 10 mm) is six orders above that rounding and far below any real squeeze.
+GRASP_MIN_DN_FRACTION = 1e-9
 
 
 class NoEquilibrium(ValueError):
@@ -66,12 +72,15 @@ class NoEquilibrium(ValueError):
     fingertip : str or None
         ``"right"`` or ``"left"`` where it concerns one fingertip.
     value, limit : float or None
+    reason : str
+        The message without the joint angles.
     """
 
     def __init__(self, theta1, theta2, quantity, message, fingertip=None, value=None,
                  limit=None):
         self.theta1, self.theta2 = theta1, theta2
         self.quantity, self.fingertip, self.value, self.limit = quantity, fingertip, value, limit
+        self.reason = message      # without the angles: for wrapping in a longer diagnosis
         super().__init__(f"no equilibrium at (theta1, theta2) = ({math.degrees(theta1):.4f}, "
                          f"{math.degrees(theta2):.4f}) deg: {message}")
 
@@ -269,6 +278,11 @@ class EquilibriumSolver:
             if d <= 0.0:
                 return NoEquilibrium(th1, th2, "dn", f"contact lost at the {name} fingertip "
                                     f"(dn = {d:.3e} m <= 0)", name, d, 0.0)
+            if d <= GRASP_MIN_DN_FRACTION * p.a:
+                return NoEquilibrium(
+                    th1, th2, "dn", f"the {name} fingertip only touches the object (dn = "
+                    f"{d:.3e} m, not above {GRASP_MIN_DN_FRACTION:g}·a): no squeeze holds "
+                    f"it; close the fingers further", name, d, GRASP_MIN_DN_FRACTION * p.a)
             if d >= p.a:
                 return NoEquilibrium(th1, th2, "dn", f"{name} fingertip deformation dn = "
                                     f"{d:.4e} m reaches the radius a = {p.a} m", name, d, p.a)
@@ -348,8 +362,18 @@ class EquilibriumSolver:
         err = self._validity_error(tbar, tbar, ex)
         if err is not None:
             raise NoEquilibrium(th1, th2, err.quantity, f"already at the symmetric grasp "
-                                f"({math.degrees(tbar):.3f} deg): {err}", err.fingertip,
+                                f"({math.degrees(tbar):.3f} deg): {err.reason}", err.fingertip,
                                 err.value, err.limit)
+        kind, ev = self._classify(ex)
+        if kind != "minimum":
+            # no branch of minima to follow: the symmetric grasp itself does not hold
+            raise NoEquilibrium(
+                th1, th2, "stability",
+                f"the symmetric grasp ({math.degrees(tbar):.3f}, {math.degrees(tbar):.3f}) deg "
+                f"is already a {kind} (Hessian eigenvalues "
+                f"{np.array2string(np.asarray(ev), precision=3)}), not a grasp: the object "
+                f"tips out of so light a squeeze; close the fingers further", None,
+                float(np.min(ev)), 0.0)
         for k in range(1, CONTINUATION_STEPS + 1):
             s = k / CONTINUATION_STEPS
             a1, a2 = tbar + s * (th1 - tbar), tbar + s * (th2 - tbar)
@@ -358,7 +382,8 @@ class EquilibriumSolver:
             err = self._validity_error(a1, a2, exn) if ok else None
             if err is not None:
                 raise NoEquilibrium(th1, th2, err.quantity,
-                                    f"on the way from the symmetric grasp: {err}",
+                                    f"on the way from the symmetric grasp at ({math.degrees(a1):.3f}, "
+                                    f"{math.degrees(a2):.3f}) deg: {err.reason}",
                                     err.fingertip, err.value, err.limit)
             kind = self._classify(exn)[0] if ok else "none"
             if not ok or kind != "minimum":

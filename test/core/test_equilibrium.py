@@ -103,6 +103,34 @@ def test_contact_lost_is_refused_with_the_fingertip_named():
         EquilibriumSolver().solve(math.nan, 0.1)
 
 
+def test_fingertips_that_only_touch_are_refused_not_a_neutral_grasp():
+    """At (0, 0) deg the default geometry is the undeformed contact (Table I: y = 76.2 mm is
+    where both caps touch the faces, dn = 0): nothing squeezes the object. Newton's stationary
+    point there hangs the object on tangential springs stretched ~1e11 m; it must be refused
+    as no squeeze, naming the fingertip, not returned as a "neutral" equilibrium."""
+    with pytest.raises(NoEquilibrium) as ei:
+        EquilibriumSolver().solve(0.0, 0.0)
+    e = ei.value
+    assert e.quantity == "dn" and e.fingertip in ("right", "left")
+    assert abs(e.value) < 1e-15 and "only touches" in str(e), str(e)
+    assert str(e).count("no equilibrium at") == 1, str(e)
+
+
+def test_a_symmetric_squeeze_too_light_to_hold_is_said_so_not_a_zero_width_fold():
+    """At 0.3 deg both fingers press ~0.4 mm: the symmetric stationary point is a saddle (the
+    object tips; its Hessian has a negative eigenvalue). When Newton from a far guess fails, the continuation
+    starts there: the refusal is "the symmetric grasp is already a saddle", not a fold
+    "between (0.3, 0.3) and (0.3, 0.3) deg"."""
+    s = EquilibriumSolver()
+    res = s.solve(R(0.3), R(0.3))
+    assert res.stability == "saddle" and res.hessian_eigenvalues.min() < 0
+    s.reset()
+    with pytest.raises(NoEquilibrium) as ei:
+        s.solve(R(0.3), R(0.3), guess=(0.02, 0.07, 0.0))
+    assert ei.value.quantity == "stability", str(ei.value)
+    assert "already a saddle" in str(ei.value) and "fold" not in str(ei.value)
+
+
 def test_without_tangential_deformation_the_orientation_is_fixed_by_rolling():
     """Without d_t, (M4') fix the pose to a curve; the orientation on it does not depend on the
     fingertip law (parallel without d_t and radial give the same theta) -- the paper's §II.B
