@@ -41,6 +41,7 @@ CAN stack reported it and when.
 
 from __future__ import annotations
 
+import errno
 import logging
 import math
 import sys
@@ -198,6 +199,39 @@ class _Axis:
     lag_since: Optional[float] = None   # monotonic time the answers began to trail > max_lag
 
 
+def _interrupted_drain(exc: BaseException) -> bool:
+    """Whether ``exc`` (from a bus's send) is a serial drain cut short by a signal."""
+    try:
+        import termios
+    except ImportError:          # not a POSIX serial port
+        return False
+    cause = exc.__cause__
+    return isinstance(cause, termios.error) and bool(cause.args) and cause.args[0] == errno.EINTR
+
+
+def tolerate_interrupted_drain(bus) -> None:
+    """Make ``bus.send`` treat a signal during the serial drain as a sent frame.
+
+    A serial adapter (SLCAN) writes the frame, then waits for the port to drain
+    (``tcdrain``). The kernel returns EINTR from that wait whenever a signal is pending,
+    even with SA_RESTART, so the Ctrl-C that stops the driver would fail the cycle that
+    is sending and skip the drives' orderly disable. The frame is in the port's buffer by
+    then: re-sending it would duplicate a SYNC, so the send counts as done. Any other
+    error is raised as before.
+    """
+    send = bus.send
+
+    def send_tolerating_eintr(msg, timeout=None):
+        try:
+            return send(msg, timeout)
+        except Exception as exc:
+            if _interrupted_drain(exc):
+                return None
+            raise
+
+    bus.send = send_tolerating_eintr
+
+
 class Cia402Master:
     """Several CiA 402 drives on one bus; see the module docstring.
 
@@ -256,6 +290,7 @@ class Cia402Master:
                              f'Another adapter: set bus.interface/bus.channel in '
                              f'{config.source} or the can_interface/can_channel '
                              f'parameters') from None
+        tolerate_interrupted_drain(self.network.bus)
         for j in config.joints:
             node = canopen.RemoteNode(j.node_id, cia402_object_dictionary(j.node_id))
             self.network.add_node(node)

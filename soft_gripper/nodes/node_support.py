@@ -262,6 +262,9 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         previous[sig] = signal.signal(sig, _on_signal)
+        # restart interrupted system calls (SA_RESTART) where the kernel allows it; what it
+        # does not restart (a serial drain) is handled where it happens (drives.canopen_master)
+        signal.siginterrupt(sig, False)
     nodes = []
     code = 0
     executor = make_executor()

@@ -442,3 +442,67 @@ def test_a_stall_whose_backlog_drains_is_not_a_lag_fault(rig):
         assert master.check() is None, master.lags()
         worst = max(worst, max(master.lags()))
     assert max(master.lags()) <= 2, master.lags()       # drained
+
+
+# ----------------------------------------------------------------- a signal during a send
+def _slcan_frames_under_a_signal_storm(n: int, wrap: bool):
+    """Send ``n`` SYNC frames on a real SLCAN bus over a pty while another process floods
+    this one with SIGUSR1; returns (send errors, frames the far end received)."""
+    import os
+    import pty
+    import signal
+    import threading
+    import tty
+    from soft_gripper.drives.canopen_master import tolerate_interrupted_drain
+    master_fd, slave_fd = pty.openpty()
+    tty.setraw(slave_fd)
+    bus = can.Bus(interface='slcan', channel=os.ttyname(slave_fd), bitrate=1_000_000,
+                  sleep_after_open=0)
+    if wrap:
+        tolerate_interrupted_drain(bus)
+    got, done = bytearray(), threading.Event()
+
+    def far_end():
+        while not done.is_set():
+            try:
+                got.extend(os.read(master_fd, 65536))
+            except OSError:
+                return
+    reader = threading.Thread(target=far_end, daemon=True)
+    reader.start()
+    old = signal.signal(signal.SIGUSR1, lambda *a: None)
+    storm = subprocess.Popen([sys.executable, '-c', 'import os, signal\nwhile True:\n'
+                              f'    os.kill({os.getpid()}, signal.SIGUSR1)'])
+    errors = []
+    try:
+        time.sleep(0.2)
+        for _ in range(n):
+            try:
+                bus.send(can.Message(arbitration_id=0x80, data=b'', is_extended_id=False))
+            except can.CanOperationError as exc:
+                errors.append(exc)
+    finally:
+        storm.kill()
+        storm.wait(10)
+        signal.signal(signal.SIGUSR1, old)
+        time.sleep(0.2)
+        done.set()
+        bus.shutdown()
+        os.close(master_fd)
+        reader.join(5)
+    return errors, got.count(b't0800\r')
+
+
+def test_a_signal_during_the_serial_drain_neither_fails_nor_repeats_a_frame():
+    """The kernel answers tcdrain with EINTR whenever a signal is pending (SA_RESTART does not
+    help), so a Ctrl-C could fail the cycle that is sending and skip the drives' orderly
+    disable (seen in CI: 'Could not write to serial device' at SIGINT). The frame was
+    written before the drain: counted as sent, never sent twice (a second SYNC)."""
+    n = 20000
+    raw_errors, raw_seen = _slcan_frames_under_a_signal_storm(n, wrap=False)
+    # the storm provokes the failure on a bare bus (else this test would show nothing) ...
+    assert raw_errors, 'no interrupted drain under the signal storm: nothing was exercised'
+    assert raw_seen == n       # ... and every failed send had written its frame
+    errors, seen = _slcan_frames_under_a_signal_storm(n, wrap=True)
+    assert not errors, errors[:3]
+    assert seen == n
