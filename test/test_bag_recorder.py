@@ -263,7 +263,8 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     # synchronous time stands still until the controller answers: start it only once the
     # recorder has found the simulator (as the demo should), so no state is published
     # before the recorder can match it
-    ros_processes.wait_for_log(rec, r'/joint_states: 1 publisher\(s\) found \(gripper_sim\)')
+    ros_processes.wait_for_log(rec, r'/joint_states: 1 publisher\(s\) found '
+                               r'\((gripper_sim|node name not discovered yet)\)')
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     ros_node.spin_for(1.0)
     pid = ros_processes.start('pid_controller', *simtime)

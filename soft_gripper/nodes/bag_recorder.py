@@ -156,6 +156,10 @@ def _parse_topic(entry: str) -> Tuple[str, Optional[str]]:
     return topic, (msgtype or RECORDED_TOPICS.get(topic))
 
 
+#: what rmw reports as a publisher's node name before that node's graph entry arrives
+_UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'
+
+
 class BagRecorder(Node):
     """Subscribe raw to the configured topics and write them to a :class:`BagWriter`.
 
@@ -267,9 +271,11 @@ class BagRecorder(Node):
                 self._add_to_bag(topic, [rosbags_qos(i.qos_profile) for i in mine])
             if topic not in self._announced:
                 self._announced.add(topic)
+                # the graph learns a publisher's node name after the publisher itself
+                names = sorted({i.node_name for i in mine} - {_UNKNOWN_NODE_NAME})
                 self.get_logger().info(
                     f'{topic}: {len(mine)} publisher(s) found '
-                    f'({", ".join(sorted({i.node_name for i in mine}))})')
+                    f'({", ".join(names) or "node name not discovered yet"})')
         now = time.monotonic()
         if (missing and not self._reported_missing
                 and now - self._t_start >= self.discovery_timeout_s):

@@ -79,8 +79,12 @@ class PosePredictor(Node):
         self.solved = self.published = self.refused = 0
         self._solve_times: list = []
         t0 = time.perf_counter()
+        from ..core.equilibrium import NoEquilibrium
         q0 = self.scene.initial_joint_angles()
-        self.solver.solve(*q0)          # loads the compiled kernels before the first state
+        try:            # loads the compiled kernels before the first state: a refusal
+            self.solver.solve(*q0)      # (the undeformed contact holds nothing) loads them too
+        except NoEquilibrium:
+            pass
         self.solver.reset()
         warm = time.perf_counter() - t0
         self._pub = self.create_publisher(PoseStamped, '/object_pose/predicted', 10)
