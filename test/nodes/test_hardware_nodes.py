@@ -225,8 +225,10 @@ def test_in_process_composition(ros_processes, ros_node):
     # the settled grasp does not depend on inertia, so the 1 kHz node loop must agree.
     assert np.degrees(js[-1].position) == pytest.approx([5.46, 5.46], abs=0.1)
     ros_node.wait_for(lambda: pred, what='a predicted pose')
-    assert set(ros_node.node.get_node_names()) >= {'gripper_sim', 'pid_controller',
-                                                   'pose_predictor'}
+    # the graph learns node names after their endpoints: wait, bounded
+    ros_node.wait_for(lambda: set(ros_node.node.get_node_names()) >= {
+        'gripper_sim', 'pid_controller', 'pose_predictor'}, timeout=20,
+        what='the three composed nodes in the graph')
 
 
 def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
