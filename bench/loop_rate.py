@@ -17,7 +17,8 @@ window a second). In one run:
 * the delay margin: the largest ``transport_delay_periods`` with which Table II
   runs without a fault, over ROS and offline (``sampled_loop``);
 * a per-cycle breakdown: model step, state publication, wait for the answer
-  (simulator), the PID's callback, the predictor's solve.
+  (simulator), the PID's callback, the predictor's solve; and the cost of one
+  publish by the number of matched reader processes.
 
 Usage::
 
@@ -171,6 +172,67 @@ def _offline_margin(max_k=10):
     return ok, None, None
 
 
+#: A subscriber process for :func:`_publish_cost`: one raw /joint_states reader, as
+#: reliable as the PID's, that does nothing with what it takes.
+_READER = """
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node('publish_cost_reader')
+node.create_subscription(JointState, '/publish_cost/joint_states', lambda data: None,
+                         QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+print('reader up', flush=True)
+try:
+    rclpy.spin(node)
+except BaseException:
+    pass
+"""
+
+
+def _publish_cost(readers=(0, 1, 2, 3), n=2000, gap_s=5e-4):
+    """Wall time of one ``publish`` of the simulator's JointState, by matched reader processes.
+
+    Returns ``{k: (median µs, mean µs)}``. rmw_fastrtps publishes synchronously: the
+    publishing thread hands the sample to every matched reader itself, so the cost grows
+    with the readers (the PID, the predictor, a recorder); this is the bulk of the
+    simulator's "build + publish" line above.
+    """
+    import time
+    from sensor_msgs.msg import JointState
+    out = {}
+    with allocate_domain_id() as lease:
+        os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
+                           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+        procs = RosProcesses(lease.domain_id, Path(tempfile.mkdtemp(prefix='publish_cost_')))
+        node = RosTestNode(lease.domain_id, name='publish_cost_bench')
+        try:
+            pub = node.node.create_publisher(JointState, '/publish_cost/joint_states', 1000)
+            js = JointState(name=['right_finger_joint', 'left_finger_joint'],
+                            position=[0.1, 0.2], velocity=[0.0, 0.0], effort=[1.0, 2.0])
+            started = 0
+            for k in readers:
+                while started < k:
+                    p = procs.start_command([sys.executable, '-c', _READER], name='reader')
+                    procs.wait_for_log(p, r'reader up', timeout=60)
+                    started += 1
+                node.wait_for(lambda: pub.get_subscription_count() >= k, timeout=60,
+                              what=f'{k} matched readers')
+                node.spin_for(0.5)
+                v = []
+                for _ in range(n):
+                    t0 = time.perf_counter()
+                    pub.publish(js)
+                    v.append(time.perf_counter() - t0)
+                    time.sleep(gap_s)
+                v.sort()
+                out[k] = (v[n // 2] * 1e6, sum(v) / n * 1e6)
+        finally:
+            node.close()
+            procs.close()
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=10.0, help='measured time per case')
@@ -199,6 +261,9 @@ def main(argv=None) -> int:
     seq_load, seq_log = case('synchronous Table II with the sequencer, 2 CPU burners',
                              pacing='synchronous', predictor=True, sequencer=True, load=True)
     free, _ = case('free_run 1 kHz, sim + PID', pacing='free_run')
+    print('publish cost by matched readers ...', flush=True)
+    pcost = _publish_cost()
+    print('  ' + ', '.join(f'{k}: {m:.0f} µs' for k, (m, _) in pcost.items()), flush=True)
     ok_off, bad_off, fault_off = _offline_margin()
     margin = {}
     for k in sorted({max(ok_off, 0), ok_off + 1}):
@@ -292,6 +357,20 @@ def main(argv=None) -> int:
         'Per-cycle breakdown (lockstep, sim + PID + predictor, EventsExecutor):',
         '',
         *breakdown(lock[(True, 'events')]),
+        'Where the publish time goes: one `publish` of the simulator\'s JointState from this',
+        'process, by the number of matched reader processes (reliable, raw takes that do',
+        'nothing; 2,000 publishes 0.5 ms apart):',
+        '',
+        '| matched readers | median µs | mean µs |',
+        '|---|---|---|',
+        *[f'| {k} | {med:.0f} | {mean:.0f} |' for k, (med, mean) in pcost.items()],
+        '',
+        'rmw_fastrtps publishes synchronously: the publishing thread delivers to each matched',
+        'reader itself, so every reader of `/joint_states` (the PID, the predictor, a recorder)',
+        'costs the simulator a share of each cycle. This, not the model step, bounds the',
+        'lockstep rate, and it is why the predictor lowers the rate it observes although it',
+        'never wakes for a sample it does not take.',
+        '',
         '## Synchronous at 1 kHz (real-time factor 1) with every node and the recorder',
         '',
         '| case | achieved real-time factor, median (min–max) | faults |',
