@@ -77,8 +77,12 @@ def _burners(n=2):
 
 
 def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorder=False,
-         sequencer=False, executor='events', load=False, delay=0, hold_s=None):
-    """One bring-up; returns {node name: [diagnostic values per window]} and the sim's log."""
+         sequencer=False, executor='events', load=False, delay=0, hold_s=None, composed=False):
+    """One bring-up; returns {node name: [diagnostic values per window]} and the sim's log.
+
+    ``composed``: the simulator, the PID and the predictor in one process and one executor
+    (``python -m soft_gripper.nodes.composed``) instead of three processes.
+    """
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
     from soft_gripper.nodes.messages import diagnostic_values
@@ -88,16 +92,22 @@ def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorde
     with allocate_domain_id() as lease:
         os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
                            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        tag = f'{pacing}-{predictor:d}{recorder:d}-{executor}-{load:d}-{delay}'
+        tag = f'{pacing}-{predictor:d}{recorder:d}-{executor}-{load:d}-{delay}-{composed:d}'
         procs = RosProcesses(lease.domain_id, log_dir / tag)
         node = RosTestNode(lease.domain_id, name='loop_rate_bench')
         try:
-            sim = procs.start('gripper_sim', '--ros-args', '-p', f'pacing:={pacing}',
-                              '-p', f'transport_delay_periods:={delay}', *WATCHDOGS,
-                              env_extra=env_exec)
-            procs.start('pid_controller', *PID_ARGS, env_extra=env_exec)
-            if predictor:
-                procs.start('pose_predictor', env_extra=env_exec)
+            sim_args = ['--ros-args', '-p', f'pacing:={pacing}',
+                        '-p', f'transport_delay_periods:={delay}', *WATCHDOGS]
+            if composed:
+                sim = procs.start_command(
+                    [sys.executable, '-m', 'soft_gripper.nodes.composed', *sim_args,
+                     *PID_ARGS[1:]], name='composed', env_extra=env_exec)
+                procs.wait_for_log(sim, r'pose_predictor: ready', timeout=120)
+            else:
+                sim = procs.start('gripper_sim', *sim_args, env_extra=env_exec)
+                procs.start('pid_controller', *PID_ARGS, env_extra=env_exec)
+                if predictor:
+                    procs.start('pose_predictor', env_extra=env_exec)
             if recorder:
                 procs.start('bag_recorder', '--ros-args', '-p',
                             f'output:={log_dir / (tag + "-bag")}')
@@ -253,6 +263,8 @@ def main(argv=None) -> int:
     lock = {(p, ex): case(f'lockstep predictor={p} executor={ex}', pacing='lockstep',
                           predictor=p, executor=ex)[0]
             for ex in ('events', 'single') for p in (False, True)}
+    composed_lock, _ = case('lockstep, sim + PID + predictor composed in one process',
+                            pacing='lockstep', predictor=True, composed=True)
     sync_idle, _ = case('synchronous 1 kHz, all nodes + recorder, no added load',
                         pacing='synchronous',
                         predictor=True, recorder=True)
@@ -353,6 +365,12 @@ def main(argv=None) -> int:
         rate_row('sim + PID + predictor, EventsExecutor', lock[(True, 'events')]),
         rate_row('sim + PID, SingleThreadedExecutor', lock[(False, 'single')]),
         rate_row('sim + PID + predictor, SingleThreadedExecutor', lock[(True, 'single')]),
+        rate_row('sim + PID + predictor composed in one process '
+                 '(`python -m soft_gripper.nodes.composed`), EventsExecutor', composed_lock),
+        '',
+        'Composition (one process, one executor; Fast DDS delivers between the endpoints of one',
+        'process without its transports) is the route to the highest rate;',
+        'the separate processes are the contract\'s default and what the targets are set for.',
         '',
         'Per-cycle breakdown (lockstep, sim + PID + predictor, EventsExecutor):',
         '',
