@@ -45,8 +45,8 @@ def warm_jit(log=print) -> int:
         d = getattr(fk, name)
         if not isinstance(d, CPUDispatcher) or name.startswith("_") or name.endswith("_raw"):
             continue
-        if name.startswith(("qdd_", "lu_", "pid_output", "pid_zdot", "pid_partials")) \
-                or name == "pid_torques":
+        if name.startswith(("qdd_", "lu_", "pid_output", "pid_zdot", "pid_partials", "jac_ft_",
+                            "min_jerk_ramp", "prescribed_inputs")) or name == "pid_torques":
             continue        # helpers (and the law's copied source): compiled as callees
         d.compile(fast.kernel_signature(name))
         n += 1

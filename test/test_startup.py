@@ -64,7 +64,8 @@ def test_aot_kernel_is_the_jit_kernel():
     y0 = system.state_from_full(scene.initial_q())
     ts = np.arange(1, 201) * 1e-3
     V = np.array([scene.gripper.delta_c, scene.gripper.a])
-    args = (0.0, 0.2, y0, fp.P, U, G, 1e-6, 1e-9, 1e-5, ts, 10 ** 6, V)
+    Q = fast.ramp_vector(system, 0.0, inp)
+    args = (0.0, 0.2, y0, fp.P, U, G, Q, 1e-6, 1e-9, 1e-5, ts, 10 ** 6, V)
     aot = k.aot.rodas4s_dt_dyn(*args)
     jit = k.jit().rodas4s_dt_dyn(*args)
     assert aot[6] == jit[6] == 0                      # status

@@ -19,7 +19,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from soft_gripper.core import fingertip, pid  # noqa: E402  (the laws' one source)
+from soft_gripper.core import fingertip, joint_motion, pid  # noqa: E402  (the laws' one source)
 
 VARIANTS = {"dt_dyn": (0, 1, 2, 3, 4, 5, 6, 7, 8), "dt_pre": (0, 1, 2, 5, 6, 7, 8),
             "nodt_dyn": (0, 1, 2, 3, 4, 5, 6), "nodt_pre": (0, 1, 2, 5, 6)}
@@ -33,6 +33,8 @@ refuses to load it when :data:`_GENERATED_SHA256` is not the hash of
 ``dynamics.py``.
 
 ``G`` (PID settings) = [enabled, kp, kd, ki, u_max, i_max, anti_windup, thd1, thd2].
+``Q`` (prescribed joint motion of one segment) = [enabled, t_start, T, from1, from2,
+to1, to2] (:meth:`soft_gripper.core.joint_motion.JointSchedule.ramp_vector`).
 State ``y = [q, q̇, z]`` in :class:`PinchSystem` order; ``z`` only when G[0] = 1.
 """
 import numpy as np
@@ -42,6 +44,27 @@ from .._fast_common import lu_factor, lu_solve
 from .._fast_common import {imports}  # noqa: F401 (jitted generated code)
 
 {law}
+{motion_law}
+
+@njit(cache=True)
+def prescribed_inputs(t, Q, Ul, dU):
+    """The prescribed joint motion (min_jerk_ramp above) at time t inside the kernels.
+
+    With Q[0] = 1 writes (θ1, θ2, θ̇1, θ̇2, θ̈1, θ̈2) of the ramp ``Q`` into
+    ``Ul[6:12]`` and their time derivatives (θ̇1, θ̇2, θ̈1, θ̈2, θ⃛1, θ⃛2) into
+    ``dU``; Q[0] = 0 (dynamic fingers) leaves both untouched.
+    """
+    if Q[0] == 0.0:
+        return
+    for i in range(2):
+        th, w, acc, jerk = min_jerk_ramp(t, Q[1], Q[2], Q[3 + i], Q[5 + i])
+        Ul[6 + i] = th
+        Ul[8 + i] = w
+        Ul[10 + i] = acc
+        dU[i] = w
+        dU[2 + i] = acc
+        dU[4 + i] = jerk
+
 
 @njit(cache=True)
 def pid_torques(y, nq, G, Ul, out, D):
@@ -95,6 +118,13 @@ def rhs_{v}(y, P, U, G, out):
 
 @njit(cache=True)
 def jac_{v}(y, P, U, G, J):
+    jac_ft_{v}(y, P, U, G, J, None, None)
+
+
+@njit(cache=True)
+def jac_ft_{v}(y, P, U, G, J, dU, ft):
+    """J = ∂f/∂y; with ``dU`` given also ft = ∂f/∂t, the chain rule through the
+    prescribed inputs U[6:12] whose rates are ``dU`` (ft = [0, ∂q̈/∂U[6:12] dU, 0])."""
     nq = {nq}
     q9 = np.zeros(9)
     qd9 = np.zeros(9)
@@ -104,7 +134,7 @@ def jac_{v}(y, P, U, G, J):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
-    B = np.zeros((nq, 2 * nq + 2))
+    B = np.zeros((nq, 2 * nq + 8))
     jac_{v}_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
     for k in range(nq):
@@ -119,6 +149,13 @@ def jac_{v}(y, P, U, G, J):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if ft is not None:
+        ft[:] = 0.0
+        for k in range(nq):
+            acc = 0.0
+            for j in range(6):
+                acc += B[k, 2 * nq + 2 + j] * dU[j]
+            ft[nq + k] = acc
 
 
 @njit(cache=True)
@@ -154,130 +191,42 @@ def rosw2_{v}(y, P, U, G, h, nsteps, W, piv, state):
         y = y + h * (1.5 * k1 + 0.5 * k2)
         nfev += 2
     return y, nfev
-
-
-@njit(cache=True)
-def rodas4_{v}(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
-    """Rodas4 (Hairer–Wanner II, §VI.4) from t0 to t1 with error control.
-
-    Returns (y(t1), Y at t_out (exact step ends), counters [steps, rejected,
-    nfev, njev, nlu], h_last, status); status 0 ok, 1 too many steps,
-    2 step underflow or non-finite state.
-    """
-    n = y.size
-    gam = 0.25
-    a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
-    a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
-    a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
-    a54 = -0.6878860361058950
-    C21 = -5.6688; C31 = -2.430093356833875; C32 = -0.2063599157091915
-    C41 = -0.1073529058151375; C42 = -9.594562251023355; C43 = -20.47028614809616
-    C51 = 7.496443313967647; C52 = -10.24680431464352; C53 = -33.99990352819905
-    C54 = 11.70890893206160
-    C61 = 8.083246795921522; C62 = -7.981132988064893; C63 = -31.52159432874371
-    C64 = 16.31930543123136; C65 = -6.058818238834054
-    J = np.empty((n, n))
-    W = np.empty((n, n))
-    piv = np.empty(n, dtype=np.int64)
-    fv = np.empty(n)
-    cnt = np.zeros(5, dtype=np.int64)
-    Yout = np.empty((t_out.size, n))
-    iout = 0
-    while iout < t_out.size and t_out[iout] <= t0:
-        Yout[iout] = y
-        iout += 1
-    t = t0
-    h = min(h0, t1 - t0)
-    y = y.copy()
-    status = 0
-    need_jac = True
-    while t < t1:
-        if cnt[0] + cnt[1] >= max_steps:
-            status = 1
-            break
-        if h < 1e-14:
-            status = 2
-            break
-        last = False
-        if t + h >= t1 - 1e-14:
-            h = t1 - t
-            last = True
-        if need_jac:
-            jac_{v}(y, P, U, G, J)
-            cnt[3] += 1
-            need_jac = False
-        inv = 1.0 / (gam * h)
-        for i in range(n):
-            for j in range(n):
-                W[i, j] = -J[i, j]
-            W[i, i] += inv
-        lu_factor(W, piv)
-        cnt[4] += 1
-        rhs_{v}(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_{v}(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_{v}(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_{v}(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
-        u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_{v}(u, P, U, G, fv)
-        k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
-        u = u + k5
-        rhs_{v}(u, P, U, G, fv)
-        k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
-        ynew = u + k6
-        cnt[2] += 6
-        err = 0.0
-        ok = True
-        for i in range(n):
-            if not np.isfinite(ynew[i]):
-                ok = False
-            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (k6[i] / sc) ** 2
-        err = np.sqrt(err / n) if ok else 1e10
-        if err <= 1.0:
-            t = t1 if last else t + h
-            y = ynew
-            cnt[0] += 1
-            need_jac = True
-            while iout < t_out.size and t_out[iout] <= t + 1e-12:
-                Yout[iout] = y
-                iout += 1
-            fac = min(6.0, max(0.2, 0.9 * err ** -0.25)) if err > 0 else 6.0
-        else:
-            cnt[1] += 1
-            fac = max(0.2, 0.9 * err ** -0.25)
-        h = h * fac
-    return y, Yout, cnt, h, status
 ''' + '''
 @njit(cache=True)
 def rhs_batch_{v}(Y, P, U, G, OUT):
-    """rhs at each row of Y (rows of OUT)."""
+    """rhs at each row of Y with the inputs of the same row of U (rows of OUT)."""
     for k in range(Y.shape[0]):
-        rhs_{v}(Y[k], P, U, G, OUT[k])
+        rhs_{v}(Y[k], P, U[k], G, OUT[k])
 '''
 
-#: dynamic fingers only: joint angles in the state (validity needs them)
-TEMPLATE_DYN = '''
+#: every variant: the adaptive Rodas4 with samples and the validity checks; ``{th1}``,
+#: ``{th2}`` are the joint angles at the accepted time (state entries with dynamic
+#: fingers, the prescribed inputs otherwise)
+TEMPLATE_RODAS4 = '''
 
 @njit(cache=True)
-def rodas4s_{v}(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
-    """Rodas4 over [t0, t1] with dense output at ``ts`` and validity checks.
+def rodas4s_{v}(t0, t1, y, P, U, G, Q, rtol, atol, h0, ts, max_steps, V):
+    """Rodas4 (Hairer–Wanner II, §VI.4) over [t0, t1] with error control, dense
+    output at ``ts`` and validity checks.
 
-    As ``rodas4_{v}``, plus: samples at the times ``ts`` (inside (t0, t1])
-    from the method's order-3 continuous extension (Hairer's RODAS: y(t_old +
-    s h) = (1 − s) y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the
-    stages with the D coefficients), and after every accepted step the state
-    is checked against docs/model.md §9 with V = [delta_c, a]: dn < −delta_c,
-    dn ≥ a or a cap-edge angle ≥ 90° stops with status 3 at that step
-    (samples before it filled).  Returns (y, t, Ys, n_samples, counters
-    [steps, rejected, nfev, njev, nlu], h_next, status); status 0 ok, 1 too
-    many steps, 2 step underflow or non-finite state, 3 validity left.
+    Non-autonomous form (Hairer's RODAS): stage i solves
+    (I/(γh) − J) k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (C_ij / h) k_j + γ_i h ∂f/∂t
+    with J and ∂f/∂t at (t, y); the inputs are ``U`` held, except the prescribed
+    joint motion ``Q`` (Q[0] = 1), evaluated at each stage time, with ∂f/∂t by the
+    chain rule (``jac_ft_{v}``).  Samples at the times ``ts`` (inside (t0, t1])
+    from the method's order-3 continuous extension (y(t_old + s h) = (1 − s)
+    y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the stages with the D
+    coefficients), and after every accepted step the state is checked against
+    docs/model.md §9 with V = [delta_c, a]: dn < −delta_c, dn ≥ a or a cap-edge
+    angle ≥ 90° stops with status 3 at that step (samples before it filled).
+    Returns (y, t, Ys, n_samples, counters [steps, rejected, nfev, njev, nlu],
+    h_next, status); status 0 ok, 1 too many steps, 2 step underflow or
+    non-finite state, 3 validity left.
     """
     n = y.size
     gam = 0.25
+    al2 = 0.386; al3 = 0.21; al4 = 0.63
+    g1 = 0.25; g2 = -0.1043; g3 = 0.1035; g4 = -0.3620000000000023e-01
     a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
     a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
     a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
@@ -293,8 +242,6 @@ def rodas4s_{v}(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
     D31 = -0.6762803392801253; D32 = 6.087714651680015; D33 = 16.43084320892478
     D34 = 24.76722511418386; D35 = -6.594389125716872
     iTH = 2
-    iTH1 = {i_th1}
-    iTH2 = {i_th2}
     iDN1 = {i_dn1}
     iDN2 = {i_dn2}
     dc = V[0]
@@ -303,6 +250,10 @@ def rodas4s_{v}(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
     W = np.empty((n, n))
     piv = np.empty(n, dtype=np.int64)
     fv = np.empty(n)
+    ftv = np.zeros(n)
+    Ul = U.copy()
+    dU = np.zeros(6)
+    timedep = Q[0] != 0.0
     cnt = np.zeros(5, dtype=np.int64)
     Ys = np.empty((ts.size, n))
     iout = 0
@@ -323,7 +274,11 @@ def rodas4s_{v}(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             h = t1 - t
             last = True
         if need_jac:
-            jac_{v}(y, P, U, G, J)
+            if timedep:
+                prescribed_inputs(t, Q, Ul, dU)
+                jac_ft_{v}(y, P, Ul, G, J, dU, ftv)
+            else:
+                jac_{v}(y, P, Ul, G, J)
             cnt[3] += 1
             need_jac = False
         inv = 1.0 / (gam * h)
@@ -333,19 +288,25 @@ def rodas4s_{v}(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             W[i, i] += inv
         lu_factor(W, piv)
         cnt[4] += 1
-        rhs_{v}(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_{v}(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_{v}(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_{v}(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
+        prescribed_inputs(t, Q, Ul, dU)
+        rhs_{v}(y, P, Ul, G, fv)
+        k1 = lu_solve(W, piv, fv + (g1 * h) * ftv)
+        prescribed_inputs(t + al2 * h, Q, Ul, dU)
+        rhs_{v}(y + a21 * k1, P, Ul, G, fv)
+        k2 = lu_solve(W, piv, fv + (C21 / h) * k1 + (g2 * h) * ftv)
+        prescribed_inputs(t + al3 * h, Q, Ul, dU)
+        rhs_{v}(y + a31 * k1 + a32 * k2, P, Ul, G, fv)
+        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h + (g3 * h) * ftv)
+        prescribed_inputs(t + al4 * h, Q, Ul, dU)
+        rhs_{v}(y + a41 * k1 + a42 * k2 + a43 * k3, P, Ul, G, fv)
+        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h + (g4 * h) * ftv)
+        # stages 5 and 6 at t + h, where γ_5 = γ_6 = 0 (no ∂f/∂t term)
+        prescribed_inputs(t + h, Q, Ul, dU)
         u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_{v}(u, P, U, G, fv)
+        rhs_{v}(u, P, Ul, G, fv)
         k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
         u = u + k5
-        rhs_{v}(u, P, U, G, fv)
+        rhs_{v}(u, P, Ul, G, fv)
         k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
         ynew = u + k6
         cnt[2] += 6
@@ -363,10 +324,11 @@ def rodas4s_{v}(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             cnt[0] += 1
             need_jac = True
             # docs/model.md §9 at the accepted state, before it is sampled
+            prescribed_inputs(t, Q, Ul, dU)
             bad = False
             for i in range(2):
                 dn = ynew[iDN1] if i == 0 else ynew[iDN2]
-                thp = ynew[iTH1] - ynew[iTH] if i == 0 else ynew[iTH2] + ynew[iTH]
+                thp = {th1} - ynew[iTH] if i == 0 else {th2} + ynew[iTH]
                 if dn < -dc or dn >= arad:
                     bad = True
                 else:
@@ -465,13 +427,17 @@ def main(path=None, dynamics=None, equilibrium=None):
     # generated code they inline: stamping the generated code's hash here makes every
     # regeneration of generated/dynamics.py invalidate the cache
     digest = generated_digest(dynamics)
-    src = [HEAD.format(imports=imports, law=copied("soft_gripper/core/pid.py", pid.COMPILED_LAW)),
+    src = [HEAD.format(imports=imports, law=copied("soft_gripper/core/pid.py", pid.COMPILED_LAW),
+                       motion_law=copied("soft_gripper/core/joint_motion.py",
+                                         joint_motion.COMPILED_LAW)),
            f"_GENERATED_SHA256 = {digest!r}   # of dynamics.py, see tools/gen_fast_kernels.py\n"]
     for v, coords in VARIANTS.items():
         src.append(TEMPLATE.format(v=v, coords=list(coords), nq=len(coords)))
-        if 3 in coords:
-            src.append(TEMPLATE_DYN.format(v=v, i_th1=coords.index(3), i_th2=coords.index(4),
-                                           i_dn1=coords.index(5), i_dn2=coords.index(6)))
+        dyn = 3 in coords
+        src.append(TEMPLATE_RODAS4.format(
+            v=v, i_dn1=coords.index(5), i_dn2=coords.index(6),
+            th1=f"ynew[{coords.index(3)}]" if dyn else "Ul[6]",
+            th2=f"ynew[{coords.index(4)}]" if dyn else "Ul[7]"))
     with open(path, "w") as fh:
         fh.write("".join(src))
     write_equilibrium(equilibrium)

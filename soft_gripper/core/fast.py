@@ -14,15 +14,16 @@ Two implementations of the same mathematics:
   extension module that loads without numba, see :data:`AOT_KERNELS`),
   plus the stepping loops of
   :mod:`soft_gripper.core.generated.fast_kernels`: fixed-step Rosenbrock-W (ROS2) with the exact
-  Jacobian for control periods and adaptive Rodas4 for whole motions.
+  Jacobian for control periods and adaptive Rodas4 (with the prescribed joint motion
+  evaluated at its stage times) for whole motions.
 
 numba is optional: :data:`HAVE_NUMBA` says whether it is installed, and
 everything here falls back to (or is only defined for) the reference path
 without it.  Tests check that both paths agree to rounding.
 
 Vectors passed to the generated code (layouts are fixed by the generator):
-``P`` (:func:`param_vector`), ``U`` (:func:`input_vector`) and ``G``
-(:func:`pid_vector`).
+``P`` (:func:`param_vector`), ``U`` (:func:`input_vector`), ``G``
+(:func:`pid_vector`) and, for the Rodas4 kernels, ``Q`` (:func:`ramp_vector`).
 """
 from __future__ import annotations
 
@@ -37,6 +38,7 @@ import sys
 import numpy as np
 
 from .generated import dynamics as _g
+from .joint_motion import RAMP_VECTOR_SIZE
 from .pid import pid_output, pid_partials, pid_zdot
 
 # ``find_spec``, not ``import numba``: importing numba costs ~0.2-0.5 s of a
@@ -52,20 +54,20 @@ HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 KERNEL_SIGNATURES = {
     "rhs": "(f8[::1], f8[::1], f8[::1], f8[::1], f8[::1])",
     "jac": "(f8[::1], f8[::1], f8[::1], f8[::1], f8[:, ::1])",
-    "rhs_batch": "(f8[:, ::1], f8[::1], f8[::1], f8[::1], f8[:, ::1])",
+    "rhs_batch": "(f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8[:, ::1])",
     "rosw2": "(f8[::1], f8[::1], f8[::1], f8[::1], f8, i8, f8[:, ::1], i8[::1], f8[::1])",
-    "rodas4": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, f8, f8[::1], i8)",
-    "rodas4s": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, f8, f8[::1], i8, "
-               "f8[::1])",
+    "rodas4s": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, f8, f8[::1], "
+               "i8, f8[::1])",
     "pid_torques_batch": "(f8[:, ::1], i8, f8[::1], f8[::1], f8[:, ::1])",
 }
 
 #: kernels compiled ahead of time into :data:`AOT_MODULE` by
 #: ``python -m soft_gripper.precompile``: what ``soft-gripper simulate`` needs
-#: with the default integrator (the sampled Rodas4 of each dynamic-finger
-#: variant and the batch right-hand side of the sample rows), so that a
+#: with the default integrator (the sampled Rodas4 of each variant and the
+#: batch right-hand side of the sample rows without d_t), so that a
 #: command-line run loads neither numba nor a JIT cache
-AOT_KERNELS = ("rodas4s_dt_dyn", "rodas4s_nodt_dyn", "rhs_batch_nodt_dyn", "pid_torques_batch")
+AOT_KERNELS = ("rodas4s_dt_dyn", "rodas4s_nodt_dyn", "rodas4s_dt_pre", "rodas4s_nodt_pre",
+               "rhs_batch_nodt_dyn", "rhs_batch_nodt_pre", "pid_torques_batch")
 
 #: the ahead-of-time module (an extension beside this file) and its stamp
 AOT_MODULE = "_fast_aot"
@@ -198,7 +200,7 @@ def preload(effects, integrator: str = "rodas4") -> float:
     import time
     t0 = time.perf_counter()
     v = variant(effects)
-    if integrator == "rodas4" and effects.finger_dynamics:
+    if integrator == "rodas4":
         names = [f"rodas4s_{v}", "pid_torques_batch"] + ([] if effects.has_dt
                                                          else [f"rhs_batch_{v}"])
     else:
@@ -250,6 +252,30 @@ def input_vector(system, t: float, inputs) -> np.ndarray:
                              "inputs.joint_motion")
         U[6:12] = inputs.joint_motion(t)
     return U
+
+
+def ramp_vector(system, t: float, inputs) -> np.ndarray:
+    """``Q`` of the Rodas4 kernels: the prescribed joint motion of the segment starting at t.
+
+    Zeros (7,) for dynamic fingers; with prescribed fingers the minimum-jerk ramp of
+    the motion active at ``t`` (:meth:`~soft_gripper.core.joint_motion.JointSchedule.
+    ramp_vector`), which the kernels evaluate at every stage time.
+
+    Raises
+    ------
+    ValueError
+        Prescribed fingers whose ``inputs.joint_motion`` is not a
+        :class:`~soft_gripper.core.joint_motion.JointSchedule` (an arbitrary callable
+        cannot be evaluated inside the compiled kernels).
+    """
+    if system.effects.finger_dynamics:
+        return np.zeros(RAMP_VECTOR_SIZE)
+    ramp = getattr(inputs.joint_motion, "ramp_vector", None)
+    if ramp is None:
+        raise ValueError(f"the compiled Rodas4 evaluates the scene's minimum-jerk joint "
+                         f"schedule (a JointSchedule); inputs.joint_motion is "
+                         f"{inputs.joint_motion!r}: use radau or bdf for another motion")
+    return np.asarray(ramp(t), float)
 
 
 def pid_vector(system, inputs) -> np.ndarray:
@@ -311,7 +337,7 @@ def python_jacobian(system, t, y, inputs) -> np.ndarray:
     P, U, G = param_vector(system), input_vector(system, t, inputs), pid_vector(system, inputs)
     _, D = _pid_derivs(system, y, G, U)
     q9, qd9 = _full(system, y)
-    B = np.zeros((nq, 2 * nq + 2))
+    B = np.zeros((nq, 2 * nq + 8))     # ∂q̈/∂[q, q̇, u1, u2, U[6:12]]
     getattr(_g, f"jac_{v}")(q9, qd9, P, U, B)
     J = np.zeros((ny, ny))
     J[:nq, nq:2 * nq] = np.eye(nq)
@@ -353,10 +379,6 @@ class FastPinch:
     def _rosw2(self):
         return getattr(self._k, f"rosw2_{self.variant}", None)
 
-    @functools.cached_property
-    def _rodas4(self):
-        return getattr(self._k, f"rodas4_{self.variant}", None)
-
     def vectors(self, t, inputs):
         return input_vector(self.system, t, inputs), pid_vector(self.system, inputs)
 
@@ -397,14 +419,6 @@ class FastPinch:
         if getattr(self, "_ros2_state", None) is not None:
             self._ros2_state[0] = math.inf
 
-    def rodas4(self, t0, t1, y, U, G, rtol, atol, h0=1e-4, t_out=None, max_steps=10 ** 6):
-        """Adaptive Rodas4 over [t0, t1] with inputs held (dynamic fingers)."""
-        if not self.system.effects.finger_dynamics:
-            raise ValueError("the compiled Rodas4 loop needs finger_dynamics: true")
-        t_out = np.zeros(0) if t_out is None else np.asarray(t_out, float)
-        return self._rodas4(float(t0), float(t1), np.asarray(y, float), self.P, U, G,
-                            float(rtol), float(atol), float(h0), t_out, int(max_steps))
-
 
 _FAST_CACHE: dict = {}
 
@@ -423,4 +437,4 @@ def fast_for(system):
 
 __all__ = ["HAVE_NUMBA", "AOT_KERNELS", "KERNEL_SIGNATURES", "kernel_source_hash", "preload",
            "FastPinch", "fast_for", "python_jacobian", "python_rhs",
-           "param_vector", "input_vector", "pid_vector", "variant", "kernels"]
+           "param_vector", "input_vector", "pid_vector", "ramp_vector", "variant", "kernels"]

@@ -49,6 +49,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from .integrators import check_name
+from .joint_motion import JointSchedule
 from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, constraints, fingertip_centres,
                          kappa_from_state)
 from .params import Effects, GripperParams, ParameterError, PidGains, from_mapping
@@ -163,31 +164,25 @@ class Scene:
         """Start time of each motion, s, shape (n_motions,)."""
         return np.concatenate([[0.0], np.cumsum([m.duration_s for m in self.motions])[:-1]])
 
-    def joint_motion(self, t: float):
-        """Prescribed joint motion at t: minimum-jerk ramps between set-points.
+    @functools.cached_property
+    def joint_schedule(self) -> JointSchedule:
+        """The prescribed joint motion: a minimum-jerk ramp per motion
+        (:mod:`~soft_gripper.core.joint_motion`, the law's one source).
 
-        Returns ``(th1, th2, w1, w2, acc1, acc2)``.  Each motion starts a
-        ramp of ``ramp_s`` from the previous set-point (the initial joint
-        angles for the first) to its own, then holds it.
+        Each motion starts a ramp of ``min(ramp_s, hold)`` from the previous
+        set-point (the initial joint angles for the first) to its own, then
+        holds it.  Built once per scene (scenes are immutable).
         """
         starts = self.motion_starts()
-        k = int(np.searchsorted(starts, t, side="right") - 1)
-        k = min(max(k, 0), len(self.motions) - 1)
-        prev = self.initial_joint_angles() if k == 0 else self.motions[k - 1].theta_d
-        goal = self.motions[k].theta_d
-        T = min(self.ramp_s, self.motions[k].duration_s)
-        s = (t - starts[k]) / T if T > 0 else 1.0
-        if s >= 1.0:
-            return goal[0], goal[1], 0.0, 0.0, 0.0, 0.0
-        s = max(s, 0.0)
-        p = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
-        dp = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / T
-        ddp = (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2
-        out = []
-        for i in range(2):
-            dlt = goal[i] - prev[i]
-            out.append((prev[i] + dlt * p, dlt * dp, dlt * ddp))
-        return out[0][0], out[1][0], out[0][1], out[1][1], out[0][2], out[1][2]
+        goal = np.array([m.theta_d for m in self.motions], float).reshape(-1, 2)
+        start = np.vstack([np.asarray(self.initial_joint_angles(), float)[None, :], goal[:-1]])
+        ramp = np.array([min(self.ramp_s, m.duration_s) for m in self.motions], float)
+        return JointSchedule(starts, ramp, start, goal)
+
+    def joint_motion(self, t: float):
+        """Prescribed joint motion at t: ``(th1, th2, w1, w2, acc1, acc2)``
+        (:attr:`joint_schedule` at t)."""
+        return self.joint_schedule(t)
 
     def force_at(self, t: float):
         """(force (2,), point (2,)) active at t (the sum of active pulses)."""

@@ -14,7 +14,7 @@ stepper* (:func:`make_stepper`) that integrates one piece of held input,
 checks validity, samples its dense output and reports its counters
 (:class:`SegmentOutcome`) — :class:`OdeSolverSegments` for the ``OdeSolver``
 integrators, :class:`Rodas4Segments` for the compiled Rodas4 (one kernel call
-per piece; dynamic fingers only).
+per piece, the prescribed joint motion evaluated inside the kernel).
 
 Explicit fixed-step methods (rk4) are checked against their linear stability
 limit (:mod:`~soft_gripper.core.stability`) with ``system.jacobian`` at the
@@ -223,7 +223,7 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     rate = sample_rate_hz or scene.sample_rate_hz
     system = build_system(scene, solver)
     base_inputs = Inputs(joint_motion=None if scene.effects.finger_dynamics
-                         else scene.joint_motion)
+                         else scene.joint_schedule)
     y = system.state_from_full(scene.initial_q())
     blocks: list = []
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
@@ -400,8 +400,7 @@ class OdeSolverSegments:
                 failure = "the state went non-finite"
             if failure is not None:
                 return outcome(y, integrator_failure(
-                    name, solver_obj.t, failure, solver_obj.y, state_names(system),
-                    system.effects.finger_dynamics, fun,
+                    name, solver_obj.t, failure, solver_obj.y, state_names(system), fun,
                     _releasing(system, solver_obj.t, y, inputs)))
             y = solver_obj.y
             q9, _, _ = system.full(solver_obj.t, y, inputs)
@@ -425,8 +424,13 @@ class Rodas4Segments:
     Jacobian, samples from the method's continuous extension, docs/model.md
     §9 checked after every accepted step (the kernel stops there;
     :func:`check_state` then writes the diagnosis), and the samples' extra
-    columns computed vectorised (:func:`sample_block`).  Dynamic fingers
-    only: the kernel holds every input constant over the piece.
+    columns computed vectorised (:func:`sample_block`).  The inputs are held
+    over the piece except a prescribed joint motion (``finger_dynamics:
+    false``), which the kernel evaluates at every stage time from the scene's
+    minimum-jerk schedule (:func:`~soft_gripper.core.fast.ramp_vector`), with
+    the ∂f/∂t term of a non-autonomous Rosenbrock method by the chain rule.
+    The end of a ramp inside a piece (a jump of the jerk, so a kink of ∂f/∂t)
+    is not a segment break: the error control takes it.
     """
 
     def __init__(self, system, *, rtol=None, atol=None):
@@ -437,9 +441,6 @@ class Rodas4Segments:
 
         if not fast.HAVE_NUMBA:
             refuse("rodas4 is compiled with numba, which is not installed")
-        if not system.effects.finger_dynamics:
-            refuse("rodas4 holds the inputs constant per segment and needs dynamic "
-                   "fingers (finger_dynamics: true); use radau or bdf")
         rtol = INTEGRATORS_RTOL_DEFAULT if rtol is None else float(rtol)
         atol = rtol * 1e-3 if atol is None else atol
         if not rtol > 0 or np.ndim(atol) != 0 or not float(atol) > 0:
@@ -457,16 +458,23 @@ class Rodas4Segments:
                             inputs, U, G)
 
     def run(self, t0, t1, y, inputs, ts) -> SegmentOutcome:
-        """Integrate [t0, t1] with ``inputs`` held; samples at ``ts``."""
+        """Integrate [t0, t1] with ``inputs`` held (a prescribed joint motion
+        followed); samples at ``ts``."""
+        from .fast import ramp_vector
         system, fp = self.system, self.fp
         U, G = fp.vectors(t0, inputs)
         ts = np.asarray(ts, float)
         empty = np.zeros((0, len(SAMPLE_COLUMNS)))
         try:
+            Q = ramp_vector(system, t0, inputs)
+        except ValueError as e:
+            return SegmentOutcome(np.array(y, float), empty, {}, Diagnosis(
+                float(t0), "integrator", None, None, None, str(e)))
+        try:
             # a fresh start at every input jump, as the OdeSolver integrators
             y_new, t_end, Ys, nout, cnt, _, status = self.kernel(
-                float(t0), float(t1), np.asarray(y, float), fp.P, U, G, self.rtol, self.atol,
-                RODAS4_H0_S, ts, RODAS4_MAX_STEPS, self.V)
+                float(t0), float(t1), np.asarray(y, float), fp.P, U, G, Q, self.rtol,
+                self.atol, RODAS4_H0_S, ts, RODAS4_MAX_STEPS, self.V)
         except (ZeroDivisionError, ValueError, FloatingPointError) as e:
             return SegmentOutcome(np.array(y, float), empty, {}, integrator_failure(
                 "rodas4", float(t0), f"the segment from t = {t0:.6f} s raised "
@@ -562,9 +570,11 @@ def _sample_interval(scene, S) -> float:
 def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
     """Rows of :data:`SAMPLE_COLUMNS` for states ``Ys`` (N, ny) at times ``ts``, vectorised.
 
-    The same quantities as :meth:`PinchSystem.evaluate` (dynamic fingers,
-    inputs constant over the block): the multipliers from the equations of
-    motion ``M q̈ − Φᵀλ = f`` with q̈ from the compiled right-hand side.
+    The same quantities as :meth:`PinchSystem.evaluate` (inputs ``U``, ``G``
+    held over the block, except a prescribed joint motion, evaluated at each
+    sample time from ``inputs.joint_motion``): the multipliers from the
+    equations of motion ``M q̈ − Φᵀλ = f`` with q̈ from the compiled
+    right-hand side.
     """
     p, eff = system.params, system.effects
     N, nq = Ys.shape[0], system.nq
@@ -573,6 +583,12 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
     qd = np.zeros((N, 9))
     q[:, cols] = Ys[:, :nq]
     qd[:, cols] = Ys[:, nq:2 * nq]
+    Urows = np.tile(np.asarray(U, float), (N, 1))
+    if not eff.finger_dynamics:
+        # prescribed joints: (θ1, θ2, θ̇1, θ̇2, θ̈1, θ̈2) at each sample time, U[6:12] of each row
+        Urows[:, 6:12] = [inputs.joint_motion(float(t)) for t in ts]
+        q[:, TH1], q[:, TH2] = Urows[:, 6], Urows[:, 7]
+        qd[:, TH1], qd[:, TH2] = Urows[:, 8], Urows[:, 9]
     yy = q[:, Y]
     geo = Geometry(p, *(q[:, i] for i in (X, Y, TH, TH1, TH2)))
     c, s, thp1, thp2 = geo.c, geo.s, geo.thp1, geo.thp2
@@ -623,14 +639,15 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
     else:
         # massive rows: Φ_Nᵀ λ_N = M q̈ − f − Φ_Hᵀ λ_H (consistent; normal equations)
         ydot = np.empty_like(Ys)
-        getattr(fp_kernels(), f"rhs_batch_{fp.variant}")(np.ascontiguousarray(Ys), fp.P, U, G,
-                                                          ydot)
-        Mm = np.array([p.m, p.m, p.I_obj, p.I_f, p.I_f])
-        mas = [X, Y, TH, TH1, TH2]
+        getattr(fp_kernels(), f"rhs_batch_{fp.variant}")(np.ascontiguousarray(Ys), fp.P, Urows,
+                                                          G, ydot)
+        # the rows of the massive coordinates (prescribed joints are no equations)
+        mas = [X, Y, TH] + ([TH1, TH2] if eff.finger_dynamics else [])
+        Mm = np.array([p.m, p.m, p.I_obj, p.I_f, p.I_f])[:len(mas)]
         qdd = np.zeros((N, 9))
         qdd[:, cols] = ydot[:, nq:2 * nq]
         # the massive columns of Phi's rows (kinematics.jacobian_rows)
-        PH1, PH2, PN1, PN2 = (np.zeros((N, 5)) for _ in range(4))
+        PH1, PH2, PN1, PN2 = (np.zeros((N, len(mas))) for _ in range(4))
         for P, row in zip((PH1, PH2, PN1, PN2), jacobian_rows(p, geo)):
             for j, v in row:
                 if j in mas:

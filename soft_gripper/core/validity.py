@@ -119,16 +119,15 @@ def check_state(p: GripperParams, t: float, q9, y) -> Optional[Diagnosis]:
 
 # ------------------------------------------------------------------ integrator failure
 #: Integrators suited to the pinch's stiff spectrum (−α, −β, −K_D/I_f, the pads'
-#: stiffness over the object's mass), in the order to try them.  rodas4 needs dynamic
-#: fingers; the explicit methods (rk4, rk45, dop853) are not suggested: on a stiff
-#: grasp their step is bounded by stability, not accuracy.
+#: stiffness over the object's mass), in the order to try them (rodas4 serves dynamic and
+#: prescribed fingers alike); the explicit methods (rk4, rk45, dop853) are not suggested:
+#: on a stiff grasp their step is bounded by stability, not accuracy.
 STIFF_INTEGRATORS = ("rodas4", "radau", "lsoda", "bdf")
 
 
-def suitable_integrators(failed: str, finger_dynamics: bool = True) -> tuple:
+def suitable_integrators(failed: str) -> tuple:
     """The stiff integrators to try after ``failed`` failed, best first."""
-    return tuple(n for n in STIFF_INTEGRATORS
-                 if n != failed and (finger_dynamics or n != "rodas4"))
+    return tuple(n for n in STIFF_INTEGRATORS if n != failed)
 
 
 class NonFiniteWatch:
@@ -183,7 +182,6 @@ def releasing_fingertip(p: GripperParams, q9) -> Optional[str]:
 
 
 def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
-                       finger_dynamics: bool = True,
                        watch: Optional[NonFiniteWatch] = None,
                        releasing: Optional[tuple] = None) -> Diagnosis:
     """The diagnosis of an integrator that failed (or went non-finite) at time ``t``.
@@ -223,7 +221,7 @@ def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
         bad = _non_finite(yw, state_names) or _non_finite(fw, state_names, " rate")
         what = (f"; a trial state at t = {tw:.6f} s gave non-finite "
                 f"{', '.join(bad)} (it lies beyond the model's validity)")
-    alt = ", ".join(suitable_integrators(name, finger_dynamics))
+    alt = ", ".join(suitable_integrators(name))
     head = f"integrator {name} failed at t = {t:.6f} s: {reason}{what}. "
     if releasing is not None:
         tip, dn = releasing

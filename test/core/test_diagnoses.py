@@ -117,9 +117,9 @@ class _no_warnings:
             [str(w.message) for w in self.log]
 
 
-def test_suitable_integrators_exclude_the_failed_one_and_rodas4_without_finger_dynamics():
+def test_suitable_integrators_exclude_the_failed_one():
     assert suitable_integrators("bdf") == ("rodas4", "radau", "lsoda")
-    assert suitable_integrators("radau", finger_dynamics=False) == ("lsoda", "bdf")
+    assert suitable_integrators("radau") == ("rodas4", "lsoda", "bdf")
 
 
 # ----------------------------------------------------------------------------- tension

@@ -56,7 +56,8 @@ def _evaluated_rows(scene, r, idx):
     return np.array(out)
 
 
-@pytest.mark.parametrize("variant", ["parallel", "no_dt", "radial", "external_force"])
+@pytest.mark.parametrize("variant", ["parallel", "no_dt", "radial", "external_force",
+                                     "prescribed", "prescribed_no_dt"])
 def test_vectorised_sample_columns_match_evaluate(variant):
     from soft_gripper.core import fast
     from soft_gripper.core.simulation import build_system, sample_block
@@ -66,6 +67,12 @@ def test_vectorised_sample_columns_match_evaluate(variant):
         scene = load_scene("table2")
         scene = dataclasses.replace(scene, forces=push, effects=dataclasses.replace(
             scene.effects, external_force=True))
+    elif variant.startswith("prescribed"):
+        # the external_force scene itself: prescribed fingers on their ramp, then the push
+        scene = load_scene("external_force")
+        if variant == "prescribed_no_dt":
+            scene = dataclasses.replace(scene, effects=dataclasses.replace(
+                scene.effects, tangential_deformation=False))
     else:
         scene = load_scene("table2")
         if variant == "no_dt":
@@ -82,11 +89,13 @@ def test_vectorised_sample_columns_match_evaluate(variant):
     checked = 0
     for t0, t1 in list(zip(bps[:-1], bps[1:]))[:3]:
         m = scene.motions[int(np.searchsorted(scene.motion_starts(), t0, side="right") - 1)]
-        inp = Inputs(theta_d=np.asarray(m.theta_d, float), torque=np.asarray(m.torque, float))
+        inp = Inputs(theta_d=np.asarray(m.theta_d, float), torque=np.asarray(m.torque, float),
+                     joint_motion=None if scene.effects.finger_dynamics else scene.joint_schedule)
         inp.force, inp.force_point = scene.force_at(t0)
         U, G = fp.vectors(t0, inp)
         ts = np.linspace(t0, t1, 12)[1:]
-        y, _, Ys, nout, _, _, status = kern(t0, t1, y, fp.P, U, G, 1e-6, 1e-9, 1e-5, ts,
+        Q = fast.ramp_vector(system, t0, inp)
+        y, _, Ys, nout, _, _, status = kern(t0, t1, y, fp.P, U, G, Q, 1e-6, 1e-9, 1e-5, ts,
                                             10 ** 6, np.array([system.params.delta_c,
                                                                system.params.a]))
         assert status in (0, 3) and (status == 3 or nout == ts.size)

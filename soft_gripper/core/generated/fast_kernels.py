@@ -7,6 +7,8 @@ refuses to load it when :data:`_GENERATED_SHA256` is not the hash of
 ``dynamics.py``.
 
 ``G`` (PID settings) = [enabled, kp, kd, ki, u_max, i_max, anti_windup, thd1, thd2].
+``Q`` (prescribed joint motion of one segment) = [enabled, t_start, T, from1, from2,
+to1, to2] (:meth:`soft_gripper.core.joint_motion.JointSchedule.ramp_vector`).
 State ``y = [q, q̇, z]`` in :class:`PinchSystem` order; ``z`` only when G[0] = 1.
 """
 import numpy as np
@@ -68,6 +70,59 @@ def pid_partials(kp, kd, ki, u_max, error, u_unsat, zdot):
     return -kp * free, -kd * free, -ki * free, integrating
 # ---- end of the copy ----
 
+# ---- copied from soft_gripper/core/joint_motion.py (min_jerk_ramp) ----
+@njit(cache=True)
+def min_jerk_ramp(t, t_start, ramp_s, start, goal):
+    """One joint's minimum-jerk ramp at time ``t``, by arithmetic only.
+
+    Parameters
+    ----------
+    t, t_start, ramp_s : float
+        Time, start of the ramp and its duration T (s); ``ramp_s <= 0`` is a step
+        (the goal is held from ``t_start`` on).
+    start, goal : float
+        Joint angle at the start and at the end of the ramp (rad).
+
+    Returns
+    -------
+    theta, omega, acc, jerk : float
+        θ (rad), θ̇ (rad/s), θ̈ (rad/s²) and θ⃛ (rad/s³) (module docstring); the hold
+        value and zeros from ``t_start + ramp_s`` on, the start value's ramp for
+        ``t < t_start`` clamped to s = 0.
+    """
+    s = (t - t_start) / ramp_s if ramp_s > 0.0 else 1.0
+    if s >= 1.0:
+        return goal, 0.0, 0.0, 0.0
+    s = max(s, 0.0)
+    d = goal - start
+    T = ramp_s
+    p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+    dp = s * s * (30.0 - 60.0 * s + 30.0 * s * s) / T
+    ddp = s * (60.0 - 180.0 * s + 120.0 * s * s) / (T * T)
+    dddp = (60.0 - 360.0 * s + 360.0 * s * s) / (T * T * T)
+    return start + d * p, d * dp, d * ddp, d * dddp
+# ---- end of the copy ----
+
+
+@njit(cache=True)
+def prescribed_inputs(t, Q, Ul, dU):
+    """The prescribed joint motion (min_jerk_ramp above) at time t inside the kernels.
+
+    With Q[0] = 1 writes (θ1, θ2, θ̇1, θ̇2, θ̈1, θ̈2) of the ramp ``Q`` into
+    ``Ul[6:12]`` and their time derivatives (θ̇1, θ̇2, θ̈1, θ̈2, θ⃛1, θ⃛2) into
+    ``dU``; Q[0] = 0 (dynamic fingers) leaves both untouched.
+    """
+    if Q[0] == 0.0:
+        return
+    for i in range(2):
+        th, w, acc, jerk = min_jerk_ramp(t, Q[1], Q[2], Q[3 + i], Q[5 + i])
+        Ul[6 + i] = th
+        Ul[8 + i] = w
+        Ul[10 + i] = acc
+        dU[i] = w
+        dU[2 + i] = acc
+        dU[4 + i] = jerk
+
 
 @njit(cache=True)
 def pid_torques(y, nq, G, Ul, out, D):
@@ -99,7 +154,7 @@ def pid_torques_batch(Y, nq, G, U, OUT):
         OUT[k, 0] = Ul[0]
         OUT[k, 1] = Ul[1]
 
-_GENERATED_SHA256 = '6f3cd611cc3f8fb87a4221d524b1c0efcb60a0d3e6c91c0691bbbe5bdf753456'   # of dynamics.py, see tools/gen_fast_kernels.py
+_GENERATED_SHA256 = '0ee6ab991077fc73a5c87e8b6316a5ff1442293bcd728a83f31b7798f374cea7'   # of dynamics.py, see tools/gen_fast_kernels.py
 
 _C_dt_dyn = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8], dtype=np.int64)
 
@@ -120,6 +175,13 @@ def rhs_dt_dyn(y, P, U, G, out):
 
 @njit(cache=True)
 def jac_dt_dyn(y, P, U, G, J):
+    jac_ft_dt_dyn(y, P, U, G, J, None, None)
+
+
+@njit(cache=True)
+def jac_ft_dt_dyn(y, P, U, G, J, dU, ft):
+    """J = ∂f/∂y; with ``dU`` given also ft = ∂f/∂t, the chain rule through the
+    prescribed inputs U[6:12] whose rates are ``dU`` (ft = [0, ∂q̈/∂U[6:12] dU, 0])."""
     nq = 9
     q9 = np.zeros(9)
     qd9 = np.zeros(9)
@@ -129,7 +191,7 @@ def jac_dt_dyn(y, P, U, G, J):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
-    B = np.zeros((nq, 2 * nq + 2))
+    B = np.zeros((nq, 2 * nq + 8))
     jac_dt_dyn_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
     for k in range(nq):
@@ -144,6 +206,13 @@ def jac_dt_dyn(y, P, U, G, J):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if ft is not None:
+        ft[:] = 0.0
+        for k in range(nq):
+            acc = 0.0
+            for j in range(6):
+                acc += B[k, 2 * nq + 2 + j] * dU[j]
+            ft[nq + k] = acc
 
 
 @njit(cache=True)
@@ -180,126 +249,36 @@ def rosw2_dt_dyn(y, P, U, G, h, nsteps, W, piv, state):
         nfev += 2
     return y, nfev
 
-
-@njit(cache=True)
-def rodas4_dt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
-    """Rodas4 (Hairer–Wanner II, §VI.4) from t0 to t1 with error control.
-
-    Returns (y(t1), Y at t_out (exact step ends), counters [steps, rejected,
-    nfev, njev, nlu], h_last, status); status 0 ok, 1 too many steps,
-    2 step underflow or non-finite state.
-    """
-    n = y.size
-    gam = 0.25
-    a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
-    a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
-    a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
-    a54 = -0.6878860361058950
-    C21 = -5.6688; C31 = -2.430093356833875; C32 = -0.2063599157091915
-    C41 = -0.1073529058151375; C42 = -9.594562251023355; C43 = -20.47028614809616
-    C51 = 7.496443313967647; C52 = -10.24680431464352; C53 = -33.99990352819905
-    C54 = 11.70890893206160
-    C61 = 8.083246795921522; C62 = -7.981132988064893; C63 = -31.52159432874371
-    C64 = 16.31930543123136; C65 = -6.058818238834054
-    J = np.empty((n, n))
-    W = np.empty((n, n))
-    piv = np.empty(n, dtype=np.int64)
-    fv = np.empty(n)
-    cnt = np.zeros(5, dtype=np.int64)
-    Yout = np.empty((t_out.size, n))
-    iout = 0
-    while iout < t_out.size and t_out[iout] <= t0:
-        Yout[iout] = y
-        iout += 1
-    t = t0
-    h = min(h0, t1 - t0)
-    y = y.copy()
-    status = 0
-    need_jac = True
-    while t < t1:
-        if cnt[0] + cnt[1] >= max_steps:
-            status = 1
-            break
-        if h < 1e-14:
-            status = 2
-            break
-        last = False
-        if t + h >= t1 - 1e-14:
-            h = t1 - t
-            last = True
-        if need_jac:
-            jac_dt_dyn(y, P, U, G, J)
-            cnt[3] += 1
-            need_jac = False
-        inv = 1.0 / (gam * h)
-        for i in range(n):
-            for j in range(n):
-                W[i, j] = -J[i, j]
-            W[i, i] += inv
-        lu_factor(W, piv)
-        cnt[4] += 1
-        rhs_dt_dyn(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_dt_dyn(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_dt_dyn(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_dt_dyn(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
-        u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_dt_dyn(u, P, U, G, fv)
-        k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
-        u = u + k5
-        rhs_dt_dyn(u, P, U, G, fv)
-        k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
-        ynew = u + k6
-        cnt[2] += 6
-        err = 0.0
-        ok = True
-        for i in range(n):
-            if not np.isfinite(ynew[i]):
-                ok = False
-            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (k6[i] / sc) ** 2
-        err = np.sqrt(err / n) if ok else 1e10
-        if err <= 1.0:
-            t = t1 if last else t + h
-            y = ynew
-            cnt[0] += 1
-            need_jac = True
-            while iout < t_out.size and t_out[iout] <= t + 1e-12:
-                Yout[iout] = y
-                iout += 1
-            fac = min(6.0, max(0.2, 0.9 * err ** -0.25)) if err > 0 else 6.0
-        else:
-            cnt[1] += 1
-            fac = max(0.2, 0.9 * err ** -0.25)
-        h = h * fac
-    return y, Yout, cnt, h, status
-
 @njit(cache=True)
 def rhs_batch_dt_dyn(Y, P, U, G, OUT):
-    """rhs at each row of Y (rows of OUT)."""
+    """rhs at each row of Y with the inputs of the same row of U (rows of OUT)."""
     for k in range(Y.shape[0]):
-        rhs_dt_dyn(Y[k], P, U, G, OUT[k])
+        rhs_dt_dyn(Y[k], P, U[k], G, OUT[k])
 
 
 @njit(cache=True)
-def rodas4s_dt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
-    """Rodas4 over [t0, t1] with dense output at ``ts`` and validity checks.
+def rodas4s_dt_dyn(t0, t1, y, P, U, G, Q, rtol, atol, h0, ts, max_steps, V):
+    """Rodas4 (Hairer–Wanner II, §VI.4) over [t0, t1] with error control, dense
+    output at ``ts`` and validity checks.
 
-    As ``rodas4_dt_dyn``, plus: samples at the times ``ts`` (inside (t0, t1])
-    from the method's order-3 continuous extension (Hairer's RODAS: y(t_old +
-    s h) = (1 − s) y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the
-    stages with the D coefficients), and after every accepted step the state
-    is checked against docs/model.md §9 with V = [delta_c, a]: dn < −delta_c,
-    dn ≥ a or a cap-edge angle ≥ 90° stops with status 3 at that step
-    (samples before it filled).  Returns (y, t, Ys, n_samples, counters
-    [steps, rejected, nfev, njev, nlu], h_next, status); status 0 ok, 1 too
-    many steps, 2 step underflow or non-finite state, 3 validity left.
+    Non-autonomous form (Hairer's RODAS): stage i solves
+    (I/(γh) − J) k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (C_ij / h) k_j + γ_i h ∂f/∂t
+    with J and ∂f/∂t at (t, y); the inputs are ``U`` held, except the prescribed
+    joint motion ``Q`` (Q[0] = 1), evaluated at each stage time, with ∂f/∂t by the
+    chain rule (``jac_ft_dt_dyn``).  Samples at the times ``ts`` (inside (t0, t1])
+    from the method's order-3 continuous extension (y(t_old + s h) = (1 − s)
+    y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the stages with the D
+    coefficients), and after every accepted step the state is checked against
+    docs/model.md §9 with V = [delta_c, a]: dn < −delta_c, dn ≥ a or a cap-edge
+    angle ≥ 90° stops with status 3 at that step (samples before it filled).
+    Returns (y, t, Ys, n_samples, counters [steps, rejected, nfev, njev, nlu],
+    h_next, status); status 0 ok, 1 too many steps, 2 step underflow or
+    non-finite state, 3 validity left.
     """
     n = y.size
     gam = 0.25
+    al2 = 0.386; al3 = 0.21; al4 = 0.63
+    g1 = 0.25; g2 = -0.1043; g3 = 0.1035; g4 = -0.3620000000000023e-01
     a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
     a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
     a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
@@ -315,8 +294,6 @@ def rodas4s_dt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
     D31 = -0.6762803392801253; D32 = 6.087714651680015; D33 = 16.43084320892478
     D34 = 24.76722511418386; D35 = -6.594389125716872
     iTH = 2
-    iTH1 = 3
-    iTH2 = 4
     iDN1 = 5
     iDN2 = 6
     dc = V[0]
@@ -325,6 +302,10 @@ def rodas4s_dt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
     W = np.empty((n, n))
     piv = np.empty(n, dtype=np.int64)
     fv = np.empty(n)
+    ftv = np.zeros(n)
+    Ul = U.copy()
+    dU = np.zeros(6)
+    timedep = Q[0] != 0.0
     cnt = np.zeros(5, dtype=np.int64)
     Ys = np.empty((ts.size, n))
     iout = 0
@@ -345,7 +326,11 @@ def rodas4s_dt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             h = t1 - t
             last = True
         if need_jac:
-            jac_dt_dyn(y, P, U, G, J)
+            if timedep:
+                prescribed_inputs(t, Q, Ul, dU)
+                jac_ft_dt_dyn(y, P, Ul, G, J, dU, ftv)
+            else:
+                jac_dt_dyn(y, P, Ul, G, J)
             cnt[3] += 1
             need_jac = False
         inv = 1.0 / (gam * h)
@@ -355,19 +340,25 @@ def rodas4s_dt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             W[i, i] += inv
         lu_factor(W, piv)
         cnt[4] += 1
-        rhs_dt_dyn(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_dt_dyn(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_dt_dyn(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_dt_dyn(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
+        prescribed_inputs(t, Q, Ul, dU)
+        rhs_dt_dyn(y, P, Ul, G, fv)
+        k1 = lu_solve(W, piv, fv + (g1 * h) * ftv)
+        prescribed_inputs(t + al2 * h, Q, Ul, dU)
+        rhs_dt_dyn(y + a21 * k1, P, Ul, G, fv)
+        k2 = lu_solve(W, piv, fv + (C21 / h) * k1 + (g2 * h) * ftv)
+        prescribed_inputs(t + al3 * h, Q, Ul, dU)
+        rhs_dt_dyn(y + a31 * k1 + a32 * k2, P, Ul, G, fv)
+        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h + (g3 * h) * ftv)
+        prescribed_inputs(t + al4 * h, Q, Ul, dU)
+        rhs_dt_dyn(y + a41 * k1 + a42 * k2 + a43 * k3, P, Ul, G, fv)
+        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h + (g4 * h) * ftv)
+        # stages 5 and 6 at t + h, where γ_5 = γ_6 = 0 (no ∂f/∂t term)
+        prescribed_inputs(t + h, Q, Ul, dU)
         u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_dt_dyn(u, P, U, G, fv)
+        rhs_dt_dyn(u, P, Ul, G, fv)
         k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
         u = u + k5
-        rhs_dt_dyn(u, P, U, G, fv)
+        rhs_dt_dyn(u, P, Ul, G, fv)
         k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
         ynew = u + k6
         cnt[2] += 6
@@ -385,10 +376,11 @@ def rodas4s_dt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             cnt[0] += 1
             need_jac = True
             # docs/model.md §9 at the accepted state, before it is sampled
+            prescribed_inputs(t, Q, Ul, dU)
             bad = False
             for i in range(2):
                 dn = ynew[iDN1] if i == 0 else ynew[iDN2]
-                thp = ynew[iTH1] - ynew[iTH] if i == 0 else ynew[iTH2] + ynew[iTH]
+                thp = ynew[3] - ynew[iTH] if i == 0 else ynew[4] + ynew[iTH]
                 if dn < -dc or dn >= arad:
                     bad = True
                 else:
@@ -439,6 +431,13 @@ def rhs_dt_pre(y, P, U, G, out):
 
 @njit(cache=True)
 def jac_dt_pre(y, P, U, G, J):
+    jac_ft_dt_pre(y, P, U, G, J, None, None)
+
+
+@njit(cache=True)
+def jac_ft_dt_pre(y, P, U, G, J, dU, ft):
+    """J = ∂f/∂y; with ``dU`` given also ft = ∂f/∂t, the chain rule through the
+    prescribed inputs U[6:12] whose rates are ``dU`` (ft = [0, ∂q̈/∂U[6:12] dU, 0])."""
     nq = 7
     q9 = np.zeros(9)
     qd9 = np.zeros(9)
@@ -448,7 +447,7 @@ def jac_dt_pre(y, P, U, G, J):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
-    B = np.zeros((nq, 2 * nq + 2))
+    B = np.zeros((nq, 2 * nq + 8))
     jac_dt_pre_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
     for k in range(nq):
@@ -463,6 +462,13 @@ def jac_dt_pre(y, P, U, G, J):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if ft is not None:
+        ft[:] = 0.0
+        for k in range(nq):
+            acc = 0.0
+            for j in range(6):
+                acc += B[k, 2 * nq + 2 + j] * dU[j]
+            ft[nq + k] = acc
 
 
 @njit(cache=True)
@@ -499,17 +505,36 @@ def rosw2_dt_pre(y, P, U, G, h, nsteps, W, piv, state):
         nfev += 2
     return y, nfev
 
+@njit(cache=True)
+def rhs_batch_dt_pre(Y, P, U, G, OUT):
+    """rhs at each row of Y with the inputs of the same row of U (rows of OUT)."""
+    for k in range(Y.shape[0]):
+        rhs_dt_pre(Y[k], P, U[k], G, OUT[k])
+
 
 @njit(cache=True)
-def rodas4_dt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
-    """Rodas4 (Hairer–Wanner II, §VI.4) from t0 to t1 with error control.
+def rodas4s_dt_pre(t0, t1, y, P, U, G, Q, rtol, atol, h0, ts, max_steps, V):
+    """Rodas4 (Hairer–Wanner II, §VI.4) over [t0, t1] with error control, dense
+    output at ``ts`` and validity checks.
 
-    Returns (y(t1), Y at t_out (exact step ends), counters [steps, rejected,
-    nfev, njev, nlu], h_last, status); status 0 ok, 1 too many steps,
-    2 step underflow or non-finite state.
+    Non-autonomous form (Hairer's RODAS): stage i solves
+    (I/(γh) − J) k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (C_ij / h) k_j + γ_i h ∂f/∂t
+    with J and ∂f/∂t at (t, y); the inputs are ``U`` held, except the prescribed
+    joint motion ``Q`` (Q[0] = 1), evaluated at each stage time, with ∂f/∂t by the
+    chain rule (``jac_ft_dt_pre``).  Samples at the times ``ts`` (inside (t0, t1])
+    from the method's order-3 continuous extension (y(t_old + s h) = (1 − s)
+    y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the stages with the D
+    coefficients), and after every accepted step the state is checked against
+    docs/model.md §9 with V = [delta_c, a]: dn < −delta_c, dn ≥ a or a cap-edge
+    angle ≥ 90° stops with status 3 at that step (samples before it filled).
+    Returns (y, t, Ys, n_samples, counters [steps, rejected, nfev, njev, nlu],
+    h_next, status); status 0 ok, 1 too many steps, 2 step underflow or
+    non-finite state, 3 validity left.
     """
     n = y.size
     gam = 0.25
+    al2 = 0.386; al3 = 0.21; al4 = 0.63
+    g1 = 0.25; g2 = -0.1043; g3 = 0.1035; g4 = -0.3620000000000023e-01
     a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
     a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
     a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
@@ -520,16 +545,26 @@ def rodas4_dt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
     C54 = 11.70890893206160
     C61 = 8.083246795921522; C62 = -7.981132988064893; C63 = -31.52159432874371
     C64 = 16.31930543123136; C65 = -6.058818238834054
+    D21 = 10.12623508344586; D22 = -7.487995877610167; D23 = -34.80091861555747
+    D24 = -7.992771707568823; D25 = 1.025137723295662
+    D31 = -0.6762803392801253; D32 = 6.087714651680015; D33 = 16.43084320892478
+    D34 = 24.76722511418386; D35 = -6.594389125716872
+    iTH = 2
+    iDN1 = 3
+    iDN2 = 4
+    dc = V[0]
+    arad = V[1]
     J = np.empty((n, n))
     W = np.empty((n, n))
     piv = np.empty(n, dtype=np.int64)
     fv = np.empty(n)
+    ftv = np.zeros(n)
+    Ul = U.copy()
+    dU = np.zeros(6)
+    timedep = Q[0] != 0.0
     cnt = np.zeros(5, dtype=np.int64)
-    Yout = np.empty((t_out.size, n))
+    Ys = np.empty((ts.size, n))
     iout = 0
-    while iout < t_out.size and t_out[iout] <= t0:
-        Yout[iout] = y
-        iout += 1
     t = t0
     h = min(h0, t1 - t0)
     y = y.copy()
@@ -547,7 +582,11 @@ def rodas4_dt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
             h = t1 - t
             last = True
         if need_jac:
-            jac_dt_pre(y, P, U, G, J)
+            if timedep:
+                prescribed_inputs(t, Q, Ul, dU)
+                jac_ft_dt_pre(y, P, Ul, G, J, dU, ftv)
+            else:
+                jac_dt_pre(y, P, Ul, G, J)
             cnt[3] += 1
             need_jac = False
         inv = 1.0 / (gam * h)
@@ -557,19 +596,25 @@ def rodas4_dt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
             W[i, i] += inv
         lu_factor(W, piv)
         cnt[4] += 1
-        rhs_dt_pre(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_dt_pre(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_dt_pre(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_dt_pre(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
+        prescribed_inputs(t, Q, Ul, dU)
+        rhs_dt_pre(y, P, Ul, G, fv)
+        k1 = lu_solve(W, piv, fv + (g1 * h) * ftv)
+        prescribed_inputs(t + al2 * h, Q, Ul, dU)
+        rhs_dt_pre(y + a21 * k1, P, Ul, G, fv)
+        k2 = lu_solve(W, piv, fv + (C21 / h) * k1 + (g2 * h) * ftv)
+        prescribed_inputs(t + al3 * h, Q, Ul, dU)
+        rhs_dt_pre(y + a31 * k1 + a32 * k2, P, Ul, G, fv)
+        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h + (g3 * h) * ftv)
+        prescribed_inputs(t + al4 * h, Q, Ul, dU)
+        rhs_dt_pre(y + a41 * k1 + a42 * k2 + a43 * k3, P, Ul, G, fv)
+        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h + (g4 * h) * ftv)
+        # stages 5 and 6 at t + h, where γ_5 = γ_6 = 0 (no ∂f/∂t term)
+        prescribed_inputs(t + h, Q, Ul, dU)
         u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_dt_pre(u, P, U, G, fv)
+        rhs_dt_pre(u, P, Ul, G, fv)
         k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
         u = u + k5
-        rhs_dt_pre(u, P, U, G, fv)
+        rhs_dt_pre(u, P, Ul, G, fv)
         k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
         ynew = u + k6
         cnt[2] += 6
@@ -582,25 +627,46 @@ def rodas4_dt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
             err += (k6[i] / sc) ** 2
         err = np.sqrt(err / n) if ok else 1e10
         if err <= 1.0:
+            told = t
             t = t1 if last else t + h
-            y = ynew
             cnt[0] += 1
             need_jac = True
-            while iout < t_out.size and t_out[iout] <= t + 1e-12:
-                Yout[iout] = y
-                iout += 1
+            # docs/model.md §9 at the accepted state, before it is sampled
+            prescribed_inputs(t, Q, Ul, dU)
+            bad = False
+            for i in range(2):
+                dn = ynew[iDN1] if i == 0 else ynew[iDN2]
+                thp = Ul[6] - ynew[iTH] if i == 0 else Ul[7] + ynew[iTH]
+                if dn < -dc or dn >= arad:
+                    bad = True
+                else:
+                    cosa = 1.0 - max(dn, 0.0) / arad
+                    cosa = min(max(cosa, -1.0), 1.0)
+                    if abs(thp) + np.arccos(cosa) >= 0.5 * np.pi:
+                        bad = True
+            if bad:
+                y = ynew
+                status = 3
+                break
+            if iout < ts.size and ts[iout] <= t + 1e-12:
+                c2 = D21 * k1 + D22 * k2 + D23 * k3 + D24 * k4 + D25 * k5
+                c3 = D31 * k1 + D32 * k2 + D33 * k3 + D34 * k4 + D35 * k5
+                while iout < ts.size and ts[iout] <= t + 1e-12:
+                    if abs(ts[iout] - t) < 1e-12:
+                        Ys[iout] = ynew
+                    else:
+                        sg = (ts[iout] - told) / (t - told)
+                        s1 = 1.0 - sg
+                        for i in range(n):
+                            Ys[iout, i] = s1 * y[i] + sg * (ynew[i] + s1 * (c2[i] + sg * c3[i]))
+                    iout += 1
+            y = ynew
             fac = min(6.0, max(0.2, 0.9 * err ** -0.25)) if err > 0 else 6.0
         else:
             cnt[1] += 1
             fac = max(0.2, 0.9 * err ** -0.25)
         h = h * fac
-    return y, Yout, cnt, h, status
-
-@njit(cache=True)
-def rhs_batch_dt_pre(Y, P, U, G, OUT):
-    """rhs at each row of Y (rows of OUT)."""
-    for k in range(Y.shape[0]):
-        rhs_dt_pre(Y[k], P, U, G, OUT[k])
+    return y, t, Ys, iout, cnt, h, status
 
 _C_nodt_dyn = np.array([0, 1, 2, 3, 4, 5, 6], dtype=np.int64)
 
@@ -621,6 +687,13 @@ def rhs_nodt_dyn(y, P, U, G, out):
 
 @njit(cache=True)
 def jac_nodt_dyn(y, P, U, G, J):
+    jac_ft_nodt_dyn(y, P, U, G, J, None, None)
+
+
+@njit(cache=True)
+def jac_ft_nodt_dyn(y, P, U, G, J, dU, ft):
+    """J = ∂f/∂y; with ``dU`` given also ft = ∂f/∂t, the chain rule through the
+    prescribed inputs U[6:12] whose rates are ``dU`` (ft = [0, ∂q̈/∂U[6:12] dU, 0])."""
     nq = 7
     q9 = np.zeros(9)
     qd9 = np.zeros(9)
@@ -630,7 +703,7 @@ def jac_nodt_dyn(y, P, U, G, J):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
-    B = np.zeros((nq, 2 * nq + 2))
+    B = np.zeros((nq, 2 * nq + 8))
     jac_nodt_dyn_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
     for k in range(nq):
@@ -645,6 +718,13 @@ def jac_nodt_dyn(y, P, U, G, J):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if ft is not None:
+        ft[:] = 0.0
+        for k in range(nq):
+            acc = 0.0
+            for j in range(6):
+                acc += B[k, 2 * nq + 2 + j] * dU[j]
+            ft[nq + k] = acc
 
 
 @njit(cache=True)
@@ -681,126 +761,36 @@ def rosw2_nodt_dyn(y, P, U, G, h, nsteps, W, piv, state):
         nfev += 2
     return y, nfev
 
-
-@njit(cache=True)
-def rodas4_nodt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
-    """Rodas4 (Hairer–Wanner II, §VI.4) from t0 to t1 with error control.
-
-    Returns (y(t1), Y at t_out (exact step ends), counters [steps, rejected,
-    nfev, njev, nlu], h_last, status); status 0 ok, 1 too many steps,
-    2 step underflow or non-finite state.
-    """
-    n = y.size
-    gam = 0.25
-    a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
-    a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
-    a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
-    a54 = -0.6878860361058950
-    C21 = -5.6688; C31 = -2.430093356833875; C32 = -0.2063599157091915
-    C41 = -0.1073529058151375; C42 = -9.594562251023355; C43 = -20.47028614809616
-    C51 = 7.496443313967647; C52 = -10.24680431464352; C53 = -33.99990352819905
-    C54 = 11.70890893206160
-    C61 = 8.083246795921522; C62 = -7.981132988064893; C63 = -31.52159432874371
-    C64 = 16.31930543123136; C65 = -6.058818238834054
-    J = np.empty((n, n))
-    W = np.empty((n, n))
-    piv = np.empty(n, dtype=np.int64)
-    fv = np.empty(n)
-    cnt = np.zeros(5, dtype=np.int64)
-    Yout = np.empty((t_out.size, n))
-    iout = 0
-    while iout < t_out.size and t_out[iout] <= t0:
-        Yout[iout] = y
-        iout += 1
-    t = t0
-    h = min(h0, t1 - t0)
-    y = y.copy()
-    status = 0
-    need_jac = True
-    while t < t1:
-        if cnt[0] + cnt[1] >= max_steps:
-            status = 1
-            break
-        if h < 1e-14:
-            status = 2
-            break
-        last = False
-        if t + h >= t1 - 1e-14:
-            h = t1 - t
-            last = True
-        if need_jac:
-            jac_nodt_dyn(y, P, U, G, J)
-            cnt[3] += 1
-            need_jac = False
-        inv = 1.0 / (gam * h)
-        for i in range(n):
-            for j in range(n):
-                W[i, j] = -J[i, j]
-            W[i, i] += inv
-        lu_factor(W, piv)
-        cnt[4] += 1
-        rhs_nodt_dyn(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_nodt_dyn(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_nodt_dyn(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_nodt_dyn(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
-        u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_nodt_dyn(u, P, U, G, fv)
-        k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
-        u = u + k5
-        rhs_nodt_dyn(u, P, U, G, fv)
-        k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
-        ynew = u + k6
-        cnt[2] += 6
-        err = 0.0
-        ok = True
-        for i in range(n):
-            if not np.isfinite(ynew[i]):
-                ok = False
-            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (k6[i] / sc) ** 2
-        err = np.sqrt(err / n) if ok else 1e10
-        if err <= 1.0:
-            t = t1 if last else t + h
-            y = ynew
-            cnt[0] += 1
-            need_jac = True
-            while iout < t_out.size and t_out[iout] <= t + 1e-12:
-                Yout[iout] = y
-                iout += 1
-            fac = min(6.0, max(0.2, 0.9 * err ** -0.25)) if err > 0 else 6.0
-        else:
-            cnt[1] += 1
-            fac = max(0.2, 0.9 * err ** -0.25)
-        h = h * fac
-    return y, Yout, cnt, h, status
-
 @njit(cache=True)
 def rhs_batch_nodt_dyn(Y, P, U, G, OUT):
-    """rhs at each row of Y (rows of OUT)."""
+    """rhs at each row of Y with the inputs of the same row of U (rows of OUT)."""
     for k in range(Y.shape[0]):
-        rhs_nodt_dyn(Y[k], P, U, G, OUT[k])
+        rhs_nodt_dyn(Y[k], P, U[k], G, OUT[k])
 
 
 @njit(cache=True)
-def rodas4s_nodt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
-    """Rodas4 over [t0, t1] with dense output at ``ts`` and validity checks.
+def rodas4s_nodt_dyn(t0, t1, y, P, U, G, Q, rtol, atol, h0, ts, max_steps, V):
+    """Rodas4 (Hairer–Wanner II, §VI.4) over [t0, t1] with error control, dense
+    output at ``ts`` and validity checks.
 
-    As ``rodas4_nodt_dyn``, plus: samples at the times ``ts`` (inside (t0, t1])
-    from the method's order-3 continuous extension (Hairer's RODAS: y(t_old +
-    s h) = (1 − s) y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the
-    stages with the D coefficients), and after every accepted step the state
-    is checked against docs/model.md §9 with V = [delta_c, a]: dn < −delta_c,
-    dn ≥ a or a cap-edge angle ≥ 90° stops with status 3 at that step
-    (samples before it filled).  Returns (y, t, Ys, n_samples, counters
-    [steps, rejected, nfev, njev, nlu], h_next, status); status 0 ok, 1 too
-    many steps, 2 step underflow or non-finite state, 3 validity left.
+    Non-autonomous form (Hairer's RODAS): stage i solves
+    (I/(γh) − J) k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (C_ij / h) k_j + γ_i h ∂f/∂t
+    with J and ∂f/∂t at (t, y); the inputs are ``U`` held, except the prescribed
+    joint motion ``Q`` (Q[0] = 1), evaluated at each stage time, with ∂f/∂t by the
+    chain rule (``jac_ft_nodt_dyn``).  Samples at the times ``ts`` (inside (t0, t1])
+    from the method's order-3 continuous extension (y(t_old + s h) = (1 − s)
+    y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the stages with the D
+    coefficients), and after every accepted step the state is checked against
+    docs/model.md §9 with V = [delta_c, a]: dn < −delta_c, dn ≥ a or a cap-edge
+    angle ≥ 90° stops with status 3 at that step (samples before it filled).
+    Returns (y, t, Ys, n_samples, counters [steps, rejected, nfev, njev, nlu],
+    h_next, status); status 0 ok, 1 too many steps, 2 step underflow or
+    non-finite state, 3 validity left.
     """
     n = y.size
     gam = 0.25
+    al2 = 0.386; al3 = 0.21; al4 = 0.63
+    g1 = 0.25; g2 = -0.1043; g3 = 0.1035; g4 = -0.3620000000000023e-01
     a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
     a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
     a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
@@ -816,8 +806,6 @@ def rodas4s_nodt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
     D31 = -0.6762803392801253; D32 = 6.087714651680015; D33 = 16.43084320892478
     D34 = 24.76722511418386; D35 = -6.594389125716872
     iTH = 2
-    iTH1 = 3
-    iTH2 = 4
     iDN1 = 5
     iDN2 = 6
     dc = V[0]
@@ -826,6 +814,10 @@ def rodas4s_nodt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
     W = np.empty((n, n))
     piv = np.empty(n, dtype=np.int64)
     fv = np.empty(n)
+    ftv = np.zeros(n)
+    Ul = U.copy()
+    dU = np.zeros(6)
+    timedep = Q[0] != 0.0
     cnt = np.zeros(5, dtype=np.int64)
     Ys = np.empty((ts.size, n))
     iout = 0
@@ -846,7 +838,11 @@ def rodas4s_nodt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             h = t1 - t
             last = True
         if need_jac:
-            jac_nodt_dyn(y, P, U, G, J)
+            if timedep:
+                prescribed_inputs(t, Q, Ul, dU)
+                jac_ft_nodt_dyn(y, P, Ul, G, J, dU, ftv)
+            else:
+                jac_nodt_dyn(y, P, Ul, G, J)
             cnt[3] += 1
             need_jac = False
         inv = 1.0 / (gam * h)
@@ -856,19 +852,25 @@ def rodas4s_nodt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             W[i, i] += inv
         lu_factor(W, piv)
         cnt[4] += 1
-        rhs_nodt_dyn(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_nodt_dyn(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_nodt_dyn(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_nodt_dyn(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
+        prescribed_inputs(t, Q, Ul, dU)
+        rhs_nodt_dyn(y, P, Ul, G, fv)
+        k1 = lu_solve(W, piv, fv + (g1 * h) * ftv)
+        prescribed_inputs(t + al2 * h, Q, Ul, dU)
+        rhs_nodt_dyn(y + a21 * k1, P, Ul, G, fv)
+        k2 = lu_solve(W, piv, fv + (C21 / h) * k1 + (g2 * h) * ftv)
+        prescribed_inputs(t + al3 * h, Q, Ul, dU)
+        rhs_nodt_dyn(y + a31 * k1 + a32 * k2, P, Ul, G, fv)
+        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h + (g3 * h) * ftv)
+        prescribed_inputs(t + al4 * h, Q, Ul, dU)
+        rhs_nodt_dyn(y + a41 * k1 + a42 * k2 + a43 * k3, P, Ul, G, fv)
+        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h + (g4 * h) * ftv)
+        # stages 5 and 6 at t + h, where γ_5 = γ_6 = 0 (no ∂f/∂t term)
+        prescribed_inputs(t + h, Q, Ul, dU)
         u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_nodt_dyn(u, P, U, G, fv)
+        rhs_nodt_dyn(u, P, Ul, G, fv)
         k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
         u = u + k5
-        rhs_nodt_dyn(u, P, U, G, fv)
+        rhs_nodt_dyn(u, P, Ul, G, fv)
         k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
         ynew = u + k6
         cnt[2] += 6
@@ -886,10 +888,11 @@ def rodas4s_nodt_dyn(t0, t1, y, P, U, G, rtol, atol, h0, ts, max_steps, V):
             cnt[0] += 1
             need_jac = True
             # docs/model.md §9 at the accepted state, before it is sampled
+            prescribed_inputs(t, Q, Ul, dU)
             bad = False
             for i in range(2):
                 dn = ynew[iDN1] if i == 0 else ynew[iDN2]
-                thp = ynew[iTH1] - ynew[iTH] if i == 0 else ynew[iTH2] + ynew[iTH]
+                thp = ynew[3] - ynew[iTH] if i == 0 else ynew[4] + ynew[iTH]
                 if dn < -dc or dn >= arad:
                     bad = True
                 else:
@@ -940,6 +943,13 @@ def rhs_nodt_pre(y, P, U, G, out):
 
 @njit(cache=True)
 def jac_nodt_pre(y, P, U, G, J):
+    jac_ft_nodt_pre(y, P, U, G, J, None, None)
+
+
+@njit(cache=True)
+def jac_ft_nodt_pre(y, P, U, G, J, dU, ft):
+    """J = ∂f/∂y; with ``dU`` given also ft = ∂f/∂t, the chain rule through the
+    prescribed inputs U[6:12] whose rates are ``dU`` (ft = [0, ∂q̈/∂U[6:12] dU, 0])."""
     nq = 5
     q9 = np.zeros(9)
     qd9 = np.zeros(9)
@@ -949,7 +959,7 @@ def jac_nodt_pre(y, P, U, G, J):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
-    B = np.zeros((nq, 2 * nq + 2))
+    B = np.zeros((nq, 2 * nq + 8))
     jac_nodt_pre_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
     for k in range(nq):
@@ -964,6 +974,13 @@ def jac_nodt_pre(y, P, U, G, J):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if ft is not None:
+        ft[:] = 0.0
+        for k in range(nq):
+            acc = 0.0
+            for j in range(6):
+                acc += B[k, 2 * nq + 2 + j] * dU[j]
+            ft[nq + k] = acc
 
 
 @njit(cache=True)
@@ -1000,17 +1017,36 @@ def rosw2_nodt_pre(y, P, U, G, h, nsteps, W, piv, state):
         nfev += 2
     return y, nfev
 
+@njit(cache=True)
+def rhs_batch_nodt_pre(Y, P, U, G, OUT):
+    """rhs at each row of Y with the inputs of the same row of U (rows of OUT)."""
+    for k in range(Y.shape[0]):
+        rhs_nodt_pre(Y[k], P, U[k], G, OUT[k])
+
 
 @njit(cache=True)
-def rodas4_nodt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
-    """Rodas4 (Hairer–Wanner II, §VI.4) from t0 to t1 with error control.
+def rodas4s_nodt_pre(t0, t1, y, P, U, G, Q, rtol, atol, h0, ts, max_steps, V):
+    """Rodas4 (Hairer–Wanner II, §VI.4) over [t0, t1] with error control, dense
+    output at ``ts`` and validity checks.
 
-    Returns (y(t1), Y at t_out (exact step ends), counters [steps, rejected,
-    nfev, njev, nlu], h_last, status); status 0 ok, 1 too many steps,
-    2 step underflow or non-finite state.
+    Non-autonomous form (Hairer's RODAS): stage i solves
+    (I/(γh) − J) k_i = f(t + α_i h, y + Σ a_ij k_j) + Σ (C_ij / h) k_j + γ_i h ∂f/∂t
+    with J and ∂f/∂t at (t, y); the inputs are ``U`` held, except the prescribed
+    joint motion ``Q`` (Q[0] = 1), evaluated at each stage time, with ∂f/∂t by the
+    chain rule (``jac_ft_nodt_pre``).  Samples at the times ``ts`` (inside (t0, t1])
+    from the method's order-3 continuous extension (y(t_old + s h) = (1 − s)
+    y_old + s (y_new + (1 − s)(c2 + s c3)), c2, c3 from the stages with the D
+    coefficients), and after every accepted step the state is checked against
+    docs/model.md §9 with V = [delta_c, a]: dn < −delta_c, dn ≥ a or a cap-edge
+    angle ≥ 90° stops with status 3 at that step (samples before it filled).
+    Returns (y, t, Ys, n_samples, counters [steps, rejected, nfev, njev, nlu],
+    h_next, status); status 0 ok, 1 too many steps, 2 step underflow or
+    non-finite state, 3 validity left.
     """
     n = y.size
     gam = 0.25
+    al2 = 0.386; al3 = 0.21; al4 = 0.63
+    g1 = 0.25; g2 = -0.1043; g3 = 0.1035; g4 = -0.3620000000000023e-01
     a21 = 1.544; a31 = 0.9466785280815826; a32 = 0.2557011698983284
     a41 = 3.314825187068521; a42 = 2.896124015972201; a43 = 0.9986419139977817
     a51 = 1.221224509226641; a52 = 6.019134481288629; a53 = 12.53708332932087
@@ -1021,16 +1057,26 @@ def rodas4_nodt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
     C54 = 11.70890893206160
     C61 = 8.083246795921522; C62 = -7.981132988064893; C63 = -31.52159432874371
     C64 = 16.31930543123136; C65 = -6.058818238834054
+    D21 = 10.12623508344586; D22 = -7.487995877610167; D23 = -34.80091861555747
+    D24 = -7.992771707568823; D25 = 1.025137723295662
+    D31 = -0.6762803392801253; D32 = 6.087714651680015; D33 = 16.43084320892478
+    D34 = 24.76722511418386; D35 = -6.594389125716872
+    iTH = 2
+    iDN1 = 3
+    iDN2 = 4
+    dc = V[0]
+    arad = V[1]
     J = np.empty((n, n))
     W = np.empty((n, n))
     piv = np.empty(n, dtype=np.int64)
     fv = np.empty(n)
+    ftv = np.zeros(n)
+    Ul = U.copy()
+    dU = np.zeros(6)
+    timedep = Q[0] != 0.0
     cnt = np.zeros(5, dtype=np.int64)
-    Yout = np.empty((t_out.size, n))
+    Ys = np.empty((ts.size, n))
     iout = 0
-    while iout < t_out.size and t_out[iout] <= t0:
-        Yout[iout] = y
-        iout += 1
     t = t0
     h = min(h0, t1 - t0)
     y = y.copy()
@@ -1048,7 +1094,11 @@ def rodas4_nodt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
             h = t1 - t
             last = True
         if need_jac:
-            jac_nodt_pre(y, P, U, G, J)
+            if timedep:
+                prescribed_inputs(t, Q, Ul, dU)
+                jac_ft_nodt_pre(y, P, Ul, G, J, dU, ftv)
+            else:
+                jac_nodt_pre(y, P, Ul, G, J)
             cnt[3] += 1
             need_jac = False
         inv = 1.0 / (gam * h)
@@ -1058,19 +1108,25 @@ def rodas4_nodt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
             W[i, i] += inv
         lu_factor(W, piv)
         cnt[4] += 1
-        rhs_nodt_pre(y, P, U, G, fv)
-        k1 = lu_solve(W, piv, fv)
-        rhs_nodt_pre(y + a21 * k1, P, U, G, fv)
-        k2 = lu_solve(W, piv, fv + (C21 / h) * k1)
-        rhs_nodt_pre(y + a31 * k1 + a32 * k2, P, U, G, fv)
-        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h)
-        rhs_nodt_pre(y + a41 * k1 + a42 * k2 + a43 * k3, P, U, G, fv)
-        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h)
+        prescribed_inputs(t, Q, Ul, dU)
+        rhs_nodt_pre(y, P, Ul, G, fv)
+        k1 = lu_solve(W, piv, fv + (g1 * h) * ftv)
+        prescribed_inputs(t + al2 * h, Q, Ul, dU)
+        rhs_nodt_pre(y + a21 * k1, P, Ul, G, fv)
+        k2 = lu_solve(W, piv, fv + (C21 / h) * k1 + (g2 * h) * ftv)
+        prescribed_inputs(t + al3 * h, Q, Ul, dU)
+        rhs_nodt_pre(y + a31 * k1 + a32 * k2, P, Ul, G, fv)
+        k3 = lu_solve(W, piv, fv + (C31 * k1 + C32 * k2) / h + (g3 * h) * ftv)
+        prescribed_inputs(t + al4 * h, Q, Ul, dU)
+        rhs_nodt_pre(y + a41 * k1 + a42 * k2 + a43 * k3, P, Ul, G, fv)
+        k4 = lu_solve(W, piv, fv + (C41 * k1 + C42 * k2 + C43 * k3) / h + (g4 * h) * ftv)
+        # stages 5 and 6 at t + h, where γ_5 = γ_6 = 0 (no ∂f/∂t term)
+        prescribed_inputs(t + h, Q, Ul, dU)
         u = y + a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4
-        rhs_nodt_pre(u, P, U, G, fv)
+        rhs_nodt_pre(u, P, Ul, G, fv)
         k5 = lu_solve(W, piv, fv + (C51 * k1 + C52 * k2 + C53 * k3 + C54 * k4) / h)
         u = u + k5
-        rhs_nodt_pre(u, P, U, G, fv)
+        rhs_nodt_pre(u, P, Ul, G, fv)
         k6 = lu_solve(W, piv, fv + (C61 * k1 + C62 * k2 + C63 * k3 + C64 * k4 + C65 * k5) / h)
         ynew = u + k6
         cnt[2] += 6
@@ -1083,22 +1139,43 @@ def rodas4_nodt_pre(t0, t1, y, P, U, G, rtol, atol, h0, t_out, max_steps):
             err += (k6[i] / sc) ** 2
         err = np.sqrt(err / n) if ok else 1e10
         if err <= 1.0:
+            told = t
             t = t1 if last else t + h
-            y = ynew
             cnt[0] += 1
             need_jac = True
-            while iout < t_out.size and t_out[iout] <= t + 1e-12:
-                Yout[iout] = y
-                iout += 1
+            # docs/model.md §9 at the accepted state, before it is sampled
+            prescribed_inputs(t, Q, Ul, dU)
+            bad = False
+            for i in range(2):
+                dn = ynew[iDN1] if i == 0 else ynew[iDN2]
+                thp = Ul[6] - ynew[iTH] if i == 0 else Ul[7] + ynew[iTH]
+                if dn < -dc or dn >= arad:
+                    bad = True
+                else:
+                    cosa = 1.0 - max(dn, 0.0) / arad
+                    cosa = min(max(cosa, -1.0), 1.0)
+                    if abs(thp) + np.arccos(cosa) >= 0.5 * np.pi:
+                        bad = True
+            if bad:
+                y = ynew
+                status = 3
+                break
+            if iout < ts.size and ts[iout] <= t + 1e-12:
+                c2 = D21 * k1 + D22 * k2 + D23 * k3 + D24 * k4 + D25 * k5
+                c3 = D31 * k1 + D32 * k2 + D33 * k3 + D34 * k4 + D35 * k5
+                while iout < ts.size and ts[iout] <= t + 1e-12:
+                    if abs(ts[iout] - t) < 1e-12:
+                        Ys[iout] = ynew
+                    else:
+                        sg = (ts[iout] - told) / (t - told)
+                        s1 = 1.0 - sg
+                        for i in range(n):
+                            Ys[iout, i] = s1 * y[i] + sg * (ynew[i] + s1 * (c2[i] + sg * c3[i]))
+                    iout += 1
+            y = ynew
             fac = min(6.0, max(0.2, 0.9 * err ** -0.25)) if err > 0 else 6.0
         else:
             cnt[1] += 1
             fac = max(0.2, 0.9 * err ** -0.25)
         h = h * fac
-    return y, Yout, cnt, h, status
-
-@njit(cache=True)
-def rhs_batch_nodt_pre(Y, P, U, G, OUT):
-    """rhs at each row of Y (rows of OUT)."""
-    for k in range(Y.shape[0]):
-        rhs_nodt_pre(Y[k], P, U, G, OUT[k])
+    return y, t, Ys, iout, cnt, h, status
