@@ -90,7 +90,8 @@ def problems(quick: bool) -> list:
         t2 = {"rodas4": ("rtol", _decades(3, 7)), "radau": ("rtol", _decades(3, 5)),
               "bdf": ("rtol", _decades(3, 5)), "lsoda": ("rtol", (1e-4,)),
               "rosenbrock_w2": ("step", (1e-3, 5e-4))}
-        ef = {"radau": ("rtol", _decades(3, 7)), "bdf": ("rtol", _decades(3, 6)),
+        ef = {"rodas4": ("rtol", _decades(3, 8)), "radau": ("rtol", _decades(3, 7)),
+              "bdf": ("rtol", _decades(3, 6)),
               "lsoda": ("rtol", (1e-5,)), "rosenbrock_w2": ("step", (1e-3,))}
         st = {"rodas4": ("rtol", _decades(3, 8)), "radau": ("rtol", (1e-3, 1e-5, 1e-7)),
               "bdf": ("rtol", (1e-3, 1e-5)), "lsoda": ("rtol", (1e-6,)),
@@ -101,7 +102,8 @@ def problems(quick: bool) -> list:
               "bdf": ("rtol", _decades(3, 7)), "lsoda": ("rtol", (1e-4, 1e-6)),
               "rosenbrock_w2": ("step", (1e-3, 5e-4, 2.5e-4, 1.25e-4)), "rk4": ("step", (2e-5,)),
               "rk45": ("rtol", (1e-6,)), "dop853": ("rtol", (1e-8,))}
-        ef = {"radau": ("rtol", _decades(3, 8)), "bdf": ("rtol", _decades(3, 8)),
+        ef = {"rodas4": ("rtol", _decades(3, 9)), "radau": ("rtol", _decades(3, 8)),
+              "bdf": ("rtol", _decades(3, 8)),
               "lsoda": ("rtol", (1e-4, 1e-6, 1e-8)), "rosenbrock_w2": ("step", (1e-3, 5e-4, 2.5e-4))}
         st = {"rodas4": ("rtol", _decades(3, 9)), "radau": ("rtol", _decades(3, 9)),
               "bdf": ("rtol", _decades(3, 8)), "lsoda": ("rtol", (1e-4, 1e-6, 1e-8)),
@@ -254,8 +256,6 @@ def run_problem(pb: Problem, log=print):
         ", ".join(f"{k} {v:.1e}" for k, v in floor.items()))
     rows = []
     for method, (kind, values) in pb.sweeps.items():
-        if method == "rodas4" and not scene.effects.finger_dynamics:
-            continue
         if method in ("rodas4",) or method in WITH_JACOBIAN:
             run_simulate(pb.key, scene, method, kind, values[0], log, repeats=1)  # warm-up
         for v in values:
@@ -297,7 +297,7 @@ def effect_rows(rtol=1e-6, log=print):
                                 ("viscosity off", {"viscosity": False}, "rodas4"),
                                 ("gravity off", {"gravity": False}, "rodas4"),
                                 ("finger_dynamics off (prescribed joints)",
-                                 {"finger_dynamics": False, "controller": "none"}, "radau")):
+                                 {"finger_dynamics": False, "controller": "none"}, "rodas4")):
         sc = dataclasses.replace(scene, effects=dataclasses.replace(scene.effects, **change))
         ny = build_system(sc).ny
         if name == "rodas4":
@@ -628,9 +628,8 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
                   "pads' moments and rolling, which MuJoCo's point contacts cannot produce — and "
                   "there it drops the object."]
     L += ["", "## What each effect costs (Table II, one effect off)", "",
-          "Every variant is asked the same accuracy (rtol 1e-6, atol 1e-9; rodas4 where the "
-          "fingers are dynamic, radau where they are prescribed); warm, one run each, 1 kHz "
-          "samples.", "",
+          "Every variant is asked the same accuracy (rtol 1e-6, atol 1e-9; rodas4, the default "
+          "integrator, for every variant); warm, one run each, 1 kHz samples.", "",
           "| scene variant | state size | integrator | outcome | wall (s) | nfev | njev | nlu |"
           " × real time |", "|---|---|---|---|---|---|---|---|---|"]
     for e in effects:
@@ -659,8 +658,6 @@ def write_md(path, rows, metas, info, effects, timings, startup, quick, wall_tot
           "ahead-of-time module for `simulate`), so no user command compiles.  The numpy code "
           "stays the readable reference; tests check that both agree.", "",
           "## Left to do", "",
-          "* rodas4 for prescribed joints (panel b): the kernel holds the inputs per segment; "
-          "the joint ramp needs them evaluated inside it.  Until then radau is the choice there.",
           "* The OdeSolver integrators pay ~70 µs of Python per 1 kHz sample (`evaluate`); on "
           "Table II that is ~0.6 s of every radau/bdf/lsoda/rosenbrock_w2/rk* point, a floor under their "
           "curves that rodas4 (vectorised samples) does not have.",

@@ -182,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scene", help="scene YAML file or name in config/scenes (e.g. table2)")
     s.add_argument("--out", help="write the samples to this CSV file")
     s.add_argument("--integrator", type=_integrator_name, metavar="{" + ",".join(sorted(INTEGRATORS)) + "}",
-                   help="override the scene's")
+                   help="override the scene's (a scene that names none uses rodas4)")
     s.add_argument("--rtol", type=float, help="relative tolerance (adaptive integrators)")
     s.add_argument("--step", type=float, help="step in s (fixed-step integrators)")
     s.add_argument("--json", action="store_true", help="print the documented JSON summary")

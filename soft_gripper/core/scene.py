@@ -33,6 +33,7 @@ Keys (SI; degrees only in keys ending ``_deg``)::
                                         torque_Nm: [u1, u2]}, ...]
     external_force: [{t_start_s, t_end_s, force_N: [Fx, Fy], point_m: [rx, ry]}]
     integrator: {name, rtol, atol, step_s}
+                                   name default rodas4 (DEFAULT_INTEGRATOR)
     output: {sample_rate_hz}
     validity: {tension: {policy: warn | stop, tolerance_N: 0.1, min_duration_s: 0.5e-3}}
                                    what a tensile normal force does (docs/model.md §9;
@@ -48,7 +49,7 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from .integrators import check_name
+from .integrators import DEFAULT_INTEGRATOR, check_name
 from .joint_motion import JointSchedule
 from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, constraints, fingertip_centres,
                          kappa_from_state)
@@ -88,7 +89,7 @@ class ForcePulse:
 
 @dataclass(frozen=True)
 class IntegratorSettings:
-    name: str = "bdf"
+    name: str = DEFAULT_INTEGRATOR
     rtol: Optional[float] = None
     atol: Optional[float] = None
     step_s: Optional[float] = None
@@ -426,7 +427,7 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
 
     integ = _mapping(source, "integrator", data.get("integrator"))
     _unknown(source, "integrator.", integ, {"name", "rtol", "atol", "step_s"})
-    name = integ.get("name", "bdf")
+    name = integ.get("name", DEFAULT_INTEGRATOR)
     try:
         check_name(name)
     except ValueError as e:

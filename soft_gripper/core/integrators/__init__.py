@@ -23,7 +23,8 @@ rodas4         Rodas4, 6-stage L-stable Rosenbrock order 4(3) with   adaptive
                the analytic Jacobian and dense output (Hairer–Wanner
                II, §VI.4), compiled with numba: :func:`simulate` runs
                it as one kernel call per constant-input segment
-               (dynamic fingers only)
+               (a prescribed joint motion evaluated inside it);
+               the default (:data:`DEFAULT_INTEGRATOR`)
 =============  ====================================================  ========
 
 ``rodas4`` is no ``OdeSolver``: its registry entry has no class and
@@ -115,6 +116,13 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: The integrator of a scene that names none (``integrator:`` absent), for every
+#: scene: dynamic and prescribed fingers alike (the compiled Rodas4 follows a
+#: prescribed joint motion inside its kernel).  docs/accuracy.md (work–precision,
+#: ``bench/work_precision.py``): on Table II at rtol 1e-6 it is 20× faster than
+#: bdf and 30× faster than radau with smaller errors.
+DEFAULT_INTEGRATOR = "rodas4"
+
 #: Defaults per integrator: rtol/atol for adaptive methods, step for fixed ones.
 DEFAULT_RTOL = 1e-6
 DEFAULT_STEP_S = {"rk4": 1e-5, "rosenbrock_w2": 1e-3}
@@ -180,4 +188,5 @@ def make_integrator(name: str, fun, t0: float, y0, t_bound: float, *, rtol: floa
 
 
 __all__ = ["INTEGRATORS", "RENAMED", "check_name", "make_integrator", "RK4", "RosenbrockW2",
-           "FixedStepSolver", "DEFAULT_RTOL", "DEFAULT_STEP_S", "integrator_kind"]
+           "FixedStepSolver", "DEFAULT_INTEGRATOR", "DEFAULT_RTOL", "DEFAULT_STEP_S",
+           "integrator_kind"]
