@@ -117,7 +117,7 @@ def section(rows, runs, warm_s=None) -> str:
     lines += ["", "What makes it fast (`make venv` runs `python -m soft_gripper.precompile` after "
               "`pip install`):", "",
               "* the kernels `simulate` needs with the default integrator (sampled Rodas4 of "
-              "each dynamic-finger variant) are compiled ahead of time into an extension module "
+              "every variant) are compiled ahead of time into an extension module "
               "(`soft_gripper/core/_fast_aot`, numba's `pycc`) that loads without numba; its "
               "stamp holds a hash of the kernel sources and a stale module is not used;",
               "* every other kernel is compiled into numba's cache at the same step, so no user "

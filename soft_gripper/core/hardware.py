@@ -26,7 +26,10 @@ from .scene import Scene
 from .validity import Diagnosis, SimulationError, check_state
 
 #: Default integrator of the simulated hardware and its internal step: the
-#: L-stable Rosenbrock-W method, one step per 1 ms control period.
+#: L-stable Rosenbrock-W method, one step per 1 ms control period.  Not the
+#: default of simulate() (rodas4): one rodas4 kernel call over 1 ms costs 5-35x
+#: more per period at rtol 1e-3-1e-6 with a p99 beyond the loop's budget
+#: (bench/hardware_step.py; docs/architecture.md, "One control period").
 DEFAULT_INTEGRATOR = "rosenbrock_w2"
 DEFAULT_SUBSTEP_S = 1e-3
 #: The hardware loop stabilises the rolling constraints at position level
