@@ -55,14 +55,14 @@ def test_kernel_inputs_rhs_and_time_derivative_match_the_reference(name):
     fp = fast.fast_for(system)
     k = fast.kernels().jit()
     inp = Inputs(joint_motion=scene.joint_schedule)
-    ramp = scene.motions[0].duration_s and min(scene.ramp_s, scene.motions[0].duration_s)
+    ramp = min(scene.ramp_s, scene.motions[0].duration_s)
     y0 = system.state_from_full(scene.initial_q())
     rng = np.random.default_rng(3)
     jac_ft = getattr(k, f"jac_ft_{fp.variant}")
     rhs = getattr(k, f"rhs_{fp.variant}")
     checked = 0
     for t in (0.0, 0.21 * ramp, 0.5 * ramp, 0.93 * ramp, 1.4 * ramp):
-        U, G = fp.vectors(0.0, Inputs(joint_motion=scene.joint_schedule))
+        U, G = fp.vectors(0.0, inp)
         Q = fast.ramp_vector(system, 0.0, inp)
         Ul, dU = U.copy(), np.zeros(6)
         k.prescribed_inputs(t, Q, Ul, dU)
@@ -153,10 +153,13 @@ def test_holding_the_inputs_over_a_ramp_is_visibly_wrong():
     y_ramp = kern(0.0, 0.5, y0, fp.P, U, G, Q, *args)
     y_held = kern(0.0, 0.5, y0, fp.P, U, G, np.zeros_like(Q), *args)
     ref = simulate(scene, integrator="radau", rtol=1e-10, jacobian=True).final_state
-    assert y_ramp[6] == 0
+    assert y_ramp[6] == 0 and y_held[6] == 0
     assert np.abs(y_ramp[0][:3] - ref[:3]).max() < 1e-8
-    # the held inputs leave the fingers at 0 deg: dn ~ 0 instead of the 6 deg squeeze
-    assert y_held[6] != 0 or np.abs(y_held[0][:3] - ref[:3]).max() > 1e-4
+    # the held inputs leave the fingers at 0 deg: no squeeze (dn ~ 0 instead of the 6 deg
+    # ramp's ~7.9 mm) and the object ~1 mm higher (measured 1.02 mm)
+    idn = system.index("dn1")
+    assert ref[idn] > 5e-3 and abs(y_held[0][idn]) < 1e-6
+    assert np.abs(y_held[0][:3] - ref[:3]).max() > 5e-4
     th = scene.joint_motion(0.5)
     assert th[0] == pytest.approx(math.radians(6.0))
 
@@ -171,3 +174,16 @@ def test_an_arbitrary_joint_motion_callable_is_refused_with_a_diagnosis():
                  Inputs(joint_motion=scene.joint_motion), np.array([0.05]))
     assert out.diagnosis is not None and out.diagnosis.quantity == "integrator"
     assert "JointSchedule" in out.diagnosis.message and "radau" in out.diagnosis.message
+
+
+def test_a_scene_without_an_integrator_runs_rodas4_with_prescribed_fingers_too():
+    """One default integrator for every scene: a prescribed-finger scene that names none."""
+    from soft_gripper.core.integrators import DEFAULT_INTEGRATOR
+    from soft_gripper.core.scene import scene_from_dict
+    scene = scene_from_dict({"effects": {"finger_dynamics": False, "controller": "none"},
+                             "schedule": {"hold_s": 0.2, "ramp_s": 0.1,
+                                          "motions_deg": [[3, 3]]}})
+    assert DEFAULT_INTEGRATOR == "rodas4" and scene.integrator.name == "rodas4"
+    r = simulate(scene)
+    assert r.integrator == "rodas4" and r.diagnosis is None and r.steps > 0
+    assert r.samples[-1, SAMPLE_COLUMNS.index("theta1")] == pytest.approx(math.radians(3.0))
