@@ -2,7 +2,10 @@
 
 The inputs are piecewise constant between the scene's breakpoints (motion
 starts, force on/off), so each piece is integrated by a fresh integrator:
-adaptive methods never step across a jump.  After every accepted step the
+adaptive methods never step across a jump.  A prescribed joint motion
+(``finger_dynamics: false``) is the exception: a continuous function of time
+within a piece (:mod:`~soft_gripper.core.joint_motion`), followed by every
+integrator.  After every accepted step the
 state is checked against docs/model.md §9; leaving validity stops the run with a
 :class:`~soft_gripper.core.validity.Diagnosis` (time, quantity, fingertip,
 value, limit) carried by :class:`SimulationError` together with the partial
