@@ -37,6 +37,31 @@ def stamp_s(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
+def prediction_and_its_state(ros_node, preds, states, after_s=float('-inf'), timeout=60.0,
+                             what='a prediction and the joint state it was made from'):
+    """The latest prediction (stamp > ``after_s``) whose joint state this node also received.
+
+    Bounded wait. The predictor answers states that the test's own subscription may not
+    have (published before it matched, or before a ``clear()``): pairing on what both
+    lists hold, not on the latest prediction, keeps the check about the predictor.
+    Returns ``(prediction, joint_state)``.
+    """
+    found = []
+
+    def pair():
+        stamps = {stamp_s(s): s for s in states}
+        for p in reversed(preds):
+            t = stamp_s(p)
+            if t <= after_s:
+                break
+            if t in stamps:
+                found.append((p, stamps[t]))
+                return True
+        return False
+    ros_node.wait_for(pair, timeout=timeout, what=what)
+    return found[-1]
+
+
 def by_stamp(msgs) -> Dict[float, object]:
     return {round(stamp_s(x), 6): x for x in msgs}
 

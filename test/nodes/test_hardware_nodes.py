@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from node_helpers import (JOINTS, deep_qos, deg, planar, reference_msg, set_parameters,
-                          stamp_s)
+from node_helpers import (JOINTS, deep_qos, deg, planar, prediction_and_its_state,
+                          reference_msg, set_parameters, stamp_s)
 
 pytestmark = pytest.mark.ros
 
@@ -194,11 +194,8 @@ def test_swap_dc_motor_driver_for_the_simulator(ros_processes, ros_node):
     assert not ros_node.node.count_publishers('/object_pose/simulated')
     # no load on the motors: the PID reaches the reference (no proportional offset)
     assert np.degrees(js[-1].position) == pytest.approx([6.0, 4.0], abs=0.05)
-    ros_node.wait_for(lambda: pred and stamp_s(pred[-1]) > 0.9, what='a recent prediction')
-    p = pred[-1]
-    ros_node.wait_for(lambda: any(stamp_s(s) == stamp_s(p) for s in js),
-                      what='the joint state the prediction was made from')
-    q = next(s for s in js if stamp_s(s) == stamp_s(p)).position
+    p, state = prediction_and_its_state(ros_node, pred, js, after_s=0.9)
+    q = state.position
     scene = load_scene()
     r = EquilibriumSolver(params=scene.gripper, effects=scene.effects,
                           kappa=scene.kappa()).solve(*q)
@@ -345,10 +342,8 @@ def test_swap_three_plants_under_the_same_controller_processes(ros_processes, ro
         # the predictor answered this plant's joint states, with the core's equilibrium
         # (the first solve compiles the predictor's kernels: allow for a loaded machine)
         ros_node.wait_for(lambda: len(poses) > 10, timeout=120, what=f'predictions on {name}')
-        p = poses[-1]
-        ros_node.wait_for(lambda: any(stamp_s(s) == stamp_s(p) for s in js),
-                          what='the joint state the prediction was made from')
-        q = next(s for s in js if stamp_s(s) == stamp_s(p)).position
+        p, state = prediction_and_its_state(ros_node, poses, js)
+        q = state.position
         np.testing.assert_allclose(planar(p), solver.solve(*q).pose, atol=1e-9)
         ros_processes.kill(plant, signal.SIGINT)
         assert ros_processes.wait_for_exit(plant, 20) == 0, plant.describe()
