@@ -158,13 +158,15 @@ class GripperSim(HardwareNode):
         return 0 if rate_hz <= 0 else max(1, int(round(1.0 / (rate_hz * self.period_s))))
 
     def publish_extras(self, stamp, step: int) -> None:
-        x, y, th = self.sim.object_pose()
-        self._pose_pub.publish(m.refill_pose_stamped(self._pose_msg, stamp, x, y, th))
+        if self._pose_pub.get_subscription_count():      # see _publish_state: no reader,
+            x, y, th = self.sim.object_pose()               # no cost
+            self._pose_pub.publish(m.refill_pose_stamped(self._pose_msg, stamp, x, y, th))
         if step == self._extras_step:
             return                          # the state was published before (held or offered again)
         self._extras_step = step
         every_w, every_m = self._every(self._rates[0]), self._every(self._rates[1])
-        if every_w and step % every_w == 0:
+        if every_w and step % every_w == 0 and any(
+                pub.get_subscription_count() for pub in self._wrench_pubs):
             w = self.sim.contact_wrenches()
             for pub, row in zip(self._wrench_pubs, w):
                 pub.publish(m.wrench_stamped(stamp, self.frame_id, *row))

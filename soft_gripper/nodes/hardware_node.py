@@ -389,7 +389,10 @@ class HardwareNode(Node):
     def _publish_state(self) -> None:
         t0 = time.perf_counter()
         stamp = self._stamp()
-        if self._clock_pub is not None:
+        # a publish that no reader has matched still costs ~30 µs (docs/performance.md,
+        # "publish cost") and delivers nothing: the topics are volatile, so a reader that
+        # matches later misses nothing it could have had (a count costs < 1 µs)
+        if self._clock_pub is not None and self._clock_pub.get_subscription_count():
             self._clock_pub.publish(m.refill_clock(self._clock_msg, self.t))
         if self._faulted:
             # a stopped plant: nothing moves and no torque acts
