@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -95,31 +94,23 @@ def _node(seconds: float, log_dir: Path, rate_hz: float = 1000.0) -> dict:
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
     from cia402_helpers import start_driver, start_emulator
-    from ros_harness import RosProcesses, RosTestNode, allocate_domain_id
+    from ros_harness import isolated_ros
     from soft_gripper.nodes.messages import diagnostic_values
 
-    with allocate_domain_id() as lease:
-        os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
-                           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        procs = RosProcesses(lease.domain_id, log_dir / f'node-{rate_hz:g}')
-        node = RosTestNode(lease.domain_id, name='cia402_rate_bench')
-        try:
-            diags = node.subscribe('/diagnostics', DiagnosticArray)
-            emu, pty = start_emulator(procs)
-            start_driver(procs, pty, rate_hz=rate_hz, torque_timeout_s=2.0)
-            procs.start('pid_controller', '--ros-args', '-p', 'joint_state_timeout_s:=2.0')
-            pub = node.publisher('/pid_controller/reference', Float64MultiArray)
-            node.wait_for_subscribers(pub, 1)
-            node.node.create_timer(0.2, lambda: pub.publish(
-                Float64MultiArray(data=[math.radians(6.0)] * 2)))
-            node.spin_for(seconds + 1.0)
-            rows = [diagnostic_values(d) for d in diags
-                    if d.status and d.status[0].hardware_id == 'cia402_driver']
-            return {'cold': rows[:1], 'warm': rows[1:], 'faults': sorted(
-                {r.get('fault', '') for r in rows} - {''})}
-        finally:
-            node.close()
-            procs.close()
+    with isolated_ros(log_dir / f'node-{rate_hz:g}', 'cia402_rate_bench') as (procs, node):
+        diags = node.subscribe('/diagnostics', DiagnosticArray)
+        emu, pty = start_emulator(procs)
+        start_driver(procs, pty, rate_hz=rate_hz, torque_timeout_s=2.0)
+        procs.start('pid_controller', '--ros-args', '-p', 'joint_state_timeout_s:=2.0')
+        pub = node.publisher('/pid_controller/reference', Float64MultiArray)
+        node.wait_for_subscribers(pub, 1)
+        node.node.create_timer(0.2, lambda: pub.publish(
+            Float64MultiArray(data=[math.radians(6.0)] * 2)))
+        node.spin_for(seconds + 1.0)
+        rows = [diagnostic_values(d) for d in diags
+                if d.status and d.status[0].hardware_id == 'cia402_driver']
+        return {'cold': rows[:1], 'warm': rows[1:], 'faults': sorted(
+            {r.get('fault', '') for r in rows} - {''})}
 
 
 def _stat(values, fmt='{:.0f}'):

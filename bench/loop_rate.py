@@ -41,7 +41,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'test'))
 
-from ros_harness import RosProcesses, RosTestNode, allocate_domain_id  # noqa: E402
+from ros_harness import isolated_ros  # noqa: E402
 
 #: Where the sections of other benches begin (kept when this file is rewritten).
 KEEP_MARK = '<!-- cia402_rate -->'
@@ -89,13 +89,9 @@ def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorde
 
     env_exec = {'SOFT_GRIPPER_EXECUTOR': executor}
     burners = _burners() if load else []
-    with allocate_domain_id() as lease:
-        os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
-                           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        tag = f'{pacing}-{predictor:d}{recorder:d}-{executor}-{load:d}-{delay}-{composed:d}'
-        procs = RosProcesses(lease.domain_id, log_dir / tag)
-        node = RosTestNode(lease.domain_id, name='loop_rate_bench')
-        try:
+    tag = f'{pacing}-{predictor:d}{recorder:d}-{executor}-{load:d}-{delay}-{composed:d}'
+    try:
+        with isolated_ros(log_dir / tag, 'loop_rate_bench') as (procs, node):
             sim_args = ['--ros-args', '-p', f'pacing:={pacing}',
                         '-p', f'transport_delay_periods:={delay}', *WATCHDOGS]
             if composed:
@@ -133,12 +129,10 @@ def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorde
             for d in diags:
                 out.setdefault(d.status[0].hardware_id, []).append(diagnostic_values(d))
             return out, sim.output()
-        finally:
-            node.close()
-            procs.close()
-            for b in burners:
-                b.kill()
-                b.wait()
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
 
 
 def _f(rows, key):
@@ -211,35 +205,28 @@ def _publish_cost(readers=(0, 1, 2, 3), n=2000, gap_s=5e-4):
     import time
     from sensor_msgs.msg import JointState
     out = {}
-    with allocate_domain_id() as lease:
-        os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
-                           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        procs = RosProcesses(lease.domain_id, Path(tempfile.mkdtemp(prefix='publish_cost_')))
-        node = RosTestNode(lease.domain_id, name='publish_cost_bench')
-        try:
-            pub = node.node.create_publisher(JointState, '/publish_cost/joint_states', 1000)
-            js = JointState(name=['right_finger_joint', 'left_finger_joint'],
-                            position=[0.1, 0.2], velocity=[0.0, 0.0], effort=[1.0, 2.0])
-            started = 0
-            for k in readers:
-                while started < k:
-                    p = procs.start_command([sys.executable, '-c', _READER], name='reader')
-                    procs.wait_for_log(p, r'reader up', timeout=60)
-                    started += 1
-                node.wait_for(lambda: pub.get_subscription_count() >= k, timeout=60,
-                              what=f'{k} matched readers')
-                node.spin_for(0.5)
-                v = []
-                for _ in range(n):
-                    t0 = time.perf_counter()
-                    pub.publish(js)
-                    v.append(time.perf_counter() - t0)
-                    time.sleep(gap_s)
-                v.sort()
-                out[k] = (v[n // 2] * 1e6, sum(v) / n * 1e6)
-        finally:
-            node.close()
-            procs.close()
+    with isolated_ros(Path(tempfile.mkdtemp(prefix='publish_cost_')),
+                      'publish_cost_bench') as (procs, node):
+        pub = node.node.create_publisher(JointState, '/publish_cost/joint_states', 1000)
+        js = JointState(name=['right_finger_joint', 'left_finger_joint'],
+                        position=[0.1, 0.2], velocity=[0.0, 0.0], effort=[1.0, 2.0])
+        started = 0
+        for k in readers:
+            while started < k:
+                p = procs.start_command([sys.executable, '-c', _READER], name='reader')
+                procs.wait_for_log(p, r'reader up', timeout=60)
+                started += 1
+            node.wait_for(lambda: pub.get_subscription_count() >= k, timeout=60,
+                          what=f'{k} matched readers')
+            node.spin_for(0.5)
+            v = []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                pub.publish(js)
+                v.append(time.perf_counter() - t0)
+                time.sleep(gap_s)
+            v.sort()
+            out[k] = (v[n // 2] * 1e6, sum(v) / n * 1e6)
     return out
 
 

@@ -28,6 +28,7 @@ was awaited, with the tail of every process's log.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import re
 import signal
@@ -607,3 +608,23 @@ class RosTestNode:
             return future.result()
         finally:
             self.node.destroy_client(client)
+
+
+@contextlib.contextmanager
+def isolated_ros(log_dir: Path, node_name: str):
+    """A leased ROS domain for a script (the benches): ``(processes, test node)``.
+
+    Puts this process on the domain, localhost discovery only (what the test node and
+    every process started from here inherit), and ends the processes and the node on
+    exit, whatever happened -- as the ``ros_processes``/``ros_node`` fixtures do for tests.
+    """
+    with allocate_domain_id() as lease:
+        os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
+                           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+        procs = RosProcesses(lease.domain_id, log_dir)
+        node = RosTestNode(lease.domain_id, name=node_name)
+        try:
+            yield procs, node
+        finally:
+            node.close()
+            procs.close()
