@@ -129,6 +129,11 @@ def test_a_symmetric_squeeze_too_light_to_hold_is_said_so_not_a_zero_width_fold(
         s.solve(R(0.3), R(0.3), guess=(0.02, 0.07, 0.0))
     assert ei.value.quantity == "stability", str(ei.value)
     assert "already a saddle" in str(ei.value) and "fold" not in str(ei.value)
+    # where the symmetric grasp starts to hold (docs/model.md §8): a regression value,
+    # 0.717 deg from bisection on this stability, bracketed here
+    for deg, kind in ((0.70, "saddle"), (0.73, "minimum")):
+        s.reset()
+        assert s.solve(R(deg), R(deg)).stability == kind, deg
 
 
 def test_without_tangential_deformation_the_orientation_is_fixed_by_rolling():
