@@ -47,6 +47,19 @@ def _fmt_motion_table(result) -> str:
     return "\n".join(lines)
 
 
+def _fmt_release(result) -> str:
+    """The release line under the table (``on_grasp_loss: release``)."""
+    from .core.validity import grasp_loss_cause
+    r = result.release
+    dropped = [m.index for m in result.motions if m.dropped]
+    floor = (f"on the floor (y = {r.floor_y_m * 1e3:.1f} mm) from t = {r.landing_time_s:.4f} s"
+             if math.isfinite(r.landing_time_s) else "not on the floor by the end")
+    return (f"object released at t = {r.t_s:.6f} s in motion {r.motion}: "
+            f"{grasp_loss_cause(r.cause)}; {floor}; motions after it report the fingers"
+            + (f" (dropped at the end of motion {', '.join(map(str, dropped))})"
+               if dropped else ""))
+
+
 def _fmt_settle(m) -> str:
     return f"{m.settle_time_s:.3f}" if m.settled else "not settled"
 
@@ -105,7 +118,8 @@ def cmd_simulate(args) -> int:
     kernel_load_s = fast.preload(scene.effects, args.integrator or scene.integrator.name)
     startup_s = process_age_s()
     try:
-        result = simulate(scene, integrator=args.integrator, rtol=args.rtol, step_s=args.step)
+        result = simulate(scene, integrator=args.integrator, rtol=args.rtol, step_s=args.step,
+                          on_grasp_loss=args.on_grasp_loss)
     except ValueError as e:
         print(f"soft-gripper: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -131,6 +145,8 @@ def cmd_simulate(args) -> int:
               f"state size {result.system.ny} ({', '.join(result.system.coordinate_names)}); "
               f"{result.sim_time_s:.3f} s simulated in {result.wall_time_s:.3f} s wall")
         print(_fmt_motion_table(result))
+        if result.release is not None:
+            print(_fmt_release(result))
         if args.out:
             print(f"samples written to {args.out}")
     return EXIT_OK
@@ -185,6 +201,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override the scene's (a scene that names none uses rodas4)")
     s.add_argument("--rtol", type=float, help="relative tolerance (adaptive integrators)")
     s.add_argument("--step", type=float, help="step in s (fixed-step integrators)")
+    s.add_argument("--on-grasp-loss", choices=("stop", "release"), default=None,
+                   help="at a grasp loss stop with the diagnosis or release the object and "
+                        "go on (default: the scene's validity.on_grasp_loss, else stop)")
     s.add_argument("--json", action="store_true", help="print the documented JSON summary")
     s.set_defaults(func=cmd_simulate)
     p = sub.add_parser("predict", help="open-loop equilibrium pose for two joint angles")

@@ -38,6 +38,12 @@ Keys (SI; degrees only in keys ending ``_deg``)::
     validity: {tension: {policy: warn | stop, tolerance_N: 0.1, min_duration_s: 0.5e-3}}
                                    what a tensile normal force does (docs/model.md §9;
                                    :class:`~soft_gripper.core.validity.TensionPolicy`)
+    validity: {on_grasp_loss: stop | release, mu: 0.8, floor_y_m: -0.02}
+                                   what a grasp loss does (default stop), the pads'
+                                   friction coefficient (optional; |lamN|/lamH > mu is a
+                                   grasp loss) and the floor a released object falls to,
+                                   m (default 0.1 m below its start;
+                                   :class:`~soft_gripper.core.validity.GraspLossPolicy`)
     press: {d_m: [...], theta_p_deg: [...]}     (kind: fingertip_press)
 """
 from __future__ import annotations
@@ -54,7 +60,7 @@ from .joint_motion import JointSchedule
 from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, constraints, fingertip_centres,
                          kappa_from_state)
 from .params import Effects, GripperParams, ParameterError, PidGains, from_mapping
-from .validity import TENSION_POLICIES, TensionPolicy
+from .validity import GRASP_LOSS_POLICIES, TENSION_POLICIES, GraspLossPolicy, TensionPolicy
 
 TABLE2_DEG = ((6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5))
 DEFAULT_JOINT_LIMITS_DEG = (-30.0, 30.0)
@@ -120,6 +126,8 @@ class Scene:
     press_d: tuple = ()
     press_theta_p: tuple = ()
     tension: TensionPolicy = TensionPolicy()
+    #: what a grasp loss does (stop / release), the pads' friction limit, the floor
+    grasp_loss: GraspLossPolicy = GraspLossPolicy()
 
     @property
     def duration_s(self) -> float:
@@ -252,6 +260,19 @@ def _grasp_q(gripper, effects, kappa, pose0, angles) -> tuple:
 _TOP_KEYS = {"name", "kind", "description", "gripper", "pid", "effects", "joint_limits_deg",
              "initial_state", "schedule", "external_force", "integrator", "output", "press",
              "validity"}
+
+
+def _grasp_loss(source, val) -> GraspLossPolicy:
+    """``validity.on_grasp_loss``, ``validity.mu`` and ``validity.floor_y_m``."""
+    on = val.get("on_grasp_loss", GraspLossPolicy.on_grasp_loss)
+    if on not in GRASP_LOSS_POLICIES:
+        raise SceneError(source, "validity.on_grasp_loss", on,
+                         f"must be one of {', '.join(GRASP_LOSS_POLICIES)}")
+    mu = val.get("mu")
+    floor = val.get("floor_y_m")
+    return GraspLossPolicy(
+        on, None if mu is None else _num(source, "validity.mu", mu, positive=True),
+        None if floor is None else _num(source, "validity.floor_y_m", floor))
 
 
 def _num(source, key, v, *, positive=False, nonneg=False):
@@ -443,7 +464,8 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
                                 positive=True)
 
     val = _mapping(source, "validity", data.get("validity"))
-    _unknown(source, "validity.", val, {"tension"})
+    _unknown(source, "validity.", val, {"tension", "on_grasp_loss", "mu", "floor_y_m"})
+    kw["grasp_loss"] = _grasp_loss(source, val)
     ten = _mapping(source, "validity.tension", val.get("tension"))
     _unknown(source, "validity.tension.", ten, {"policy", "tolerance_N", "min_duration_s"})
     policy = ten.get("policy", TensionPolicy.policy)

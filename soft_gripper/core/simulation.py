@@ -47,8 +47,9 @@ from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, Geometry, const
 from .scene import Scene
 from .stability import STABILITY_FUNCTIONS, explicit_step_limit
 from .validity import (Diagnosis, SimulationError, StepSizeRefused, check_state,
-                       NonFiniteWatch, integrator_failure, releasing_fingertip,
-                       tension_diagnosis, tension_event)
+                       NonFiniteWatch, friction_ratio, integrator_failure, is_grasp_loss,
+                       releasing_fingertip, tension_diagnosis, tension_event)
+from . import release as rel
 
 #: Joint angles count as settled once they stay within this band around their
 #: value at the motion's end (issue #2: 0.01°) ...
@@ -91,6 +92,11 @@ class MotionSummary:
     tension: bool = False
     tension_duration_s: float = 0.0    # duration of the first such tension, s
     tension_fingertip: Optional[str] = None
+    #: the object was released during or before this motion (``on_grasp_loss: release``):
+    #: the contact quantities above cover the samples before the release only (NaN: none)
+    released: bool = False
+    #: ... and lay at rest on the floor at the motion's end
+    dropped: bool = False
 
     @property
     def settled(self) -> bool:
@@ -113,7 +119,9 @@ class MotionSummary:
                 "max_friction_ratio": self.max_friction_ratio,
                 "max_cap_edge_angle_deg": math.degrees(self.max_cap_edge_angle),
                 "tension": self.tension, "tension_duration_s": self.tension_duration_s,
-                "tension_fingertip": self.tension_fingertip}
+                "tension_fingertip": self.tension_fingertip,
+                "released": self.released, "dropped": self.dropped} if not self.released \
+            else _released_json(self)
 
 
 @dataclass
@@ -140,6 +148,8 @@ class SimulationResult:
     steps: int
     diagnosis: Optional[Diagnosis] = None
     settings: dict = field(default_factory=dict)
+    #: when, why and at which motion the object was released (``on_grasp_loss: release``)
+    release: Optional[rel.ReleaseRecord] = None
 
     def column(self, name: str) -> np.ndarray:
         return self.samples[:, SAMPLE_COLUMNS.index(name)]
@@ -157,7 +167,8 @@ class SimulationResult:
                 "state_size": self.system.ny,
                 "coordinates": list(self.system.coordinate_names),
                 "motions": [m.to_json() for m in self.motions],
-                "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json()}
+                "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json(),
+                "release": None if self.release is None else self.release.to_json()}
 
 
 def held_segments(scene: Scene, inputs: Inputs):
@@ -186,7 +197,8 @@ def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
 
 def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[float] = None,
              atol=None, step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
-             solver: str = "structured", jacobian: bool = False) -> SimulationResult:
+             solver: str = "structured", jacobian: bool = False,
+             on_grasp_loss: Optional[str] = None) -> SimulationResult:
     """Integrate a pinch scene from its initial state through its schedule.
 
     Parameters
@@ -200,6 +212,11 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
         How (M13) is solved (see :class:`PinchSystem`).
     jacobian : bool
         Pass the system's analytic Jacobian to the integrator where one exists.
+    on_grasp_loss : {"stop", "release"}, optional
+        Override the scene's ``validity.on_grasp_loss``: at a grasp loss
+        (:func:`~soft_gripper.core.validity.is_grasp_loss`) stop with the
+        diagnosis, or release the object (:mod:`~soft_gripper.core.release`) and
+        go on (``result.release`` says when and why).
 
     Returns
     -------
@@ -218,6 +235,9 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     if scene.kind != "pinch":
         raise ValueError(f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' "
                          f"scenes are integrated")
+    if on_grasp_loss is not None:
+        scene = dataclasses.replace(scene, grasp_loss=dataclasses.replace(
+            scene.grasp_loss, on_grasp_loss=on_grasp_loss))
     name = integrator or scene.integrator.name
     check_name(name)
     rtol = rtol if rtol is not None else scene.integrator.rtol
@@ -233,8 +253,10 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     settings = dict(rtol=rtol, step_s=step_s)
     t_wall = time.perf_counter()
 
+    released, record = None, None     # the run after a release (on_grasp_loss: release)
+
     def finish(diag=None):
-        return _finish(scene, system, name, blocks, y, counters, t_wall, diag, settings)
+        return _finish(scene, system, name, blocks, y, counters, t_wall, diag, settings, record)
 
     try:
         stepper = make_stepper(name, system, rtol=rtol, atol=atol, step_s=step_s,
@@ -251,18 +273,52 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
             first = stepper.sample(np.array([t0]), y[None, :], inputs)
             next_k = 1
         k_end = min(n_total, int(math.floor((t1 + 1e-12) / dt_sample)))
-        out = stepper.run(t0, t1, y, inputs, np.arange(next_k, k_end + 1) * dt_sample)
+        ts = np.arange(next_k, k_end + 1) * dt_sample
+        if released is not None:                  # the fingers alone, the object free
+            blocks.append(released.run(t1, inputs, ts, SAMPLE_COLUMNS))
+            next_k += len(ts)
+            continue
+        out = stepper.run(t0, t1, y, inputs, ts)
         if first is not None and not out.refused:   # a refused run has no samples at all
             blocks.append(first)
         for key in counters:
             counters[key] += int(out.counters.get(key, 0))
+        out = _sample_loss(scene, stepper, out, t0, y, inputs, ts, blocks, counters, dt_sample)
         blocks.append(out.samples)
         next_k += len(out.samples)
         y = out.y
-        if out.diagnosis is not None:
-            raise (StepSizeRefused if out.refused else SimulationError)(
-                out.diagnosis, finish(out.diagnosis))
-    return _apply_tension_policy(finish())
+        diag = out.diagnosis
+        if diag is not None and scene.grasp_loss.on_grasp_loss == "release" \
+                and is_grasp_loss(diag):
+            released = rel.ReleasedRun(system, diag.time_s, *rel.release_state(
+                system, diag.time_s, out.y if out.y_stop is None else out.y_stop, inputs),
+                rel.floor_height(scene), rtol if rtol is not None else 1e-6)
+            record = released.record(diag, rel.motion_at(scene, diag.time_s))
+            rest = ts[len(out.samples):]
+            blocks.append(released.run(t1, inputs, rest, SAMPLE_COLUMNS))
+            next_k += len(rest)
+        elif diag is not None:
+            raise (StepSizeRefused if out.refused else SimulationError)(diag, finish(diag))
+    return finish() if record is not None else _apply_tension_policy(finish())
+
+
+def _sample_loss(scene, stepper, out, t0, y0, inputs, ts, blocks, counters, dt_sample):
+    """``out``, or the piece run again up to a grasp loss its samples show.
+
+    A friction demand beyond ``mu`` or (with ``on_grasp_loss: release``) a
+    tension beyond a ``stop`` policy is seen on the samples
+    (:func:`~soft_gripper.core.release.sample_loss`); the piece is integrated
+    again from its start to that sample (the steps before it are the same),
+    so that the outcome's state is the state there, and its diagnosis is the
+    loss.
+    """
+    loss = rel.sample_loss(scene, SAMPLE_COLUMNS, out.samples, blocks, dt_sample)
+    if loss is None or (out.diagnosis is not None and out.diagnosis.time_s < loss.time_s):
+        return out
+    again = stepper.run(t0, loss.time_s, y0, inputs, ts[ts <= loss.time_s + 1e-12])
+    for key in counters:
+        counters[key] += int(again.counters.get(key, 0))
+    return dataclasses.replace(again, diagnosis=again.diagnosis or loss)
 
 
 #: An adaptive scipy method whose step stays below STEP_FLOOR_REL * max(1 s, |t|) for
@@ -303,6 +359,9 @@ class SegmentOutcome:
     counters: dict
     diagnosis: Optional[Diagnosis] = None
     refused: bool = False
+    #: the state at the diagnosis where ``y`` is not it (the compiled Rodas4's failure
+    #: returns the piece's start as ``y``): where a release starts from
+    y_stop: Optional[np.ndarray] = None
 
 
 class StepperRefused(Exception):
@@ -496,7 +555,9 @@ class Rodas4Segments:
                    else "step size underflow or non-finite state")
             diag = integrator_failure("rodas4", t_end, why, y_new, state_names(system),
                                       releasing=_releasing(system, t_end, y_new, inputs))
-            y_new = y
+            y_stop, y_new = np.array(y_new, float), y
+            return SegmentOutcome(np.array(y_new, float), samples, counters, diag,
+                                  y_stop=y_stop)
         return SegmentOutcome(np.array(y_new, float), samples, counters, diag)
 
 
@@ -687,20 +748,24 @@ def fp_kernels():
     return fast.kernels()
 
 
-def _finish(scene, system, name, rows, y, counters, t_wall, diag, settings):
+def _finish(scene, system, name, rows, y, counters, t_wall, diag, settings, release=None):
     wall = time.perf_counter() - t_wall
     if rows and isinstance(rows[0], np.ndarray):
         S = np.vstack(rows)
     else:
         S = np.array(rows, float).reshape(-1, len(SAMPLE_COLUMNS))
-    motions = summarise_motions(scene, S) if len(S) else []
+    motions = summarise_motions(scene, S, release) if len(S) else []
     return SimulationResult(scene, system, name, S, np.array(y, float), motions, wall,
                             counters["nfev"], counters["njev"], counters["nlu"],
-                            counters["steps"], diag, settings)
+                            counters["steps"], diag, settings, release)
 
 
-def summarise_motions(scene: Scene, S: np.ndarray) -> list:
-    """Per-motion summaries from the sample table (motions cut short are included)."""
+def summarise_motions(scene: Scene, S: np.ndarray, release=None) -> list:
+    """Per-motion summaries from the sample table (motions cut short are included).
+
+    With a ``release`` (:class:`~soft_gripper.core.release.ReleaseRecord`) the
+    contact quantities cover the samples up to it; the pose is the object's.
+    """
     col = {n: i for i, n in enumerate(SAMPLE_COLUMNS)}
     out = []
     starts = scene.motion_starts()
@@ -713,6 +778,7 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
             break
         W = S[sel]
         end = W[-1]
+        after = rel.released_sample_mask(W, release)
         th = W[:, [col["theta1"], col["theta2"]]]
         far = np.any(np.abs(th - th[-1]) > SETTLE_TOL_RAD, axis=1)
         # settled at the first sample after the last one outside the band, if the band
@@ -720,16 +786,20 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
         t_in = float(W[np.flatnonzero(far)[-1] + 1, 0]) if np.any(far) else float(W[0, 0])
         done = end[0] >= t1 - 1e-9 and end[0] - t_in >= SETTLE_DWELL_S - 1e-9
         settle = t_in - float(t0) if done else math.inf
-        C = np.abs(W[:, [col["C1H"], col["C2H"], col["R1"], col["R2"]]])
-        lamH = W[:, [col["lam1H"], col["lam2H"]]]
-        lamN = W[:, [col["lam1N"], col["lam2N"]]]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(lamH > 0, np.abs(lamN) / lamH, np.inf)
-        thp = np.stack([W[:, col["theta1"]] - W[:, col["theta"]],
-                        W[:, col["theta2"]] + W[:, col["theta"]]], 1)
-        dn = np.clip(W[:, [col["dn1"], col["dn2"]]], 0, None)
+        # the contact quantities: over the samples while the object is held
+        Wc = W[~after] if not after.all() else np.full((1, W.shape[1]), np.nan)
+        C = np.abs(Wc[:, [col["C1H"], col["C2H"], col["R1"], col["R2"]]])
+        lamH = Wc[:, [col["lam1H"], col["lam2H"]]]
+        lamN = Wc[:, [col["lam1N"], col["lam2N"]]]
+        ratio = friction_ratio(lamH, lamN)
+        thp = np.stack([Wc[:, col["theta1"]] - Wc[:, col["theta"]],
+                        Wc[:, col["theta2"]] + Wc[:, col["theta"]]], 1)
+        dn = np.clip(Wc[:, [col["dn1"], col["dn2"]]], 0, None)
         cap = np.abs(thp) + np.arccos(np.clip(1 - dn / a, -1, 1))
-        ev = tension_event(W[:, 0], lamH, scene.tension, dt_sample)
+        ev = (tension_event(Wc[:, 0], lamH, scene.tension, dt_sample) if not after.all()
+              else None)
+        if after.all():
+            ratio = np.full(2, np.nan)
         out.append(MotionSummary(
             k + 1, float(t0), float(end[0]), np.array(m.theta_d),
             end[[col["theta1"], col["theta2"]]], end[[col["x"], col["y"], col["theta"]]],
@@ -737,5 +807,22 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
             float(C.max()), float(C[:, :2].max()), float(C[:, 2:].max()),
             float(lamH.min()), float(ratio.max()), float(cap.max()),
             ev is not None, 0.0 if ev is None else ev.duration_s,
-            None if ev is None else ev.fingertip))
+            None if ev is None else ev.fingertip,
+            released=bool(after.any() or (release is not None and release.t_s <= t0)),
+            dropped=bool(release is not None and end[0] >= release.landing_time_s - 1e-12)))
     return out
+
+
+def _released_json(m: MotionSummary) -> dict:
+    """The JSON entry of a motion with the object released: the fingers, the object's
+    pose, ``dropped``; the contact quantities of the held part (null: none)."""
+    def num(v):
+        return None if v is None or not math.isfinite(v) else float(v)
+    held = MotionSummary.to_json(dataclasses.replace(m, released=False))
+    for key in ("dn_m", "dt_m"):
+        held[key] = [None, None]
+    for key in ("max_constraint_residual", "max_holonomic_residual_m", "max_rolling_drift_m",
+                "min_normal_force_N", "max_friction_ratio", "max_cap_edge_angle_deg"):
+        held[key] = num(held[key])
+    held.update(released=True, dropped=m.dropped)
+    return held

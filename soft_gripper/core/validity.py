@@ -336,3 +336,112 @@ def tension_diagnosis(ev: TensionEvent, policy: TensionPolicy) -> Diagnosis:
                      f"{ev.duration_s * 1e3:.3g} ms from t = {ev.t_start_s:.6f} s "
                      f"(longer than {policy.min_duration_s * 1e3:g} ms): a real fingertip "
                      f"would separate; the model has no unilateral contact (docs/model.md §9)")
+
+
+# ------------------------------------------------------------------ grasp loss
+#: What a run does when the grasp fails (scene key ``validity.on_grasp_loss``).
+GRASP_LOSS_POLICIES = ("stop", "release")
+
+#: The floor of a scene without ``validity.floor_y_m``: this far below the object's held
+#: start, m (the released object falls until it gets there).
+DEFAULT_FLOOR_DROP_M = 0.1
+
+
+@dataclass(frozen=True)
+class GraspLossPolicy:
+    """What counts as a grasp loss beyond §9, and what a run does at one.
+
+    A grasp is lost where the paper's model stops holding while both pads
+    press: a pad's contact opening (quantity ``"dn"`` below −δ_c, or a contact
+    about to open that makes the equations singular, ``"integrator"`` with a
+    fingertip), the cap edge (``"cap_edge_angle"``), a tension beyond its
+    policy (``"tension"`` with ``validity.tension.policy: stop``) and, with
+    ``mu`` set, friction demand ``|λN|/λH > mu`` (``"friction"``: the pad would
+    slip, which the rolling constraint cannot represent).  ``stop`` ends the
+    run there with the diagnosis (the paper's scope); ``release`` lets go of
+    the object (:mod:`~soft_gripper.core.release`) and goes on.
+
+    Attributes
+    ----------
+    on_grasp_loss : {"stop", "release"}
+    mu : float or None
+        Friction coefficient of the pads, dimensionless (> 0); None: no friction limit.
+    floor_y_m : float or None
+        Height of the floor the released object falls to, m (world y); None:
+        :data:`DEFAULT_FLOOR_DROP_M` below the object's held start.
+    """
+
+    on_grasp_loss: str = "stop"
+    mu: Optional[float] = None
+    floor_y_m: Optional[float] = None
+
+    def __post_init__(self):
+        if self.on_grasp_loss not in GRASP_LOSS_POLICIES:
+            raise ValueError(f"on_grasp_loss = {self.on_grasp_loss!r}: must be one of "
+                             f"{', '.join(GRASP_LOSS_POLICIES)}")
+        if self.mu is not None and not (math.isfinite(self.mu) and self.mu > 0):
+            raise ValueError(f"mu = {self.mu!r}: must be > 0 (or absent: no friction limit)")
+        if self.floor_y_m is not None and not math.isfinite(self.floor_y_m):
+            raise ValueError(f"floor_y_m = {self.floor_y_m!r}: must be a finite height, m")
+
+
+def is_grasp_loss(diag: Diagnosis) -> bool:
+    """Whether ``diag`` is a grasp loss (see :class:`GraspLossPolicy`).
+
+    The other diagnoses -- a non-finite state, a pad crushed to its radius, a refused
+    step, an integrator failing away from a contact about to open -- say that something
+    is numerically wrong, and always stop the run.
+    """
+    q = diag.quantity
+    if q == "dn":
+        return diag.value is not None and diag.value < 0      # opened, not crushed (>= a)
+    if q == "integrator":
+        return diag.fingertip is not None                     # a contact about to open
+    return q in ("cap_edge_angle", "tension", "friction")
+
+
+def friction_ratio(lamH, lamN):
+    """Friction demand ``|λN|/λH`` per pad (inf where λH <= 0); arrays of equal shape."""
+    lamH, lamN = np.asarray(lamH, float), np.asarray(lamN, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(lamH > 0, np.abs(lamN) / lamH, np.inf)
+
+
+def friction_diagnosis(t, lamH, lamN, mu: float) -> Optional[Diagnosis]:
+    """The first sample whose friction demand exceeds ``mu`` (quantity ``"friction"``), or None.
+
+    Parameters
+    ----------
+    t : ndarray (n,)
+        Sample times, s.
+    lamH, lamN : ndarray (n, 2)
+        Normal and tangential contact forces of the pads (right, left), N.
+    mu : float
+        Friction coefficient.
+    """
+    ratio = friction_ratio(lamH, lamN).reshape(len(t), 2)
+    # no tangential load demands no friction, also where the pad does not press (the
+    # undeformed contact of a run's start)
+    ratio = np.where(np.asarray(lamN, float).reshape(len(t), 2) == 0, 0.0, ratio)
+    over = ratio > mu
+    if not over.any():
+        return None
+    k = int(np.flatnonzero(over.any(axis=1))[0])
+    i = int(np.argmax(ratio[k]))
+    tip = FINGERTIPS[i]
+    return Diagnosis(float(t[k]), "friction", tip, float(ratio[k, i]), float(mu),
+                     f"{tip} pad slips: friction demand |lamN|/lamH = {ratio[k, i]:.4g} "
+                     f"exceeds mu = {mu:g} (tangential {float(lamN[k][i]):.4g} N, normal "
+                     f"{float(lamH[k][i]):.4g} N); the rolling constraint cannot represent "
+                     f"sliding")
+
+
+def grasp_loss_cause(diag: Diagnosis) -> str:
+    """A short clause naming the cause of a grasp loss (for diagnostics and tables)."""
+    tip = diag.fingertip or "a"
+    return {"dn": f"{tip} pad contact opened",
+            "integrator": f"{tip} pad contact opened under load (the model is singular)",
+            "cap_edge_angle": f"{tip} pad reached its cap edge",
+            "tension": f"{tip} pad pulled on the object (tension)",
+            "friction": f"{tip} pad slipped (friction demand beyond mu)"}.get(
+        diag.quantity, diag.quantity)

@@ -1,0 +1,253 @@
+"""Grasp loss with ``on_grasp_loss: release``: the object falls, the fingers go on (issue 21).
+
+Expected values come from outside the code under test: the ballistic closed form of a
+free body under gravity, the closed form of the unloaded finger under PD control
+(a second-order linear ODE), the first sample of a run without the friction limit whose
+friction demand exceeds ``mu``, and the samples of the same scene under ``stop``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from soft_gripper.core.release import FreeBody, ballistic
+from soft_gripper.core.scene import SceneError, scene_from_dict as load
+from soft_gripper.core.simulation import simulate
+from soft_gripper.core.validity import GraspLossPolicy, SimulationError, friction_ratio
+from soft_gripper.io.scene_files import load_scene
+
+HARD = Path(__file__).resolve().parents[2] / "config" / "scenes" / "hard"
+
+
+def _scene(name):
+    return load_scene(str(HARD / f"{name}.yaml"))
+
+
+@pytest.fixture(scope="module")
+def opens():
+    return simulate(_scene("contact_opens"), on_grasp_loss="release")
+
+
+@pytest.fixture(scope="module")
+def under_gravity():
+    return simulate(_scene("release_under_gravity"), on_grasp_loss="release")
+
+
+@pytest.fixture(scope="module")
+def friction():
+    return simulate(_scene("friction_limit"), on_grasp_loss="release")
+
+
+def _after(r):
+    S = r.samples
+    return S[S[:, 0] > r.release.t_s]
+
+
+def _columns():
+    from soft_gripper.core.simulation import SAMPLE_COLUMNS
+    return SAMPLE_COLUMNS
+
+
+def _c(S, name):
+    return S[:, _columns().index(name)]
+
+
+def _object_energy(r, S):
+    p = r.scene.gripper
+    g = p.g if r.scene.effects.gravity else 0.0
+    return (0.5 * p.m * (_c(S, "xd") ** 2 + _c(S, "yd") ** 2)
+            + 0.5 * p.I_obj * _c(S, "thetad") ** 2 + p.m * g * _c(S, "y"))
+
+
+@pytest.mark.parametrize("fixture, quantity", [("opens", "dn"),
+                                               ("under_gravity", "integrator"),
+                                               ("friction", "friction")])
+def test_the_run_goes_on_after_the_grasp_loss_and_says_why(request, fixture, quantity):
+    r = request.getfixturevalue(fixture)
+    assert r.diagnosis is None
+    assert r.release is not None and r.release.cause.quantity == quantity
+    # samples continue on the grid to the end of the schedule
+    assert r.samples[-1, 0] == pytest.approx(r.scene.duration_s)
+    assert np.allclose(np.diff(r.samples[:, 0]), 1.0 / r.scene.sample_rate_hz)
+    starts = r.scene.motion_starts()
+    k = r.release.motion
+    assert starts[k - 1] <= r.release.t_s < starts[k - 1] + r.scene.motions[k - 1].duration_s
+    assert [m.released for m in r.motions] == [m.index >= k for m in r.motions]
+    j = r.to_json()
+    assert j["release"]["t_s"] == r.release.t_s and j["release"]["motion"] == k
+    assert j["motions"][k - 1]["released"] and j["motions"][k - 1]["dn_m"] == [None, None]
+
+
+@pytest.mark.parametrize("fixture", ["opens", "under_gravity", "friction"])
+def test_the_released_object_follows_the_ballistic_closed_form(request, fixture):
+    r = request.getfixturevalue(fixture)
+    rec, p = r.release, r.scene.gripper
+    g = p.g if r.scene.effects.gravity else 0.0
+    S = _after(r)
+    (x0, y0, th0), (vx, vy, w) = rec.pose, rec.velocity
+    # the closed form, written here from the textbook, until the centre reaches the floor
+    tau_land = (vy + math.sqrt(vy * vy + 2 * g * (y0 - rec.floor_y_m))) / g
+    assert rec.landing_time_s == pytest.approx(rec.t_s + tau_land, rel=1e-12)
+    tau = np.minimum(S[:, 0], rec.t_s + tau_land) - rec.t_s
+    np.testing.assert_allclose(_c(S, "x"), x0 + vx * tau, atol=1e-12)
+    np.testing.assert_allclose(_c(S, "y"), y0 + vy * tau - 0.5 * g * tau ** 2, atol=1e-12)
+    np.testing.assert_allclose(_c(S, "theta"), th0 + w * tau, atol=1e-12)
+    flying = S[:, 0] < rec.landing_time_s
+    np.testing.assert_allclose(_c(S, "yd")[flying], vy - g * tau[flying], atol=1e-12)
+    # on the floor: at rest there; the motions ending after the landing say dropped
+    assert np.all(_c(S, "y")[~flying] == rec.floor_y_m)
+    assert np.all(_c(S, "xd")[~flying] == 0) and np.all(_c(S, "thetad")[~flying] == 0)
+    for m in r.motions:
+        assert m.dropped == (m.t_end_s >= rec.landing_time_s)
+    # no contact after the release
+    assert np.all(_c(S, "lam1H") == 0) and np.all(np.isnan(_c(S, "dn1")))
+
+
+@pytest.mark.parametrize("fixture", ["opens", "under_gravity", "friction"])
+def test_the_release_state_is_the_held_trajectory_at_the_release(request, fixture):
+    """The object's state at the switch continues the held samples: no jump of pose,
+    velocity or kinetic + potential energy at the release."""
+    r = request.getfixturevalue(fixture)
+    rec, S = r.release, r.samples
+    held = S[S[:, 0] <= rec.t_s + 1e-12]
+    a, b = held[-2], held[-1]
+    dt = rec.t_s - b[0]
+    h = b[0] - a[0]
+    for k, name in enumerate(("x", "y", "theta")):
+        v_b = b[_columns().index(name + "d")]
+        # a first-order extrapolation over dt (< one sample interval): error O(acc dt²)
+        acc = (v_b - a[_columns().index(name + "d")]) / h
+        assert rec.pose[k] == pytest.approx(b[_columns().index(name)] + v_b * dt,
+                                            abs=abs(acc) * dt * dt + 1e-9 * (dt > 0) + 1e-15)
+        assert rec.velocity[k] == pytest.approx(v_b + acc * dt, abs=abs(acc) * h + 1e-9)
+    E_held = _object_energy(r, held[-2:])
+    E_free = _object_energy(r, _after(r))
+    flying = _after(r)[:, 0] < rec.landing_time_s
+    # free flight conserves the object's energy ...
+    np.testing.assert_allclose(E_free[flying], E_free[0], rtol=0, atol=1e-12)
+    # ... which continues the held grasp's: the change from the last held sample is what
+    # the held power (E_held's rate) does over the gap, within that much again
+    rate = (E_held[1] - E_held[0]) / h
+    gap = _after(r)[0, 0] - held[-1, 0]
+    assert abs(E_free[0] - E_held[1]) <= 2 * abs(rate) * gap + 1e-9
+
+
+def _pd_closed_form(p, gains, theta0, omega0, theta_d, tau):
+    """I θ̈ + K_D θ̇ + K_P (θ − θ_d) = 0 (no load, K_I = 0): sum of two exponentials."""
+    I, kd, kp = p.I_f, gains.kd, gains.kp
+    disc = kd * kd - 4 * I * kp
+    assert disc > 0            # the scenes' gains are overdamped on the bare finger
+    r1, r2 = (-kd + math.sqrt(disc)) / (2 * I), (-kd - math.sqrt(disc)) / (2 * I)
+    e0 = theta0 - theta_d
+    B = (omega0 - r1 * e0) / (r2 - r1)
+    A = e0 - B
+    return theta_d + A * np.exp(r1 * tau) + B * np.exp(r2 * tau)
+
+
+@pytest.mark.parametrize("fixture", ["under_gravity", "friction"])
+def test_the_fingers_after_release_follow_the_unloaded_closed_loop(request, fixture):
+    r = request.getfixturevalue(fixture)
+    assert r.scene.pid.ki == 0 and math.isinf(r.scene.pid.u_max)
+    rec, S = r.release, _after(r)
+    k = rec.motion - 1
+    end = r.scene.motion_starts()[k] + r.scene.motions[k].duration_s
+    S = S[S[:, 0] <= end + 1e-12]            # the set-point of the release's motion
+    tau = S[:, 0] - rec.t_s
+    for i, name in enumerate(("theta1", "theta2")):
+        want = _pd_closed_form(r.scene.gripper, r.scene.pid, rec.joints[i],
+                               rec.joint_rates[i], r.scene.motions[k].theta_d[i], tau)
+        scale = max(abs(rec.joints[i] - r.scene.motions[k].theta_d[i]), 1e-9)
+        np.testing.assert_allclose(_c(S, name), want, rtol=0, atol=1e-5 * scale)
+    if fixture == "friction":        # the fingers reach their set-point without the load
+        th = np.array([_c(S, "theta1")[-1], _c(S, "theta2")[-1]])
+        np.testing.assert_allclose(th, r.scene.motions[k].theta_d, atol=1e-5)
+
+
+def test_prescribed_fingers_keep_their_schedule_after_release(opens):
+    S = _after(opens)
+    want = np.array([opens.scene.joint_schedule(float(t))[:4] for t in S[:, 0]])
+    np.testing.assert_allclose(S[:, [_columns().index(n) for n in
+                                     ("theta1", "theta2", "theta1d", "theta2d")]],
+                               want, atol=1e-15)
+
+
+def test_a_low_mu_releases_at_the_first_sample_whose_friction_demand_exceeds_it(friction):
+    sc = _scene("friction_limit")
+    free = simulate(dataclasses.replace(sc, grasp_loss=GraspLossPolicy()))  # no mu
+    S = free.samples
+    lamH = S[:, [_columns().index("lam1H"), _columns().index("lam2H")]]
+    lamN = S[:, [_columns().index("lam1N"), _columns().index("lam2N")]]
+    demand = np.where(lamN == 0, 0.0, friction_ratio(lamH, lamN)).max(axis=1)
+    first = int(np.flatnonzero(demand > sc.grasp_loss.mu)[0])
+    assert first > 0
+    assert friction.release.t_s == pytest.approx(S[first, 0], abs=1e-12)
+    # up to it the samples are those of the unlimited run (the same integration)
+    held = friction.samples[friction.samples[:, 0] <= friction.release.t_s + 1e-12]
+    np.testing.assert_allclose(held[:-1], S[:first], rtol=1e-9, atol=1e-12)
+    # the last one ends the piece integrated again up to it: the same within the tolerance
+    np.testing.assert_allclose(held[-1], S[first], rtol=1e-6, atol=1e-9)
+    # and under stop the run ends there with the friction diagnosis
+    with pytest.raises(SimulationError) as e:
+        simulate(sc)
+    d = e.value.diagnosis
+    assert (d.quantity, d.time_s, d.limit) == ("friction", S[first, 0], sc.grasp_loss.mu)
+    assert e.value.partial.samples[-1, 0] == pytest.approx(S[first, 0])
+
+
+def test_release_without_a_grasp_loss_is_the_stop_run():
+    sc = load_scene("table2")
+    sc = dataclasses.replace(sc, motions=sc.motions[:2])
+    a = simulate(sc)
+    b = simulate(sc, on_grasp_loss="release")
+    assert b.release is None and a.release is None
+    np.testing.assert_array_equal(a.samples, b.samples)
+
+
+def test_stop_keeps_the_diagnosis_of_contact_opens():
+    with pytest.raises(SimulationError) as e:
+        simulate(_scene("contact_opens"))
+    assert (e.value.diagnosis.quantity, e.value.diagnosis.fingertip) == ("dn", "right")
+    assert e.value.partial.release is None
+
+
+def test_numerical_failures_still_stop_under_release():
+    """A diagnosis that is not a grasp loss (here: rk4's refused step) is not a release."""
+    with pytest.raises(SimulationError) as e:
+        simulate(_scene("contact_opens"), integrator="rk4", step_s=1e-2,
+                 on_grasp_loss="release")
+    assert e.value.diagnosis.quantity == "step_size"
+
+
+def test_the_ballistic_closed_form_lands_on_the_floor():
+    body = FreeBody(1.0, (0.0, 0.5, 0.0), (1.0, 2.0, 3.0), 9.81, 0.0)
+    t_land = body.landing_time_s
+    pose, vel, landed = ballistic(body, np.array([1.0, t_land - 1e-9, t_land, t_land + 1]))
+    assert 0.5 + 2 * (t_land - 1) - 0.5 * 9.81 * (t_land - 1) ** 2 == pytest.approx(0, abs=1e-12)
+    assert list(landed) == [False, False, True, True]
+    assert pose[-1, 1] == 0.0 and pose[-1, 0] == pytest.approx(t_land - 1)
+    assert np.all(vel[2:] == 0)
+    assert FreeBody(0, (0, 1, 0), (0, 1, 0), 0.0, 0.0).landing_time_s == math.inf
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("on_grasp_loss", "drop", "stop, release"),
+    ("mu", 0.0, "> 0"),
+    ("mu", "high", "finite number"),
+    ("floor_y_m", float("nan"), "finite number"),
+])
+def test_bad_grasp_loss_keys_are_refused_naming_the_key(key, value, words):
+    with pytest.raises(SceneError) as e:
+        load({"name": "x", "validity": {key: value}}, source="bad.yaml")
+    msg = str(e.value)
+    assert f"validity.{key}" in msg and "bad.yaml" in msg and words in msg
+
+
+def test_the_grasp_loss_keys_are_read():
+    sc = load({"name": "x", "validity": {"on_grasp_loss": "release", "mu": 0.3,
+                                         "floor_y_m": -0.5}}, source="ok.yaml")
+    assert sc.grasp_loss == GraspLossPolicy("release", 0.3, -0.5)
+    assert load({"name": "x"}).grasp_loss == GraspLossPolicy("stop", None, None)
