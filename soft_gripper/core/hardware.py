@@ -10,7 +10,11 @@ control period at a time with the torques held constant (zero-order hold)::
     sim.joint_positions(), sim.object_pose()
 
 Leaving the model's validity raises :class:`SimulationError` and leaves the
-state at the last valid step.
+state at the last valid step -- except a grasp loss
+(:func:`~soft_gripper.core.validity.is_grasp_loss`) with ``on_grasp_loss:
+release``: then the object is let go and falls (:mod:`~soft_gripper.core.release`),
+the fingers go on under the torques without its load, and :attr:`SimulatedGripper.release`
+says when and why, until :meth:`SimulatedGripper.reset`.
 """
 from __future__ import annotations
 
@@ -21,9 +25,12 @@ import numpy as np
 
 from .dynamics import Inputs, PinchSystem
 from .integrators import INTEGRATORS, check_name, make_integrator
-from .kinematics import TH, TH1, TH2, X, Y
+from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y
+from .release import FreeBody, ballistic, constant_torque_step, floor_height
 from .scene import Scene
-from .validity import Diagnosis, SimulationError, check_state
+from .validity import (GRASP_LOSS_POLICIES, Diagnosis, SimulationError, check_state,
+                       friction_diagnosis, grasp_loss_cause, is_grasp_loss,
+                       releasing_fingertip)
 
 #: Default integrator of the simulated hardware and its internal step: the
 #: L-stable Rosenbrock-W method, one step per 1 ms control period.  Not the
@@ -62,12 +69,15 @@ class SimulatedGripper:
     fast : bool
         With ``rosenbrock_w2``, step by the numba-compiled loop when numba is
         installed (~15 µs per 1 ms period instead of ~280 µs).
+    on_grasp_loss : {"stop", "release"}, optional
+        At a grasp loss raise (``stop``) or let go of the object (``release``);
+        default: the scene's ``validity.on_grasp_loss``.
     """
 
     def __init__(self, scene: Scene = Scene(), *, integrator: str = DEFAULT_INTEGRATOR,
                  step_s: float | None = None, rtol: float | None = None,
                  rolling_stabilisation: str | None = DEFAULT_ROLLING_STABILISATION,
-                 fast: bool = True):
+                 fast: bool = True, on_grasp_loss: str | None = None):
         if not scene.effects.finger_dynamics:
             raise ValueError(f"scene {scene.name!r}: simulated hardware takes torques, so it "
                              f"needs effects.finger_dynamics: true")
@@ -77,6 +87,11 @@ class SimulatedGripper:
                              f"simulated hardware steps with rosenbrock_w2 (compiled) or an "
                              f"OdeSolver")
         self.scene = scene
+        self.on_grasp_loss = (scene.grasp_loss.on_grasp_loss if on_grasp_loss is None
+                              else on_grasp_loss)
+        if self.on_grasp_loss not in GRASP_LOSS_POLICIES:
+            raise ValueError(f"on_grasp_loss = {self.on_grasp_loss!r}: must be one of "
+                             f"{', '.join(GRASP_LOSS_POLICIES)}")
         effects = dataclasses.replace(scene.effects, controller="none")
         if rolling_stabilisation is not None:
             effects = dataclasses.replace(effects, rolling_stabilisation=rolling_stabilisation)
@@ -103,6 +118,10 @@ class SimulatedGripper:
         self._last_eval = None
         if self._fast is not None:
             self._fast.reset_jacobian()
+        #: the grasp loss that released the object (None: held); its time is ``time_s``
+        self.release = None
+        self._body = None          # the released object (FreeBody)
+        self._fingers = None       # (θ1, θ2, θ̇1, θ̇2) of the released fingers
 
     def _fun(self, t, y):
         return self.system.rhs(t, y, self.inputs)
@@ -133,9 +152,18 @@ class SimulatedGripper:
             self.inputs.force_point = np.zeros(2) if force_point is None else \
                 np.asarray(force_point, float)
         t1 = self.t + dt_s
+        if self.release is not None:
+            self._advance_released(t1)
+            return
         if self._fast is not None:
             self._advance_fast(dt_s, t1)
-            return
+        else:
+            self._advance_solver(dt_s, t1)
+        if self.scene.grasp_loss.mu is not None:
+            self._check_friction()
+
+    def _advance_solver(self, dt_s: float, t1: float) -> None:
+        """One period by an ``OdeSolver`` integrator, validity checked after every step."""
         solver = self._solver
         if solver is not None and INTEGRATORS[self.integrator_name][1] == "fixed":
             solver.restart(t1)            # keeps the Jacobian/LU; re-reads the inputs
@@ -146,13 +174,16 @@ class SimulatedGripper:
         while solver.status == "running":
             msg = solver.step()
             if solver.status == "failed":
-                raise SimulationError(Diagnosis(solver.t, "integrator", None, None, None,
-                                                f"{self.integrator_name} failed: {msg}"))
+                self._lose_or_raise(self._failure(t, y, f"{self.integrator_name} failed: "
+                                                  f"{msg}"), t, y, t1)
+                return
             q9, _, _ = self.system.full(solver.t, solver.y, self.inputs)
             diag = check_state(self.scene.gripper, solver.t, q9, solver.y)
             if diag is not None:
-                self.y, self.t = y, t
                 self._solver = None
+                if self._lose(diag, solver.t, solver.y, t1):
+                    return
+                self.y, self.t = y, t
                 raise SimulationError(diag)
             y, t = solver.y, solver.t
         self.nfev += solver.nfev
@@ -174,14 +205,87 @@ class SimulatedGripper:
         y, nfev = self._fast.rosenbrock_w2(self.y, U, G, dt_s / n, n)
         self.nfev += nfev
         if not np.all(np.isfinite(y)):
-            raise SimulationError(Diagnosis(t1, "integrator", None, None, None,
-                                            f"rosenbrock_w2 failed: non-finite state after {dt_s:.3e} s"))
+            self._lose_or_raise(self._failure(
+                self.t, self.y, f"rosenbrock_w2 failed: non-finite state after {dt_s:.3e} s"),
+                self.t, self.y, t1)
+            return
         q9, _, _ = self.system.full(t1, y, self.inputs)
         diag = check_state(self.scene.gripper, t1, q9, y)
         if diag is not None:
+            if self._lose(diag, t1, y, t1):
+                return
             raise SimulationError(diag)
         self.y, self.t = y, t1
         self._last_eval = None
+
+    # ---------------------------------------------------------------- grasp loss
+    def _failure(self, t, y, reason: str) -> Diagnosis:
+        """An integrator failure at (t, y): a grasp loss if a contact is about to open there."""
+        q9, _, _ = self.system.full(t, y, self.inputs)
+        tip = releasing_fingertip(self.scene.gripper, q9) if np.all(np.isfinite(y)) else None
+        if tip is None:
+            return Diagnosis(t, "integrator", None, None, None, reason)
+        return Diagnosis(t, "integrator", tip, float(q9[DN1 if tip == "right" else DN2]), None,
+                         f"{reason}: the {tip} fingertip's contact is about to open while it "
+                         f"carries the object (the model is singular there)")
+
+    def _lose_or_raise(self, diag, t, y, t1) -> None:
+        if not self._lose(diag, t, y, t1):
+            raise SimulationError(diag)
+
+    def _lose(self, diag: Diagnosis, t: float, y, t1: float) -> bool:
+        """Release the object at (t, y) and go on to ``t1`` if ``diag`` is a grasp loss
+        and the policy is ``release``; False otherwise (the caller raises)."""
+        if self.on_grasp_loss != "release" or not is_grasp_loss(diag):
+            return False
+        q9, qd9, _ = self.system.full(t, y, self.inputs)
+        self._body = FreeBody(float(t), (q9[X], q9[Y], q9[TH]), (qd9[X], qd9[Y], qd9[TH]),
+                              self.scene.gripper.g if self.scene.effects.gravity else 0.0,
+                              floor_height(self.scene))
+        self._fingers = np.array([q9[TH1], q9[TH2], qd9[TH1], qd9[TH2]], float)
+        self.release = diag
+        self.t = float(t)
+        self._solver = None
+        self._last_eval = None
+        self._advance_released(t1)
+        return True
+
+    def _check_friction(self) -> None:
+        """With the scene's ``mu``: a friction demand beyond it at the period's end is a
+        grasp loss (the pad would slip)."""
+        if self.release is not None:
+            return
+        lam = self.evaluation().lam
+        diag = friction_diagnosis(np.array([self.t]), lam[None, :2], lam[None, 2:],
+                                  self.scene.grasp_loss.mu)
+        if diag is not None:
+            self._lose_or_raise(diag, self.t, self.y, self.t)
+
+    def _advance_released(self, t1: float) -> None:
+        """The fingers without load under the held torques (exact); the object falls."""
+        th, w = constant_torque_step(self._fingers[:2], self._fingers[2:], self.inputs.torque,
+                                     t1 - self.t, self.system.params.I_f)
+        self._fingers = np.concatenate([th, w])
+        self.t = t1
+
+    @property
+    def released(self) -> bool:
+        """The object has been let go (until :meth:`reset`)."""
+        return self.release is not None
+
+    @property
+    def dropped(self) -> bool:
+        """The released object lies at rest on the floor."""
+        return self._body is not None and self.t >= self._body.landing_time_s
+
+    def release_text(self) -> str:
+        """One sentence on the release ('' while held), for diagnostics."""
+        if self.release is None:
+            return ""
+        where = ("on the floor" if self.dropped else "falling")
+        return (f"object released at t = {self._body.t_s:.4f} s: "
+                f"{grasp_loss_cause(self.release)}; {where}; the fingers follow the "
+                f"commands without it")
 
     # ---------------------------------------------------------------- outputs
     def evaluation(self):
@@ -192,11 +296,15 @@ class SimulatedGripper:
 
     def joint_positions(self) -> np.ndarray:
         """θ₁, θ₂ (rad), shape (2,)."""
+        if self.release is not None:
+            return self._fingers[:2].copy()
         i = self.system.index("theta1")
         return np.array(self.y[i:i + 2])
 
     def joint_velocities(self) -> np.ndarray:
         """θ̇₁, θ̇₂ (rad/s), shape (2,)."""
+        if self.release is not None:
+            return self._fingers[2:].copy()
         i = self.system.nq + self.system.index("theta1")
         return np.array(self.y[i:i + 2])
 
@@ -206,14 +314,25 @@ class SimulatedGripper:
 
     def object_pose(self) -> np.ndarray:
         """(x, y, θ) of the object (m, rad), shape (3,)."""
+        if self.release is not None:
+            return ballistic(self._body, np.array([self.t]))[0][0]
         return np.array(self.y[:3])
 
     def full_coordinates(self) -> list:
-        """All nine coordinates of docs/model.md §1 (absent ones zero)."""
+        """All nine coordinates of docs/model.md §1 (absent ones zero; released: the
+        object's pose, the fingers, no deformation)."""
+        if self.release is not None:
+            q = [0.0] * 9
+            q[X], q[Y], q[TH] = (float(v) for v in self.object_pose())
+            q[TH1], q[TH2] = (float(v) for v in self._fingers[:2])
+            return q
         return self.evaluation().q
 
     def contact_wrenches(self) -> np.ndarray:
-        """Force and torque on the object from each fingertip, shape (2, 3)."""
+        """Force and torque on the object from each fingertip, shape (2, 3) (zero once
+        released)."""
+        if self.release is not None:
+            return np.zeros((2, 3))
         return self.system.contact_wrenches(self.evaluation())
 
 

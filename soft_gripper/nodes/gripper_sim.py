@@ -71,6 +71,11 @@ SIM_SPECS = (
               0.0, 100000.0),
     ParamSpec('marker_rate_hz', 30.0,
               'Rate of ~/markers, Hz of simulated time (0: off)', 0.0, 1000.0),
+    ParamSpec('on_grasp_loss', 'release',
+              "At a grasp loss (a pad's contact opening, the cap edge, friction beyond the "
+              "scene's mu): 'release' (the object falls to the floor, the fingers go on; "
+              "/diagnostics WARN) or 'stop' (fault: frozen until ~/reset)", read_only=True,
+              additional='one of: release, stop'),
 )
 
 
@@ -98,7 +103,8 @@ class GripperSim(HardwareNode):
         if p['initial_state'] == 'grasp':
             scene = dataclasses.replace(scene, initial_grasp=self._grasp_angles(scene, p))
         self.scene = scene
-        self.sim = SimulatedGripper(self.scene, integrator=p['integrator'])
+        self.sim = SimulatedGripper(self.scene, integrator=p['integrator'],
+                                    on_grasp_loss=p['on_grasp_loss'])
         # warm up (first-call costs: caches, compiled kernels) so that the first real
         # period is not late; then back to the initial state
         self.sim.advance([0.0, 0.0], self.period_s)
@@ -125,9 +131,13 @@ class GripperSim(HardwareNode):
         return angles
 
     def check_model_values(self, values: dict):
+        from ..core.validity import GRASP_LOSS_POLICIES
         if values['initial_state'] not in INITIAL_STATES:
             return (f"initial_state = {values['initial_state']!r}: must be one of "
                     f"{', '.join(INITIAL_STATES)}")
+        if values['on_grasp_loss'] not in GRASP_LOSS_POLICIES:
+            return (f"on_grasp_loss = {values['on_grasp_loss']!r}: must be one of "
+                    f"{', '.join(GRASP_LOSS_POLICIES)}")
         return None
 
     def describe_model(self) -> str:
@@ -136,13 +146,20 @@ class GripperSim(HardwareNode):
                  + ' deg')
         return (f"gripper_sim: scene {self.scene.name!r} ({self.scene.source}), "
                 f"integrator {self.sim.integrator_name}, finger inertia "
-                f"{self.scene.gripper.I_f:g} kg·m², initial state: {start}")
+                f"{self.scene.gripper.I_f:g} kg·m², initial state: {start}, "
+                f"on grasp loss: {self.sim.on_grasp_loss}")
 
     def apply_model_values(self, values: dict) -> None:
         self._rates = (values['wrench_rate_hz'], values['marker_rate_hz'])
 
     def model_advance(self, torque, dt_s):
+        held = not self.sim.released
         self.sim.advance(torque, dt_s)
+        if held and self.sim.released:
+            self.get_logger().warn(f'{self.sim.release_text()} ({self.sim.release.message})')
+
+    def model_warning(self):
+        return self.sim.release_text() or None
 
     def model_reset(self):
         self.sim.reset()

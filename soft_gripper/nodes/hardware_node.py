@@ -242,6 +242,11 @@ class HardwareNode(Node):
     def model_velocities(self) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
+    def model_warning(self) -> Optional[str]:
+        """A state of the plant worth a WARN on ``/diagnostics`` while it runs on (the
+        simulated object released), or None (default)."""
+        return None
+
     def publish_extras(self, stamp, step: int) -> None:
         """Publish more per step (ground truth, markers); nothing by default."""
 
@@ -595,9 +600,12 @@ class HardwareNode(Node):
         now = time.monotonic()
         s = self.loop_statistics(now)
         level, text = 0, 'ok'
+        warning = None if self._faulted else self.model_warning()
         if self._faulted:
             level, text = 2, (f'faulted (model left validity): {self._faulted}; stopped, '
                               f'zero velocity and effort published; call ~/reset')
+        elif warning:
+            level, text = 1, warning
         elif self._torque_stale:
             level, text = 1, 'torque commands stale: holding zero torque'
         elif self._window_timeouts:

@@ -251,3 +251,44 @@ def test_the_grasp_loss_keys_are_read():
                                          "floor_y_m": -0.5}}, source="ok.yaml")
     assert sc.grasp_loss == GraspLossPolicy("release", 0.3, -0.5)
     assert load({"name": "x"}).grasp_loss == GraspLossPolicy("stop", None, None)
+
+
+def _held_hardware(**kw):
+    from soft_gripper.core.hardware import SimulatedGripper
+    sc = load_scene("table2")
+    g = dataclasses.replace(sc.gripper, I_f=sc.gripper.I_f + 0.05)   # gripper_sim's default
+    sc = dataclasses.replace(sc, gripper=g, initial_grasp=tuple(np.radians([6.0, 6.0])))
+    return SimulatedGripper(sc, **kw)
+
+
+def test_the_simulated_hardware_drops_the_object_and_its_fingers_go_on():
+    from soft_gripper.core.hardware import sampled_loop
+    from soft_gripper.core.pid import Pid
+    sim = _held_hardware(on_grasp_loss="release")
+    refs = [(0.0, np.radians([6.0, 6.0])), (0.1, np.radians([-5.0, -5.0]))]
+    t, q, pose, fault = sampled_loop(sim, Pid(sim.scene.pid), refs, 1.0)
+    assert fault is None and t[-1] == pytest.approx(1.0)
+    assert sim.released and sim.release.quantity == "dn"
+    assert "pad contact opened" in sim.release_text() and "on the floor" in sim.release_text()
+    np.testing.assert_allclose(q[-1], np.radians([-5.0, -5.0]), atol=1e-5)
+    assert np.all(sim.contact_wrenches() == 0)
+    # free fall between the periods: the second difference of y is -g T² (T = 1 ms)
+    k0 = int(np.searchsorted(t, sim.release.time_s)) + 1
+    y = pose[:, 1]
+    flying = np.flatnonzero(y > sim._body.floor_y_m)
+    k1 = flying[flying >= k0].max()
+    d2 = y[k0:k1 - 1] - 2 * y[k0 + 1:k1] + y[k0 + 2:k1 + 1]
+    np.testing.assert_allclose(d2, -sim.scene.gripper.g * 1e-6, rtol=1e-9)
+    assert y[-1] == sim._body.floor_y_m == pytest.approx(sim.scene.initial_pose[1] - 0.1)
+    sim.reset()
+    assert not sim.released and sim.object_pose()[1] > 0.06
+    np.testing.assert_allclose(sim.joint_positions(), np.radians([6.0, 6.0]), atol=1e-12)
+
+
+def test_the_simulated_hardware_under_stop_still_faults():
+    from soft_gripper.core.hardware import sampled_loop
+    from soft_gripper.core.pid import Pid
+    sim = _held_hardware()                     # the scene's policy: stop
+    refs = [(0.0, np.radians([6.0, 6.0])), (0.1, np.radians([-5.0, -5.0]))]
+    *_, fault = sampled_loop(sim, Pid(sim.scene.pid), refs, 1.0)
+    assert fault is not None and fault.quantity == "dn" and not sim.released

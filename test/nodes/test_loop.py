@@ -190,8 +190,9 @@ def test_fault_publishes_zero_velocity_and_effort_and_says_so(ros_processes, ros
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from soft_gripper.nodes.messages import diagnostic_values
+    # on_grasp_loss: stop -- the default, release, lets the object fall and runs on
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
-                              '-p', 'diagnostics_period_s:=0.2')
+                              '-p', 'diagnostics_period_s:=0.2', '-p', 'on_grasp_loss:=stop')
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
@@ -314,7 +315,7 @@ def test_transport_delay_is_exact_and_reproduces_the_offline_margin(ros_processe
                              step, 1.0, delay_periods=5)
     assert fault is not None
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
-                              '-p', 'transport_delay_periods:=5')
+                              '-p', 'transport_delay_periods:=5', '-p', 'on_grasp_loss:=stop')
     ros_processes.start('pid_controller', '--ros-args', '-p', 'wait_for_reference:=false',
                         '-p', f'initial_reference:=[{deg(20, -10)[0]!r}, {deg(20, -10)[1]!r}]')
     ros_node.wait_for(lambda: 'left its validity' in sim.output(), timeout=60,

@@ -1,0 +1,86 @@
+"""gripper_sim with on_grasp_loss: release (the default): a reference that opens the grasp drops
+the object, the loop runs on; ~/reset brings the held grasp back (issue 21).
+
+The real executables over DDS (gripper_sim in lockstep on simulated time, pid_controller).
+Expected values: the reference itself (the unloaded fingers reach it: K_I integrates the
+error away), the floor height of the scene (docs: 0.1 m below the object's start), zero
+contact wrenches, the held start of the default initial state (6, 6) deg.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from node_helpers import deep_qos, deg, planar, reference_msg, stamp_s
+
+pytestmark = pytest.mark.ros
+
+LOCKSTEP = ('-p', 'pacing:=lockstep', '-p', 'use_sim_time:=true')
+SIMTIME = ('--ros-args', '-p', 'use_sim_time:=true')
+
+
+def _released(diags):
+    return [d.status[0] for d in diags
+            if d.status and d.status[0].level == bytes([1])
+            and 'object released' in d.status[0].message]
+
+
+def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_processes,
+                                                                        ros_node):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import Trigger
+    from soft_gripper.core.validity import DEFAULT_FLOOR_DROP_M
+    from soft_gripper.io.scene_files import load_scene
+    floor = load_scene('table2').initial_pose[1] - DEFAULT_FLOOR_DROP_M
+    sim = ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP,
+                              '-p', 'diagnostics_period_s:=0.2')
+    ros_processes.start('pid_controller', *SIMTIME)
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
+    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
+    wrench = ros_node.subscribe('/fingertip/left/wrench', WrenchStamped, deep_qos())
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    target = [deg(6, 6)]
+    ros_node.node.create_timer(0.1, lambda: ref.publish(reference_msg(*target[0])))
+    ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.2, timeout=60, what='0.2 s held')
+    assert 0.06 < planar(truth[-1])[1] < 0.08
+
+    target[0] = deg(-5, -5)                       # open the fingers: the pads let go
+    ros_node.wait_for(lambda: re.search(r'object released at t = [0-9.]+ s: \w+ pad contact '
+                                        r'opened', sim.output()), timeout=60,
+                      what='gripper_sim to log the release')
+    ros_node.wait_for(lambda: abs(planar(truth[-1])[1] - floor) < 1e-9, timeout=60,
+                      what='the object on the floor')
+    ros_node.wait_for(lambda: np.allclose(js[-1].position, deg(-5, -5), atol=np.radians(0.1)),
+                      timeout=60, what='the fingers at the reference without the object')
+    t_now = stamp_s(js[-1])
+    ros_node.wait_for(lambda: stamp_s(js[-1]) > t_now + 0.1, timeout=30,
+                      what='the loop to run on (no fault, time advances)')
+    assert 'left its validity' not in sim.output(), sim.describe()
+    ros_node.wait_for(lambda: any('on the floor' in s.message for s in _released(diags)),
+                      timeout=30, what='a WARN on /diagnostics: released, on the floor')
+    msg = _released(diags)[-1].message
+    assert 'pad contact opened' in msg and 'faulted' not in msg, msg
+    ros_node.wait_for(lambda: wrench and stamp_s(wrench[-1]) > t_now, timeout=30,
+                      what='a wrench after the drop')
+    f = wrench[-1].wrench
+    assert (f.force.x, f.force.y, f.torque.z) == (0.0, 0.0, 0.0)
+    assert max(abs(v) for v in js[-1].velocity) < 0.1 and any(js[-1].effort)
+
+    # ~/reset: the held start again, and the next reference is followed with the object
+    target[0] = deg(8, 8)
+    res = ros_node.call_service(Trigger, '/gripper_sim/reset')
+    assert res.success
+    ros_node.wait_for(lambda: stamp_s(js[-1]) < 0.05, what='a state from t = 0 again')
+    ros_node.wait_for(lambda: stamp_s(js[-1]) > 0.5, timeout=60, what='0.5 s after reset')
+    assert np.allclose(js[-1].position, deg(8, 8), atol=np.radians(2.0))
+    assert 0.06 < planar(truth[-1])[1] < 0.08                   # held, not fallen
+    n = len(diags)
+    ros_node.wait_for(lambda: len(diags) > n + 1 and diags[-1].status[0].level == bytes([0]),
+                      timeout=30, what='/diagnostics ok after the reset')
