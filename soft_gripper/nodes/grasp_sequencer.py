@@ -15,14 +15,23 @@ Machine-readable lines on stdout (the demo and the tests parse them)::
 
     motion 1/8 start t=0.000000 s reference_deg 6.000000 6.000000
     summary motion 1/8 desired_deg 6.000 6.000 reached_deg 5.460 5.460 error_deg -0.540 -0.540 settle_s 0.059
+
+When the plant lets go of the object (``gripper_sim`` with ``on_grasp_loss: release``
+says ``object released at t = ... s`` on ``/diagnostics``, t on the plant's clock), the
+summary lines of the motions that end after it carry ``object_released_at_s T`` (T since
+the sequence's start): their angles are those of the fingers without the object.  The
+WARN comes at the plant's diagnostics period (wall): a release in the last such period of
+the sequence may not be marked.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from typing import List, Optional
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -36,6 +45,8 @@ REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 #: The current reference is published again this often (wall time), so that a
 #: controller restarted in the middle of a motion picks it up.
 REPUBLISH_S = 0.5
+#: The plant's release note on /diagnostics (core.hardware.SimulatedGripper.release_text).
+RELEASED_RE = re.compile(r'object released at t = ([-0-9.e+]+) s')
 
 SPECS = (
     ParamSpec('sequence', 'table2',
@@ -85,10 +96,13 @@ class GraspSequencer(Node):
         self._waited = 0.0
         self._since_publish = 0.0
         self._log = Throttle(1.0)
+        #: when the plant released the object, s since t0 (None: held)
+        self.released_at: Optional[float] = None
 
         self._pub = self.create_publisher(Float64MultiArray, '/pid_controller/reference',
                                           REFERENCE_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, 10)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         self._tick_s = 0.002
         self.create_timer(self._tick_s, self._on_tick, clock=steady_clock())
         self.get_logger().info(
@@ -129,6 +143,18 @@ class GraspSequencer(Node):
             self.reached[k], self.reached_stamp[k] = q, t
         if np.max(np.abs(q - self.targets[k])) >= self.tol:
             self.last_unsettled[k] = t
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        if self.t0 is None or self.released_at is not None:
+            return
+        for status in msg.status:
+            found = RELEASED_RE.search(status.message)
+            if found:
+                self.released_at = float(found.group(1)) - self.t0
+                self.get_logger().warn(
+                    f'{status.name}: {status.message}: the motions from '
+                    f't = {self.released_at:.4f} s on run without the object')
+                return
 
     def _on_tick(self) -> None:
         if self.done:
@@ -197,10 +223,13 @@ class GraspSequencer(Node):
                 settle = math.nan
             else:
                 settle = self.last_unsettled[k] - self.starts[k]
+            dropped = (f' object_released_at_s {self.released_at:.4f}'
+                       if self.released_at is not None and self.ends[k] > self.released_at
+                       else '')
             print(f'summary motion {k + 1}/{n} desired_deg {des[0]:.3f} {des[1]:.3f} '
                   f'reached_deg {got[0]:.3f} {got[1]:.3f} '
                   f'error_deg {got[0] - des[0]:.3f} {got[1] - des[1]:.3f} '
-                  f'settle_s {settle:.3f}', flush=True)
+                  f'settle_s {settle:.3f}{dropped}', flush=True)
         self.done = True
 
 

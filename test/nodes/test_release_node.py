@@ -84,3 +84,40 @@ def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_proc
     n = len(diags)
     ros_node.wait_for(lambda: len(diags) > n + 1 and diags[-1].status[0].level == bytes([0]),
                       timeout=30, what='/diagnostics ok after the reset')
+
+
+RELEASED_SUMMARY_RE = re.compile(
+    r'^summary motion (\d+)/\d+ desired_deg \S+ \S+ reached_deg (\S+) (\S+) error_deg \S+ \S+ '
+    r'settle_s \S+(?: object_released_at_s (\S+))?$', re.MULTILINE)
+
+
+def test_the_sequencer_marks_the_motions_after_a_drop_and_the_predictor_goes_on(
+        ros_processes, ros_node, tmp_path):
+    from geometry_msgs.msg import PoseStamped
+    seq_file = tmp_path / 'drop.yaml'
+    seq_file.write_text('name: drop\nhold_s: 1.0\nmotions_deg:\n  - [6, 6]\n  - [-5, -5]\n'
+                        '  - [4, 4]\n')
+    preds = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
+    # synchronous pacing (the default) at real time: the sequencer sees the WARN in time
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'diagnostics_period_s:=0.1')
+    procs = [sim, ros_processes.start('pid_controller', *SIMTIME),
+             ros_processes.start('pose_predictor', *SIMTIME)]
+    for p in procs:
+        ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ',
+                                   timeout=120)
+    seq = ros_processes.start('grasp_sequencer', *SIMTIME, '-p', f'sequence:={seq_file}')
+    ros_node.wait_for(lambda: not seq.running(), timeout=180, what='the sequence to end')
+    assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
+    rows = RELEASED_SUMMARY_RE.findall(seq.stdout())
+    assert len(rows) == 3, seq.stdout()
+    # motion 1 held; the object let go in motion 2, so motions 2 and 3 are marked
+    assert rows[0][3] == '' and rows[1][3] and rows[2][3] == rows[1][3], seq.stdout()
+    t_rel = float(rows[1][3])
+    assert 1.0 < t_rel < 2.0, seq.stdout()
+    # the unloaded fingers reach their references
+    for row, want in zip(rows[1:], (-5.0, 4.0)):
+        assert abs(float(row[1]) - want) < 0.1 and abs(float(row[2]) - want) < 0.1, row
+    assert 'left its validity' not in sim.output(), sim.describe()
+    # the predictor is open loop: it goes on predicting from the joint angles after the drop
+    t_drop = max((stamp_s(p) for p in preds), default=0.0)
+    assert t_drop > 2.5 and any(stamp_s(p) > 2.0 for p in preds)
