@@ -52,8 +52,12 @@ def _fmt_release(result) -> str:
     from .core.validity import grasp_loss_cause
     r = result.release
     dropped = [m.index for m in result.motions if m.dropped]
-    floor = (f"on the floor (y = {r.floor_y_m * 1e3:.1f} mm) from t = {r.landing_time_s:.4f} s"
-             if math.isfinite(r.landing_time_s) else "not on the floor by the end")
+    if r.landing_time_s <= result.sim_time_s + 1e-12:
+        floor = f"on the floor (y = {r.floor_y_m * 1e3:.1f} mm) from t = {r.landing_time_s:.4f} s"
+    elif math.isfinite(r.landing_time_s):
+        floor = f"falling at the end (it would reach the floor at t = {r.landing_time_s:.4f} s)"
+    else:
+        floor = "never reaching the floor (no gravity, not moving down)"
     return (f"object released at t = {r.t_s:.6f} s in motion {r.motion}: "
             f"{grasp_loss_cause(r.cause)}; {floor}; motions after it report the fingers"
             + (f" (dropped at the end of motion {', '.join(map(str, dropped))})"

@@ -138,7 +138,8 @@ class ReleaseRecord:
     cause : Diagnosis
         The grasp loss (quantity, fingertip, value, limit, message).
     landing_time_s : float
-        When the object came to rest on the floor (inf: not within the run), s.
+        When the object reaches the floor and rests (it may be after the run's end; inf:
+        never, without gravity and not moving down), s.
     floor_y_m : float
         The floor's height, m.
     pose, velocity : tuple (3,)

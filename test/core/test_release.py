@@ -292,3 +292,21 @@ def test_the_simulated_hardware_under_stop_still_faults():
     refs = [(0.0, np.radians([6.0, 6.0])), (0.1, np.radians([-5.0, -5.0]))]
     *_, fault = sampled_loop(sim, Pid(sim.scene.pid), refs, 1.0)
     assert fault is not None and fault.quantity == "dn" and not sim.released
+
+
+def test_the_cli_reports_the_release_in_the_table_and_the_json(capsys):
+    import json
+    from soft_gripper import cli
+    path = str(HARD / "friction_limit.yaml")
+    assert cli.main(["simulate", path, "--on-grasp-loss", "release"]) == 0
+    out = capsys.readouterr().out
+    assert "object released at t = 0.545000 s in motion 2: left pad slipped" in out
+    assert "on the floor (y = -23.8 mm)" in out and "dropped at the end of motion 2" in out
+    assert cli.main(["simulate", path, "--on-grasp-loss", "release", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["diagnosis"] is None and j["release"]["motion"] == 2
+    assert j["release"]["diagnosis"]["quantity"] == "friction"
+    assert [m["released"] for m in j["motions"]] == [False, True]
+    assert [m["dropped"] for m in j["motions"]] == [False, True]
+    assert cli.main(["simulate", path]) == 1          # the scene's own policy: stop
+    assert "friction demand" in capsys.readouterr().err
