@@ -36,7 +36,7 @@ import numpy as np
 from . import fingertip as ft
 from . import kinematics
 from .kinematics import (COORDINATE_NAMES, DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y,
-                         Geometry, constraints)
+                         Geometry, constraint_values, constraints, jacobian_rows)
 from .params import Effects, GripperParams, PidGains
 from .pid import integral_rate, pid_law
 
@@ -87,6 +87,29 @@ class Evaluation:
     q: list
     qd: list
     qdd: np.ndarray
+
+
+@dataclass
+class BatchEvaluation:
+    """:meth:`PinchSystem.evaluate_batch` of N states (all SI).
+
+    ``q``, ``qd`` (N, 9) full coordinates and velocities, ``u`` (N, 2) joint
+    torques, ``lam`` (N, 4) multipliers, ``C`` (N, 4) constraint values,
+    ``T``, ``U`` (N,) kinetic and potential energy.
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+    lam: np.ndarray
+    C: np.ndarray
+    T: np.ndarray
+    U: np.ndarray
+
+
+def _trig(angle):
+    """(cos, tan) of ``math`` for a float (the inner loop), of numpy for arrays."""
+    return (math.cos, math.tan) if isinstance(angle, float) else (np.cos, np.tan)
 
 
 def augmented_system(M_diag, Phi, f, b):
@@ -208,7 +231,10 @@ class PinchSystem:
 
     # ------------------------------------------------------------------ terms
     def tip_gradients(self, q, geo: Geometry):
-        """(∂U/∂dn, ∂U/∂dt, ∂U/∂θp) of each fingertip: two 3-tuples."""
+        """(∂U/∂dn, ∂U/∂dt, ∂U/∂θp) of each fingertip: two 3-tuples.
+
+        ``q`` holds floats (one state) or arrays (a batch, :meth:`evaluate_batch`).
+        """
         E = self.params.E
         if self.effects.fingertip_model == "radial":
             return ((ft.radial_gradient_cs(q[DN1], E), 0.0, 0.0),
@@ -216,11 +242,12 @@ class PinchSystem:
         sig = self._sigma if self.effects.has_dt else 0.0
         out = []
         for dn, dt, thp in ((q[DN1], q[DT1], geo.thp1), (q[DN2], q[DT2], geo.thp2)):
-            out.append(ft.parallel_gradient_cs(dn, dt, math.cos(thp), math.tan(thp), E, sig))
+            cos, tan = _trig(thp)
+            out.append(ft.parallel_gradient_cs(dn, dt, cos(thp), tan(thp), E, sig))
         return tuple(out)
 
-    def potential(self, q) -> float:
-        """U of (M7) at full coordinates ``q`` (J)."""
+    def potential(self, q):
+        """U of (M7) at full coordinates ``q`` (J); floats or a batch of arrays."""
         p, E = self.params, self.params.E
         thp = (q[TH1] - q[TH], q[TH2] + q[TH])
         dn = (q[DN1], q[DN2])
@@ -230,7 +257,8 @@ class PinchSystem:
             if self.effects.fingertip_model == "radial":
                 U += ft.radial_energy_cs(dn[i], E)
             else:
-                U += ft.parallel_energy_cs(dn[i], dt[i], math.cos(thp[i]), math.tan(thp[i]),
+                cos, tan = _trig(thp[i])
+                U += ft.parallel_energy_cs(dn[i], dt[i], cos(thp[i]), tan(thp[i]),
                                            E, self._sigma)
         if self.effects.gravity:
             U += p.m * p.g * q[Y]
@@ -256,16 +284,16 @@ class PinchSystem:
             return [float(inputs.torque[0]), float(inputs.torque[1])], None
         return [0.0, 0.0], None
 
-    # ------------------------------------------------------------------ solve
-    def evaluate(self, t: float, y, inputs: Inputs) -> Evaluation:
-        """Accelerations, multipliers and constraint values at (t, y)."""
-        p, eff = self.params, self.effects
-        q, qd, acc = self.full(t, y, inputs)
-        C, Phi, gamma, geo = constraints(p, q, qd, self.kappa)
-        (u1d, u1t, u1th), (u2d, u2t, u2th) = self.tip_gradients(q, geo)
-        u, zd = self.torques(y, q, qd, inputs)
+    def generalized_forces(self, q, qd, geo: Geometry, u, inputs: Inputs):
+        """``f = −∂U/∂q − ∂D/∂q̇ + Q`` of (M11), full (9,) or (9, N) for a batch.
 
-        f = np.zeros(9)
+        Written once for :meth:`evaluate` (floats: one state, the integrators'
+        inner loop) and :meth:`evaluate_batch` (arrays of N states: the sample
+        table); ``u`` is the pair of joint torques (floats or (N,) arrays).
+        """
+        p, eff = self.params, self.effects
+        (u1d, u1t, u1th), (u2d, u2t, u2th) = self.tip_gradients(q, geo)
+        f = np.zeros((9,) + np.shape(q[X]))
         f[TH] = u1th - u2th           # θp1 = θ1 − θ, θp2 = θ2 + θ
         f[TH1] = -u1th + u[0]
         f[TH2] = -u2th + u[1]
@@ -286,6 +314,17 @@ class PinchSystem:
             f[X] += fx
             f[Y] += fy
             f[TH] += (c * rx - s * ry) * fy - (s * rx + c * ry) * fx
+        return f
+
+    # ------------------------------------------------------------------ solve
+    def evaluate(self, t: float, y, inputs: Inputs) -> Evaluation:
+        """Accelerations, multipliers and constraint values at (t, y)."""
+        p = self.params
+        q, qd, acc = self.full(t, y, inputs)
+        C, Phi, gamma, geo = constraints(p, q, qd, self.kappa)
+        u, zd = self.torques(y, q, qd, inputs)
+
+        f = self.generalized_forces(q, qd, geo, u, inputs)
 
         Cdot = Phi @ np.asarray(qd)
         b = np.asarray(gamma)
@@ -340,6 +379,69 @@ class PinchSystem:
         if self._dt_pos:
             qdd[self._dt_pos] = -b[2:] - Pm[2:] @ qdd_m
         return qdd, lam
+
+    def evaluate_batch(self, ts, Ys, inputs: Inputs, u, qdd=None) -> BatchEvaluation:
+        """The quantities of :meth:`evaluate` for N states at once (the sample table).
+
+        The same generalized forces (:meth:`generalized_forces`) and the same
+        massless rows of (M13) (``λH = −f_dn``, with d_t ``λN = −f_dt``) as
+        :meth:`evaluate`; without d_t the rolling multipliers act on massive
+        coordinates and are recovered from the accelerations ``qdd`` by the
+        normal equations of ``Φ_Nᵀ λ_N = M q̈ − f − Φ_Hᵀ λ_H`` (consistent).
+
+        Parameters
+        ----------
+        ts : ndarray, shape (N,)
+        Ys : ndarray, shape (N, ny)
+        inputs : Inputs
+            Held over the batch, except a prescribed joint motion, evaluated at each ``ts``.
+        u : ndarray, shape (N, 2)
+            Joint torques at each state (the compiled PID law, or the held torque).
+        qdd : ndarray, shape (N, nq), optional
+            Accelerations of the state's coordinates; needed without d_t only.
+        """
+        p, eff = self.params, self.effects
+        Ys = np.asarray(Ys, float)
+        N, nq = Ys.shape[0], self.nq
+        cols = list(self.coords)
+        q = np.zeros((9, N))
+        qd = np.zeros((9, N))
+        q[cols] = Ys[:, :nq].T
+        qd[cols] = Ys[:, nq:2 * nq].T
+        if not eff.finger_dynamics:
+            J = np.array([inputs.joint_motion(float(t)) for t in ts], float).reshape(N, 6)
+            q[TH1], q[TH2], qd[TH1], qd[TH2] = J[:, 0], J[:, 1], J[:, 2], J[:, 3]
+        geo = Geometry(p, *(q[i] for i in (X, Y, TH, TH1, TH2)))
+        C = np.stack(constraint_values(p, geo, q[DN1], q[DN2], q[DT1], q[DT2], self.kappa), 1)
+        u = np.asarray(u, float)
+        f = self.generalized_forces(q, qd, geo, (u[:, 0], u[:, 1]), inputs)
+        lam = np.empty((N, 4))
+        lam[:, 0], lam[:, 1] = -f[DN1], -f[DN2]
+        if eff.has_dt:
+            lam[:, 2], lam[:, 3] = -f[DT1], -f[DT2]
+        else:
+            if qdd is None:
+                raise ValueError("evaluate_batch without d_t needs the accelerations qdd")
+            mas = self._massive
+            qdd9 = np.zeros((9, N))
+            qdd9[cols] = np.asarray(qdd, float).T
+            # the massive columns of Phi's rows (kinematics.jacobian_rows), (N, n_massive)
+            PH1, PH2, PN1, PN2 = (np.zeros((N, len(mas))) for _ in range(4))
+            for P, row in zip((PH1, PH2, PN1, PN2), jacobian_rows(p, geo)):
+                for j, v in row:
+                    if j in mas:
+                        P[:, mas.index(j)] = v
+            Mm = self.M_diag[self._massive_pos]
+            r = (Mm * qdd9[mas].T - f[mas].T - PH1 * lam[:, :1] - PH2 * lam[:, 1:2])
+            A11 = np.einsum("ij,ij->i", PN1, PN1)
+            A12 = np.einsum("ij,ij->i", PN1, PN2)
+            A22 = np.einsum("ij,ij->i", PN2, PN2)
+            b1 = np.einsum("ij,ij->i", PN1, r)
+            b2 = np.einsum("ij,ij->i", PN2, r)
+            det = A11 * A22 - A12 * A12
+            lam[:, 2] = (A22 * b1 - A12 * b2) / det
+            lam[:, 3] = (A11 * b2 - A12 * b1) / det
+        return BatchEvaluation(q.T, qd.T, u, lam, C, self.kinetic(qd), self.potential(q))
 
     def rhs(self, t: float, y, inputs: Inputs) -> np.ndarray:
         """ẏ (ny,) — the function the integrators call."""

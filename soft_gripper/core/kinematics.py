@@ -15,7 +15,7 @@ differences in ``test/core/test_kinematics.py``.
 Scalar ``math`` on floats on purpose: this runs in the integrator's inner
 loop, where numpy's per-call overhead on 9-vectors would dominate.  The same
 code takes arrays (:class:`Geometry` switches to numpy's trigonometry), so the
-vectorised sample table of :func:`soft_gripper.core.simulation.sample_block`
+vectorised sample table of :func:`soft_gripper.core.steppers.sample_block`
 and the contact wrenches of a whole run (:func:`contact_wrenches`) use these
 formulas too: the kinematics is written once.
 """

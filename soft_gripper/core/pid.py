@@ -16,7 +16,7 @@ arithmetic only, so that the same source serves every caller: on floats
 (:func:`pid_law`, :func:`integral_rate`, the reference right-hand side and
 the controller node's :class:`Pid`) and compiled (the kernels, and through
 them the vectorised sample table of
-:func:`soft_gripper.core.simulation.sample_block`):
+:func:`soft_gripper.core.steppers.sample_block`):
 ``tools/gen_fast_kernels.py`` copies the source of :data:`COMPILED_LAW` into
 ``core/generated/fast_kernels.py`` (numba's disk cache then follows a change
 of the law, and ``test/test_generated.py`` fails until the kernels are

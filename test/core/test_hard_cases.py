@@ -265,7 +265,7 @@ def test_refusal_happens_at_the_segment_where_the_limit_is_exceeded(monkeypatch)
     # case), so no shipped scene tightens its limit mid-run.  The per-segment plumbing is
     # checked by tightening the computed limit from the second segment on: the refusal then
     # names that segment's start, and the samples up to it are kept.
-    from soft_gripper.core import simulation as sim
+    from soft_gripper.core import steppers as sim
     calls = []
 
     def tightening(method, jac):

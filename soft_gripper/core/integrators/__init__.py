@@ -30,7 +30,7 @@ rodas4         Rodas4, 6-stage L-stable Rosenbrock order 4(3) with   adaptive
 ``rodas4`` is no ``OdeSolver``: its registry entry has no class and
 :func:`make_integrator` refuses it; :func:`~soft_gripper.core.simulation.simulate`
 runs it through the same segment-stepper contract as the others
-(:class:`~soft_gripper.core.simulation.Rodas4Segments`: the same counters
+(:class:`~soft_gripper.core.steppers.Rodas4Segments`: the same counters
 nfev, njev, nlu, steps, validity checked after every accepted step inside
 the kernel, dense output at the sample times).
 
