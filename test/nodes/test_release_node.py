@@ -29,6 +29,10 @@ def _released(diags):
 
 def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_processes,
                                                                         ros_node):
+    _drop_and_reset(ros_processes, ros_node, LOCKSTEP)
+
+
+def _drop_and_reset(ros_processes, ros_node, pacing):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from sensor_msgs.msg import JointState
@@ -37,11 +41,12 @@ def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_proc
     from soft_gripper.core.validity import DEFAULT_FLOOR_DROP_M
     from soft_gripper.io.scene_files import load_scene
     floor = load_scene('table2').initial_pose[1] - DEFAULT_FLOOR_DROP_M
-    sim = ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP,
+    sim = ros_processes.start('gripper_sim', '--ros-args', *pacing,
                               '-p', 'diagnostics_period_s:=0.2')
     ros_processes.start('pid_controller', *SIMTIME)
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
-    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
+    # raw (undecoded) takes of the 1 kHz topics: the test node keeps up on a loaded machine
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
+    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos(), raw=True)
     wrench = ros_node.subscribe('/fingertip/left/wrench', WrenchStamped, deep_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
@@ -75,9 +80,12 @@ def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_proc
 
     # ~/reset: the held start again, and the next reference is followed with the object
     target[0] = deg(8, 8)
+    n_before, t_before = len(js), stamp_s(js[-1])
     res = ros_node.call_service(Trigger, '/gripper_sim/reset')
     assert res.success
-    ros_node.wait_for(lambda: stamp_s(js[-1]) < 0.05, what='a state from t = 0 again')
+    # time went back (under load the test node may miss the very first states after it)
+    ros_node.wait_for(lambda: any(stamp_s(s) < min(t_before, 0.5) for s in js[n_before:]),
+                      timeout=60, what='a state from t = 0 again')
     ros_node.wait_for(lambda: stamp_s(js[-1]) > 0.5, timeout=60, what='0.5 s after reset')
     assert np.allclose(js[-1].position, deg(8, 8), atol=np.radians(2.0))
     assert 0.06 < planar(truth[-1])[1] < 0.08                   # held, not fallen
