@@ -8,10 +8,10 @@ registers them. A test that uses ``ros_processes`` or ``ros_node`` is marked
 from __future__ import annotations
 
 import importlib.util
-import os
 
 import pytest
 
+from deps import install_hint, under_ci
 from ros_harness import RosProcesses, RosTestNode, allocate_domain_id, ros_environment
 
 pytest_plugins = ['pytester']
@@ -25,9 +25,10 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if _ROS_FIXTURES & set(getattr(item, 'fixturenames', ())):
             item.add_marker(pytest.mark.ros)
-        if item.get_closest_marker('ros') and not have_rclpy and not os.environ.get('CI'):
+        if item.get_closest_marker('ros') and not have_rclpy and not under_ci():
+            # under CI they run, and fail on the import (deps.py: one rule)
             item.add_marker(pytest.mark.skip(
-                reason="rclpy not importable: pip install -e '.[ros,test]' (or make venv)"))
+                reason=f"rclpy not importable: {install_hint('rclpy')}"))
 
 
 @pytest.hookimpl(hookwrapper=True)

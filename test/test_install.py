@@ -26,6 +26,7 @@ from pathlib import Path
 
 import pytest
 
+from deps import missing, require
 from launch_structure import REPO, console_scripts
 
 PREFIX = Path(sys.prefix)
@@ -39,12 +40,11 @@ FIX = 'run `make venv` (or .venv/bin/python tools/register_ament.py)'
 
 @pytest.fixture(scope='module')
 def registered():
-    if not os.environ.get('CI'):
-        if PREFIX == Path(sys.base_prefix):
-            pytest.skip(f'{sys.executable} is not a virtual environment: nothing to check')
-        if not MARKER.exists():
-            pytest.skip(f'{PREFIX} has no ament index entry for soft_gripper: {FIX}')
-    assert MARKER.is_file(), f'{MARKER} missing: {FIX}'
+    if PREFIX == Path(sys.base_prefix):
+        missing(f'{sys.executable} is not a virtual environment: nothing to check',
+                'run the tests from the venv (make venv)')
+    if not MARKER.is_file():
+        missing(f'{PREFIX} has no ament index entry for soft_gripper ({MARKER})', FIX)
     return PREFIX
 
 
@@ -54,8 +54,7 @@ def only_the_venv(monkeypatch, registered):
 
 
 def test_ament_index_finds_the_package_in_the_venv(only_the_venv):
-    if not os.environ.get('CI'):
-        pytest.importorskip('ament_index_python')
+    require('ament_index_python')
     from ament_index_python.packages import (get_package_prefix, get_package_share_directory,
                                              get_packages_with_prefixes)
     assert get_packages_with_prefixes()['soft_gripper'] == str(PREFIX)

@@ -29,6 +29,7 @@ import os
 import pytest
 import yaml
 
+from deps import require
 from launch_structure import (REPO, Call, Unknown, calls, console_scripts, declared_parameters,
                               exec_depends, flatten, launch_description, node_name, share_path,
                               walk)
@@ -37,8 +38,7 @@ LAUNCH_FILES = sorted((REPO / 'launch').glob('*.launch.py'))
 EXPECTED_LAUNCH_FILES = {'sim.launch.py', 'sequence.launch.py', 'hardware.launch.py'}
 PACING = ('synchronous', 'lockstep', 'free_run')
 
-if not os.environ.get('CI'):
-    pytest.importorskip('rclpy')        # the node modules (ParamSpec tables) import rclpy
+require('rclpy')        # the node modules (ParamSpec tables) import rclpy
 
 
 # ------------------------------------------------------------ the tests

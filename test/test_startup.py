@@ -1,7 +1,7 @@
 """The cold path: what a fresh command imports, and the ahead-of-time kernels.
 
 ``make venv`` builds the ahead-of-time module (``python -m soft_gripper.precompile``);
-under CI (CI=true) its absence fails these tests instead of skipping them.
+under CI (test/deps.py) its absence fails these tests instead of skipping them.
 No timings are asserted here (docs/startup.md has them, from bench/startup.py).
 """
 import json
@@ -12,21 +12,17 @@ import sys
 import numpy as np
 import pytest
 
+from deps import install_hint, missing
 from soft_gripper.core import fast
 from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.simulation import build_system
 from soft_gripper.io.scene_files import load_scene
 
-CI = os.environ.get("CI") == "true"
-
-
 def _aot_or_skip():
     k = fast.kernels()
     if k.aot is None:
-        if CI:
-            pytest.fail("the ahead-of-time kernels are not built (make venv runs "
-                        "python -m soft_gripper.precompile)")
-        pytest.skip("ahead-of-time kernels not built (python -m soft_gripper.precompile)")
+        missing("the ahead-of-time kernels are not built",
+                "make venv runs python -m soft_gripper.precompile")
     return k
 
 
@@ -107,7 +103,7 @@ def test_no_kernel_compiles_after_precompile():
     and solves an equilibrium with the compiled Newton must save nothing to the cache.
     """
     if not fast.HAVE_NUMBA:
-        pytest.fail("numba is missing") if CI else pytest.skip("numba not installed")
+        missing("numba is not installed", install_hint("numba"))
     code = ("import math\n"
             "from soft_gripper.io.scene_files import load_scene\n"
             "from soft_gripper.core.hardware import SimulatedGripper\n"

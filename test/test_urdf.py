@@ -9,25 +9,20 @@ typed into the generator instead of read from the scene would fail.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
+from deps import require
 from soft_gripper.core.kinematics import fingertip_centres
 from soft_gripper.description import (HEMISPHERE_MESH, HEMISPHERE_URI, JOINT_NAMES,
                                       OBJECT_HEIGHT, OBJECT_JOINT_NAMES, hemisphere_stl,
                                       scene_urdf)
 from soft_gripper.io.scene_files import load_scene, resolve_scene_path
 
-try:
-    import yourdfpy
-except ModuleNotFoundError:        # a missing test dependency fails under CI
-    if os.environ.get('CI'):
-        raise
-    pytest.skip('yourdfpy is not installed (make venv installs it)', allow_module_level=True)
+yourdfpy = require('yourdfpy')
 
 REPO = Path(__file__).resolve().parent.parent
 COMMITTED = REPO / 'urdf' / 'soft_gripper.urdf'

@@ -8,8 +8,9 @@ import pytest
 from soft_gripper.core.equilibrium import EquilibriumSolver, NoEquilibrium
 from soft_gripper.core.fast import HAVE_NUMBA
 from soft_gripper.core.params import Effects, GripperParams
+from deps import require
 
-pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
+require("numba")        # the compiled Newton is what this module tests
 
 EFFECTS = {"parallel": Effects(),
            "no_dt": dataclasses.replace(Effects(), tangential_deformation=False),

@@ -21,6 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from deps import require
 from soft_gripper.core import fast
 from soft_gripper.core.dynamics import Inputs, PinchSystem
 from soft_gripper.core.params import Effects, PidGains
@@ -130,10 +131,10 @@ def test_saturated_pid_has_no_torque_derivative():
     assert J[2 * nq, 3] == 1.0 and J[2 * nq + 1, 4] == 1.0
 
 
-@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
 @pytest.mark.parametrize("name", ["default", "prescribed_no_tangential"])
 def test_compiled_path_agrees_with_reference(name):
     """numba path == reference (first run compiles, ~30 s; cached afterwards)."""
+    require("numba")
     system = PinchSystem(effects=EFFECTS[name], kappa=(1e-4, -2e-4))
     inputs = _inputs()
     y = _state(system, Q9, QD9, [0.01, -0.02])

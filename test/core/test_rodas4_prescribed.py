@@ -21,8 +21,9 @@ from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.simulation import SAMPLE_COLUMNS, build_system, simulate
 from soft_gripper.core.validity import SimulationError
 from soft_gripper.io.scene_files import load_scene
+from deps import require
 
-pytestmark = pytest.mark.skipif(not fast.HAVE_NUMBA, reason="needs numba")
+require("numba")        # the compiled kernels are what this module tests
 
 #: every scene of config/scenes/ with prescribed fingers
 PRESCRIBED = ("external_force", "hard/zero_viscosity", "hard/contact_about_to_open",

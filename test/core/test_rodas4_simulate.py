@@ -9,13 +9,13 @@ import pytest
 import yaml
 
 from soft_gripper.core.dynamics import Inputs
-from soft_gripper.core.fast import HAVE_NUMBA
 from soft_gripper.core.integrators import make_integrator
 from soft_gripper.core.simulation import SAMPLE_COLUMNS, simulate
 from soft_gripper.core.validity import SimulationError
 from soft_gripper.io.scene_files import load_scene
+from deps import require
 
-pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba")
+require("numba")        # the compiled kernels are what this module tests
 
 
 def _short(scene, horizon):

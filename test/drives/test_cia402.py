@@ -14,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
-can = pytest.importorskip('can') if not __import__('os').environ.get('CI') else __import__('can')
+from deps import require
+
+can = require('can')
 
 from soft_gripper.drives import cia402 as c  # noqa: E402
 
