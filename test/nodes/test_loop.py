@@ -260,14 +260,20 @@ def test_reset_under_a_held_reference_keeps_the_grasp_and_the_loop_runs(
 
 def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_node):
     """The PID caches its answer to a state offered again; a different state with the same
-    stamp (a plant reset), or its own ~/reset, must be answered afresh."""
+    stamp (a plant reset), or its own ~/reset, must be answered afresh: with the integral
+    built up before, the fresh answer differs from the cached one, so a reset that kept
+    the cache or the integral fails here."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
     from soft_gripper.nodes.messages import arrays_to_joint_state
     names = ['right_finger_joint', 'left_finger_joint']
-    ros_processes.start('pid_controller', '--ros-args', '-p', 'gains.right_finger_joint.i:=0.0',
-                        '-p', 'gains.left_finger_joint.i:=0.0')
+    # K_I large enough that the integral of a few samples shows in the torque
+    kp, ki, kd, nominal_dt, step = 300.0, 100.0, 14.0, 0.001, 0.04
+    ros_processes.start('pid_controller', '--ros-args',
+                        '-p', f'gains.right_finger_joint.i:={ki}',
+                        '-p', f'gains.left_finger_joint.i:={ki}',
+                        '-p', f'nominal_dt_s:={nominal_dt}')
     cmds = ros_node.subscribe('/effort_controller/commands', Float64MultiArray, deep_qos())
     js = ros_node.publisher('/joint_states', JointState, deep_qos())
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
@@ -278,21 +284,37 @@ def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_n
     ref.publish(reference_msg(0.0, 0.0))
     ros_node.spin_for(0.3)
 
-    def answer_to(q, qd, t=0.0):
+    def answer_to(q, qd, t):
         n = len(cmds)
         js.publish(arrays_to_joint_state(t, names, q, qd, [0.0, 0.0]))
         ros_node.wait_for(lambda: len(cmds) > n, what='an answer')
         return np.array(cmds[-1].data)
-    # u = -K_P e - K_D θ̇ (K_I = 0): the law, independently
-    u1 = answer_to([0.1, -0.1], [0.0, 0.0])
-    np.testing.assert_allclose(u1, [-30.0, 30.0])
-    np.testing.assert_allclose(answer_to([0.1, -0.1], [0.0, 0.0]), u1)   # offered again
-    u2 = answer_to([0.0, 0.05], [1.0, 0.0])          # same stamp, another state: a reset
-    np.testing.assert_allclose(u2, [-14.0, -15.0])
+
+    def law(e, rate, z):
+        # u = -K_P e - K_D θ̇ - K_I z (no saturation here: |u| < 50 N·m), independently
+        return -kp * np.asarray(e) - kd * np.asarray(rate) - ki * np.asarray(z)
+    e, still = np.array([0.1, -0.1]), [0.0, 0.0]
+    # build up an integral: backward Euler, z_n = e (nominal_dt + n step)
+    for n in range(5):
+        u = answer_to(e, still, n * step)
+        np.testing.assert_allclose(u, law(e, still, e * (nominal_dt + n * step)), rtol=1e-9)
+    cached = u
+    assert np.all(np.abs(cached - law(e, still, e * nominal_dt)) > 1.0)  # the integral shows
+    np.testing.assert_allclose(answer_to(e, still, 4 * step), cached)    # offered again
+    # same stamp, another state (a plant reset): integral restarted from this sample
+    moving = [1.0, 0.0]
+    np.testing.assert_allclose(answer_to(e, moving, 4 * step),
+                               law(e, moving, e * nominal_dt), rtol=1e-9)
+    for n in range(5, 8):                                    # build it up again
+        u = answer_to(e, still, n * step)
+    np.testing.assert_allclose(u, law(e, still, e * (nominal_dt + 3 * step)), rtol=1e-9)
     res = ros_node.call_service(Trigger, '/pid_controller/reset')
     assert res.success and 'cleared' in res.message
-    u3 = answer_to([0.0, 0.05], [1.0, 0.0])          # after ~/reset: computed again
-    np.testing.assert_allclose(u3, [-14.0, -15.0])
+    # the very state last answered, offered after ~/reset: computed afresh from a zero
+    # integral, not the cached command
+    fresh = answer_to(e, still, 7 * step)
+    np.testing.assert_allclose(fresh, law(e, still, e * nominal_dt), rtol=1e-9)
+    assert np.all(np.abs(fresh - u) > 1.0)
 
 
 def test_transport_delay_is_exact_and_reproduces_the_offline_margin(ros_processes, ros_node):
