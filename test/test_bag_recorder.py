@@ -29,7 +29,7 @@ from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from soft_gripper.io import bags  # noqa: E402
 from soft_gripper.nodes import messages  # noqa: E402
-from soft_gripper.nodes.bag_recorder import RECORDED_TOPICS  # noqa: E402
+from soft_gripper.nodes.bag_recorder import RECORDED_TOPICS, publisher_names  # noqa: E402
 
 BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
@@ -356,3 +356,33 @@ def test_default_topics_cover_the_documented_ros2_bag_record_line():
     documented = {w for w in line.split() if w.startswith('/')}
     assert '/pid_controller/controller_state' in documented
     assert documented == set(RECORDED_TOPICS)
+
+
+def test_names_the_publishers_nodes():
+    """The recorder's log names each topic's publishing nodes: endpoints with known node
+    names (one in a namespace), one whose name the graph has not learnt yet (left out),
+    a duplicate (named once); none known -> says so. An empty name list fails here."""
+    from rclpy.topic_endpoint_info import TopicEndpointInfo
+
+    def ep(name, ns='/'):
+        return TopicEndpointInfo(node_name=name, node_namespace=ns,
+                                 topic_type='sensor_msgs/msg/JointState')
+    assert publisher_names([ep('gripper_sim'), ep('cia402_driver', '/robot'),
+                            ep('_NODE_NAME_UNKNOWN_'), ep('gripper_sim')]) == \
+        '/robot/cia402_driver, gripper_sim'
+    assert publisher_names([ep('_NODE_NAME_UNKNOWN_')]) == 'node name not discovered yet'
+    assert publisher_names([]) == 'node name not discovered yet'
+
+
+def test_names_a_publisher_from_the_live_graph(ros_node):
+    """The same with real endpoints: the test node's own publisher, whose node name its
+    graph knows at once, is named as the recorder would log it."""
+    pub = ros_node.publisher('/joint_states', JointState, 10)
+    assert pub is not None
+    name = ros_node.node.get_name()
+    infos = []
+    ros_node.wait_for(lambda: infos.extend(
+        ros_node.node.get_publishers_info_by_topic('/joint_states')) or
+        any(i.node_name == name for i in infos), timeout=10,
+        what='the test node in its own graph')
+    assert publisher_names(infos) == name

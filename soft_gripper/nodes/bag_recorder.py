@@ -160,6 +160,27 @@ def _parse_topic(entry: str) -> Tuple[str, Optional[str]]:
 _UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'
 
 
+def publisher_names(infos) -> str:
+    """The publishers' node names for the log (``'/ns/name'`` outside the root namespace).
+
+    Parameters
+    ----------
+    infos : sequence of rclpy.topic_endpoint_info.TopicEndpointInfo
+        The publishers of one topic.
+
+    Returns
+    -------
+    str
+        The distinct names, sorted and comma-separated; the graph learns a publisher's
+        node name after the publisher itself, so names not known yet are left out, and
+        ``'node name not discovered yet'`` stands for none known.
+    """
+    names = sorted({(i.node_name if i.node_namespace in ('', '/') else
+                     f"{i.node_namespace.rstrip('/')}/{i.node_name}")
+                    for i in infos if i.node_name != _UNKNOWN_NODE_NAME})
+    return ', '.join(names) or 'node name not discovered yet'
+
+
 class BagRecorder(Node):
     """Subscribe raw to the configured topics and write them to a :class:`BagWriter`.
 
@@ -271,11 +292,8 @@ class BagRecorder(Node):
                 self._add_to_bag(topic, [rosbags_qos(i.qos_profile) for i in mine])
             if topic not in self._announced:
                 self._announced.add(topic)
-                # the graph learns a publisher's node name after the publisher itself
-                names = sorted({i.node_name for i in mine} - {_UNKNOWN_NODE_NAME})
                 self.get_logger().info(
-                    f'{topic}: {len(mine)} publisher(s) found '
-                    f'({", ".join(names) or "node name not discovered yet"})')
+                    f'{topic}: {len(mine)} publisher(s) found ({publisher_names(mine)})')
         now = time.monotonic()
         if (missing and not self._reported_missing
                 and now - self._t_start >= self.discovery_timeout_s):
