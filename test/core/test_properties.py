@@ -9,8 +9,12 @@
    equals the change of kinetic + elastic + gravitational energy plus the viscous
    dissipation.
 
-All three are deterministic (``derandomize=True``, no example database) and bounded in
-wall time.  Measured cost on an idle 2-core machine: ~20 s for the module
+All three are derandomized (``derandomize=True``, no example database) and bounded in
+wall time.  Derandomized is not a fixed set of examples: the seed is a digest of the test
+function's source and hypothesis mixes in constants found in the modules loaded, so an
+edit to the test, or a module loaded beside it (the full suite), draws other examples.  Where a property needs a given kind of example (the energy balance
+needs settled motions), ``@example``s known to be of that kind are pinned, so the coverage
+does not depend on the draw.  Measured cost on an idle 2-core machine: ~20 s for the module
 (`.venv/bin/python -m pytest test/core/test_properties.py`).
 """
 from __future__ import annotations
@@ -24,7 +28,7 @@ import warnings
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, Phase, given, settings, strategies as st
+from hypothesis import HealthCheck, Phase, assume, example, given, settings, strategies as st
 
 from bounded import wall_deadline
 from soft_gripper import cli
@@ -164,13 +168,22 @@ def test_swapping_the_set_points_mirrors_x_and_theta_and_keeps_y(th1, th2, kp, g
 #: Sampled at 20 kHz from rodas4's continuous extension (rtol 1e-8); the pad rates
 #: d(dn)/dt, d(dt)/dt by central differences within the window, integrals by the
 #: trapezoid rule: both O(h^2) with h = 50 us on the settled parts, where the state moves
-#: on the PID's slow time scale.  Measured relative residual <= 1e-7; bound 1e-5.
+#: on the PID's slow time scale.  Measured relative residual |W - dE - D| / (|W| + |dE| + D)
+#: on the pinned examples' motions: 5.8e-8 to 1.3e-7 (measured); the bound 1e-5 leaves a
+#: margin of ~80x above the largest. Dropping the tangential dissipation (the smallest
+#: term: 2.5e-5 of the scale on the first pinned motion) fails it (planted once).
 #: (Over whole motions, through the set-point steps, the same sums close to 1-2 %: the
 #: Baumgarte terms do work while the constraints are violated and 20 kHz does not resolve
 #: the 1/alpha = 50 us transients -- not a property worth asserting tighter.)
 ENERGY_RATE_HZ = 2e4
 ENERGY_REL = 1e-5
 ENERGY_EXAMPLES = 12
+#: (th1, th2, kp, ki, c, gravity) whose two motions both settle within the 0.5 s hold
+#: (measured: rodas4, rtol 1e-8), pinned as @example so that the balance is checked on
+#: settled parts whatever hypothesis draws; relative residuals measured on their motions:
+#: (5.97e-8, 6.88e-8), (5.75e-8, 8.10e-8), (1.04e-7, 8.19e-8), (1.27e-7, 1.11e-7).
+SETTLING = ((10.0, 10.0, 1.0, 0.1, 1.0, False), (12.0, 4.0, 1.0, 0.1, 1.0, True),
+            (-5.0, 8.0, 2.0, 5.0, 0.5, False), (8.0, 12.0, 2.5, 8.0, 0.4, True))
 
 
 def _stopped_where_the_model_stops(d) -> bool:
@@ -182,10 +195,20 @@ def _stopped_where_the_model_stops(d) -> bool:
 def test_pid_work_equals_energy_change_plus_dissipation_on_the_settled_parts():
     checked = []
 
+    def pinned(f):
+        for th1, th2, kp, ki, c, gravity in reversed(SETTLING):
+            f = example(th1=th1, th2=th2, kp=kp, ki=ki, c=c, gravity=gravity)(f)
+        return f
+
     @settings(max_examples=ENERGY_EXAMPLES, **SETTINGS)
     @given(th1=_scaled(-10.0, 16.0), th2=_scaled(-10.0, 16.0), kp=_scaled(0.5, 3.0),
            ki=_scaled(0.0, 10.0), c=_scaled(0.3, 2.0), gravity=st.booleans())
+    @pinned
     def one(th1, th2, kp, ki, c, gravity):
+        # both fingers released to ~0 deg open the grasp: nothing settles, and rodas4 crawls
+        # to its step limit at the opening contact (measured: 26 s of CPU for (1.7e-7 rad,
+        # ~0) -- past the wall deadline on a loaded machine); the release has its own scene
+        assume(abs(th1) + abs(th2) >= 2.0)
         scene = scene_from_dict({
             "gripper": {"c_n": 300.0 * c, "c_t": 300.0 * c},
             "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp), "ki": ki},
@@ -217,11 +240,10 @@ def test_pid_work_equals_energy_change_plus_dissipation_on_the_settled_parts():
             W, D, dE = np.trapezoid(power, ts), np.trapezoid(diss, ts), energy[-1] - energy[0]
             scale = abs(W) + abs(dE) + D
             assert abs(W - dE - D) <= ENERGY_REL * scale + 1e-13, (mo.index, W, dE, D)
-            checked.append(mo.index)
+            checked.append((th1, th2, kp, ki, c, gravity, mo.index))
 
     one()
-    # the property is exercised on settled parts, not vacuously: at least a quarter of the
-    # 2 * ENERGY_EXAMPLES motions. Which examples are drawn moves with the constants of the
-    # modules loaded in the process (hypothesis seeds its floats with them, derandomized or
-    # not): 8 of 16 settled in this module alone, 6 of 16 in the full suite.
-    assert len(checked) >= ENERGY_EXAMPLES // 2, checked
+    # not vacuous, whatever is drawn: both motions of every pinned example were checked
+    # (the explicit examples run first, in order; the drawn ones add to them)
+    pinned_checked = [k[:6] for k in checked[:2 * len(SETTLING)]]
+    assert pinned_checked == [e for e in SETTLING for _ in (1, 2)], checked
