@@ -71,3 +71,10 @@ def test_dynamics_is_what_the_generator_writes(tmp_path):
     _run("gen_dynamics.py", str(out))
     assert filecmp.cmp(out, os.path.join(GENERATED, "dynamics.py"), shallow=False), \
         "core/generated/dynamics.py is stale: run tools/gen_dynamics.py, then tools/gen_fast_kernels.py"
+
+
+def test_the_folder_docstring_lists_every_generated_file():
+    """generated/__init__.py names each machine-written file (it once omitted one)."""
+    import soft_gripper.core.generated as gen
+    files = sorted(f for f in os.listdir(GENERATED) if f.endswith(".py") and f != "__init__.py")
+    assert files and not [f for f in files if f"``{f}``" not in gen.__doc__], files
