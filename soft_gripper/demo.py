@@ -431,9 +431,9 @@ class _Observer:
     def __init__(self, domain: int):
         import rclpy
         from rclpy.context import Context
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
         from geometry_msgs.msg import PoseStamped, WrenchStamped
+        from .nodes.contract import MONITOR_QOS
         from .nodes.node_support import make_executor
         from sensor_msgs.msg import JointState
         self.context = Context()
@@ -442,7 +442,7 @@ class _Observer:
         self.node = rclpy.create_node('demo_observer', context=self.context)
         self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        qos = MONITOR_QOS
         self.js, self.sim, self.pred = [], [], []
         self.node.create_subscription(JointState, '/joint_states', self.js.append, qos)
         self.node.create_subscription(PoseStamped, '/object_pose/simulated', self.sim.append, qos)

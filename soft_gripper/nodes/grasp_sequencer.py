@@ -24,7 +24,6 @@ from typing import List, Optional
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -32,7 +31,7 @@ from . import messages as m
 from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock,
                            switch_to_sim_clock)
 
-REFERENCE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+from .contract import COMMAND_QOS as REFERENCE_QOS  # noqa: E402  (the contract's profile)
 #: The current reference is published again this often (wall time), so that a
 #: controller restarted in the middle of a motion picks it up.
 REPUBLISH_S = 0.5

@@ -64,7 +64,6 @@ from typing import Optional, Sequence
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -79,13 +78,9 @@ PACING_MODES = ('synchronous', 'lockstep', 'free_run')
 SYNCHRONOUS_MODES = ('synchronous', 'lockstep')
 ON_ANSWER_TIMEOUT = ('wait', 'zero_torque')
 
-#: Reliable with a deep writer history: a subscriber whose process was starved for a
-#: while (a recorder on a busy host) is repaired from it instead of losing states
-#: (with depth 10 a 0.2 s stall lost ~160 states of a 1 kHz stream).
-PUBLISH_DEPTH = 1000
-JOINT_STATES_QOS = QoSProfile(depth=PUBLISH_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+# the contract's profiles (nodes/contract.py), under the names the hardware nodes use
+from .contract import CLOCK_QOS, COMMAND_QOS, PUBLISH_DEPTH  # noqa: E402,F401
+from .contract import STATE_PUBLISH_QOS as JOINT_STATES_QOS  # noqa: E402
 
 #: Longest sleep inside one callback when pacing to the wall clock, s (a
 #: real-time factor far below 1 sleeps in pieces of this; services wait as long).

@@ -42,7 +42,6 @@ from typing import Optional
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -60,8 +59,8 @@ _GAIN_PARAM = {'kp': 'p', 'ki': 'i', 'kd': 'd', 'u_max': 'u_clamp', 'i_max': 'i_
                'anti_windup': 'antiwindup'}
 JOINT_LIMIT_RAD = math.radians(30.0)
 
-JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+from .contract import COMMAND_QOS  # noqa: E402  (the contract's profiles)
+from .contract import STATE_SUBSCRIBE_QOS as JOINT_STATES_QOS  # noqa: E402
 
 
 def _joint_specs(joint: str):

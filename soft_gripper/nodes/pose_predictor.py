@@ -32,14 +32,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from . import messages as m
 from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
 
-LATEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+from .contract import LATEST_ONLY_QOS  # noqa: E402  (the contract's profile)
 
 SPECS = (
     ParamSpec('scene', 'table2',
