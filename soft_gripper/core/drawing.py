@@ -1,6 +1,6 @@
 """The gripper as 2-D geometry for display: finger polylines, flattened fingertips, object.
 
-ROS-free; :func:`soft_gripper.nodes.messages.gripper_markers` turns it into
+ROS-free; :func:`soft_gripper.nodes.markers.gripper_markers` turns it into
 RViz markers, and a plot could draw it the same way.  Frame ``gripper_base``
 (docs/model.md §1), metres.
 """
