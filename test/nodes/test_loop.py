@@ -60,6 +60,19 @@ def _diag(values, key, default=''):
     return values.get(key, default)
 
 
+def _missing_steps(stamps, t_last, period_s=0.001):
+    """The stamps (s) of the steps from the first of ``stamps`` to ``t_last`` not among them."""
+    k = np.unique(np.round(np.asarray(stamps) / period_s).astype(np.int64))
+    if not k.size:
+        return np.array([t_last])
+    return np.setdiff1d(np.arange(k[0], int(round(t_last / period_s)) + 1), k) * period_s
+
+
+def _latest_stamp(raw, cls):
+    from rclpy.serialization import deserialize_message
+    return stamp_s(deserialize_message(raw[-1], cls)) if raw else -math.inf
+
+
 def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         ros_processes, ros_node):
     from diagnostic_msgs.msg import DiagnosticArray
@@ -70,7 +83,9 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
     burners = _burners()
     try:
         # raw (undecoded) takes: the test node must keep up with 2 kHz of messages on a
-        # machine that the test itself loads
+        # machine that the test itself loads. Deep keep-last, not keep-all: a keep-all
+        # reader stalled at ~1.4 s of the 8 s under this load (rmw_fastrtps, twice); a
+        # sample the test still loses is counted below and reported as the test's loss
         raw_js, raw_truth = [], []
         ros_node.node.create_subscription(JointState, '/joint_states', raw_js.append,
                                           deep_qos(), raw=True)
@@ -87,11 +102,26 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         ros_node.wait_for(lambda: not seq.running(), timeout=240,
                           what='the sequencer to play Table II under load and exit')
         assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
-        ros_node.spin_for(1.5)
     finally:
         for b in burners:
             b.kill()
             b.wait()
+    # the test's own readers may lag behind the loop on the loaded machine: take until
+    # they hold the last motion's end, and if they cannot, say that the test fell behind
+    # rather than report a missing state
+    starts = motion_starts(seq.stdout())
+    assert [k for k, _, _ in starts] == list(range(1, 9))
+    t_last = round(starts[-1][1] + 1.0 - 0.001, 6)
+    try:
+        ros_node.wait_for(lambda: min(_latest_stamp(raw_js, JointState),
+                                      _latest_stamp(raw_truth, PoseStamped)) >= t_last - 1e-9,
+                          timeout=120, what='the test to take the states up to the last end')
+    except AssertionError as e:
+        raise AssertionError(
+            f"the test's own subscriptions fell behind (a test-side backlog, not the "
+            f"product's loss): up to t = {_latest_stamp(raw_js, JointState)} s "
+            f"(/joint_states) and {_latest_stamp(raw_truth, PoseStamped)} s "
+            f"(/object_pose/simulated) of {t_last} s taken; {e}") from None
     assert 'left its validity' not in sim.output(), sim.describe()
     loop = [diagnostic_values(d) for d in diags if d.status[0].name == 'gripper_sim: loop']
     assert loop and all(_diag(v, 'faulted') == '' for v in loop), loop[-1]
@@ -108,8 +138,18 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
     t_js = np.array([stamp_s(x) for x in js])
     q_js = np.array([x.position for x in js])
     poses = {round(stamp_s(x), 6): planar(x) for x in truth}
-    starts = motion_starts(seq.stdout())
-    assert [k for k, _, _ in starts] == list(range(1, 9))
+    # Every step publishes its joint state and pose (gripper_sim._publish_state) before the
+    # controller can answer it, and synchronous pacing steps only on an answer: a step the
+    # product lost would have stalled or faulted the loop (checked above). A step missing
+    # from the test's own readers was lost on the test's side -- say so, apart from a
+    # product failure (it once showed as a KeyError on the pose dictionary).
+    lost = {topic: _missing_steps(t, t_last) for topic, t in (
+        ('/joint_states', t_js), ('/object_pose/simulated', list(poses)))}
+    assert not any(len(v) for v in lost.values()), (
+        "the test's own subscriptions missed steps the simulator published (a test-side "
+        "loss, not the product's): " + '; '.join(
+            f'{topic}: {len(v)} steps, e.g. {np.round(v[:5], 6).tolist()}'
+            for topic, v in lost.items() if len(v)))
     for k, t0, _ in starts:
         t_end = round(t0 + 1.0 - 0.001, 6)        # the motion's last state
         i = int(np.argmin(np.abs(t_js - t_end)))
@@ -118,6 +158,7 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         scale = 100.0 if k == BEYOND_FOLD else 1.0
         dq = np.degrees(q_js[i] - q_off[j])
         assert np.max(np.abs(dq)) < END_TOL_DEG * scale, f'motion {k}: joints off by {dq} deg'
+        assert t_end in poses, f'motion {k}: no pose at {t_end} s (after the last received)'
         dp = poses[t_end] - p_off[j]
         assert np.max(np.abs(dp[:2])) * 1e3 < END_TOL_MM * scale and \
             abs(math.degrees(dp[2])) < END_TOL_DEG * scale, f'motion {k}: pose off by {dp}'
