@@ -13,6 +13,8 @@
   (watchdogs must not depend on ``/clock``).
 * :func:`follow_sim_clock` — a node follows ``/clock`` as soon as a simulator
   publishes it, unless the user set ``use_sim_time`` explicitly.
+* :func:`hidden_node` — a process's helper node that the command line's
+  ``__node:=`` (a launch file's ``name=``) does not rename.
 * :func:`make_executor` — rclpy's C++ ``EventsExecutor`` (measured faster than
   the ``SingleThreadedExecutor``, docs/performance.md), with a fallback.
 """
@@ -37,7 +39,7 @@ from rclpy.parameter import Parameter
 
 __all__ = ['ParamSpec', 'declare', 'param_values', 'check_specs', 'Throttle', 'steady_clock',
            'follow_sim_clock', 'switch_to_sim_clock', 'make_executor', 'run', 'refuse', 'accept',
-           'SetParametersResult']
+           'SetParametersResult', 'hidden_node', 'topic_remaps']
 
 _NUMBERS = re.compile(r'[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?)', re.IGNORECASE)
 
@@ -217,6 +219,44 @@ def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
         if switch_to_sim_clock(node):
             node.destroy_timer(holder['timer'])
     holder['timer'] = node.create_timer(period_s, check, clock=steady_clock())
+
+
+def topic_remaps(argv: Optional[Sequence[str]] = None) -> list:
+    """The process-wide topic remaps of ``argv``'s ``--ros-args`` (``-r from:=to``).
+
+    Node-name, namespace and node-specific (``node:from:=to``) rules are left
+    out: they are the named node's. Returned as ``cli_args`` for a node that
+    does not use the global arguments.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    out, in_ros = [], False
+    for i, a in enumerate(argv):
+        if a == '--ros-args':
+            in_ros = True
+        elif a == '--':
+            in_ros = False
+        elif in_ros and a in ('-r', '--remap') and i + 1 < len(argv):
+            rule = argv[i + 1]
+            source = rule.split(':=', 1)[0]
+            if ':=' in rule and not source.startswith('__') and ':' not in source:
+                out += ['-r', rule]
+    return ['--ros-args', *out] if out else []
+
+
+def hidden_node(owner: Node, name: str) -> Node:
+    """A helper node of ``owner``'s process, hidden (``name`` starts with ``_``) and apart.
+
+    A launch file's ``name=`` reaches the process as the global remap
+    ``__node:=<name>``, which renames every node created with the global
+    arguments -- a helper node would then share the owner's name (``ros2 node
+    list``: "nodes that share an exact name"). This one ignores the global
+    arguments (keeping their topic remaps, :func:`topic_remaps`), has no
+    parameter services and no rosout publisher: it only carries subscriptions.
+    """
+    assert name.startswith('_'), f'{name!r}: a hidden node\'s name starts with _'
+    return Node(name, context=owner.context, namespace=owner.get_namespace(),
+                use_global_arguments=False, cli_args=topic_remaps() or None,
+                start_parameter_services=False, enable_rosout=False)
 
 
 def make_executor(context=None):

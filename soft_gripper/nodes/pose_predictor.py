@@ -37,7 +37,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from . import messages as m
-from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
+from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, hidden_node, run,
+                           steady_clock)
 
 LATEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -90,8 +91,8 @@ class PosePredictor(Node):
         self._pub = self.create_publisher(PoseStamped, '/object_pose/predicted', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # polled, not spun: the stream costs this process nothing between two solves
-        self._input = Node('_pose_predictor_input', context=self.context,
-                           namespace=self.get_namespace())
+        # (a node of its own name: the launch's __node:= remap is this node's alone)
+        self._input = hidden_node(self, '_pose_predictor_input')
         self._sub = self._input.create_subscription(JointState, '/joint_states',
                                                     self._on_raw_state, LATEST_ONLY_QOS,
                                                     raw=True)

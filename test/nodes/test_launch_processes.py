@@ -8,11 +8,15 @@ substitutions performed for the arguments below; ``robot_state_publisher``
 and RViz are not on PyPI and are left out), as separate processes over DDS.
 The real nodes then accept every parameter the launch sets, with its type,
 and play a sequence to the end: the sequencer exits 0 after every motion,
-which is what ends ``sequence.launch.py``.
+which is what ends ``sequence.launch.py``. Under every launch file each node
+name is in the graph once (``ros2 node list`` warns of nodes that share an
+exact name): the launch's ``name=`` is a process-wide ``__node:=`` remap, and
+a helper node (the predictor's hidden input) must not take it.
 """
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import pytest
 
@@ -25,6 +29,23 @@ pytestmark = pytest.mark.ros
 #: up with a 1 kHz loop (uncapped lockstep outruns the object-frame republisher and the
 #: test's own subscriptions on a small machine); a short hold keeps the run to 2.4 s.
 ARGS = {'pacing': 'synchronous', 'hold_s': '0.3'}
+
+
+def assert_one_node_per_name(ros_node, commands):
+    """Every launched node in the graph, under its launch name, and no name twice.
+
+    ``commands`` are :func:`node_command`'s ``(executable, argv)``; the graph's
+    names are what ``ros2 node list -a`` lists (hidden ``_`` nodes included).
+    """
+    launched = {argv[argv.index('-r') + 1].split(':=', 1)[1] for _, argv in commands}
+    # the predictor's input node comes once it is ready (after its first solve)
+    expected = launched | ({'_pose_predictor_input'} if 'pose_predictor' in launched else set())
+    ros_node.wait_for(lambda: expected <= set(ros_node.node.get_node_names()), timeout=300,
+                      what=f'nodes {sorted(expected)} in the graph, each under its own name')
+    ros_node.spin_for(1.0)             # discovery of the processes' other nodes, if any
+    graph = ros_node.node.get_node_names_and_namespaces()
+    twice = {k: c for k, c in Counter(graph).items() if c > 1}
+    assert not twice, f'node names in the graph more than once: {twice} (graph {graph})'
 
 
 def test_sequence_launch_processes_play_the_sequence_and_exit(ros_processes, ros_node):
@@ -42,7 +63,11 @@ def test_sequence_launch_processes_play_the_sequence_and_exit(ros_processes, ros
     started = [exe for exe, _ in commands]
     assert sorted(started) == ['grasp_sequencer', 'gripper_sim', 'object_joint_states',
                                'pid_controller', 'pose_predictor']
-    procs = {exe: ros_processes.start(exe, *argv) for exe, argv in commands}
+    procs = {exe: ros_processes.start(exe, *argv) for exe, argv in commands[:-1]}
+    assert commands[-1][0] == 'grasp_sequencer'
+    # sim.launch.py's nodes first, one name each, then the sequencer that ends the run
+    assert_one_node_per_name(ros_node, commands[:-1])
+    procs['grasp_sequencer'] = ros_processes.start(*commands[-1][:1], *commands[-1][1])
     sequencer = procs['grasp_sequencer']
     ros_node.wait_for(lambda: not sequencer.running(), timeout=300,
                       what='the sequencer to play the sequence and exit')
@@ -86,6 +111,7 @@ def test_hardware_launch_processes_close_the_loop_on_the_dc_motor(ros_processes,
                                                   'pose_predictor']
     for exe, argv in commands:
         ros_processes.start(exe, *argv)
+    assert_one_node_per_name(ros_node, commands)
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
     ros_node.wait_for_subscribers(ref, 1, timeout=60)
     target = 0.1                                     # rad, both joints
