@@ -32,7 +32,7 @@ setup(
         ('share/' + package_name + '/config/scenes', _files('config/scenes/*.yaml')),
         ('share/' + package_name + '/config/scenes/hard', _files('config/scenes/hard/*.yaml')),
         ('share/' + package_name + '/config/sequences', _files('config/sequences/*.yaml')),
-        ('share/' + package_name + '/launch', _files('launch/*.launch.py')),
+        ('share/' + package_name + '/launch', _files('launch/*.py')),
         ('share/' + package_name + '/urdf', _files('urdf/*.urdf')),
         ('share/' + package_name + '/urdf/meshes', _files('urdf/meshes/*.stl')),
         ('share/' + package_name + '/rviz', _files('rviz/*.rviz')),

@@ -3,60 +3,68 @@
 ::
 
     ros2 launch soft_gripper hardware.launch.py                       # dc_motor_driver
-    ros2 launch soft_gripper hardware.launch.py driver:=cia402_driver pacing:=free_run
+    ros2 launch soft_gripper hardware.launch.py driver:=cia402_driver # real drives, free_run
     ros2 launch soft_gripper hardware.launch.py pacing:=free_run      # wall clock
 
 The driver speaks the hardware rows of the contract (``/joint_states``,
 ``/effort_controller/commands``); the PID and the predictor run on it
 unchanged. ``use_sim_time`` is true unless ``pacing`` is ``free_run`` (a
-driver that paces itself publishes ``/clock``); a real drive runs on the
-wall clock, i.e. with ``pacing:=free_run``. One ``Node`` per driver, started
-when ``driver`` names it; a new driver adds its name to ``choices`` and its
-``Node`` below.
+driver that paces itself publishes ``/clock``). ``pacing:=auto`` (the
+default) is what the driver needs: ``synchronous`` for ``dc_motor_driver``,
+``free_run`` (the wall clock) for ``cia402_driver``. When any of the three nodes exits (a
+driver that cannot open its bus, a bad parameter), the launch ends: no
+process outlives it. One ``Node`` per driver, started when ``driver`` names
+it; a new driver adds its name to ``choices`` and its ``Node`` below.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, SetLaunchConfiguration
 from launch.conditions import IfCondition
-from launch.substitutions import (EqualsSubstitution, LaunchConfiguration, NotEqualsSubstitution,
-                                  PathJoinSubstitution)
+from launch.substitutions import EqualsSubstitution, IfElseSubstitution, LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
-from launch_ros.substitutions import FindPackageShare
 
-SHARE = FindPackageShare('soft_gripper')
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(__file__))   # soft_gripper_launch.py lies beside this file
+import soft_gripper_launch as common  # noqa: E402
 
 
 def generate_launch_description():
-    scene = ParameterValue(LaunchConfiguration('scene'), value_type=str)
     pacing = LaunchConfiguration('pacing')
     driver = LaunchConfiguration('driver')
-    sim_time = NotEqualsSubstitution(pacing, 'free_run')
+    sim_time = common.sim_time()
+    dc_motor = Node(package='soft_gripper', executable='dc_motor_driver', name='dc_motor_driver',
+                    output='screen',
+                    condition=IfCondition(EqualsSubstitution(driver, 'dc_motor_driver')),
+                    parameters=[{'pacing': pacing, 'use_sim_time': sim_time}])
+    cia402 = Node(package='soft_gripper', executable='cia402_driver', name='cia402_driver',
+                  output='screen',
+                  condition=IfCondition(EqualsSubstitution(driver, 'cia402_driver')),
+                  parameters=[{'drive_config': ParameterValue(LaunchConfiguration('drive_config'),
+                                                              value_type=str),
+                               'pacing': pacing, 'use_sim_time': sim_time}])
+    pid, predictor = common.controller_and_predictor()
     return LaunchDescription([
         DeclareLaunchArgument('driver', default_value='dc_motor_driver',
                               choices=['dc_motor_driver', 'cia402_driver'],
                               description='the hardware-side node (cia402_driver: real '
-                                          'CiA 402 drives, with pacing:=free_run)'),
+                                          'CiA 402 drives, on the wall clock)'),
         DeclareLaunchArgument('drive_config', default_value='epos4',
                               description='cia402_driver: drive parameter file '
                                           '(config/drives/<name>.yaml or a path)'),
-        DeclareLaunchArgument('pacing', default_value='synchronous',
-                              choices=['synchronous', 'lockstep', 'free_run'],
-                              description='driver pacing; use_sim_time unless free_run'),
-        DeclareLaunchArgument('scene', default_value='table2',
-                              description='scene whose physics the predictor uses'),
-        Node(package='soft_gripper', executable='dc_motor_driver', name='dc_motor_driver',
-             output='screen', condition=IfCondition(EqualsSubstitution(driver, 'dc_motor_driver')),
-             parameters=[{'pacing': pacing, 'use_sim_time': sim_time}]),
-        Node(package='soft_gripper', executable='cia402_driver', name='cia402_driver',
-             output='screen', condition=IfCondition(EqualsSubstitution(driver, 'cia402_driver')),
-             parameters=[{'drive_config': ParameterValue(LaunchConfiguration('drive_config'),
-                                                         value_type=str),
-                          'pacing': pacing, 'use_sim_time': sim_time}]),
-        Node(package='soft_gripper', executable='pid_controller', name='pid_controller',
-             output='screen',
-             parameters=[PathJoinSubstitution([SHARE, 'config', 'controller.yaml']),
-                         {'use_sim_time': sim_time}]),
-        Node(package='soft_gripper', executable='pose_predictor', name='pose_predictor',
-             output='screen',
-             parameters=[{'scene': scene, 'use_sim_time': sim_time}]),
+        common.pacing_argument('driver pacing (auto: synchronous for dc_motor_driver, '
+                               'free_run for cia402_driver)', 'auto', ['auto'] + common.PACING),
+        # auto: the pacing the driver needs (a real drive runs on the wall clock)
+        SetLaunchConfiguration('pacing', IfElseSubstitution(
+            EqualsSubstitution(pacing, 'auto'),
+            IfElseSubstitution(EqualsSubstitution(driver, 'cia402_driver'), 'free_run',
+                               'synchronous'),
+            pacing)),
+        common.scene_argument('scene whose physics the predictor uses'),
+        dc_motor, cia402, pid, predictor,
+        common.end_with(dc_motor, 'dc_motor_driver exited'),
+        common.end_with(cia402, 'cia402_driver exited'),
+        common.end_with(pid, 'pid_controller exited'),
+        common.end_with(predictor, 'pose_predictor exited'),
     ])

@@ -9,34 +9,29 @@ The sequencer prints one line per motion and the per-motion summary, then
 exits; its exit shuts the launch down (the other nodes get SIGINT).
 """
 from launch import LaunchDescription
-from launch.actions import (DeclareLaunchArgument, EmitEvent, IncludeLaunchDescription,
-                            RegisterEventHandler)
-from launch.event_handlers import OnProcessExit
-from launch.events import Shutdown
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
-from launch.substitutions import LaunchConfiguration, NotEqualsSubstitution, PathJoinSubstitution
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
-from launch_ros.substitutions import FindPackageShare
 
-SHARE = FindPackageShare('soft_gripper')
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(__file__))   # soft_gripper_launch.py lies beside this file
+import soft_gripper_launch as common  # noqa: E402
 
 
 def generate_launch_description():
-    pacing = LaunchConfiguration('pacing')
-    sim_time = NotEqualsSubstitution(pacing, 'free_run')
     sequencer = Node(
         package='soft_gripper', executable='grasp_sequencer', name='grasp_sequencer',
         output='screen',
         parameters=[{'sequence': ParameterValue(LaunchConfiguration('sequence'), value_type=str),
                      'hold_s': ParameterValue(LaunchConfiguration('hold_s'), value_type=float),
-                     'use_sim_time': sim_time}])
+                     'use_sim_time': common.sim_time()}])
     return LaunchDescription([
-        DeclareLaunchArgument('scene', default_value='table2',
-                              description='scene name (config/scenes) or YAML path'),
-        DeclareLaunchArgument('pacing', default_value='synchronous',
-                              choices=['synchronous', 'lockstep', 'free_run'],
-                              description='gripper_sim pacing; use_sim_time unless free_run'),
+        common.scene_argument(),
+        common.pacing_argument('gripper_sim pacing'),
         DeclareLaunchArgument('record_dir', default_value='',
                               description='record to this bag directory (empty: no)'),
         DeclareLaunchArgument('rviz', default_value='false', description='open RViz'),
@@ -45,13 +40,12 @@ def generate_launch_description():
         DeclareLaunchArgument('hold_s', default_value='0.0',
                               description='override every motion\'s hold, s (0: as in the file)'),
         IncludeLaunchDescription(
-            PythonLaunchDescriptionSource(PathJoinSubstitution([SHARE, 'launch',
+            PythonLaunchDescriptionSource(PathJoinSubstitution([common.SHARE, 'launch',
                                                                 'sim.launch.py'])),
-            launch_arguments={'scene': LaunchConfiguration('scene'), 'pacing': pacing,
+            launch_arguments={'scene': LaunchConfiguration('scene'),
+                              'pacing': LaunchConfiguration('pacing'),
                               'record_dir': LaunchConfiguration('record_dir'),
                               'rviz': LaunchConfiguration('rviz')}.items()),
         sequencer,
-        RegisterEventHandler(OnProcessExit(
-            target_action=sequencer,
-            on_exit=[EmitEvent(event=Shutdown(reason='grasp_sequencer finished'))])),
+        common.end_with(sequencer, 'grasp_sequencer finished'),
     ])

@@ -16,6 +16,12 @@ names and topics are the contract's (docs/interfaces.md); parameters come
 from ``config/gripper.yaml`` and ``config/controller.yaml``, with the
 arguments below on top. The loop waits for a reference on
 ``/pid_controller/reference`` (or run ``sequence.launch.py``).
+
+Before anything starts the optional packages are checked: without
+``robot_state_publisher`` the launch says so once and runs without ``/tf``;
+``rviz:=true`` without ``rviz2`` starts nothing. When ``gripper_sim``,
+``pid_controller`` or ``pose_predictor`` exits, the launch ends (the others
+get SIGINT): no process outlives it.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
@@ -24,43 +30,44 @@ from launch.substitutions import (Command, LaunchConfiguration, NotEqualsSubstit
                                   PathJoinSubstitution)
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
-from launch_ros.substitutions import FindPackagePrefix, FindPackageShare
+from launch_ros.substitutions import FindPackagePrefix
 
-SHARE = FindPackageShare('soft_gripper')
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(__file__))   # soft_gripper_launch.py lies beside this file
+import soft_gripper_launch as common  # noqa: E402
 
 
 def generate_launch_description():
     scene = ParameterValue(LaunchConfiguration('scene'), value_type=str)
     pacing = LaunchConfiguration('pacing')
     record_dir = LaunchConfiguration('record_dir')
-    sim_time = NotEqualsSubstitution(pacing, 'free_run')
+    sim_time = common.sim_time()
+    have_rsp = IfCondition(LaunchConfiguration('have_robot_state_publisher'))
     cli = PathJoinSubstitution([FindPackagePrefix('soft_gripper'), 'lib', 'soft_gripper',
                                 'soft-gripper'])
     urdf = Command([cli, ' urdf ', LaunchConfiguration('scene')])
+    sim = Node(package='soft_gripper', executable='gripper_sim', name='gripper_sim',
+               output='screen',
+               parameters=[PathJoinSubstitution([common.SHARE, 'config', 'gripper.yaml']),
+                           {'scene': scene, 'pacing': pacing, 'use_sim_time': sim_time}])
+    pid, predictor = common.controller_and_predictor()
     return LaunchDescription([
-        DeclareLaunchArgument('scene', default_value='table2',
-                              description='scene name (config/scenes) or YAML path'),
-        DeclareLaunchArgument('pacing', default_value='synchronous',
-                              choices=['synchronous', 'lockstep', 'free_run'],
-                              description='gripper_sim pacing; use_sim_time unless free_run'),
+        common.scene_argument(),
+        common.pacing_argument('gripper_sim pacing'),
         DeclareLaunchArgument('record_dir', default_value='',
                               description='record the contract topics to this MCAP bag '
                                           'directory (empty: no recording)'),
         DeclareLaunchArgument('rviz', default_value='false',
                               description='open RViz with rviz/soft_gripper.rviz'),
-        Node(package='soft_gripper', executable='gripper_sim', name='gripper_sim',
-             output='screen',
-             parameters=[PathJoinSubstitution([SHARE, 'config', 'gripper.yaml']),
-                         {'scene': scene, 'pacing': pacing, 'use_sim_time': sim_time}]),
-        Node(package='soft_gripper', executable='pid_controller', name='pid_controller',
-             output='screen',
-             parameters=[PathJoinSubstitution([SHARE, 'config', 'controller.yaml']),
-                         {'use_sim_time': sim_time}]),
-        Node(package='soft_gripper', executable='pose_predictor', name='pose_predictor',
-             output='screen',
-             parameters=[{'scene': scene, 'use_sim_time': sim_time}]),
+        common.optional_packages(),
+        sim, pid, predictor,
+        common.end_with(sim, 'gripper_sim exited'),
+        common.end_with(pid, 'pid_controller exited'),
+        common.end_with(predictor, 'pose_predictor exited'),
         Node(package='robot_state_publisher', executable='robot_state_publisher',
-             name='robot_state_publisher', output='screen',
+             name='robot_state_publisher', output='screen', condition=have_rsp,
              parameters=[{'robot_description': ParameterValue(urdf, value_type=str),
                           'use_sim_time': sim_time}]),
         # the object's frame: its pose as joint states, through a second state publisher
@@ -68,7 +75,7 @@ def generate_launch_description():
              name='object_joint_states', output='screen',
              parameters=[{'use_sim_time': sim_time}]),
         Node(package='robot_state_publisher', executable='robot_state_publisher',
-             name='object_state_publisher', output='screen',
+             name='object_state_publisher', output='screen', condition=have_rsp,
              remappings=[('joint_states', '/object_joint_states'),
                          ('robot_description', 'object_state_publisher/robot_description')],
              parameters=[{'robot_description': ParameterValue(urdf, value_type=str),
@@ -78,7 +85,7 @@ def generate_launch_description():
              parameters=[{'output': ParameterValue(record_dir, value_type=str),
                           'use_sim_time': sim_time}]),
         Node(package='rviz2', executable='rviz2', name='rviz2', output='screen',
-             arguments=['-d', PathJoinSubstitution([SHARE, 'rviz', 'soft_gripper.rviz'])],
+             arguments=['-d', PathJoinSubstitution([common.SHARE, 'rviz', 'soft_gripper.rviz'])],
              condition=IfCondition(LaunchConfiguration('rviz')),
              parameters=[{'use_sim_time': sim_time}]),
     ])

@@ -5,7 +5,10 @@ returns as far as it is constant: strings, lists, dicts, and every call as a
 :class:`Call` record (name, evaluated arguments), so ``Node(...)``,
 ``DeclareLaunchArgument(...)``, ``PathJoinSubstitution([FindPackageShare(
 'soft_gripper'), ...])`` can be inspected; :func:`resolve` performs the few
-substitutions the launch files use, for given argument values. Plus the
+substitutions the launch files use, for given argument values. A call of
+the shared helpers (``common.<function>(...)``, ``launch/soft_gripper_launch.py``)
+is evaluated through the helper's own source, its arguments bound, so what it
+returns is inspected as if written in the launch file. Plus the
 package facts the files are checked against (console scripts, exec_depends,
 node names, declared parameters).
 """
@@ -18,6 +21,8 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
+#: the helper module the launch files import as ``common``
+HELPERS = REPO / 'launch' / 'soft_gripper_launch.py'
 
 
 @dataclass(frozen=True)
@@ -43,37 +48,102 @@ def _evaluate(node: ast.AST, env: dict) -> Any:
     if isinstance(node, ast.Constant):
         return node.value
     if isinstance(node, (ast.List, ast.Tuple)):
-        return [_evaluate(e, env) for e in node.elts]
+        out = []
+        for e in node.elts:
+            if isinstance(e, ast.Starred):
+                out += _evaluate(e.value, env)
+            else:
+                out.append(_evaluate(e, env))
+        return out
     if isinstance(node, ast.Dict):
         return {_evaluate(k, env): _evaluate(v, env) for k, v in zip(node.keys, node.values)}
     if isinstance(node, ast.Name):
-        return env.get(node.id, Unknown(node.id))
+        value = env.get(node.id, Unknown(node.id))
+        return Unknown(node.id) if isinstance(value, ast.FunctionDef) else value
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Add):
+        a, b = _evaluate(node.left, env), _evaluate(node.right, env)
+        if type(a) is type(b) and isinstance(a, (str, list)):
+            return a + b
+        return Unknown(ast.unparse(node))
+    if _is_helper(node):                              # common.SHARE, common.PACING
+        value = _helpers()[0].get(node.attr, Unknown(ast.unparse(node)))
+        return Unknown(node.attr) if isinstance(value, ast.FunctionDef) else value
     if isinstance(node, ast.Call):
         func = node.func
         if isinstance(func, ast.Attribute) and func.attr == 'items' and not node.args:
             return _evaluate(func.value, env)           # {...}.items() of launch_arguments
+        args = tuple(_evaluate(a, env) for a in node.args)
+        kwargs = {k.arg: _evaluate(k.value, env) for k in node.keywords}
+        if _is_helper(func) and func.attr in _helpers()[1]:
+            return _inline(_helpers()[1][func.attr], args, kwargs)
+        if isinstance(func, ast.Name) and isinstance(env.get(func.id), ast.FunctionDef):
+            return _inline(env[func.id], args, kwargs)  # a helper calling a helper
         name = func.id if isinstance(func, ast.Name) else getattr(func, 'attr', '?')
-        return Call(name, tuple(_evaluate(a, env) for a in node.args),
-                    {k.arg: _evaluate(k.value, env) for k in node.keywords})
+        return Call(name, args, kwargs)
     return Unknown(ast.unparse(node))
+
+
+def _is_helper(node) -> bool:
+    return isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+        and node.value.id == 'common'
+
+
+def _assign(stmt, env: dict) -> None:
+    """``name = ...`` and ``a, b = ...`` into ``env``."""
+    if not (isinstance(stmt, ast.Assign) and len(stmt.targets) == 1):
+        return
+    target, value = stmt.targets[0], _evaluate(stmt.value, env)
+    if isinstance(target, ast.Name):
+        env[target.id] = value
+    elif isinstance(target, ast.Tuple) and isinstance(value, list) \
+            and len(value) == len(target.elts):
+        for t, v in zip(target.elts, value):
+            if isinstance(t, ast.Name):
+                env[t.id] = v
+
+
+_HELPER_CACHE: dict = {}
+
+
+def _helpers():
+    """``(module-level names, {function: FunctionDef})`` of :data:`HELPERS`."""
+    if not _HELPER_CACHE:
+        tree = ast.parse(HELPERS.read_text(), filename=str(HELPERS))
+        env: dict = {}
+        for stmt in tree.body:
+            _assign(stmt, env)
+        functions = {s.name: s for s in tree.body if isinstance(s, ast.FunctionDef)}
+        env.update(functions)
+        _HELPER_CACHE['v'] = (env, functions)
+    return _HELPER_CACHE['v']
+
+
+def _inline(fn: ast.FunctionDef, args: tuple, kwargs: dict) -> Any:
+    """What helper ``fn`` returns for these arguments (assignments, then ``return``)."""
+    params = [a.arg for a in fn.args.args]
+    defaults = dict(zip(params[len(params) - len(fn.args.defaults):], fn.args.defaults))
+    env = dict(_helpers()[0])
+    for name, value in zip(params, args):
+        env[name] = value
+    for name in params[len(args):]:
+        env[name] = kwargs[name] if name in kwargs else _evaluate(defaults[name], env)
+    for stmt in fn.body:
+        _assign(stmt, env)
+        if isinstance(stmt, ast.Return):
+            return _evaluate(stmt.value, env)
+    raise AssertionError(f'{HELPERS.name}: {fn.name} returns nothing')
 
 
 def launch_description(path: Path) -> Call:
     """The ``LaunchDescription`` that ``generate_launch_description()`` returns."""
     tree = ast.parse(path.read_text(), filename=str(path))
     env: dict = {}
-
-    def assign(stmt):
-        if isinstance(stmt, ast.Assign) and len(stmt.targets) == 1 \
-                and isinstance(stmt.targets[0], ast.Name):
-            env[stmt.targets[0].id] = _evaluate(stmt.value, env)
-
     for stmt in tree.body:
-        assign(stmt)
+        _assign(stmt, env)
     (gen,) = [s for s in tree.body
               if isinstance(s, ast.FunctionDef) and s.name == 'generate_launch_description']
     for stmt in gen.body:
-        assign(stmt)
+        _assign(stmt, env)
         if isinstance(stmt, ast.Return):
             ld = _evaluate(stmt.value, env)
             assert isinstance(ld, Call) and ld.name == 'LaunchDescription', path.name
@@ -211,14 +281,33 @@ def resolve(value, args: dict) -> str:
             return str(same == (value.name == 'EqualsSubstitution')).lower()
         if value.name == 'ParameterValue':
             return resolve(value.args[0], args)
+        if value.name == 'IfElseSubstitution':
+            cond, yes, no = value.args
+            return resolve(yes if resolve(cond, args).lower() in ('true', '1') else no, args)
         if value.name == 'PathJoinSubstitution' and share_path(value) is not None:
             return str(share_path(value))
     raise AssertionError(f'cannot resolve {value!r} without launch')
 
 
-def defaults(ld: Call) -> dict:
-    """``{argument: default}`` of a launch description's ``DeclareLaunchArgument``s."""
-    return {a.args[0]: a.kw('default_value') for a in calls(ld, 'DeclareLaunchArgument')}
+def defaults(ld: Call, given: dict | None = None) -> dict:
+    """The launch configurations of ``ld`` for the arguments ``given``.
+
+    The ``DeclareLaunchArgument`` defaults, ``given`` on top, then the
+    launch description's own ``SetLaunchConfiguration``s in their order.
+    """
+    out = {a.args[0]: a.kw('default_value') for a in calls(ld, 'DeclareLaunchArgument')}
+    out.update(given or {})
+    for s in calls(ld, 'SetLaunchConfiguration'):
+        out[s.args[0]] = resolve(s.args[1], out)
+    return out
+
+
+def set_by_checks() -> set:
+    """Launch configurations that the helpers' start-up check sets (an ``OpaqueFunction``)."""
+    tree = ast.parse(HELPERS.read_text())
+    return {c.args[0].value for c in ast.walk(tree) if isinstance(c, ast.Call)
+            and getattr(c.func, 'id', '') == 'SetLaunchConfiguration'
+            and isinstance(c.args[0], ast.Constant)}
 
 
 def node_command(node: Call, args: dict):

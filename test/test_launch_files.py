@@ -14,13 +14,19 @@ otherwise find out at start-up, one process at a time:
   declares (the ``ParamSpec`` tables of ``soft_gripper/nodes``, by name:
   the values are the nodes' to check);
 * every node gets ``use_sim_time`` from the one expression ``pacing !=
-  'free_run'``, and ``pacing`` defaults to ``synchronous``;
+  'free_run'``, and ``pacing`` defaults to ``synchronous`` (on hardware to
+  ``auto``: ``free_run`` for the CiA 402 driver, which runs on the wall clock);
+* a launch starts all its nodes or none: the optional packages are checked
+  before the first node, and the exit of any node of this package ends the
+  launch (``OnProcessExit`` -> ``Shutdown``), so none outlives it;
 * every ``LaunchConfiguration`` is a declared argument, every other file it
   names (RViz config, included launch file) exists, and the URDF command is
   ``soft-gripper urdf`` of the scene argument.
 
 In a full ROS 2 Jazzy install, ``ros2 launch soft_gripper sim.launch.py``
-starts them (README, "Launch, URDF, RViz").
+starts them (README, "Launch, URDF, RViz"). The launch files share one
+helper module (``launch/soft_gripper_launch.py``, imported as ``common``);
+``launch_structure`` evaluates its functions as part of each file.
 """
 from __future__ import annotations
 
@@ -30,8 +36,8 @@ import pytest
 import yaml
 
 from launch_structure import (REPO, Call, Unknown, calls, console_scripts, declared_parameters,
-                              exec_depends, flatten, launch_description, node_name, share_path,
-                              walk)
+                              defaults, exec_depends, flatten, launch_description, node_name,
+                              set_by_checks, share_path, walk)
 
 LAUNCH_FILES = sorted((REPO / 'launch').glob('*.launch.py'))
 EXPECTED_LAUNCH_FILES = {'sim.launch.py', 'sequence.launch.py', 'hardware.launch.py'}
@@ -96,8 +102,12 @@ def test_parameters_are_files_that_exist_and_names_the_node_declares(path):
 def test_use_sim_time_follows_pacing_on_every_node(path):
     ld = launch_description(path)
     args = {a.args[0]: a for a in calls(ld, 'DeclareLaunchArgument')}
-    assert args['pacing'].kw('default_value') == 'synchronous'
-    assert set(args['pacing'].kw('choices')) == set(PACING)
+    if path.name == 'hardware.launch.py':     # auto: the driver's (test_hardware_pacing...)
+        assert args['pacing'].kw('default_value') == 'auto'
+        assert set(args['pacing'].kw('choices')) == set(PACING) | {'auto'}
+    else:
+        assert args['pacing'].kw('default_value') == 'synchronous'
+        assert set(args['pacing'].kw('choices')) == set(PACING)
     expected = Call('NotEqualsSubstitution', (Call('LaunchConfiguration', ('pacing',), {}),
                                               'free_run'), {})
     for n in calls(ld, 'Node'):
@@ -111,6 +121,8 @@ def test_use_sim_time_follows_pacing_on_every_node(path):
 def test_configurations_are_declared_and_named_files_exist(path):
     ld = launch_description(path)
     declared = {a.args[0] for a in calls(ld, 'DeclareLaunchArgument')}
+    if calls(ld, 'OpaqueFunction'):                   # the optional-package check
+        declared |= set_by_checks()
     used = {c.args[0] for c in calls(ld, 'LaunchConfiguration')}
     assert used <= declared, f'{path.name}: undeclared arguments {sorted(used - declared)}'
     for p in walk(ld):
@@ -174,17 +186,77 @@ def test_hardware_launch_offers_only_drivers_that_are_console_scripts():
 def test_the_evaluator_sees_a_wrong_parameter(tmp_path):
     """The structure checks can fail: an undeclared name and a missing file are caught."""
     bad = tmp_path / 'bad.launch.py'
-    bad.write_text((REPO / 'launch' / 'hardware.launch.py').read_text()
+    bad.write_text((REPO / 'launch' / 'sim.launch.py').read_text()
                    .replace("{'scene': scene,", "{'scenery': scene,")
-                   .replace("'controller.yaml'", "'controler.yaml'"))
-    with pytest.raises(AssertionError, match='controler.yaml'):
+                   .replace("'gripper.yaml'", "'griper.yaml'"))
+    with pytest.raises(AssertionError, match='griper.yaml'):
         test_parameters_are_files_that_exist_and_names_the_node_declares(bad)
-    bad.write_text(bad.read_text().replace("'controler.yaml'", "'controller.yaml'"))
+    bad.write_text(bad.read_text().replace("'griper.yaml'", "'gripper.yaml'"))
     with pytest.raises(AssertionError, match="undeclared \\['scenery'\\]"):
         test_parameters_are_files_that_exist_and_names_the_node_declares(bad)
     bad.write_text(bad.read_text().replace("'use_sim_time': sim_time}", "'use_sim_time': True}", 1))
     with pytest.raises(AssertionError, match='not pacing != free_run'):
         test_use_sim_time_follows_pacing_on_every_node(bad)
+
+
+#: the nodes of this package without which a launch is not what it says
+ESSENTIAL = {'gripper_sim', 'pid_controller', 'pose_predictor', 'dc_motor_driver',
+             'cia402_driver', 'grasp_sequencer'}
+
+
+def _shutdown_targets(ld):
+    out = []
+    for h in calls(ld, 'OnProcessExit'):
+        events = [e.kw('event') for e in h.kw('on_exit') if e.name == 'EmitEvent']
+        if any(isinstance(e, Call) and e.name == 'Shutdown' for e in events):
+            out.append(h.kw('target_action'))
+    return out
+
+
+@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
+def test_the_exit_of_an_essential_node_ends_the_launch(path):
+    ld = launch_description(path)
+    targets = _shutdown_targets(ld)
+    for n in calls(ld, 'Node'):
+        if n.kw('package') == 'soft_gripper' and n.kw('executable') in ESSENTIAL:
+            assert any(t is n for t in targets), \
+                f'{path.name}: {n.kw("executable")} can exit and leave the others running ' \
+                f'(no OnProcessExit -> Shutdown on it)'
+
+
+def test_optional_packages_are_checked_before_any_node_starts():
+    ld = launch_description(REPO / 'launch' / 'sim.launch.py')
+    entities = ld.args[0]
+    kinds = [e.name if isinstance(e, Call) else None for e in entities]
+    assert 'OpaqueFunction' in kinds, 'sim.launch.py does not check its optional packages'
+    assert kinds.index('OpaqueFunction') < kinds.index('Node'), \
+        'sim.launch.py starts a node before it checks the optional packages'
+    assert 'have_robot_state_publisher' in set_by_checks()
+    have = Call('IfCondition', (Call('LaunchConfiguration', ('have_robot_state_publisher',),
+                                     {}),), {})
+    for n in calls(ld, 'Node'):
+        if n.kw('package') == 'robot_state_publisher':   # started only where installed
+            assert n.kw('condition') == have, n.kw('name')
+    # sequence.launch.py includes sim.launch.py before its own node
+    seq = launch_description(REPO / 'launch' / 'sequence.launch.py').args[0]
+    kinds = [e.name if isinstance(e, Call) else None for e in seq]
+    assert kinds.index('IncludeLaunchDescription') < kinds.index('Node')
+
+
+@pytest.mark.parametrize('driver, given, pacing', [
+    ('dc_motor_driver', None, 'synchronous'), ('cia402_driver', None, 'free_run'),
+    ('cia402_driver', 'free_run', 'free_run'), ('dc_motor_driver', 'lockstep', 'lockstep')])
+def test_hardware_pacing_auto_is_what_the_driver_needs(driver, given, pacing):
+    """``driver:=cia402_driver`` alone runs the drive on the wall clock (it refuses
+    ``synchronous``: cia402_driver checks its pacing at start-up)."""
+    ld = launch_description(REPO / 'launch' / 'hardware.launch.py')
+    args = defaults(ld, {'driver': driver, **({'pacing': given} if given else {})})
+    assert args['pacing'] == pacing
+    from launch_structure import node_command
+    (cmd,) = [c for n in calls(ld, 'Node') if n.kw('executable') == driver
+              and (c := node_command(n, args)) is not None]
+    assert f'pacing:={pacing}' in cmd[1] and f'use_sim_time:={str(pacing != "free_run").lower()}' \
+        in cmd[1]
 
 
 def test_rviz_config_shows_robot_markers_and_both_poses():
