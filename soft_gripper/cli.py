@@ -200,7 +200,16 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         getattr(m, fn)(sub)
+    for parser in [ap, *sub.choices.values()]:   # descriptions come from docstrings
+        if parser.description:
+            parser.description = _plain(parser.description)
     return ap
+
+
+def _plain(text: str) -> str:
+    """``text`` without reST markup (literals, roles), as ``--help`` prints it."""
+    import re
+    return re.sub(r":[a-z]+:`~?([^`]*)`", r"\1", text).replace("``", "")
 
 
 def _integrator_name(text: str) -> str:

@@ -126,3 +126,15 @@ def test_plot_without_matplotlib_says_install_the_plot_extra(monkeypatch, capsys
     assert rc == 2
     assert "install the `plot` extra" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_help_is_plain_text(capsys):
+    """``soft-gripper --help`` and every subcommand's print no reST markup (````x````)."""
+    from soft_gripper.cli import build_parser, main
+    commands = build_parser()._subparsers._group_actions[0].choices
+    for argv in [["--help"]] + [[c, "--help"] for c in commands]:
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 0
+        out = capsys.readouterr().out
+        assert "``" not in out and ":class:" not in out, (argv, out)
