@@ -168,7 +168,7 @@ def _offline_margin(max_k=10):
     ok = -1
     for k in range(max_k + 1):
         *_, fault = sampled_loop(SimulatedGripper(scene),
-                                 Pid(PidGains(u_max=500.0, anti_windup=True)), refs,
+                                 Pid(PidGains(u_clamp=500.0, antiwindup=True)), refs,
                                  scene.duration_s, delay_periods=k)
         if fault is not None:
             return ok, k, fault

@@ -32,7 +32,7 @@ fails while this file is stale, and :func:`soft_gripper.core.fast.kernels`
 refuses to load it when :data:`_GENERATED_SHA256` is not the hash of
 ``dynamics.py``.
 
-``G`` (PID settings) = [enabled, kp, kd, ki, u_max, i_max, anti_windup, thd1, thd2].
+``G`` (PID settings) = [enabled, p, d, i, u_clamp, i_clamp, antiwindup, thd1, thd2].
 ``Q`` (prescribed joint motion of one segment) = [enabled, t_start, T, from1, from2,
 to1, to2] (:meth:`soft_gripper.core.joint_motion.JointSchedule.ramp_vector`).
 State ``y = [q, q̇, z]`` in :class:`PinchSystem` order; ``z`` only when G[0] = 1.

@@ -63,7 +63,7 @@ def mjcf(scene, timeconst: float, dt: float, integrator: str, dampratio: float =
     """The MJCF of the pinch, every number from ``scene``."""
     p, g = scene.gripper, scene.pid
     w = 0.5 * p.W_obj
-    umax = g.u_max if math.isfinite(g.u_max) else 1e6
+    umax = g.u_clamp if math.isfinite(g.u_clamp) else 1e6
     pad = f'type="sphere" size="{p.a}"'
     contact = (f'condim="3" friction="{FRICTION} {FRICTION} 0 0 0" solref="{timeconst} {dampratio}" '
                f'solreffriction="{SOLREF_FRICTION} 1" '
@@ -96,9 +96,9 @@ def mjcf(scene, timeconst: float, dt: float, integrator: str, dampratio: float =
     <pair geom1="pad2" geom2="box" {contact}/>
   </contact>
   <actuator>
-    <position name="u1" joint="th1" kp="{g.kp}" kv="{g.kd}" forcelimited="true"
+    <position name="u1" joint="th1" kp="{g.p}" kv="{g.d}" forcelimited="true"
               forcerange="{-umax} {umax}"/>
-    <position name="u2" joint="th2" kp="{g.kp}" kv="{g.kd}" forcelimited="true"
+    <position name="u2" joint="th2" kp="{g.p}" kv="{g.d}" forcelimited="true"
               forcerange="{-umax} {umax}"/>
   </actuator>
 </mujoco>
@@ -124,7 +124,7 @@ def run(scene, timeconst, dt, integrator, t_end=None, dampratio=1.0):
     pad1, pad2 = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"pad{i}") for i in (1, 2))
     out = np.empty((n + 1, 6))
     z = np.zeros(2)
-    imax = g.i_max if math.isfinite(g.i_max) else math.inf
+    imax = g.i_clamp if math.isfinite(g.i_clamp) else math.inf
     y0 = scene.initial_pose[1]
 
     def record(k):
@@ -146,7 +146,7 @@ def run(scene, timeconst, dt, integrator, t_end=None, dampratio=1.0):
     for k in range(n):
         d.ctrl[:] = thd[k]
         e = d.qpos[3:5] - thd[k]
-        d.qfrc_applied[3:5] = -g.ki * z
+        d.qfrc_applied[3:5] = -g.i * z
         mujoco.mj_step(m, d, nstep=per)
         z = np.clip(z + e / RATE_HZ, -imax, imax)
         record(k + 1)
@@ -249,7 +249,7 @@ def sweep(scene, ref, full_scene, problem, quick=False, log=print):
             f"II's motion 1 (panel d), the step to 6° and the settling of the grasp that it "
             f"is tuned to.  Euler and RK4 lose it already in motion 1 at the larger steps "
             f"(rows 'lost the object'): the position actuator's velocity feedback kv = kd = "
-            f"{scene.pid.kd:g} N·m·s/rad on the small finger inertia is explicit in them and "
+            f"{scene.pid.d:g} N·m·s/rad on the small finger inertia is explicit in them and "
             f"unstable there; implicitfast integrates it implicitly.  "
             f"MuJoCo {mujoco.__version__} (`bench/peers/mujoco_pinch.py`; MJCF from the scene's "
             f"parameters): the pads are spheres with soft contacts (solref = ({tc:.4g} s, 1), "

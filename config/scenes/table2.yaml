@@ -19,9 +19,9 @@ gripper:
   beta: 10000.0     # 1/s
   g: 9.81           # m/s^2
 pid:
-  kp: 300.0         # N*m/rad
-  kd: 14.0          # N*m*s/rad
-  ki: 0.1           # N*m/(rad*s)
+  p: 300.0          # N*m/rad
+  d: 14.0           # N*m*s/rad
+  i: 0.1            # N*m/(rad*s)
 effects:
   gravity: true
   tangential_deformation: true

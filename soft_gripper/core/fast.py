@@ -279,11 +279,11 @@ def ramp_vector(system, t: float, inputs) -> np.ndarray:
 
 
 def pid_vector(system, inputs) -> np.ndarray:
-    """``G``: [enabled, kp, kd, ki, u_max, i_max, anti_windup, θ_d1, θ_d2]."""
+    """``G``: [enabled, p, d, i, u_clamp, i_clamp, antiwindup, θ_d1, θ_d2] (PidGains)."""
     if system.effects.controller != "pid":
         return np.zeros(9)
     g = system.gains
-    return np.array([1.0, g.kp, g.kd, g.ki, g.u_max, g.i_max, float(g.anti_windup),
+    return np.array([1.0, g.p, g.d, g.i, g.u_clamp, g.i_clamp, float(g.antiwindup),
                      float(inputs.theta_d[0]), float(inputs.theta_d[1])])
 
 

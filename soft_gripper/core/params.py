@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -52,10 +53,15 @@ def validate(obj: Any, prefix: str = "") -> None:
             continue
         v = getattr(obj, f.name)
         key = f"{prefix}{f.name}"
+        if meta["unit"] is None:                     # a switch
+            if not isinstance(v, bool):
+                raise ParameterError(key, v, "must be true or false")
+            continue
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ParameterError(key, v, f"must be a number in {meta['unit']}")
-        if not math.isfinite(v):
-            raise ParameterError(key, v, "must be finite")
+        if not math.isfinite(v) and not (meta.get("inf_ok") and v == math.inf):
+            raise ParameterError(key, v, "must be finite" if not meta.get("inf_ok")
+                                 else "must be a number or inf")
         lo, hi = meta["lo"], meta["hi"]
         if lo is not None:
             if meta["lo_open"] and not v > lo:
@@ -117,36 +123,70 @@ class GripperParams:
                                  f"(W_fi - d_fi = {self.W_fi - self.d_fi} m)")
 
 
+def _gain(default: Any, unit: str | None, doc: str, *, positive: bool = False) -> Any:
+    """A PID field: unit (``None``: a switch), bounds (``>= 0`` finite, or ``positive``:
+    ``> 0`` and ``inf`` meaning none) and the doc the ROS parameter descriptions use."""
+    return field(default=default, metadata={
+        "unit": unit, "lo": 0.0, "hi": None, "lo_open": positive, "inf_ok": positive,
+        "doc": doc})
+
+
 @dataclass(frozen=True)
 class PidGains:
     """Gains and limits of the PID law (docs/model.md M15; defaults: the paper's).
 
-    ``u_max`` saturates the output (``inf``: none); ``i_max`` clamps the
-    integral state, in rad*s (``inf``: none).  Anti-windup by conditional
-    integration is on when ``anti_windup`` is true: the integral stops
-    growing while the output is saturated in the direction of the error.
+    One vocabulary from the ROS parameter to the law (control_toolbox's):
+    ``gains.<joint>.<field>`` of ``pid_controller``, the scene's ``pid:``
+    keys and the arguments of :func:`soft_gripper.core.pid.pid_output` are
+    these field names. ``u_clamp`` saturates the output (``inf``: none);
+    ``i_clamp`` clamps the integral state (``inf``: none). Anti-windup by
+    conditional integration is on when ``antiwindup`` is true: the integral
+    stops growing while the output is saturated in the direction of the error.
+    Each field's metadata (unit, bounds, doc) is the one definition the node's
+    parameter descriptors are derived from; :func:`validate` the one check.
     """
 
-    kp: float = _p(300.0, "N*m/rad", 0.0, lo_open=False)
-    kd: float = _p(14.0, "N*m*s/rad", 0.0, lo_open=False)
-    ki: float = _p(0.1, "N*m/(rad*s)", 0.0, lo_open=False)
-    u_max: float = field(default=math.inf, metadata={
-        "unit": "N*m", "lo": 0.0, "hi": None, "lo_open": True, "doc": "torque limit"})
-    i_max: float = field(default=math.inf, metadata={
-        "unit": "rad*s", "lo": 0.0, "hi": None, "lo_open": True, "doc": "integral clamp"})
-    anti_windup: bool = False
+    p: float = _gain(300.0, "N*m/rad", "proportional gain K_P")
+    i: float = _gain(0.1, "N*m/(rad*s)", "integral gain K_I")
+    d: float = _gain(14.0, "N*m*s/rad", "derivative gain K_D (on the measured rate)")
+    i_clamp: float = _gain(math.inf, "rad*s", "integral clamp |z|", positive=True)
+    u_clamp: float = _gain(math.inf, "N*m", "output limit |u|", positive=True)
+    antiwindup: bool = _gain(False, None, "anti-windup (the integral stops growing while the "
+                                          "output is clamped)")
 
     def __post_init__(self) -> None:
-        for name in ("u_max", "i_max"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v <= 0:
-                raise ParameterError(f"pid.{name}", v, "must be a positive number (or inf)")
-        for name in ("kp", "kd", "ki"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ParameterError(f"pid.{name}", v, "must be a finite number >= 0")
-        if not isinstance(self.anti_windup, bool):
-            raise ParameterError("pid.anti_windup", self.anti_windup, "must be true or false")
+        validate(self, "pid.")
+
+
+#: The scene keys of the PID before it took the ROS parameters' names: read as the new
+#: key with a one-line warning (a scene file written before still runs; it says what to
+#: rename), see :func:`pid_gains_from_mapping`.
+PID_RENAMED = {"kp": "p", "ki": "i", "kd": "d", "u_max": "u_clamp", "i_max": "i_clamp",
+               "anti_windup": "antiwindup"}
+
+
+def pid_gains_from_mapping(data: Mapping[str, Any], prefix: str = "pid.",
+                           source: str = "") -> "PidGains":
+    """:class:`PidGains` from a scene's ``pid:`` mapping; old key names warn once each.
+
+    Raises
+    ------
+    ParameterError
+        An unknown key, an old and a new name of one field, or a value out of range.
+    """
+    out = {}
+    for k, v in data.items():
+        new = PID_RENAMED.get(k)
+        if new is not None:
+            if new in data:
+                raise ParameterError(f"{prefix}{k}", v, f"given twice, as {k} and as {new} "
+                                                        f"(keep {new})")
+            warnings.warn(f"{source + ': ' if source else ''}{prefix}{k} is now {prefix}{new} "
+                          f"(the name of the ROS parameter gains.<joint>.{new}); read as "
+                          f"{new}: rename it", FutureWarning, stacklevel=2)
+            k = new
+        out[k] = v
+    return from_mapping(PidGains, out, prefix)
 
 
 FINGERTIP_MODELS = ("parallel", "radial")

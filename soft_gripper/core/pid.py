@@ -3,11 +3,11 @@
 Per joint, with error ``e = theta - theta_d``, measured rate ``theta_dot``
 and integral ``z = ∫ e dt``::
 
-    u = sat(-K_P e - K_D theta_dot - K_I z),   |u| <= u_max
+    u = sat(-K_P e - K_D theta_dot - K_I z),   |u| <= u_clamp
 
 The derivative acts on the measurement, not the error, so set-point steps
 cause no derivative kick (as in the paper).  Options beyond the paper: output
-saturation, an integral clamp ``|z| <= i_max``, and anti-windup by
+saturation, an integral clamp ``|z| <= i_clamp``, and anti-windup by
 conditional integration (the integral is frozen while the output is
 saturated and the error would drive it further into saturation).
 
@@ -32,17 +32,18 @@ import numpy as np
 from .params import PidGains
 
 
-def pid_output(kp, kd, ki, u_max, error, rate, integral):
+def pid_output(p, d, i, u_clamp, error, rate, integral):
     """The PID output of docs/model.md M15, by arithmetic only.
 
-    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_max, u_max)``.  Scalars
+    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_clamp, u_clamp)``.  The names are
+    :class:`~soft_gripper.core.params.PidGains`' fields (and the ROS parameters').  Scalars
     (plain ``min``/``max``: no numpy overhead in the controller's cycle);
     compiles unchanged with numba, which is how arrays of states get it
     (``pid_torques_batch`` of the generated kernels).
 
     Parameters
     ----------
-    kp, kd, ki, u_max : float
+    p, d, i, u_clamp : float
         Gains (N·m/rad, N·m·s/rad, N·m/(rad·s)) and output limit (N·m, may be inf).
     error, rate, integral : float
         ``e = theta - theta_d`` (rad), ``theta_dot`` (rad/s), ``z`` (rad·s).
@@ -52,33 +53,33 @@ def pid_output(kp, kd, ki, u_max, error, rate, integral):
     u, u_unsat
         Saturated output and output before saturation, N·m.
     """
-    u_unsat = -kp * error - kd * rate - ki * integral
-    return min(max(u_unsat, -u_max), u_max), u_unsat
+    u_unsat = -p * error - d * rate - i * integral
+    return min(max(u_unsat, -u_clamp), u_clamp), u_unsat
 
 
-def pid_zdot(u_max, i_max, anti_windup, error, integral, u_unsat):
+def pid_zdot(u_clamp, i_clamp, antiwindup, error, integral, u_unsat):
     """dz/dt of docs/model.md M15 with the clamp and anti-windup, by arithmetic only.
 
-    ``e``, or 0 while the integral is clamped (``|z| >= i_max`` and ``e``
-    pushing further) or, with anti-windup (nonzero ``anti_windup``), while the
+    ``e``, or 0 while the integral is clamped (``|z| >= i_clamp`` and ``e``
+    pushing further) or, with anti-windup (nonzero ``antiwindup``), while the
     output is saturated and ``e`` would drive it deeper.  Arithmetic on the
     comparisons only (scalars or arrays; numba).
     """
-    clamped = ((integral >= i_max) & (error > 0)) | ((integral <= -i_max) & (error < 0))
+    clamped = ((integral >= i_clamp) & (error > 0)) | ((integral <= -i_clamp) & (error < 0))
     # u = ... - K_I z: a negative error lowers z and raises u
-    winding = ((u_unsat > u_max) & (error < 0)) | ((u_unsat < -u_max) & (error > 0))
-    return error * (1.0 - (clamped | ((anti_windup != 0) & winding)))
+    winding = ((u_unsat > u_clamp) & (error < 0)) | ((u_unsat < -u_clamp) & (error > 0))
+    return error * (1.0 - (clamped | ((antiwindup != 0) & winding)))
 
 
-def pid_partials(kp, kd, ki, u_max, error, u_unsat, zdot):
+def pid_partials(p, d, i, u_clamp, error, u_unsat, zdot):
     """Derivatives of the law, piecewise: (∂u/∂θ, ∂u/∂θ̇, ∂u/∂z, ∂ż/∂θ).
 
     The output's are zero while it is saturated; ∂ż/∂θ is zero while the
     integration is blocked.  Same conventions as :func:`pid_output`.
     """
-    free = (u_unsat <= u_max) & (u_unsat >= -u_max)
+    free = (u_unsat <= u_clamp) & (u_unsat >= -u_clamp)
     integrating = 1.0 - ((zdot == 0.0) & (error != 0.0))
-    return -kp * free, -kd * free, -ki * free, integrating
+    return -p * free, -d * free, -i * free, integrating
 
 
 #: The functions that ``tools/gen_fast_kernels.py`` copies into the compiled kernels.
@@ -95,13 +96,13 @@ def pid_law(g: PidGains, error: float, rate: float, integral: float):
     u_unsat : float
         Output before saturation (needed by the anti-windup test).
     """
-    u, u_unsat = pid_output(g.kp, g.kd, g.ki, g.u_max, error, rate, integral)
+    u, u_unsat = pid_output(g.p, g.d, g.i, g.u_clamp, error, rate, integral)
     return float(u), float(u_unsat)
 
 
 def integral_rate(g: PidGains, error: float, integral: float, u_unsat: float) -> float:
     """dz/dt for one joint (:func:`pid_zdot`): ``e``, or 0 when clamped or anti-windup blocks."""
-    return float(pid_zdot(g.u_max, g.i_max, g.anti_windup, error, integral, u_unsat))
+    return float(pid_zdot(g.u_clamp, g.i_clamp, g.antiwindup, error, integral, u_unsat))
 
 
 class Pid:
@@ -141,7 +142,7 @@ class Pid:
         self._gains = gains
         # a tighter clamp applies at once
         if hasattr(self, "integral"):
-            lim = np.array([g.i_max for g in gains])
+            lim = np.array([g.i_clamp for g in gains])
             self.integral = np.clip(self.integral, -lim, lim)
 
     def reset(self) -> None:
@@ -170,7 +171,7 @@ class Pid:
             e, r, z = float(error[i]), float(rate[i]), float(self.integral[i])
             _, u_unsat = pid_law(g, e, r, z)
             z = z + dt_s * integral_rate(g, e, z, u_unsat)
-            z = min(max(z, -g.i_max), g.i_max)
+            z = min(max(z, -g.i_clamp), g.i_clamp)
             self.integral[i] = z
             u[i] = pid_law(g, e, r, z)[0]
         return u

@@ -11,7 +11,8 @@ Keys (SI; degrees only in keys ending ``_deg``)::
     name: str                      kind: pinch | fingertip_press
     description: str
     gripper: {a, E, c_n, ...}      overrides of Table I (GripperParams)
-    pid: {kp, kd, ki, u_max, i_max, anti_windup}
+    pid: {p, i, d, i_clamp, u_clamp, antiwindup}   (PidGains; the old kp, ki, kd,
+                                   u_max, i_max, anti_windup warn and are read)
     effects: {gravity, tangential_deformation, viscosity, finger_dynamics,
               controller, external_force, fingertip_model, tangential_coupling,
               rolling_stabilisation}
@@ -53,7 +54,8 @@ from .integrators import DEFAULT_INTEGRATOR, check_name
 from .joint_motion import JointSchedule
 from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, constraints, fingertip_centres,
                          kappa_from_state)
-from .params import Effects, GripperParams, ParameterError, PidGains, from_mapping
+from .params import (Effects, GripperParams, ParameterError, PidGains, from_mapping,
+                     pid_gains_from_mapping)
 from .validity import TENSION_POLICIES, TensionPolicy
 
 TABLE2_DEG = ((6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5))
@@ -285,9 +287,9 @@ def _unknown(source, prefix, data, allowed):
                              f"unknown key (known: {', '.join(sorted(allowed))})")
 
 
-def _params(source, cls, data, prefix):
+def _params(source, cls, data, prefix, build=None):
     try:
-        return from_mapping(cls, data, prefix)
+        return build(data, prefix) if build else from_mapping(cls, data, prefix)
     except ParameterError as e:
         raise SceneError(source, e.key, e.value, e.reason) from None
     except TypeError as e:
@@ -318,7 +320,8 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     gripper = _params(source, GripperParams, _mapping(source, "gripper", data.get("gripper")),
                       "gripper.")
     kw["gripper"] = gripper
-    kw["pid"] = _params(source, PidGains, _mapping(source, "pid", data.get("pid")), "pid.")
+    kw["pid"] = _params(source, PidGains, _mapping(source, "pid", data.get("pid")), "pid.",
+                        build=lambda d, prefix: pid_gains_from_mapping(d, prefix, source))
     effects = _params(source, Effects, _mapping(source, "effects", data.get("effects")),
                       "effects.")
     kw["effects"] = effects

@@ -66,20 +66,24 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
     A numeric spec with ``lo``/``hi`` gets a floating-point or integer range
     in its descriptor (rclpy refuses values outside it, at start-up and at
     run time, with a reason naming the range). A floating-point spec is
-    declared with dynamic typing so that an integer, as users type it
-    (``ros2 param set /pid_controller gains.right_finger_joint.p 300``), is
-    accepted; :func:`check_specs` converts it and checks its range.
+    declared as a double (static type) and stays one: an integer, as users
+    type it (``ros2 param set /pid_controller gains.right_finger_joint.p 300``
+    or ``p: 300`` in a parameter file), is stored as the double it stands for
+    (:func:`_integers_as_doubles`, before rclpy looks at the type). Not with
+    ``dynamic_typing``: rclpy then writes a set's type into the stored
+    descriptor before any check, so even a refused ``p true`` would leave the
+    parameter a boolean.
 
     Raises
     ------
     ValueError
         A start-up value is refused by :func:`check_specs` (named).
     """
+    floats = _integers_as_doubles(node)
     out = {}
     for s in specs:
         d = ParameterDescriptor(description=s.description, read_only=s.read_only,
-                                additional_constraints=s.additional,
-                                dynamic_typing=_is_float(s))
+                                additional_constraints=s.additional)
         if s.lo is not None and s.hi is not None:
             if isinstance(s.default, bool):
                 pass
@@ -88,11 +92,52 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
             elif isinstance(s.default, float):
                 d.floating_point_range = [FloatingPointRange(
                     from_value=float(s.lo), to_value=float(s.hi), step=0.0)]
-        out[s.name] = node.declare_parameter(s.name, s.default, d).value
+        if _is_float(s):
+            floats.add(s.name)
+            out[s.name] = _declare_double(node, s, d)
+        else:
+            out[s.name] = node.declare_parameter(s.name, s.default, d).value
     values, reason = check_specs(specs, out)
     if reason:
         raise ValueError(reason)
     return values
+
+
+def _declare_double(node: Node, s: ParamSpec, d: ParameterDescriptor) -> float:
+    """Declare a double whose start-up value (override or default) may be an integer.
+
+    rclpy takes an override of another type only with dynamic typing: read the
+    override that way, then declare again as a static double with its value.
+    """
+    probe = ParameterDescriptor(dynamic_typing=True)
+    value = node.declare_parameter(s.name, s.default, probe).value
+    node.undeclare_parameter(s.name)
+    if isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, float):
+        raise ValueError(f'{s.name} = {value!r}: must be a number ({s.description})')
+    return node.declare_parameter(s.name, value, d, ignore_override=True).value
+
+
+def _integers_as_doubles(node: Node) -> set:
+    """The names of ``node``'s double parameters; an integer set on one becomes a double.
+
+    Installed once per node as rclpy's pre-set callback, which runs before the
+    type and range checks of every set (the ``SetParameters`` services, as
+    ``ros2 param set`` and ``ros2 param load`` call them).
+    """
+    names = getattr(node, '_sg_double_parameters', None)
+    if names is None:
+        names = set()
+        node._sg_double_parameters = names
+
+        def convert(params):
+            return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                    if p.name in names and p.type_ == Parameter.Type.INTEGER else p
+                    for p in params]
+
+        node.add_pre_set_parameters_callback(convert)
+    return names
 
 
 def _is_float(spec: ParamSpec) -> bool:

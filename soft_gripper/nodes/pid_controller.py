@@ -19,22 +19,32 @@ Subscribes ``/joint_states`` (matched by name) and ``/pid_controller/reference``
 * ``~/reset`` (std_srvs/Trigger; the simulator's ``~/reset`` calls it)
   clears the integral and the cached command and keeps the reference;
 * with ``wait_for_reference`` (default) nothing is commanded before the
-  first valid reference; the latest joint state is then answered at once;
+  first valid reference, and the start-up line says so; the latest joint
+  state is then answered at once. A restarted controller is a new one: it
+  waits for a reference again (a sequencer republishes its reference twice a
+  second), or starts from ``initial_reference`` with
+  ``wait_for_reference:=false``. Each new accepted reference is logged (a
+  stream of them: one line a second, counting the others);
 * a joint state older than ``joint_state_timeout_s`` (wall time: a stopped
   simulator also stops simulated time) stops the commands, with a warning,
-  until joint states come back.
+  until joint states come back (a controller that never commanded has
+  nothing to stop and says nothing).
 
-Parameters (ros2_controllers naming, per joint): ``gains.<joint>.p``, ``.i``,
-``.d``, ``.u_clamp`` (|u| limit, N·m, ``.inf`` for none), ``.i_clamp`` (integral
-limit, rad·s), ``.antiwindup``; ``limits.<joint>.min_position`` /
-``.max_position`` (rad) bound the accepted references. All are validated at
-run time; an invalid update is refused with its reason (naming the
-parameter) and nothing changes; an integer is accepted where a double is
-declared. ``/diagnostics`` carries the callback's cost once a second.
+Parameters (control_toolbox naming, per joint): ``gains.<joint>.<field>`` for
+every field of the core's :class:`~soft_gripper.core.params.PidGains` -- ``p``,
+``i``, ``d``, ``i_clamp`` (integral limit, rad·s, ``.inf`` for none),
+``u_clamp`` (|u| limit, N·m, ``.inf`` for none), ``antiwindup`` -- with the
+field's unit, bounds and doc as the description and :class:`PidGains` as the
+one check; ``limits.<joint>.min_position`` / ``.max_position`` (rad) bound the
+accepted references. An invalid update is refused with its reason (naming
+the parameter) and nothing changes, its stored type included; an integer
+given for a double is stored as that double. ``/diagnostics`` carries the
+callback's cost once a second.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Optional
@@ -47,37 +57,37 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from ..core.params import ParameterError, PidGains
+from ..core.pid import Pid
 from . import messages as m
-from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, check_specs,
-                           declare, param_values, refuse, run, steady_clock)
+from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, declare,
+                           param_values, refuse, run, steady_clock)
 
-PAPER_GAINS = {'p': 300.0, 'i': 0.1, 'd': 14.0}
-#: Default output limit, N·m: gripper_sim's max_abs_torque, so that the
-#: controller saturates (with anti-windup) before the plant clamps.
-DEFAULT_U_CLAMP = 500.0
-#: PidGains field -> parameter suffix, to name the parameter in a refusal.
-_GAIN_PARAM = {'kp': 'p', 'ki': 'i', 'kd': 'd', 'u_max': 'u_clamp', 'i_max': 'i_clamp',
-               'anti_windup': 'antiwindup'}
+#: The node's default gains: the paper's, with the output limit at gripper_sim's
+#: max_abs_torque (500 N·m, so that the controller saturates before the plant clamps)
+#: and anti-windup on (control_toolbox's behaviour).
+NODE_GAINS = PidGains(u_clamp=500.0, antiwindup=True)
 JOINT_LIMIT_RAD = math.radians(30.0)
 
 JOINT_STATES_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def _gain_spec(joint: str, f: dataclasses.Field) -> ParamSpec:
+    """``gains.<joint>.<field>`` from a PidGains field: its doc, unit and bounds."""
+    meta = f.metadata
+    if meta['unit'] is None:
+        what = 'true or false'
+    else:
+        bound = f"{'>' if meta['lo_open'] else '>='} {meta['lo']:g}"
+        what = f"{meta['unit']}, {bound}{'; .inf: none' if meta.get('inf_ok') else ''}"
+    return ParamSpec(f'gains.{joint}.{f.name}', getattr(NODE_GAINS, f.name),
+                     f"{joint}: {meta['doc']} ({what})")
+
+
 def _joint_specs(joint: str):
-    g = f'gains.{joint}.'
     lim = f'limits.{joint}.'
-    return (
-        ParamSpec(g + 'p', PAPER_GAINS['p'], f'K_P of {joint}, N·m/rad', 0.0, 1e7),
-        ParamSpec(g + 'i', PAPER_GAINS['i'], f'K_I of {joint}, N·m/(rad·s)', 0.0, 1e7),
-        ParamSpec(g + 'd', PAPER_GAINS['d'], f'K_D of {joint}, N·m·s/rad', 0.0, 1e7),
-        ParamSpec(g + 'u_clamp', DEFAULT_U_CLAMP,
-                  f'Output limit |u| of {joint}, N·m (> 0; .inf: none)'),
-        ParamSpec(g + 'i_clamp', math.inf,
-                  f'Integral clamp of {joint}, rad·s (> 0; .inf: none)'),
-        ParamSpec(g + 'antiwindup', True,
-                  f'Anti-windup for {joint}: the integral stops growing while the output '
-                  f'is clamped'),
+    return tuple(_gain_spec(joint, f) for f in dataclasses.fields(PidGains)) + (
         ParamSpec(lim + 'min_position', -JOINT_LIMIT_RAD,
                   f'Lowest reference accepted for {joint}, rad', -math.pi, math.pi),
         ParamSpec(lim + 'max_position', JOINT_LIMIT_RAD,
@@ -123,7 +133,6 @@ class PidControllerNode(Node):
             raise ValueError(f'joint_names = {self.joint_names!r}: need two distinct names')
         self._specs = COMMON_SPECS + tuple(s for j in self.joint_names for s in _joint_specs(j))
         values = dict(base, **declare(self, self._specs[len(COMMON_SPECS):]))
-        from ..core.pid import Pid
         gains, lo, hi = self._build(values)          # raises at start-up on bad values
         self.pid = Pid(gains, n=2)
         self._lo, self._hi = lo, hi
@@ -158,28 +167,32 @@ class PidControllerNode(Node):
         self.create_timer(1.0, self._on_diagnostics, clock=steady_clock())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         g = self.pid.gains[0]
-        self.get_logger().info(
-            f'pid_controller: joints {self.joint_names}, gains kp={g.kp} kd={g.kd} ki={g.ki} '
-            f'(first joint), reference {np.degrees(self.reference).round(3).tolist()} deg')
+        if self._have_reference:
+            start = (f'reference {np.degrees(self.reference).round(3).tolist()} deg '
+                     f'(initial_reference): commanding')
+        else:   # the one line that says what a (re)started controller waits for
+            start = ('waiting for a reference on /pid_controller/reference: nothing is '
+                     'commanded until one arrives (or start with wait_for_reference:=false '
+                     'and initial_reference)')
+        self.get_logger().info(f'pid_controller: joints {self.joint_names}, gains p={g.p} '
+                               f'i={g.i} d={g.d} (first joint); {start}')
 
     # ------------------------------------------------------------ parameters
     def _build(self, v: dict):
-        """PidGains per joint and the joint limits from parameter values (raises ValueError)."""
-        from ..core.params import PidGains
+        """PidGains per joint and the joint limits from parameter values (raises ValueError).
+
+        The gains' one check is PidGains' own (the values arrive typed: rclpy
+        checked the declared type, integers became doubles before).
+        """
         gains, lo, hi = [], [], []
-        from ..core.params import ParameterError
-        v, reason = check_specs(self._specs, v)
-        if reason:
-            raise ValueError(reason)
         for j in self.joint_names:
             g = f'gains.{j}.'
             try:
-                gains.append(PidGains(kp=v[g + 'p'], kd=v[g + 'd'], ki=v[g + 'i'],
-                                      u_max=v[g + 'u_clamp'], i_max=v[g + 'i_clamp'],
-                                      anti_windup=v[g + 'antiwindup']))
-            except ParameterError as exc:   # name the ROS parameter, not the core's field
-                name = g + _GAIN_PARAM.get(exc.key.split('.')[-1], exc.key)
-                raise ValueError(f'{name} = {exc.value!r}: {exc.reason}') from None
+                gains.append(PidGains(**{f.name: v[g + f.name]
+                                         for f in dataclasses.fields(PidGains)}))
+            except ParameterError as exc:   # the same field name: only the prefix differs
+                raise ValueError(f'{g}{exc.key.split(".")[-1]} = {exc.value!r}: '
+                                 f'{exc.reason}') from None
             a, b = v[f'limits.{j}.min_position'], v[f'limits.{j}.max_position']
             if not a < b:
                 raise ValueError(f'limits.{j}: min_position {a!r} must be below '
@@ -192,8 +205,7 @@ class PidControllerNode(Node):
         values = param_values(self, [s.name for s in self._specs], params)
         try:
             gains, lo, hi = self._build(values)
-            values = check_specs(self._specs, values)[0]
-        except ValueError as exc:  # ParameterError is a ValueError
+        except ValueError as exc:
             reason = str(exc)
             self.get_logger().warn(f'parameter update refused: {reason}')
             return refuse(reason)
@@ -219,7 +231,7 @@ class PidControllerNode(Node):
                       f'refused a reference: {exc}; keeping '
                       f'{self.reference.tolist()} rad')
             return
-        self.reference = ref
+        old, self.reference = self.reference, ref
         if not self._have_reference:
             self._have_reference = True
             self.get_logger().info(
@@ -227,6 +239,10 @@ class PidControllerNode(Node):
             if self._pending is not None:      # answer the state that is waiting
                 msg, self._pending = self._pending, None
                 self._on_joint_state(msg)
+        elif not np.array_equal(ref, old):  # every new one (a stream: one line a second)
+            self._log(self.get_logger().info, 'reference accepted',
+                      f'reference {np.degrees(ref).round(3).tolist()} deg accepted (was '
+                      f'{np.degrees(old).round(3).tolist()} deg)')
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
@@ -296,7 +312,8 @@ class PidControllerNode(Node):
             values))
 
     def _on_watchdog(self) -> None:
-        if self._last_js_wall is None or self._stale:
+        # nothing to stop before the first command (waiting for a reference, or no state yet)
+        if self._last_js_wall is None or self._stale or not self.answered:
             return
         age = time.monotonic() - self._last_js_wall
         if age > self._cfg['joint_state_timeout_s']:

@@ -32,7 +32,7 @@ from soft_gripper.io.scene_files import load_scene
 #: t = 0.2753 s, its step size below the spacing of floating-point numbers (measured), where
 #: the right fingertip's d_n has come down to 0 under load -- the singular release of
 #: config/scenes/hard/release_under_gravity.yaml.
-HIGH_GAIN = {"pid": {"kp": 18757.9, "kd": 58.88, "ki": 0.024},
+HIGH_GAIN = {"pid": {"p": 18757.9, "d": 58.88, "i": 0.024},
              "schedule": {"hold_s": 0.2, "motions_deg": [[6, 6], [12.12, -13.29]]}}
 
 
@@ -83,7 +83,7 @@ def test_cli_integrator_exception_exits_1_with_a_diagnosis_not_a_numpy_message(
     monkeypatch.setitem(integrators.INTEGRATORS, "bdf",
                         (_BDFWithNonFiniteNewtonMatrix, "adaptive"))
     scene = tmp_path / "pid.yaml"
-    scene.write_text(yaml.safe_dump({"name": "pid", "pid": {"kp": 600.0, "kd": 20.0},
+    scene.write_text(yaml.safe_dump({"name": "pid", "pid": {"p": 600.0, "d": 20.0},
                                      "schedule": {"hold_s": 0.02, "motions_deg": [[6, 6]]}}))
     with _no_warnings():
         rc, out, err = _cli(monkeypatch, capsys, "simulate", str(scene), "--integrator", "bdf")

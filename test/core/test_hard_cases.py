@@ -432,7 +432,7 @@ def test_fuzzed_scenes_run_or_stop_with_a_validity_diagnosis():
                         "m": 0.3 * m, "I_obj": 125e-6 * m, "I_f": 125e-6 * I_f,
                         "c_n": 300.0 * c, "c_t": 300.0 * c},
             # K_D scaled by sqrt(K_P) keeps the finger mode's damping ratio
-            "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp)},
+            "pid": {"p": 300.0 * kp, "d": 14.0 * math.sqrt(kp)},
             "effects": {"gravity": gravity},
             "schedule": {"motions_deg": [{"theta_deg": [th1, th2],
                                           "hold_s": FUZZ_HORIZON_S}]}},

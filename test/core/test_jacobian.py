@@ -120,7 +120,7 @@ def test_jacobian_over_states(name, u, v, d1, d2):
 
 def test_saturated_pid_has_no_torque_derivative():
     """Saturated output: torque columns vanish; the integral still follows the error."""
-    system = PinchSystem(effects=Effects(), gains=PidGains(u_max=0.01), kappa=(0.0, 0.0))
+    system = PinchSystem(effects=Effects(), gains=PidGains(u_clamp=0.01), kappa=(0.0, 0.0))
     inputs = _inputs()
     y = _state(system, Q9, QD9, [0.01, -0.02])
     J = system.jacobian(0.0, y, inputs, compiled=False)

@@ -65,7 +65,7 @@ def _family_scene(a, W_obj, L, d_fi, E, c, kp, kd_ratio, ki, th1, th2) -> dict:
                         "W_fi": d_fi + 0.5 * w_m + a_m, "E": 0.232e6 * E,
                         "c_n": 300.0 * c, "c_t": 300.0 * c},
             # K_D scaled with sqrt(K_P) (times a ratio) keeps the finger mode's damping
-            "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp) * kd_ratio, "ki": ki},
+            "pid": {"p": 300.0 * kp, "d": 14.0 * math.sqrt(kp) * kd_ratio, "i": ki},
             "schedule": {"hold_s": FAMILY_HOLD_S, "motions_deg": [[6, 6], [th1, th2]]}}
 
 
@@ -124,7 +124,7 @@ MIRROR_EXAMPLES = 8
        gravity=st.booleans())
 def test_swapping_the_set_points_mirrors_x_and_theta_and_keeps_y(th1, th2, kp, gravity):
     def scene(a, b):
-        return scene_from_dict({"pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp)},
+        return scene_from_dict({"pid": {"p": 300.0 * kp, "d": 14.0 * math.sqrt(kp)},
                                 "effects": {"gravity": gravity},
                                 "schedule": {"hold_s": 0.15, "motions_deg": [[6, 6], [a, b]]}},
                                source="<mirror>")
@@ -188,7 +188,7 @@ def test_pid_work_equals_energy_change_plus_dissipation_on_the_settled_parts():
     def one(th1, th2, kp, ki, c, gravity):
         scene = scene_from_dict({
             "gripper": {"c_n": 300.0 * c, "c_t": 300.0 * c},
-            "pid": {"kp": 300.0 * kp, "kd": 14.0 * math.sqrt(kp), "ki": ki},
+            "pid": {"p": 300.0 * kp, "d": 14.0 * math.sqrt(kp), "i": ki},
             "effects": {"gravity": gravity},
             "schedule": {"hold_s": 0.5, "motions_deg": [[6, 6], [th1, th2]]}},
             source="<energy>")

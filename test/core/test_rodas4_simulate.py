@@ -44,13 +44,13 @@ def _evaluated_rows(scene, r, idx):
         q9, qd9 = row[1:10], np.zeros(9)
         qd9[:5] = row[10:15]
         # recover the integrated state: positions/velocities from the row, PID
-        # integrals are not in the samples -> take them from u (u = -kp e - kd w - ki z)
+        # integrals are not in the samples -> take them from u (u = -p e - d w - i z)
         y = system.state_from_full(q9, qd9)
         if system.nz:
             g = system.gains
             for i, (j, jd) in enumerate(((3, 13), (4, 14))):
                 e = row[1 + j] - inp.theta_d[i]
-                y[2 * nq + i] = (-g.kp * e - g.kd * row[jd] - row[17 + i]) / g.ki
+                y[2 * nq + i] = (-g.p * e - g.d * row[jd] - row[17 + i]) / g.i
         ev = system.evaluate(t, y, inp)
         out.append((*ev.u, *ev.lam, *ev.C, *system.energy(t, y, inp)))
     return np.array(out)

@@ -29,7 +29,7 @@ def test_every_shipped_scene_loads(name):
 
 def test_default_scene_is_table2_with_table_I_and_II():
     s = load_scene()
-    assert s.name == "table2" and s.gripper.E == 0.232e6 and s.pid.kp == 300.0
+    assert s.name == "table2" and s.gripper.E == 0.232e6 and s.pid.p == 300.0
     assert [tuple(round(math.degrees(v)) for v in m.theta_d) for m in s.motions] == [
         (6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5)]
     assert all(m.duration_s == 1.0 for m in s.motions)
@@ -60,7 +60,7 @@ def write(tmp_path, data, name="bad.yaml"):
       "external_force": [{"t_start_s": 2.0, "t_end_s": 1.0, "force_N": [1, 0]}]},
      "external_force[0].t_end_s", "1.0"),
     ({"integrator": {"name": "euler"}}, "integrator.name", "euler"),
-    ({"pid": {"kd": -14}}, "pid.kd", "-14"),
+    ({"pid": {"d": -14}}, "pid.d", "-14"),
 ])
 def test_bad_scene_is_refused_naming_file_key_and_value(tmp_path, data, key, value):
     p = write(tmp_path, data)

@@ -52,7 +52,7 @@ def _offline_table2(initial_state):
     g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)  # actuator_inertia
     scene = dataclasses.replace(scene, gripper=g, initial_grasp=initial_state)
     refs = [(float(t), mo.theta_d) for t, mo in zip(scene.motion_starts(), scene.motions)]
-    return sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_max=500.0, anti_windup=True)),
+    return sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_clamp=500.0, antiwindup=True)),
                         refs, scene.duration_s)
 
 
@@ -310,7 +310,7 @@ def test_transport_delay_is_exact_and_reproduces_the_offline_margin(ros_processe
     g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)
     scene = dataclasses.replace(scene, gripper=g, initial_grasp=tuple(deg(6, 6)))
     step = [(0.0, tuple(deg(20, -10)))]
-    *_, fault = sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_max=500.0, anti_windup=True)),
+    *_, fault = sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_clamp=500.0, antiwindup=True)),
                              step, 1.0, delay_periods=5)
     assert fault is not None
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',

@@ -8,11 +8,11 @@
 # 7.5e-6 s, eigenvalue -3.7e5 1/s).  rosenbrock_w2 at 1 ms is NOT suitable: it is stable but so
 # inaccurate on the -K_P/K_D mode that it leaves validity (cap edge) at ~9 ms.
 name: kp_x10
-description: "PID grasp to 6 deg with kp = 3000, kd = 44.27 (x sqrt 10)"
+description: "PID grasp to 6 deg with p = 3000, d = 44.27 (x sqrt 10)"
 pid:
-  kp: 3000.0        # N*m/rad
-  kd: 44.27         # N*m*s/rad  (14 * sqrt(10))
-  ki: 0.1           # N*m/(rad*s)
+  p: 3000.0         # N*m/rad
+  d: 44.27          # N*m*s/rad  (14 * sqrt(10))
+  i: 0.1            # N*m/(rad*s)
 schedule:
   hold_s: 0.5
   motions_deg:

@@ -15,9 +15,9 @@
 name: release_under_gravity
 description: "PID grasp 6 deg released to 0 deg with gravity: d_n -> 0 under load"
 pid:
-  kp: 150.0         # N*m/rad
-  kd: 9.8995        # N*m*s/rad (14 * sqrt(0.5))
-  ki: 0.0
+  p: 150.0          # N*m/rad
+  d: 9.8995         # N*m*s/rad (14 * sqrt(0.5))
+  i: 0.0
 effects:
   gravity: true
 schedule:

@@ -6,7 +6,7 @@ fails while this file is stale, and :func:`soft_gripper.core.fast.kernels`
 refuses to load it when :data:`_GENERATED_SHA256` is not the hash of
 ``dynamics.py``.
 
-``G`` (PID settings) = [enabled, kp, kd, ki, u_max, i_max, anti_windup, thd1, thd2].
+``G`` (PID settings) = [enabled, p, d, i, u_clamp, i_clamp, antiwindup, thd1, thd2].
 ``Q`` (prescribed joint motion of one segment) = [enabled, t_start, T, from1, from2,
 to1, to2] (:meth:`soft_gripper.core.joint_motion.JointSchedule.ramp_vector`).
 State ``y = [q, q̇, z]`` in :class:`PinchSystem` order; ``z`` only when G[0] = 1.
@@ -19,17 +19,18 @@ from .._fast_common import qdd_dt_dyn, jac_dt_dyn as jac_dt_dyn_raw, qdd_dt_pre,
 
 # ---- copied from soft_gripper/core/pid.py (pid_output, pid_zdot, pid_partials) ----
 @njit(cache=True)
-def pid_output(kp, kd, ki, u_max, error, rate, integral):
+def pid_output(p, d, i, u_clamp, error, rate, integral):
     """The PID output of docs/model.md M15, by arithmetic only.
 
-    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_max, u_max)``.  Scalars
+    ``u = clip(-K_P e - K_D theta_dot - K_I z, -u_clamp, u_clamp)``.  The names are
+    :class:`~soft_gripper.core.params.PidGains`' fields (and the ROS parameters').  Scalars
     (plain ``min``/``max``: no numpy overhead in the controller's cycle);
     compiles unchanged with numba, which is how arrays of states get it
     (``pid_torques_batch`` of the generated kernels).
 
     Parameters
     ----------
-    kp, kd, ki, u_max : float
+    p, d, i, u_clamp : float
         Gains (N·m/rad, N·m·s/rad, N·m/(rad·s)) and output limit (N·m, may be inf).
     error, rate, integral : float
         ``e = theta - theta_d`` (rad), ``theta_dot`` (rad/s), ``z`` (rad·s).
@@ -39,35 +40,35 @@ def pid_output(kp, kd, ki, u_max, error, rate, integral):
     u, u_unsat
         Saturated output and output before saturation, N·m.
     """
-    u_unsat = -kp * error - kd * rate - ki * integral
-    return min(max(u_unsat, -u_max), u_max), u_unsat
+    u_unsat = -p * error - d * rate - i * integral
+    return min(max(u_unsat, -u_clamp), u_clamp), u_unsat
 
 
 @njit(cache=True)
-def pid_zdot(u_max, i_max, anti_windup, error, integral, u_unsat):
+def pid_zdot(u_clamp, i_clamp, antiwindup, error, integral, u_unsat):
     """dz/dt of docs/model.md M15 with the clamp and anti-windup, by arithmetic only.
 
-    ``e``, or 0 while the integral is clamped (``|z| >= i_max`` and ``e``
-    pushing further) or, with anti-windup (nonzero ``anti_windup``), while the
+    ``e``, or 0 while the integral is clamped (``|z| >= i_clamp`` and ``e``
+    pushing further) or, with anti-windup (nonzero ``antiwindup``), while the
     output is saturated and ``e`` would drive it deeper.  Arithmetic on the
     comparisons only (scalars or arrays; numba).
     """
-    clamped = ((integral >= i_max) & (error > 0)) | ((integral <= -i_max) & (error < 0))
+    clamped = ((integral >= i_clamp) & (error > 0)) | ((integral <= -i_clamp) & (error < 0))
     # u = ... - K_I z: a negative error lowers z and raises u
-    winding = ((u_unsat > u_max) & (error < 0)) | ((u_unsat < -u_max) & (error > 0))
-    return error * (1.0 - (clamped | ((anti_windup != 0) & winding)))
+    winding = ((u_unsat > u_clamp) & (error < 0)) | ((u_unsat < -u_clamp) & (error > 0))
+    return error * (1.0 - (clamped | ((antiwindup != 0) & winding)))
 
 
 @njit(cache=True)
-def pid_partials(kp, kd, ki, u_max, error, u_unsat, zdot):
+def pid_partials(p, d, i, u_clamp, error, u_unsat, zdot):
     """Derivatives of the law, piecewise: (∂u/∂θ, ∂u/∂θ̇, ∂u/∂z, ∂ż/∂θ).
 
     The output's are zero while it is saturated; ∂ż/∂θ is zero while the
     integration is blocked.  Same conventions as :func:`pid_output`.
     """
-    free = (u_unsat <= u_max) & (u_unsat >= -u_max)
+    free = (u_unsat <= u_clamp) & (u_unsat >= -u_clamp)
     integrating = 1.0 - ((zdot == 0.0) & (error != 0.0))
-    return -kp * free, -kd * free, -ki * free, integrating
+    return -p * free, -d * free, -i * free, integrating
 # ---- end of the copy ----
 
 # ---- copied from soft_gripper/core/joint_motion.py (min_jerk_ramp) ----
