@@ -93,6 +93,8 @@ MAX_PACING_SLEEP_S = 0.1
 #: Behind the wall-clock schedule by more than this, the schedule restarts from
 #: now (a stalled host is not followed by a burst faster than real time), s.
 PACING_SLIP_S = 0.02
+#: Wall time between two lines about a loop nobody answers (the first at once).
+STALL_LOG_PERIOD_S = 10.0
 #: How often a state nobody answered yet is offered again before the first
 #: command (and a faulted state is re-published), wall s.
 OFFER_PERIOD_S = 0.2
@@ -169,6 +171,8 @@ class HardwareNode(Node):
         self._delay_k = int(p['transport_delay_periods'])
         self.build_model(p)
         self._log = Throttle(1.0)
+        self._stall_log = Throttle(STALL_LOG_PERIOD_S)
+        self._stalled_since: Optional[float] = None   # wall time of the first unanswered timeout
 
         # loop state
         self.t = 0.0
@@ -295,6 +299,11 @@ class HardwareNode(Node):
         if self._torque_stale:
             self._torque_stale = False
             self.get_logger().info(f'{source}: torque commands resumed')
+        if self._stalled_since is not None:
+            self.get_logger().info(
+                f'{source}: a torque command answered again after '
+                f'{now - self._stalled_since:.1f} s without one: the loop runs again')
+            self._stalled_since = None
         if (self.synchronous and self._dups_expected > 0 and self._cmd is not None
                 and np.array_equal(u, self._cmd)):
             # the controller's second answer to a state we offered twice
@@ -478,11 +487,20 @@ class HardwareNode(Node):
             wait = self._cfg['on_answer_timeout'] == 'wait'
             action = ('offering it again and waiting' if wait
                       else 'advancing one period with zero torque')
-            self._log(self.get_logger().warn, 'answer-timeout',
-                      f'{self.pacing}: no torque command answered the state at t = '
-                      f'{self.t:.4f} s within answer_timeout_s = '
-                      f"{self._cfg['answer_timeout_s']} s (timeout #{self.answer_timeouts}; "
-                      f'{controllers} publisher(s) on /effort_controller/commands); {action}')
+            if self._stalled_since is None:
+                self._stalled_since = self._sent_wall
+            # why, in the user's terms: no controller at all, or one that does not answer
+            cause = ('no controller: nothing publishes /effort_controller/commands (start '
+                     'pid_controller)' if controllers == 0 else
+                     f'{controllers} publisher(s) on /effort_controller/commands, none '
+                     f'answering: a pid_controller waiting for its first reference (publish '
+                     f'one on /pid_controller/reference) or a stalled controller')
+            self._stall_log(self.get_logger().warn, 'none' if controllers == 0 else 'silent',
+                            f'{self.pacing}: no torque command answered the state at t = '
+                            f'{self.t:.4f} s for {now - self._stalled_since:.1f} s '
+                            f"(answer_timeout_s = {self._cfg['answer_timeout_s']} s, "
+                            f'{self.answer_timeouts} timeouts in all): {cause}; {action} '
+                            f'(this line at most every {STALL_LOG_PERIOD_S:g} s)')
             self._pace_anchor = None
             if wait:
                 self._republished += 1

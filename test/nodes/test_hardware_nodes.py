@@ -118,7 +118,7 @@ def test_killing_a_node_never_hangs_the_other_and_restart_resumes(ros_processes,
     ros_processes.kill(pid, signal.SIGKILL)
     ros_processes.wait_for_exit(pid, 10)
     ros_processes.wait_for_log(sim, r'lockstep: no torque command answered the state at '
-                                    r't = \d+\.\d+ s within answer_timeout_s = 0\.3 s')
+                                    r't = \d+\.\d+ s for \d+\.\d s \(answer_timeout_s = 0\.3 s')
     ros_node.spin_for(0.5)          # take what was published before the kill
     frozen = _clock_time(clock)
     ros_node.spin_for(0.5)
