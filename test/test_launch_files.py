@@ -274,3 +274,28 @@ def test_rviz_config_shows_robot_markers_and_both_poses():
     assert "'~/markers'" in (REPO / 'soft_gripper/nodes/gripper_sim.py').read_text()
     assert shown['MarkerArray'] == {f'/{sim}/markers'}
     assert shown['Pose'] == {'/object_pose/simulated', '/object_pose/predicted'}
+
+
+NUMBERS = {'six': 6, 'seven': 7, 'eight': 8, 'nine': 9, 'ten': 10, 'eleven': 11, 'twelve': 12}
+
+
+def test_readme_counts_the_executables_and_names_every_launch_argument():
+    """The README's node count and node table match setup.py's console scripts, and its
+    launch table names every argument each launch file declares (e.g. drive_config)."""
+    import re
+    readme = (REPO / 'README.md').read_text()
+    nodes = sorted(set(console_scripts()) - {'soft-gripper'})
+    counts = {NUMBERS[w.lower()] for w in re.findall(r'\b(\w+) node executables', readme)
+              if w.lower() in NUMBERS}
+    assert counts == {len(nodes)}, f'README counts {counts} node executables, setup.py has ' \
+                                   f'{len(nodes)}: {nodes}'
+    table = {m.group(1) for m in re.finditer(r'^\| `(\w+)` \|', readme, re.M)}
+    assert set(nodes) <= table, f'not in the README node table: {sorted(set(nodes) - table)}'
+    for path in LAUNCH_FILES:
+        (row,) = [line for line in readme.splitlines() if line.startswith(f'| `{path.name}`')]
+        declared = {a.args[0] for a in calls(launch_description(path), 'DeclareLaunchArgument')}
+        if path.name == 'sequence.launch.py':     # "the same" as sim.launch.py, plus its own
+            declared -= {a.args[0] for a in calls(
+                launch_description(REPO / 'launch' / 'sim.launch.py'), 'DeclareLaunchArgument')}
+        missing = {a for a in declared if f'`{a}`' not in row}
+        assert not missing, f'README launch table, {path.name}: {sorted(missing)} not named'
