@@ -156,8 +156,10 @@ def cmd_predict(args) -> int:
         r = solver.solve(math.radians(a), math.radians(b))
     except NoEquilibrium as e:
         if args.json:
-            print(json.dumps({"converged": False, "error": str(e), "quantity": e.quantity,
-                              "fingertip": e.fingertip}, indent=2))
+            out = {"converged": False, "error": str(e), "quantity": e.quantity,
+                   "fingertip": e.fingertip}
+            out.update(_refusal_details(e))
+            print(json.dumps(out, indent=2))
         print(f"soft-gripper: {e}", file=sys.stderr)
         return EXIT_INVALID
     if args.json:
@@ -172,6 +174,18 @@ def cmd_predict(args) -> int:
               f"normal force {r.normal_force[0]:.4f}, {r.normal_force[1]:.4f} N")
         print(f"  {r.iterations} iterations ({r.method}), residual {r.residual:.2e}")
     return EXIT_OK if r.is_grasp else EXIT_INVALID
+
+
+def _refusal_details(e) -> dict:
+    """The fold bracket or the no-contact gaps of a ``NoEquilibrium``, for ``predict --json``."""
+    if e.quantity == "fold" and e.bracket is not None:
+        return {"fold_bracket_deg": [[math.degrees(v) for v in end] for end in e.bracket]}
+    if e.quantity == "no_contact":
+        D = 0.5 * (e.theta2 - e.theta1)
+        onset = (None if e.limit is None else
+                 [math.degrees(e.limit - D), math.degrees(e.limit + D)])
+        return {"gap_m": list(e.gap), "contact_begins_deg": onset}
+    return {}
 
 
 def build_parser() -> argparse.ArgumentParser:

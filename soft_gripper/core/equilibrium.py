@@ -15,9 +15,13 @@ the one-dimensional tangent space of the constraints.
 The Hessian's definiteness classifies the stationary point: a *minimum* is a
 grasp the fingertips hold with locked joints; a *saddle* is not, and is
 returned flagged (``is_grasp`` false), never as if it were one.  When Newton
-from the warm start fails, the solver continues from the symmetric grasp
-(θ̄, θ̄) toward the target along the branch of minima; where that branch ends
-(the saddle-node fold of docs/model.md §8) it raises :class:`NoEquilibrium`.
+from the warm start does not end on a minimum, the solver continues the branch
+of minima toward the target with step control (:meth:`EquilibriumSolver._follow`:
+shorter steps as the smallest Hessian eigenvalue falls, rejected steps that
+change branch), from the last grasp and then from the symmetric grasp (θ̄, θ̄);
+where that branch ends (the saddle-node fold of docs/model.md §8, bisected to
+:data:`FOLD_TOL_RAD`) it raises :class:`NoEquilibrium`, ``quantity`` ``"fold"``;
+where the fingertips do not reach the object, ``"no_contact"``.
 
 Two strategies behind one interface do Newton and the classification:
 :class:`ReferenceNewton`, readable numpy code on
@@ -37,7 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import fingertip as ft
-from .kinematics import constraints, pose_hessians
+from .kinematics import constraints, fingertip_centres, pose_hessians
 from .params import Effects, GripperParams
 
 #: Newton stops when the residual's max-norm is below this (N and N·m).  The
@@ -48,10 +52,36 @@ RESIDUAL_TOL = 1e-10
 #: physical resolution, above the ~1e-16 relative rounding of a 0.1 m pose.
 STEP_TOL = 1e-14
 MAX_ITERATIONS = 60
+#: Newton iterations of one continuation step: from the secant predictor a step converges in
+#: 2–5 (Table I scene, to within 1e-7 rad of the fold); one that needs more is rejected and
+#: halved, which costs less than the 60 iterations of a failing Newton beyond the fold.
+CONTINUATION_MAX_ITERATIONS = 12
 #: Hessian eigenvalues within this relative band of zero count as neutral.
 NEUTRAL_RTOL = 1e-9
-#: Sub-steps of the continuation from the symmetric grasp.
-CONTINUATION_STEPS = 40
+#: Longest step of the continuation along the path in joint space (rad, the larger of the
+#: two joints' changes): 0.5°, the step the fixed 40-step continuation took for the 20° of
+#: Table II's motion 7, where Newton from the previous minimum converges in 2–4 iterations.
+CONTINUATION_MAX_STEP_RAD = math.radians(0.5)
+#: An accepted step may lengthen the next one by at most this factor.
+CONTINUATION_GROWTH = 2.0
+#: Near a saddle-node fold the smallest Hessian eigenvalue λ falls like √(s* − s) along the
+#: path, so λ² is linear in s and two accepted steps extrapolate the distance e to the fold;
+#: the next step covers at most this fraction of it (the minimum and the saddle branch are
+#: ~2√e apart in pose, and Newton from the previous minimum stays on the minimum's side).
+FOLD_APPROACH = 0.5
+#: The fold is bisected until the bracket [last minimum, first rejected step] is at most this
+#: long (rad, the larger joint change along the path): ~6e-6°, far below any encoder's
+#: resolution, a few hundred times above the rounding of the angles (1e-16·|θ|).
+FOLD_TOL_RAD = 1e-7
+#: A step is a jump to another branch when the pose moves (in (x/L, y/L, θ)) more than this
+#: times the previous accepted step's move, scaled by the ratio of the steps where the step
+#: grew.  Along a smooth branch the move is proportional to the step (growth ≤ 2×); on the √
+#: branch near a fold, with steps of FOLD_APPROACH of the distance left, each move is ~0.7×
+#: the one before (a secant prediction, by contrast, underestimates it without bound there).
+JUMP_RATIO = 4.0
+#: Bound on the continuation's steps (accepted and rejected): with the growth factor and the
+#: bisection a path needs a few tens; hitting this is a diagnosis, not a silent stop.
+MAX_CONTINUATION_STEPS = 2000
 #: A static grasp needs a squeeze: dn at or below this fraction of the radius a is a
 #: fingertip that only touches (undeformed contact, dn = 0 up to rounding ~1e-17 m).
 #: There nothing holds the object, and Newton's "stationary point" has a tangential
@@ -68,18 +98,46 @@ class NoEquilibrium(ValueError):
     theta1, theta2 : float
         The joint angles asked for, rad.
     quantity : str
-        What failed (``"dn"``, ``"cap_edge_angle"``, ``"newton"``, ``"fold"``…).
+        The class of the refusal (stable names: a sweep classifies grasps by them):
+
+        ``"theta"``
+            a joint angle is not finite.
+        ``"no_contact"``
+            the fingertips do not reach the object at these angles (object upright and
+            centred); ``gap`` has the gap of each fingertip (m), ``value`` the mean angle θ̄
+            and ``limit`` the mean angle at which contact begins for the same half-difference
+            (rad).
+        ``"dn"``
+            a fingertip loses contact, only touches (no squeeze), or its deformation reaches
+            the radius a (``value`` dn, ``limit`` the bound, m).
+        ``"cap_edge_angle"``
+            |θ_p| + arccos(1 − dn/a) ≥ 90° (rad).
+        ``"stability"``
+            the symmetric grasp the continuation starts from is no minimum.
+        ``"newton"``
+            Newton does not converge at the symmetric grasp although the fingertips touch.
+        ``"fold"``
+            the branch of minima ends in a saddle-node fold before the target; ``bracket`` has
+            the bisected fold's two ends ((θ1, θ2) of the last minimum, of the first rejected
+            step; rad), ``value`` and ``limit`` their half-differences (θ2 − θ1)/2.
+        ``"continuation"``
+            the continuation took more than ``MAX_CONTINUATION_STEPS`` steps.
     fingertip : str or None
         ``"right"`` or ``"left"`` where it concerns one fingertip.
     value, limit : float or None
+    gap : (float, float) or None
+        ``"no_contact"`` only: the gaps, m, (right, left).
+    bracket : ((float, float), (float, float)) or None
+        ``"fold"`` only: the fold lies between these joint angles, rad.
     reason : str
         The message without the joint angles.
     """
 
     def __init__(self, theta1, theta2, quantity, message, fingertip=None, value=None,
-                 limit=None):
+                 limit=None, gap=None, bracket=None):
         self.theta1, self.theta2 = theta1, theta2
         self.quantity, self.fingertip, self.value, self.limit = quantity, fingertip, value, limit
+        self.gap, self.bracket = gap, bracket
         self.reason = message      # without the angles: for wrapping in a longer diagnosis
         super().__init__(f"no equilibrium at (theta1, theta2) = ({math.degrees(theta1):.4f}, "
                          f"{math.degrees(theta2):.4f}) deg: {message}")
@@ -199,8 +257,9 @@ class EquilibriumSolver:
         return self.strategy.Q
 
     def reset(self) -> None:
-        """Forget the warm start."""
+        """Forget the warm start (and the last grasp the continuation starts from)."""
         self._last = np.concatenate([self.initial_pose, np.zeros(0 if self._has_dt else 2)])
+        self._grasp = None
 
     # ---------------------------------------------------------------- model
     def _local(self, th1, th2, pose):
@@ -264,8 +323,8 @@ class EquilibriumSolver:
         extras["hess"] = HL
         return F, J, extras
 
-    def _newton(self, th1, th2, z0):
-        return self.strategy.newton(th1, th2, z0)
+    def _newton(self, th1, th2, z0, max_iterations=MAX_ITERATIONS):
+        return self.strategy.newton(th1, th2, z0, max_iterations)
 
     def _classify(self, st):
         return self.strategy.classify(st)
@@ -320,9 +379,19 @@ class EquilibriumSolver:
         Raises
         ------
         NoEquilibrium
-            Newton and the continuation both fail, the branch of minima ends
-            in a fold before the target, or the stationary point is outside
-            the model's validity (contact lost, cap edge ≥ 90°, dn ≥ a).
+            The fingertips do not reach the object, Newton and the continuation
+            both fail, the branch of minima ends in a (bisected) fold before the
+            target, or the stationary point is outside the model's validity
+            (contact lost, cap edge ≥ 90°, dn ≥ a); ``quantity`` says which.
+
+        Notes
+        -----
+        Newton from the warm start first (the common case: one call).  When it
+        does not end on a valid minimum, the branch of minima is continued with
+        step control (:meth:`_follow`): from the last grasp this solver returned,
+        if any, and, if that fails, from the symmetric grasp (θ̄, θ̄), whose
+        verdict is final.  A saddle Newton found is returned (flagged) only when
+        the continuation finds no minimum.
         """
         th1, th2 = float(theta1), float(theta2)
         if not (math.isfinite(th1) and math.isfinite(th2)):
@@ -335,8 +404,8 @@ class EquilibriumSolver:
         if ok and self._validity_error(th1, th2, ex) is None:
             if self._classify(ex)[0] == "minimum":
                 return self._accept(th1, th2, z, it, r, ex, "newton")
-            # a stationary point that is no grasp: look for the minimum on the branch
-            # from the symmetric grasp, and return this one flagged if there is none
+            # a stationary point that is no grasp: look for the minimum on the branch,
+            # and return this one flagged if there is none
             saddle = (z, it, r, ex)
         try:
             z, it, ex = self._continuation(th1, th2)
@@ -348,12 +417,26 @@ class EquilibriumSolver:
         return self._accept(th1, th2, z, it, r, ex, "continuation")
 
     def _accept(self, th1, th2, z, it, r, ex, method):
-        self._last = z.copy()
-        return self._result(th1, th2, z, True, it, r, ex, method)
+        self._last = z = z.copy()
+        res = self._result(th1, th2, z, True, it, r, ex, method)
+        if res.is_grasp:        # where the warm-started continuation starts next time
+            self._grasp = (th1, th2, z, ex, res.hessian_eigenvalues)
+        return res
 
     def _continuation(self, th1, th2):
-        """Follow the branch of minima from the symmetric grasp (θ̄, θ̄)."""
+        """Follow the branch of minima to (θ1, θ2): (z, iterations, Stationary)."""
         tbar = 0.5 * (th1 + th2)
+        if self._grasp is not None:
+            b1, b2, zb, exb, evb = self._grasp
+            try:
+                return self._follow((b1, b2), zb, exb, float(np.min(evb)), (th1, th2),
+                                    "the last grasp")
+            except NoEquilibrium:
+                # the branch from the symmetric grasp decides (docs/model.md §8), unless
+                # its path passes through the last grasp: then it ends where this one did
+                if _on_segment((tbar, tbar), (b1, b2), (th1, th2)):
+                    raise
+        self._refuse_without_contact(th1, th2)
         z, ok, it_total, r, ex = self._newton(tbar, tbar, self._start_vector())
         if not ok:
             raise NoEquilibrium(th1, th2, "newton", f"Newton did not converge at the "
@@ -374,39 +457,194 @@ class EquilibriumSolver:
                 f"{np.array2string(np.asarray(ev), precision=3)}), not a grasp: the object "
                 f"tips out of so light a squeeze; close the fingers further", None,
                 float(np.min(ev)), 0.0)
-        for k in range(1, CONTINUATION_STEPS + 1):
-            s = k / CONTINUATION_STEPS
-            a1, a2 = tbar + s * (th1 - tbar), tbar + s * (th2 - tbar)
-            zn, ok, it, r, exn = self._newton(a1, a2, z)
+        z, it, ex = self._follow((tbar, tbar), z, ex, float(np.min(ev)), (th1, th2),
+                                 f"the symmetric grasp ({math.degrees(tbar):.3f} deg)")
+        return z, it_total + it, ex
+
+    def _refuse_without_contact(self, th1, th2):
+        """Raise ``"no_contact"`` when the symmetric grasp at θ̄ = (θ1 + θ2)/2 has no contact."""
+        p = self.params
+        tbar = 0.5 * (th1 + th2)
+        g_sym = contact_gaps(p, tbar, tbar)[0]
+        # at or below rounding the caps touch: the "only touches" refusal says that
+        if g_sym <= GRASP_MIN_DN_FRACTION * p.a:
+            return
+        gap = contact_gaps(p, th1, th2)
+        D = 0.5 * (th2 - th1)
+        onset = contact_onset_mean_angle(p, D)
+        where = ("never, for this half-difference (the fingertips cannot reach an upright "
+                 "object)" if onset is None else
+                 f"at (theta1, theta2) = ({math.degrees(onset - D):.4f}, "
+                 f"{math.degrees(onset + D):.4f}) deg (mean angle {math.degrees(onset):.4f} "
+                 f"deg, the same half-difference); close the fingers further")
+        raise NoEquilibrium(
+            th1, th2, "no_contact",
+            f"no contact at these angles: the fingertips do not reach the object (gap "
+            f"{gap[0]:.4e} m right, {gap[1]:.4e} m left, object upright and centred; play "
+            f"{gap[0] + gap[1]:.4e} m); contact begins {where}", None, tbar, onset, gap=gap)
+
+    def _follow(self, start, z, ex, lam, target, origin):
+        """Continue the branch of minima with step control from a minimum to ``target``.
+
+        Parameters
+        ----------
+        start, target : (float, float)
+            Joint angles of the minimum ``z`` and of the answer wanted, rad; the path is the
+            straight segment ``start + s (target − start)``, 0 ≤ s ≤ 1.
+        z : ndarray, shape (3,) or (5,)
+            The converged minimum at ``start``; ``ex`` its :class:`Stationary`, ``lam`` the
+            smallest eigenvalue of its (reduced) Hessian.
+        origin : str
+            Where the branch starts, for the diagnosis.
+
+        Returns
+        -------
+        (z, iterations, Stationary) at ``target``.
+
+        Raises
+        ------
+        NoEquilibrium
+            ``"fold"`` with the bisected bracket; a validity quantity where the branch leaves
+            the valid region (bisected the same way); ``"continuation"`` past
+            ``MAX_CONTINUATION_STEPS``.
+
+        Notes
+        -----
+        Each step starts Newton from the secant predictor and is rejected when Newton fails
+        (within :data:`CONTINUATION_MAX_ITERATIONS`), the answer is invalid or not a minimum
+        (the eigenvalue changed sign), or the pose jumps (:data:`JUMP_RATIO`); a rejected
+        step is halved. The step lengthens by at most
+        :data:`CONTINUATION_GROWTH`, is at most :data:`CONTINUATION_MAX_STEP_RAD`, and covers
+        at most :data:`FOLD_APPROACH` of the distance to the fold extrapolated from λ²
+        (linear in s near a saddle-node fold); the last minimum and the first rejection
+        bracket the end of the branch, bisected to :data:`FOLD_TOL_RAD`.
+        """
+        a0 = np.array(start, float)
+        d = np.array(target, float) - a0
+        span = float(np.max(np.abs(d)))
+        if span == 0.0:
+            return z, 0, ex
+        scale = np.array([1.0 / self.params.L, 1.0 / self.params.L, 1.0])
+        h_max = min(1.0, CONTINUATION_MAX_STEP_RAD / span)
+        h_min = 0.5 * FOLD_TOL_RAD / span
+        s, h, prev = 0.0, h_max, None       # prev: (s, z) of the minimum before
+        s_hi = None                         # the nearest rejected step beyond s
+        it_total = 0
+        for _ in range(MAX_CONTINUATION_STEPS):
+            sn = min(s + h, 1.0)
+            an = a0 + sn * d
+            guess = z if prev is None else z + (z - prev[1]) * ((sn - s) / (s - prev[0]))
+            zn, ok, it, r, exn = self._newton(an[0], an[1], guess, CONTINUATION_MAX_ITERATIONS)
             it_total += it
-            err = self._validity_error(a1, a2, exn) if ok else None
-            if err is not None:
-                raise NoEquilibrium(th1, th2, err.quantity,
-                                    f"on the way from the symmetric grasp at ({math.degrees(a1):.3f}, "
-                                    f"{math.degrees(a2):.3f}) deg: {err.reason}",
-                                    err.fingertip, err.value, err.limit)
-            kind = self._classify(exn)[0] if ok else "none"
-            if not ok or kind != "minimum":
-                # report the last minimum found: the fold lies between it and (a1, a2)
-                b1 = tbar + (k - 1) / CONTINUATION_STEPS * (th1 - tbar)
-                b2 = tbar + (k - 1) / CONTINUATION_STEPS * (th2 - tbar)
-                D = 0.5 * (b2 - b1)
-                raise NoEquilibrium(
-                    th1, th2, "fold",
-                    f"the branch of minima from the symmetric grasp "
-                    f"({math.degrees(tbar):.3f} deg) ends in a fold between (theta1, theta2) = "
-                    f"({math.degrees(b1):.3f}, {math.degrees(b2):.3f}) deg (half-difference "
-                    f"D = {math.degrees(D):.3f} deg, last minimum) and "
-                    f"({math.degrees(a1):.3f}, {math.degrees(a2):.3f}) deg: beyond it there is "
-                    f"no stable grasp ({'Newton failed' if not ok else kind})",
-                    None, D, None)
-            z, ex = zn, exn
-        return z, it_total, ex
+            why_n = None
+            if not ok:
+                why_n = "Newton failed"
+            else:
+                why_n = self._validity_error(an[0], an[1], exn)
+                if why_n is None:
+                    kind, ev = self._classify(exn)
+                    if kind != "minimum":
+                        why_n = f"a {kind}"
+                    elif prev is not None:
+                        moved = np.max(np.abs((zn[:3] - z[:3]) * scale))
+                        before = np.max(np.abs((z[:3] - prev[1][:3]) * scale))
+                        grew = max(1.0, (sn - s) / (s - prev[0]))
+                        if moved > JUMP_RATIO * max(before * grew, 1e-9):
+                            why_n = "a jump in pose to another branch"
+            if why_n is None:
+                lam_n = float(np.min(ev))
+                h_next = min(h_max, CONTINUATION_GROWTH * (sn - s))
+                if lam_n < lam:
+                    # λ² ≈ c (s* − s) near the fold: the distance left to it
+                    e = lam_n ** 2 * (sn - s) / (lam ** 2 - lam_n ** 2)
+                    h_next = min(h_next, max(FOLD_APPROACH * e, h_min))
+                prev = (s, z)
+                s, z, ex, lam = sn, zn, exn, lam_n
+                if s >= 1.0:
+                    return z, it_total, ex
+                h = max(h_next, h_min)
+                if s_hi is not None:
+                    if s >= s_hi:
+                        s_hi = None
+                    elif (s_hi - s) * span <= FOLD_TOL_RAD:
+                        # the rejection came from a start farther away: it counts only
+                        # when repeated from this minimum, within the tolerance
+                        h = s_hi - s
+                    else:
+                        h = min(h, 0.5 * (s_hi - s))      # bisect the bracket
+            else:
+                if (sn - s) * span <= FOLD_TOL_RAD:
+                    raise self._end_of_branch(target, a0 + s * d, an, why_n, origin)
+                s_hi = sn
+                h = 0.5 * (s_hi - s)
+        raise NoEquilibrium(*target, "continuation", f"the continuation from {origin} took "
+                            f"more than {MAX_CONTINUATION_STEPS} steps (last minimum at s = "
+                            f"{s:.6g} of the path); report this with the scene")
+
+    @staticmethod
+    def _end_of_branch(target, lo, hi, why, origin):
+        """The :class:`NoEquilibrium` where the branch ends between ``lo`` and ``hi``."""
+        where = (f"({math.degrees(lo[0]):.6f}, {math.degrees(lo[1]):.6f}) deg")
+        if isinstance(why, NoEquilibrium):      # the branch leaves the valid region
+            return NoEquilibrium(*target, why.quantity, f"on the way from {origin}, after "
+                                 f"the last valid minimum at {where}: {why.reason}",
+                                 why.fingertip, why.value, why.limit)
+        D_lo, D_hi = 0.5 * (lo[1] - lo[0]), 0.5 * (hi[1] - hi[0])
+        return NoEquilibrium(
+            *target, "fold",
+            f"the branch of minima from {origin} ends in a fold between (theta1, theta2) = "
+            f"{where} (half-difference D = {math.degrees(D_lo):.6f} deg, last minimum) and "
+            f"({math.degrees(hi[0]):.6f}, {math.degrees(hi[1]):.6f}) deg (D = "
+            f"{math.degrees(D_hi):.6f} deg, {why}; bisected to {FOLD_TOL_RAD:g} rad): beyond "
+            f"it there is no stable grasp", None, D_lo, D_hi,
+            bracket=((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))))
 
     def _start_vector(self):
         return np.concatenate([self.initial_pose, np.zeros(0 if self._has_dt else 2)])
 
 
+def _on_segment(a, b, c) -> bool:
+    """Whether the point ``b`` lies on the segment from ``a`` to ``c`` (to rounding)."""
+    u, v = (b[0] - a[0], b[1] - a[1]), (c[0] - a[0], c[1] - a[1])
+    vv = v[0] * v[0] + v[1] * v[1]
+    t = (u[0] * v[0] + u[1] * v[1]) / vv if vv > 0.0 else -1.0
+    return 0.0 <= t <= 1.0 and abs(u[0] * v[1] - u[1] * v[0]) <= 1e-12 * vv
+
+
+def contact_gaps(p: GripperParams, theta1: float, theta2: float):
+    """Gap between each undeformed fingertip and the upright, centred object (m).
+
+    With the object at x = 0, θ = 0 (where the symmetric grasp holds it, by symmetry)
+    fingertip i's gap is its centre's distance from the object's face minus a:
+    ``O1x − a − W_obj/2`` and ``−O2x − a − W_obj/2``; it is −dn of (M3). Negative: overlap.
+
+    Returns
+    -------
+    (float, float)
+        Right, left; m.
+    """
+    o1x, _, o2x, _ = fingertip_centres(p, theta1, theta2)
+    base = p.a + 0.5 * p.W_obj
+    return float(o1x - base), float(-o2x - base)
+
+
+def contact_onset_mean_angle(p: GripperParams, D: float):
+    """Mean angle θ̄ at which the fingertips at (θ̄ − D, θ̄ + D) first reach the object (rad).
+
+    The play between the fingertips and an upright object, the sum of the two
+    :func:`contact_gaps`, is ``2 W_fi − 2 cos D (L sin θ̄ + d_fi cos θ̄) − 2a − W_obj``; it
+    vanishes at ``sin(θ̄ + φ) = (W_fi − a − W_obj/2) / (ρ cos D)`` with
+    ``ρ = √(L² + d_fi²)``, ``φ = atan2(d_fi, L)`` (the smaller root: the fingers close inward).
+    None when that has no solution (|D| too large for the fingertips to reach the object).
+    """
+    rho, phi = math.hypot(p.L, p.d_fi), math.atan2(p.d_fi, p.L)
+    c = math.cos(D)
+    if c <= 0.0:
+        return None
+    arg = (p.W_fi - p.a - 0.5 * p.W_obj) / (rho * c)
+    if abs(arg) > 1.0:
+        return None
+    return math.asin(arg) - phi
 
 
 class Stationary:
@@ -458,12 +696,12 @@ class ReferenceNewton:
                         (f[0][1], f[1][1]), ex["hess"], ex["PhiR"])
         return F, J, st
 
-    def newton(self, th1, th2, z0):
+    def newton(self, th1, th2, z0, max_iterations=MAX_ITERATIONS):
         """Damped Newton from ``z0``: (z, converged, iterations, residual, Stationary)."""
         z = np.array(z0, float)
         F, J, st = self._eval(th1, th2, z)
         r = float(np.max(np.abs(F)))
-        for it in range(1, MAX_ITERATIONS + 1):
+        for it in range(1, max_iterations + 1):
             try:
                 step = np.linalg.solve(J, -F)
             except np.linalg.LinAlgError:
@@ -488,7 +726,7 @@ class ReferenceNewton:
             z, F, J, st, r = zn, Fn, Jn, stn, rn
             if r < RESIDUAL_TOL or (lam == 1.0 and np.max(np.abs(step[:3])) < STEP_TOL):
                 return z, True, it, r, st
-        return z, False, MAX_ITERATIONS, r, st
+        return z, False, max_iterations, r, st
 
     def classify(self, st):
         """(kind, eigenvalues) of the (reduced) Hessian at ``st``."""
@@ -520,6 +758,8 @@ class ReferenceNewton:
 EX_DN, EX_DT, EX_THETA_P = slice(0, 2), slice(2, 4), slice(4, 6)
 EX_NORMAL, EX_TANGENTIAL = slice(6, 8), slice(8, 10)
 EX_HESS, EX_PHIR, EX_EIGENVALUES, EX_KIND = slice(10, 19), slice(19, 25), slice(25, 28), 28
+#: Index of Newton's iteration cap in the parameter vector ``Q`` (:func:`_fast_params`).
+Q_MAX_ITERATIONS = 15
 
 
 class CompiledNewton:
@@ -531,11 +771,17 @@ class CompiledNewton:
         self.fe = fe
         self._has_dt = solver._has_dt
         self.Q = _fast_params(solver)
+        # the same parameters with the continuation's iteration cap
+        self._Q_by_cap = {MAX_ITERATIONS: self.Q}
 
-    def newton(self, th1, th2, z0):
+    def newton(self, th1, th2, z0, max_iterations=MAX_ITERATIONS):
         """Damped Newton from ``z0``: (z, converged, iterations, residual, Stationary)."""
+        Q = self._Q_by_cap.get(max_iterations)
+        if Q is None:
+            Q = self._Q_by_cap[max_iterations] = self.Q.copy()
+            Q[Q_MAX_ITERATIONS] = float(max_iterations)
         ex = np.empty(self.fe.NEX)
-        z, ok, it, r = self.fe.eq_newton(th1, th2, np.asarray(z0, float), self.Q, ex)
+        z, ok, it, r = self.fe.eq_newton(th1, th2, np.asarray(z0, float), Q, ex)
         return z, ok, it, r, CompiledStationary(ex)
 
     def classify(self, st):

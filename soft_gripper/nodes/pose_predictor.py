@@ -14,11 +14,19 @@ state again, a held grasp) reuse the last answer. Before it subscribes it
 solves once (loading the compiled kernels) and logs ``pose_predictor: ready``,
 which ``soft-gripper demo`` waits for.
 
-When there is no grasp — :class:`NoEquilibrium` (contact lost, cap edge,
-beyond the fold of minima), or a stationary point that is a saddle — it
-publishes nothing for that input and logs why (throttled), and recovers by
-itself on the next valid input. On Table II this happens in motion 7
-(-15°, 25°), which is beyond the fold (docs/model.md §8).
+The solver is warm-started: Newton from the last answer, and where that does
+not end on a minimum (near the fold it can land on the saddle) the branch of
+minima is continued with step control from the last grasp this node
+published, then from the symmetric grasp (docs/model.md §8), so a grasp just
+below the fold is still published and "no grasp" means beyond the bisected
+fold.
+
+When there is no grasp — :class:`NoEquilibrium` (no contact, contact lost,
+cap edge, beyond the fold of minima; its ``quantity`` says which), or a
+stationary point that is a saddle — it publishes nothing for that input and
+logs why (throttled), and recovers by itself on the next valid input. On
+Table II this happens in motion 7 (-15°, 25°), which is beyond the fold
+(docs/model.md §8).
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from soft_gripper.core.dynamics import Inputs, PinchSystem
-from soft_gripper.core.equilibrium import (EquilibriumSolver, NoEquilibrium, RESIDUAL_TOL,
-                                           solve_equilibrium)
+from soft_gripper.core.equilibrium import (FOLD_TOL_RAD, EquilibriumSolver, NoEquilibrium,
+                                           RESIDUAL_TOL, solve_equilibrium)
 from soft_gripper.core.params import Effects, GripperParams
 
 P = GripperParams()
@@ -74,9 +74,9 @@ def test_fold_beyond_table2_motion7_is_reported():
     assert "no stable grasp" in str(e)
     # Where the fold is, located independently: bisection on "is a grasp" with fresh
     # solvers at mean angle 5 deg, from D = 17.5 deg (a minimum, next test) to D = 20 deg
-    # (motion 7).  The reported value is the continuation's last minimum, so the fold lies
-    # at most one continuation step (0.5 deg) beyond it; both lie in docs/model.md §8's
-    # 17.6-19.5 deg.
+    # (motion 7).  The reported bracket (last minimum, first rejected step; bisected to
+    # FOLD_TOL_RAD) must overlap this one; both lie in docs/model.md §8's 17.6-19.5 deg.
+    # (test_equilibrium_fold.py checks the bracket against the extended system's fold.)
     lo, hi = 17.5, 20.0
     while hi - lo > 1e-3:
         D = 0.5 * (lo + hi)
@@ -85,8 +85,9 @@ def test_fold_beyond_table2_motion7_is_reported():
         except NoEquilibrium:
             grasp = False
         lo, hi = (D, hi) if grasp else (lo, D)
-    last = math.degrees(e.value)
-    assert last <= lo and hi - last <= 0.5 + 1e-3, (last, lo, hi)
+    last, first_rejected = math.degrees(e.value), math.degrees(e.limit)
+    assert last <= first_rejected <= last + math.degrees(FOLD_TOL_RAD)
+    assert last <= hi and first_rejected >= lo, (last, first_rejected, lo, hi)
     assert 17.6 <= last and hi <= 19.5
 
 
@@ -98,7 +99,7 @@ def test_just_before_the_fold_there_is_a_minimum():
 def test_contact_lost_is_refused_with_the_fingertip_named():
     with pytest.raises(NoEquilibrium) as ei:
         EquilibriumSolver().solve(R(-3), R(-3))      # fingers open: nothing holds the object
-    assert ei.value.quantity in ("dn", "fold", "newton")
+    assert ei.value.quantity == "no_contact", str(ei.value)
     with pytest.raises(NoEquilibrium) as ei:
         EquilibriumSolver().solve(math.nan, 0.1)
 
