@@ -22,15 +22,16 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings, strategies as st
+import scipy.optimize as scipy_optimize
+from deps import require
 
-from soft_gripper.core.equilibrium import (FOLD_TOL_RAD, EquilibriumSolver, NoEquilibrium,
-                                           RESIDUAL_TOL)
-from soft_gripper.core.kinematics import constraints
-from soft_gripper.core.params import Effects, GripperParams
+require("hypothesis")
+from hypothesis import HealthCheck, example, given, settings, strategies as st  # noqa: E402
 
-scipy_optimize = pytest.importorskip("scipy.optimize") if not os.environ.get("CI") else \
-    __import__("scipy.optimize", fromlist=["root"])
+from soft_gripper.core.equilibrium import (  # noqa: E402
+    FOLD_TOL_RAD, EquilibriumSolver, NoEquilibrium, RESIDUAL_TOL)
+from soft_gripper.core.kinematics import constraints  # noqa: E402
+from soft_gripper.core.params import Effects, GripperParams  # noqa: E402
 
 R = math.radians
 P = GripperParams()
@@ -199,7 +200,7 @@ def independent_contact_angle(p):
 def test_fingertips_that_do_not_reach_the_object_are_refused_as_no_contact(fast):
     """Issue 17: this read "Newton did not converge at the symmetric grasp (residual 2.9)"."""
     if fast:
-        pytest.importorskip("numba") if not os.environ.get("CI") else __import__("numba")
+        require("numba")
     onset, gap = independent_contact_angle(NARROW)
     assert 3.0 < math.degrees(onset) < 3.8             # a narrower object: contact later
     with pytest.raises(NoEquilibrium) as ei:
@@ -257,3 +258,24 @@ def test_the_onset_for_equal_angles_is_the_undeformed_contact_angle():
                                                                  abs=1e-15)
     # no onset where cos D makes the fingertips unable to reach an upright object
     assert contact_onset_mean_angle(NARROW, R(89.9)) is None
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_the_warm_path_continues_from_the_last_grasp_where_newton_finds_the_saddle(fast):
+    """The predictor's path (one warm-started solver): from the grasp 0.5 deg below the fold,
+    Newton at 0.03125 deg below it lands on the saddle; the branch is continued from the last
+    grasp (fewer iterations than from the symmetric grasp) to the minimum a cold solve finds."""
+    if fast:
+        require("numba")
+    Dstar, tb = true_fold(3.0), R(3.0)
+    warm = EquilibriumSolver(fast=fast)
+    warm.solve(tb - Dstar + R(0.5), tb + Dstar - R(0.5))
+    D = Dstar - R(0.03125)
+    # Newton alone from the last answer ends on the saddle (what the old code returned)
+    z, ok, _, _, st_ = warm._newton(tb - D, tb + D, warm._last)
+    assert ok and warm._classify(st_)[0] == "saddle"
+    a = warm.solve(tb - D, tb + D)
+    b = EquilibriumSolver(fast=fast).solve(tb - D, tb + D)
+    assert a.is_grasp and b.is_grasp and a.method == b.method == "continuation"
+    assert a.iterations < b.iterations
+    np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-12)
