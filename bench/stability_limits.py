@@ -64,7 +64,7 @@ def run(horizon=0.02):
     inp = _inputs(scene)
     y0 = system.state_from_full(scene.initial_q())
     one = simulate(dataclasses.replace(scene, motions=scene.motions[:1]),
-                   integrator="radau", rtol=1e-8, jacobian=True, sample_rate_hz=100.0)
+                   integrator="radau", rtol=1e-8, sample_rate_hz=100.0)
     states = {"t = 0 (undeformed first contact)": (0.0, y0),
               "t = 1 s (settled grasp, motion 1)": (1.0, one.final_state)}
     L = [BEGIN, "", "## Stability limits of explicit methods", "",

@@ -2,7 +2,8 @@
 
 Subcommands::
 
-    soft-gripper simulate SCENE.yaml [--out run.csv] [--integrator NAME] [--rtol X] [--step S] [--json]
+    soft-gripper simulate SCENE.yaml [--out run.csv] [--integrator NAME] [--rtol X] [--step S]
+                              [--jacobian analytic|finite-difference] [--json]
     soft-gripper predict --angles-deg A B [--scene SCENE] [--json]
     soft-gripper demo | record | plot | bag-info | bench | urdf     (registered by their modules)
 
@@ -101,11 +102,19 @@ def cmd_simulate(args) -> int:
         print(json.dumps(table, indent=2) if args.json else table["text"])
         return EXIT_OK
     from .core import fast
+    from .core.integrators import resolve_settings
+    try:
+        # the integrator settings, resolved once (scene, then these options) and passed on
+        settings = resolve_settings(args.integrator, args.rtol, None, args.step, args.jacobian,
+                                    scene=scene.integrator, where="--integrator")
+    except ValueError as e:
+        print(f"soft-gripper: {e}", file=sys.stderr)
+        return EXIT_USAGE
     # the kernels are loaded before the run, so that its wall time is the integration's
-    kernel_load_s = fast.preload(scene.effects, args.integrator or scene.integrator.name)
+    kernel_load_s = fast.preload(scene.effects, settings)
     startup_s = process_age_s()
     try:
-        result = simulate(scene, integrator=args.integrator, rtol=args.rtol, step_s=args.step)
+        result = simulate(scene, settings)
     except ValueError as e:
         print(f"soft-gripper: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -115,7 +124,10 @@ def cmd_simulate(args) -> int:
             write_csv(e.partial, args.out)
             print(f"soft-gripper: samples up to the stop written to {args.out}", file=sys.stderr)
         if args.json:
-            print(json.dumps({"scene": scene.name, "diagnosis": e.diagnosis.to_json()}, indent=2))
+            # the partial run's summary (integrator, Jacobian, counters up to the stop), if any
+            out = e.partial.to_json() if e.partial is not None else {"scene": scene.name}
+            out["diagnosis"] = e.diagnosis.to_json()
+            print(json.dumps(out, indent=2))
         return EXIT_INVALID
     if args.out:
         write_csv(result, args.out)
@@ -175,16 +187,19 @@ def cmd_predict(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .core.integrators import INTEGRATORS
+    from .core.integrators import INTEGRATORS, JACOBIAN_CHOICES
     ap = argparse.ArgumentParser(prog="soft-gripper", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
     s = sub.add_parser("simulate", help="integrate a scene and summarise each motion")
     s.add_argument("scene", help="scene YAML file or name in config/scenes (e.g. table2)")
     s.add_argument("--out", help="write the samples to this CSV file")
-    s.add_argument("--integrator", type=_integrator_name, metavar="{" + ",".join(sorted(INTEGRATORS)) + "}",
+    s.add_argument("--integrator", metavar="{" + ",".join(sorted(INTEGRATORS)) + "}",
                    help="override the scene's (a scene that names none uses rodas4)")
     s.add_argument("--rtol", type=float, help="relative tolerance (adaptive integrators)")
     s.add_argument("--step", type=float, help="step in s (fixed-step integrators)")
+    s.add_argument("--jacobian", choices=JACOBIAN_CHOICES, default=None,
+                   help="of an integrator that takes one: the model's analytic Jacobian "
+                        "(default) or the integrator's own finite differences")
     s.add_argument("--json", action="store_true", help="print the documented JSON summary")
     s.set_defaults(func=cmd_simulate)
     p = sub.add_parser("predict", help="open-loop equilibrium pose for two joint angles")
@@ -201,15 +216,6 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         getattr(m, fn)(sub)
     return ap
-
-
-def _integrator_name(text: str) -> str:
-    """argparse type of --integrator: a known name (a renamed one says its new name)."""
-    from .core.integrators import check_name
-    try:
-        return check_name(text, "--integrator")
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def main(argv=None) -> int:

@@ -189,9 +189,13 @@ def kernel_signature(name: str) -> str:
     return KERNEL_SIGNATURES[prefix]
 
 
-def preload(effects, integrator: str = "rodas4") -> float:
+def preload(effects, settings="rodas4") -> float:
     """Load the kernels a ``simulate`` run of these effects will call; the seconds it took.
 
+    ``settings`` is the run's resolved
+    :class:`~soft_gripper.core.integrators.Settings` (or an integrator's
+    name): its record names the kernels it needs
+    (:meth:`~soft_gripper.core.integrators.IntegratorRecord.kernel_names`).
     With the ahead-of-time module that is an attribute lookup; with the JIT
     it imports numba and loads the kernels from numba's cache (or compiles
     them) -- which ``simulate`` would otherwise do inside its own wall time.
@@ -199,12 +203,11 @@ def preload(effects, integrator: str = "rodas4") -> float:
     """
     import time
     t0 = time.perf_counter()
-    v = variant(effects)
-    if integrator == "rodas4":
-        names = [f"rodas4s_{v}", "pid_torques_batch"] + ([] if effects.has_dt
-                                                         else [f"rhs_batch_{v}"])
-    else:
-        names = [f"jac_{v}"]
+    record = getattr(settings, "record", None)
+    if record is None:
+        from .integrators import lookup
+        record = lookup(settings)
+    names = record.kernel_names(variant(effects), effects.has_dt)
     try:
         k = kernels()
     except RuntimeError:

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .dynamics import Inputs, PinchSystem
-from .integrators import INTEGRATORS, check_name, make_integrator
+from .integrators import make_integrator, resolve_settings
 from .kinematics import TH, TH1, TH2, X, Y
 from .scene import Scene
 from .validity import Diagnosis, SimulationError, check_state
@@ -50,7 +50,8 @@ class SimulatedGripper:
         Physics, initial state and effects; its controller is replaced by
         external torques, and its fingers must be dynamic.
     integrator : str
-        A name of :data:`~soft_gripper.core.integrators.INTEGRATORS`.
+        A name of :data:`~soft_gripper.core.integrators.INTEGRATORS` (not a
+        compiled one, which runs inside ``simulate()`` only).
     step_s : float, optional
         Internal step of fixed-step integrators (default
         :data:`DEFAULT_SUBSTEP_S`, cut to the period if longer).
@@ -60,19 +61,24 @@ class SimulatedGripper:
         Overrides the scene's choice (None keeps it); see
         :data:`DEFAULT_ROLLING_STABILISATION`.
     fast : bool
-        With ``rosenbrock_w2``, step by the numba-compiled loop when numba is
-        installed (~15 µs per 1 ms period instead of ~280 µs).
+        Where the integrator's record has a compiled period loop
+        (``rosenbrock_w2``), step by it when numba is installed (~15 µs per
+        1 ms period instead of ~280 µs).
+    jacobian : {"analytic", "finite-difference"}, optional
+        Of a method that takes one (default the analytic Jacobian; the
+        compiled loop always uses it).
     """
 
     def __init__(self, scene: Scene = Scene(), *, integrator: str = DEFAULT_INTEGRATOR,
                  step_s: float | None = None, rtol: float | None = None,
                  rolling_stabilisation: str | None = DEFAULT_ROLLING_STABILISATION,
-                 fast: bool = True):
+                 fast: bool = True, jacobian: str | None = None):
         if not scene.effects.finger_dynamics:
             raise ValueError(f"scene {scene.name!r}: simulated hardware takes torques, so it "
                              f"needs effects.finger_dynamics: true")
-        check_name(integrator)
-        if INTEGRATORS[integrator][1] == "compiled":
+        self.settings = resolve_settings(
+            integrator, rtol, None, DEFAULT_SUBSTEP_S if step_s is None else step_s, jacobian)
+        if self.settings.record.compiled:
             raise ValueError(f"integrator {integrator!r} runs inside simulate() only; the "
                              f"simulated hardware steps with rosenbrock_w2 (compiled) or an "
                              f"OdeSolver")
@@ -81,14 +87,13 @@ class SimulatedGripper:
         if rolling_stabilisation is not None:
             effects = dataclasses.replace(effects, rolling_stabilisation=rolling_stabilisation)
         self.system = PinchSystem(scene.gripper, effects, scene.pid, scene.kappa())
-        self.integrator_name = integrator
+        self.integrator_name = self.settings.name
         self.step_s = DEFAULT_SUBSTEP_S if step_s is None else float(step_s)
-        self.rtol = rtol
         self.inputs = Inputs()
         self.nfev = 0
-        # the compiled Rosenbrock-W loop, when numba is there and the method is rosenbrock_w2
+        # the compiled period loop of the method (Rosenbrock-W), when numba is there
         self._fast = None
-        if fast and integrator == "rosenbrock_w2":
+        if fast and self.settings.record.period_kernel is not None:
             from . import fast as _fast
             self._fast = _fast.fast_for(self.system)
         self.reset()
@@ -106,6 +111,9 @@ class SimulatedGripper:
 
     def _fun(self, t, y):
         return self.system.rhs(t, y, self.inputs)
+
+    def _jac(self, t, y):
+        return self.system.jacobian(t, y, self.inputs)
 
     def advance(self, torque, dt_s: float, force=None, force_point=None) -> None:
         """Integrate one period with the torques (and external force) held.
@@ -137,11 +145,14 @@ class SimulatedGripper:
             self._advance_fast(dt_s, t1)
             return
         solver = self._solver
-        if solver is not None and INTEGRATORS[self.integrator_name][1] == "fixed":
+        if solver is not None and self.settings.record.fixed_step:
             solver.restart(t1)            # keeps the Jacobian/LU; re-reads the inputs
         else:
-            solver = make_integrator(self.integrator_name, self._fun, self.t, self.y, t1,
-                                     rtol=self.rtol, step_s=min(self.step_s, dt_s))
+            settings = self.settings
+            if settings.record.fixed_step and settings.step_s > dt_s:
+                settings = dataclasses.replace(settings, step_s=dt_s)
+            solver = make_integrator(settings, self._fun, self.t, self.y, t1,
+                                     jac=self._jac if settings.analytic_jacobian else None)
         y, t = self.y, self.t
         while solver.status == "running":
             msg = solver.step()

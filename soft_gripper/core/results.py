@@ -169,8 +169,8 @@ class SimulationResult:
     def to_json(self) -> dict:
         """The documented ``simulate --json`` schema."""
         return {"scene": self.scene.name, "integrator": self.integrator,
-                "settings": self.settings, "wall_time_s": self.wall_time_s,
-                "sim_time_s": self.sim_time_s,
+                "jacobian": self.settings.get("jacobian"), "settings": self.settings,
+                "wall_time_s": self.wall_time_s, "sim_time_s": self.sim_time_s,
                 "nfev": self.nfev, "njev": self.njev, "nlu": self.nlu, "steps": self.steps,
                 "state_size": self.system.ny,
                 "coordinates": list(self.system.coordinate_names),

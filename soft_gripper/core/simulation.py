@@ -36,7 +36,7 @@ from typing import Optional
 import numpy as np
 
 from .dynamics import Inputs, PinchSystem
-from .integrators import check_name
+from .integrators import Settings, resolve_settings
 from .scene import Scene
 from .validity import SimulationError, StepSizeRefused
 # the result types and the steppers lived here: importable from here as before
@@ -70,22 +70,31 @@ def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
     return PinchSystem(scene.gripper, scene.effects, scene.pid, scene.kappa(), solver=solver)
 
 
-def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[float] = None,
-             atol=None, step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
-             solver: str = "structured", jacobian: bool = False) -> SimulationResult:
+def simulate(scene: Scene, settings: Optional[Settings] = None, *,
+             integrator: Optional[str] = None, rtol: Optional[float] = None, atol=None,
+             step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
+             solver: str = "structured", jacobian=None) -> SimulationResult:
     """Integrate a pinch scene from its initial state through its schedule.
 
     Parameters
     ----------
     scene : Scene
+    settings : Settings, optional
+        Integrator settings already resolved
+        (:func:`~soft_gripper.core.integrators.resolve_settings`, as the CLI
+        does); then ``integrator``, ``rtol``, ``atol``, ``step_s`` and
+        ``jacobian`` must be None.
     integrator, rtol, atol, step_s
         Override the scene's integrator settings.
     sample_rate_hz : float, optional
         Override the output sampling rate.
     solver : {"structured", "augmented"}
         How (M13) is solved (see :class:`PinchSystem`).
-    jacobian : bool
-        Pass the system's analytic Jacobian to the integrator where one exists.
+    jacobian : {"analytic", "finite-difference"} or bool, optional
+        Default: the system's analytic Jacobian for every method that takes
+        one; ``"finite-difference"`` (or False) lets the method differentiate
+        numerically (the bench's opt-out).  ``result.settings["jacobian"]``
+        says which ran (``"none"`` for a method that takes none).
 
     Returns
     -------
@@ -93,6 +102,8 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
 
     Raises
     ------
+    ValueError
+        An unknown integrator, or a tolerance or step that is not positive.
     SimulationError
         The run left the model's validity or the integrator failed; its
         ``diagnosis`` says when and why, ``partial`` holds the samples so far.
@@ -104,11 +115,12 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     if scene.kind != "pinch":
         raise ValueError(f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' "
                          f"scenes are integrated")
-    name = integrator or scene.integrator.name
-    check_name(name)
-    rtol = rtol if rtol is not None else scene.integrator.rtol
-    atol = atol if atol is not None else scene.integrator.atol
-    step_s = step_s if step_s is not None else scene.integrator.step_s
+    if settings is None:
+        settings = resolve_settings(integrator, rtol, atol, step_s, jacobian,
+                                    scene=scene.integrator)
+    elif any(v is not None for v in (integrator, rtol, atol, step_s, jacobian)):
+        raise ValueError("simulate(): give either resolved settings or overrides, not both")
+    name = settings.name
     rate = sample_rate_hz or scene.sample_rate_hz
     system = build_system(scene, solver)
     base_inputs = Inputs(joint_motion=None if scene.effects.finger_dynamics
@@ -116,16 +128,14 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     y = system.state_from_full(scene.initial_q())
     blocks: list = []
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
-    settings = dict(rtol=rtol, step_s=step_s)
     t_wall = time.perf_counter()
 
     def finish(diag=None):
         return finish_result(scene, system, name, blocks, y, counters, t_wall, diag,
-                             settings)
+                             settings.to_json())
 
     try:
-        stepper = make_stepper(name, system, rtol=rtol, atol=atol, step_s=step_s,
-                               jacobian=jacobian)
+        stepper = make_stepper(settings, system)
     except StepperRefused as e:
         raise SimulationError(e.diagnosis, finish(e.diagnosis)) from None
     # the one loop: every integrator behind the segment-stepper contract

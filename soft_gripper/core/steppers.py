@@ -27,11 +27,10 @@ from typing import Optional, Protocol, runtime_checkable
 import numpy as np
 
 from .dynamics import BatchEvaluation, Inputs, PinchSystem
-from .integrators import DEFAULT_RTOL as INTEGRATORS_RTOL_DEFAULT
-from .integrators import DEFAULT_STEP_S, INTEGRATORS, make_integrator
+from .integrators import Settings
 from .kinematics import DN1, DN2
 from .results import empty_rows, sample_rows
-from .stability import STABILITY_FUNCTIONS, explicit_step_limit
+from .stability import explicit_step_limit
 from .validity import (Diagnosis, NonFiniteWatch, check_state, integrator_failure,
                        releasing_fingertip)
 
@@ -104,19 +103,20 @@ class StepperRefused(Exception):
         self.diagnosis = diagnosis
 
 
-def make_stepper(name: str, system: PinchSystem, *, rtol=None, atol=None, step_s=None,
-                 jacobian: bool = False) -> SegmentStepper:
-    """The segment stepper of integrator ``name`` for ``system``.
+def make_stepper(settings: Settings, system: PinchSystem) -> SegmentStepper:
+    """The segment stepper of the resolved integrator ``settings`` for ``system``.
+
+    The record decides: a compiled method runs as :class:`Rodas4Segments`
+    (one kernel call per piece), every other one as :class:`OdeSolverSegments`.
 
     Raises
     ------
     StepperRefused
         The stepper cannot run (its diagnosis says why).
     """
-    if INTEGRATORS[name][1] == "compiled":
-        return Rodas4Segments(system, rtol=rtol, atol=atol)
-    return OdeSolverSegments(name, system, rtol=rtol, atol=atol, step_s=step_s,
-                             jacobian=jacobian)
+    if settings.record.compiled:
+        return Rodas4Segments(settings, system)
+    return OdeSolverSegments(settings, system)
 
 
 def _stack(evs, ts) -> BatchEvaluation:
@@ -138,10 +138,10 @@ class OdeSolverSegments:
     the start of every piece (the piece is refused, not integrated).
     """
 
-    def __init__(self, name, system, *, rtol=None, atol=None, step_s=None, jacobian=False):
-        self.name, self.system = name, system
-        self.rtol, self.atol, self.step_s = rtol, atol, step_s
-        self.jacobian = jacobian and getattr(system, "jacobian", None) is not None
+    def __init__(self, settings: Settings, system: PinchSystem):
+        self.settings, self.system = settings, system
+        self.name = settings.name
+        self.solver_class = settings.record.solver_class()
 
     def _evaluation(self, t, yv, inputs):
         ev = self.system.evaluate(t, yv, inputs)
@@ -168,18 +168,19 @@ class OdeSolverSegments:
             rows = sample_rows(np.array(t_rows, float), _stack(evs, t_rows), inputs)
             return SegmentOutcome(np.array(yv, float), rows, cnt, diag, refused)
 
-        if name in STABILITY_FUNCTIONS:
-            h = self.step_s if self.step_s is not None else DEFAULT_STEP_S[name]
-            lim = explicit_step_limit(name, system.jacobian(t0, y, inputs))
+        settings = self.settings
+        if settings.record.stability is not None:
+            h = settings.step_s
+            lim = explicit_step_limit(settings.record.stability, system.jacobian(t0, y, inputs))
             if h > lim.h_max_s:
                 return outcome(y, Diagnosis(t0, "step_size", None, float(h), lim.h_max_s,
                                             f"{lim.explain(h)} (checked at the start of the "
                                             f"segment t = {t0:.6f} s)"), refused=True)
         fun = NonFiniteWatch(lambda t, yy: system.rhs(t, yy, inputs))
-        jac = (lambda t, yy: system.jacobian(t, yy, inputs)) if self.jacobian else None  # noqa: E731
+        jac = ((lambda t, yy: system.jacobian(t, yy, inputs))  # noqa: E731
+               if settings.analytic_jacobian else None)
         try:
-            solver_obj = make_integrator(name, fun, t0, y, t1, rtol=self.rtol, atol=self.atol,
-                                         step_s=self.step_s, jac=jac)
+            solver_obj = self.solver_class(fun, t0, y, t1, **settings.solver_options(jac))
         except ValueError as e:
             return outcome(y, Diagnosis(t0, "integrator", None, None, None, str(e)))
         k = 0
@@ -231,20 +232,14 @@ class Rodas4Segments:
     is not a segment break: the error control takes it.
     """
 
-    def __init__(self, system, *, rtol=None, atol=None):
+    def __init__(self, settings: Settings, system: PinchSystem):
         from . import fast
-
-        def refuse(msg):
-            raise StepperRefused(Diagnosis(0.0, "integrator", None, None, None, msg))
-
         if not fast.HAVE_NUMBA:
-            refuse("rodas4 is compiled with numba, which is not installed")
-        rtol = INTEGRATORS_RTOL_DEFAULT if rtol is None else float(rtol)
-        atol = rtol * 1e-3 if atol is None else atol
-        if not rtol > 0 or np.ndim(atol) != 0 or not float(atol) > 0:
-            refuse(f"rodas4 needs rtol > 0 and a scalar atol > 0 "
-                   f"(rtol = {rtol!r}, atol = {atol!r})")
-        self.system, self.rtol, self.atol = system, rtol, float(atol)
+            raise StepperRefused(Diagnosis(0.0, "integrator", None, None, None,
+                                           f"{settings.name} is compiled with numba, which is "
+                                           f"not installed"))
+        # the tolerances were checked once, when the settings were resolved
+        self.system, self.rtol, self.atol = system, settings.rtol, float(settings.atol)
         self.fp = fast.fast_for(system)
         self.kernel = getattr(fast.kernels(), f"rodas4s_{self.fp.variant}")
         self.V = np.array([system.params.delta_c, system.params.a])

@@ -16,6 +16,8 @@ from typing import Optional
 import numpy as np
 
 from .fingertip import cap_edge_angle
+# the stiff integrators to suggest after a failure: their records say (stiff_rank)
+from .integrators import suitable_integrators
 from .kinematics import DN1, DN2, TH, TH1, TH2
 from .params import GripperParams
 
@@ -118,18 +120,6 @@ def check_state(p: GripperParams, t: float, q9, y) -> Optional[Diagnosis]:
 
 
 # ------------------------------------------------------------------ integrator failure
-#: Integrators suited to the pinch's stiff spectrum (−α, −β, −K_D/I_f, the pads'
-#: stiffness over the object's mass), in the order to try them (rodas4 serves dynamic and
-#: prescribed fingers alike); the explicit methods (rk4, rk45, dop853) are not suggested:
-#: on a stiff grasp their step is bounded by stability, not accuracy.
-STIFF_INTEGRATORS = ("rodas4", "radau", "lsoda", "bdf")
-
-
-def suitable_integrators(failed: str) -> tuple:
-    """The stiff integrators to try after ``failed`` failed, best first."""
-    return tuple(n for n in STIFF_INTEGRATORS if n != failed)
-
-
 class NonFiniteWatch:
     """Wrap a right-hand side ``fun(t, y)``; remember its first non-finite evaluation.
 

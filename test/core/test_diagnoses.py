@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -80,8 +81,8 @@ class _BDFWithNonFiniteNewtonMatrix(BDF):
 
 def test_cli_integrator_exception_exits_1_with_a_diagnosis_not_a_numpy_message(
         monkeypatch, capsys, tmp_path):
-    monkeypatch.setitem(integrators.INTEGRATORS, "bdf",
-                        (_BDFWithNonFiniteNewtonMatrix, "adaptive"))
+    monkeypatch.setitem(integrators.INTEGRATORS, "bdf", dataclasses.replace(
+        integrators.INTEGRATORS["bdf"], factory=lambda: _BDFWithNonFiniteNewtonMatrix))
     scene = tmp_path / "pid.yaml"
     scene.write_text(yaml.safe_dump({"name": "pid", "pid": {"kp": 600.0, "kd": 20.0},
                                      "schedule": {"hold_s": 0.02, "motions_deg": [[6, 6]]}}))

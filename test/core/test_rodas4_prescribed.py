@@ -166,10 +166,11 @@ def test_holding_the_inputs_over_a_ramp_is_visibly_wrong():
 
 def test_an_arbitrary_joint_motion_callable_is_refused_with_a_diagnosis():
     """Only the scene's minimum-jerk schedule is compiled: another callable is a diagnosis."""
+    from soft_gripper.core.integrators import resolve_settings
     from soft_gripper.core.simulation import Rodas4Segments
     scene = _short(load_scene("external_force"), 0.1)
     system = build_system(scene)
-    st = Rodas4Segments(system, rtol=1e-6)
+    st = Rodas4Segments(resolve_settings("rodas4", rtol=1e-6), system)
     out = st.run(0.0, 0.1, system.state_from_full(scene.initial_q()),
                  Inputs(joint_motion=scene.joint_motion), np.array([0.05]))
     assert out.diagnosis is not None and out.diagnosis.quantity == "integrator"

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from soft_gripper.core.dynamics import Inputs
+from soft_gripper.core.integrators import resolve_settings
 from soft_gripper.core.results import SAMPLE_COLUMNS, sample_rows
 from soft_gripper.core.simulation import build_system
 from soft_gripper.core.steppers import (OdeSolverSegments, Rodas4Segments, SegmentStepper,
@@ -15,7 +16,7 @@ from soft_gripper.io.scene_files import load_scene
 @pytest.mark.parametrize("name", ["rodas4", "radau", "rk4"])
 def test_every_stepper_follows_the_protocol(name):
     system = build_system(load_scene("table2"))
-    st = make_stepper(name, system, rtol=1e-6, step_s=1e-5)
+    st = make_stepper(resolve_settings(name, rtol=1e-6, step_s=1e-5), system)
     assert isinstance(st, SegmentStepper)
     assert isinstance(st, Rodas4Segments if name == "rodas4" else OdeSolverSegments)
 
