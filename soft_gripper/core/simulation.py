@@ -36,7 +36,7 @@ from typing import Optional
 import numpy as np
 
 from .dynamics import Inputs, PinchSystem
-from .integrators import check_name
+from .integrators import Settings, resolve_settings
 from .scene import Scene
 from . import release as rel
 from .validity import SimulationError, StepSizeRefused, is_grasp_loss
@@ -71,23 +71,32 @@ def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
     return PinchSystem(scene.gripper, scene.effects, scene.pid, scene.kappa(), solver=solver)
 
 
-def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[float] = None,
-             atol=None, step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
-             solver: str = "structured", jacobian: bool = False,
+def simulate(scene: Scene, settings: Optional[Settings] = None, *,
+             integrator: Optional[str] = None, rtol: Optional[float] = None, atol=None,
+             step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
+             solver: str = "structured", jacobian=None,
              on_grasp_loss: Optional[str] = None) -> SimulationResult:
     """Integrate a pinch scene from its initial state through its schedule.
 
     Parameters
     ----------
     scene : Scene
+    settings : Settings, optional
+        Integrator settings already resolved
+        (:func:`~soft_gripper.core.integrators.resolve_settings`, as the CLI
+        does); then ``integrator``, ``rtol``, ``atol``, ``step_s`` and
+        ``jacobian`` must be None.
     integrator, rtol, atol, step_s
         Override the scene's integrator settings.
     sample_rate_hz : float, optional
         Override the output sampling rate.
     solver : {"structured", "augmented"}
         How (M13) is solved (see :class:`PinchSystem`).
-    jacobian : bool
-        Pass the system's analytic Jacobian to the integrator where one exists.
+    jacobian : {"analytic", "finite-difference"} or bool, optional
+        Default: the system's analytic Jacobian for every method that takes
+        one; ``"finite-difference"`` (or False) lets the method differentiate
+        numerically (the bench's opt-out).  ``result.settings["jacobian"]``
+        says which ran (``"none"`` for a method that takes none).
     on_grasp_loss : {"stop", "release"}, optional
         Override the scene's ``validity.on_grasp_loss``: at a grasp loss
         (:func:`~soft_gripper.core.validity.is_grasp_loss`) stop with the
@@ -100,6 +109,8 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
 
     Raises
     ------
+    ValueError
+        An unknown integrator, or a tolerance or step that is not positive.
     SimulationError
         The run left the model's validity or the integrator failed; its
         ``diagnosis`` says when and why, ``partial`` holds the samples so far.
@@ -114,11 +125,12 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     if on_grasp_loss is not None:
         scene = dataclasses.replace(scene, grasp_loss=dataclasses.replace(
             scene.grasp_loss, on_grasp_loss=on_grasp_loss))
-    name = integrator or scene.integrator.name
-    check_name(name)
-    rtol = rtol if rtol is not None else scene.integrator.rtol
-    atol = atol if atol is not None else scene.integrator.atol
-    step_s = step_s if step_s is not None else scene.integrator.step_s
+    if settings is None:
+        settings = resolve_settings(integrator, rtol, atol, step_s, jacobian,
+                                    scene=scene.integrator)
+    elif any(v is not None for v in (integrator, rtol, atol, step_s, jacobian)):
+        raise ValueError("simulate(): give either resolved settings or overrides, not both")
+    name = settings.name
     rate = sample_rate_hz or scene.sample_rate_hz
     system = build_system(scene, solver)
     base_inputs = Inputs(joint_motion=None if scene.effects.finger_dynamics
@@ -126,18 +138,16 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
     y = system.state_from_full(scene.initial_q())
     blocks: list = []
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
-    settings = dict(rtol=rtol, step_s=step_s)
     t_wall = time.perf_counter()
 
     released, record = None, None     # the run after a release (on_grasp_loss: release)
 
     def finish(diag=None):
         return finish_result(scene, system, name, blocks, y, counters, t_wall, diag,
-                             settings, record)
+                             settings.to_json(), record)
 
     try:
-        stepper = make_stepper(name, system, rtol=rtol, atol=atol, step_s=step_s,
-                               jacobian=jacobian)
+        stepper = make_stepper(settings, system)
     except StepperRefused as e:
         raise SimulationError(e.diagnosis, finish(e.diagnosis)) from None
     # the one loop: every integrator behind the segment-stepper contract
@@ -169,7 +179,7 @@ def simulate(scene: Scene, *, integrator: Optional[str] = None, rtol: Optional[f
                 and is_grasp_loss(diag):
             released = rel.ReleasedRun(system, diag.time_s, *rel.release_state(
                 system, diag.time_s, out.y if out.y_stop is None else out.y_stop, inputs),
-                rel.floor_height(scene), rtol if rtol is not None else 1e-6)
+                rel.floor_height(scene), settings.rtol if settings.rtol is not None else 1e-6)
             record = released.record(diag, rel.motion_at(scene, diag.time_s))
             rest = ts[len(out.samples):]
             blocks.append(released.run(t1, inputs, rest, SAMPLE_COLUMNS))

@@ -117,13 +117,18 @@ def test_the_release_state_is_the_held_trajectory_at_the_release(request, fixtur
     a, b = held[-2], held[-1]
     dt = rec.t_s - b[0]
     h = b[0] - a[0]
+    p = r.scene.gripper
+    g = p.g if r.scene.effects.gravity else 0.0
     for k, name in enumerate(("x", "y", "theta")):
         v_b = b[_columns().index(name + "d")]
-        # a first-order extrapolation over dt (< one sample interval): error O(acc dt²)
+        # a first-order extrapolation over the gap dt (< one sample interval): while the
+        # contact lets go the acceleration moves from the held one towards free fall, so
+        # its change over dt is bounded by |acc| + g (0 when the release is at a sample)
         acc = (v_b - a[_columns().index(name + "d")]) / h
+        bound = abs(acc) + (g if name == "y" else abs(acc))
         assert rec.pose[k] == pytest.approx(b[_columns().index(name)] + v_b * dt,
-                                            abs=abs(acc) * dt * dt + 1e-9 * (dt > 0) + 1e-15)
-        assert rec.velocity[k] == pytest.approx(v_b + acc * dt, abs=abs(acc) * h + 1e-9)
+                                            abs=bound * dt * dt + 1e-12)
+        assert rec.velocity[k] == pytest.approx(v_b + acc * dt, abs=bound * dt + 1e-9)
     E_held = _object_energy(r, held[-2:])
     E_free = _object_energy(r, _after(r))
     flying = _after(r)[:, 0] < rec.landing_time_s
@@ -138,7 +143,7 @@ def test_the_release_state_is_the_held_trajectory_at_the_release(request, fixtur
 
 def _pd_closed_form(p, gains, theta0, omega0, theta_d, tau):
     """I θ̈ + K_D θ̇ + K_P (θ − θ_d) = 0 (no load, K_I = 0): sum of two exponentials."""
-    I, kd, kp = p.I_f, gains.kd, gains.kp
+    I, kd, kp = p.I_f, gains.d, gains.p
     disc = kd * kd - 4 * I * kp
     assert disc > 0            # the scenes' gains are overdamped on the bare finger
     r1, r2 = (-kd + math.sqrt(disc)) / (2 * I), (-kd - math.sqrt(disc)) / (2 * I)
@@ -151,7 +156,7 @@ def _pd_closed_form(p, gains, theta0, omega0, theta_d, tau):
 @pytest.mark.parametrize("fixture", ["under_gravity", "friction"])
 def test_the_fingers_after_release_follow_the_unloaded_closed_loop(request, fixture):
     r = request.getfixturevalue(fixture)
-    assert r.scene.pid.ki == 0 and math.isinf(r.scene.pid.u_max)
+    assert r.scene.pid.i == 0 and math.isinf(r.scene.pid.u_clamp)
     rec, S = r.release, _after(r)
     k = rec.motion - 1
     end = r.scene.motion_starts()[k] + r.scene.motions[k].duration_s

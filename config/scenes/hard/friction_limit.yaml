@@ -10,9 +10,9 @@
 name: friction_limit
 description: "PID grasp 6 deg moved to (10, 2) deg, mu = 0.2: the pads' friction is exceeded"
 pid:
-  kp: 300.0         # N*m/rad
-  kd: 14.0          # N*m*s/rad
-  ki: 0.0
+  p: 300.0          # N*m/rad
+  d: 14.0           # N*m*s/rad
+  i: 0.0
 effects:
   gravity: true
 schedule:
