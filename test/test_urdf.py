@@ -95,8 +95,7 @@ def test_the_mesh_is_a_closed_outward_unit_hemisphere():
 
 
 def test_joint_names_are_the_nodes_defaults():
-    if not os.environ.get('CI'):
-        pytest.importorskip('rclpy')
+    require('rclpy')
     from soft_gripper.nodes.node_support import DEFAULT_JOINT_NAMES
     assert list(JOINT_NAMES) == list(DEFAULT_JOINT_NAMES)
 
