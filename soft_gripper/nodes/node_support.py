@@ -13,6 +13,8 @@
   (watchdogs must not depend on ``/clock``).
 * :func:`follow_sim_clock` — a node follows ``/clock`` as soon as a simulator
   publishes it, unless the user set ``use_sim_time`` explicitly.
+* :func:`hidden_node` — a process's helper node that the command line's
+  ``__node:=`` (a launch file's ``name=``) does not rename.
 * :func:`make_executor` — rclpy's C++ ``EventsExecutor`` (measured faster than
   the ``SingleThreadedExecutor``, docs/performance.md), with a fallback.
 """
@@ -37,7 +39,7 @@ from rclpy.parameter import Parameter
 
 __all__ = ['ParamSpec', 'declare', 'param_values', 'check_specs', 'Throttle', 'steady_clock',
            'follow_sim_clock', 'switch_to_sim_clock', 'make_executor', 'run', 'refuse', 'accept',
-           'SetParametersResult']
+           'SetParametersResult', 'hidden_node', 'topic_remaps']
 
 _NUMBERS = re.compile(r'[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?)', re.IGNORECASE)
 
@@ -64,20 +66,24 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
     A numeric spec with ``lo``/``hi`` gets a floating-point or integer range
     in its descriptor (rclpy refuses values outside it, at start-up and at
     run time, with a reason naming the range). A floating-point spec is
-    declared with dynamic typing so that an integer, as users type it
-    (``ros2 param set /pid_controller gains.right_finger_joint.p 300``), is
-    accepted; :func:`check_specs` converts it and checks its range.
+    declared as a double (static type) and stays one: an integer, as users
+    type it (``ros2 param set /pid_controller gains.right_finger_joint.p 300``
+    or ``p: 300`` in a parameter file), is stored as the double it stands for
+    (:func:`_integers_as_doubles`, before rclpy looks at the type). Not with
+    ``dynamic_typing``: rclpy then writes a set's type into the stored
+    descriptor before any check, so even a refused ``p true`` would leave the
+    parameter a boolean.
 
     Raises
     ------
     ValueError
         A start-up value is refused by :func:`check_specs` (named).
     """
+    floats = _integers_as_doubles(node)
     out = {}
     for s in specs:
         d = ParameterDescriptor(description=s.description, read_only=s.read_only,
-                                additional_constraints=s.additional,
-                                dynamic_typing=_is_float(s))
+                                additional_constraints=s.additional)
         if s.lo is not None and s.hi is not None:
             if isinstance(s.default, bool):
                 pass
@@ -86,11 +92,52 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
             elif isinstance(s.default, float):
                 d.floating_point_range = [FloatingPointRange(
                     from_value=float(s.lo), to_value=float(s.hi), step=0.0)]
-        out[s.name] = node.declare_parameter(s.name, s.default, d).value
+        if _is_float(s):
+            floats.add(s.name)
+            out[s.name] = _declare_double(node, s, d)
+        else:
+            out[s.name] = node.declare_parameter(s.name, s.default, d).value
     values, reason = check_specs(specs, out)
     if reason:
         raise ValueError(reason)
     return values
+
+
+def _declare_double(node: Node, s: ParamSpec, d: ParameterDescriptor) -> float:
+    """Declare a double whose start-up value (override or default) may be an integer.
+
+    rclpy takes an override of another type only with dynamic typing: read the
+    override that way, then declare again as a static double with its value.
+    """
+    probe = ParameterDescriptor(dynamic_typing=True)
+    value = node.declare_parameter(s.name, s.default, probe).value
+    node.undeclare_parameter(s.name)
+    if isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, float):
+        raise ValueError(f'{s.name} = {value!r}: must be a number ({s.description})')
+    return node.declare_parameter(s.name, value, d, ignore_override=True).value
+
+
+def _integers_as_doubles(node: Node) -> set:
+    """The names of ``node``'s double parameters; an integer set on one becomes a double.
+
+    Installed once per node as rclpy's pre-set callback, which runs before the
+    type and range checks of every set (the ``SetParameters`` services, as
+    ``ros2 param set`` and ``ros2 param load`` call them).
+    """
+    names = getattr(node, '_sg_double_parameters', None)
+    if names is None:
+        names = set()
+        node._sg_double_parameters = names
+
+        def convert(params):
+            return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                    if p.name in names and p.type_ == Parameter.Type.INTEGER else p
+                    for p in params]
+
+        node.add_pre_set_parameters_callback(convert)
+    return names
 
 
 def _is_float(spec: ParamSpec) -> bool:
@@ -217,6 +264,44 @@ def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
         if switch_to_sim_clock(node):
             node.destroy_timer(holder['timer'])
     holder['timer'] = node.create_timer(period_s, check, clock=steady_clock())
+
+
+def topic_remaps(argv: Optional[Sequence[str]] = None) -> list:
+    """The process-wide topic remaps of ``argv``'s ``--ros-args`` (``-r from:=to``).
+
+    Node-name, namespace and node-specific (``node:from:=to``) rules are left
+    out: they are the named node's. Returned as ``cli_args`` for a node that
+    does not use the global arguments.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    out, in_ros = [], False
+    for i, a in enumerate(argv):
+        if a == '--ros-args':
+            in_ros = True
+        elif a == '--':
+            in_ros = False
+        elif in_ros and a in ('-r', '--remap') and i + 1 < len(argv):
+            rule = argv[i + 1]
+            source = rule.split(':=', 1)[0]
+            if ':=' in rule and not source.startswith('__') and ':' not in source:
+                out += ['-r', rule]
+    return ['--ros-args', *out] if out else []
+
+
+def hidden_node(owner: Node, name: str) -> Node:
+    """A helper node of ``owner``'s process, hidden (``name`` starts with ``_``) and apart.
+
+    A launch file's ``name=`` reaches the process as the global remap
+    ``__node:=<name>``, which renames every node created with the global
+    arguments -- a helper node would then share the owner's name (``ros2 node
+    list``: "nodes that share an exact name"). This one ignores the global
+    arguments (keeping their topic remaps, :func:`topic_remaps`), has no
+    parameter services and no rosout publisher: it only carries subscriptions.
+    """
+    assert name.startswith('_'), f'{name!r}: a hidden node\'s name starts with _'
+    return Node(name, context=owner.context, namespace=owner.get_namespace(),
+                use_global_arguments=False, cli_args=topic_remaps() or None,
+                start_parameter_services=False, enable_rosout=False)
 
 
 def make_executor(context=None):
