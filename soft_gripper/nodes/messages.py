@@ -56,7 +56,6 @@ __all__ = [
     'controller_state_to_arrays',
     'diagnostic_array',
     'diagnostic_values',
-    'gripper_markers',
 ]
 
 #: Anything accepted where a message stamp is expected.
