@@ -133,9 +133,11 @@ def section(rows, runs, warm_s=None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write(path, text):
-    b, e = "<!-- startup:begin -->", "<!-- startup:end -->"
-    old = open(path).read() if os.path.exists(path) else "# Start-up\n\n"
+def write(path, text, name="startup", head="# Start-up\n\n"):
+    """Replace the ``<!-- NAME:begin -->`` ... ``end`` section of ``path`` with ``text``
+    (appended where there is none; a new file starts with ``head``)."""
+    b, e = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    old = open(path).read() if os.path.exists(path) else head
     if b in old and e in old:
         new = old[:old.index(b)] + text.rstrip("\n") + old[old.index(e) + len(e):]
     else:
