@@ -1,0 +1,267 @@
+"""Recorded series of a grasp: joint states, commanded torques and a measured pose, from a bag.
+
+What :mod:`soft_gripper.identify` fits the model to.  A bag as the package
+writes it (``bag_recorder``, ``soft-gripper record``) or as ``ros2 bag record
+-s mcap`` writes it holds
+
+* ``/joint_states`` (``sensor_msgs/msg/JointState``): position (rad),
+  velocity (rad/s) and effort (N·m) of ``right_finger_joint`` and
+  ``left_finger_joint``, matched by name;
+* ``/effort_controller/commands`` (``std_msgs/msg/Float64MultiArray``): the
+  commanded torques (N·m), right then left (optional: a fit that needs them
+  says so);
+* a measured object pose (``geometry_msgs/msg/PoseStamped`` in frame
+  ``gripper_base``): ``/object_pose/measured`` from a camera or motion capture
+  on a real rig, ``/object_pose/simulated`` in a simulated bag.
+
+Bad input gets a clear answer and nothing is dropped silently:
+a missing topic is a :class:`SeriesError` naming it and listing the bag's
+topics; joint names that are not the scene's are named; a pose in another
+frame is refused naming the frame; a sample with a non-finite value is
+skipped and counted (:attr:`RecordedSeries.skipped`); a bag cut short (the
+recorder killed) is read to its last complete message
+(:attr:`RecordedSeries.truncated` says so).
+
+:func:`write_series` writes such a bag from arrays (the synthetic recordings
+of the tests and the bench, with their noise).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, Optional, Sequence, Union
+
+import numpy as np
+
+from .bags import FRAME_ID, JOINT_NAMES, _NS, BagError, _stamp, _yaw
+
+__all__ = ['JOINT_TOPIC', 'COMMAND_TOPIC', 'MEASURED_POSE_TOPIC', 'SIMULATED_POSE_TOPIC',
+           'SeriesError', 'RecordedSeries', 'read_series', 'write_series']
+
+JOINT_TOPIC = '/joint_states'
+COMMAND_TOPIC = '/effort_controller/commands'
+MEASURED_POSE_TOPIC = '/object_pose/measured'
+SIMULATED_POSE_TOPIC = '/object_pose/simulated'
+_TYPES = {JOINT_TOPIC: 'sensor_msgs/msg/JointState',
+          COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray'}
+_POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
+
+
+class SeriesError(BagError):
+    """A bag cannot give the recorded series: which bag, which topic, what to do."""
+
+
+@dataclass
+class RecordedSeries:
+    """The recorded channels of one bag, SI, time in seconds from the header stamps.
+
+    Attributes
+    ----------
+    path : str
+    t : ndarray, shape (n,)
+        Joint-state stamps, s.
+    position, velocity, effort : ndarray, shape (n, 2)
+        Joint angle (rad), rate (rad/s), effort (N·m); columns right, left.
+    t_cmd : ndarray, shape (m,)
+    command : ndarray, shape (m, 2)
+        Commanded torques, N·m (empty when the bag has none).
+    t_pose : ndarray, shape (k,)
+    pose : ndarray, shape (k, 3)
+        Measured ``(x, y, theta)``, m and rad (empty when the bag has none).
+    pose_topic : str
+    skipped : dict of str to int
+        Messages skipped per topic because a value was not finite.
+    truncated : bool
+        The bag ended inside a message (read up to the last complete one).
+    """
+
+    path: str
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    t_cmd: np.ndarray
+    command: np.ndarray
+    t_pose: np.ndarray
+    pose: np.ndarray
+    pose_topic: str = MEASURED_POSE_TOPIC
+    skipped: Dict[str, int] = field(default_factory=dict)
+    truncated: bool = False
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
+
+    def pose_at(self, t: np.ndarray) -> np.ndarray:
+        """Measured pose linearly interpolated at times ``t`` (s), shape (len(t), 3)."""
+        if not len(self.t_pose):
+            raise SeriesError(f'{self.path}: no measured pose on {self.pose_topic}')
+        return np.column_stack([np.interp(t, self.t_pose, self.pose[:, k]) for k in range(3)])
+
+
+def _joint_row(path, msg, names) -> list:
+    have = list(msg.name)
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise SeriesError(f'{path}: {JOINT_TOPIC} names the joints {have}, not the scene\'s '
+                          f'{list(names)} (missing {missing}); record the gripper\'s joints '
+                          f'under these names')
+    idx = [have.index(n) for n in names]
+    row = []
+    for fld in ('position', 'velocity', 'effort'):
+        a = np.asarray(getattr(msg, fld), float)
+        if len(a) < len(have):
+            raise SeriesError(f'{path}: {JOINT_TOPIC} has {len(a)} {fld} values for '
+                              f'{len(have)} joints; the recorder must publish position, '
+                              f'velocity and effort')
+        row += [float(a[i]) for i in idx]
+    return row
+
+
+def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POSE_TOPIC,
+                require_pose: bool = True, require_command: bool = False,
+                joint_names: Sequence[str] = JOINT_NAMES, frame: str = FRAME_ID
+                ) -> RecordedSeries:
+    """Read the recorded channels of a bag (see the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        The bag directory.
+    pose_topic : str
+        Topic of the measured pose (``/object_pose/simulated`` for a simulated bag).
+    require_pose, require_command : bool
+        Refuse a bag without that topic (or without a finite message on it).
+    joint_names : sequence of str
+        The scene's joints, right then left.
+    frame : str
+        The frame every pose must be in.
+
+    Raises
+    ------
+    SeriesError
+        Naming the bag and the topic, listing the bag's topics.
+    """
+    from rosbags.rosbag2 import Reader
+    from .bags import typestore
+    path = Path(path)
+    if not path.exists():
+        raise SeriesError(f'bag {str(path)!r} does not exist')
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as e:  # rosbags raises several types; name the bag
+        raise SeriesError(f'cannot open bag {str(path)!r}: {e}') from None
+    ts = typestore()
+    want = {JOINT_TOPIC: _TYPES[JOINT_TOPIC], COMMAND_TOPIC: _TYPES[COMMAND_TOPIC],
+            pose_topic: _POSE_TYPE}
+    rows: Dict[str, list] = {k: [] for k in want}
+    skipped = {k: 0 for k in want}
+    truncated = False
+    try:
+        listing = sorted(f'{c.topic} ({c.msgtype})' for c in reader.connections)
+        present = {c.topic: c.msgtype for c in reader.connections}
+        needed = [JOINT_TOPIC] + ([pose_topic] if require_pose else []) + \
+            ([COMMAND_TOPIC] if require_command else [])
+        for topic in needed:
+            if topic not in present:
+                hint = (' (a simulated bag: --pose-topic /object_pose/simulated)'
+                        if topic == MEASURED_POSE_TOPIC and SIMULATED_POSE_TOPIC in present else '')
+                raise SeriesError(f'{path}: no topic {topic}{hint}; the bag has '
+                                  f'{", ".join(listing) or "no topics"}')
+        for topic, tp in want.items():
+            if topic in present and present[topic] != tp:
+                raise SeriesError(f'{path}: {topic} is {present[topic]}, expected {tp}')
+        conns = [c for c in reader.connections if c.topic in want]
+        it = reader.messages(connections=conns) if conns else iter(())
+        while True:
+            try:
+                conn, t_ns, raw = next(it)
+                msg = ts.deserialize_cdr(raw, conn.msgtype)
+            except StopIteration:
+                break
+            except Exception:  # a chunk or message cut by a killed recorder: stop there
+                truncated = True
+                break
+            topic = conn.topic
+            if topic == JOINT_TOPIC:
+                row = [_stamp(msg.header)] + _joint_row(path, msg, joint_names)
+            elif topic == COMMAND_TOPIC:
+                d = [float(v) for v in msg.data]
+                if len(d) != 2:
+                    raise SeriesError(f'{path}: {COMMAND_TOPIC} carries {len(d)} values at '
+                                      f't = {t_ns / _NS:.6f} s; expected 2 (right, left)')
+                row = [t_ns / _NS] + d
+            else:
+                if msg.header.frame_id != frame:
+                    raise SeriesError(f'{path}: {topic} is in frame '
+                                      f'{msg.header.frame_id!r}, not {frame!r}; transform '
+                                      f'the measured pose into {frame} before recording')
+                p = msg.pose
+                row = [_stamp(msg.header), p.position.x, p.position.y, _yaw(p.orientation)]
+            if all(math.isfinite(v) for v in row):
+                rows[topic].append(row)
+            else:
+                skipped[topic] += 1
+    finally:
+        reader.close()
+
+    def arr(topic, k):
+        a = np.array(rows[topic], float).reshape(-1, k)
+        return a[np.argsort(a[:, 0], kind='stable')]
+
+    J, C, P = arr(JOINT_TOPIC, 7), arr(COMMAND_TOPIC, 3), arr(pose_topic, 4)
+    for topic, a, req in ((JOINT_TOPIC, J, True), (pose_topic, P, require_pose),
+                          (COMMAND_TOPIC, C, require_command)):
+        if req and len(a) == 0:
+            raise SeriesError(f'{path}: {topic} has no message with finite values '
+                              f'({skipped[topic]} skipped as non-finite)')
+    return RecordedSeries(str(path), J[:, 0], J[:, 1:3], J[:, 3:5], J[:, 5:7], C[:, 0], C[:, 1:],
+                          P[:, 0], P[:, 1:], pose_topic,
+                          {k: v for k, v in skipped.items() if v}, truncated)
+
+
+def write_series(path: Union[str, os.PathLike], t, position, velocity, effort, *,
+                 t_pose=None, pose=None, command=None, pose_topic: str = MEASURED_POSE_TOPIC,
+                 frame: str = FRAME_ID, overwrite: bool = False,
+                 joint_names: Sequence[str] = JOINT_NAMES) -> Dict[str, int]:
+    """Write recorded channels as a rosbag2 MCAP bag (the inverse of :func:`read_series`).
+
+    Parameters
+    ----------
+    t : array, shape (n,)
+        Joint-state stamps, s.
+    position, velocity, effort : array, shape (n, 2)
+    t_pose, pose : array, shape (k,) and (k, 3), optional
+    command : array, shape (n, 2), optional
+        Commanded torques at the joint-state stamps.
+
+    Returns
+    -------
+    dict of str to int
+        Messages written per topic.
+    """
+    from .bags import (BagWriter, default_qos, float64_array_cdr, joint_state_cdr, pose_cdr)
+    msgs = []
+    t = np.asarray(t, float)
+    for k, tt in enumerate(t):
+        msgs.append((tt, 0, JOINT_TOPIC, joint_state_cdr(tt, position[k], velocity[k],
+                                                          effort[k], joint_names)))
+        if command is not None:
+            msgs.append((tt, 1, COMMAND_TOPIC, float64_array_cdr(command[k])))
+    if pose is not None:
+        for tt, (x, y, th) in zip(np.asarray(t_pose, float), np.asarray(pose, float)):
+            msgs.append((tt, 2, pose_topic, pose_cdr(tt, x, y, th, frame)))
+    msgs.sort(key=lambda m: (m[0], m[1]))
+    with BagWriter(path, overwrite=overwrite, chunk_bytes=1024 * 1024,
+                   custom_data={'soft_gripper.source': 'write_series'}) as bag:
+        bag.add_topic(JOINT_TOPIC, _TYPES[JOINT_TOPIC], [default_qos(JOINT_TOPIC)])
+        if command is not None:
+            bag.add_topic(COMMAND_TOPIC, _TYPES[COMMAND_TOPIC], [default_qos(COMMAND_TOPIC)])
+        if pose is not None:
+            bag.add_topic(pose_topic, _POSE_TYPE, [default_qos(pose_topic)])
+        for tt, _, topic, data in msgs:
+            bag.write(topic, int(round(tt * _NS)), data)
+        return bag.counts()
