@@ -4,7 +4,7 @@ Subcommands::
 
     soft-gripper simulate SCENE.yaml [--out run.csv] [--integrator NAME] [--rtol X] [--step S] [--json]
     soft-gripper predict --angles-deg A B [--scene SCENE] [--json]
-    soft-gripper demo | record | plot | bag-info | bench | urdf     (registered by their modules)
+    soft-gripper demo | record | plot | bag-info | bench | urdf | identify   (registered by their modules)
 
 ``main()`` only parses arguments; the work is in the core and io modules.
 Exit codes: 0 success, 1 the model left its validity (diagnosis printed),
@@ -28,7 +28,8 @@ EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
 #: modules that add subcommands with ``add_parser(s)(subparsers)``, if present
 _PLUGINS = (("soft_gripper.demo", "add_parser"), ("soft_gripper.bag_commands", "add_parsers"),
-            ("soft_gripper.bench_commands", "add_parsers"), ("soft_gripper.description", "add_parser"))
+            ("soft_gripper.bench_commands", "add_parsers"), ("soft_gripper.description", "add_parser"),
+            ("soft_gripper.identify.command", "add_parser"))
 
 
 def _fmt_motion_table(result) -> str:

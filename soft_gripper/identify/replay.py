@@ -1,0 +1,128 @@
+"""The replay experiment: the recorded run replayed through the scene, closed loop.
+
+The scene's schedule under its PID (``finger_dynamics: true``, ``controller:
+pid``) is simulated with the candidate parameters and compared, at the
+recorded stamps, with the recorded joint angles (the encoders add the
+offsets), joint rates, efforts and the measured pose.  The transients carry
+the damping (c_n, c_t) and the fingers' inertia (I_f, into which
+``gripper_sim``'s ``actuator_inertia`` adds); the holds carry E.
+
+This needs a bag recorded from the scene's own schedule (``soft-gripper
+record``, or ``bag_recorder`` during a ``grasp_sequencer`` run of the scene);
+:class:`ReplayExperiment` refuses a bag whose duration does not fit it.
+Replaying the recorded joint angles as a prescribed motion (fingers off,
+the object's motion alone) needs a sampled joint motion the compiled
+kernels do not have yet (docs/identification.md, "left to do").
+
+Noise per channel is estimated from the data: the scatter of each channel
+within the settled windows (:func:`~.static.settled_windows`), floored by
+the encoder's quantisation for the angles.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .static import ENCODER_COUNTS, FLOOR
+
+__all__ = ['ReplayExperiment', 'ReplayRefused', 'REPLAY_RTOL', 'CHANNELS']
+
+#: the forward run's tolerance: finite differences need the run's error well below the
+#: parameter step's effect (rodas4, docs/accuracy.md: ~1e-8 m at this tolerance)
+REPLAY_RTOL = 1e-6
+CHANNELS = ('theta1', 'theta2', 'theta1d', 'theta2d', 'u1', 'u2', 'x', 'y', 'theta')
+
+
+class ReplayRefused(ValueError):
+    """The bag cannot be replayed through this scene (which and why)."""
+
+
+def channel_noise(series, windows, encoder_counts: int = ENCODER_COUNTS) -> np.ndarray:
+    """One-sample noise (9,) of :data:`CHANNELS` from the settled windows' scatter."""
+    q = 2.0 * math.pi / encoder_counts
+    floor = np.array([q / math.sqrt(12)] * 2 + [1e-4] * 2 + [FLOOR['effort']] * 2 +
+                     [FLOOR['x'], FLOOR['y'], FLOOR['theta']])
+    stds = []
+    for w in windows:
+        m = (series.t >= w.t0) & (series.t <= w.t1)
+        pm = (series.t_pose >= w.t0) & (series.t_pose <= w.t1)
+        if m.sum() < 3 or pm.sum() < 3:
+            continue
+        stds.append(np.concatenate([series.position[m].std(0), series.velocity[m].std(0),
+                                    series.effort[m].std(0), series.pose[pm].std(0)]))
+    if not stds:
+        raise ReplayRefused(f'{series.path}: no settled window with a pose to estimate the '
+                            f'noise from; record >= 0.3 s at rest after a motion')
+    return np.maximum(np.median(np.array(stds), 0), floor)
+
+
+class ReplayExperiment:
+    """Residuals of a recorded run against the scene's closed-loop replay.
+
+    Parameters
+    ----------
+    scene : Scene
+        The base scene (its schedule is what was recorded).
+    series : RecordedSeries
+    windows : list of Window
+        The series' settled windows (for the noise estimate).
+    every : int
+        Compare every ``every``-th recorded sample (1 kHz → 100 Hz with 10).
+    """
+
+    name = 'replay'
+
+    def __init__(self, scene, series, windows, *, every: int = 10,
+                 rtol: float = REPLAY_RTOL):
+        eff = scene.effects
+        if not (eff.finger_dynamics and eff.controller == 'pid'):
+            raise ReplayRefused(f'{scene.source}: the replay needs the fingers under the '
+                                f'scene\'s PID (effects.finger_dynamics: true, controller: '
+                                f'pid); this scene has finger_dynamics: '
+                                f'{eff.finger_dynamics}, controller: {eff.controller}')
+        t = series.t - series.t[0]
+        if t[-1] > scene.duration_s + 0.05 or t[-1] < 0.5 * scene.duration_s:
+            raise ReplayRefused(f'{series.path}: the recording lasts {t[-1]:.3f} s; the scene '
+                                f'{scene.name!r} ({scene.source}) lasts {scene.duration_s:.3f} s '
+                                f'-- replay a bag of that scene\'s schedule')
+        if not len(series.t_pose):
+            raise ReplayRefused(f'{series.path}: the replay needs the measured pose '
+                                f'({series.pose_topic})')
+        self.rtol = rtol
+        idx = np.arange(0, len(t), max(1, int(every)))
+        self.t = t[idx]
+        tp = series.t_pose - series.t[0]
+        meas = np.column_stack([series.position[idx], series.velocity[idx], series.effort[idx],
+                                np.column_stack([np.interp(self.t, tp, series.pose[:, k])
+                                                 for k in range(3)])])
+        self.measured = meas                                   # (n, 9)
+        self.sigma = channel_noise(series, windows)            # (9,)
+        self.channels = np.repeat(np.array(CHANNELS)[None, :], len(self.t), 0).ravel()
+        self.evaluations = 0
+        self.wall_s = 0.0
+
+    def model(self, scene, offsets) -> np.ndarray:
+        """The replay at the compared stamps, (n, 9) like :attr:`measured`."""
+        import time
+        from ..core.simulation import simulate
+        from .synthetic import with_offsets
+        t0 = time.perf_counter()
+        r = simulate(with_offsets(scene, offsets), rtol=self.rtol)
+        self.evaluations += 1
+        self.wall_s += time.perf_counter() - t0
+        tr = r.column('t')
+        cols = []
+        for k, name in enumerate(CHANNELS):
+            v = r.column(name)
+            if name in ('theta1', 'theta2'):
+                v = v + offsets[k]
+            cols.append(np.interp(self.t, tr, v))
+        return np.column_stack(cols)
+
+    def raw_residuals(self, scene, offsets) -> np.ndarray:
+        return (self.model(scene, offsets) - self.measured).ravel()
+
+    def residuals(self, scene, offsets) -> np.ndarray:
+        return ((self.model(scene, offsets) - self.measured) / self.sigma).ravel()
