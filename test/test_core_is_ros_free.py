@@ -21,6 +21,29 @@ def test_no_rclpy_in_core_sources():
     assert offenders == []
 
 
+def test_identify_never_imports_ros_or_the_nodes():
+    """identify sits on core and io (docs/architecture.md): no rclpy, no message
+    packages, no soft_gripper.nodes."""
+    import soft_gripper.identify as identify
+    src = pathlib.Path(identify.__file__).parent
+    pattern = (r"^\s*(import|from)\s+(rclpy|rosidl|[a-z_]+_msgs|soft_gripper\.nodes|"
+               r"\.\.nodes)\b")
+    offenders = [str(p) for p in src.rglob("*.py") if re.search(pattern, p.read_text(), re.M)]
+    assert offenders == []
+    code = """
+import sys, pkgutil, importlib
+import soft_gripper.identify as identify
+for m in pkgutil.walk_packages(identify.__path__, 'soft_gripper.identify.'):
+    importlib.import_module(m.name)
+bad = sorted(n for n in sys.modules if n.split('.')[0] in ('rclpy', 'rosidl_runtime_py')
+             or n.startswith('soft_gripper.nodes'))
+print('BAD', bad)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "BAD []" in out.stdout, out.stdout
+
+
 def test_importing_core_and_running_offline_cli_loads_no_ros():
     code = """
 import sys, pkgutil, importlib, io, contextlib
