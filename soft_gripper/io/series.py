@@ -120,6 +120,70 @@ def _joint_row(path, msg, names) -> list:
     return row
 
 
+class _Source:
+    """The messages of a bag: through rosbags, or, for an MCAP file without its end (the
+    recorder killed before closing it), by a linear scan with the ``mcap`` stream reader
+    up to the last complete chunk (``truncated`` then says so)."""
+
+    def __init__(self, path: Path):
+        from rosbags.rosbag2 import Reader
+        self.path, self.truncated, self._reader = path, False, None
+        try:
+            r = Reader(path)
+            r.open()
+            self._reader = r
+            self.topics = {c.topic: c.msgtype for c in r.connections}
+            return
+        except Exception as e:  # rosbags raises several types; name the bag
+            first = e
+        files = sorted(path.glob('*.mcap')) if path.is_dir() else []
+        if len(files) != 1:
+            raise SeriesError(f'cannot open bag {str(path)!r}: {first}') from None
+        self._file = files[0]
+        self.topics = {}
+        self._records = list(self._scan())
+        if not self.topics:
+            raise SeriesError(f'cannot open bag {str(path)!r}: {first} (and no complete '
+                              f'message in {self._file.name})') from None
+
+    def _scan(self):
+        from mcap.records import Channel, Message, Schema
+        from mcap.stream_reader import StreamReader
+        schemas, channels = {}, {}
+        with open(self._file, 'rb') as fh:
+            try:
+                for rec in StreamReader(fh).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec.name
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ''))
+                        self.topics[rec.topic] = schemas.get(rec.schema_id, '')
+                    elif isinstance(rec, Message) and rec.channel_id in channels:
+                        topic, tp = channels[rec.channel_id]
+                        yield topic, tp, rec.log_time, rec.data
+            except Exception:  # the end of what was written: a cut chunk or record
+                self.truncated = True
+
+    def messages(self, topics):
+        if self._reader is None:
+            return (m for m in self._records if m[0] in topics)
+        return self._read(topics)
+
+    def _read(self, topics):
+        conns = [c for c in self._reader.connections if c.topic in topics]
+        if not conns:
+            return
+        try:
+            for c, t, raw in self._reader.messages(connections=conns):
+                yield c.topic, c.msgtype, t, raw
+        except Exception:  # a chunk cut by a killed recorder: stop there
+            self.truncated = True
+
+    def close(self):
+        if self._reader is not None:
+            self._reader.close()
+
+
 def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POSE_TOPIC,
                 require_pose: bool = True, require_command: bool = False,
                 joint_names: Sequence[str] = JOINT_NAMES, frame: str = FRAME_ID
@@ -144,25 +208,19 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
     SeriesError
         Naming the bag and the topic, listing the bag's topics.
     """
-    from rosbags.rosbag2 import Reader
     from .bags import typestore
     path = Path(path)
     if not path.exists():
         raise SeriesError(f'bag {str(path)!r} does not exist')
-    try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as e:  # rosbags raises several types; name the bag
-        raise SeriesError(f'cannot open bag {str(path)!r}: {e}') from None
+    source = _Source(path)
     ts = typestore()
     want = {JOINT_TOPIC: _TYPES[JOINT_TOPIC], COMMAND_TOPIC: _TYPES[COMMAND_TOPIC],
             pose_topic: _POSE_TYPE}
     rows: Dict[str, list] = {k: [] for k in want}
     skipped = {k: 0 for k in want}
-    truncated = False
     try:
-        listing = sorted(f'{c.topic} ({c.msgtype})' for c in reader.connections)
-        present = {c.topic: c.msgtype for c in reader.connections}
+        present = source.topics
+        listing = sorted(f'{k} ({v})' for k, v in present.items())
         needed = [JOINT_TOPIC] + ([pose_topic] if require_pose else []) + \
             ([COMMAND_TOPIC] if require_command else [])
         for topic in needed:
@@ -174,18 +232,12 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
         for topic, tp in want.items():
             if topic in present and present[topic] != tp:
                 raise SeriesError(f'{path}: {topic} is {present[topic]}, expected {tp}')
-        conns = [c for c in reader.connections if c.topic in want]
-        it = reader.messages(connections=conns) if conns else iter(())
-        while True:
+        for topic, msgtype, t_ns, raw in source.messages(set(want)):
             try:
-                conn, t_ns, raw = next(it)
-                msg = ts.deserialize_cdr(raw, conn.msgtype)
-            except StopIteration:
+                msg = ts.deserialize_cdr(raw, msgtype)
+            except Exception:  # a message cut by a killed recorder: stop there
+                source.truncated = True
                 break
-            except Exception:  # a chunk or message cut by a killed recorder: stop there
-                truncated = True
-                break
-            topic = conn.topic
             if topic == JOINT_TOPIC:
                 row = [_stamp(msg.header)] + _joint_row(path, msg, joint_names)
             elif topic == COMMAND_TOPIC:
@@ -206,7 +258,8 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
             else:
                 skipped[topic] += 1
     finally:
-        reader.close()
+        source.close()
+    truncated = source.truncated
 
     def arr(topic, k):
         a = np.array(rows[topic], float).reshape(-1, k)
@@ -226,7 +279,8 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
 def write_series(path: Union[str, os.PathLike], t, position, velocity, effort, *,
                  t_pose=None, pose=None, command=None, pose_topic: str = MEASURED_POSE_TOPIC,
                  frame: str = FRAME_ID, overwrite: bool = False,
-                 joint_names: Sequence[str] = JOINT_NAMES) -> Dict[str, int]:
+                 joint_names: Sequence[str] = JOINT_NAMES, chunk_bytes: int = 1024 * 1024
+                 ) -> Dict[str, int]:
     """Write recorded channels as a rosbag2 MCAP bag (the inverse of :func:`read_series`).
 
     Parameters
@@ -255,7 +309,7 @@ def write_series(path: Union[str, os.PathLike], t, position, velocity, effort, *
         for tt, (x, y, th) in zip(np.asarray(t_pose, float), np.asarray(pose, float)):
             msgs.append((tt, 2, pose_topic, pose_cdr(tt, x, y, th, frame)))
     msgs.sort(key=lambda m: (m[0], m[1]))
-    with BagWriter(path, overwrite=overwrite, chunk_bytes=1024 * 1024,
+    with BagWriter(path, overwrite=overwrite, chunk_bytes=chunk_bytes,
                    custom_data={'soft_gripper.source': 'write_series'}) as bag:
         bag.add_topic(JOINT_TOPIC, _TYPES[JOINT_TOPIC], [default_qos(JOINT_TOPIC)])
         if command is not None:
