@@ -215,6 +215,17 @@ def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
                               max_nfev)
     evaluations += counter['n']
     failed += counter['failed']
+    weighted = [e for e in experiments if hasattr(e, 'reweight')]
+    if weighted:
+        # correlated residuals (an encoder's quantisation over a hold) count once per
+        # correlation length: reweight at the optimum, then refine from there
+        sc, off = apply(scene, params, res.x * scale)
+        for e in weighted:
+            e.reweight(sc, off)
+        res, counter = _solve_one(scene, experiments, params, res.x * scale, scale, lo, hi,
+                                  diff_step, max_nfev)
+        evaluations += counter['n'] + len(weighted)
+        failed += counter['failed']
     if progress:
         progress(f'fit: cost {res.cost:.6g} after {counter["n"]} evaluations '
                  f'({time.perf_counter() - t_wall:.2f} s)')

@@ -16,7 +16,8 @@ kernels do not have yet (docs/identification.md, "left to do").
 
 Noise per channel is estimated from the data: the scatter of each channel
 within the settled windows (:func:`~.static.settled_windows`), floored by
-the encoder's quantisation for the angles.
+one encoder count for the angles, and each channel's samples are counted by
+their correlation (:meth:`ReplayExperiment.reweight`).
 """
 from __future__ import annotations
 
@@ -42,7 +43,10 @@ class ReplayRefused(ValueError):
 def channel_noise(series, windows, encoder_counts: int = ENCODER_COUNTS) -> np.ndarray:
     """One-sample noise (9,) of :data:`CHANNELS` from the settled windows' scatter."""
     q = 2.0 * math.pi / encoder_counts
-    floor = np.array([q / math.sqrt(12)] * 2 + [1e-4] * 2 + [FLOOR['effort']] * 2 +
+    # a quantised angle's error is up to half a count and constant over a hold: the white
+    # noise of a uniform error (q/sqrt(12)) would let a thousand samples of one hold
+    # claim a precision they do not have; one count is the angle's noise here
+    floor = np.array([q] * 2 + [1e-4] * 2 + [FLOOR['effort']] * 2 +
                      [FLOOR['x'], FLOOR['y'], FLOOR['theta']])
     stds = []
     for w in windows:
@@ -56,6 +60,21 @@ def channel_noise(series, windows, encoder_counts: int = ENCODER_COUNTS) -> np.n
         raise ReplayRefused(f'{series.path}: no settled window with a pose to estimate the '
                             f'noise from; record >= 0.3 s at rest after a motion')
     return np.maximum(np.median(np.array(stds), 0), floor)
+
+
+def autocorrelation_time(r: np.ndarray, cutoff: float = 0.05) -> float:
+    """Integrated autocorrelation time 1 + 2 Σ ρ_k of a sequence (in samples, >= 1),
+    summed over the lags while ρ_k stays above ``cutoff``."""
+    r = np.asarray(r, float) - np.mean(r)
+    n = len(r)
+    if n < 3 or not np.any(r):
+        return 1.0
+    f = np.fft.rfft(r, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n]
+    acf = acf / acf[0]
+    below = np.flatnonzero(acf[1:] <= cutoff)
+    k = below[0] if len(below) else n - 1
+    return float(min(max(1.0 + 2.0 * np.sum(acf[1:k + 1]), 1.0), n))
 
 
 class ReplayExperiment:
@@ -100,8 +119,26 @@ class ReplayExperiment:
         self.measured = meas                                   # (n, 9)
         self.sigma = channel_noise(series, windows)            # (9,)
         self.channels = np.repeat(np.array(CHANNELS)[None, :], len(self.t), 0).ravel()
+        #: per channel: sqrt(n_eff / n) of its residual sequence (:meth:`reweight`)
+        self.weights = np.ones(len(CHANNELS))
         self.evaluations = 0
         self.wall_s = 0.0
+
+    def reweight(self, scene, offsets) -> np.ndarray:
+        """Count each channel's samples by their correlation, from the residuals here.
+
+        Least squares takes the residuals as independent; an encoder's quantisation
+        error is not (over a hold it is one constant, flipping by a count as the
+        angle creeps), nor is any slow model error.  With τ the integrated
+        autocorrelation time of a channel's residuals (1 + 2 Σ ρ_k, summed while
+        ρ_k > 0.05), its n samples carry n_eff = n / τ independent ones; the
+        channel's weight becomes sqrt(n_eff / n) = 1 / sqrt(τ), so that the
+        estimate and its interval do not trust the correlated samples n times over.
+        """
+        r = self.model(scene, offsets) - self.measured
+        self.weights = np.array([1.0 / math.sqrt(autocorrelation_time(r[:, k]))
+                                 for k in range(r.shape[1])])
+        return self.weights
 
     def model(self, scene, offsets) -> np.ndarray:
         """The replay at the compared stamps, (n, 9) like :attr:`measured`."""
@@ -125,4 +162,4 @@ class ReplayExperiment:
         return (self.model(scene, offsets) - self.measured).ravel()
 
     def residuals(self, scene, offsets) -> np.ndarray:
-        return ((self.model(scene, offsets) - self.measured) / self.sigma).ravel()
+        return ((self.model(scene, offsets) - self.measured) * (self.weights / self.sigma)).ravel()
