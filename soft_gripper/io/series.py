@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Dict, Optional, Sequence, Union
 
 import numpy as np
@@ -118,6 +120,77 @@ def _joint_row(path, msg, names) -> list:
                               f'velocity and effort')
         row += [float(a[i]) for i in idx]
     return row
+
+
+class _Cdr:
+    """A little-endian CDR reader of the three recorded types (rosbags' general decoder
+    costs ~150 µs a message; a recording holds tens of thousands)."""
+
+    def __init__(self, raw):
+        self.b = bytes(raw)
+        if len(self.b) < 4 or self.b[1] != 1:
+            raise ValueError('not little-endian CDR')
+        self.o = 4
+
+    def _align(self, n):
+        self.o += (-(self.o - 4)) % n
+
+    def u32(self):
+        self._align(4)
+        (v,) = struct.unpack_from('<I', self.b, self.o)
+        self.o += 4
+        return v
+
+    def string(self):
+        n = self.u32()
+        v = self.b[self.o:self.o + n - 1].decode()
+        self.o += n
+        return v
+
+    def f64(self, n=1):
+        self._align(8)
+        v = struct.unpack_from(f'<{n}d', self.b, self.o)
+        self.o += 8 * n
+        return v
+
+    def f64_seq(self):
+        return np.array(self.f64(self.u32()), float)
+
+    def header(self):
+        sec, nsec = self.u32(), self.u32()
+        return SimpleNamespace(stamp=SimpleNamespace(sec=struct.unpack('<i', struct.pack(
+            '<I', sec))[0], nanosec=nsec), frame_id=self.string())
+
+    def done(self):
+        if self.o > len(self.b):
+            raise ValueError('message shorter than its layout')
+
+
+def _decode(raw, msgtype):
+    """The fields :func:`read_series` uses, from one serialized message."""
+    c = _Cdr(raw)
+    if msgtype == 'sensor_msgs/msg/JointState':
+        h = c.header()
+        names = [c.string() for _ in range(c.u32())]
+        msg = SimpleNamespace(header=h, name=names, position=c.f64_seq(),
+                              velocity=c.f64_seq(), effort=c.f64_seq())
+    elif msgtype == 'geometry_msgs/msg/PoseStamped':
+        h = c.header()
+        x, y, z, qx, qy, qz, qw = c.f64(7)
+        msg = SimpleNamespace(header=h, pose=SimpleNamespace(
+            position=SimpleNamespace(x=x, y=y, z=z),
+            orientation=SimpleNamespace(x=qx, y=qy, z=qz, w=qw)))
+    elif msgtype == 'std_msgs/msg/Float64MultiArray':
+        for _ in range(c.u32()):                 # layout.dim: label, size, stride
+            c.string()
+            c.u32()
+            c.u32()
+        c.u32()                                  # layout.data_offset
+        msg = SimpleNamespace(data=c.f64_seq())
+    else:
+        raise ValueError(msgtype)
+    c.done()
+    return msg
 
 
 class _Source:
@@ -234,10 +307,13 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
                 raise SeriesError(f'{path}: {topic} is {present[topic]}, expected {tp}')
         for topic, msgtype, t_ns, raw in source.messages(set(want)):
             try:
-                msg = ts.deserialize_cdr(raw, msgtype)
-            except Exception:  # a message cut by a killed recorder: stop there
-                source.truncated = True
-                break
+                msg = _decode(raw, msgtype)
+            except Exception:  # not the plain little-endian layout: the general decoder
+                try:
+                    msg = ts.deserialize_cdr(raw, msgtype)
+                except Exception:  # a message cut by a killed recorder: stop there
+                    source.truncated = True
+                    break
             if topic == JOINT_TOPIC:
                 row = [_stamp(msg.header)] + _joint_row(path, msg, joint_names)
             elif topic == COMMAND_TOPIC:

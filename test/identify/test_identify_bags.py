@@ -153,3 +153,27 @@ def test_press_table_identifies_E(tmp_path, capsys):
     (tmp_path / 'bad.csv').write_text('theta,d_m,force_N\n1,2,3\n')
     assert cli.main(['identify', '--press', str(tmp_path / 'bad.csv')]) == 2
     assert 'no column theta_p_deg or theta_p' in capsys.readouterr().err
+
+
+def test_the_cdr_reader_decodes_as_rosbags_does():
+    """The reader's own little-endian decoder against rosbags' general one."""
+    from soft_gripper.io.bags import float64_array_cdr, joint_state_cdr, pose_cdr, typestore
+    ts = typestore()
+    js = joint_state_cdr(12.345, [0.1, -0.2], [1, 2], [3, 4],
+                         names=('left_finger_joint', 'right_finger_joint'))
+    a, b = S._decode(js, 'sensor_msgs/msg/JointState'), ts.deserialize_cdr(
+        js, 'sensor_msgs/msg/JointState')
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.name) == \
+        (b.header.stamp.sec, b.header.stamp.nanosec, b.name)
+    for f in ('position', 'velocity', 'effort'):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    ps = pose_cdr(3.5, 0.01, 0.07, 0.2, frame='cam')
+    a, b = S._decode(ps, 'geometry_msgs/msg/PoseStamped'), ts.deserialize_cdr(
+        ps, 'geometry_msgs/msg/PoseStamped')
+    assert a.header.frame_id == b.header.frame_id == 'cam'
+    assert (a.pose.position.y, a.pose.orientation.z) == (b.pose.position.y, b.pose.orientation.z)
+    fa = float64_array_cdr([1.5, -2.5])
+    np.testing.assert_array_equal(S._decode(fa, 'std_msgs/msg/Float64MultiArray').data,
+                                  ts.deserialize_cdr(fa, 'std_msgs/msg/Float64MultiArray').data)
+    with pytest.raises(ValueError):
+        S._decode(bytes(js)[:30], 'sensor_msgs/msg/JointState')
