@@ -167,7 +167,20 @@ class _Cdr:
 
 
 def _decode(raw, msgtype):
-    """The fields :func:`read_series` uses, from one serialized message."""
+    """The fields :func:`read_series` uses, from one serialized message.
+
+    Raises
+    ------
+    ValueError
+        Not this layout (big-endian, another type, cut short).
+    """
+    try:
+        return _decode_fields(raw, msgtype)
+    except (struct.error, UnicodeDecodeError) as e:
+        raise ValueError(f'{msgtype}: {e}') from None
+
+
+def _decode_fields(raw, msgtype):
     c = _Cdr(raw)
     if msgtype == 'sensor_msgs/msg/JointState':
         h = c.header()
