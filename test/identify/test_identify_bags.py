@@ -177,3 +177,20 @@ def test_the_cdr_reader_decodes_as_rosbags_does():
                                   ts.deserialize_cdr(fa, 'std_msgs/msg/Float64MultiArray').data)
     with pytest.raises(ValueError):
         S._decode(bytes(js)[:30], 'sensor_msgs/msg/JointState')
+
+
+def test_multi_start_over_local_processes_reaches_the_same_optimum():
+    """--starts N: N starts in worker processes; the best one is refined here."""
+    from soft_gripper.core import fingertip as ft
+    from soft_gripper.identify import estimate, parameters
+    from soft_gripper.identify.press import PressExperiment
+    from soft_gripper.io.scene_files import load_scene
+    th, d = np.meshgrid(np.radians([-20, 0, 20]), [0.002, 0.005])
+    table = np.column_stack([th.ravel(), d.ravel(),
+                             ft.parallel_normal_force(d.ravel(), th.ravel(), 3.0e5)])
+    scene = load_scene()
+    P = parameters.resolve(['E'])
+    one = estimate.fit(scene, [PressExperiment(table)], P)
+    three = estimate.fit(scene, [PressExperiment(table)], P, starts=3, seed=7)
+    assert three.starts == 3 and three.evaluations > one.evaluations
+    assert abs(three.value[0] / 3.0e5 - 1) < 1e-9 and abs(one.value[0] / 3.0e5 - 1) < 1e-9
