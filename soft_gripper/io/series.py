@@ -131,6 +131,7 @@ class _Cdr:
         if len(self.b) < 4 or self.b[1] != 1:
             raise ValueError('not little-endian CDR')
         self.o = 4
+        self.spans = []          # (offset, count) of every float64 run read
 
     def _align(self, n):
         self.o += (-(self.o - 4)) % n
@@ -149,6 +150,7 @@ class _Cdr:
 
     def f64(self, n=1):
         self._align(8)
+        self.spans.append((self.o, n))
         v = struct.unpack_from(f'<{n}d', self.b, self.o)
         self.o += 8 * n
         return v
@@ -175,7 +177,7 @@ def _decode(raw, msgtype):
         Not this layout (big-endian, another type, cut short).
     """
     try:
-        return _decode_fields(raw, msgtype)
+        return _decode_fields(raw, msgtype)[0]
     except (struct.error, UnicodeDecodeError) as e:
         raise ValueError(f'{msgtype}: {e}') from None
 
@@ -203,7 +205,93 @@ def _decode_fields(raw, msgtype):
     else:
         raise ValueError(msgtype)
     c.done()
-    return msg
+    return msg, c.spans
+
+
+def _bulk(msgtype, raws):
+    """All messages of one topic at once, when they share one layout.
+
+    Returns ``(first message, float runs, stamps)`` -- ``runs[k]`` the (n, count)
+    array of the first message's k-th float64 run across all messages, stamps (n,)
+    in s (None for an unstamped type) -- or None when the messages differ in
+    anything but their stamps and float values (then each is decoded alone).
+    """
+    if not raws or len({len(r) for r in raws}) != 1:
+        return None
+    try:
+        first, spans = _decode_fields(raws[0], msgtype)
+    except (ValueError, struct.error, UnicodeDecodeError):
+        return None
+    n, L = len(raws), len(raws[0])
+    A = np.frombuffer(b''.join(raws), np.uint8).reshape(n, L)
+    fixed = np.ones(L, bool)
+    stamped = msgtype != 'std_msgs/msg/Float64MultiArray'
+    if stamped:
+        fixed[4:12] = False
+    for off, cnt in spans:
+        fixed[off:off + 8 * cnt] = False
+    if not np.array_equal(A[:, fixed], np.broadcast_to(A[0, fixed], (n, int(fixed.sum())))):
+        return None
+    runs = [np.ascontiguousarray(A[:, off:off + 8 * cnt]).view('<f8') for off, cnt in spans]
+    stamps = None
+    if stamped:
+        sec = np.ascontiguousarray(A[:, 4:8]).view('<i4')[:, 0].astype(float)
+        nsec = np.ascontiguousarray(A[:, 8:12]).view('<u4')[:, 0].astype(float)
+        stamps = sec + nsec * 1e-9
+    return first, runs, stamps
+
+
+def _one(ts, raw, msgtype):
+    """One message: the little-endian reader, else rosbags' general decoder, else None."""
+    try:
+        return _decode(raw, msgtype)
+    except Exception:  # not the plain little-endian layout: the general decoder
+        try:
+            return ts.deserialize_cdr(raw, msgtype)
+        except Exception:
+            return None
+
+
+def _check_frame(path, topic, msg, frame):
+    if msg.header.frame_id != frame:
+        raise SeriesError(f'{path}: {topic} is in frame {msg.header.frame_id!r}, not '
+                          f'{frame!r}; transform the measured pose into {frame} before '
+                          f'recording')
+
+
+def _check_command(path, n, t_ns):
+    if n != 2:
+        raise SeriesError(f'{path}: {COMMAND_TOPIC} carries {n} values at '
+                          f't = {t_ns / _NS:.6f} s; expected 2 (right, left)')
+
+
+def _row(path, topic, msg, t_ns, joint_names, frame) -> list:
+    """One sample's row: (stamp, values...) of the topic's kind."""
+    if topic == JOINT_TOPIC:
+        return [_stamp(msg.header)] + _joint_row(path, msg, joint_names)
+    if topic == COMMAND_TOPIC:
+        _check_command(path, len(msg.data), t_ns)
+        return [t_ns / _NS] + [float(v) for v in msg.data]
+    _check_frame(path, topic, msg, frame)
+    p = msg.pose
+    return [_stamp(msg.header), p.position.x, p.position.y, _yaw(p.orientation)]
+
+
+def _bulk_rows(path, topic, fast, msgs, joint_names, frame) -> np.ndarray:
+    """The rows of a topic decoded at once by :func:`_bulk` (same checks as :func:`_row`)."""
+    first, runs, stamps = fast
+    if topic == JOINT_TOPIC:
+        _joint_row(path, first, joint_names)          # the names and lengths, checked once
+        idx = [list(first.name).index(n) for n in joint_names]
+        return np.column_stack([stamps] + [runs[k][:, idx] for k in range(3)])
+    if topic == COMMAND_TOPIC:
+        _check_command(path, len(first.data), msgs[0][0])
+        t = np.array([m[0] for m in msgs], float) / _NS
+        return np.column_stack([t, runs[0]])
+    _check_frame(path, topic, first, frame)
+    P = runs[0]
+    yaw = [_yaw(SimpleNamespace(x=q[0], y=q[1], z=q[2], w=q[3])) for q in P[:, 3:7]]
+    return np.column_stack([stamps, P[:, 0], P[:, 1], yaw])
 
 
 class _Source:
@@ -318,40 +406,32 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
         for topic, tp in want.items():
             if topic in present and present[topic] != tp:
                 raise SeriesError(f'{path}: {topic} is {present[topic]}, expected {tp}')
+        per_topic: Dict[str, list] = {k: [] for k in want}
         for topic, msgtype, t_ns, raw in source.messages(set(want)):
-            try:
-                msg = _decode(raw, msgtype)
-            except Exception:  # not the plain little-endian layout: the general decoder
-                try:
-                    msg = ts.deserialize_cdr(raw, msgtype)
-                except Exception:  # a message cut by a killed recorder: stop there
+            per_topic[topic].append((t_ns, bytes(raw)))
+        for topic, msgs in per_topic.items():
+            fast = _bulk(want[topic], [m[1] for m in msgs])
+            if fast is not None:
+                rows[topic] = _bulk_rows(path, topic, fast, msgs, joint_names, frame)
+                continue
+            for t_ns, raw in msgs:
+                msg = _one(ts, raw, want[topic])
+                if msg is None:   # a message cut by a killed recorder: stop there
                     source.truncated = True
                     break
-            if topic == JOINT_TOPIC:
-                row = [_stamp(msg.header)] + _joint_row(path, msg, joint_names)
-            elif topic == COMMAND_TOPIC:
-                d = [float(v) for v in msg.data]
-                if len(d) != 2:
-                    raise SeriesError(f'{path}: {COMMAND_TOPIC} carries {len(d)} values at '
-                                      f't = {t_ns / _NS:.6f} s; expected 2 (right, left)')
-                row = [t_ns / _NS] + d
-            else:
-                if msg.header.frame_id != frame:
-                    raise SeriesError(f'{path}: {topic} is in frame '
-                                      f'{msg.header.frame_id!r}, not {frame!r}; transform '
-                                      f'the measured pose into {frame} before recording')
-                p = msg.pose
-                row = [_stamp(msg.header), p.position.x, p.position.y, _yaw(p.orientation)]
-            if all(math.isfinite(v) for v in row):
-                rows[topic].append(row)
-            else:
-                skipped[topic] += 1
+                rows[topic].append(_row(path, topic, msg, t_ns, joint_names, frame))
+        for topic in want:
+            a = np.array(rows[topic], float).reshape(-1, 7 if topic == JOINT_TOPIC else
+                                                      (3 if topic == COMMAND_TOPIC else 4))
+            ok = np.all(np.isfinite(a), axis=1)
+            skipped[topic] = int(np.sum(~ok))
+            rows[topic] = a[ok]
     finally:
         source.close()
     truncated = source.truncated
 
     def arr(topic, k):
-        a = np.array(rows[topic], float).reshape(-1, k)
+        a = rows[topic].reshape(-1, k)
         return a[np.argsort(a[:, 0], kind='stable')]
 
     J, C, P = arr(JOINT_TOPIC, 7), arr(COMMAND_TOPIC, 3), arr(pose_topic, 4)

@@ -194,3 +194,19 @@ def test_multi_start_over_local_processes_reaches_the_same_optimum():
     three = estimate.fit(scene, [PressExperiment(table)], P, starts=3, seed=7)
     assert three.starts == 3 and three.evaluations > one.evaluations
     assert abs(three.value[0] / 3.0e5 - 1) < 1e-9 and abs(one.value[0] / 3.0e5 - 1) < 1e-9
+
+
+def test_messages_of_differing_layouts_are_decoded_one_by_one(tmp_path):
+    """Joint states that sometimes carry a third joint: no common layout, same values."""
+    from soft_gripper.io.bags import BagWriter, default_qos, joint_state_cdr
+    with BagWriter(tmp_path / 'b') as bag:
+        bag.add_topic(S.JOINT_TOPIC, 'sensor_msgs/msg/JointState', [default_qos(S.JOINT_TOPIC)])
+        for k in range(10):
+            names = ('wrist', 'left_finger_joint', 'right_finger_joint') if k % 2 else \
+                ('right_finger_joint', 'left_finger_joint')
+            vals = [9.0, -0.01 * k, 0.01 * k] if k % 2 else [0.01 * k, -0.01 * k]
+            bag.write(S.JOINT_TOPIC, int(k * 1e6), joint_state_cdr(k * 1e-3, vals, vals, vals,
+                                                                     names=names))
+    s = S.read_series(tmp_path / 'b', require_pose=False)
+    np.testing.assert_allclose(s.position[:, 0], 0.01 * np.arange(10))
+    np.testing.assert_allclose(s.effort[:, 1], -0.01 * np.arange(10))
