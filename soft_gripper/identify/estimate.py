@@ -8,7 +8,8 @@ scaled by the start values so each is O(1); finite-difference Jacobian).
 
 At the optimum the covariance is ``s² (JᵀJ)⁻¹`` with J the residual Jacobian
 and ``s² = 2·cost / (m − n)`` the residual variance; the 95 % interval is
-±1.96 standard errors.  A parameter is *not identifiable from this data*
+±t₀.₉₇₅(m − n) standard errors (Student's t: s² is estimated from the same
+residuals; 1.96 for many).  A parameter is *not identifiable from this data*
 when its interval is wider than ±50 % of its value (an absolute width for
 an encoder offset, :attr:`Fittable.ident_abs`) or when it correlates with
 another by |ρ| > 0.98; the diagnosis names the experiment to record.
@@ -80,11 +81,15 @@ class FitResult:
     start: np.ndarray = None
     failed_evaluations: int = 0
     starts: int = 1
+    #: the 95 % quantile of Student's t with ``dof`` degrees of freedom (the residual
+    #: variance is estimated from the same residuals; 1.96 for many)
+    z95: float = Z95
 
     @property
     def ci95(self) -> np.ndarray:
         """(n, 2) lower and upper 95 % bounds."""
-        return np.column_stack([self.value - Z95 * self.stderr, self.value + Z95 * self.stderr])
+        return np.column_stack([self.value - self.z95 * self.stderr,
+                                self.value + self.z95 * self.stderr])
 
     def to_json(self) -> dict:
         names = [p.name for p in self.params]
@@ -255,7 +260,9 @@ def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
         k, u = CHANNEL_UNITS.get(ch, (1.0, 'SI'))
         rms[ch] = float(np.sqrt(np.mean(np.concatenate(parts) ** 2)) * k)
         units[ch] = u
-    ident, diags = _identifiability(params, value, se, corr, experiments)
+    from scipy.stats import t as student_t
+    z95 = float(student_t.ppf(0.975, dof))
+    ident, diags = _identifiability(params, value, se, corr, experiments, z95)
     converged = bool(res.status > 0) and failed < evaluations
     if not res.status > 0:
         diags.append(f'not converged: {res.message} after {counter["n"]} evaluations; '
@@ -265,7 +272,7 @@ def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
                      f'the run left the model\'s validity); the optimiser stepped around them')
     return FitResult(params, value, se, cov, corr, rms, units, evaluations,
                      time.perf_counter() - t_wall, converged, str(res.message), float(res.cost),
-                     dof, s2, diags, ident, start, failed, len(starts_list))
+                     dof, s2, diags, ident, start, failed, len(starts_list), z95)
 
 
 def _current(scene, p: Fittable) -> float:
@@ -275,12 +282,12 @@ def _current(scene, p: Fittable) -> float:
     return float(getattr(getattr(scene, section), key))
 
 
-def _identifiability(params, value, se, corr, experiments):
+def _identifiability(params, value, se, corr, experiments, z95=Z95):
     used = {e.name for e in experiments}
     ident = np.ones(len(params), bool)
     diags = []
     for i, p in enumerate(params):
-        half = Z95 * se[i]
+        half = z95 * se[i]
         lim = p.ident_abs if p.ident_abs is not None else REL_LIMIT * abs(value[i])
         if not half <= lim:
             ident[i] = False
