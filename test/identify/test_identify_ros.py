@@ -54,17 +54,18 @@ def test_record_identify_predict_through_ros(ros_processes, ros_node, tmp_path):
     out = tmp_path / 'bag'
     rec = ros_processes.start('bag_recorder', '--ros-args', '-p', f'output:={out}',
                               '-p', 'discovery_timeout_s:=1.0', '-p', 'use_sim_time:=true')
-    ros_processes.wait_for_log(rec, r'recording \d+ topic')
+    ros_processes.wait_for_log(rec, r'recording \d+ topic', timeout=90)
     # a slow real-time factor: the Python recorder keeps every state on a loaded machine
     sim = ros_processes.start('gripper_sim', *simtime, '-p', 'pacing:=synchronous',
                               '-p', 'real_time_factor:=0.2',
                               '-p', 'initial_state:=scene', '-p', f'scene:={perturbed}')
+    # bounded waits, generous: discovery and start-up take long on a loaded machine
     ros_processes.wait_for_log(rec, r'/joint_states: 1 publisher\(s\) found '
-                               r'\((gripper_sim|node name not discovered yet)\)')
-    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+                               r'\((gripper_sim|node name not discovered yet)\)', timeout=90)
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ', timeout=90)
     ros_node.spin_for(1.0)
     pid = ros_processes.start('pid_controller', *simtime)
-    ros_processes.wait_for_log(pid, r'\]: pid_controller: ')
+    ros_processes.wait_for_log(pid, r'\]: pid_controller: ', timeout=90)
     seq = ros_processes.start('grasp_sequencer', *simtime, '-p', f'sequence:={seq_file}')
     ros_node.wait_for(lambda: not seq.running(), timeout=300,
                       what='the sequencer to play its three motions and exit')
@@ -82,11 +83,12 @@ def test_record_identify_predict_through_ros(ros_processes, ros_node, tmp_path):
     # the settled holds of the recording: the simulator's poses at their joint angles
     series = read_series(out, pose_topic='/object_pose/simulated')
     windows = static.settled_windows(series)
-    assert len(windows) >= 3, [(w.t0, w.t1) for w in windows]
+    # the last hold may end with the recording (the simulator is stopped after the sequence)
+    assert len(windows) >= 2, [(w.t0, w.t1) for w in windows]
 
     preds = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
     pred = ros_processes.start('pose_predictor', '--ros-args', '-p', f'scene:={fitted}')
-    ros_processes.wait_for_log(pred, r'\]: pose_predictor: ')
+    ros_processes.wait_for_log(pred, r'\]: pose_predictor: ', timeout=90)
     pub = ros_node.publisher('/joint_states', JointState, deep_qos())
     ros_node.wait_for_subscribers(pub)
     miss_fit, miss_tab = [], []
