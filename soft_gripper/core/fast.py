@@ -189,9 +189,13 @@ def kernel_signature(name: str) -> str:
     return KERNEL_SIGNATURES[prefix]
 
 
-def preload(effects, integrator: str = "rodas4") -> float:
+def preload(effects, settings="rodas4") -> float:
     """Load the kernels a ``simulate`` run of these effects will call; the seconds it took.
 
+    ``settings`` is the run's resolved
+    :class:`~soft_gripper.core.integrators.Settings` (or an integrator's
+    name): its record names the kernels it needs
+    (:meth:`~soft_gripper.core.integrators.IntegratorRecord.kernel_names`).
     With the ahead-of-time module that is an attribute lookup; with the JIT
     it imports numba and loads the kernels from numba's cache (or compiles
     them) -- which ``simulate`` would otherwise do inside its own wall time.
@@ -199,12 +203,11 @@ def preload(effects, integrator: str = "rodas4") -> float:
     """
     import time
     t0 = time.perf_counter()
-    v = variant(effects)
-    if integrator == "rodas4":
-        names = [f"rodas4s_{v}", "pid_torques_batch"] + ([] if effects.has_dt
-                                                         else [f"rhs_batch_{v}"])
-    else:
-        names = [f"jac_{v}"]
+    record = getattr(settings, "record", None)
+    if record is None:
+        from .integrators import lookup
+        record = lookup(settings)
+    names = record.kernel_names(variant(effects), effects.has_dt)
     try:
         k = kernels()
     except RuntimeError:
@@ -279,11 +282,11 @@ def ramp_vector(system, t: float, inputs) -> np.ndarray:
 
 
 def pid_vector(system, inputs) -> np.ndarray:
-    """``G``: [enabled, kp, kd, ki, u_max, i_max, anti_windup, θ_d1, θ_d2]."""
+    """``G``: [enabled, p, d, i, u_clamp, i_clamp, antiwindup, θ_d1, θ_d2] (PidGains)."""
     if system.effects.controller != "pid":
         return np.zeros(9)
     g = system.gains
-    return np.array([1.0, g.kp, g.kd, g.ki, g.u_max, g.i_max, float(g.anti_windup),
+    return np.array([1.0, g.p, g.d, g.i, g.u_clamp, g.i_clamp, float(g.antiwindup),
                      float(inputs.theta_d[0]), float(inputs.theta_d[1])])
 
 

@@ -14,11 +14,19 @@ state again, a held grasp) reuse the last answer. Before it subscribes it
 solves once (loading the compiled kernels) and logs ``pose_predictor: ready``,
 which ``soft-gripper demo`` waits for.
 
-When there is no grasp — :class:`NoEquilibrium` (contact lost, cap edge,
-beyond the fold of minima), or a stationary point that is a saddle — it
-publishes nothing for that input and logs why (throttled), and recovers by
-itself on the next valid input. On Table II this happens in motion 7
-(-15°, 25°), which is beyond the fold (docs/model.md §8).
+The solver is warm-started: Newton from the last answer, and where that does
+not end on a minimum (near the fold it can land on the saddle) the branch of
+minima is continued with step control from the last grasp this node
+published, then from the symmetric grasp (docs/model.md §8), so a grasp just
+below the fold is still published and "no grasp" means beyond the bisected
+fold.
+
+When there is no grasp — :class:`NoEquilibrium` (no contact, contact lost,
+cap edge, beyond the fold of minima; its ``quantity`` says which), or a
+stationary point that is a saddle — it publishes nothing for that input and
+logs why (throttled), and recovers by itself on the next valid input. On
+Table II this happens in motion 7 (-15°, 25°), which is beyond the fold
+(docs/model.md §8).
 """
 
 from __future__ import annotations
@@ -32,14 +40,14 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from . import messages as m
-from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
+from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, hidden_node, run,
+                           steady_clock)
 
-LATEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+from .contract import LATEST_ONLY_QOS  # noqa: E402  (the contract's profile)
 
 SPECS = (
     ParamSpec('scene', 'table2',
@@ -90,8 +98,8 @@ class PosePredictor(Node):
         self._pub = self.create_publisher(PoseStamped, '/object_pose/predicted', 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # polled, not spun: the stream costs this process nothing between two solves
-        self._input = Node('_pose_predictor_input', context=self.context,
-                           namespace=self.get_namespace())
+        # (a node of its own name: the launch's __node:= remap is this node's alone)
+        self._input = hidden_node(self, '_pose_predictor_input')
         self._sub = self._input.create_subscription(JointState, '/joint_states',
                                                     self._on_raw_state, LATEST_ONLY_QOS,
                                                     raw=True)

@@ -21,8 +21,9 @@ from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.simulation import SAMPLE_COLUMNS, build_system, simulate
 from soft_gripper.core.validity import SimulationError
 from soft_gripper.io.scene_files import load_scene
+from deps import require
 
-pytestmark = pytest.mark.skipif(not fast.HAVE_NUMBA, reason="needs numba")
+require("numba")        # the compiled kernels are what this module tests
 
 #: every scene of config/scenes/ with prescribed fingers
 PRESCRIBED = ("external_force", "hard/zero_viscosity", "hard/contact_about_to_open",
@@ -166,10 +167,11 @@ def test_holding_the_inputs_over_a_ramp_is_visibly_wrong():
 
 def test_an_arbitrary_joint_motion_callable_is_refused_with_a_diagnosis():
     """Only the scene's minimum-jerk schedule is compiled: another callable is a diagnosis."""
+    from soft_gripper.core.integrators import resolve_settings
     from soft_gripper.core.simulation import Rodas4Segments
     scene = _short(load_scene("external_force"), 0.1)
     system = build_system(scene)
-    st = Rodas4Segments(system, rtol=1e-6)
+    st = Rodas4Segments(resolve_settings("rodas4", rtol=1e-6), system)
     out = st.run(0.0, 0.1, system.state_from_full(scene.initial_q()),
                  Inputs(joint_motion=scene.joint_motion), np.array([0.05]))
     assert out.diagnosis is not None and out.diagnosis.quantity == "integrator"
