@@ -17,7 +17,7 @@ AMENT  := $(VENV)/share/ament_index/resource_index/packages/soft_gripper
 KSTAMP := $(VENV)/.precompiled-stamp
 KERNEL_SOURCES := $(wildcard soft_gripper/core/generated/*.py soft_gripper/core/_fast_*.py \
                     soft_gripper/core/fast.py soft_gripper/precompile.py)
-EXTRAS := ros,test,bags,plot,can
+EXTRAS := ros,test,bags,plot,can,cluster
 NODES  := gripper_sim pid_controller pose_predictor grasp_sequencer bag_recorder dc_motor_driver \
           object_joint_states cia402_driver
 

@@ -43,6 +43,9 @@ setup(
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'test': ['pytest', 'hypothesis', 'colcon-common-extensions', 'sympy', 'yourdfpy'],
+        # soft-gripper sweep --scheduler (a Dask LocalCluster or an existing cluster);
+        # CI installs it (the Makefile's EXTRAS) to run the LocalCluster tests
+        'cluster': ['dask[distributed]'],
         'bags': ['rosbags', 'mcap', 'mcap-ros2-support'],
         'plot': ['matplotlib'],
         'codegen': ['sympy'],

@@ -4,6 +4,7 @@ Subcommands::
 
     soft-gripper simulate SCENE.yaml [--out run.csv] [--integrator NAME] [--rtol X] [--step S] [--json]
     soft-gripper predict --angles-deg A B [--scene SCENE] [--json]
+    soft-gripper sweep SPEC.yaml [--workers N | --scheduler ADDRESS] --out DIR [--json] [--resume]
     soft-gripper demo | record | plot | bag-info | bench | urdf     (registered by their modules)
 
 ``main()`` only parses arguments; the work is in the core and io modules.
@@ -174,6 +175,49 @@ def cmd_predict(args) -> int:
     return EXIT_OK if r.is_grasp else EXIT_INVALID
 
 
+def cmd_sweep(args) -> int:
+    """A sweep or Monte Carlo study (soft_gripper/sweep, docs/sweeps.md)."""
+    from .sweep import SpecError, SweepError, load_spec, run
+    from .sweep.report import plot, read_table, summarise
+    if args.workers is not None and args.workers < 1:
+        print(f"soft-gripper: --workers {args.workers}: must be >= 1", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        spec = load_spec(args.spec)
+    except SpecError as e:
+        print(f"soft-gripper: sweep refused: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        info = run(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                   resume=args.resume)
+    except SweepError as e:
+        print(f"soft-gripper: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"soft-gripper: sweep interrupted; the finished batches are in {args.out}: "
+              f"rerun with --resume to finish", file=sys.stderr)
+        return 130
+    summary = {**summarise(spec, read_table(info["table"])), **info}
+    try:
+        summary["figures"] = [str(p) for p in plot(spec, read_table(info["table"]), args.out)]
+    except ImportError:
+        summary["figures"] = []      # the plot extra is not installed: the table is the result
+    with open(os.path.join(args.out, "summary.json"), "w") as fh:
+        json.dump(summary, fh, indent=2)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"sweep {spec.name}: {info['points']} points ({info['computed']} run now, "
+              f"{info['backend']}, {info['wall_s']:.2f} s) -> {info['table']}")
+        for k, v in summary.get("classes", {}).items():
+            print(f"  {k:>12}: {v}")
+        for m in summary.get("motions", []):
+            lo, hi = m["wilson95"]
+            print(f"  motion {m['motion']}: held {m['held']}/{m['points']} "
+                  f"(P = {m['hold_probability']:.3f}, 95 % {lo:.3f}-{hi:.3f})")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .core.integrators import INTEGRATORS
     ap = argparse.ArgumentParser(prog="soft-gripper", description=__doc__.split("\n")[0])
@@ -192,6 +236,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", default=None, help="scene whose physics to use (default table2)")
     p.add_argument("--json", action="store_true", help="print the documented JSON result")
     p.set_defaults(func=cmd_predict)
+    w = sub.add_parser("sweep", help="a grid / Monte Carlo study of predict or simulate")
+    w.add_argument("spec", help="sweep spec YAML (docs/sweeps.md)")
+    w.add_argument("--out", required=True, help="output directory (results.csv, summary.json)")
+    g = w.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, help="local processes (1: serial; default: one per core)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask: 'local' (a LocalCluster) or tcp://HOST:8786 (the cluster extra)")
+    w.add_argument("--resume", action="store_true", help="finish the sweep already in --out")
+    w.add_argument("--json", action="store_true", help="print the summary as JSON")
+    w.set_defaults(func=cmd_sweep)
     for mod, fn in _PLUGINS:
         try:
             m = importlib.import_module(mod)

@@ -14,7 +14,7 @@ import pytest
 
 #: which ``setup.py`` extra installs each optional test dependency
 EXTRAS = {"rclpy": "ros", "rosbags": "bags", "hypothesis": "test", "matplotlib": "plot",
-          "mcap": "bags"}
+          "mcap": "bags", "distributed": "cluster", "psutil": "cluster"}
 
 
 def under_ci() -> bool:

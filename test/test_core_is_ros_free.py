@@ -21,6 +21,15 @@ def test_no_rclpy_in_core_sources():
     assert offenders == []
 
 
+def test_sweep_imports_neither_ros_nor_the_nodes():
+    """soft_gripper/sweep sits on core, io and identification results, below the nodes."""
+    sweep = CORE.parent / "sweep"
+    offenders = [str(p) for p in sweep.rglob("*.py")
+                 if re.search(r"^\s*(import|from)\s+(rclpy|rosidl|[a-z_]+_msgs|soft_gripper\.nodes"
+                              r"|\.\.nodes|\.\.demo)\b", p.read_text(), re.M)]
+    assert sweep.is_dir() and offenders == []
+
+
 def test_importing_core_and_running_offline_cli_loads_no_ros():
     code = """
 import sys, pkgutil, importlib, io, contextlib
@@ -28,6 +37,9 @@ import soft_gripper.core as core
 for m in pkgutil.walk_packages(core.__path__, 'soft_gripper.core.'):
     importlib.import_module(m.name)
 import soft_gripper.io.scene_files, soft_gripper.io.results
+import soft_gripper.sweep
+for m in pkgutil.walk_packages(soft_gripper.sweep.__path__, 'soft_gripper.sweep.'):
+    importlib.import_module(m.name)
 from soft_gripper import cli
 with contextlib.redirect_stdout(io.StringIO()):
     rc = cli.main(['predict', '--angles-deg', '6', '6', '--json'])

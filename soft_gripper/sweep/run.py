@@ -1,0 +1,325 @@
+"""Run a :class:`~.spec.Spec`: batches -> a backend -> a resumable CSV table.
+
+Backends (one interface, :func:`run`):
+
+* serial, in this process (``workers=1``);
+* local processes (``workers=N``, the default: one per core), a
+  :class:`concurrent.futures.ProcessPoolExecutor` whose workers keep their
+  scenes and compiled solvers between batches; a worker that dies breaks the
+  pool, which is rebuilt and the unfinished batches retried;
+* Dask (``scheduler="local"``: a :class:`distributed.LocalCluster`, or
+  ``"tcp://HOST:8786"``: an existing cluster), which reschedules the tasks of a
+  lost worker itself.
+
+The table ``DIR/results.csv`` gets each batch's rows as the batch arrives
+(one write, flushed), so a killed sweep keeps every finished batch;
+``resume=True`` keeps the batches that are complete in the file, drops a
+partial last line and an incomplete batch's rows, and runs the rest.  Batch
+``b`` is always the points ``b*batch ... (b+1)*batch - 1`` and starts from a
+fresh warm start, so a rerun batch gives the rows it gave the first time.
+When every point is in, the table is rewritten sorted by point: the same spec
+gives the same file on every backend.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+from .evaluate import columns, run_batch
+from .spec import Spec
+
+TABLE = "results.csv"
+META = "sweep.json"
+#: tries of one batch on the local process route before its rows record the loss
+MAX_TRIES = 3
+
+
+class SweepError(RuntimeError):
+    """The sweep cannot start or go on (output directory, cluster, resume mismatch)."""
+
+
+# ------------------------------------------------------------------ progress
+class Progress:
+    """``points done / total, rate, time left`` on a stream, at most every ``every_s``."""
+
+    def __init__(self, total: int, done: int = 0, stream=None, every_s: float = 1.0):
+        self.total, self.done0, self.done = total, done, done
+        self.stream = sys.stderr if stream is None else stream
+        self.every_s, self.t0, self._last = every_s, time.perf_counter(), -math.inf
+
+    def line(self) -> str:
+        el = time.perf_counter() - self.t0
+        rate = (self.done - self.done0) / el if el > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        eta = f"{left:.0f} s" if math.isfinite(left) else "?"
+        return (f"sweep: {self.done}/{self.total} points ({100.0 * self.done / max(self.total, 1):.0f}%), "
+                f"{rate:.1f} points/s, {eta} left")
+
+    def add(self, n: int, force: bool = False) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if self.stream is not None and (force or now - self._last >= self.every_s):
+            self._last = now
+            print(self.line(), file=self.stream, flush=True)
+
+
+# ------------------------------------------------------------------ table
+def _format(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)            # shortest round-trip: the same float, the same text
+    return str(v)
+
+
+def _rows_text(cols, rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    for r in rows:
+        w.writerow([_format(r.get(c, "")) for c in cols])
+    return buf.getvalue()
+
+
+def _read_done(path: Path, cols, spec: Spec) -> tuple:
+    """(lines by point, batches complete) of an existing table; truncates a partial
+    last line and drops the rows of incomplete batches."""
+    text = path.read_text()
+    if text and not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]          # a line cut by the kill
+    lines = text.splitlines(keepends=True)
+    if not lines:
+        return {}, set()
+    head = next(csv.reader([lines[0]]))
+    if head != cols:
+        raise SweepError(f"{path}: its columns are not this spec's; cannot resume")
+    by_point = {}
+    for ln in lines[1:]:
+        pid = int(ln.split(",", 1)[0])
+        by_point[pid] = ln                          # a duplicate can only repeat a row
+    n, b = spec.n_points, spec.batch
+    complete = set()
+    for k in range(math.ceil(n / b)):
+        if all(p in by_point for p in range(k * b, min((k + 1) * b, n))):
+            complete.add(k)
+    keep = {p: ln for p, ln in by_point.items() if p // b in complete}
+    return keep, complete
+
+
+def _prepare(spec: Spec, out: Path, resume: bool):
+    out.mkdir(parents=True, exist_ok=True)
+    cols = columns(spec.payload())
+    table, meta = out / TABLE, out / META
+    info = {"spec": spec.source, "name": spec.name, "compute": spec.compute,
+            "digest": spec.digest(), "n_points": spec.n_points, "batch": spec.batch,
+            "keys": list(spec.keys)}
+    done_batches: set = set()
+    if table.exists():
+        if not resume:
+            raise SweepError(f"{table} exists: pass --resume to finish that sweep, or "
+                             f"another --out")
+        old = json.loads(meta.read_text()) if meta.exists() else {}
+        if old.get("digest") != info["digest"]:
+            raise SweepError(f"{out} holds another sweep ({old.get('spec')}, digest "
+                             f"{str(old.get('digest'))[:12]}): --resume needs the same spec")
+        keep, done_batches = _read_done(table, cols, spec)
+        tmp = table.with_suffix(".tmp")
+        tmp.write_text(_rows_text(cols, [dict(zip(cols, cols))])
+                       + "".join(keep[p] for p in sorted(keep)))
+        os.replace(tmp, table)
+    else:
+        table.write_text(_rows_text(cols, [dict(zip(cols, cols))]))
+    meta.write_text(json.dumps(info, indent=2) + "\n")
+    return cols, table, done_batches
+
+
+def _batches(spec: Spec, skip: set) -> list:
+    n, b = spec.n_points, spec.batch
+    return [(k, list(range(k * b, min((k + 1) * b, n))))
+            for k in range(math.ceil(n / b)) if k not in skip]
+
+
+# ------------------------------------------------------------------ backends
+def _serial(spec, batches, sink):
+    payload = spec.payload()
+    for k, ids in batches:
+        sink(k, run_batch(payload, ids, spec.points[ids]))
+
+
+def _ignore_sigint():
+    # Ctrl-C goes to the process group: the parent ends the sweep, workers just stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _processes(spec, batches, sink, workers: int):
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+    payload = spec.payload()
+    tries = {k: 0 for k, _ in batches}
+    pending = dict(batches)
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    while pending:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                   initializer=_ignore_sigint)
+        try:
+            futs = {}
+            for k, ids in pending.items():
+                tries[k] += 1
+                futs[pool.submit(run_batch, payload, ids, spec.points[ids])] = k
+            broken = False
+            while futs and not broken:
+                done, _ = wait(futs, return_when=FIRST_COMPLETED)
+                for f in done:
+                    k = futs.pop(f)
+                    try:
+                        rows = f.result()
+                    except BrokenProcessPool:
+                        broken = True        # a worker died: rebuild, retry what is left
+                        continue
+                    sink(k, rows)
+                    pending.pop(k)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+        for k in [k for k in pending if tries[k] >= MAX_TRIES]:
+            ids = pending.pop(k)
+            sink(k, _lost_rows(spec, ids, f"the worker process running this batch died "
+                                          f"{tries[k]} times (killed, or out of memory)"))
+
+
+def _lost_rows(spec, ids, why):
+    from .evaluate import _raised
+    cols = columns(spec.payload())[len(spec.keys) + 1:]
+    rows = []
+    for i in ids:
+        r = {"point": i, **{k: float(v) for k, v in zip(spec.keys, spec.points[i])}}
+        r = _raised(r, RuntimeError(why), cols)
+        r["quantity"], r["diagnosis"] = "worker_lost", why
+        rows.append(r)
+    return rows
+
+
+def dask_client(scheduler: str, workers: Optional[int]):
+    """A :class:`distributed.Client` for ``"local"`` (a new LocalCluster) or an address."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'soft_gripper[cluster]' "
+                         "(dask[distributed]); without it use --workers N") from None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout="10s"), None
+    except (OSError, TimeoutError) as e:
+        raise SweepError(f"--scheduler {scheduler}: no Dask scheduler answers there ({e}); "
+                         f"start one with dask scheduler / dask worker, or use "
+                         f"--scheduler local") from None
+
+
+def _dask(spec, batches, sink, client):
+    from distributed import as_completed
+    payload = client.scatter(spec.payload(), broadcast=True)
+    digest = spec.digest()[:16]
+    futs = [client.submit(run_batch, payload, ids, spec.points[ids],
+                          key=f"soft-gripper-sweep-{digest}-{k}", retries=MAX_TRIES)
+            for k, ids in batches]
+    keys = {f.key: k for f, (k, _) in zip(futs, batches)}
+    try:
+        for f in as_completed(futs):
+            sink(keys[f.key], f.result())
+            f.release()
+    finally:
+        for f in futs:
+            f.cancel()
+
+
+# ------------------------------------------------------------------ run
+def run(spec: Spec, out, *, workers: Optional[int] = None, scheduler: Optional[str] = None,
+        resume: bool = False, progress: Optional[Callable] = None, client=None) -> dict:
+    """Run every point of ``spec`` not yet in ``out/results.csv``.
+
+    Parameters
+    ----------
+    spec : Spec
+    out : path
+        Output directory (``results.csv``, ``sweep.json``).
+    workers : int, optional
+        1: serial in this process; N > 1: N local processes (default: the core count);
+        with ``scheduler="local"`` the LocalCluster's worker count.
+    scheduler : str, optional
+        ``"local"`` or a Dask scheduler address.
+    resume : bool
+        Finish the sweep already in ``out``.
+    progress : Progress-like, optional
+        ``add(n)`` after each batch (default: a :class:`Progress` on stderr).
+    client : distributed.Client, optional
+        Use this Dask client (tests share one cluster across sweeps).
+
+    Returns
+    -------
+    dict
+        ``points``, ``computed`` (this run), ``wall_s``, ``backend``, ``table``.
+    """
+    out = Path(out)
+    cols, table, done = _prepare(spec, out, resume)
+    batches = _batches(spec, done)
+    n_left = sum(len(ids) for _, ids in batches)
+    prog = progress if progress is not None else Progress(spec.n_points, spec.n_points - n_left)
+    fh = open(table, "a", newline="")
+
+    def sink(k, rows):
+        fh.write(_rows_text(cols, rows))      # one write per batch, then flushed
+        fh.flush()
+        prog.add(len(rows))
+
+    t0 = time.perf_counter()
+    cluster = None
+    try:
+        if scheduler is not None or client is not None:
+            backend = f"dask ({scheduler or 'client'})"
+            if client is None:
+                client, cluster = dask_client(scheduler, workers)
+                own = True
+            else:
+                own = False
+            try:
+                _dask(spec, batches, sink, client)
+            finally:
+                if own:
+                    client.close()
+                    if cluster is not None:
+                        cluster.close()
+        else:
+            workers = workers or os.cpu_count() or 1
+            if workers <= 1 or len(batches) <= 1:
+                backend = "serial"
+                _serial(spec, batches, sink)
+            else:
+                backend = f"{workers} local processes"
+                _processes(spec, batches, sink, workers)
+    finally:
+        fh.close()
+    wall = time.perf_counter() - t0
+    if hasattr(prog, "add"):
+        prog.add(0, force=True)
+    _sort_table(table)
+    return {"points": spec.n_points, "computed": n_left, "wall_s": wall, "backend": backend,
+            "table": str(table)}
+
+
+def _sort_table(table: Path) -> None:
+    """Rewrite the complete table sorted by point (atomically)."""
+    lines = table.read_text().splitlines(keepends=True)
+    body = sorted(lines[1:], key=lambda ln: int(ln.split(",", 1)[0]))
+    tmp = table.with_suffix(".tmp")
+    tmp.write_text(lines[0] + "".join(body))
+    os.replace(tmp, table)
