@@ -188,6 +188,9 @@ def _processes(spec, batches, sink, workers: int):
                     pending.pop(k)
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+        if pending:
+            print(f"sweep: a worker process died; retrying {len(pending)} unfinished "
+                  f"batches in a new pool", file=sys.stderr, flush=True)
         for k in [k for k in pending if tries[k] >= MAX_TRIES]:
             ids = pending.pop(k)
             sink(k, _lost_rows(spec, ids, f"the worker process running this batch died "
@@ -218,7 +221,7 @@ def dask_client(scheduler: str, workers: Optional[int]):
                                processes=True, dashboard_address=None)
         return Client(cluster), cluster
     try:
-        return Client(scheduler, timeout="10s"), None
+        return Client(scheduler, timeout="5s"), None
     except (OSError, TimeoutError) as e:
         raise SweepError(f"--scheduler {scheduler}: no Dask scheduler answers there ({e}); "
                          f"start one with dask scheduler / dask worker, or use "

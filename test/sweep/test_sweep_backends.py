@@ -1,0 +1,154 @@
+"""One spec, every backend, the same table; a lost worker and Ctrl-C lose nothing.
+
+Serial, two local processes and a two-worker Dask LocalCluster must write the
+same file byte for byte (the table is sorted by point when complete).  A worker
+killed mid-sweep (SIGKILL: no chance to clean up) and a Ctrl-C followed by
+--resume must end with every point once, equal to the serial table.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from deps import require
+from soft_gripper.sweep import load_spec, run
+
+from sweep_helpers import SHORT_SCENE, cli, popen, table_lines, write
+
+distributed = require("distributed")
+psutil = require("psutil")
+
+
+class Quiet:
+    def add(self, n, force=False):
+        pass
+
+
+@pytest.fixture(scope="module")
+def specs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("specs")
+    write(d, "short.yaml", SHORT_SCENE)
+    predict = write(d, "predict.yaml", {
+        "compute": "predict", "batch": 5,
+        "grid": {"theta1_deg": {"start": 4, "stop": 10, "num": 4},
+                 "theta2_deg": {"start": 2, "stop": 12, "num": 6}}})
+    simulate = write(d, "simulate.yaml", {
+        "scene": "short.yaml", "compute": "simulate", "batch": 1,
+        "samples": {"n": 10, "seed": 5, "method": "lhs",
+                    "uniform": {"gripper.E": [2.0e5, 2.6e5], "pid.kp": [250.0, 350.0]}}})
+    ref = {}
+    for name, path in (("predict", predict), ("simulate", simulate)):
+        run(load_spec(path), d / f"serial_{name}", workers=1, progress=Quiet())
+        ref[name] = (d / f"serial_{name}" / "results.csv").read_text()
+    return {"predict": predict, "simulate": simulate, "ref": ref}
+
+
+@pytest.fixture(scope="module")
+def client():
+    """One two-worker LocalCluster for the module (its start-up is the slow part)."""
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+@pytest.mark.parametrize("name", ["predict", "simulate"])
+def test_serial_processes_and_local_cluster_give_the_same_table(specs, client, tmp_path, name):
+    spec = load_spec(specs[name])
+    run(spec, tmp_path / "procs", workers=2, progress=Quiet())
+    run(spec, tmp_path / "dask", client=client, progress=Quiet())
+    ref = specs["ref"][name]
+    assert len(ref.splitlines()) == spec.n_points + 1
+    assert (tmp_path / "procs" / "results.csv").read_text() == ref
+    assert (tmp_path / "dask" / "results.csv").read_text() == ref
+
+
+def _wait_rows(out, n, proc=None, timeout=300):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        f = out / "results.csv"
+        if f.exists() and len(f.read_text().splitlines()) - 1 >= n:
+            return
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"the sweep ended before {n} rows: {proc.stderr.read()}")
+        time.sleep(0.05)
+    raise AssertionError(f"no {n} rows in {timeout} s")
+
+
+def test_a_killed_local_worker_loses_nothing(specs, tmp_path):
+    out = tmp_path / "out"
+    p = popen("sweep", specs["simulate"], "--out", out, "--workers", "2")
+    try:
+        _wait_rows(out, 2, p)
+        kids = psutil.Process(p.pid).children()
+        assert kids, "no worker processes"
+        os.kill(kids[0].pid, signal.SIGKILL)
+        _, err = p.communicate(timeout=600)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    assert "a worker process died; retrying" in err
+    assert (out / "results.csv").read_text() == specs["ref"]["simulate"]
+
+
+def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path):
+    out = tmp_path / "out"
+    p = popen("sweep", specs["simulate"], "--out", out, "--workers", "1")
+    try:
+        _wait_rows(out, 2, p)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err
+    assert "--resume" in err
+    done = table_lines(out)[1:]
+    assert 2 <= len(done) < 10
+    r = cli("sweep", specs["simulate"], "--out", out, "--workers", "1")
+    assert r.returncode == 2 and "--resume" in r.stderr       # no silent overwrite
+    r = cli("sweep", specs["simulate"], "--out", out, "--workers", "1", "--resume")
+    assert r.returncode == 0, r.stderr
+    assert (out / "results.csv").read_text() == specs["ref"]["simulate"]
+    assert f"{10 - len(done)} run now" in r.stdout, r.stdout
+
+
+def test_resume_drops_a_cut_line_and_an_incomplete_batch(specs, tmp_path):
+    """What a kill during a write leaves: the complete batches are kept, the rest rerun."""
+    spec = load_spec(specs["predict"])               # batches of 5 points
+    out = tmp_path / "out"
+    ref = specs["ref"]["predict"].splitlines(keepends=True)
+    (out).mkdir()
+    # batch 0 complete, batch 1 three rows, then a line cut in the middle
+    (out / "results.csv").write_text("".join(ref[:1 + 5 + 3]) + ref[9][:17])
+    run(spec, tmp_path / "scratch", workers=1, progress=Quiet())      # writes sweep.json
+    (out / "sweep.json").write_text((tmp_path / "scratch" / "sweep.json").read_text())
+    info = run(spec, out, workers=1, resume=True, progress=Quiet())
+    assert info["computed"] == spec.n_points - 5
+    assert (out / "results.csv").read_text() == specs["ref"]["predict"]
+
+
+def test_a_killed_dask_worker_loses_nothing(specs, client, tmp_path):
+    spec = load_spec(specs["simulate"])
+    out = tmp_path / "out"
+    pids = list(client.run(os.getpid).values())
+    killer = threading.Thread(target=lambda: (_wait_rows(out, 2),
+                                              os.kill(pids[0], signal.SIGKILL)))
+    killer.start()
+    run(spec, out, client=client, progress=Quiet())
+    killer.join(timeout=60)
+    assert (out / "results.csv").read_text() == specs["ref"]["simulate"]
+    client.wait_for_workers(2, timeout=120)
+
+
+def test_scheduler_without_a_cluster_names_the_problem(specs, tmp_path):
+    r = cli("sweep", specs["predict"], "--out", tmp_path / "o", "--scheduler",
+            "tcp://127.0.0.1:9", timeout=120)
+    assert r.returncode == 2 and "tcp://127.0.0.1:9" in r.stderr, r.stderr
