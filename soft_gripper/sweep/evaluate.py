@@ -106,7 +106,15 @@ class _Worker:
                 solver.reset()       # a batch's rows depend on the batch alone
                 last = k
             try:
-                r = solver.solve(math.radians(deg[0]), math.radians(deg[1]))
+                th = (math.radians(deg[0]), math.radians(deg[1]))
+                r = solver.solve(*th)
+                if not r.is_grasp:
+                    # beyond the fold, whether Newton lands on a saddle depends on where
+                    # it starts: solve again from the scene's initial pose, so that the
+                    # class is the point's, not the path's (a map row and its mirrored
+                    # column visit the points in different orders)
+                    solver.reset()
+                    r = solver.solve(*th)
             except NoEquilibrium as e:
                 row.update(_blank(PREDICT_COLUMNS))
                 row.update({"class": classify_failure(e), "quantity": str(e.quantity),
