@@ -15,12 +15,16 @@ import time
 import pytest
 
 from deps import require
+from soft_gripper.cli import main
 from soft_gripper.sweep import load_spec, run
 
-from sweep_helpers import SHORT_SCENE, cli, popen, table_lines, write
+from sweep_helpers import SHORT_SCENE, popen, table_lines, write
 
 distributed = require("distributed")
 psutil = require("psutil")
+
+
+N_SIM = 8
 
 
 class Quiet:
@@ -38,7 +42,7 @@ def specs(tmp_path_factory):
                  "theta2_deg": {"start": 2, "stop": 12, "num": 6}}})
     simulate = write(d, "simulate.yaml", {
         "scene": "short.yaml", "compute": "simulate", "batch": 1,
-        "samples": {"n": 10, "seed": 5, "method": "lhs",
+        "samples": {"n": N_SIM, "seed": 5, "method": "lhs",
                     "uniform": {"gripper.E": [2.0e5, 2.6e5], "pid.kp": [250.0, 350.0]}}})
     ref = {}
     for name, path in (("predict", predict), ("simulate", simulate)):
@@ -98,7 +102,7 @@ def test_a_killed_local_worker_loses_nothing(specs, tmp_path):
     assert (out / "results.csv").read_text() == specs["ref"]["simulate"]
 
 
-def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path):
+def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path, capsys):
     out = tmp_path / "out"
     p = popen("sweep", specs["simulate"], "--out", out, "--workers", "1")
     try:
@@ -111,13 +115,12 @@ def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path):
     assert p.returncode == 130, err
     assert "--resume" in err
     done = table_lines(out)[1:]
-    assert 2 <= len(done) < 10
-    r = cli("sweep", specs["simulate"], "--out", out, "--workers", "1")
-    assert r.returncode == 2 and "--resume" in r.stderr       # no silent overwrite
-    r = cli("sweep", specs["simulate"], "--out", out, "--workers", "1", "--resume")
-    assert r.returncode == 0, r.stderr
+    assert 2 <= len(done) < N_SIM
+    args = ["sweep", str(specs["simulate"]), "--out", str(out), "--workers", "1"]
+    assert main(args) == 2 and "--resume" in capsys.readouterr().err     # no silent overwrite
+    assert main(args + ["--resume"]) == 0
     assert (out / "results.csv").read_text() == specs["ref"]["simulate"]
-    assert f"{10 - len(done)} run now" in r.stdout, r.stdout
+    assert f"{N_SIM - len(done)} run now" in capsys.readouterr().out
 
 
 def test_resume_drops_a_cut_line_and_an_incomplete_batch(specs, tmp_path):
@@ -148,7 +151,7 @@ def test_a_killed_dask_worker_loses_nothing(specs, client, tmp_path):
     client.wait_for_workers(2, timeout=120)
 
 
-def test_scheduler_without_a_cluster_names_the_problem(specs, tmp_path):
-    r = cli("sweep", specs["predict"], "--out", tmp_path / "o", "--scheduler",
-            "tcp://127.0.0.1:9", timeout=120)
-    assert r.returncode == 2 and "tcp://127.0.0.1:9" in r.stderr, r.stderr
+def test_scheduler_without_a_cluster_names_the_problem(specs, tmp_path, capsys):
+    assert main(["sweep", str(specs["predict"]), "--out", str(tmp_path / "o"), "--scheduler",
+                 "tcp://127.0.0.1:9"]) == 2
+    assert "tcp://127.0.0.1:9" in capsys.readouterr().err

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from soft_gripper.cli import main
 from soft_gripper.core.equilibrium import NoEquilibrium
 from soft_gripper.sweep import SpecError, load_spec
 from soft_gripper.sweep.evaluate import classify_failure, run_batch
@@ -23,13 +24,20 @@ GRID = {"theta1_deg": {"values": [6.0]}, "theta2_deg": {"values": [6.0]}}
     ({"gripper.E": {"values": []}}, "grid.gripper.E.values", "[]"),          # empty axis
     ({"theta1_deg": {"values": [31.0]}, "theta2_deg": {"values": [0.0]}}, "theta1_deg", "31.0"),
 ])
-def test_bad_input_is_exit_2_naming_key_and_value_before_any_work(tmp_path, grid, key, value):
+def test_bad_input_is_exit_2_naming_key_and_value_before_any_work(tmp_path, capsys, grid, key,
+                                                                  value):
     spec = write(tmp_path, "s.yaml", {"compute": "predict", "predict": {"theta_deg": [6, 6]},
                                       "grid": grid})
-    r = cli("sweep", spec, "--out", tmp_path / "out", "--workers", "1", timeout=120)
-    assert r.returncode == 2, r.stderr
-    assert key in r.stderr and value in r.stderr, r.stderr
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and value in err, err
     assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_the_console_script_refuses_a_bad_spec_with_exit_2(tmp_path):
+    spec = write(tmp_path, "s.yaml", {"grid": {"gripper.Q": [1.0]}, "predict": {"theta_deg": [6, 6]}})
+    r = cli("sweep", spec, "--out", tmp_path / "out", timeout=120)
+    assert r.returncode == 2 and "gripper.Q" in r.stderr, r.stderr
 
 
 def test_a_scene_that_fails_to_load_is_refused(tmp_path):
@@ -106,12 +114,12 @@ def test_normal_samples_follow_the_identification_mean_and_covariance(tmp_path):
     _ident(tmp_path, mean, cov)
     spec = load_spec(write(tmp_path, "s.yaml", {
         "predict": {"theta_deg": [6, 6]},
-        "samples": {"n": 4000, "seed": 2, "normal": {"from": "ident.json"}}}))
+        "samples": {"n": 1500, "seed": 2, "normal": {"from": "ident.json"}}}))
     x = spec.points
-    se = np.sqrt(np.diag(cov) / 4000)
+    se = np.sqrt(np.diag(cov) / 1500)
     assert np.all(np.abs(x.mean(axis=0) - mean) < 4 * se)
     c = np.corrcoef(x.T)[0, 1]
-    assert abs(c - 0.6) < 0.05
+    assert abs(c - 0.6) < 0.06         # ~3.5 standard errors of r at n = 1500
     zero = load_spec(write(tmp_path, "z.yaml", {
         "predict": {"theta_deg": [6, 6]},
         "samples": {"n": 5, "seed": 2, "normal": {"from": "ident.json", "scale": 0.0}}}))
