@@ -509,5 +509,5 @@ def _culprit(spec, ov, exc):
     for k, v in ov.items():
         if key == k or (isinstance(exc, KeyError) and k in str(exc.args[0])):
             return k, v
-    k = next(iter(ov))
-    return k, ov[k]
+    # a cross-check about another key (e.g. the initial contact): the whole sample is the value
+    return (key or "samples"), ov

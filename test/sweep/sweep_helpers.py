@@ -37,3 +37,15 @@ def popen(*args):
 
 def table_lines(out_dir) -> list:
     return (Path(out_dir) / "results.csv").read_text().splitlines()
+
+
+def _gains():
+    """The PID gains' key names, read from the dataclass (a rename lands there)."""
+    import dataclasses
+
+    from soft_gripper.core.params import PidGains
+    return [f.name for f in dataclasses.fields(PidGains) if f.metadata.get("unit")]
+
+
+#: the first two gains' scene keys (``pid.kp``, ``pid.kd`` today)
+KP, KD = (f"pid.{n}" for n in _gains()[:2])

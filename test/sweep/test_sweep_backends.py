@@ -18,7 +18,7 @@ from deps import require
 from soft_gripper.cli import main
 from soft_gripper.sweep import load_spec, run
 
-from sweep_helpers import SHORT_SCENE, popen, table_lines, write
+from sweep_helpers import KP, SHORT_SCENE, popen, table_lines, write
 
 distributed = require("distributed")
 psutil = require("psutil")
@@ -43,7 +43,7 @@ def specs(tmp_path_factory):
     simulate = write(d, "simulate.yaml", {
         "scene": "short.yaml", "compute": "simulate", "batch": 1,
         "samples": {"n": N_SIM, "seed": 5, "method": "lhs",
-                    "uniform": {"gripper.E": [2.0e5, 2.6e5], "pid.kp": [250.0, 350.0]}}})
+                    "uniform": {"gripper.E": [2.0e5, 2.6e5], KP: [250.0, 350.0]}}})
     ref = {}
     for name, path in (("predict", predict), ("simulate", simulate)):
         run(load_spec(path), d / f"serial_{name}", workers=1, progress=Quiet())

@@ -21,7 +21,7 @@ from soft_gripper.io.scene_files import load_scene
 from soft_gripper.sweep import load_spec, run
 from soft_gripper.sweep.report import summarise, wilson_interval
 
-from sweep_helpers import SHORT_SCENE, write
+from sweep_helpers import KP, SHORT_SCENE, write
 
 NEG, POS = list(range(-19, -12)), list(range(17, 26))
 #: (mean angle, deg): lines that cross the fold inside the grid
@@ -117,7 +117,8 @@ def test_the_map_is_mirror_symmetric(grasp_map):
 
 
 def _ident(d, scale_E=0.03, scale_kp=0.05):
-    names, mean = ["gripper.E", "pid.kp"], [2.32e5, 300.0]
+    names = ["gripper.E", KP]
+    mean = [2.32e5, getattr(load_scene("table2").pid, KP.split(".")[1])]
     sd = [scale_E * mean[0], scale_kp * mean[1]]
     cov = [[sd[0] ** 2, 0.3 * sd[0] * sd[1]], [0.3 * sd[0] * sd[1], sd[1] ** 2]]
     return write(d, "ident.json", {

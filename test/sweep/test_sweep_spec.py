@@ -12,7 +12,7 @@ from soft_gripper.sweep import SpecError, load_spec
 from soft_gripper.sweep.evaluate import classify_failure, run_batch
 from soft_gripper.sweep.report import wilson_interval
 
-from sweep_helpers import cli, write
+from sweep_helpers import KD, KP, cli, write
 
 GRID = {"theta1_deg": {"values": [6.0]}, "theta2_deg": {"values": [6.0]}}
 
@@ -20,7 +20,7 @@ GRID = {"theta1_deg": {"values": [6.0]}, "theta2_deg": {"values": [6.0]}}
 @pytest.mark.parametrize("grid, key, value", [
     ({"gripper.Q": {"values": [1.0]}}, "gripper.Q", "1.0"),                  # unknown key
     ({"gripper.E": {"values": [2.3e5, -1.0]}}, "gripper.E", "-1.0"),        # out of bounds
-    ({"pid.kp": {"start": 1.0, "stop": 2.0, "num": 0}}, "grid.pid.kp.num", "0"),  # empty axis
+    ({KP: {"start": 1.0, "stop": 2.0, "num": 0}}, f"grid.{KP}.num", "0"),  # empty axis
     ({"gripper.E": {"values": []}}, "grid.gripper.E.values", "[]"),          # empty axis
     ({"theta1_deg": {"values": [31.0]}, "theta2_deg": {"values": [0.0]}}, "theta1_deg", "31.0"),
 ])
@@ -85,10 +85,10 @@ def test_unknown_failure_quantities_are_their_own_class():
 def test_grid_order_lhs_strata_and_seeded_samples(tmp_path):
     spec = load_spec(write(tmp_path, "s.yaml", {
         "predict": {"theta_deg": [6, 6]},
-        "grid": {"pid.kp": {"values": [200.0, 300.0]}},
+        "grid": {KP: {"values": [200.0, 300.0]}},
         "samples": {"n": 50, "seed": 4, "method": "lhs",
-                    "uniform": {"gripper.E": [2.0e5, 3.0e5], "pid.kd": [10.0, 20.0]}}}))
-    assert spec.keys == ("pid.kp", "gripper.E", "pid.kd") and spec.n_points == 100
+                    "uniform": {"gripper.E": [2.0e5, 3.0e5], KD: [10.0, 20.0]}}}))
+    assert spec.keys == (KP, "gripper.E", KD) and spec.n_points == 100
     assert np.all(spec.points[:50, 0] == 200.0) and np.all(spec.points[50:, 0] == 300.0)
     # the samples repeat for every grid point
     assert np.array_equal(spec.points[:50, 1:], spec.points[50:, 1:])
@@ -100,7 +100,7 @@ def test_grid_order_lhs_strata_and_seeded_samples(tmp_path):
 
 
 def _ident(tmp_path, mean, cov):
-    names = ["gripper.E", "pid.kp"]
+    names = ["gripper.E", KP]
     return write(tmp_path, "ident.json", {
         "parameters": [{"name": n, "value": v, "stderr": math.sqrt(cov[i][i]),
                         "ci95": [v - 2, v + 2], "unit": "", "identifiable": True}
