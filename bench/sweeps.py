@@ -8,8 +8,8 @@ Measures, in one run (ratios within the run are what to read on a shared machine
    per batch) on each backend: points/s and the speed-up over serial;
 2. Table II Monte Carlo (``--mc-n`` runs, parameters from an identification-style
    normal: standard deviations E 5 %, c_n 10 %, object mass 5 %, independent) on each backend;
-3. the Dask per-task overhead: the same cheap points (warm solves in the stable
-   region) on a one-worker LocalCluster in batches of 1 and of 500;
+3. the Dask per-task overhead: the same ``--overhead-n`` cheap points (warm solves in the
+   stable region) on a one-worker LocalCluster in batches of 1 and in one batch;
 4. ``--mc-big`` Table II runs on 2 local processes (the hold probabilities of
    docs/sweeps.md), and with ``--figures`` the grasp map and the hold figure.
 
@@ -73,6 +73,8 @@ def main(argv=None) -> int:
     ap.add_argument("--map-n", type=int, default=100)
     ap.add_argument("--mc-n", type=int, default=200)
     ap.add_argument("--mc-big", type=int, default=1000)
+    ap.add_argument("--overhead-n", type=int, default=100,
+                    help="cheap points of the per-task overhead measurement")
     ap.add_argument("--figures", type=Path, default=None)
     a = ap.parse_args(argv)
     from distributed import Client, LocalCluster
@@ -108,15 +110,16 @@ def main(argv=None) -> int:
                      f"{n / tc:.1f} ({ts / tc:.2f}x) |")
     client.close()
     cluster.close()
-    # Dask per-task overhead: 500 cheap points in the stable region, 1 worker
+    # Dask per-task overhead: cheap points in the stable region, 1 worker
     cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                            dashboard_address=None)
     client = Client(cluster)
     cheap = {"scene": "table2", "compute": "predict",
-             "grid": {"theta1_deg": {"start": 4.0, "stop": 8.0, "num": 20},
-                      "theta2_deg": {"start": 4.0, "stop": 8.0, "num": 25}}}
+             "grid": {"theta1_deg": {"start": 4.0, "stop": 8.0, "num": 10},
+                      "theta2_deg": {"start": 4.0, "stop": 8.0,
+                                     "num": max(a.overhead_n // 10, 1)}}}
     one = load_spec(spec_file(d, "cheap1", {**cheap, "batch": 1}))
-    big = load_spec(spec_file(d, "cheap500", {**cheap, "batch": 500}))
+    big = load_spec(spec_file(d, "cheapall", {**cheap, "batch": one.n_points}))
     timed(big, d / "cheap-warm", client=client)
     t1 = timed(one, d / "cheap-1", client=client)
     tb = timed(big, d / "cheap-500", client=client)
@@ -126,7 +129,7 @@ def main(argv=None) -> int:
     n = one.n_points
     lines.append("")
     lines.append(f"Dask per-task overhead (1 worker, {n} warm predict points): batch 1 "
-                 f"{t1:.2f} s, batch 500 {tb:.2f} s, serial in-process {ts:.2f} s -> "
+                 f"{t1:.2f} s, one batch {tb:.2f} s, serial in-process {ts:.2f} s -> "
                  f"{(t1 - tb) / (n - 1) * 1e3:.2f} ms per task")
     big_mc = load_spec(spec_file(d, "table2_mc_big", {
         "scene": "table2", "compute": "simulate", "batch": 4,

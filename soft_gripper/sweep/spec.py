@@ -33,9 +33,11 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Mapping, Optional
 
 import numpy as np
+
+from ..core.scene import SceneError
 
 #: predict's joint-angle keys (degrees, as every ``_deg`` key)
 ANGLE_KEYS = ("theta1_deg", "theta2_deg")
@@ -43,12 +45,8 @@ COMPUTE = ("predict", "simulate")
 _TOP = {"scene", "compute", "predict", "grid", "samples", "batch", "name"}
 
 
-class SpecError(ValueError):
-    """A spec refused before any work: the file, the key and the value named."""
-
-    def __init__(self, source: str, key: str, value: Any, reason: str):
-        self.source, self.key, self.value, self.reason = source, key, value, reason
-        super().__init__(f"{source}: {key} = {value!r}: {reason}")
+class SpecError(SceneError):
+    """A spec refused before any work: ``source: key = value: reason`` (the scene's form)."""
 
 
 @dataclass(frozen=True)
@@ -421,7 +419,6 @@ def default_batch(compute, grid_keys, axes, n_points) -> int:
 
 
 def _base_scene(src, base: Path, name):
-    from ..core.scene import SceneError
     from ..io.scene_files import load_scene, load_yaml, resolve_scene_path
     if not isinstance(name, str) or not name:
         raise SpecError(src, "scene", name, "must be a scene name or YAML path")
@@ -457,7 +454,6 @@ def check_points(spec: Spec, axes) -> int:
     int
         The base scene's number of motions (the per-motion columns of simulate).
     """
-    from ..core.scene import SceneError
     src = spec.source
 
     def refuse(key, value, overrides):

@@ -85,18 +85,27 @@ def _wait_rows(out, n, proc=None, timeout=300):
     raise AssertionError(f"no {n} rows in {timeout} s")
 
 
-def test_a_killed_local_worker_loses_nothing(specs, tmp_path):
-    out = tmp_path / "out"
-    p = popen("sweep", specs["simulate"], "--out", out, "--workers", "2")
+def _sweep_and(spec, out, workers, action):
+    """Start the console script, do ``action(process)`` after 2 rows, let it end."""
+    p = popen("sweep", spec, "--out", out, "--workers", workers)
     try:
         _wait_rows(out, 2, p)
-        kids = psutil.Process(p.pid).children()
-        assert kids, "no worker processes"
-        os.kill(kids[0].pid, signal.SIGKILL)
+        action(p)
         _, err = p.communicate(timeout=600)
     finally:
         if p.poll() is None:
             p.kill()
+    return p, err
+
+
+def test_a_killed_local_worker_loses_nothing(specs, tmp_path):
+    out = tmp_path / "out"
+    def kill_a_worker(p):
+        kids = psutil.Process(p.pid).children()
+        assert kids, "no worker processes"
+        os.kill(kids[0].pid, signal.SIGKILL)
+
+    p, err = _sweep_and(specs["simulate"], out, "2", kill_a_worker)
     assert p.returncode == 0, err
     assert "a worker process died; retrying" in err
     assert (out / "results.csv").read_text() == specs["ref"]["simulate"]
@@ -104,14 +113,7 @@ def test_a_killed_local_worker_loses_nothing(specs, tmp_path):
 
 def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path, capsys):
     out = tmp_path / "out"
-    p = popen("sweep", specs["simulate"], "--out", out, "--workers", "1")
-    try:
-        _wait_rows(out, 2, p)
-        p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=120)
-    finally:
-        if p.poll() is None:
-            p.kill()
+    p, err = _sweep_and(specs["simulate"], out, "1", lambda p: p.send_signal(signal.SIGINT))
     assert p.returncode == 130, err
     assert "--resume" in err
     done = table_lines(out)[1:]
