@@ -6,8 +6,8 @@ Measures, in one run (ratios within the run are what to read on a shared machine
 
 1. the Table I predictor map (``--map-n`` x ``--map-n`` over [-30, 30]^2 deg, one grid row
    per batch) on each backend: points/s and the speed-up over serial;
-2. Table II Monte Carlo (``--mc-n`` runs, parameters from an identification-style
-   normal: standard deviations E 5 %, c_n 10 %, object mass 5 %, independent) on each backend;
+2. Table II Monte Carlo (``--mc-n`` runs, parameters from the normal of
+   docs/sweeps/table2_uncertainty.json: E 5 %, c_n 10 %, object mass 5 %) on each backend;
 3. the Dask per-task overhead: the same ``--overhead-n`` cheap points (warm solves in the
    stable region) on a one-worker LocalCluster in batches of 1 and in one batch;
 4. ``--mc-big`` Table II runs on 2 local processes (the hold probabilities of
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import shutil
 import sys
 import tempfile
@@ -41,18 +40,8 @@ class Quiet:
 
 
 def ident_json(path: Path) -> Path:
-    """An identification result (the schema of ``soft-gripper identify --json``)."""
-    names = ["gripper.E", "gripper.c_n", "gripper.m"]
-    mean = [2.32e5, 300.0, 0.3]
-    sd = [0.05 * 2.32e5, 0.10 * 300.0, 0.05 * 0.3]
-    units = ["Pa", "N*s/m", "kg"]
-    doc = {"parameters": [{"name": n, "value": m, "stderr": s, "ci95": [m - 1.96 * s, m + 1.96 * s],
-                           "unit": u, "identifiable": True}
-                          for n, m, s, u in zip(names, mean, sd, units)],
-           "covariance": {"names": names,
-                          "matrix": [[s * s if i == j else 0.0 for j, s in enumerate(sd)]
-                                     for i in range(3)]}}
-    path.write_text(json.dumps(doc, indent=2))
+    """The stated uncertainty of docs/sweeps.md (an identification result's schema)."""
+    shutil.copy(ROOT / "docs" / "sweeps" / "table2_uncertainty.json", path)
     return path
 
 

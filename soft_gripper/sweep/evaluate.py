@@ -39,8 +39,10 @@ SIMULATE_COLUMNS = ("status", "quantity", "stop_time_s", "diagnosis")
 def classify_failure(exc) -> str:
     """The map class of a :class:`~soft_gripper.core.equilibrium.NoEquilibrium`."""
     q = str(exc.quantity)
-    if q == "dn" and exc.limit is not None and exc.value is not None and exc.value < exc.limit:
-        return "no_contact"       # contact lost, or a fingertip that only touches
+    if q == "dn" and exc.limit is not None and exc.value is not None:
+        # below the limit: contact lost, or a fingertip that only touches; at or above it:
+        # the deformation reaches the fingertip's radius a
+        return "no_contact" if exc.value < exc.limit else "dn_at_radius"
     return _QUANTITY_CLASS.get(q, q)
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 #: the grasp map's colours, by class (a class not listed gets grey)
 CLASS_COLOURS = {"stable": "#2e7d32", "saddle": "#f9a825", "beyond_fold": "#c62828",
                  "no_contact": "#90a4ae", "no_squeeze": "#cfd8dc", "cap_edge": "#6a1b9a",
+                 "dn_at_radius": "#1565c0", "newton": "#e0e0e0",
                  "refused": "#000000", "error": "#000000"}
 
 
@@ -78,7 +79,7 @@ def plot(spec, rows, out_dir) -> list:
         ys = spec.points[:ny, 1]
         from matplotlib.colors import ListedColormap
         cmap = ListedColormap([CLASS_COLOURS.get(c, "#bdbdbd") for c in classes])
-        fig, ax = plt.subplots(figsize=(6, 5))
+        fig, ax = plt.subplots(figsize=(7.5, 5))
         ax.pcolormesh(xs, ys, grid.T, cmap=cmap, vmin=-0.5, vmax=len(classes) - 0.5,
                       shading="nearest")
         ax.set_xlabel(kx)
@@ -86,7 +87,8 @@ def plot(spec, rows, out_dir) -> list:
         ax.set_title(f"{spec.name}: predicted class")
         from matplotlib.patches import Patch
         ax.legend(handles=[Patch(color=CLASS_COLOURS.get(c, "#bdbdbd"), label=c)
-                           for c in classes], loc="upper left", fontsize=8)
+                           for c in classes], loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                  fontsize=8, borderaxespad=0.0)
         fig.tight_layout()
         p = out_dir / "grasp_map.png"
         fig.savefig(p, dpi=120)

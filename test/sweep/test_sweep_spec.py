@@ -79,6 +79,7 @@ def test_unknown_failure_quantities_are_their_own_class():
     assert classify_failure(NoEquilibrium(0.1, 0.2, "cap_edge_angle", "x")) == "cap_edge"
     assert classify_failure(NoEquilibrium(0.1, 0.2, "no_contact", "x")) == "no_contact"
     assert classify_failure(NoEquilibrium(0.1, 0.2, "dn", "x", "right", -1e-3, 0.0)) == "no_contact"
+    assert classify_failure(NoEquilibrium(0.1, 0.2, "dn", "x", "left", 0.021, 0.02)) == "dn_at_radius"
     assert classify_failure(NoEquilibrium(0.1, 0.2, "something_new", "x")) == "something_new"
 
 
