@@ -22,7 +22,7 @@ import pytest
 #: which ``setup.py`` extra installs each optional test dependency ('' = the base install)
 EXTRAS = {"rclpy": "ros", "ament_index_python": "ros", "rosbags": "bags", "mcap": "bags",
           "hypothesis": "test", "yourdfpy": "test", "matplotlib": "plot", "can": "can",
-          "canopen": "can", "numba": ""}
+          "canopen": "can", "numba": "", "distributed": "cluster", "psutil": "cluster"}
 
 
 def under_ci() -> bool:
