@@ -69,9 +69,13 @@ def test_record_identify_predict_through_ros(ros_processes, ros_node, tmp_path):
     seq = ros_processes.start('grasp_sequencer', *simtime, '-p', f'sequence:={seq_file}')
     ros_node.wait_for(lambda: not seq.running(), timeout=300,
                       what='the sequencer to play its three motions and exit')
-    for p in (pid, sim):
-        ros_processes.stop(p)
-    ros_node.spin_for(0.5)
+    # stop the controller first: the synchronous simulator's time then stands still while
+    # it keeps its writer history alive for the recorder to drain (stopping the publisher
+    # at once loses what a recorder lagging on a loaded machine has not received yet)
+    ros_processes.stop(pid)
+    ros_node.spin_for(10.0)
+    ros_processes.stop(sim)
+    ros_node.spin_for(1.0)
     ros_processes.kill(rec, signal.SIGINT)
     assert ros_processes.wait_for_exit(rec, 15.0) == 0, rec.describe()
 
@@ -84,7 +88,8 @@ def test_record_identify_predict_through_ros(ros_processes, ros_node, tmp_path):
     series = read_series(out, pose_topic='/object_pose/simulated')
     windows = static.settled_windows(series)
     # the last hold may end with the recording (the simulator is stopped after the sequence)
-    assert len(windows) >= 2, [(w.t0, w.t1) for w in windows]
+    assert len(windows) >= 2, ([(w.t0, w.t1) for w in windows], len(series.t), series.t[:1],
+                               series.t[-1:], float(np.max(np.diff(series.t))))
 
     preds = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
     pred = ros_processes.start('pose_predictor', '--ros-args', '-p', f'scene:={fitted}')
