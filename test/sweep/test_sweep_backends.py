@@ -24,7 +24,7 @@ distributed = require("distributed")
 psutil = require("psutil")
 
 
-N_SIM = 8
+N_SIM = 10
 
 
 class Quiet:
@@ -86,10 +86,11 @@ def _wait_rows(out, n, proc=None, timeout=300):
 
 
 def _sweep_and(spec, out, workers, action):
-    """Start the console script, do ``action(process)`` after 2 rows, let it end."""
+    """Start the console script, do ``action(process)`` after its first row, let it end
+    (the first row comes after the kernels' load; the others ~0.1 s apart)."""
     p = popen("sweep", spec, "--out", out, "--workers", workers)
     try:
-        _wait_rows(out, 2, p)
+        _wait_rows(out, 1, p)
         action(p)
         _, err = p.communicate(timeout=600)
     finally:
@@ -117,7 +118,7 @@ def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path, capsys):
     assert p.returncode == 130, err
     assert "--resume" in err
     done = table_lines(out)[1:]
-    assert 2 <= len(done) < N_SIM
+    assert 1 <= len(done) < N_SIM
     args = ["sweep", str(specs["simulate"]), "--out", str(out), "--workers", "1"]
     assert main(args) == 2 and "--resume" in capsys.readouterr().err     # no silent overwrite
     assert main(args + ["--resume"]) == 0
