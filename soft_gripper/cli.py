@@ -6,7 +6,7 @@ Subcommands::
                               [--jacobian analytic|finite-difference] [--json]
     soft-gripper predict --angles-deg A B [--scene SCENE] [--json]
     soft-gripper sweep SPEC.yaml [--workers N | --scheduler ADDRESS] --out DIR [--json] [--resume]
-    soft-gripper demo | record | plot | bag-info | bench | urdf     (registered by their modules)
+    soft-gripper demo | record | plot | bag-info | bench | urdf | identify   (registered by their modules)
 
 ``main()`` only parses arguments; the work is in the core and io modules.
 Exit codes: 0 success, 1 the model left its validity (diagnosis printed),
@@ -30,7 +30,8 @@ EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
 #: modules that add subcommands with ``add_parser(s)(subparsers)``, if present
 _PLUGINS = (("soft_gripper.demo", "add_parser"), ("soft_gripper.bag_commands", "add_parsers"),
-            ("soft_gripper.bench_commands", "add_parsers"), ("soft_gripper.description", "add_parser"))
+            ("soft_gripper.bench_commands", "add_parsers"), ("soft_gripper.description", "add_parser"),
+            ("soft_gripper.identify.command", "add_parser"))
 
 
 def _fmt_motion_table(result) -> str:
@@ -47,6 +48,23 @@ def _fmt_motion_table(result) -> str:
                      f"{_fmt_settle(m):>10} {m.max_constraint_residual:>11.2e} "
                      f"{m.min_normal_force:>12.3f} {_fmt_tension(m):>13}")
     return "\n".join(lines)
+
+
+def _fmt_release(result) -> str:
+    """The release line under the table (``on_grasp_loss: release``)."""
+    from .core.validity import grasp_loss_cause
+    r = result.release
+    dropped = [m.index for m in result.motions if m.dropped]
+    if r.landing_time_s <= result.sim_time_s + 1e-12:
+        floor = f"on the floor (y = {r.floor_y_m * 1e3:.1f} mm) from t = {r.landing_time_s:.4f} s"
+    elif math.isfinite(r.landing_time_s):
+        floor = f"falling at the end (it would reach the floor at t = {r.landing_time_s:.4f} s)"
+    else:
+        floor = "never reaching the floor (no gravity, not moving down)"
+    return (f"object released at t = {r.t_s:.6f} s in motion {r.motion}: "
+            f"{grasp_loss_cause(r.cause)}; {floor}; motions after it report the fingers"
+            + (f" (dropped at the end of motion {', '.join(map(str, dropped))})"
+               if dropped else ""))
 
 
 def _fmt_settle(m) -> str:
@@ -115,7 +133,7 @@ def cmd_simulate(args) -> int:
     kernel_load_s = fast.preload(scene.effects, settings)
     startup_s = process_age_s()
     try:
-        result = simulate(scene, settings)
+        result = simulate(scene, settings, on_grasp_loss=args.on_grasp_loss)
     except ValueError as e:
         print(f"soft-gripper: {e}", file=sys.stderr)
         return EXIT_USAGE
@@ -144,6 +162,8 @@ def cmd_simulate(args) -> int:
               f"state size {result.system.ny} ({', '.join(result.system.coordinate_names)}); "
               f"{result.sim_time_s:.3f} s simulated in {result.wall_time_s:.3f} s wall")
         print(_fmt_motion_table(result))
+        if result.release is not None:
+            print(_fmt_release(result))
         if args.out:
             print(f"samples written to {args.out}")
     return EXIT_OK
@@ -258,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--jacobian", choices=JACOBIAN_CHOICES, default=None,
                    help="of an integrator that takes one: the model's analytic Jacobian "
                         "(default) or the integrator's own finite differences")
+    s.add_argument("--on-grasp-loss", choices=("stop", "release"), default=None,
+                   help="at a grasp loss stop with the diagnosis or release the object and "
+                        "go on (default: the scene's validity.on_grasp_loss, else stop)")
     s.add_argument("--json", action="store_true", help="print the documented JSON summary")
     s.set_defaults(func=cmd_simulate)
     p = sub.add_parser("predict", help="open-loop equilibrium pose for two joint angles")

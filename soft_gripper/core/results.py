@@ -13,6 +13,7 @@ what its result holds and how it reads:
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -23,7 +24,9 @@ import numpy as np
 from .dynamics import PinchSystem
 from .kinematics import CONSTRAINT_NAMES, COORDINATE_NAMES
 from .scene import Scene
-from .validity import Diagnosis, SimulationError, tension_diagnosis, tension_event
+from . import release as rel
+from .validity import (Diagnosis, SimulationError, friction_ratio, tension_diagnosis,
+                       tension_event)
 
 #: Joint angles count as settled once they stay within this band around their
 #: value at the motion's end (issue #2: 0.01°) ...
@@ -109,6 +112,11 @@ class MotionSummary:
     tension: bool = False
     tension_duration_s: float = 0.0    # duration of the first such tension, s
     tension_fingertip: Optional[str] = None
+    #: the object was released during or before this motion (``on_grasp_loss: release``):
+    #: the contact quantities above cover the samples before the release only (NaN: none)
+    released: bool = False
+    #: ... and lay at rest on the floor at the motion's end
+    dropped: bool = False
 
     @property
     def settled(self) -> bool:
@@ -131,7 +139,9 @@ class MotionSummary:
                 "max_friction_ratio": self.max_friction_ratio,
                 "max_cap_edge_angle_deg": math.degrees(self.max_cap_edge_angle),
                 "tension": self.tension, "tension_duration_s": self.tension_duration_s,
-                "tension_fingertip": self.tension_fingertip}
+                "tension_fingertip": self.tension_fingertip,
+                "released": self.released, "dropped": self.dropped} if not self.released \
+            else _released_json(self)
 
 
 @dataclass
@@ -158,6 +168,8 @@ class SimulationResult:
     steps: int
     diagnosis: Optional[Diagnosis] = None
     settings: dict = field(default_factory=dict)
+    #: when, why and at which motion the object was released (``on_grasp_loss: release``)
+    release: Optional[rel.ReleaseRecord] = None
 
     def column(self, name: str) -> np.ndarray:
         return self.samples[:, SAMPLE_COLUMNS.index(name)]
@@ -175,18 +187,20 @@ class SimulationResult:
                 "state_size": self.system.ny,
                 "coordinates": list(self.system.coordinate_names),
                 "motions": [m.to_json() for m in self.motions],
-                "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json()}
+                "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json(),
+                "release": None if self.release is None else self.release.to_json()}
 
 
 def finish_result(scene, system, name, blocks, y, counters, t_wall, diag,
-                  settings) -> SimulationResult:
-    """The :class:`SimulationResult` of the sample blocks so far (wall time from ``t_wall``)."""
+                  settings, release=None) -> SimulationResult:
+    """The :class:`SimulationResult` of the sample blocks so far (wall time from ``t_wall``;
+    ``release``: the :class:`~soft_gripper.core.release.ReleaseRecord`, if any)."""
     wall = time.perf_counter() - t_wall
     S = np.vstack(blocks) if blocks else empty_rows()
-    motions = summarise_motions(scene, S) if len(S) else []
+    motions = summarise_motions(scene, S, release) if len(S) else []
     return SimulationResult(scene, system, name, S, np.array(y, float), motions, wall,
                             counters["nfev"], counters["njev"], counters["nlu"],
-                            counters["steps"], diag, settings)
+                            counters["steps"], diag, settings, release)
 
 
 def apply_tension_policy(result: SimulationResult) -> SimulationResult:
@@ -216,8 +230,12 @@ def _sample_interval(scene, S) -> float:
     return float(np.median(np.diff(S[:, 0]))) if len(S) > 1 else 1.0 / scene.sample_rate_hz
 
 
-def summarise_motions(scene: Scene, S: np.ndarray) -> list:
-    """Per-motion summaries from the sample table (motions cut short are included)."""
+def summarise_motions(scene: Scene, S: np.ndarray, release=None) -> list:
+    """Per-motion summaries from the sample table (motions cut short are included).
+
+    With a ``release`` (:class:`~soft_gripper.core.release.ReleaseRecord`) the
+    contact quantities cover the samples up to it; the pose is the object's.
+    """
     col = _COL
     out = []
     starts = scene.motion_starts()
@@ -230,6 +248,7 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
             break
         W = S[sel]
         end = W[-1]
+        after = rel.released_sample_mask(W, release)
         th = W[:, [col["theta1"], col["theta2"]]]
         far = np.any(np.abs(th - th[-1]) > SETTLE_TOL_RAD, axis=1)
         # settled at the first sample after the last one outside the band, if the band
@@ -237,16 +256,18 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
         t_in = float(W[np.flatnonzero(far)[-1] + 1, 0]) if np.any(far) else float(W[0, 0])
         done = end[0] >= t1 - 1e-9 and end[0] - t_in >= SETTLE_DWELL_S - 1e-9
         settle = t_in - float(t0) if done else math.inf
-        C = np.abs(W[:, [col["C1H"], col["C2H"], col["R1"], col["R2"]]])
-        lamH = W[:, [col["lam1H"], col["lam2H"]]]
-        lamN = W[:, [col["lam1N"], col["lam2N"]]]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(lamH > 0, np.abs(lamN) / lamH, np.inf)
-        thp = np.stack([W[:, col["theta1"]] - W[:, col["theta"]],
-                        W[:, col["theta2"]] + W[:, col["theta"]]], 1)
-        dn = np.clip(W[:, [col["dn1"], col["dn2"]]], 0, None)
+        # the contact quantities: over the samples while the object is held
+        Wc = W[~after] if not after.all() else np.full((1, W.shape[1]), np.nan)
+        C = np.abs(Wc[:, [col["C1H"], col["C2H"], col["R1"], col["R2"]]])
+        lamH = Wc[:, [col["lam1H"], col["lam2H"]]]
+        lamN = Wc[:, [col["lam1N"], col["lam2N"]]]
+        ratio = friction_ratio(lamH, lamN) if not after.all() else np.full(2, np.nan)
+        thp = np.stack([Wc[:, col["theta1"]] - Wc[:, col["theta"]],
+                        Wc[:, col["theta2"]] + Wc[:, col["theta"]]], 1)
+        dn = np.clip(Wc[:, [col["dn1"], col["dn2"]]], 0, None)
         cap = np.abs(thp) + np.arccos(np.clip(1 - dn / a, -1, 1))
-        ev = tension_event(W[:, 0], lamH, scene.tension, dt_sample)
+        ev = (tension_event(Wc[:, 0], lamH, scene.tension, dt_sample) if not after.all()
+              else None)
         out.append(MotionSummary(
             k + 1, float(t0), float(end[0]), np.array(m.theta_d),
             end[[col["theta1"], col["theta2"]]], end[[col["x"], col["y"], col["theta"]]],
@@ -254,5 +275,22 @@ def summarise_motions(scene: Scene, S: np.ndarray) -> list:
             float(C.max()), float(C[:, :2].max()), float(C[:, 2:].max()),
             float(lamH.min()), float(ratio.max()), float(cap.max()),
             ev is not None, 0.0 if ev is None else ev.duration_s,
-            None if ev is None else ev.fingertip))
+            None if ev is None else ev.fingertip,
+            released=bool(after.any() or (release is not None and release.t_s <= t0)),
+            dropped=bool(release is not None and end[0] >= release.landing_time_s - 1e-12)))
     return out
+
+
+def _released_json(m: MotionSummary) -> dict:
+    """The JSON entry of a motion with the object released: the fingers, the object's
+    pose, ``dropped``; the contact quantities of the held part (null: none)."""
+    def num(v):
+        return None if v is None or not math.isfinite(v) else float(v)
+    held = MotionSummary.to_json(dataclasses.replace(m, released=False))
+    for key in ("dn_m", "dt_m"):
+        held[key] = [None, None]
+    for key in ("max_constraint_residual", "max_holonomic_residual_m", "max_rolling_drift_m",
+                "min_normal_force_N", "max_friction_ratio", "max_cap_edge_angle_deg"):
+        held[key] = num(held[key])
+    held.update(released=True, dropped=m.dropped)
+    return held

@@ -38,7 +38,8 @@ import numpy as np
 from .dynamics import Inputs, PinchSystem
 from .integrators import Settings, resolve_settings
 from .scene import Scene
-from .validity import SimulationError, StepSizeRefused
+from . import release as rel
+from .validity import SimulationError, StepSizeRefused, is_grasp_loss
 # the result types and the steppers lived here: importable from here as before
 from .results import (SAMPLE_COLUMNS, SETTLE_DWELL_S, SETTLE_TOL_RAD, MotionSummary,  # noqa: F401
                       SimulationResult, apply_tension_policy, finish_result, summarise_motions)
@@ -73,7 +74,8 @@ def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
 def simulate(scene: Scene, settings: Optional[Settings] = None, *,
              integrator: Optional[str] = None, rtol: Optional[float] = None, atol=None,
              step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
-             solver: str = "structured", jacobian=None) -> SimulationResult:
+             solver: str = "structured", jacobian=None,
+             on_grasp_loss: Optional[str] = None) -> SimulationResult:
     """Integrate a pinch scene from its initial state through its schedule.
 
     Parameters
@@ -95,6 +97,11 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
         one; ``"finite-difference"`` (or False) lets the method differentiate
         numerically (the bench's opt-out).  ``result.settings["jacobian"]``
         says which ran (``"none"`` for a method that takes none).
+    on_grasp_loss : {"stop", "release"}, optional
+        Override the scene's ``validity.on_grasp_loss``: at a grasp loss
+        (:func:`~soft_gripper.core.validity.is_grasp_loss`) stop with the
+        diagnosis, or release the object (:mod:`~soft_gripper.core.release`) and
+        go on (``result.release`` says when and why).
 
     Returns
     -------
@@ -115,6 +122,9 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
     if scene.kind != "pinch":
         raise ValueError(f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' "
                          f"scenes are integrated")
+    if on_grasp_loss is not None:
+        scene = dataclasses.replace(scene, grasp_loss=dataclasses.replace(
+            scene.grasp_loss, on_grasp_loss=on_grasp_loss))
     if settings is None:
         settings = resolve_settings(integrator, rtol, atol, step_s, jacobian,
                                     scene=scene.integrator)
@@ -130,9 +140,11 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
     t_wall = time.perf_counter()
 
+    released, record = None, None     # the run after a release (on_grasp_loss: release)
+
     def finish(diag=None):
         return finish_result(scene, system, name, blocks, y, counters, t_wall, diag,
-                             settings.to_json())
+                             settings.to_json(), record)
 
     try:
         stepper = make_stepper(settings, system)
@@ -148,15 +160,49 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
             first = stepper.sample(np.array([t0]), y[None, :], inputs)
             next_k = 1
         k_end = min(n_total, int(math.floor((t1 + 1e-12) / dt_sample)))
-        out = stepper.run(t0, t1, y, inputs, np.arange(next_k, k_end + 1) * dt_sample)
+        ts = np.arange(next_k, k_end + 1) * dt_sample
+        if released is not None:                  # the fingers alone, the object free
+            blocks.append(released.run(t1, inputs, ts, SAMPLE_COLUMNS))
+            next_k += len(ts)
+            continue
+        out = stepper.run(t0, t1, y, inputs, ts)
         if first is not None and not out.refused:   # a refused run has no samples at all
             blocks.append(first)
         for key in counters:
             counters[key] += int(out.counters.get(key, 0))
+        out = _sample_loss(scene, stepper, out, t0, y, inputs, ts, blocks, counters, dt_sample)
         blocks.append(out.samples)
         next_k += len(out.samples)
         y = out.y
-        if out.diagnosis is not None:
-            raise (StepSizeRefused if out.refused else SimulationError)(
-                out.diagnosis, finish(out.diagnosis))
-    return apply_tension_policy(finish())
+        diag = out.diagnosis
+        if diag is not None and scene.grasp_loss.on_grasp_loss == "release" \
+                and is_grasp_loss(diag):
+            released = rel.ReleasedRun(system, diag.time_s, *rel.release_state(
+                system, diag.time_s, out.y if out.y_stop is None else out.y_stop, inputs),
+                rel.floor_height(scene), settings.rtol if settings.rtol is not None else 1e-6)
+            record = released.record(diag, rel.motion_at(scene, diag.time_s))
+            rest = ts[len(out.samples):]
+            blocks.append(released.run(t1, inputs, rest, SAMPLE_COLUMNS))
+            next_k += len(rest)
+        elif diag is not None:
+            raise (StepSizeRefused if out.refused else SimulationError)(diag, finish(diag))
+    return finish() if record is not None else apply_tension_policy(finish())
+
+
+def _sample_loss(scene, stepper, out, t0, y0, inputs, ts, blocks, counters, dt_sample):
+    """``out``, or the piece run again up to a grasp loss its samples show.
+
+    A friction demand beyond ``mu`` or (with ``on_grasp_loss: release``) a
+    tension beyond a ``stop`` policy is seen on the samples
+    (:func:`~soft_gripper.core.release.sample_loss`); the piece is integrated
+    again from its start to that sample (the steps before it are the same),
+    so that the outcome's state is the state there, and its diagnosis is the
+    loss.
+    """
+    loss = rel.sample_loss(scene, SAMPLE_COLUMNS, out.samples, blocks, dt_sample)
+    if loss is None or (out.diagnosis is not None and out.diagnosis.time_s < loss.time_s):
+        return out
+    again = stepper.run(t0, loss.time_s, y0, inputs, ts[ts <= loss.time_s + 1e-12])
+    for key in counters:
+        counters[key] += int(again.counters.get(key, 0))
+    return dataclasses.replace(again, diagnosis=again.diagnosis or loss)

@@ -72,6 +72,9 @@ class SegmentOutcome:
     counters: dict
     diagnosis: Optional[Diagnosis] = None
     refused: bool = False
+    #: the state at the diagnosis where ``y`` is not it (the compiled Rodas4's failure
+    #: returns the piece's start as ``y``): where a release starts from
+    y_stop: Optional[np.ndarray] = None
 
 
 @runtime_checkable
@@ -286,7 +289,8 @@ class Rodas4Segments:
                    else "step size underflow or non-finite state")
             diag = integrator_failure("rodas4", t_end, why, y_new, state_names(system),
                                       releasing=_releasing(system, t_end, y_new, inputs))
-            y_new = y
+            return SegmentOutcome(np.array(y, float), samples, counters, diag,
+                                  y_stop=np.array(y_new, float))
         return SegmentOutcome(np.array(y_new, float), samples, counters, diag)
 
 

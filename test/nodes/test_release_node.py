@@ -1,0 +1,131 @@
+"""gripper_sim with on_grasp_loss: release (the default): a reference that opens the grasp drops
+the object, the loop runs on; ~/reset brings the held grasp back (issue 21).
+
+The real executables over DDS (gripper_sim in lockstep on simulated time, pid_controller).
+Expected values: the reference itself (the unloaded fingers reach it: K_I integrates the
+error away), the floor height of the scene (docs: 0.1 m below the object's start), zero
+contact wrenches, the held start of the default initial state (6, 6) deg.
+"""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from node_helpers import deep_qos, deg, planar, reference_msg, stamp_s
+
+pytestmark = pytest.mark.ros
+
+LOCKSTEP = ('-p', 'pacing:=lockstep', '-p', 'use_sim_time:=true')
+SIMTIME = ('--ros-args', '-p', 'use_sim_time:=true')
+
+
+def _released(diags):
+    return [d.status[0] for d in diags
+            if d.status and d.status[0].level == bytes([1])
+            and 'object released' in d.status[0].message]
+
+
+def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_processes,
+                                                                        ros_node):
+    _drop_and_reset(ros_processes, ros_node, LOCKSTEP)
+
+
+def _drop_and_reset(ros_processes, ros_node, pacing):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import Trigger
+    from soft_gripper.core.validity import DEFAULT_FLOOR_DROP_M
+    from soft_gripper.io.scene_files import load_scene
+    floor = load_scene('table2').initial_pose[1] - DEFAULT_FLOOR_DROP_M
+    sim = ros_processes.start('gripper_sim', '--ros-args', *pacing,
+                              '-p', 'diagnostics_period_s:=0.2')
+    ros_processes.start('pid_controller', *SIMTIME)
+    # raw (undecoded) takes of the 1 kHz topics: the test node keeps up on a loaded machine
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
+    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos(), raw=True)
+    wrench = ros_node.subscribe('/fingertip/left/wrench', WrenchStamped, deep_qos())
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
+    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
+    ros_node.wait_for_subscribers(ref, 1)
+    target = [deg(6, 6)]
+    ros_node.node.create_timer(0.1, lambda: ref.publish(reference_msg(*target[0])))
+    ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.2, timeout=60, what='0.2 s held')
+    assert 0.06 < planar(truth[-1])[1] < 0.08
+
+    target[0] = deg(-5, -5)                       # open the fingers: the pads let go
+    ros_node.wait_for(lambda: re.search(r'object released at t = [0-9.]+ s: \w+ pad contact '
+                                        r'opened', sim.output()), timeout=60,
+                      what='gripper_sim to log the release')
+    ros_node.wait_for(lambda: abs(planar(truth[-1])[1] - floor) < 1e-9, timeout=60,
+                      what='the object on the floor')
+    ros_node.wait_for(lambda: np.allclose(js[-1].position, deg(-5, -5), atol=np.radians(0.1)),
+                      timeout=60, what='the fingers at the reference without the object')
+    t_now = stamp_s(js[-1])
+    ros_node.wait_for(lambda: stamp_s(js[-1]) > t_now + 0.1, timeout=30,
+                      what='the loop to run on (no fault, time advances)')
+    assert 'left its validity' not in sim.output(), sim.describe()
+    ros_node.wait_for(lambda: any('on the floor' in s.message for s in _released(diags)),
+                      timeout=30, what='a WARN on /diagnostics: released, on the floor')
+    msg = _released(diags)[-1].message
+    assert 'pad contact opened' in msg and 'faulted' not in msg, msg
+    ros_node.wait_for(lambda: wrench and stamp_s(wrench[-1]) > t_now, timeout=30,
+                      what='a wrench after the drop')
+    f = wrench[-1].wrench
+    assert (f.force.x, f.force.y, f.torque.z) == (0.0, 0.0, 0.0)
+    assert max(abs(v) for v in js[-1].velocity) < 0.1 and any(js[-1].effort)
+
+    # ~/reset: the held start again, and the next reference is followed with the object
+    target[0] = deg(8, 8)
+    n_before, t_before = len(js), stamp_s(js[-1])
+    res = ros_node.call_service(Trigger, '/gripper_sim/reset')
+    assert res.success
+    # time went back (under load the test node may miss the very first states after it)
+    ros_node.wait_for(lambda: any(stamp_s(s) < min(t_before, 0.5) for s in js[n_before:]),
+                      timeout=60, what='a state from t = 0 again')
+    ros_node.wait_for(lambda: stamp_s(js[-1]) > 0.5, timeout=60, what='0.5 s after reset')
+    assert np.allclose(js[-1].position, deg(8, 8), atol=np.radians(2.0))
+    assert 0.06 < planar(truth[-1])[1] < 0.08                   # held, not fallen
+    n = len(diags)
+    ros_node.wait_for(lambda: len(diags) > n + 1 and diags[-1].status[0].level == bytes([0]),
+                      timeout=30, what='/diagnostics ok after the reset')
+
+
+RELEASED_SUMMARY_RE = re.compile(
+    r'^summary motion (\d+)/\d+ desired_deg \S+ \S+ reached_deg (\S+) (\S+) error_deg \S+ \S+ '
+    r'settle_s \S+(?: object_released_at_s (\S+))?$', re.MULTILINE)
+
+
+def test_the_sequencer_marks_the_motions_after_a_drop_and_the_predictor_goes_on(
+        ros_processes, ros_node, tmp_path):
+    from geometry_msgs.msg import PoseStamped
+    seq_file = tmp_path / 'drop.yaml'
+    seq_file.write_text('name: drop\nhold_s: 1.0\nmotions_deg:\n  - [6, 6]\n  - [-5, -5]\n'
+                        '  - [4, 4]\n')
+    preds = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
+    # synchronous pacing (the default) at real time: the sequencer sees the WARN in time
+    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'diagnostics_period_s:=0.1')
+    procs = [sim, ros_processes.start('pid_controller', *SIMTIME),
+             ros_processes.start('pose_predictor', *SIMTIME)]
+    for p in procs:
+        ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ',
+                                   timeout=120)
+    seq = ros_processes.start('grasp_sequencer', *SIMTIME, '-p', f'sequence:={seq_file}')
+    ros_node.wait_for(lambda: not seq.running(), timeout=180, what='the sequence to end')
+    assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
+    rows = RELEASED_SUMMARY_RE.findall(seq.stdout())
+    assert len(rows) == 3, seq.stdout()
+    # motion 1 held; the object let go in motion 2, so motions 2 and 3 are marked
+    assert rows[0][3] == '' and rows[1][3] and rows[2][3] == rows[1][3], seq.stdout()
+    t_rel = float(rows[1][3])
+    assert 1.0 < t_rel < 2.0, seq.stdout()
+    # the unloaded fingers reach their references
+    for row, want in zip(rows[1:], (-5.0, 4.0)):
+        assert abs(float(row[1]) - want) < 0.1 and abs(float(row[2]) - want) < 0.1, row
+    assert 'left its validity' not in sim.output(), sim.describe()
+    # the predictor is open loop: it goes on predicting from the joint angles after the drop
+    t_drop = max((stamp_s(p) for p in preds), default=0.0)
+    assert t_drop > 2.5 and any(stamp_s(p) > 2.0 for p in preds)
