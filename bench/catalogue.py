@@ -15,6 +15,7 @@ Writes ``catalogue.csv`` and the catalogue section of ``accuracy.md`` (between
 ``<!-- catalogue:begin -->`` and ``<!-- catalogue:end -->``, the rest of the
 file kept) into ``--out``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,12 +36,28 @@ if HERE not in sys.path:
     sys.path.insert(0, HERE)
 
 from startup import write as write_section  # noqa: E402
+
 SCENE_DIRS = ("config/scenes", "config/scenes/hard")
 #: the target of issue 17: every catalogue scene in its declared integrator, s
 TARGET_S = 10.0
-BEGIN, END = "<!-- catalogue:begin -->", "<!-- catalogue:end -->"     # write_section's markers
-COLUMNS = ("scene", "integrator", "jacobian", "rtol", "step_s", "sim_time_s", "process_s",
-           "cpu_s", "integration_s", "steps", "nfev", "njev", "nlu", "outcome", "exit")
+BEGIN, END = "<!-- catalogue:begin -->", "<!-- catalogue:end -->"  # write_section's markers
+COLUMNS = (
+    "scene",
+    "integrator",
+    "jacobian",
+    "rtol",
+    "step_s",
+    "sim_time_s",
+    "process_s",
+    "cpu_s",
+    "integration_s",
+    "steps",
+    "nfev",
+    "njev",
+    "nlu",
+    "outcome",
+    "exit",
+)
 
 
 def scene_files(root=ROOT) -> list:
@@ -72,9 +89,16 @@ def run_scene(path: str, timeout_s: float, root=ROOT) -> dict:
     def kill():
         timed_out.append(True)
         proc.kill()
+
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-        proc = subprocess.Popen(command() + ["simulate", os.path.join(root, path), "--json"],
-                                stdout=out, stderr=err, text=True, env=env, cwd=root)
+        proc = subprocess.Popen(
+            command() + ["simulate", os.path.join(root, path), "--json"],
+            stdout=out,
+            stderr=err,
+            text=True,
+            env=env,
+            cwd=root,
+        )
         timer = threading.Timer(timeout_s, kill)
         timer.start()
         # wait4: the exit status and the CPU the process used (user + system), which on a
@@ -97,17 +121,25 @@ def run_scene(path: str, timeout_s: float, root=ROOT) -> dict:
         row["outcome"] = f"exit {row['exit']}: {last[:120]}"
         return row
     diag = d.get("diagnosis")
-    if "integrator" not in d:                        # a fingertip press table: nothing integrated
-        row["outcome"] = "ok (press table)" if diag is None and row["exit"] == 0 else \
-            f"exit {row['exit']}"
+    if "integrator" not in d:  # a fingertip press table: nothing integrated
+        row["outcome"] = (
+            "ok (press table)" if diag is None and row["exit"] == 0 else f"exit {row['exit']}"
+        )
         return row
     st = d.get("settings", {})
-    row.update(integrator=d["integrator"], jacobian=d.get("jacobian"), rtol=st.get("rtol"),
-               step_s=st.get("step_s"), sim_time_s=d["sim_time_s"],
-               integration_s=d["wall_time_s"], steps=d["steps"], nfev=d["nfev"],
-               njev=d["njev"], nlu=d["nlu"])
-    row["outcome"] = ("ok" if diag is None else
-                      f"{diag['quantity']} at t = {diag['time_s']:.4g} s")
+    row.update(
+        integrator=d["integrator"],
+        jacobian=d.get("jacobian"),
+        rtol=st.get("rtol"),
+        step_s=st.get("step_s"),
+        sim_time_s=d["sim_time_s"],
+        integration_s=d["wall_time_s"],
+        steps=d["steps"],
+        nfev=d["nfev"],
+        njev=d["njev"],
+        nlu=d["nlu"],
+    )
+    row["outcome"] = "ok" if diag is None else f"{diag['quantity']} at t = {diag['time_s']:.4g} s"
     return row
 
 
@@ -130,48 +162,72 @@ def section(rows: list, argv: list) -> str:
     over_cpu = [r["scene"] for r in ran if r["cpu_s"] is not None and r["cpu_s"] > TARGET_S]
     not_run = [r["scene"] for r in rows if r["process_s"] is None]
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
-    L = [BEGIN, "", "## The scene catalogue from the command line", "",
-         "Every scene file of `config/scenes/` and `config/scenes/hard/` as a user runs it: "
-         "`soft-gripper simulate FILE --json`, a fresh process, in the integrator the scene "
-         "declares, with the analytic Jacobian wherever the method takes one (the default). "
-         "*process* is the whole process's wall time (cold: interpreter, imports, kernels, the "
-         "run, the JSON), *process CPU* the CPU time it used (user + system), *integration* "
-         f"the run alone (wall). Target ≤ {TARGET_S:g} s per scene. "
-         "One run, shared machine: single cold runs taken while other jobs loaded the machine "
-         f"({platform.machine()}, {os.cpu_count()} cores, load average {load} at the end), so "
-         "the wall times are upper figures and the CPU column is the closer estimate of an "
-         "idle machine's wall time.", "",
-         f"    {cmd}", "",
-         "| scene | integrator | Jacobian | rtol / step | simulated (s) | process (s) | "
-         "process CPU (s) | integration (s) | steps | nlu | outcome |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    L = [
+        BEGIN,
+        "",
+        "## The scene catalogue from the command line",
+        "",
+        "Every scene file of `config/scenes/` and `config/scenes/hard/` as a user runs it: "
+        "`soft-gripper simulate FILE --json`, a fresh process, in the integrator the scene "
+        "declares, with the analytic Jacobian wherever the method takes one (the default). "
+        "*process* is the whole process's wall time (cold: interpreter, imports, kernels, the "
+        "run, the JSON), *process CPU* the CPU time it used (user + system), *integration* "
+        f"the run alone (wall). Target ≤ {TARGET_S:g} s per scene. "
+        "One run, shared machine: single cold runs taken while other jobs loaded the machine "
+        f"({platform.machine()}, {os.cpu_count()} cores, load average {load} at the end), so "
+        "the wall times are upper figures and the CPU column is the closer estimate of an "
+        "idle machine's wall time.",
+        "",
+        f"    {cmd}",
+        "",
+        "| scene | integrator | Jacobian | rtol / step | simulated (s) | process (s) | "
+        "process CPU (s) | integration (s) | steps | nlu | outcome |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        setting = (f"rtol {r['rtol']:g}" if r["rtol"] is not None else
-                   f"h {r['step_s']:g} s" if r["step_s"] is not None else "–")
+        setting = (
+            f"rtol {r['rtol']:g}"
+            if r["rtol"] is not None
+            else f"h {r['step_s']:g} s"
+            if r["step_s"] is not None
+            else "–"
+        )
         mark = " **(> target)**" if r["scene"] in over else ""
-        L.append(f"| {r['scene']} | {_fmt(r['integrator'])} | {_fmt(r['jacobian'])} | "
-                 f"{setting} | {_fmt(r['sim_time_s'], '.3g')} | "
-                 f"{_fmt(r['process_s'], '.2f')}{mark} | {_fmt(r['cpu_s'], '.2f')} | "
-                 f"{_fmt(r['integration_s'], '.2f')} | {_fmt(r['steps'])} | {_fmt(r['nlu'])} | "
-                 f"{r['outcome']} |")
-    L += ["", ("Every scene within the target." if not over else
-               f"Beyond the target in wall time: {', '.join(over)}; in CPU time: "
-               f"{', '.join(over_cpu) or 'none'}.")
-          + (f" Not run: {', '.join(not_run)}." if not_run else ""),
-          "Outcome `ok` is a run to the scene's end; otherwise the diagnosis the run stopped "
-          "with (exit 1), which for the hard scenes that leave the model's validity is the "
-          "expected answer (`test/core/test_hard_cases.py`).", "", END]
+        L.append(
+            f"| {r['scene']} | {_fmt(r['integrator'])} | {_fmt(r['jacobian'])} | "
+            f"{setting} | {_fmt(r['sim_time_s'], '.3g')} | "
+            f"{_fmt(r['process_s'], '.2f')}{mark} | {_fmt(r['cpu_s'], '.2f')} | "
+            f"{_fmt(r['integration_s'], '.2f')} | {_fmt(r['steps'])} | {_fmt(r['nlu'])} | "
+            f"{r['outcome']} |"
+        )
+    L += [
+        "",
+        (
+            "Every scene within the target."
+            if not over
+            else f"Beyond the target in wall time: {', '.join(over)}; in CPU time: "
+            f"{', '.join(over_cpu) or 'none'}."
+        )
+        + (f" Not run: {', '.join(not_run)}." if not_run else ""),
+        "Outcome `ok` is a run to the scene's end; otherwise the diagnosis the run stopped "
+        "with (exit 1), which for the hard scenes that leave the model's validity is the "
+        "expected answer (`test/core/test_hard_cases.py`).",
+        "",
+        END,
+    ]
     return "\n".join(L) + "\n"
 
 
 def read_csv(path: str) -> list:
     """Rows of a ``catalogue.csv`` (numbers back to numbers; empty cells None)."""
+
     def value(k, v):
         if v == "" or v is None:
             return None
         if k in ("scene", "integrator", "jacobian", "outcome"):
             return v
         return int(v) if k in ("steps", "nfev", "njev", "nlu", "exit") else float(v)
+
     with open(path, newline="") as fh:
         return [{k: value(k, v) for k, v in r.items()} for r in csv.DictReader(fh)]
 
@@ -187,15 +243,29 @@ def main(argv=None) -> int:
     ap.add_argument("scenes", nargs="*", help="scene files (default: the whole catalogue)")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
     ap.add_argument("--timeout", type=float, default=600.0, help="per scene, s")
-    ap.add_argument("--jobs", type=int, default=1,
-                    help="scenes run at once (the wall times then share the machine; cpu_s not)")
-    ap.add_argument("--budget", type=float, default=None,
-                    help="start no scene after this many seconds (the rest: not run)")
-    ap.add_argument("--docs-from-csv", action="store_true",
-                    help="only rewrite accuracy.md's section from --out's catalogue.csv "
-                         "(scenes missing from it: not run)")
-    ap.add_argument("--as-run", default="",
-                    help="with --docs-from-csv: the options of the run that wrote the CSV")
+    ap.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="scenes run at once (the wall times then share the machine; cpu_s not)",
+    )
+    ap.add_argument(
+        "--budget",
+        type=float,
+        default=None,
+        help="start no scene after this many seconds (the rest: not run)",
+    )
+    ap.add_argument(
+        "--docs-from-csv",
+        action="store_true",
+        help="only rewrite accuracy.md's section from --out's catalogue.csv "
+        "(scenes missing from it: not run)",
+    )
+    ap.add_argument(
+        "--as-run",
+        default="",
+        help="with --docs-from-csv: the options of the run that wrote the CSV",
+    )
     args = ap.parse_args(argv)
     files = args.scenes or scene_files()
     os.makedirs(args.out, exist_ok=True)
@@ -204,8 +274,10 @@ def main(argv=None) -> int:
         rows = []
         for f in files:
             name = os.path.splitext(os.path.relpath(f, "config/scenes"))[0]
-            rows.append(done.get(name) or dict(dict.fromkeys(COLUMNS), scene=name,
-                                                outcome="not run (out of time)"))
+            rows.append(
+                done.get(name)
+                or dict(dict.fromkeys(COLUMNS), scene=name, outcome="not run (out of time)")
+            )
         write_md(os.path.join(args.out, "accuracy.md"), section(rows, args.as_run.split()))
         return 0
     t_start = time.perf_counter()
@@ -214,18 +286,24 @@ def main(argv=None) -> int:
     def one(f):
         if args.budget is not None and time.perf_counter() - t_start > args.budget:
             r = dict.fromkeys(COLUMNS)
-            r.update(scene=os.path.splitext(os.path.relpath(f, "config/scenes"))[0],
-                     outcome=f"not run (the run's budget of {args.budget:g} s was spent)")
+            r.update(
+                scene=os.path.splitext(os.path.relpath(f, "config/scenes"))[0],
+                outcome=f"not run (the run's budget of {args.budget:g} s was spent)",
+            )
             return f, r
         return f, run_scene(f, args.timeout)
+
     with concurrent.futures.ThreadPoolExecutor(max(1, args.jobs)) as pool:
         for f, r in pool.map(one, files):
             rows[f] = r
-            print(f"{r['scene']:<34} {_fmt(r['integrator']):<14} "
-                  f"{_fmt(r['process_s'], '7.2f')} s  cpu {_fmt(r['cpu_s'], '7.2f')} s  "
-                  f"{r['outcome']}", flush=True)
+            print(
+                f"{r['scene']:<34} {_fmt(r['integrator']):<14} "
+                f"{_fmt(r['process_s'], '7.2f')} s  cpu {_fmt(r['cpu_s'], '7.2f')} s  "
+                f"{r['outcome']}",
+                flush=True,
+            )
             write_csv(os.path.join(args.out, "catalogue.csv"), list(rows.values()))
-    if not args.scenes:                      # a partial run does not rewrite the docs' table
+    if not args.scenes:  # a partial run does not rewrite the docs' table
         # the command as run, without where its output went
         shown = [a for a, prev in zip(argv, [None] + argv) if "--out" not in (a, prev)]
         write_md(os.path.join(args.out, "accuracy.md"), section(list(rows.values()), shown))

@@ -81,20 +81,23 @@ for w in range({int(seconds) + 1}):
 m.shutdown(); emu.close()
 print(json.dumps(windows))
 """
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=seconds + 120)
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, timeout=seconds + 120
+    )
     if out.returncode != 0:
         raise RuntimeError(out.stderr)
     import json
+
     rows = json.loads(out.stdout.strip().splitlines()[-1])
     return {'cold': rows[:1], 'warm': rows[1:]}
 
 
 def _node(seconds: float, log_dir: Path, rate_hz: float = 1000.0) -> dict:
-    from diagnostic_msgs.msg import DiagnosticArray
-    from std_msgs.msg import Float64MultiArray
     from cia402_helpers import start_driver, start_emulator
+    from diagnostic_msgs.msg import DiagnosticArray
     from ros_harness import isolated_ros
+    from std_msgs.msg import Float64MultiArray
+
     from soft_gripper.nodes.messages import diagnostic_values
 
     with isolated_ros(log_dir / f'node-{rate_hz:g}', 'cia402_rate_bench') as (procs, node):
@@ -104,31 +107,45 @@ def _node(seconds: float, log_dir: Path, rate_hz: float = 1000.0) -> dict:
         procs.start('pid_controller', '--ros-args', '-p', 'joint_state_timeout_s:=2.0')
         pub = node.publisher('/pid_controller/reference', Float64MultiArray)
         node.wait_for_subscribers(pub, 1)
-        node.node.create_timer(0.2, lambda: pub.publish(
-            Float64MultiArray(data=[math.radians(6.0)] * 2)))
+        node.node.create_timer(
+            0.2, lambda: pub.publish(Float64MultiArray(data=[math.radians(6.0)] * 2))
+        )
         node.spin_for(seconds + 1.0)
-        rows = [diagnostic_values(d) for d in diags
-                if d.status and d.status[0].hardware_id == 'cia402_driver']
-        return {'cold': rows[:1], 'warm': rows[1:], 'faults': sorted(
-            {r.get('fault', '') for r in rows} - {''})}
+        rows = [
+            diagnostic_values(d)
+            for d in diags
+            if d.status and d.status[0].hardware_id == 'cia402_driver'
+        ]
+        return {
+            'cold': rows[:1],
+            'warm': rows[1:],
+            'faults': sorted({r.get('fault', '') for r in rows} - {''}),
+        }
 
 
 def _stat(values, fmt='{:.0f}'):
     if not values:
         return 'n/a'
     mean = sum(values) / len(values)
-    return (fmt.format(mean) + f' (min {fmt.format(min(values))}, max {fmt.format(max(values))})'
-            if len(values) > 1 else fmt.format(mean))
+    return (
+        fmt.format(mean) + f' (min {fmt.format(min(values))}, max {fmt.format(max(values))})'
+        if len(values) > 1
+        else fmt.format(mean)
+    )
 
 
 def _table(case: dict, spec) -> list:
     """Markdown rows ``quantity | cold | warm`` of ``case`` for ``(key, label, unit)``."""
+
     def f(rows, key):
         return [float(r[key]) for r in rows if key in r]
+
     out = ['| quantity | cold | warm |', '|---|---|---|']
     for key, label, unit in spec:
-        out.append(f"| {label} | {_stat(f(case['cold'], key))}{unit} | "
-                   f"{_stat(f(case['warm'], key))}{unit} |")
+        out.append(
+            f"| {label} | {_stat(f(case['cold'], key))}{unit} | "
+            f"{_stat(f(case['warm'], key))}{unit} |"
+        )
     return out
 
 
@@ -137,8 +154,7 @@ def main(argv=None) -> int:
     ap.add_argument('--seconds', type=float, default=10.0, help='warm seconds per case')
     ap.add_argument('--output', default=str(ROOT / 'docs' / 'performance.md'))
     args = ap.parse_args(argv)
-    command = 'python bench/cia402_rate.py ' + ' '.join(argv if argv is not None
-                                                         else sys.argv[1:])
+    command = 'python bench/cia402_rate.py ' + ' '.join(argv if argv is not None else sys.argv[1:])
     machine = _machine()
     ip = _in_process(args.seconds)
     print('in-process', ip, flush=True)
@@ -167,24 +183,42 @@ def main(argv=None) -> int:
     ]
     ip['cold'] = [dict(r, answered_pct=100 * r['answered']) for r in ip['cold']]
     ip['warm'] = [dict(r, answered_pct=100 * r['answered']) for r in ip['warm']]
-    lines += _table(ip, (('rate', 'cycles per second (target 1000)', ''),
-                         ('cost_p50_us', 'cycle cost (RPDOs + SYNC + wait for TPDOs), median',
-                          ' µs'),
-                         ('cost_p99_us', 'cycle cost, 99th percentile', ' µs'),
-                         ('answered_pct', 'cycles answered within 0.8 ms', ' %')))
-    lines += ['', '### The node (`cia402_driver`, emulator behind an SLCAN pty, '
-              '`pid_controller` holding 6°, 6°)', '']
-    lines += _table(nd, (('cycles_per_s', 'cycles per second (target 1000)', ''),
-                         ('overruns_window', 'overruns per window', ''),
-                         ('jitter_p50_us', 'tick jitter, median', ' µs'),
-                         ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
-                         ('jitter_max_us', 'tick jitter, max', ' µs'),
-                         ('tick_mean_us', 'tick cost (mean)', ' µs')))
+    lines += _table(
+        ip,
+        (
+            ('rate', 'cycles per second (target 1000)', ''),
+            ('cost_p50_us', 'cycle cost (RPDOs + SYNC + wait for TPDOs), median', ' µs'),
+            ('cost_p99_us', 'cycle cost, 99th percentile', ' µs'),
+            ('answered_pct', 'cycles answered within 0.8 ms', ' %'),
+        ),
+    )
+    lines += [
+        '',
+        '### The node (`cia402_driver`, emulator behind an SLCAN pty, '
+        '`pid_controller` holding 6°, 6°)',
+        '',
+    ]
+    lines += _table(
+        nd,
+        (
+            ('cycles_per_s', 'cycles per second (target 1000)', ''),
+            ('overruns_window', 'overruns per window', ''),
+            ('jitter_p50_us', 'tick jitter, median', ' µs'),
+            ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
+            ('jitter_max_us', 'tick jitter, max', ' µs'),
+            ('tick_mean_us', 'tick cost (mean)', ' µs'),
+        ),
+    )
     lines += ['', 'The same node at the 200 Hz the tests use (`state_rate_hz:=200.0`):', '']
-    lines += _table(nd200, (('cycles_per_s', 'cycles per second (target 200)', ''),
-                            ('overruns_window', 'overruns per window', ''),
-                            ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
-                            ('tick_mean_us', 'tick cost (mean)', ' µs')))
+    lines += _table(
+        nd200,
+        (
+            ('cycles_per_s', 'cycles per second (target 200)', ''),
+            ('overruns_window', 'overruns per window', ''),
+            ('jitter_p99_us', 'tick jitter, 99th percentile', ' µs'),
+            ('tick_mean_us', 'tick cost (mean)', ' µs'),
+        ),
+    )
     nd['faults'] = nd['faults'] + nd200['faults']
     lines += [
         '',
@@ -205,7 +239,7 @@ def main(argv=None) -> int:
     out = Path(args.output)
     text = out.read_text() if out.exists() else ''
     if MARK in text:
-        text = text[:text.index(MARK)].rstrip('\n') + '\n\n'
+        text = text[: text.index(MARK)].rstrip('\n') + '\n\n'
     else:
         text = text.rstrip('\n') + '\n\n'
     out.write_text(text + section)

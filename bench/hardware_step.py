@@ -18,6 +18,7 @@ start every period from the same recorded state.  Run::
 
 Prints medians and 99th percentiles (µs) and the ratio of medians.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -69,7 +70,7 @@ def time_rodas4(hw, states, torques, rtol: float):
     for k, (y, u) in enumerate(zip(states, torques)):
         U[0:2] = u
         t0 = time.perf_counter()
-        r = kern(k * dt, (k + 1) * dt, y, fp.P, U, G, Q, rtol, rtol * 1e-3, h, ts, 10 ** 6, V)
+        r = kern(k * dt, (k + 1) * dt, y, fp.P, U, G, Q, rtol, rtol * 1e-3, h, ts, 10**6, V)
         out[k] = time.perf_counter() - t0
         if r[6] != 0:
             raise RuntimeError(f"rodas4 status {r[6]} in period {k}")
@@ -79,21 +80,29 @@ def time_rodas4(hw, states, torques, rtol: float):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--periods", type=int, default=1500,
-                    help="1 ms periods of Table II (1500: motion 1 and half of motion 2)")
+    ap.add_argument(
+        "--periods",
+        type=int,
+        default=1500,
+        help="1 ms periods of Table II (1500: motion 1 and half of motion 2)",
+    )
     args = ap.parse_args(argv)
     hw, states, torques = recorded_periods(args.periods)
-    time_rosenbrock_w2(hw, states[:50], torques[:50])          # kernel load, not timed
+    time_rosenbrock_w2(hw, states[:50], torques[:50])  # kernel load, not timed
     time_rodas4(hw, states[:50], torques[:50], 1e-6)
     a = time_rosenbrock_w2(hw, states, torques)
     print(f"{len(states)} periods of 1 ms, Table II")
-    print(f"rosenbrock_w2, one 1 ms step: median {np.median(a) * 1e6:.1f} µs, "
-          f"p99 {np.percentile(a, 99) * 1e6:.1f} µs")
+    print(
+        f"rosenbrock_w2, one 1 ms step: median {np.median(a) * 1e6:.1f} µs, "
+        f"p99 {np.percentile(a, 99) * 1e6:.1f} µs"
+    )
     for rtol in (1e-3, 1e-4, 1e-6):
         b, s = time_rodas4(hw, states, torques, rtol)
-        print(f"rodas4 rtol {rtol:g}, one kernel call over 1 ms: median {np.median(b) * 1e6:.1f} µs, "
-              f"p99 {np.percentile(b, 99) * 1e6:.1f} µs, {np.median(b) / np.median(a):.1f}× "
-              f"rosenbrock_w2; step attempts per period median {np.median(s):.0f}, max {s.max():.0f}")
+        print(
+            f"rodas4 rtol {rtol:g}, one kernel call over 1 ms: median {np.median(b) * 1e6:.1f} µs, "
+            f"p99 {np.percentile(b, 99) * 1e6:.1f} µs, {np.median(b) / np.median(a):.1f}× "
+            f"rosenbrock_w2; step attempts per period median {np.median(s):.0f}, max {s.max():.0f}"
+        )
     return 0
 
 

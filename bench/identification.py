@@ -15,6 +15,7 @@
 Prints a Markdown summary (docs/identification.md quotes it).  Timings on a shared
 machine are noisy: one run, said so in the docs.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,20 +45,25 @@ POSE_TOPIC = '/object_pose/simulated'
 
 def perturbed(scene, factors):
     g = scene.gripper
-    return dataclasses.replace(scene, gripper=dataclasses.replace(
-        g, **{k: getattr(g, k) * f for k, f in factors.items()}))
+    return dataclasses.replace(
+        scene, gripper=dataclasses.replace(g, **{k: getattr(g, k) * f for k, f in factors.items()})
+    )
 
 
 def table(names, truth, fit):
-    lines = ['| parameter | Table I start | truth | estimate | 95 % interval | error / stderr |',
-             '|---|---|---|---|---|---|']
+    lines = [
+        '| parameter | Table I start | truth | estimate | 95 % interval | error / stderr |',
+        '|---|---|---|---|---|---|',
+    ]
     for i, p in enumerate(fit.params):
         k = p.display_scale
         lo, hi = fit.ci95[i]
-        lines.append(f'| {p.name} | {fit.start[i] * k:.5g} {p.display_unit} | '
-                     f'{truth[i] * k:.5g} | {fit.value[i] * k:.5g} | '
-                     f'[{lo * k:.5g}, {hi * k:.5g}] | '
-                     f'{(fit.value[i] - truth[i]) / fit.stderr[i]:+.2f} |')
+        lines.append(
+            f'| {p.name} | {fit.start[i] * k:.5g} {p.display_unit} | '
+            f'{truth[i] * k:.5g} | {fit.value[i] * k:.5g} | '
+            f'[{lo * k:.5g}, {hi * k:.5g}] | '
+            f'{(fit.value[i] - truth[i]) / fit.stderr[i]:+.2f} |'
+        )
     return '\n'.join(lines)
 
 
@@ -70,14 +76,28 @@ def main(argv=None):
     truth = perturbed(base, FACTORS)
     tmp = Path(tempfile.mkdtemp(prefix='identify_bench_'))
     bag = tmp / 'table2_perturbed'
-    truth_run = synthetic.record_synthetic(truth, bag, seed=2026, pose_topic=POSE_TOPIC)
+    synthetic.record_synthetic(truth, bag, seed=2026, pose_topic=POSE_TOPIC)
     report = {}
 
     # cold: a fresh process, as a user runs it
     t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, '-m', 'soft_gripper.cli', 'identify', str(bag),
-                        '--fit', 'E,c_n,c_t', '--pose-topic', POSE_TOPIC, '--json'],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'soft_gripper.cli',
+            'identify',
+            str(bag),
+            '--fit',
+            'E,c_n,c_t',
+            '--pose-topic',
+            POSE_TOPIC,
+            '--json',
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     cold_s = time.perf_counter() - t0
     if p.returncode not in (0, 1):
         raise SystemExit(p.stderr)
@@ -93,24 +113,34 @@ def main(argv=None):
     series = read_series(bag, pose_topic=POSE_TOPIC)
     read_s = time.perf_counter() - t0
     tv = [getattr(truth.gripper, k) for k in FACTORS]
-    report['dynamic'] = {'cold_s': cold_s, 'warm_s': warm_s, 'read_s': read_s,
-                         'evaluations': fit.evaluations,
-                         'forward_runs': rep.evaluations,
-                         'forward_run_s': rep.wall_s / max(rep.evaluations, 1),
-                         'cold_evaluations': cold['evaluations'], 'cold_fit_s': cold['wall_s']}
+    report['dynamic'] = {
+        'cold_s': cold_s,
+        'warm_s': warm_s,
+        'read_s': read_s,
+        'evaluations': fit.evaluations,
+        'forward_runs': rep.evaluations,
+        'forward_run_s': rep.wall_s / max(rep.evaluations, 1),
+        'cold_evaluations': cold['evaluations'],
+        'cold_fit_s': cold['wall_s'],
+    }
     dyn_table = table(list(FACTORS), tv, fit)
 
     # the static fit alone
     W = static.settled_windows(series)
     exp = static.StaticExperiment(W, scene=base)
-    estimate.fit(base, [exp], parameters.resolve(['E']))      # load the compiled Newton
+    estimate.fit(base, [exp], parameters.resolve(['E']))  # load the compiled Newton
     exp._sig = None
     t0 = time.perf_counter()
     fE = estimate.fit(base, [exp], parameters.resolve(['E']))
     static_s = time.perf_counter() - t0
-    report['static_E'] = {'wall_s': static_s, 'evaluations': fE.evaluations,
-                          'windows': len(exp.windows), 'value': fE.value[0],
-                          'stderr': fE.stderr[0], 'truth': truth.gripper.E}
+    report['static_E'] = {
+        'wall_s': static_s,
+        'evaluations': fE.evaluations,
+        'windows': len(exp.windows),
+        'value': fE.value[0],
+        'stderr': fE.stderr[0],
+        'truth': truth.gripper.E,
+    }
 
     # coverage of the static fit with encoder offsets
     off = np.radians([0.3, -0.2])
@@ -123,22 +153,35 @@ def main(argv=None):
     t0 = time.perf_counter()
     for seed in range(args.draws):
         ch = synthetic.noisy_channels(run, seed=1000 + seed, offsets=off)
-        s = RecordedSeries('<draw>', ch['t'], ch['position'], ch['velocity'], ch['effort'],
-                           ch['t'], ch['command'], ch['t_pose'], ch['pose'])
+        s = RecordedSeries(
+            '<draw>',
+            ch['t'],
+            ch['position'],
+            ch['velocity'],
+            ch['effort'],
+            ch['t'],
+            ch['command'],
+            ch['t_pose'],
+            ch['pose'],
+        )
         e = static.StaticExperiment(static.settled_windows(s), scene=base)
         f = estimate.fit(base, [e], parameters.resolve(['E', 'offsets']))
         lo, hi = f.ci95.T
         hits += (lo <= want) & (want <= hi)
         z.append((f.value - want) / f.stderr)
     cov_s = (time.perf_counter() - t0) / args.draws
-    report['coverage'] = {'draws': args.draws, 'hits': hits.tolist(),
-                          'z_rms': np.sqrt(np.mean(np.array(z) ** 2, 0)).tolist(),
-                          'fit_s': cov_s}
+    report['coverage'] = {
+        'draws': args.draws,
+        'hits': hits.tolist(),
+        'z_rms': np.sqrt(np.mean(np.array(z) ** 2, 0)).tolist(),
+        'fit_s': cov_s,
+    }
     static_table = table(['E', 'offsets'], want, f)
 
     # figure: measured vs fitted vs Table I
     try:
         import matplotlib
+
         matplotlib.use('Agg')
         import matplotlib.pyplot as plt
     except ImportError:
@@ -147,40 +190,54 @@ def main(argv=None):
         fitted_scene, _ = estimate.apply(base, fit.params, fit.value)
         r_fit, r_tab = simulate(fitted_scene), simulate(base)
         fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-        for ax, (col, k, unit) in zip(axes, (('x', 1e3, 'mm'), ('y', 1e3, 'mm'),
-                                             ('theta1', 180 / math.pi, 'deg'))):
+        for ax, (col, k, unit) in zip(
+            axes, (('x', 1e3, 'mm'), ('y', 1e3, 'mm'), ('theta1', 180 / math.pi, 'deg'))
+        ):
             if col in ('x', 'y'):
                 meas = series.pose[:, 'xy'.index(col)] * k
                 ax.plot(series.t_pose, meas, '.', ms=1, color='0.6', label='measured (noisy bag)')
             else:
-                ax.plot(series.t, series.position[:, 0] * k, '.', ms=1, color='0.6',
-                        label='measured (noisy bag)')
+                ax.plot(
+                    series.t,
+                    series.position[:, 0] * k,
+                    '.',
+                    ms=1,
+                    color='0.6',
+                    label='measured (noisy bag)',
+                )
             ax.plot(r_fit.column('t'), r_fit.column(col) * k, '-', lw=1, label='fitted scene')
             ax.plot(r_tab.column('t'), r_tab.column(col) * k, '--', lw=1, label='Table I scene')
             ax.set_ylabel(f'{col} ({unit})')
         axes[0].legend(loc='upper right', fontsize=8)
         axes[-1].set_xlabel('t (s)')
-        fig.suptitle('Table II run of a perturbed gripper (E x1.3, c_n x0.6, c_t x1.5): '
-                     'measured vs fitted')
+        fig.suptitle(
+            'Table II run of a perturbed gripper (E x1.3, c_n x0.6, c_t x1.5): measured vs fitted'
+        )
         fig.tight_layout()
         fig.savefig(args.out, dpi=110)
         print(f'figure written to {args.out}')
     d = report['dynamic']
     print('## E, c_n, c_t from one 8 s Table II bag (replay + static)\n')
     print(dyn_table)
-    print(f"\ncold (fresh process, from outside): {d['cold_s']:.2f} s "
-          f"({d['cold_evaluations']} evaluations, fit {d['cold_fit_s']:.2f} s); "
-          f"warm: {d['warm_s']:.2f} s ({d['evaluations']} evaluations, "
-          f"{d['forward_runs']} forward runs of {d['forward_run_s'] * 1e3:.0f} ms); "
-          f"bag read {d['read_s']:.2f} s")
+    print(
+        f"\ncold (fresh process, from outside): {d['cold_s']:.2f} s "
+        f"({d['cold_evaluations']} evaluations, fit {d['cold_fit_s']:.2f} s); "
+        f"warm: {d['warm_s']:.2f} s ({d['evaluations']} evaluations, "
+        f"{d['forward_runs']} forward runs of {d['forward_run_s'] * 1e3:.0f} ms); "
+        f"bag read {d['read_s']:.2f} s"
+    )
     s = report['static_E']
-    print(f"\n## static fit, E only: {s['wall_s']:.3f} s, {s['evaluations']} evaluations, "
-          f"{s['windows']} windows; E = {s['value']:.6g} ± {s['stderr']:.3g} Pa "
-          f"(truth {s['truth']:.6g})")
+    print(
+        f"\n## static fit, E only: {s['wall_s']:.3f} s, {s['evaluations']} evaluations, "
+        f"{s['windows']} windows; E = {s['value']:.6g} ± {s['stderr']:.3g} Pa "
+        f"(truth {s['truth']:.6g})"
+    )
     c = report['coverage']
-    print(f"\n## coverage of the static fit (E, offsets) over {c['draws']} draws: "
-          f"95 % intervals hold the truth {c['hits']} times; rms z {np.round(c['z_rms'], 2)}; "
-          f"{c['fit_s']:.2f} s a fit\n")
+    print(
+        f"\n## coverage of the static fit (E, offsets) over {c['draws']} draws: "
+        f"95 % intervals hold the truth {c['hits']} times; rms z {np.round(c['z_rms'], 2)}; "
+        f"{c['fit_s']:.2f} s a fit\n"
+    )
     print(static_table)
     print('\n' + json.dumps(report, indent=1, default=float))
 

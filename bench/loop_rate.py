@@ -59,9 +59,12 @@ def _machine() -> str:
     except OSError:
         pass
     from importlib.metadata import version
-    return (f'{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, '
-            f'Python {platform.python_version()}, rclpy {version("ros-jazzy-rclpy")} '
-            f'(PyPI wheels, rmw_fastrtps_cpp)')
+
+    return (
+        f'{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, '
+        f'Python {platform.python_version()}, rclpy {version("ros-jazzy-rclpy")} '
+        f'(PyPI wheels, rmw_fastrtps_cpp)'
+    )
 
 
 def _load() -> str:
@@ -76,8 +79,20 @@ def _burners(n=2):
     return [subprocess.Popen([sys.executable, '-c', code]) for _ in range(n)]
 
 
-def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorder=False,
-         sequencer=False, executor='events', load=False, delay=0, hold_s=None, composed=False):
+def _run(
+    log_dir: Path,
+    seconds: float,
+    *,
+    pacing: str,
+    predictor=False,
+    recorder=False,
+    sequencer=False,
+    executor='events',
+    load=False,
+    delay=0,
+    hold_s=None,
+    composed=False,
+):
     """One bring-up; returns {node name: [diagnostic values per window]} and the sim's log.
 
     ``composed``: the simulator, the PID and the predictor in one process and one executor
@@ -85,6 +100,7 @@ def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorde
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
+
     from soft_gripper.nodes.messages import diagnostic_values
 
     env_exec = {'SOFT_GRIPPER_EXECUTOR': executor}
@@ -92,12 +108,20 @@ def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorde
     tag = f'{pacing}-{predictor:d}{recorder:d}-{executor}-{load:d}-{delay}-{composed:d}'
     try:
         with isolated_ros(log_dir / tag, 'loop_rate_bench') as (procs, node):
-            sim_args = ['--ros-args', '-p', f'pacing:={pacing}',
-                        '-p', f'transport_delay_periods:={delay}', *WATCHDOGS]
+            sim_args = [
+                '--ros-args',
+                '-p',
+                f'pacing:={pacing}',
+                '-p',
+                f'transport_delay_periods:={delay}',
+                *WATCHDOGS,
+            ]
             if composed:
                 sim = procs.start_command(
-                    [sys.executable, '-m', 'soft_gripper.nodes.composed', *sim_args,
-                     *PID_ARGS[1:]], name='composed', env_extra=env_exec)
+                    [sys.executable, '-m', 'soft_gripper.nodes.composed', *sim_args, *PID_ARGS[1:]],
+                    name='composed',
+                    env_extra=env_exec,
+                )
                 procs.wait_for_log(sim, r'pose_predictor: ready', timeout=120)
             else:
                 sim = procs.start('gripper_sim', *sim_args, env_extra=env_exec)
@@ -105,24 +129,37 @@ def _run(log_dir: Path, seconds: float, *, pacing: str, predictor=False, recorde
                 if predictor:
                     procs.start('pose_predictor', env_extra=env_exec)
             if recorder:
-                procs.start('bag_recorder', '--ros-args', '-p',
-                            f'output:={log_dir / (tag + "-bag")}')
+                procs.start(
+                    'bag_recorder', '--ros-args', '-p', f'output:={log_dir / (tag + "-bag")}'
+                )
             procs.wait_for_log(sim, r'\]: gripper_sim: ', timeout=120)
             diags = node.subscribe('/diagnostics', DiagnosticArray)
             if sequencer:
                 seq_args = ['--ros-args'] + (['-p', f'hold_s:={hold_s}'] if hold_s else [])
                 seq = procs.start('grasp_sequencer', *seq_args, env_extra=env_exec)
-                node.wait_for(lambda: not seq.running() or 'left its validity' in sim.output(),
-                              timeout=600, what='the sequence')
+                node.wait_for(
+                    lambda: not seq.running() or 'left its validity' in sim.output(),
+                    timeout=600,
+                    what='the sequence',
+                )
                 node.spin_for(1.2)
             else:
                 pub = node.publisher('/pid_controller/reference', Float64MultiArray)
                 node.wait_for_subscribers(pub, 1)
-                node.wait_for(lambda: [d for d in diags if d.status[0].name.startswith(
-                    'gripper_sim') and float(diagnostic_values(d).get('steps', '0')) > 0]
-                    or pub.publish(Float64MultiArray(data=[math.radians(6.0)] * 2)),
-                    timeout=60, what='the loop to start')
-                node.spin_for(2.0)                      # start-up transients
+                node.wait_for(
+                    lambda: (
+                        [
+                            d
+                            for d in diags
+                            if d.status[0].name.startswith('gripper_sim')
+                            and float(diagnostic_values(d).get('steps', '0')) > 0
+                        ]
+                        or pub.publish(Float64MultiArray(data=[math.radians(6.0)] * 2))
+                    ),
+                    timeout=60,
+                    what='the loop to start',
+                )
+                node.spin_for(2.0)  # start-up transients
                 diags.clear()
                 node.spin_for(seconds)
             out = {}
@@ -160,16 +197,22 @@ def _offline_margin(max_k=10):
     from soft_gripper.core.params import PidGains
     from soft_gripper.core.pid import Pid
     from soft_gripper.io.scene_files import load_scene
+
     scene = load_scene('table2')
     g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)
-    scene = dataclasses.replace(scene, gripper=g,
-                                initial_grasp=(math.radians(6.0), math.radians(6.0)))
+    scene = dataclasses.replace(
+        scene, gripper=g, initial_grasp=(math.radians(6.0), math.radians(6.0))
+    )
     refs = [(float(t), mo.theta_d) for t, mo in zip(scene.motion_starts(), scene.motions)]
     ok = -1
     for k in range(max_k + 1):
-        *_, fault = sampled_loop(SimulatedGripper(scene),
-                                 Pid(PidGains(u_clamp=500.0, antiwindup=True)), refs,
-                                 scene.duration_s, delay_periods=k)
+        *_, fault = sampled_loop(
+            SimulatedGripper(scene),
+            Pid(PidGains(u_clamp=500.0, antiwindup=True)),
+            refs,
+            scene.duration_s,
+            delay_periods=k,
+        )
         if fault is not None:
             return ok, k, fault
         ok = k
@@ -203,21 +246,30 @@ def _publish_cost(readers=(0, 1, 2, 3), n=2000, gap_s=5e-4):
     simulator's "build + publish" line above.
     """
     import time
+
     from sensor_msgs.msg import JointState
+
     out = {}
-    with isolated_ros(Path(tempfile.mkdtemp(prefix='publish_cost_')),
-                      'publish_cost_bench') as (procs, node):
+    with isolated_ros(Path(tempfile.mkdtemp(prefix='publish_cost_')), 'publish_cost_bench') as (
+        procs,
+        node,
+    ):
         pub = node.node.create_publisher(JointState, '/publish_cost/joint_states', 1000)
-        js = JointState(name=['right_finger_joint', 'left_finger_joint'],
-                        position=[0.1, 0.2], velocity=[0.0, 0.0], effort=[1.0, 2.0])
+        js = JointState(
+            name=['right_finger_joint', 'left_finger_joint'],
+            position=[0.1, 0.2],
+            velocity=[0.0, 0.0],
+            effort=[1.0, 2.0],
+        )
         started = 0
         for k in readers:
             while started < k:
                 p = procs.start_command([sys.executable, '-c', _READER], name='reader')
                 procs.wait_for_log(p, r'reader up', timeout=60)
                 started += 1
-            node.wait_for(lambda: pub.get_subscription_count() >= k, timeout=60,
-                          what=f'{k} matched readers')
+            node.wait_for(
+                lambda: pub.get_subscription_count() >= k, timeout=60, what=f'{k} matched readers'
+            )
             node.spin_for(0.5)
             v = []
             for _ in range(n):
@@ -243,22 +295,45 @@ def main(argv=None) -> int:
     def case(name, **kw):
         print(f'{name} ...', flush=True)
         out, log = _run(log_dir, S, **kw)
-        print(f'  sim: {_stat(_f(_sim_rows(out), "steps_per_s"))} steps/s; faults {_faults(out)}',
-              flush=True)
+        print(
+            f'  sim: {_stat(_f(_sim_rows(out), "steps_per_s"))} steps/s; faults {_faults(out)}',
+            flush=True,
+        )
         return out, log
 
-    lock = {(p, ex): case(f'lockstep predictor={p} executor={ex}', pacing='lockstep',
-                          predictor=p, executor=ex)[0]
-            for ex in ('events', 'single') for p in (False, True)}
-    composed_lock, _ = case('lockstep, sim + PID + predictor composed in one process',
-                            pacing='lockstep', predictor=True, composed=True)
-    sync_idle, _ = case('synchronous 1 kHz, all nodes + recorder, no added load',
-                        pacing='synchronous',
-                        predictor=True, recorder=True)
-    sync_load, _ = case('synchronous 1 kHz, all nodes + recorder, 2 CPU burners',
-                        pacing='synchronous', predictor=True, recorder=True, load=True)
-    seq_load, seq_log = case('synchronous Table II with the sequencer, 2 CPU burners',
-                             pacing='synchronous', predictor=True, sequencer=True, load=True)
+    lock = {
+        (p, ex): case(
+            f'lockstep predictor={p} executor={ex}', pacing='lockstep', predictor=p, executor=ex
+        )[0]
+        for ex in ('events', 'single')
+        for p in (False, True)
+    }
+    composed_lock, _ = case(
+        'lockstep, sim + PID + predictor composed in one process',
+        pacing='lockstep',
+        predictor=True,
+        composed=True,
+    )
+    sync_idle, _ = case(
+        'synchronous 1 kHz, all nodes + recorder, no added load',
+        pacing='synchronous',
+        predictor=True,
+        recorder=True,
+    )
+    sync_load, _ = case(
+        'synchronous 1 kHz, all nodes + recorder, 2 CPU burners',
+        pacing='synchronous',
+        predictor=True,
+        recorder=True,
+        load=True,
+    )
+    seq_load, seq_log = case(
+        'synchronous Table II with the sequencer, 2 CPU burners',
+        pacing='synchronous',
+        predictor=True,
+        sequencer=True,
+        load=True,
+    )
     free, _ = case('free_run 1 kHz, sim + PID', pacing='free_run')
     print('publish cost by matched readers ...', flush=True)
     pcost = _publish_cost()
@@ -285,7 +360,8 @@ def main(argv=None) -> int:
             f"| tick jitter, median | {_stat(_f(rows, 'jitter_p50_us'))} µs |",
             f"| tick jitter, 99th percentile | {_stat(_f(rows, 'jitter_p99_us'))} µs |",
             f"| tick jitter, max | {_stat(_f(rows, 'jitter_max_us'))} µs |",
-            '']
+            '',
+        ]
 
     def breakdown(out):
         sim = _sim_rows(out)
@@ -303,7 +379,8 @@ def main(argv=None) -> int:
             f"{_stat(_f(pid, 'callback_mean_us'))} |",
             f"| pose_predictor: one solve (at its own {100} Hz, off the loop) | "
             f"{_stat(_f(pred, 'solve_mean_us'))} |",
-            '']
+            '',
+        ]
 
     e2 = _stat(_f(_sim_rows(lock[(False, 'events')]), 'steps_per_s'))
     e3 = _stat(_f(_sim_rows(lock[(True, 'events')]), 'steps_per_s'))
@@ -352,8 +429,11 @@ def main(argv=None) -> int:
         rate_row('sim + PID + predictor, EventsExecutor', lock[(True, 'events')]),
         rate_row('sim + PID, SingleThreadedExecutor', lock[(False, 'single')]),
         rate_row('sim + PID + predictor, SingleThreadedExecutor', lock[(True, 'single')]),
-        rate_row('sim + PID + predictor composed in one process '
-                 '(`python -m soft_gripper.nodes.composed`), EventsExecutor', composed_lock),
+        rate_row(
+            'sim + PID + predictor composed in one process '
+            '(`python -m soft_gripper.nodes.composed`), EventsExecutor',
+            composed_lock,
+        ),
         '',
         'Composition (one process, one executor; Fast DDS delivers between the endpoints of one',
         'process without its transports) is the route to the highest rate;',
@@ -401,8 +481,10 @@ def main(argv=None) -> int:
         '',
         f'- offline (`core.hardware.sampled_loop`): holds up to k = {ok_off}; '
         f'k = {bad_off} faults: {fault_off}',
-        *[f'- over ROS, k = {k}: {"no fault" if not f else "fault: " + f[0]}'
-          for k, f in sorted(margin.items())],
+        *[
+            f'- over ROS, k = {k}: {"no fault" if not f else "fault: " + f[0]}'
+            for k, f in sorted(margin.items())
+        ],
         '',
         f'So the loop (actuator inertia 0.05 kg·m², the paper\'s gains) tolerates {ok_off} '
         'periods of delay; `free_run` on a host that answers later than that can fault, the',
@@ -413,7 +495,7 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     # keep the sections other benches write between their markers (bench/cia402_rate.py)
     old = out.read_text() if out.exists() else ''
-    kept = old[old.index(KEEP_MARK):] if KEEP_MARK in old else ''
+    kept = old[old.index(KEEP_MARK) :] if KEEP_MARK in old else ''
     out.write_text('\n'.join(lines) + ('\n' + kept if kept else ''))
     print(f'wrote {out}')
     return 0

@@ -16,17 +16,19 @@ driver that cannot open its bus, a bad parameter), the launch ends: no
 process outlives it. One ``Node`` per driver, started when ``driver`` names
 it; a new driver adds its name to ``choices`` and its ``Node`` below.
 """
-from launch import LaunchDescription
+
+import os
+import sys
+
 from launch.actions import DeclareLaunchArgument, SetLaunchConfiguration
 from launch.conditions import IfCondition
 from launch.substitutions import EqualsSubstitution, IfElseSubstitution, LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-import os
-import sys
+from launch import LaunchDescription
 
-sys.path.insert(0, os.path.dirname(__file__))   # soft_gripper_launch.py lies beside this file
+sys.path.insert(0, os.path.dirname(__file__))  # soft_gripper_launch.py lies beside this file
 import soft_gripper_launch as common  # noqa: E402
 
 
@@ -34,37 +36,68 @@ def generate_launch_description():
     pacing = LaunchConfiguration('pacing')
     driver = LaunchConfiguration('driver')
     sim_time = common.sim_time()
-    dc_motor = Node(package='soft_gripper', executable='dc_motor_driver', name='dc_motor_driver',
-                    output='screen',
-                    condition=IfCondition(EqualsSubstitution(driver, 'dc_motor_driver')),
-                    parameters=[{'pacing': pacing, 'use_sim_time': sim_time}])
-    cia402 = Node(package='soft_gripper', executable='cia402_driver', name='cia402_driver',
-                  output='screen',
-                  condition=IfCondition(EqualsSubstitution(driver, 'cia402_driver')),
-                  parameters=[{'drive_config': ParameterValue(LaunchConfiguration('drive_config'),
-                                                              value_type=str),
-                               'pacing': pacing, 'use_sim_time': sim_time}])
+    dc_motor = Node(
+        package='soft_gripper',
+        executable='dc_motor_driver',
+        name='dc_motor_driver',
+        output='screen',
+        condition=IfCondition(EqualsSubstitution(driver, 'dc_motor_driver')),
+        parameters=[{'pacing': pacing, 'use_sim_time': sim_time}],
+    )
+    cia402 = Node(
+        package='soft_gripper',
+        executable='cia402_driver',
+        name='cia402_driver',
+        output='screen',
+        condition=IfCondition(EqualsSubstitution(driver, 'cia402_driver')),
+        parameters=[
+            {
+                'drive_config': ParameterValue(LaunchConfiguration('drive_config'), value_type=str),
+                'pacing': pacing,
+                'use_sim_time': sim_time,
+            }
+        ],
+    )
     pid, predictor = common.controller_and_predictor()
-    return LaunchDescription([
-        DeclareLaunchArgument('driver', default_value='dc_motor_driver',
-                              choices=['dc_motor_driver', 'cia402_driver'],
-                              description='the hardware-side node (cia402_driver: real '
-                                          'CiA 402 drives, on the wall clock)'),
-        DeclareLaunchArgument('drive_config', default_value='epos4',
-                              description='cia402_driver: drive parameter file '
-                                          '(config/drives/<name>.yaml or a path)'),
-        common.pacing_argument('driver pacing (auto: synchronous for dc_motor_driver, '
-                               'free_run for cia402_driver)', 'auto', ['auto'] + common.PACING),
-        # auto: the pacing the driver needs (a real drive runs on the wall clock)
-        SetLaunchConfiguration('pacing', IfElseSubstitution(
-            EqualsSubstitution(pacing, 'auto'),
-            IfElseSubstitution(EqualsSubstitution(driver, 'cia402_driver'), 'free_run',
-                               'synchronous'),
-            pacing)),
-        common.scene_argument('scene whose physics the predictor uses'),
-        dc_motor, cia402, pid, predictor,
-        common.end_with(dc_motor, 'dc_motor_driver exited'),
-        common.end_with(cia402, 'cia402_driver exited'),
-        common.end_with(pid, 'pid_controller exited'),
-        common.end_with(predictor, 'pose_predictor exited'),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'driver',
+                default_value='dc_motor_driver',
+                choices=['dc_motor_driver', 'cia402_driver'],
+                description='the hardware-side node (cia402_driver: real '
+                'CiA 402 drives, on the wall clock)',
+            ),
+            DeclareLaunchArgument(
+                'drive_config',
+                default_value='epos4',
+                description='cia402_driver: drive parameter file '
+                '(config/drives/<name>.yaml or a path)',
+            ),
+            common.pacing_argument(
+                'driver pacing (auto: synchronous for dc_motor_driver, free_run for cia402_driver)',
+                'auto',
+                ['auto'] + common.PACING,
+            ),
+            # auto: the pacing the driver needs (a real drive runs on the wall clock)
+            SetLaunchConfiguration(
+                'pacing',
+                IfElseSubstitution(
+                    EqualsSubstitution(pacing, 'auto'),
+                    IfElseSubstitution(
+                        EqualsSubstitution(driver, 'cia402_driver'), 'free_run', 'synchronous'
+                    ),
+                    pacing,
+                ),
+            ),
+            common.scene_argument('scene whose physics the predictor uses'),
+            dc_motor,
+            cia402,
+            pid,
+            predictor,
+            common.end_with(dc_motor, 'dc_motor_driver exited'),
+            common.end_with(cia402, 'cia402_driver exited'),
+            common.end_with(pid, 'pid_controller exited'),
+            common.end_with(predictor, 'pose_predictor exited'),
+        ]
+    )

@@ -23,19 +23,25 @@ Before anything starts the optional packages are checked: without
 ``pid_controller`` or ``pose_predictor`` exits, the launch ends (the others
 get SIGINT): no process outlives it.
 """
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition
-from launch.substitutions import (Command, LaunchConfiguration, NotEqualsSubstitution,
-                                  PathJoinSubstitution)
-from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
-from launch_ros.substitutions import FindPackagePrefix
 
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(__file__))   # soft_gripper_launch.py lies beside this file
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import (
+    Command,
+    LaunchConfiguration,
+    NotEqualsSubstitution,
+    PathJoinSubstitution,
+)
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackagePrefix
+
+from launch import LaunchDescription
+
+sys.path.insert(0, os.path.dirname(__file__))  # soft_gripper_launch.py lies beside this file
 import soft_gripper_launch as common  # noqa: E402
 
 
@@ -45,47 +51,97 @@ def generate_launch_description():
     record_dir = LaunchConfiguration('record_dir')
     sim_time = common.sim_time()
     have_rsp = IfCondition(LaunchConfiguration('have_robot_state_publisher'))
-    cli = PathJoinSubstitution([FindPackagePrefix('soft_gripper'), 'lib', 'soft_gripper',
-                                'soft-gripper'])
+    cli = PathJoinSubstitution(
+        [FindPackagePrefix('soft_gripper'), 'lib', 'soft_gripper', 'soft-gripper']
+    )
     urdf = Command([cli, ' urdf ', LaunchConfiguration('scene')])
-    sim = Node(package='soft_gripper', executable='gripper_sim', name='gripper_sim',
-               output='screen',
-               parameters=[PathJoinSubstitution([common.SHARE, 'config', 'gripper.yaml']),
-                           {'scene': scene, 'pacing': pacing, 'use_sim_time': sim_time}])
+    sim = Node(
+        package='soft_gripper',
+        executable='gripper_sim',
+        name='gripper_sim',
+        output='screen',
+        parameters=[
+            PathJoinSubstitution([common.SHARE, 'config', 'gripper.yaml']),
+            {'scene': scene, 'pacing': pacing, 'use_sim_time': sim_time},
+        ],
+    )
     pid, predictor = common.controller_and_predictor()
-    return LaunchDescription([
-        common.scene_argument(),
-        common.pacing_argument('gripper_sim pacing'),
-        DeclareLaunchArgument('record_dir', default_value='',
-                              description='record the contract topics to this MCAP bag '
-                                          'directory (empty: no recording)'),
-        DeclareLaunchArgument('rviz', default_value='false',
-                              description='open RViz with rviz/soft_gripper.rviz'),
-        common.optional_packages(),
-        sim, pid, predictor,
-        common.end_with(sim, 'gripper_sim exited'),
-        common.end_with(pid, 'pid_controller exited'),
-        common.end_with(predictor, 'pose_predictor exited'),
-        Node(package='robot_state_publisher', executable='robot_state_publisher',
-             name='robot_state_publisher', output='screen', condition=have_rsp,
-             parameters=[{'robot_description': ParameterValue(urdf, value_type=str),
-                          'use_sim_time': sim_time}]),
-        # the object's frame: its pose as joint states, through a second state publisher
-        Node(package='soft_gripper', executable='object_joint_states',
-             name='object_joint_states', output='screen',
-             parameters=[{'use_sim_time': sim_time}]),
-        Node(package='robot_state_publisher', executable='robot_state_publisher',
-             name='object_state_publisher', output='screen', condition=have_rsp,
-             remappings=[('joint_states', '/object_joint_states'),
-                         ('robot_description', 'object_state_publisher/robot_description')],
-             parameters=[{'robot_description': ParameterValue(urdf, value_type=str),
-                          'use_sim_time': sim_time}]),
-        Node(package='soft_gripper', executable='bag_recorder', name='bag_recorder',
-             output='screen', condition=IfCondition(NotEqualsSubstitution(record_dir, '')),
-             parameters=[{'output': ParameterValue(record_dir, value_type=str),
-                          'use_sim_time': sim_time}]),
-        Node(package='rviz2', executable='rviz2', name='rviz2', output='screen',
-             arguments=['-d', PathJoinSubstitution([common.SHARE, 'rviz', 'soft_gripper.rviz'])],
-             condition=IfCondition(LaunchConfiguration('rviz')),
-             parameters=[{'use_sim_time': sim_time}]),
-    ])
+    return LaunchDescription(
+        [
+            common.scene_argument(),
+            common.pacing_argument('gripper_sim pacing'),
+            DeclareLaunchArgument(
+                'record_dir',
+                default_value='',
+                description='record the contract topics to this MCAP bag '
+                'directory (empty: no recording)',
+            ),
+            DeclareLaunchArgument(
+                'rviz', default_value='false', description='open RViz with rviz/soft_gripper.rviz'
+            ),
+            common.optional_packages(),
+            sim,
+            pid,
+            predictor,
+            common.end_with(sim, 'gripper_sim exited'),
+            common.end_with(pid, 'pid_controller exited'),
+            common.end_with(predictor, 'pose_predictor exited'),
+            Node(
+                package='robot_state_publisher',
+                executable='robot_state_publisher',
+                name='robot_state_publisher',
+                output='screen',
+                condition=have_rsp,
+                parameters=[
+                    {
+                        'robot_description': ParameterValue(urdf, value_type=str),
+                        'use_sim_time': sim_time,
+                    }
+                ],
+            ),
+            # the object's frame: its pose as joint states, through a second state publisher
+            Node(
+                package='soft_gripper',
+                executable='object_joint_states',
+                name='object_joint_states',
+                output='screen',
+                parameters=[{'use_sim_time': sim_time}],
+            ),
+            Node(
+                package='robot_state_publisher',
+                executable='robot_state_publisher',
+                name='object_state_publisher',
+                output='screen',
+                condition=have_rsp,
+                remappings=[
+                    ('joint_states', '/object_joint_states'),
+                    ('robot_description', 'object_state_publisher/robot_description'),
+                ],
+                parameters=[
+                    {
+                        'robot_description': ParameterValue(urdf, value_type=str),
+                        'use_sim_time': sim_time,
+                    }
+                ],
+            ),
+            Node(
+                package='soft_gripper',
+                executable='bag_recorder',
+                name='bag_recorder',
+                output='screen',
+                condition=IfCondition(NotEqualsSubstitution(record_dir, '')),
+                parameters=[
+                    {'output': ParameterValue(record_dir, value_type=str), 'use_sim_time': sim_time}
+                ],
+            ),
+            Node(
+                package='rviz2',
+                executable='rviz2',
+                name='rviz2',
+                output='screen',
+                arguments=['-d', PathJoinSubstitution([common.SHARE, 'rviz', 'soft_gripper.rviz'])],
+                condition=IfCondition(LaunchConfiguration('rviz')),
+                parameters=[{'use_sim_time': sim_time}],
+            ),
+        ]
+    )

@@ -16,9 +16,16 @@
 ``test/test_launch_files.py`` reads these functions with the launch files
 (with :mod:`ast`: keep them declarative -- assignments and one ``return``).
 """
+
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFunction,
-                            RegisterEventHandler, SetLaunchConfiguration)
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+    SetLaunchConfiguration,
+)
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, NotEqualsSubstitution, PathJoinSubstitution
@@ -32,8 +39,12 @@ PACING = ['synchronous', 'lockstep', 'free_run']
 
 def pacing_argument(description, default_value='synchronous', choices=PACING):
     """The ``pacing`` argument."""
-    return DeclareLaunchArgument('pacing', default_value=default_value, choices=choices,
-                                 description=description + '; use_sim_time unless free_run')
+    return DeclareLaunchArgument(
+        'pacing',
+        default_value=default_value,
+        choices=choices,
+        description=description + '; use_sim_time unless free_run',
+    )
 
 
 def scene_argument(description='scene name (config/scenes) or YAML path'):
@@ -47,22 +58,36 @@ def sim_time():
 
 def controller_and_predictor():
     """``pid_controller`` (config/controller.yaml) and ``pose_predictor`` (the scene)."""
-    pid = Node(package='soft_gripper', executable='pid_controller', name='pid_controller',
-               output='screen',
-               parameters=[PathJoinSubstitution([SHARE, 'config', 'controller.yaml']),
-                           {'use_sim_time': sim_time()}])
-    predictor = Node(package='soft_gripper', executable='pose_predictor', name='pose_predictor',
-                     output='screen',
-                     parameters=[{'scene': ParameterValue(LaunchConfiguration('scene'),
-                                                          value_type=str),
-                                  'use_sim_time': sim_time()}])
+    pid = Node(
+        package='soft_gripper',
+        executable='pid_controller',
+        name='pid_controller',
+        output='screen',
+        parameters=[
+            PathJoinSubstitution([SHARE, 'config', 'controller.yaml']),
+            {'use_sim_time': sim_time()},
+        ],
+    )
+    predictor = Node(
+        package='soft_gripper',
+        executable='pose_predictor',
+        name='pose_predictor',
+        output='screen',
+        parameters=[
+            {
+                'scene': ParameterValue(LaunchConfiguration('scene'), value_type=str),
+                'use_sim_time': sim_time(),
+            }
+        ],
+    )
     return [pid, predictor]
 
 
 def end_with(node, reason='an essential node exited'):
     """Shut the launch down when ``node``'s process exits (for whatever reason)."""
-    return RegisterEventHandler(OnProcessExit(
-        target_action=node, on_exit=[EmitEvent(event=Shutdown(reason=reason))]))
+    return RegisterEventHandler(
+        OnProcessExit(target_action=node, on_exit=[EmitEvent(event=Shutdown(reason=reason))])
+    )
 
 
 def _have(package):
@@ -77,14 +102,20 @@ def _check_optional_packages(context):
     """Before any node starts: ``have_robot_state_publisher``, and RViz if asked for."""
     rviz = LaunchConfiguration('rviz').perform(context).lower() in ('true', '1')
     if rviz and not _have('rviz2'):
-        raise RuntimeError('rviz:=true but package rviz2 is not installed (apt install '
-                           'ros-jazzy-rviz2, or launch without rviz:=true): nothing started')
+        raise RuntimeError(
+            'rviz:=true but package rviz2 is not installed (apt install '
+            'ros-jazzy-rviz2, or launch without rviz:=true): nothing started'
+        )
     if _have('robot_state_publisher'):
         return [SetLaunchConfiguration('have_robot_state_publisher', 'true')]
-    return [SetLaunchConfiguration('have_robot_state_publisher', 'false'),
-            LogInfo(msg='robot_state_publisher is not installed: running without /tf and '
-                        'without the robot model in RViz (apt install '
-                        'ros-jazzy-robot-state-publisher to have them)')]
+    return [
+        SetLaunchConfiguration('have_robot_state_publisher', 'false'),
+        LogInfo(
+            msg='robot_state_publisher is not installed: running without /tf and '
+            'without the robot model in RViz (apt install '
+            'ros-jazzy-robot-state-publisher to have them)'
+        ),
+    ]
 
 
 def optional_packages():

@@ -13,6 +13,7 @@ also runs on its own (``python -m soft_gripper.bag_commands ...``).
 Exit codes as the CLI's: 0 success, 1 the run left the model's validity,
 2 bad input (unknown scene, existing output, unreadable bag, ...).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,16 +35,21 @@ def cmd_record(args) -> int:
     from .core.validity import SimulationError
     from .io import bags, offline_record
     from .io.scene_files import load_scene
+
     try:
         scene = load_scene(args.scene)
     except (SceneError, FileNotFoundError) as e:
         _err(f'scene refused: {e}')
         return EXIT_USAGE
-    kwargs = {k: v for k, v in (('integrator', args.integrator), ('step_s', args.step),
-                                ('rtol', args.rtol)) if v is not None}
+    kwargs = {
+        k: v
+        for k, v in (('integrator', args.integrator), ('step_s', args.step), ('rtol', args.rtol))
+        if v is not None
+    }
     try:
-        counts = offline_record.record_offline(scene, args.out, overwrite=args.overwrite,
-                                              predict_rate_hz=args.predict_rate, **kwargs)
+        counts = offline_record.record_offline(
+            scene, args.out, overwrite=args.overwrite, predict_rate_hz=args.predict_rate, **kwargs
+        )
     except bags.BagError as e:
         _err(str(e))
         return EXIT_USAGE
@@ -65,10 +71,13 @@ def cmd_plot(args) -> int:
     try:
         import matplotlib  # noqa: F401  (the plot extra; io.plots imports it lazily)
     except ModuleNotFoundError:
-        _err("plot needs matplotlib, which is not installed: install the `plot` extra "
-             "(pip install 'soft_gripper[plot]', or pip install -e '.[plot]' in a checkout)")
+        _err(
+            "plot needs matplotlib, which is not installed: install the `plot` extra "
+            "(pip install 'soft_gripper[plot]', or pip install -e '.[plot]' in a checkout)"
+        )
         return EXIT_USAGE
     from .io import bags, plots
+
     if args.bag is None and args.model is None:
         _err('plot: give a BAG, or --model fingertip, or both')
         return EXIT_USAGE
@@ -88,7 +97,8 @@ def cmd_plot(args) -> int:
 
 def cmd_bag_info(args) -> int:
     """``ros2 bag info`` for a bag."""
-    from .io import bags, offline_record
+    from .io import bags
+
     try:
         info = bags.bag_info(args.bag)
     except bags.BagError as e:
@@ -100,23 +110,33 @@ def cmd_bag_info(args) -> int:
 
 def add_parsers(subparsers) -> None:
     """Register ``record``, ``plot`` and ``bag-info`` on an argparse subparsers object."""
-    r = subparsers.add_parser('record', help='offline run of a scene written as a rosbag2 bag',
-                              description='Simulate SCENE without DDS and write the bag a live '
-                                          'demo recording would give (same topics and types, '
-                                          'stamps in simulated time).')
+    r = subparsers.add_parser(
+        'record',
+        help='offline run of a scene written as a rosbag2 bag',
+        description='Simulate SCENE without DDS and write the bag a live '
+        'demo recording would give (same topics and types, '
+        'stamps in simulated time).',
+    )
     r.add_argument('scene', help='scene YAML file or name in config/scenes (e.g. table2)')
     r.add_argument('--out', required=True, metavar='DIR', help='bag directory to create')
     r.add_argument('--overwrite', action='store_true', help='replace an existing bag at DIR')
     r.add_argument('--integrator', help="override the scene's integrator")
     r.add_argument('--step', type=float, help='step in s (fixed-step integrators)')
     r.add_argument('--rtol', type=float, help='relative tolerance (adaptive integrators)')
-    r.add_argument('--predict-rate', type=float, default=25.0, metavar='HZ',
-                   help='rate of /object_pose/predicted (static equilibrium), default 25 Hz')
+    r.add_argument(
+        '--predict-rate',
+        type=float,
+        default=25.0,
+        metavar='HZ',
+        help='rate of /object_pose/predicted (static equilibrium), default 25 Hz',
+    )
     r.set_defaults(func=cmd_record)
 
-    p = subparsers.add_parser('plot', help="PNG figures of the paper from a bag or the model",
-                              description='Fig. 14 (a-e) and Fig. 10/11 from BAG; Fig. 7 with '
-                                          '--model fingertip.')
+    p = subparsers.add_parser(
+        'plot',
+        help="PNG figures of the paper from a bag or the model",
+        description='Fig. 14 (a-e) and Fig. 10/11 from BAG; Fig. 7 with --model fingertip.',
+    )
     p.add_argument('bag', nargs='?', help='bag directory (rosbag2, mcap or sqlite3)')
     p.add_argument('--model', choices=['fingertip'], help='plot a model figure instead (Fig. 7)')
     p.add_argument('--out', required=True, metavar='DIR', help='directory for the PNG files')

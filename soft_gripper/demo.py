@@ -41,13 +41,13 @@ from .domains import allocate_domain_id  # the test harness's leases: never a sh
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
-_MOTION_RE = re.compile(r'^motion (\d+)/(\d+) start t=([-0-9.e+]+) s reference_deg (\S+) (\S+)$',
-                        re.MULTILINE)
+_MOTION_RE = re.compile(
+    r'^motion (\d+)/(\d+) start t=([-0-9.e+]+) s reference_deg (\S+) (\S+)$', re.MULTILINE
+)
 _NODES = ('gripper_sim', 'pid_controller', 'pose_predictor', 'grasp_sequencer')
 
 
 # --------------------------------------------------------------------------- plumbing
-
 
 
 def find_executable(name: str) -> Optional[str]:
@@ -63,9 +63,14 @@ class _Proc:
         self.name = name
         self.out = log_dir / f'{name}.log'
         with open(self.out, 'wb') as f:
-            self.popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=f,
-                                          stderr=subprocess.STDOUT, env=env,
-                                          start_new_session=True)
+            self.popen = subprocess.Popen(
+                argv,
+                stdin=subprocess.DEVNULL,
+                stdout=f,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+            )
 
     def text(self) -> str:
         try:
@@ -92,6 +97,7 @@ def _wait_log(proc: _Proc, pattern: str, deadline: float) -> bool:
 
 # --------------------------------------------------------------------------- analysis
 
+
 def _stamp(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
@@ -104,6 +110,7 @@ def normal_forces(wrenches, sim_poses):
     λ1H = −F_right·e and λ2H = F_left·e (docs/model.md M3: C1H's pose row is (−e, ·), C2H's (e, ·)).
     """
     from .nodes.messages import pose_from_msg
+
     sims = {round(_stamp(x), 6): x for x in sim_poses}
     by_tip = [{round(_stamp(w), 6): w for w in ws} for ws in wrenches]
     out = {}
@@ -115,8 +122,7 @@ def normal_forces(wrenches, sim_poses):
     return out
 
 
-def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=0.5,
-            wrenches=None):
+def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=0.5, wrenches=None):
     """Per-motion rows from the sequencer's start lines and the recorded messages.
 
     The prediction is the latest one in the last ``hold_fraction`` of the motion (settled by
@@ -125,43 +131,70 @@ def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=
     check of docs/model.md §9 (:func:`soft_gripper.core.validity.tension_event`, default policy).
     """
     import numpy as np
+
     from .core.validity import TensionPolicy, tension_event
     from .nodes.messages import pose_from_msg
+
     lam = normal_forces(wrenches, sim_poses) if wrenches else {}
     lam_t = np.array(sorted(lam)) if lam else np.zeros(0)
-    starts = [(int(m.group(1)), float(m.group(3)), (float(m.group(4)), float(m.group(5))))
-              for m in _MOTION_RE.finditer(seq_stdout)]
+    starts = [
+        (int(m.group(1)), float(m.group(3)), (float(m.group(4)), float(m.group(5))))
+        for m in _MOTION_RE.finditer(seq_stdout)
+    ]
     js = sorted(((_stamp(x), x) for x in joint_states), key=lambda p: p[0])
     sims = {round(_stamp(x), 6): x for x in sim_poses}
     preds = sorted(((_stamp(x), x) for x in pred_poses), key=lambda p: p[0])
     rows = []
     for i, (k, t0, des) in enumerate(starts):
         t1 = starts[i + 1][1] if i + 1 < len(starts) else None
-        if t1 is None:     # the last motion: same length as the one before (or 1 s)
+        if t1 is None:  # the last motion: same length as the one before (or 1 s)
             t1 = t0 + ((t0 - starts[i - 1][1]) if i else 1.0)
-        row = {'motion': k, 'start_s': t0, 'end_s': t1, 'desired_deg': list(des),
-               'reached_deg': None, 'settle_s': None, 'simulated': None, 'predicted': None,
-               'difference': None, 'tension': None}
+        row = {
+            'motion': k,
+            'start_s': t0,
+            'end_s': t1,
+            'desired_deg': list(des),
+            'reached_deg': None,
+            'settle_s': None,
+            'simulated': None,
+            'predicted': None,
+            'difference': None,
+            'tension': None,
+        }
         if lam:
             ts = lam_t[(lam_t >= t0) & (lam_t < t1)]
             if ts.size:
-                ev = tension_event(ts, [lam[t] for t in ts], TensionPolicy(),
-                                   float(np.median(np.diff(lam_t))) if lam_t.size > 1 else 1e-3)
-                row['tension'] = (None if ev is None else
-                                  {'fingertip': ev.fingertip, 'duration_s': ev.duration_s,
-                                   'min_normal_force_N': ev.min_force_N})
+                ev = tension_event(
+                    ts,
+                    [lam[t] for t in ts],
+                    TensionPolicy(),
+                    float(np.median(np.diff(lam_t))) if lam_t.size > 1 else 1e-3,
+                )
+                row['tension'] = (
+                    None
+                    if ev is None
+                    else {
+                        'fingertip': ev.fingertip,
+                        'duration_s': ev.duration_s,
+                        'min_normal_force_N': ev.min_force_N,
+                    }
+                )
         window = [(t, x) for t, x in js if t0 <= t < t1]
         if window:
             t_last, last = window[-1]
             row['reached_deg'] = [math.degrees(v) for v in last.position]
-            bad = [t for t, x in window
-                   if max(abs(math.degrees(a) - d) for a, d in zip(x.position, des)) >= 2.0]
+            bad = [
+                t
+                for t, x in window
+                if max(abs(math.degrees(a) - d) for a, d in zip(x.position, des)) >= 2.0
+            ]
             row['settle_s'] = (bad[-1] - t0) if bad else 0.0
             if bad and bad[-1] >= t_last:
                 row['settle_s'] = None
             # the truth at the latest state of the motion for which it was received
-            sim = next((sims[round(t, 6)] for t, _ in reversed(window)
-                        if round(t, 6) in sims), None)
+            sim = next(
+                (sims[round(t, 6)] for t, _ in reversed(window) if round(t, 6) in sims), None
+            )
             if sim is not None:
                 x, y, th = pose_from_msg(sim)
                 row['simulated'] = [x * 1e3, y * 1e3, math.degrees(th)]
@@ -182,8 +215,10 @@ def analyse(seq_stdout: str, joint_states, sim_poses, pred_poses, hold_fraction=
 def _tension_text(t) -> str:
     if not t:
         return 'no'
-    return (f"YES: {t['fingertip']} pulls, {t['min_normal_force_N']:.1f} N for "
-            f"{t['duration_s'] * 1e3:.0f} ms")
+    return (
+        f"YES: {t['fingertip']} pulls, {t['min_normal_force_N']:.1f} N for "
+        f"{t['duration_s'] * 1e3:.0f} ms"
+    )
 
 
 _ANGLES_RE = re.compile(r'\(([-0-9.]+), ([-0-9.]+)\) deg')
@@ -205,17 +240,23 @@ def _refusal_for(refusals, reached_deg, tol_deg: float = 1.0):
     """The predictor's last refusal near the motion's reached angles, or None."""
     if not reached_deg:
         return None
-    near = [r for a, r in refusals
-            if abs(a[0] - reached_deg[0]) < tol_deg and abs(a[1] - reached_deg[1]) < tol_deg]
+    near = [
+        r
+        for a, r in refusals
+        if abs(a[0] - reached_deg[0]) < tol_deg and abs(a[1] - reached_deg[1]) < tol_deg
+    ]
     return near[-1] if near else None
 
 
 def format_table(rows, predictor_log: str = '') -> str:
     def f3(v, w=8, p=3):
         return ' '.join(f'{x:>{w}.{p}f}' for x in v) if v is not None else f'{"—":>{w}}' * 1
-    head = (f"{'motion':>6} | {'desired (deg)':>15} | {'reached (deg)':>17} | "
-            f"{'simulated x, y (mm), θ (deg)':>29} | {'predicted x, y (mm), θ (deg)':>29} | "
-            f"{'predicted − simulated':>29} | tension")
+
+    head = (
+        f"{'motion':>6} | {'desired (deg)':>15} | {'reached (deg)':>17} | "
+        f"{'simulated x, y (mm), θ (deg)':>29} | {'predicted x, y (mm), θ (deg)':>29} | "
+        f"{'predicted − simulated':>29} | tension"
+    )
     lines = [head, '-' * len(head)]
     why = None
     refusals = _refusals(predictor_log)
@@ -227,54 +268,76 @@ def format_table(rows, predictor_log: str = '') -> str:
             r['no_prediction'] = 'no stable grasp' if said else 'no prediction received'
             pred = f'{"none (no grasp, see below)" if said else "no prediction received":>29}'
         diff = f3(r['difference'], 9, 5) if r['difference'] else f'{"—":>29}'
-        lines.append(f"{r['motion']:>6} | {f3(r['desired_deg'], 7, 2)} | "
-                     f"{f3(r['reached_deg'], 8, 3) if r['reached_deg'] else '—':>17} | "
-                     f"{f3(r['simulated'], 9, 4) if r['simulated'] else '—':>29} | "
-                     f"{pred} | {diff} | {_tension_text(r.get('tension'))}")
+        lines.append(
+            f"{r['motion']:>6} | {f3(r['desired_deg'], 7, 2)} | "
+            f"{f3(r['reached_deg'], 8, 3) if r['reached_deg'] else '—':>17} | "
+            f"{f3(r['simulated'], 9, 4) if r['simulated'] else '—':>29} | "
+            f"{pred} | {diff} | {_tension_text(r.get('tension'))}"
+        )
         if not r['predicted'] and r['no_prediction'] == 'no stable grasp':
             why = r['motion']
     if any(not r['predicted'] and r['no_prediction'] != 'no stable grasp' for r in rows):
         lines.append('')
-        lines.append('no prediction received: the predictor published no pose in the '
-                     'motion\'s last part and gave no reason (was it running and ready?)')
+        lines.append(
+            'no prediction received: the predictor published no pose in the '
+            'motion\'s last part and gave no reason (was it running and ready?)'
+        )
     if why is not None:
         row = next(r for r in rows if r['motion'] == why)
         reason = _refusal_for(refusals, row['reached_deg'])
         lines.append('')
-        lines.append(f'motion {why}: the predictor published no pose in the motion\'s last part; '
-                     f'it said: {reason}')
-        lines.append('(docs/model.md §8: beyond the fold of the branch of minima there is no stable '
-                     'static grasp for these joint angles; the simulated object creeps.)')
+        lines.append(
+            f'motion {why}: the predictor published no pose in the motion\'s last part; '
+            f'it said: {reason}'
+        )
+        lines.append(
+            '(docs/model.md §8: beyond the fold of the branch of minima there is no stable '
+            'static grasp for these joint angles; the simulated object creeps.)'
+        )
     pulled = [r['motion'] for r in rows if r.get('tension')]
     if pulled:
         lines.append('')
-        lines.append(f'tension in motion(s) {", ".join(map(str, pulled))}: a fingertip\'s normal '
-                     f'force was below -0.1 N for longer than 0.5 ms (the model pulls on the '
-                     f'object where a real fingertip would separate; docs/model.md §9)')
+        lines.append(
+            f'tension in motion(s) {", ".join(map(str, pulled))}: a fingertip\'s normal '
+            f'force was below -0.1 N for longer than 0.5 ms (the model pulls on the '
+            f'object where a real fingertip would separate; docs/model.md §9)'
+        )
     return '\n'.join(lines)
 
 
 # --------------------------------------------------------------------------- the command
 
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``demo`` on an ``argparse`` subparsers object (used by ``soft-gripper``)."""
     p = subparsers.add_parser(
-        'demo', help='play Table II with the node suite in simulated time and tabulate it',
-        description=__doc__.split('\n\n')[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+        'demo',
+        help='play Table II with the node suite in simulated time and tabulate it',
+        description=__doc__.split('\n\n')[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _arguments(p)
     p.set_defaults(func=run)
     return p
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument('--record', metavar='DIR',
-                   help='also record a bag into DIR with bag_recorder')
-    p.add_argument('--timeout', type=float, default=300.0,
-                   help='bound on the whole run, wall seconds (default 300)')
-    p.add_argument('--sequence', default='table2',
-                   help='sequence name or YAML file (default table2)')
-    p.add_argument('--hold-s', type=float, default=0.0,
-                   help='override every motion\'s hold, s (default: as in the sequence)')
+    p.add_argument('--record', metavar='DIR', help='also record a bag into DIR with bag_recorder')
+    p.add_argument(
+        '--timeout',
+        type=float,
+        default=300.0,
+        help='bound on the whole run, wall seconds (default 300)',
+    )
+    p.add_argument(
+        '--sequence', default='table2', help='sequence name or YAML file (default table2)'
+    )
+    p.add_argument(
+        '--hold-s',
+        type=float,
+        default=0.0,
+        help='override every motion\'s hold, s (default: as in the sequence)',
+    )
     p.add_argument('--log-dir', help='keep the processes\' logs here (default: a temp dir)')
     p.add_argument('--json', metavar='FILE', help='also write the per-motion rows as JSON')
 
@@ -285,21 +348,34 @@ def run(args) -> int:
     exes = {n: find_executable(n) for n in names}
     missing = [n for n, e in exes.items() if e is None]
     if missing:
-        hint = (' (bag_recorder belongs to the bag-recording part of the package; is it '
-                'installed?)' if 'bag_recorder' in missing else '')
-        print(f'soft-gripper demo: executable(s) not found: {", ".join(missing)}{hint}; '
-              f"install the package (make venv, or pip install -e '.[ros]')", file=sys.stderr)
+        hint = (
+            ' (bag_recorder belongs to the bag-recording part of the package; is it installed?)'
+            if 'bag_recorder' in missing
+            else ''
+        )
+        print(
+            f'soft-gripper demo: executable(s) not found: {", ".join(missing)}{hint}; '
+            f"install the package (make venv, or pip install -e '.[ros]')",
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix='sg-demo-'))
     log_dir.mkdir(parents=True, exist_ok=True)
     lease = allocate_domain_id()
     domain = lease.domain_id
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '',
-           'RCUTILS_COLORIZED_OUTPUT': '0', 'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
-           'PYTHONUNBUFFERED': '1', 'ROS_LOG_DIR': str(log_dir / 'ros_log')}
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                           'ROS_STATIC_PEERS')})
+    env = {
+        **os.environ,
+        'ROS_DOMAIN_ID': str(domain),
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        'ROS_STATIC_PEERS': '',
+        'RCUTILS_COLORIZED_OUTPUT': '0',
+        'RCUTILS_LOGGING_BUFFERED_STREAM': '0',
+        'PYTHONUNBUFFERED': '1',
+        'ROS_LOG_DIR': str(log_dir / 'ros_log'),
+    }
+    os.environ.update(
+        {k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS')}
+    )
     procs: Dict[str, _Proc] = {}
     deadline = time.monotonic() + args.timeout
     _INTERRUPTED.clear()
@@ -307,52 +383,81 @@ def run(args) -> int:
     old_int = signal.signal(signal.SIGINT, _raise_interrupt)
     observer = None
     try:
-        print(f'soft-gripper demo: ROS domain {domain} (localhost only), logs in {log_dir}',
-              flush=True)
+        print(
+            f'soft-gripper demo: ROS domain {domain} (localhost only), logs in {log_dir}',
+            flush=True,
+        )
         observer = _Observer(domain)
         simtime = ['-p', 'use_sim_time:=true']
         if args.record:
-            procs['bag_recorder'] = _Proc('bag_recorder', [
-                exes['bag_recorder'], '--ros-args', *simtime, '-p', f'output:={args.record}'],
-                env, log_dir)
+            procs['bag_recorder'] = _Proc(
+                'bag_recorder',
+                [exes['bag_recorder'], '--ros-args', *simtime, '-p', f'output:={args.record}'],
+                env,
+                log_dir,
+            )
         # synchronous at real-time factor 1 (the default): Table II takes its 8 s, the
         # predictor (at its own rate) and a recorder keep up; the paper's start
-        procs['gripper_sim'] = _Proc('gripper_sim', [
-            exes['gripper_sim'], '--ros-args', '-p', 'pacing:=synchronous',
-            '-p', 'initial_state:=scene', '-p', 'wrench_rate_hz:=1000.0', *simtime],
-            env, log_dir)
-        procs['pid_controller'] = _Proc('pid_controller', [
-            exes['pid_controller'], '--ros-args', *simtime], env, log_dir)
-        procs['pose_predictor'] = _Proc('pose_predictor', [
-            exes['pose_predictor'], '--ros-args', *simtime], env, log_dir)
+        procs['gripper_sim'] = _Proc(
+            'gripper_sim',
+            [
+                exes['gripper_sim'],
+                '--ros-args',
+                '-p',
+                'pacing:=synchronous',
+                '-p',
+                'initial_state:=scene',
+                '-p',
+                'wrench_rate_hz:=1000.0',
+                *simtime,
+            ],
+            env,
+            log_dir,
+        )
+        procs['pid_controller'] = _Proc(
+            'pid_controller', [exes['pid_controller'], '--ros-args', *simtime], env, log_dir
+        )
+        procs['pose_predictor'] = _Proc(
+            'pose_predictor', [exes['pose_predictor'], '--ros-args', *simtime], env, log_dir
+        )
         # every node ready before the sequence plays: the predictor's line comes after
         # its first solve (compiled kernels loaded), so motion 1 is predicted too
-        ready = {'gripper_sim': r'\]: gripper_sim: ', 'pid_controller': r'\]: pid_controller: ',
-                 'pose_predictor': r'\]: pose_predictor: ready'}
+        ready = {
+            'gripper_sim': r'\]: gripper_sim: ',
+            'pid_controller': r'\]: pid_controller: ',
+            'pose_predictor': r'\]: pose_predictor: ready',
+        }
         for n, pattern in ready.items():
             if not _wait_log(procs[n], pattern, min(deadline, time.monotonic() + 120)):
                 return _fail(f'{n} did not become ready', procs)
         # and this process (the table's source) matched to every publisher it reads
         missing = observer.wait_matched(min(deadline, time.monotonic() + 60))
         if missing:
-            return _fail(f'the demo found no publisher on {", ".join(missing)} '
-                         f'(ROS domain {domain}) within 60 s of the nodes being ready', procs)
-        if args.record and not _wait_log(procs['bag_recorder'], r'subscribed to /joint_states ',
-                                         min(deadline, time.monotonic() + 60)):
+            return _fail(
+                f'the demo found no publisher on {", ".join(missing)} '
+                f'(ROS domain {domain}) within 60 s of the nodes being ready',
+                procs,
+            )
+        if args.record and not _wait_log(
+            procs['bag_recorder'],
+            r'subscribed to /joint_states ',
+            min(deadline, time.monotonic() + 60),
+        ):
             return _fail('bag_recorder did not subscribe to /joint_states', procs)
         seq_args = ['--ros-args', *simtime, '-p', f'sequence:={args.sequence}']
         if args.hold_s:
             seq_args += ['-p', f'hold_s:={float(args.hold_s)}']
-        procs['grasp_sequencer'] = seq = _Proc('grasp_sequencer',
-                                               [exes['grasp_sequencer'], *seq_args], env, log_dir)
-        print('soft-gripper demo: nodes up; playing the sequence in simulated time ...',
-              flush=True)
+        procs['grasp_sequencer'] = seq = _Proc(
+            'grasp_sequencer', [exes['grasp_sequencer'], *seq_args], env, log_dir
+        )
+        print('soft-gripper demo: nodes up; playing the sequence in simulated time ...', flush=True)
         while seq.popen.poll() is None:
             observer.spin(0.2)
-            if _INTERRUPTED.is_set():         # in case a library swallowed the exception
+            if _INTERRUPTED.is_set():  # in case a library swallowed the exception
                 raise KeyboardInterrupt
-            dead = [n for n, p in procs.items() if n != 'grasp_sequencer'
-                    and p.popen.poll() is not None]
+            dead = [
+                n for n, p in procs.items() if n != 'grasp_sequencer' and p.popen.poll() is not None
+            ]
             if dead:
                 return _fail(f'{", ".join(dead)} exited during the run', procs)
             if time.monotonic() > deadline:
@@ -360,13 +465,20 @@ def run(args) -> int:
         observer.spin(0.5)
         if seq.popen.returncode != 0:
             return _fail(f'grasp_sequencer exited with {seq.popen.returncode}', procs)
-        rows = analyse(seq.text(), observer.js, observer.sim, observer.pred,
-                       wrenches=(observer.wrench_r, observer.wrench_l))
+        rows = analyse(
+            seq.text(),
+            observer.js,
+            observer.sim,
+            observer.pred,
+            wrenches=(observer.wrench_r, observer.wrench_l),
+        )
         print()
         print(format_table(rows, procs['pose_predictor'].text()))
         summary = [ln for ln in seq.text().splitlines() if ln.startswith('summary ')]
-        print(f'\n{len(rows)} motions; joint states seen: {len(observer.js)}; '
-              f'sequencer summary lines: {len(summary)}')
+        print(
+            f'\n{len(rows)} motions; joint states seen: {len(observer.js)}; '
+            f'sequencer summary lines: {len(summary)}'
+        )
         if args.json:
             Path(args.json).write_text(json.dumps({'domain': domain, 'rows': rows}, indent=2))
         if args.record:
@@ -398,7 +510,7 @@ def _stop_all(procs: List['_Proc']) -> None:
         end = time.monotonic() + wait_s
         while time.monotonic() < end and any(p.popen.poll() is None for p in alive):
             time.sleep(0.05)
-    for p in procs:                           # any member of a group that outlived it
+    for p in procs:  # any member of a group that outlived it
         try:
             os.killpg(p.popen.pid, signal.SIGKILL)
         except (ProcessLookupError, PermissionError):
@@ -430,15 +542,21 @@ class _Observer:
 
     def __init__(self, domain: int):
         import rclpy
+        from geometry_msgs.msg import PoseStamped, WrenchStamped
         from rclpy.context import Context
         from rclpy.signals import SignalHandlerOptions
-        from geometry_msgs.msg import PoseStamped, WrenchStamped
+        from sensor_msgs.msg import JointState
+
         from .nodes.contract import MONITOR_QOS
         from .nodes.node_support import make_executor
-        from sensor_msgs.msg import JointState
+
         self.context = Context()
-        rclpy.init(args=[], context=self.context, domain_id=domain,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(
+            args=[],
+            context=self.context,
+            domain_id=domain,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
         self.node = rclpy.create_node('demo_observer', context=self.context)
         self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
@@ -448,10 +566,12 @@ class _Observer:
         self.node.create_subscription(PoseStamped, '/object_pose/simulated', self.sim.append, qos)
         self.node.create_subscription(PoseStamped, '/object_pose/predicted', self.pred.append, qos)
         self.wrench_r, self.wrench_l = [], []
-        self.node.create_subscription(WrenchStamped, '/fingertip/right/wrench',
-                                      self.wrench_r.append, qos)
-        self.node.create_subscription(WrenchStamped, '/fingertip/left/wrench',
-                                      self.wrench_l.append, qos)
+        self.node.create_subscription(
+            WrenchStamped, '/fingertip/right/wrench', self.wrench_r.append, qos
+        )
+        self.node.create_subscription(
+            WrenchStamped, '/fingertip/left/wrench', self.wrench_l.append, qos
+        )
 
     def unmatched(self) -> List[str]:
         """Topics on which no publisher is matched to this node yet (discovery still going)."""
@@ -485,9 +605,13 @@ class _Observer:
 def main(argv=None) -> int:
     """``python -m soft_gripper.demo``: the same as ``soft-gripper demo``."""
     import faulthandler
-    faulthandler.register(signal.SIGUSR1)     # `kill -USR1 <pid>` prints where it is
-    p = argparse.ArgumentParser(prog='soft-gripper demo', description=__doc__.split('\n\n')[1],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 <pid>` prints where it is
+    p = argparse.ArgumentParser(
+        prog='soft-gripper demo',
+        description=__doc__.split('\n\n')[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _arguments(p)
     return run(p.parse_args(argv))
 

@@ -3,6 +3,7 @@
 Shared by ``soft-gripper demo`` and the test harness, so that a demo, a test run in
 another clone and CI on the same machine never share a domain.
 """
+
 from __future__ import annotations
 
 import errno
@@ -13,7 +14,7 @@ from pathlib import Path
 from typing import Any, Iterable, Optional
 
 LOCK_DIR = Path(tempfile.gettempdir()) / 'soft_gripper-ros-domains'
-MAX_DOMAIN = 101   # highest ID whose DDS ports stay below Linux's ephemeral range
+MAX_DOMAIN = 101  # highest ID whose DDS ports stay below Linux's ephemeral range
 _counter = 0
 
 
@@ -94,5 +95,3 @@ def allocate_domain_id(exclude: Iterable[int] = ()) -> DomainLease:
             raise
         return DomainLease(domain, fd)
     raise RuntimeError(f'no free ROS domain ID in 1..{MAX_DOMAIN} (locks in {LOCK_DIR})')
-
-

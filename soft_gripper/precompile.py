@@ -22,6 +22,7 @@ Without a C compiler the ahead-of-time build fails with a printed reason and
 the JIT path (1.) serves every command; exit code 0 either way unless
 ``--strict``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,22 +39,37 @@ def warm_jit(log=print) -> int:
     """Compile (or load from numba's cache) every JIT kernel; the number of kernels."""
     from numba.core.registry import CPUDispatcher
 
-    from .core.generated import fast_kernels as fk
     from .core import fast
+    from .core.generated import fast_kernels as fk
+
     n = 0
     for name in sorted(dir(fk)):
         d = getattr(fk, name)
         if not isinstance(d, CPUDispatcher) or name.startswith("_") or name.endswith("_raw"):
             continue
-        if name.startswith(("qdd_", "lu_", "pid_output", "pid_zdot", "pid_partials", "jac_ft_",
-                            "min_jerk_ramp", "prescribed_inputs")) or name == "pid_torques":
-            continue        # helpers (and the law's copied source): compiled as callees
+        if (
+            name.startswith(
+                (
+                    "qdd_",
+                    "lu_",
+                    "pid_output",
+                    "pid_zdot",
+                    "pid_partials",
+                    "jac_ft_",
+                    "min_jerk_ramp",
+                    "prescribed_inputs",
+                )
+            )
+            or name == "pid_torques"
+        ):
+            continue  # helpers (and the law's copied source): compiled as callees
         d.compile(fast.kernel_signature(name))
         n += 1
     # the equilibrium Newton: one real solve compiles both of its kernels
     import math
 
     from .core.equilibrium import EquilibriumSolver
+
     s = EquilibriumSolver(fast=True)
     s.solve(math.radians(6.0), math.radians(6.0))
     log(f"precompile: {n} JIT kernels and the equilibrium Newton in numba's cache")
@@ -63,16 +79,19 @@ def warm_jit(log=print) -> int:
 def aot_up_to_date() -> bool:
     """Whether the ahead-of-time module is built and matches the kernel sources."""
     from .core import fast
+
     try:
         with open(fast.AOT_STAMP) as fh:
-            return json.load(fh).get("sha256") == fast.kernel_source_hash() and \
-                _aot_file() is not None
+            return (
+                json.load(fh).get("sha256") == fast.kernel_source_hash() and _aot_file() is not None
+            )
     except (OSError, ValueError):
         return False
 
 
 def _aot_file():
     from .core import fast
+
     here = os.path.dirname(fast.AOT_STAMP)
     for f in os.listdir(here):
         if f.startswith(fast.AOT_MODULE + ".") and f.endswith((".so", ".pyd")):
@@ -84,8 +103,9 @@ def build_aot(log=print) -> None:
     """Compile :data:`AOT_KERNELS` into the extension beside ``core/fast.py``."""
     from numba.pycc import CC
 
-    from .core.generated import fast_kernels as fk
     from .core import fast
+    from .core.generated import fast_kernels as fk
+
     digest = fast.kernel_source_hash()
     with tempfile.TemporaryDirectory() as tmp:
         cc = CC(fast.AOT_MODULE)
@@ -94,7 +114,7 @@ def build_aot(log=print) -> None:
         for name in fast.AOT_KERNELS:
             cc.export(name, fast.kernel_signature(name))(getattr(fk, name).py_func)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")     # pycc's pending deprecation
+            warnings.simplefilter("ignore")  # pycc's pending deprecation
             cc.compile()
         built = [f for f in os.listdir(tmp) if f.startswith(fast.AOT_MODULE + ".")]
         if len(built) != 1:
@@ -105,8 +125,9 @@ def build_aot(log=print) -> None:
         old = _aot_file()
         if old is not None:
             os.remove(old)
-        shutil.move(os.path.join(tmp, built[0]),
-                    os.path.join(os.path.dirname(fast.AOT_STAMP), built[0]))
+        shutil.move(
+            os.path.join(tmp, built[0]), os.path.join(os.path.dirname(fast.AOT_STAMP), built[0])
+        )
     with open(fast.AOT_STAMP, "w") as fh:
         json.dump({"sha256": digest, "kernels": list(fast.AOT_KERNELS)}, fh, indent=1)
     log(f"precompile: ahead-of-time module {fast.AOT_MODULE} ({', '.join(fast.AOT_KERNELS)})")
@@ -115,13 +136,19 @@ def build_aot(log=print) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--force", action="store_true", help="rebuild the ahead-of-time module")
-    ap.add_argument("--strict", action="store_true",
-                    help="exit 1 when the ahead-of-time build fails (default: JIT fallback)")
+    ap.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 when the ahead-of-time build fails (default: JIT fallback)",
+    )
     a = ap.parse_args(argv)
     from .core import fast
+
     if not fast.HAVE_NUMBA:
-        print("precompile: numba is not installed; the reference (numpy) path serves "
-              "every command", file=sys.stderr)
+        print(
+            "precompile: numba is not installed; the reference (numpy) path serves every command",
+            file=sys.stderr,
+        )
         return 0
     t0 = time.perf_counter()
     warm_jit()
@@ -131,8 +158,11 @@ def main(argv=None) -> int:
         try:
             build_aot()
         except Exception as e:  # noqa: BLE001 - reported; the JIT path still serves
-            print(f"precompile: the ahead-of-time build failed ({type(e).__name__}: {e}); "
-                  f"commands use numba's JIT cache instead", file=sys.stderr)
+            print(
+                f"precompile: the ahead-of-time build failed ({type(e).__name__}: {e}); "
+                f"commands use numba's JIT cache instead",
+                file=sys.stderr,
+            )
             if a.strict:
                 return 1
     print(f"precompile: done in {time.perf_counter() - t0:.1f} s")

@@ -10,7 +10,6 @@ from __future__ import annotations
 import importlib.util
 
 import pytest
-
 from deps import install_hint, under_ci
 from ros_harness import RosProcesses, RosTestNode, allocate_domain_id, ros_environment
 
@@ -27,8 +26,9 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.ros)
         if item.get_closest_marker('ros') and not have_rclpy and not under_ci():
             # under CI they run, and fail on the import (deps.py: one rule)
-            item.add_marker(pytest.mark.skip(
-                reason=f"rclpy not importable: {install_hint('rclpy')}"))
+            item.add_marker(
+                pytest.mark.skip(reason=f"rclpy not importable: {install_hint('rclpy')}")
+            )
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -12,6 +12,7 @@ tests never run.  Every test that needs something optional asks here instead:
 :func:`under_ci` is the only reading of the ``CI`` variable in the tests (any non-empty
 value but ``false``/``0``, as CI services set ``CI=true`` and some ``CI=1``).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -20,9 +21,20 @@ import os
 import pytest
 
 #: which ``setup.py`` extra installs each optional test dependency ('' = the base install)
-EXTRAS = {"rclpy": "ros", "ament_index_python": "ros", "rosbags": "bags", "mcap": "bags",
-          "hypothesis": "test", "yourdfpy": "test", "matplotlib": "plot", "can": "can",
-          "canopen": "can", "numba": "", "distributed": "cluster", "psutil": "cluster"}
+EXTRAS = {
+    "rclpy": "ros",
+    "ament_index_python": "ros",
+    "rosbags": "bags",
+    "mcap": "bags",
+    "hypothesis": "test",
+    "yourdfpy": "test",
+    "matplotlib": "plot",
+    "can": "can",
+    "canopen": "can",
+    "numba": "",
+    "distributed": "cluster",
+    "psutil": "cluster",
+}
 
 
 def under_ci() -> bool:
@@ -33,16 +45,22 @@ def under_ci() -> bool:
 def install_hint(module: str) -> str:
     """The command that installs ``module``'s package (its ``setup.py`` extra)."""
     extra = EXTRAS.get(module.split(".")[0], "test")
-    return f"pip install -e '.[{extra}]' (or make venv)" if extra else \
-        "pip install -e . (or make venv)"
+    return (
+        f"pip install -e '.[{extra}]' (or make venv)"
+        if extra
+        else "pip install -e . (or make venv)"
+    )
 
 
 def missing(what: str, fix: str) -> None:
     """``what`` a test needs is absent: skip the caller (test, fixture or module) outside
     CI; under CI fail, naming ``what`` and ``fix``.  Never returns."""
     if under_ci():
-        pytest.fail(f"{what}, and CI is set: a missing dependency fails the run instead "
-                    f"of skipping its tests; {fix}", pytrace=False)
+        pytest.fail(
+            f"{what}, and CI is set: a missing dependency fails the run instead "
+            f"of skipping its tests; {fix}",
+            pytrace=False,
+        )
     pytest.skip(f"{what}: {fix}", allow_module_level=True)
 
 
@@ -51,5 +69,4 @@ def require(module: str):
     try:
         return importlib.import_module(module)
     except ImportError as e:
-        missing(f"{module} is a test dependency and is not importable ({e})",
-                install_hint(module))
+        missing(f"{module} is a test dependency and is not importable ({e})", install_hint(module))

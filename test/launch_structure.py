@@ -12,6 +12,7 @@ returns is inspected as if written in the launch file. Plus the
 package facts the files are checked against (console scripts, exec_depends,
 node names, declared parameters).
 """
+
 from __future__ import annotations
 
 import ast
@@ -65,13 +66,13 @@ def _evaluate(node: ast.AST, env: dict) -> Any:
         if type(a) is type(b) and isinstance(a, (str, list)):
             return a + b
         return Unknown(ast.unparse(node))
-    if _is_helper(node):                              # common.SHARE, common.PACING
+    if _is_helper(node):  # common.SHARE, common.PACING
         value = _helpers()[0].get(node.attr, Unknown(ast.unparse(node)))
         return Unknown(node.attr) if isinstance(value, ast.FunctionDef) else value
     if isinstance(node, ast.Call):
         func = node.func
         if isinstance(func, ast.Attribute) and func.attr == 'items' and not node.args:
-            return _evaluate(func.value, env)           # {...}.items() of launch_arguments
+            return _evaluate(func.value, env)  # {...}.items() of launch_arguments
         args = tuple(_evaluate(a, env) for a in node.args)
         kwargs = {k.arg: _evaluate(k.value, env) for k in node.keywords}
         if _is_helper(func) and func.attr in _helpers()[1]:
@@ -84,8 +85,11 @@ def _evaluate(node: ast.AST, env: dict) -> Any:
 
 
 def _is_helper(node) -> bool:
-    return isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+    return (
+        isinstance(node, ast.Attribute)
+        and isinstance(node.value, ast.Name)
         and node.value.id == 'common'
+    )
 
 
 def _assign(stmt, env: dict) -> None:
@@ -95,8 +99,9 @@ def _assign(stmt, env: dict) -> None:
     target, value = stmt.targets[0], _evaluate(stmt.value, env)
     if isinstance(target, ast.Name):
         env[target.id] = value
-    elif isinstance(target, ast.Tuple) and isinstance(value, list) \
-            and len(value) == len(target.elts):
+    elif (
+        isinstance(target, ast.Tuple) and isinstance(value, list) and len(value) == len(target.elts)
+    ):
         for t, v in zip(target.elts, value):
             if isinstance(t, ast.Name):
                 env[t.id] = v
@@ -121,11 +126,11 @@ def _helpers():
 def _inline(fn: ast.FunctionDef, args: tuple, kwargs: dict) -> Any:
     """What helper ``fn`` returns for these arguments (assignments, then ``return``)."""
     params = [a.arg for a in fn.args.args]
-    defaults = dict(zip(params[len(params) - len(fn.args.defaults):], fn.args.defaults))
+    defaults = dict(zip(params[len(params) - len(fn.args.defaults) :], fn.args.defaults))
     env = dict(_helpers()[0])
     for name, value in zip(params, args):
         env[name] = value
-    for name in params[len(args):]:
+    for name in params[len(args) :]:
         env[name] = kwargs[name] if name in kwargs else _evaluate(defaults[name], env)
     for stmt in fn.body:
         _assign(stmt, env)
@@ -140,8 +145,11 @@ def launch_description(path: Path) -> Call:
     env: dict = {}
     for stmt in tree.body:
         _assign(stmt, env)
-    (gen,) = [s for s in tree.body
-              if isinstance(s, ast.FunctionDef) and s.name == 'generate_launch_description']
+    (gen,) = [
+        s
+        for s in tree.body
+        if isinstance(s, ast.FunctionDef) and s.name == 'generate_launch_description'
+    ]
     for stmt in gen.body:
         _assign(stmt, env)
         if isinstance(stmt, ast.Return):
@@ -186,8 +194,11 @@ def share_path(value) -> Path | None:
     if not (isinstance(value, Call) and value.name == 'PathJoinSubstitution'):
         return None
     head, *parts = value.args[0]
-    assert isinstance(head, Call) and head.name == 'FindPackageShare' \
-        and head.args == ('soft_gripper',), f'unexpected path root {head!r}'
+    assert (
+        isinstance(head, Call)
+        and head.name == 'FindPackageShare'
+        and head.args == ('soft_gripper',)
+    ), f'unexpected path root {head!r}'
     assert all(isinstance(p, str) for p in parts), f'non-constant path {value!r}'
     return REPO.joinpath(*parts)
 
@@ -213,9 +224,14 @@ def node_name(module: str) -> str:
     tree = ast.parse(Path(REPO, *module.split('.')).with_suffix('.py').read_text())
     for call in (n for n in ast.walk(tree) if isinstance(n, ast.Call)):
         f = call.func
-        if isinstance(f, ast.Attribute) and f.attr == '__init__' \
-                and isinstance(f.value, ast.Call) and getattr(f.value.func, 'id', '') == 'super' \
-                and call.args and isinstance(call.args[0], ast.Constant):
+        if (
+            isinstance(f, ast.Attribute)
+            and f.attr == '__init__'
+            and isinstance(f.value, ast.Call)
+            and getattr(f.value.func, 'id', '') == 'super'
+            and call.args
+            and isinstance(call.args[0], ast.Constant)
+        ):
             return call.args[0].value
     raise AssertionError(f'{module}: no super().__init__(<node name>, ...)')
 
@@ -228,16 +244,20 @@ def declared_parameters(executable: str) -> set:
     node also has ``use_sim_time``.
     """
     from soft_gripper.nodes import hardware_node, node_support
+
     names = {'use_sim_time'}
     if executable in ('gripper_sim', 'dc_motor_driver'):
         from soft_gripper.nodes.dc_motor_driver import DC_SPECS
         from soft_gripper.nodes.gripper_sim import SIM_SPECS
+
         own = SIM_SPECS if executable == 'gripper_sim' else DC_SPECS
         specs = tuple(hardware_node.HARDWARE_SPECS) + tuple(own)
     elif executable == 'pid_controller':
         from soft_gripper.nodes import pid_controller as pc
+
         specs = pc.COMMON_SPECS + tuple(
-            s for j in node_support.DEFAULT_JOINT_NAMES for s in pc._joint_specs(j))
+            s for j in node_support.DEFAULT_JOINT_NAMES for s in pc._joint_specs(j)
+        )
     elif executable == 'pose_predictor':
         from soft_gripper.nodes.pose_predictor import SPECS as specs
     elif executable == 'grasp_sequencer':
@@ -248,8 +268,11 @@ def declared_parameters(executable: str) -> set:
         from soft_gripper.nodes.object_joint_states import SPECS as specs
     elif executable == 'bag_recorder':
         tree = ast.parse((REPO / 'soft_gripper/nodes/bag_recorder.py').read_text())
-        return names | {c.args[0].value for c in ast.walk(tree) if isinstance(c, ast.Call)
-                        and getattr(c.func, 'attr', '') == 'declare_parameter'}
+        return names | {
+            c.args[0].value
+            for c in ast.walk(tree)
+            if isinstance(c, ast.Call) and getattr(c.func, 'attr', '') == 'declare_parameter'
+        }
     else:
         raise AssertionError(f'{executable}: add its parameter table to declared_parameters')
     return names | {s.name for s in specs}
@@ -271,7 +294,7 @@ def resolve(value, args: dict) -> str:
     """Perform the substitutions the launch files use, for launch arguments ``args``."""
     if isinstance(value, str):
         return value
-    if isinstance(value, list):                       # a list of substitutions concatenates
+    if isinstance(value, list):  # a list of substitutions concatenates
         return ''.join(resolve(v, args) for v in value)
     if isinstance(value, Call):
         if value.name == 'LaunchConfiguration':
@@ -305,9 +328,13 @@ def defaults(ld: Call, given: dict | None = None) -> dict:
 def set_by_checks() -> set:
     """Launch configurations that the helpers' start-up check sets (an ``OpaqueFunction``)."""
     tree = ast.parse(HELPERS.read_text())
-    return {c.args[0].value for c in ast.walk(tree) if isinstance(c, ast.Call)
-            and getattr(c.func, 'id', '') == 'SetLaunchConfiguration'
-            and isinstance(c.args[0], ast.Constant)}
+    return {
+        c.args[0].value
+        for c in ast.walk(tree)
+        if isinstance(c, ast.Call)
+        and getattr(c.func, 'id', '') == 'SetLaunchConfiguration'
+        and isinstance(c.args[0], ast.Constant)
+    }
 
 
 def node_command(node: Call, args: dict):
@@ -329,8 +356,11 @@ def node_command(node: Call, args: dict):
             continue
         for key, value in entry.items():
             text = resolve(value, args)
-            if isinstance(value, Call) and value.name == 'ParameterValue' \
-                    and value.kw('value_type') == Unknown('float'):
+            if (
+                isinstance(value, Call)
+                and value.name == 'ParameterValue'
+                and value.kw('value_type') == Unknown('float')
+            ):
                 text = repr(float(text))
             argv += ['-p', f'{key}:={text}']
     return node.kw('executable'), argv

@@ -35,9 +35,9 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Union
 
 __all__ = [
     'DEFAULT_TIMEOUT',
@@ -77,6 +77,7 @@ def _kill_leftover_groups() -> None:  # pragma: no cover - safety net
 # one implementation of the leases, shared with ``soft-gripper demo``
 from soft_gripper.domains import DomainLease, allocate_domain_id  # noqa: E402,F401
 
+
 def ros_environment(domain_id: int, log_dir: Optional[Path] = None) -> Dict[str, str]:
     """Environment variables that put a process on ``domain_id``, this host only.
 
@@ -110,6 +111,7 @@ def ros_environment(domain_id: int, log_dir: Optional[Path] = None) -> Dict[str,
 
 
 # --------------------------------------------------------------------------- processes
+
 
 def _tail(text: str, lines: int = _LOG_TAIL_LINES) -> str:
     return '\n'.join(text.splitlines()[-lines:])
@@ -171,9 +173,11 @@ class RosProcess:
     def describe(self, lines: int = _LOG_TAIL_LINES) -> str:
         """State and log tails, for failure messages."""
         state = 'running' if self.running() else f'exited with {self.returncode}'
-        return (f'--- {self.name} (pid {self.pid}, {state}): {" ".join(self.argv)}\n'
-                f'--- stdout tail ({self.stdout_path}):\n{_tail(self.stdout(), lines)}\n'
-                f'--- stderr tail ({self.stderr_path}):\n{_tail(self.stderr(), lines)}')
+        return (
+            f'--- {self.name} (pid {self.pid}, {state}): {" ".join(self.argv)}\n'
+            f'--- stdout tail ({self.stdout_path}):\n{_tail(self.stdout(), lines)}\n'
+            f'--- stderr tail ({self.stderr_path}):\n{_tail(self.stderr(), lines)}'
+        )
 
 
 class RosProcesses:
@@ -190,8 +194,14 @@ class RosProcesses:
         before escalating.
     """
 
-    def __init__(self, domain_id: int, log_dir: Path, *,
-                 sigint_timeout: float = 5.0, sigterm_timeout: float = 3.0) -> None:
+    def __init__(
+        self,
+        domain_id: int,
+        log_dir: Path,
+        *,
+        sigint_timeout: float = 5.0,
+        sigterm_timeout: float = 3.0,
+    ) -> None:
         self.domain_id = domain_id
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -216,12 +226,17 @@ class RosProcesses:
         if not path.exists():
             raise FileNotFoundError(
                 f'console script {name!r} not found at {path}; '
-                f"is the package installed in this venv (pip install -e '.[ros,test]')?")
+                f"is the package installed in this venv (pip install -e '.[ros,test]')?"
+            )
         return path
 
-    def start(self, executable_name: str, *args: str,
-              env_extra: Optional[Dict[str, str]] = None,
-              cwd: Optional[Union[str, Path]] = None) -> RosProcess:
+    def start(
+        self,
+        executable_name: str,
+        *args: str,
+        env_extra: Optional[Dict[str, str]] = None,
+        cwd: Optional[Union[str, Path]] = None,
+    ) -> RosProcess:
         """Start the package's console script ``executable_name``.
 
         Parameters
@@ -242,9 +257,14 @@ class RosProcesses:
         argv = [str(self.executable(executable_name)), *map(str, args)]
         return self.start_command(argv, name=executable_name, env_extra=env_extra, cwd=cwd)
 
-    def start_command(self, argv: Sequence[str], *, name: Optional[str] = None,
-                      env_extra: Optional[Dict[str, str]] = None,
-                      cwd: Optional[Union[str, Path]] = None) -> RosProcess:
+    def start_command(
+        self,
+        argv: Sequence[str],
+        *,
+        name: Optional[str] = None,
+        env_extra: Optional[Dict[str, str]] = None,
+        cwd: Optional[Union[str, Path]] = None,
+    ) -> RosProcess:
         """Start an arbitrary command on this domain (e.g. ``[sys.executable, '-c', code]``).
 
         Parameters
@@ -271,8 +291,14 @@ class RosProcesses:
             env.update({k: str(v) for k, v in env_extra.items()})
         with open(out_path, 'wb') as out, open(err_path, 'wb') as err:
             popen = subprocess.Popen(
-                list(map(str, argv)), stdin=subprocess.DEVNULL, stdout=out, stderr=err,
-                env=env, cwd=cwd, start_new_session=True)
+                list(map(str, argv)),
+                stdin=subprocess.DEVNULL,
+                stdout=out,
+                stderr=err,
+                env=env,
+                cwd=cwd,
+                start_new_session=True,
+            )
         _LIVE_GROUPS.add(popen.pid)
         proc = RosProcess(label, list(map(str, argv)), popen, out_path, err_path)
         self.processes.append(proc)
@@ -286,9 +312,14 @@ class RosProcesses:
             return '(no processes started)'
         return '\n'.join(p.describe(lines) for p in self.processes)
 
-    def wait_for_log(self, proc: RosProcess, regex: Union[str, 're.Pattern[str]'],
-                     timeout: float = DEFAULT_TIMEOUT, *,
-                     stream: str = 'both') -> 're.Match[str]':
+    def wait_for_log(
+        self,
+        proc: RosProcess,
+        regex: Union[str, 're.Pattern[str]'],
+        timeout: float = DEFAULT_TIMEOUT,
+        *,
+        stream: str = 'both',
+    ) -> 're.Match[str]':
         """Wait until ``regex`` matches the process's output.
 
         The pattern is searched with ``re.MULTILINE`` in stdout and stderr
@@ -305,8 +336,11 @@ class RosProcesses:
             On timeout, or at once if the process exits without the line.
         """
         pattern = re.compile(regex, re.MULTILINE) if isinstance(regex, str) else regex
-        readers = {'both': (proc.stdout, proc.stderr), 'stdout': (proc.stdout,),
-                   'stderr': (proc.stderr,)}[stream]
+        readers = {
+            'both': (proc.stdout, proc.stderr),
+            'stdout': (proc.stdout,),
+            'stderr': (proc.stderr,),
+        }[stream]
         deadline = time.monotonic() + timeout
         while True:
             exited = not proc.running()
@@ -317,11 +351,13 @@ class RosProcesses:
             if exited:
                 raise AssertionError(
                     f'{proc.name} exited ({proc.returncode}) before logging '
-                    f'/{pattern.pattern}/\n{self.describe()}')
+                    f'/{pattern.pattern}/\n{self.describe()}'
+                )
             if time.monotonic() > deadline:
                 raise AssertionError(
                     f'timed out after {timeout:.1f} s waiting for {proc.name} to log '
-                    f'/{pattern.pattern}/\n{self.describe()}')
+                    f'/{pattern.pattern}/\n{self.describe()}'
+                )
             time.sleep(_POLL_S)
 
     def wait_for_exit(self, proc: RosProcess, timeout: float = DEFAULT_TIMEOUT) -> int:
@@ -337,7 +373,8 @@ class RosProcesses:
         except subprocess.TimeoutExpired:
             raise AssertionError(
                 f'timed out after {timeout:.1f} s waiting for {proc.name} to exit\n'
-                f'{self.describe()}') from None
+                f'{self.describe()}'
+            ) from None
         self._sweep(proc)
         return code
 
@@ -358,8 +395,12 @@ class RosProcesses:
             pass
         _LIVE_GROUPS.discard(proc.pid)
 
-    def stop(self, proc: RosProcess, sigint_timeout: Optional[float] = None,
-             sigterm_timeout: Optional[float] = None) -> int:
+    def stop(
+        self,
+        proc: RosProcess,
+        sigint_timeout: Optional[float] = None,
+        sigterm_timeout: Optional[float] = None,
+    ) -> int:
         """End the process: SIGINT, bounded wait, SIGTERM, bounded wait, SIGKILL.
 
         Each signal goes to the whole process group. Sets ``proc.ended_by``.
@@ -373,9 +414,11 @@ class RosProcesses:
             proc.ended_by = proc.ended_by or 'exit'
             self._sweep(proc)
             return proc.popen.returncode
-        steps = ((signal.SIGINT, self.sigint_timeout if sigint_timeout is None else sigint_timeout),
-                 (signal.SIGTERM, self.sigterm_timeout if sigterm_timeout is None else sigterm_timeout),
-                 (signal.SIGKILL, 10.0))
+        steps = (
+            (signal.SIGINT, self.sigint_timeout if sigint_timeout is None else sigint_timeout),
+            (signal.SIGTERM, self.sigterm_timeout if sigterm_timeout is None else sigterm_timeout),
+            (signal.SIGKILL, 10.0),
+        )
         for sig, wait_s in steps:
             self.kill(proc, sig)
             try:
@@ -401,6 +444,7 @@ class RosProcesses:
 
 # --------------------------------------------------------------------------- the test's own node
 
+
 class _Decoded(list):
     """A list of serialized messages that reads as the decoded messages (cached)."""
 
@@ -412,6 +456,7 @@ class _Decoded(list):
         item = list.__getitem__(self, i)
         if isinstance(item, bytes):
             from rclpy.serialization import deserialize_message
+
             item = deserialize_message(item, self._type)
             list.__setitem__(self, i, item)
         return item
@@ -445,8 +490,12 @@ class RosTestNode:
     executor : rclpy.executors.SingleThreadedExecutor
     """
 
-    def __init__(self, domain_id: int, name: str = 'test_harness',
-                 describe_processes: Optional[Callable[[], str]] = None) -> None:
+    def __init__(
+        self,
+        domain_id: int,
+        name: str = 'test_harness',
+        describe_processes: Optional[Callable[[], str]] = None,
+    ) -> None:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -456,8 +505,12 @@ class RosTestNode:
         self._describe = describe_processes or (lambda: '')
         self.context = Context()
         # No signal handlers: Ctrl-C must stay pytest's.
-        rclpy.init(args=[], context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(
+            args=[],
+            context=self.context,
+            domain_id=domain_id,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
         try:
             self.node = rclpy.create_node(name, context=self.context)
             self.executor = SingleThreadedExecutor(context=self.context)
@@ -479,7 +532,8 @@ class RosTestNode:
     def _timeout(self, what: str, timeout: float) -> AssertionError:
         return AssertionError(
             f'timed out after {timeout:.1f} s waiting for {what} '
-            f'(domain {self.domain_id})\n{self._describe()}')
+            f'(domain {self.domain_id})\n{self._describe()}'
+        )
 
     def spin_for(self, seconds: float) -> None:
         """Spin the executor for ``seconds`` (let callbacks run)."""
@@ -487,8 +541,12 @@ class RosTestNode:
         while (left := deadline - time.monotonic()) > 0:
             self.executor.spin_once(timeout_sec=min(_POLL_S, left))
 
-    def wait_for(self, predicate: Callable[[], Any], timeout: float = DEFAULT_TIMEOUT,
-                 what: Optional[str] = None) -> Any:
+    def wait_for(
+        self,
+        predicate: Callable[[], Any],
+        timeout: float = DEFAULT_TIMEOUT,
+        what: Optional[str] = None,
+    ) -> Any:
         """Spin until ``predicate()`` is truthy and return its value.
 
         Parameters
@@ -521,8 +579,7 @@ class RosTestNode:
         """Create a publisher on the test node."""
         return self.node.create_publisher(msg_type, topic, qos)
 
-    def subscribe(self, topic: str, msg_type: type, qos: Any = 10,
-                  raw: bool = False) -> List[Any]:
+    def subscribe(self, topic: str, msg_type: type, qos: Any = 10, raw: bool = False) -> List[Any]:
         """Subscribe for the rest of the test; returns the list messages are appended to.
 
         Messages arrive only while something spins (:meth:`wait_for`,
@@ -534,9 +591,14 @@ class RosTestNode:
         self.node.create_subscription(msg_type, topic, received.append, qos, raw=raw)
         return received
 
-    def wait_for_message(self, topic: str, msg_type: type,
-                         timeout: float = DEFAULT_TIMEOUT, qos: Any = 10,
-                         predicate: Optional[Callable[[Any], bool]] = None) -> Any:
+    def wait_for_message(
+        self,
+        topic: str,
+        msg_type: type,
+        timeout: float = DEFAULT_TIMEOUT,
+        qos: Any = 10,
+        predicate: Optional[Callable[[Any], bool]] = None,
+    ) -> Any:
         """Wait for the next message on ``topic`` (satisfying ``predicate``) and return it.
 
         Parameters
@@ -564,35 +626,43 @@ class RosTestNode:
 
         sub = self.node.create_subscription(msg_type, topic, callback, qos)
         try:
-            self.wait_for(lambda: received, timeout,
-                          what=f'a {msg_type.__name__} on {topic}'
-                               + (' matching the predicate' if predicate else ''))
+            self.wait_for(
+                lambda: received,
+                timeout,
+                what=f'a {msg_type.__name__} on {topic}'
+                + (' matching the predicate' if predicate else ''),
+            )
         finally:
             self.node.destroy_subscription(sub)
         return received[0]
 
-    def wait_for_subscribers(self, pub: Any, n: int = 1,
-                             timeout: float = DEFAULT_TIMEOUT) -> int:
+    def wait_for_subscribers(self, pub: Any, n: int = 1, timeout: float = DEFAULT_TIMEOUT) -> int:
         """Wait until publisher ``pub`` has at least ``n`` matched subscriptions."""
-        return self.wait_for(lambda: pub.get_subscription_count() >= n and pub.get_subscription_count(),
-                             timeout, what=f'{n} subscriber(s) on {pub.topic_name}')
+        return self.wait_for(
+            lambda: pub.get_subscription_count() >= n and pub.get_subscription_count(),
+            timeout,
+            what=f'{n} subscriber(s) on {pub.topic_name}',
+        )
 
-    def wait_for_publishers(self, topic: str, n: int = 1,
-                            timeout: float = DEFAULT_TIMEOUT) -> int:
+    def wait_for_publishers(self, topic: str, n: int = 1, timeout: float = DEFAULT_TIMEOUT) -> int:
         """Wait until ``topic`` has at least ``n`` publishers in the graph."""
-        return self.wait_for(lambda: self.node.count_publishers(topic) >= n
-                             and self.node.count_publishers(topic),
-                             timeout, what=f'{n} publisher(s) on {topic}')
+        return self.wait_for(
+            lambda: self.node.count_publishers(topic) >= n and self.node.count_publishers(topic),
+            timeout,
+            what=f'{n} publisher(s) on {topic}',
+        )
 
     def wait_for_node(self, name: str, timeout: float = DEFAULT_TIMEOUT) -> bool:
         """Wait until a node called ``name`` (without namespace) is in the graph."""
-        return self.wait_for(lambda: name in self.node.get_node_names(), timeout,
-                             what=f'node {name!r} in the graph')
+        return self.wait_for(
+            lambda: name in self.node.get_node_names(), timeout, what=f'node {name!r} in the graph'
+        )
 
     # -- services ------------------------------------------------------------
 
-    def call_service(self, srv_type: type, name: str, request: Any = None,
-                     timeout: float = DEFAULT_TIMEOUT) -> Any:
+    def call_service(
+        self, srv_type: type, name: str, request: Any = None, timeout: float = DEFAULT_TIMEOUT
+    ) -> Any:
         """Call service ``name`` and return its response, waiting for it to appear first.
 
         Raises
@@ -619,8 +689,9 @@ def isolated_ros(log_dir: Path, node_name: str):
     exit, whatever happened -- as the ``ros_processes``/``ros_node`` fixtures do for tests.
     """
     with allocate_domain_id() as lease:
-        os.environ.update({'ROS_DOMAIN_ID': str(lease.domain_id),
-                           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+        os.environ.update(
+            {'ROS_DOMAIN_ID': str(lease.domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+        )
         procs = RosProcesses(lease.domain_id, log_dir)
         node = RosTestNode(lease.domain_id, name=node_name)
         try:

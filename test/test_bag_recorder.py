@@ -7,6 +7,7 @@ rosbags both read it); SIGKILL mid-run leaves a bag rosbags reads up to at
 least one second before the kill; an existing output is refused; a topic of
 unknown type appearing later is picked up.
 """
+
 from __future__ import annotations
 
 import signal
@@ -16,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
 from deps import require  # noqa: E402
+
 require('rclpy')
 require('rosbags')
 
@@ -37,6 +38,7 @@ BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 def _raw(path: Path):
     """{topic: [raw bytes, ...]} read with rosbags."""
     from rosbags.rosbag2 import Reader
+
     out = {}
     with Reader(path) as r:
         for conn, _, data in r.messages():
@@ -45,15 +47,23 @@ def _raw(path: Path):
 
 
 def _start(ros_processes, out: Path, *extra: str):
-    proc = ros_processes.start('bag_recorder', '--ros-args', '-p', f'output:={out}',
-                               '-p', 'discovery_timeout_s:=1.0', *extra)
+    proc = ros_processes.start(
+        'bag_recorder',
+        '--ros-args',
+        '-p',
+        f'output:={out}',
+        '-p',
+        'discovery_timeout_s:=1.0',
+        *extra,
+    )
     ros_processes.wait_for_log(proc, r'recording \d+ topic')
     return proc
 
 
 def _joint_state(i: int) -> JointState:
-    return messages.arrays_to_joint_state(float(i) * 1e-3, bags.JOINT_NAMES,
-                                          [i * 1e-3, -i * 1e-3], [0.1, 0.2], [1.0, 2.0])
+    return messages.arrays_to_joint_state(
+        float(i) * 1e-3, bags.JOINT_NAMES, [i * 1e-3, -i * 1e-3], [0.1, 0.2], [1.0, 2.0]
+    )
 
 
 @pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM])
@@ -65,7 +75,7 @@ def test_signal_closes_complete_bag(ros_processes, ros_node, tmp_path, stop_sign
     clk = ros_node.publisher('/clock', Clock, BEST_EFFORT)
     for pub in (js, ref, clk):
         ros_node.wait_for_subscribers(pub)
-    ros_node.spin_for(0.5)            # let the reliable sessions settle
+    ros_node.spin_for(0.5)  # let the reliable sessions settle
     sent_js, sent_ref = [], []
     n_clock = 0
     for i in range(150):
@@ -79,7 +89,7 @@ def test_signal_closes_complete_bag(ros_processes, ros_node, tmp_path, stop_sign
             ref.publish(r)
             sent_ref.append(r)
         ros_node.spin_for(0.004)
-    ros_node.spin_for(1.0)            # delivery
+    ros_node.spin_for(1.0)  # delivery
     ros_processes.kill(proc, stop_signal)
     assert ros_processes.wait_for_exit(proc, 15.0) == 0, ros_processes.describe()
     assert 'closed' in proc.output()
@@ -88,8 +98,10 @@ def test_signal_closes_complete_bag(ros_processes, ros_node, tmp_path, stop_sign
     # reliable topics: every message, in order, stored as the CDR received: same
     # length as the sender's serialization and decoding to the sent message (CDR
     # padding bytes are unspecified, so bytes are compared through decoding)
-    for topic, cls, sent in (('/joint_states', JointState, sent_js),
-                             ('/pid_controller/reference', Float64MultiArray, sent_ref)):
+    for topic, cls, sent in (
+        ('/joint_states', JointState, sent_js),
+        ('/pid_controller/reference', Float64MultiArray, sent_ref),
+    ):
         assert len(raw[topic]) == len(sent), topic
         assert [len(b) for b in raw[topic]] == [len(serialize_message(m)) for m in sent]
         assert [deserialize_message(b, cls) for b in raw[topic]] == sent
@@ -99,23 +111,28 @@ def test_signal_closes_complete_bag(ros_processes, ros_node, tmp_path, stop_sign
     meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
     assert meta['custom_data']['soft_gripper.complete'] == 'true'
-    counts = {t['topic_metadata']['name']: t['message_count']
-              for t in meta['topics_with_message_count']}
+    counts = {
+        t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']
+    }
     assert counts['/joint_states'] == len(sent_js)
     assert counts['/pid_controller/reference'] == len(sent_ref)
-    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
-           for t in meta['topics_with_message_count']}
+    qos = {
+        t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+        for t in meta['topics_with_message_count']
+    }
     assert qos['/clock'][0]['reliability'] == 'best_effort'
     assert qos['/joint_states'][0]['reliability'] == 'reliable'
 
     # an independent reader: Foxglove's mcap + mcap-ros2-support, through the summary
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     with open(out / meta['relative_file_paths'][0], 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         assert reader.get_summary() is not None
-        positions = [m.position[0] for _, _, _, m in
-                     reader.iter_decoded_messages(topics=['/joint_states'])]
+        positions = [
+            m.position[0] for _, _, _, m in reader.iter_decoded_messages(topics=['/joint_states'])
+        ]
     assert positions == pytest.approx([i * 1e-3 for i in range(150)])
 
 
@@ -148,7 +165,8 @@ def test_sigkill_leaves_bag_readable_up_to_last_flush(ros_processes, ros_node, t
     assert must > 50
     assert idx[:must] == list(range(must)), (must, idx[:10], len(idx))
     assert info['topics'][[t['name'] for t in info['topics']].index('/joint_states')][
-        'count'] == len(idx)
+        'count'
+    ] == len(idx)
 
 
 def test_refuses_existing_output_unless_overwrite(ros_processes, tmp_path):
@@ -168,8 +186,14 @@ def test_refuses_existing_output_unless_overwrite(ros_processes, tmp_path):
 
 def test_picks_up_topic_of_unknown_type_appearing_later(ros_processes, ros_node, tmp_path):
     out = tmp_path / 'bag'
-    proc = _start(ros_processes, out, '-p', "topics:=['/joint_states', '/late_chatter']",
-                  '-p', 'discovery_period_s:=0.2')
+    proc = _start(
+        ros_processes,
+        out,
+        '-p',
+        "topics:=['/joint_states', '/late_chatter']",
+        '-p',
+        'discovery_period_s:=0.2',
+    )
     ros_processes.wait_for_log(proc, r'no publisher yet on .*/late_chatter')
     pub = ros_node.publisher('/late_chatter', String, 10)
     ros_node.wait_for_subscribers(pub)
@@ -194,6 +218,7 @@ def test_keeps_up_with_the_simulator_rate(ros_processes, ros_node, tmp_path):
     momentarily slow recorder (CI shares two cores) is caught up by retransmission, as
     with a real simulator publishing reliably; a message lost is then a recorder bug."""
     from geometry_msgs.msg import PoseStamped
+
     out = tmp_path / 'bag'
     proc = _start(ros_processes, out)
     n = 1500
@@ -219,15 +244,20 @@ def test_keeps_up_with_the_simulator_rate(ros_processes, ros_node, tmp_path):
 def test_records_latched_reference_published_before_start(ros_processes, ros_node, tmp_path):
     """grasp_sequencer latches /pid_controller/reference (transient local)."""
     from rclpy.qos import DurabilityPolicy
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+    latched = QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray, latched)
     first = messages.make_float64_multiarray([0.1, 0.1])
-    ref.publish(first)                      # before the recorder exists
+    ref.publish(first)  # before the recorder exists
     out = tmp_path / 'bag'
     proc = _start(ros_processes, out)
-    ros_processes.wait_for_log(proc, r'/pid_controller/reference \[std_msgs/msg/Float64Multi'
-                                     r'Array\] \(reliable, transient local\)')
+    ros_processes.wait_for_log(
+        proc,
+        r'/pid_controller/reference \[std_msgs/msg/Float64Multi'
+        r'Array\] \(reliable, transient local\)',
+    )
     ros_node.spin_for(1.0)
     second = messages.make_float64_multiarray([0.3, -0.2])
     ref.publish(second)
@@ -235,10 +265,13 @@ def test_records_latched_reference_published_before_start(ros_processes, ros_nod
     ros_processes.kill(proc, signal.SIGINT)
     assert ros_processes.wait_for_exit(proc, 15.0) == 0
     got = [list(msg.data) for _, _, msg in bags.read_messages(out, ['/pid_controller/reference'])]
-    assert got == [[0.1, 0.1], [0.3, -0.2]]          # the latched one once, then the new one
+    assert got == [[0.1, 0.1], [0.3, -0.2]]  # the latched one once, then the new one
     meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    tm = [t['topic_metadata'] for t in meta['topics_with_message_count']
-          if t['topic_metadata']['name'] == '/pid_controller/reference'][0]
+    tm = [
+        t['topic_metadata']
+        for t in meta['topics_with_message_count']
+        if t['topic_metadata']['name'] == '/pid_controller/reference'
+    ][0]
     assert tm['offered_qos_profiles'][0]['durability'] == 'transient_local'
 
 
@@ -248,6 +281,7 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     all the joint states published, bag time = simulated time, and both readers read it."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     seq_file = tmp_path / 'short.yaml'
     # 1.5 s per motion: the sequencer republishes its reference every 0.5 s (wall), so the
     # recorder records it even when DDS matching is slow on a loaded machine
@@ -258,13 +292,17 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000), raw=True)
     # synchronous at real-time factor 1 (the default): uncapped lockstep outruns a Python
     # recorder on two cores (the recorder's docstring)
-    sim = ros_processes.start('gripper_sim', *simtime, '-p', 'pacing:=synchronous',
-                              '-p', 'initial_state:=scene')
+    sim = ros_processes.start(
+        'gripper_sim', *simtime, '-p', 'pacing:=synchronous', '-p', 'initial_state:=scene'
+    )
     # synchronous time stands still until the controller answers: start it only once the
     # recorder has found the simulator (as the demo should), so no state is published
     # before the recorder can match it
-    ros_processes.wait_for_log(rec, r'/joint_states: 1 publisher\(s\) found '
-                               r'\((gripper_sim|node name not discovered yet)\)')
+    ros_processes.wait_for_log(
+        rec,
+        r'/joint_states: 1 publisher\(s\) found '
+        r'\((gripper_sim|node name not discovered yet)\)',
+    )
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     ros_node.spin_for(1.0)
     pid = ros_processes.start('pid_controller', *simtime)
@@ -272,9 +310,12 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     for p in (pid, pred):
         ros_processes.wait_for_log(p, r'\]: (pid_controller|pose_predictor): ')
     seq = ros_processes.start('grasp_sequencer', *simtime, '-p', f'sequence:={seq_file}')
-    ros_node.wait_for(lambda: not seq.running(), timeout=120,
-                      what='the sequencer to play its two motions and exit')
-    for p in (pid, pred, sim):          # stop the publishers first, then the recorder
+    ros_node.wait_for(
+        lambda: not seq.running(),
+        timeout=120,
+        what='the sequencer to play its two motions and exit',
+    )
+    for p in (pid, pred, sim):  # stop the publishers first, then the recorder
         ros_processes.stop(p)
     ros_node.spin_for(0.5)
     ros_processes.kill(rec, signal.SIGINT)
@@ -293,10 +334,12 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     # state at t = 0 while DDS is still matching the subscribers, at its own pace for each)
     seen = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in mine]
     running = [t for t in seen if t > 0]
-    assert len(running) > 900                               # >= 1 s at 1 kHz
+    assert len(running) > 900  # >= 1 s at 1 kHz
     missing = sorted(set(np.round(running, 6)) - set(np.round(js.t, 6)))
-    assert not missing, f'{len(missing)} joint states not in the bag, e.g. {missing[:5]} ... ' \
+    assert not missing, (
+        f'{len(missing)} joint states not in the bag, e.g. {missing[:5]} ... '
         f'{missing[-5:]}; {rec.stderr()[-2000:]}'
+    )
     np.testing.assert_array_equal(js.t[js.t > 0], running)
     assert np.all(np.diff(js.t_bag) >= 0)
     # bag timestamps are receive times on simulated time: at or just after the stamps
@@ -313,17 +356,34 @@ def test_demo_record_yields_a_readable_bag(tmp_path):
     """``soft-gripper demo --record DIR`` (the nodes' demo starting bag_recorder)."""
     import subprocess
     import sys
+
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     seq_file = tmp_path / 'short.yaml'
     # 1.5 s per motion: the sequencer republishes its reference every 0.5 s (wall), so the
     # recorder records it even when DDS matching is slow on a loaded machine
     seq_file.write_text('name: short\nhold_s: 1.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
     out = tmp_path / 'demo_bag'
     proc = subprocess.run(
-        [sys.executable, '-m', 'soft_gripper.demo', '--record', str(out),
-         '--sequence', str(seq_file), '--timeout', '120', '--log-dir', str(tmp_path / 'logs')],
-        capture_output=True, text=True, timeout=180, start_new_session=True)
+        [
+            sys.executable,
+            '-m',
+            'soft_gripper.demo',
+            '--record',
+            str(out),
+            '--sequence',
+            str(seq_file),
+            '--timeout',
+            '120',
+            '--log-dir',
+            str(tmp_path / 'logs'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        start_new_session=True,
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     info = bags.bag_info(out)
     assert info['complete'] and info['version'] == 9 and info['storage'] == 'mcap'
@@ -331,16 +391,16 @@ def test_demo_record_yields_a_readable_bag(tmp_path):
     assert {t['name']: t['type'] for t in info['topics']} == RECORDED_TOPICS
     for topic in RECORDED_TOPICS:
         assert counts[topic] > 0, (topic, counts)
-    assert counts['/joint_states'] > 900                     # 1 s of simulated time at 1 kHz
+    assert counts['/joint_states'] > 900  # 1 s of simulated time at 1 kHz
     meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    assert {t['topic_metadata']['name']: t['message_count']
-            for t in meta['topics_with_message_count']} == counts
+    assert {
+        t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']
+    } == counts
     with open(out / meta['relative_file_paths'][0], 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         by_id = {c.id: c.topic for c in summary.channels.values()}
-        assert {by_id[i]: n for i, n in summary.statistics.channel_message_counts.items()
-                } == counts
+        assert {by_id[i]: n for i, n in summary.statistics.channel_message_counts.items()} == counts
         n = sum(1 for _ in reader.iter_decoded_messages(topics=['/object_pose/predicted']))
     assert n == counts['/object_pose/predicted']
     js = bags.extract(out, ['/joint_states']).topics['/joint_states']
@@ -351,8 +411,8 @@ def test_demo_record_yields_a_readable_bag(tmp_path):
 def test_default_topics_cover_the_documented_ros2_bag_record_line():
     """docs/interfaces.md's ``ros2 bag record`` line and the recorder's defaults agree."""
     doc = (Path(__file__).resolve().parent.parent / 'docs' / 'interfaces.md').read_text()
-    line = doc[doc.index('ros2 bag record'):]
-    line = line[:line.index('```')].replace('\\\n', ' ')
+    line = doc[doc.index('ros2 bag record') :]
+    line = line[: line.index('```')].replace('\\\n', ' ')
     documented = {w for w in line.split() if w.startswith('/')}
     assert '/pid_controller/controller_state' in documented
     assert documented == set(RECORDED_TOPICS)
@@ -365,11 +425,21 @@ def test_names_the_publishers_nodes():
     from rclpy.topic_endpoint_info import TopicEndpointInfo
 
     def ep(name, ns='/'):
-        return TopicEndpointInfo(node_name=name, node_namespace=ns,
-                                 topic_type='sensor_msgs/msg/JointState')
-    assert publisher_names([ep('gripper_sim'), ep('cia402_driver', '/robot'),
-                            ep('_NODE_NAME_UNKNOWN_'), ep('gripper_sim')]) == \
-        '/robot/cia402_driver, gripper_sim'
+        return TopicEndpointInfo(
+            node_name=name, node_namespace=ns, topic_type='sensor_msgs/msg/JointState'
+        )
+
+    assert (
+        publisher_names(
+            [
+                ep('gripper_sim'),
+                ep('cia402_driver', '/robot'),
+                ep('_NODE_NAME_UNKNOWN_'),
+                ep('gripper_sim'),
+            ]
+        )
+        == '/robot/cia402_driver, gripper_sim'
+    )
     assert publisher_names([ep('_NODE_NAME_UNKNOWN_')]) == 'node name not discovered yet'
     assert publisher_names([]) == 'node name not discovered yet'
 
@@ -381,8 +451,12 @@ def test_names_a_publisher_from_the_live_graph(ros_node):
     assert pub is not None
     name = ros_node.node.get_name()
     infos = []
-    ros_node.wait_for(lambda: infos.extend(
-        ros_node.node.get_publishers_info_by_topic('/joint_states')) or
-        any(i.node_name == name for i in infos), timeout=10,
-        what='the test node in its own graph')
+    ros_node.wait_for(
+        lambda: (
+            infos.extend(ros_node.node.get_publishers_info_by_topic('/joint_states'))
+            or any(i.node_name == name for i in infos)
+        ),
+        timeout=10,
+        what='the test node in its own graph',
+    )
     assert publisher_names(infos) == name

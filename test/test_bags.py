@@ -11,6 +11,7 @@
   plotted series equal the bag's data; ``plot --model fingertip`` gives the
   Fig. 7 laws.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -20,8 +21,8 @@ import math
 import numpy as np
 import pytest
 import yaml
-
 from deps import require  # noqa: E402
+
 require('rosbags')
 
 from soft_gripper import bag_commands  # noqa: E402
@@ -30,8 +31,7 @@ from soft_gripper.io import bags, offline_record, plots  # noqa: E402
 from soft_gripper.io.scene_files import load_scene  # noqa: E402
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
-PER_SAMPLE = ('/joint_states', '/effort_controller/commands', '/object_pose/simulated',
-              '/clock')
+PER_SAMPLE = ('/joint_states', '/effort_controller/commands', '/object_pose/simulated', '/clock')
 
 
 @pytest.fixture(scope='module')
@@ -51,6 +51,7 @@ def _meta(path):
 
 # --------------------------------------------------------------------------- counts and readers
 
+
 def test_counts_per_topic_match_what_was_written(run):
     scene, result, path, counts = run
     n = len(result.samples)
@@ -58,7 +59,7 @@ def test_counts_per_topic_match_what_was_written(run):
     for topic in PER_SAMPLE:
         assert counts[topic] == n, topic
     assert counts['/pid_controller/reference'] == len(scene.motions)
-    n_wrench = len(range(0, n, 10))                     # 100 Hz of 1 kHz samples
+    n_wrench = len(range(0, n, 10))  # 100 Hz of 1 kHz samples
     assert counts['/fingertip/right/wrench'] == counts['/fingertip/left/wrench'] == n_wrench
     t_pred, _ = offline_record.predicted_poses(result, 10.0)
     assert counts['/object_pose/predicted'] == len(t_pred) > 0
@@ -80,13 +81,22 @@ def test_metadata_is_rosbag2_v9(run):
     files = m['relative_file_paths']
     assert len(files) == 1 and files[0].endswith('.mcap') and (path / files[0]).is_file()
     assert m['message_count'] == sum(counts.values())
-    assert m['starting_time']['nanoseconds_since_epoch'] == 0      # simulated time
+    assert m['starting_time']['nanoseconds_since_epoch'] == 0  # simulated time
     assert m['duration']['nanoseconds'] == round(2.0e9)
     assert m['files'][0]['path'] == files[0]
     assert m['files'][0]['message_count'] == m['message_count']
     ts = bags.typestore()
-    qos_keys = {'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
-                'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions'}
+    qos_keys = {
+        'history',
+        'depth',
+        'reliability',
+        'durability',
+        'deadline',
+        'lifespan',
+        'liveliness',
+        'liveliness_lease_duration',
+        'avoid_ros_namespace_conventions',
+    }
     by_name = {}
     for entry in m['topics_with_message_count']:
         tm = entry['topic_metadata']
@@ -108,6 +118,7 @@ def test_metadata_is_rosbag2_v9(run):
 def test_foxglove_mcap_reader_reads_the_offline_bag(run):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     _, result, path, counts = run
     mcap_file = path / _meta(path)['relative_file_paths'][0]
     with open(mcap_file, 'rb') as f:
@@ -115,8 +126,9 @@ def test_foxglove_mcap_reader_reads_the_offline_bag(run):
         assert reader.get_header().profile == 'ros2'
         summary = reader.get_summary()
         by_id = {c.id: c for c in summary.channels.values()}
-        stats = {by_id[cid].topic: n
-                 for cid, n in summary.statistics.channel_message_counts.items()}
+        stats = {
+            by_id[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()
+        }
         assert stats == counts
         for ch in summary.channels.values():
             assert ch.message_encoding == 'cdr'
@@ -171,17 +183,31 @@ def test_offline_messages_decode_like_the_nodes_messages():
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
+
     from soft_gripper.nodes import messages as M
+
     t = 1.234567891
     cases = [
-        (bags.joint_state_cdr(t, [0.1, -0.2], [0.3, 0.4], [1.5, -2.5]), JointState,
-         M.arrays_to_joint_state(t, bags.JOINT_NAMES, [0.1, -0.2], [0.3, 0.4], [1.5, -2.5])),
-        (bags.pose_cdr(t, 0.01, 0.07, -0.3), PoseStamped,
-         M.pose_stamped(t, bags.FRAME_ID, 0.01, 0.07, -0.3)),
-        (bags.wrench_cdr(t, -50.0, 1.5, 0.02), WrenchStamped,
-         M.wrench_stamped(t, bags.FRAME_ID, -50.0, 1.5, 0.02)),
-        (bags.float64_array_cdr([0.1, 0.2]), Float64MultiArray,
-         M.make_float64_multiarray([0.1, 0.2])),
+        (
+            bags.joint_state_cdr(t, [0.1, -0.2], [0.3, 0.4], [1.5, -2.5]),
+            JointState,
+            M.arrays_to_joint_state(t, bags.JOINT_NAMES, [0.1, -0.2], [0.3, 0.4], [1.5, -2.5]),
+        ),
+        (
+            bags.pose_cdr(t, 0.01, 0.07, -0.3),
+            PoseStamped,
+            M.pose_stamped(t, bags.FRAME_ID, 0.01, 0.07, -0.3),
+        ),
+        (
+            bags.wrench_cdr(t, -50.0, 1.5, 0.02),
+            WrenchStamped,
+            M.wrench_stamped(t, bags.FRAME_ID, -50.0, 1.5, 0.02),
+        ),
+        (
+            bags.float64_array_cdr([0.1, 0.2]),
+            Float64MultiArray,
+            M.make_float64_multiarray([0.1, 0.2]),
+        ),
         (bags.clock_cdr(t), Clock, M.clock_msg(t)),
     ]
     for raw, cls, expected in cases:
@@ -191,9 +217,10 @@ def test_offline_messages_decode_like_the_nodes_messages():
 
 def test_writer_bag_is_readable_after_each_flush_before_close(tmp_path):
     from mcap.reader import make_reader
+
     path = tmp_path / 'live'
     w = bags.BagWriter(path).open()
-    assert bags.bag_info(path)['message_count'] == 0          # readable from the start
+    assert bags.bag_info(path)['message_count'] == 0  # readable from the start
     w.add_topic('/clock', 'rosgraph_msgs/msg/Clock', [bags.qos_best_effort()])
     for k in range(1, 4):
         for i in range(100):
@@ -205,7 +232,7 @@ def test_writer_bag_is_readable_after_each_flush_before_close(tmp_path):
         assert info['topics'][0]['count'] == 100 * k
         with open(w.storage_file, 'rb') as f:
             assert sum(1 for _ in make_reader(f).iter_messages()) == 100 * k
-    w.write('/clock', 10**9, bags.clock_cdr(1.0))          # not flushed: may be lost
+    w.write('/clock', 10**9, bags.clock_cdr(1.0))  # not flushed: may be lost
     w.close()
     info = bags.bag_info(path)
     assert info['complete'] and info['message_count'] == 301
@@ -213,10 +240,21 @@ def test_writer_bag_is_readable_after_each_flush_before_close(tmp_path):
 
 # --------------------------------------------------------------------------- commands
 
+
 def test_record_command_and_overwrite_refusal(tmp_path, capsys):
     out = tmp_path / 'rec'
-    argv = ['record', 'table2', '--out', str(out), '--integrator', 'rosenbrock_w2', '--step', '1e-3',
-            '--predict-rate', '2']
+    argv = [
+        'record',
+        'table2',
+        '--out',
+        str(out),
+        '--integrator',
+        'rosenbrock_w2',
+        '--step',
+        '1e-3',
+        '--predict-rate',
+        '2',
+    ]
     scene_file = tmp_path / 'short.yaml'
     src = yaml.safe_load(open(load_scene().source))
     src['schedule']['motions_deg'] = src['schedule']['motions_deg'][:1]
@@ -276,7 +314,7 @@ def test_plotted_data_equal_the_bag_data(run, tmp_path):
     ref = data.topics['/pid_controller/reference']
     np.testing.assert_array_equal(ja['theta1_desired'][0][:-1], ref.t)
     np.testing.assert_array_equal(ja['theta2_desired'][1][:-1], np.degrees(ref.values[:, 1]))
-    assert ja['theta1_desired'][0][-1] == pytest.approx(js.t[-1])    # held to the end
+    assert ja['theta1_desired'][0][-1] == pytest.approx(js.t[-1])  # held to the end
     pose = series['fig14cde_object_pose.png']
     sim, pred = data.topics['/object_pose/simulated'], data.topics['/object_pose/predicted']
     np.testing.assert_array_equal(pose['x_simulated'][1], sim.col('x') * 1e3)
@@ -292,6 +330,7 @@ def test_plotted_data_equal_the_bag_data(run, tmp_path):
 
 def test_fingertip_model_figure_data(tmp_path):
     from soft_gripper.core.params import GripperParams
+
     p = GripperParams()
     series = plots.plot_fingertip_model(tmp_path)['fig7_fingertip_force.png']
     assert len(series) == 8
@@ -309,6 +348,7 @@ def test_fingertip_model_figure_data(tmp_path):
 
 def test_soft_gripper_cli_registers_the_bag_commands(run, capsys):
     from soft_gripper import cli
+
     _, _, path, counts = run
     assert cli.main(['bag-info', str(path), '--json']) == 0
     info = json.loads(capsys.readouterr().out)
@@ -322,6 +362,7 @@ def test_offline_bag_commands_load_no_ros(run, tmp_path):
     """record / plot / bag-info work in a pip install without the ROS extra."""
     import subprocess
     import sys
+
     _, _, path, _ = run
     code = f"""
 import sys, io, contextlib
@@ -333,7 +374,6 @@ with contextlib.redirect_stdout(io.StringIO()):
 ros = sorted(n for n in sys.modules if n.split('.')[0] in ('rclpy', 'rosidl_runtime_py'))
 print('ROS_MODULES', ros)
 """
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert 'ROS_MODULES []' in out.stdout, out.stdout

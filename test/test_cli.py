@@ -1,11 +1,11 @@
 """The ``soft-gripper`` console script, run as a user would (a subprocess)."""
+
 import json
 import math
 import pathlib
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 import yaml
 
@@ -19,30 +19,49 @@ def run(*args, timeout=300):
 @pytest.fixture
 def short_scene(tmp_path):
     p = tmp_path / "short.yaml"
-    p.write_text(yaml.safe_dump({"name": "short", "schedule": {
-        "hold_s": 0.5, "motions_deg": [[6, 6], [8, 4]]}}))
+    p.write_text(
+        yaml.safe_dump(
+            {"name": "short", "schedule": {"hold_s": 0.5, "motions_deg": [[6, 6], [8, 4]]}}
+        )
+    )
     return p
 
 
 def test_simulate_json_schema_and_csv(short_scene, tmp_path):
     out = tmp_path / "run.csv"
-    r = run("simulate", str(short_scene), "--json", "--out", str(out), "--integrator", "radau",
-            "--rtol", "1e-6")
+    r = run(
+        "simulate",
+        str(short_scene),
+        "--json",
+        "--out",
+        str(out),
+        "--integrator",
+        "radau",
+        "--rtol",
+        "1e-6",
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["scene"] == "short" and d["integrator"] == "radau"
     assert d["sim_time_s"] == pytest.approx(1.0) and d["wall_time_s"] > 0
     assert [m["index"] for m in d["motions"]] == [1, 2]
     for m in d["motions"]:
-        for k in ("desired_deg", "theta_deg", "x_m", "y_m", "theta_obj_rad",
-                  "max_constraint_residual"):
+        for k in (
+            "desired_deg",
+            "theta_deg",
+            "x_m",
+            "y_m",
+            "theta_obj_rad",
+            "max_constraint_residual",
+        ):
             assert k in m
         assert len(m["desired_deg"]) == len(m["theta_deg"]) == 2
     assert d["motions"][1]["desired_deg"] == pytest.approx([8, 4])
     # the CSV's last row is the last motion's end
     from soft_gripper.io.results import read_csv
+
     names, data = read_csv(out)
-    assert names[0] == "t" and data.shape[0] == 1001         # 1 kHz over 1 s, both ends
+    assert names[0] == "t" and data.shape[0] == 1001  # 1 kHz over 1 s, both ends
     assert data[-1, names.index("x")] == pytest.approx(d["motions"][1]["x_m"], abs=1e-15)
 
 
@@ -59,8 +78,15 @@ def test_the_old_integrator_name_is_refused_with_the_new_one(short_scene, tmp_pa
     assert r.returncode == 2
     assert "'ros2' was renamed 'rosenbrock_w2'" in r.stderr
     p = tmp_path / "old.yaml"
-    p.write_text(yaml.safe_dump({"name": "old", "integrator": {"name": "ros2"},
-                                 "schedule": {"hold_s": 0.1, "motions_deg": [[6, 6]]}}))
+    p.write_text(
+        yaml.safe_dump(
+            {
+                "name": "old",
+                "integrator": {"name": "ros2"},
+                "schedule": {"hold_s": 0.1, "motions_deg": [[6, 6]]},
+            }
+        )
+    )
     r = run("simulate", str(p))
     assert r.returncode == 2
     assert "integrator.name" in r.stderr and "rosenbrock_w2" in r.stderr, r.stderr
@@ -110,7 +136,7 @@ def test_leaving_validity_prints_the_diagnosis_not_numbers(tmp_path):
     r = run("simulate", str(p), "--integrator", "radau")
     assert r.returncode == 1
     assert "contact lost" in r.stderr and "t = 1." in r.stderr
-    assert "motion" not in r.stdout        # no table printed as if all were well
+    assert "motion" not in r.stdout  # no table printed as if all were well
 
 
 def test_fingertip_press_scene():
@@ -120,7 +146,8 @@ def test_fingertip_press_scene():
 
 def test_plot_without_matplotlib_says_install_the_plot_extra(monkeypatch, capsys, tmp_path):
     from soft_gripper import cli
-    monkeypatch.setitem(sys.modules, "matplotlib", None)       # as if not installed
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if not installed
     rc = cli.main(["plot", "--model", "fingertip", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert rc == 2
@@ -131,6 +158,7 @@ def test_plot_without_matplotlib_says_install_the_plot_extra(monkeypatch, capsys
 def test_help_is_plain_text(capsys):
     """``soft-gripper --help`` and every subcommand's print no reST markup (````x````)."""
     from soft_gripper.cli import build_parser, main
+
     commands = build_parser()._subparsers._group_actions[0].choices
     for argv in [["--help"]] + [[c, "--help"] for c in commands]:
         with pytest.raises(SystemExit) as exc:

@@ -4,6 +4,7 @@ Two independent checks: a static scan of every source file under core/, and
 a fresh interpreter that imports every core module (and runs the offline
 CLI) and then looks at ``sys.modules``.
 """
+
 import pathlib
 import re
 import subprocess
@@ -17,9 +18,11 @@ CORE = pathlib.Path(core.__file__).parent
 
 
 def test_no_rclpy_in_core_sources():
-    offenders = [str(p) for p in CORE.rglob("*.py")
-                 if re.search(r"^\s*(import|from)\s+(rclpy|rosidl|[a-z_]+_msgs)\b",
-                              p.read_text(), re.M)]
+    offenders = [
+        str(p)
+        for p in CORE.rglob("*.py")
+        if re.search(r"^\s*(import|from)\s+(rclpy|rosidl|[a-z_]+_msgs)\b", p.read_text(), re.M)
+    ]
     assert offenders == []
 
 
@@ -29,8 +32,10 @@ def test_upper_floors_never_import_ros_or_the_nodes(floor):
     (docs/architecture.md): no rclpy, no message packages, no soft_gripper.nodes, no demo,
     in the sources and in a fresh interpreter that imports every module of the floor."""
     src = CORE.parent / floor
-    pattern = (r"^\s*(import|from)\s+(rclpy|rosidl|[a-z_]+_msgs|soft_gripper\.nodes|"
-               r"\.\.nodes|\.\.demo)\b")
+    pattern = (
+        r"^\s*(import|from)\s+(rclpy|rosidl|[a-z_]+_msgs|soft_gripper\.nodes|"
+        r"\.\.nodes|\.\.demo)\b"
+    )
     offenders = [str(p) for p in src.rglob("*.py") if re.search(pattern, p.read_text(), re.M)]
     assert src.is_dir() and offenders == []
     code = f"""

@@ -1,4 +1,5 @@
 """A missing test dependency skips outside CI and fails the run under CI (issue 12)."""
+
 import textwrap
 
 import pytest
@@ -15,6 +16,7 @@ MODULE = textwrap.dedent("""
 @pytest.mark.parametrize("ci,outcome", [("", "skipped"), ("true", "errors"), ("1", "errors")])
 def test_missing_dependency_is_a_skip_only_outside_ci(pytester, monkeypatch, ci, outcome):
     import deps
+
     pytester.syspathinsert(str(__import__("pathlib").Path(deps.__file__).parent))
     monkeypatch.setenv("CI", ci)
     pytester.makepyfile(test_needs_missing=MODULE)
@@ -32,11 +34,11 @@ IN_A_TEST = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("ci,outcome", [("", "skipped"), ("false", "skipped"),
-                                        ("true", "failed")])
+@pytest.mark.parametrize("ci,outcome", [("", "skipped"), ("false", "skipped"), ("true", "failed")])
 def test_anything_else_missing_follows_the_same_rule(pytester, monkeypatch, ci, outcome):
     """deps.missing: the one verdict for an absent build step or entry, inside a test."""
     import deps
+
     pytester.syspathinsert(str(__import__("pathlib").Path(deps.__file__).parent))
     monkeypatch.setenv("CI", ci)
     pytester.makepyfile(test_needs_widget=IN_A_TEST)
@@ -48,14 +50,21 @@ def test_anything_else_missing_follows_the_same_rule(pytester, monkeypatch, ci, 
 def test_no_test_reads_ci_or_skips_on_an_import_by_itself():
     """The rule is written once: no other test file reads CI or calls importorskip."""
     import pathlib
+
     here = pathlib.Path(__file__).resolve().parent
     offenders = []
     for path in sorted(here.rglob("*.py")):
         if path.name in ("deps.py", "test_deps.py"):
             continue
         text = path.read_text()
-        for needle in ("importorskip(", "environ.get('CI'", 'environ.get("CI"',
-                       "environ['CI']", 'environ["CI"]', "HAVE_NUMBA, reason"):
+        for needle in (
+            "importorskip(",
+            "environ.get('CI'",
+            'environ.get("CI"',
+            "environ['CI']",
+            'environ["CI"]',
+            "HAVE_NUMBA, reason",
+        ):
             if needle in text:
                 offenders.append(f"{path.relative_to(here)}: {needle}")
     assert not offenders, offenders

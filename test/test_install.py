@@ -24,6 +24,7 @@ follow a symlinked folder. :func:`launch_lookup` repeats that look-up (launch
 is not on PyPI); the registration is also checked on a scratch prefix, from
 nothing and over the folder links of the older layout.
 """
+
 from __future__ import annotations
 
 import os
@@ -32,7 +33,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from deps import missing, require
 from launch_structure import REPO, console_scripts
 
@@ -41,25 +41,39 @@ import register_ament  # noqa: E402  (a tool script, not a package module)
 
 PREFIX = Path(sys.prefix)
 MARKER = PREFIX / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'soft_gripper'
-SHARED = ('package.xml', 'config/gripper.yaml', 'config/controller.yaml',
-          'config/scenes/table2.yaml', 'launch/sim.launch.py', 'launch/sequence.launch.py',
-          'launch/hardware.launch.py', 'urdf/soft_gripper.urdf',
-          'urdf/meshes/fingertip_hemisphere.stl', 'rviz/soft_gripper.rviz')
+SHARED = (
+    'package.xml',
+    'config/gripper.yaml',
+    'config/controller.yaml',
+    'config/scenes/table2.yaml',
+    'launch/sim.launch.py',
+    'launch/sequence.launch.py',
+    'launch/hardware.launch.py',
+    'urdf/soft_gripper.urdf',
+    'urdf/meshes/fingertip_hemisphere.stl',
+    'rviz/soft_gripper.rviz',
+)
 FIX = 'run `make venv` (or .venv/bin/python tools/register_ament.py)'
 
 
 @pytest.fixture(scope='module')
 def registered():
     if PREFIX == Path(sys.base_prefix):
-        missing(f'{sys.executable} is not a virtual environment: nothing to check',
-                'run the tests from the venv (make venv)')
+        missing(
+            f'{sys.executable} is not a virtual environment: nothing to check',
+            'run the tests from the venv (make venv)',
+        )
     if not MARKER.is_file():
         missing(f'{PREFIX} has no ament index entry for soft_gripper ({MARKER})', FIX)
-    linked = [p for p in (PREFIX / 'share' / 'soft_gripper').iterdir()
-              if p.is_symlink() and p.is_dir()]
+    linked = [
+        p for p in (PREFIX / 'share' / 'soft_gripper').iterdir() if p.is_symlink() and p.is_dir()
+    ]
     if linked:
-        missing(f'{PREFIX} was registered with folder links {[p.name for p in linked]} '
-                f'(ros2 launch cannot search them)', FIX)
+        missing(
+            f'{PREFIX} was registered with folder links {[p.name for p in linked]} '
+            f'(ros2 launch cannot search them)',
+            FIX,
+        )
     return PREFIX
 
 
@@ -72,9 +86,13 @@ def launch_lookup(package: str, file_name: str) -> list:
     "not found", more than one is ``MultipleLaunchFilesError``.
     """
     from ament_index_python.packages import get_package_share_directory
-    return [os.path.join(root, name)
-            for root, _dirs, files in os.walk(get_package_share_directory(package))
-            for name in files if name == file_name]
+
+    return [
+        os.path.join(root, name)
+        for root, _dirs, files in os.walk(get_package_share_directory(package))
+        for name in files
+        if name == file_name
+    ]
 
 
 LAUNCH_FILES = sorted(p.name for p in (REPO / 'launch').glob('*.launch.py'))
@@ -87,16 +105,21 @@ def only_the_venv(monkeypatch, registered):
 
 def test_ament_index_finds_the_package_in_the_venv(only_the_venv):
     require('ament_index_python')
-    from ament_index_python.packages import (get_package_prefix, get_package_share_directory,
-                                             get_packages_with_prefixes)
+    from ament_index_python.packages import (
+        get_package_prefix,
+        get_package_share_directory,
+        get_packages_with_prefixes,
+    )
+
     assert get_packages_with_prefixes()['soft_gripper'] == str(PREFIX)
     assert Path(get_package_prefix('soft_gripper')) == PREFIX
     share = Path(get_package_share_directory('soft_gripper'))
     for rel in SHARED:
         f = share / rel
         assert f.is_file(), f'{f} missing: {FIX}'
-        assert f.read_bytes() == (REPO / rel).read_bytes(), \
+        assert f.read_bytes() == (REPO / rel).read_bytes(), (
             f'{f} is not this checkout\'s {rel} (a stale venv?): {FIX}'
+        )
 
 
 def test_every_console_script_is_where_ros2_run_looks(registered):
@@ -105,8 +128,12 @@ def test_every_console_script_is_where_ros2_run_looks(registered):
         path = libdir / exe
         assert path.is_file() and os.access(path, os.X_OK), f'{path} missing: {FIX}'
     # and it runs from there (the CLI: no ROS graph needed)
-    out = subprocess.run([str(libdir / 'soft-gripper'), 'urdf', 'table2'], capture_output=True,
-                         text=True, timeout=120)
+    out = subprocess.run(
+        [str(libdir / 'soft-gripper'), 'urdf', 'table2'],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout == (REPO / 'urdf' / 'soft_gripper.urdf').read_text()
 
@@ -121,12 +148,13 @@ def test_ros2_launch_finds_every_launch_file_in_the_venv(only_the_venv):
 
 @pytest.mark.parametrize('old_layout', [False, True], ids=['fresh', 'over_folder_links'])
 def test_registration_makes_a_share_directory_that_ros2_launch_can_search(
-        tmp_path, monkeypatch, old_layout):
+    tmp_path, monkeypatch, old_layout
+):
     """On a scratch prefix: every data file of setup.py at its place, as a file link
     in a real folder, and every launch file found once by launch's look-up."""
     require('ament_index_python')
     share = tmp_path / 'share' / 'soft_gripper'
-    if old_layout:      # what the folder-link version of register_ament left
+    if old_layout:  # what the folder-link version of register_ament left
         share.mkdir(parents=True)
         for name in ('config', 'launch', 'urdf', 'rviz'):
             (share / name).symlink_to(REPO / name)
@@ -146,14 +174,17 @@ def test_registration_makes_a_share_directory_that_ros2_launch_can_search(
         assert (share / rel).read_bytes() == (REPO / rel).read_bytes(), rel
     # every checkout file setup.py installs, and nothing else
     installed = {p.relative_to(share) for p in share.rglob('*') if not p.is_dir()}
-    assert installed == {dest.relative_to('share/soft_gripper')
-                         for dest, _ in register_ament.data_files()}
-    assert {p.name for p in (tmp_path / 'lib' / 'soft_gripper').iterdir()} \
-        == set(register_ament.console_scripts())
+    assert installed == {
+        dest.relative_to('share/soft_gripper') for dest, _ in register_ament.data_files()
+    }
+    assert {p.name for p in (tmp_path / 'lib' / 'soft_gripper').iterdir()} == set(
+        register_ament.console_scripts()
+    )
     # idempotent, and a link whose checkout file is gone is dropped
     stale = share / 'config' / 'gone.yaml'
     stale.symlink_to(REPO / 'config' / 'gone.yaml')
     register_ament.register(tmp_path, bindir)
     assert not stale.is_symlink()
-    assert launch_lookup('soft_gripper', 'sim.launch.py') == [str(share / 'launch' /
-                                                                  'sim.launch.py')]
+    assert launch_lookup('soft_gripper', 'sim.launch.py') == [
+        str(share / 'launch' / 'sim.launch.py')
+    ]

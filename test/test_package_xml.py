@@ -9,6 +9,7 @@ lazy ones inside functions), following imports of soft_gripper modules, so
 the core, io and CLI code a node reaches counts too.  A module either maps to
 an ``exec_depend`` rosdep key or is named in package.xml's pip-only comment.
 """
+
 import ast
 import os
 import re
@@ -19,9 +20,15 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PKG = os.path.join(ROOT, "soft_gripper")
 
 #: Python module -> rosdep key, where they differ (ROS packages are their own key).
-ROSDEP_KEY = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
-              "numba": "python3-numba", "matplotlib": "python3-matplotlib",
-              "can": "python3-can", "serial": "python3-serial"}
+ROSDEP_KEY = {
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "yaml": "python3-yaml",
+    "numba": "python3-numba",
+    "matplotlib": "python3-matplotlib",
+    "can": "python3-can",
+    "serial": "python3-serial",
+}
 
 
 def _module_file(dotted):
@@ -44,14 +51,17 @@ def _imports(path, dotted):
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = pkg.split(".")
-                base = base[:len(base) - node.level + 1]
+                base = base[: len(base) - node.level + 1]
                 mod = ".".join(base + ([node.module] if node.module else []))
                 names = [mod] + [f"{mod}.{a.name}" for a in node.names]
             else:
                 names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-        if isinstance(node, ast.Constant) and isinstance(node.value, str) \
-                and re.fullmatch(r"soft_gripper(\.\w+)+", node.value):
-            names = [node.value]          # importlib.import_module of a plugin by name
+        if (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and re.fullmatch(r"soft_gripper(\.\w+)+", node.value)
+        ):
+            names = [node.value]  # importlib.import_module of a plugin by name
         for n in names:
             top = n.split(".")[0]
             if top == "soft_gripper":
@@ -64,8 +74,11 @@ def _imports(path, dotted):
 
 def entry_modules():
     """soft_gripper/nodes/*.py and the modules of setup.py's console scripts."""
-    mods = {f"soft_gripper.nodes.{f[:-3]}" for f in os.listdir(os.path.join(PKG, "nodes"))
-            if f.endswith(".py")}
+    mods = {
+        f"soft_gripper.nodes.{f[:-3]}"
+        for f in os.listdir(os.path.join(PKG, "nodes"))
+        if f.endswith(".py")
+    }
     setup_py = open(os.path.join(ROOT, "setup.py"), encoding="utf-8").read()
     mods |= set(re.findall(r"=\s*(soft_gripper[\w.]*):\w+", setup_py))
     return mods
@@ -103,16 +116,19 @@ def package_xml():
 def test_run_dependencies_cover_the_nodes_imports():
     run, pip_only = package_xml()
     mods = node_imports()
-    assert {"rclpy", "numpy", "sensor_msgs"} <= mods       # the walk does see the nodes
-    missing = sorted(m for m in mods
-                     if ROSDEP_KEY.get(m, m) not in run and m not in pip_only)
-    assert not missing, (f"package.xml has no exec_depend (nor a pip-only note) for "
-                         f"{missing}: rosdep install would leave the nodes unable to start")
+    assert {"rclpy", "numpy", "sensor_msgs"} <= mods  # the walk does see the nodes
+    missing = sorted(m for m in mods if ROSDEP_KEY.get(m, m) not in run and m not in pip_only)
+    assert not missing, (
+        f"package.xml has no exec_depend (nor a pip-only note) for "
+        f"{missing}: rosdep install would leave the nodes unable to start"
+    )
 
 
 #: Run dependencies no soft_gripper module imports itself: what needs them.
-INDIRECT = {"python3-can": "canopen's CAN bus layer (cia402_driver)",
-            "python3-serial": "python-can's SLCAN interface (cia402_driver on a serial adapter)"}
+INDIRECT = {
+    "python3-can": "canopen's CAN bus layer (cia402_driver)",
+    "python3-serial": "python-can's SLCAN interface (cia402_driver on a serial adapter)",
+}
 
 
 def test_every_python_rosdep_key_is_used():

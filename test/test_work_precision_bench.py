@@ -3,6 +3,7 @@
 Errors are recomputed here from the two ``simulate`` results by column name,
 independently of the bench's slicing; the CSV is read back by its header.
 """
+
 import csv
 import dataclasses
 import importlib.util
@@ -24,9 +25,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 @pytest.fixture(scope="module")
 def wp():
     spec = importlib.util.spec_from_file_location(
-        "work_precision", os.path.join(ROOT, "bench", "work_precision.py"))
+        "work_precision", os.path.join(ROOT, "bench", "work_precision.py")
+    )
     mod = importlib.util.module_from_spec(spec)
-    sys.modules["work_precision"] = mod        # its dataclasses look their module up
+    sys.modules["work_precision"] = mod  # its dataclasses look their module up
     spec.loader.exec_module(mod)
     return mod
 
@@ -36,8 +38,7 @@ def tiny():
     """Table II's physics, two 20 ms motions (a set-point step), 1 kHz samples."""
     sc = load_scene("table2")
     d = math.radians
-    return dataclasses.replace(sc, motions=(Motion((d(6), d(6)), 0.02),
-                                            Motion((d(8), d(4)), 0.02)))
+    return dataclasses.replace(sc, motions=(Motion((d(6), d(6)), 0.02), Motion((d(8), d(4)), 0.02)))
 
 
 def test_errors_are_against_the_reference_it_computes(wp, tiny):
@@ -52,9 +53,11 @@ def test_errors_are_against_the_reference_it_computes(wp, tiny):
     xs = [SAMPLE_COLUMNS.index("x"), SAMPLE_COLUMNS.index("y")]
     assert len(r.samples) == len(r_ref.samples) == 41
     assert err["traj_theta_obj"] == pytest.approx(
-        np.abs(r.samples[:, th] - r_ref.samples[:, th]).max(), rel=1e-9, abs=1e-18)
+        np.abs(r.samples[:, th] - r_ref.samples[:, th]).max(), rel=1e-9, abs=1e-18
+    )
     assert err["traj_xy"] == pytest.approx(
-        np.abs(r.samples[:, xs] - r_ref.samples[:, xs]).max(), rel=1e-9, abs=1e-18)
+        np.abs(r.samples[:, xs] - r_ref.samples[:, xs]).max(), rel=1e-9, abs=1e-18
+    )
     end = max(abs(a.pose[2] - b.pose[2]) for a, b in zip(r.motions, r_ref.motions))
     assert err["end_theta_obj"] == pytest.approx(end, rel=1e-9, abs=1e-18)
     joints = max(np.abs(a.theta - b.theta).max() for a, b in zip(r.motions, r_ref.motions))
@@ -88,23 +91,36 @@ def test_csv_columns_hold_what_they_are_named(wp, tiny, tmp_path):
     assert float(r["err_end_theta_obj_rad"]) == pytest.approx(err["end_theta_obj"], rel=1e-5)
     assert float(r["err_traj_xy_m"]) == pytest.approx(err["traj_xy"], rel=1e-5)
     assert int(r["nfev"]) == run.counters[0] and int(r["steps"]) == run.counters[3]
-    assert float(r["realtime_factor"]) == pytest.approx(0.04 / statistics.median(run.walls),
-                                                        rel=1e-4)
+    assert float(r["realtime_factor"]) == pytest.approx(
+        0.04 / statistics.median(run.walls), rel=1e-4
+    )
 
 
 def _r(method, wall, err, problem="p", xy=None):
-    return dict(problem=problem, method=method, setting="", status="ok", wall_median_s=wall,
-                err_end_theta_obj_rad=err, err_traj_theta_obj_rad=err,
-                err_traj_xy_m=err if xy is None else xy)
+    return dict(
+        problem=problem,
+        method=method,
+        setting="",
+        status="ok",
+        wall_median_s=wall,
+        err_end_theta_obj_rad=err,
+        err_traj_theta_obj_rad=err,
+        err_traj_xy_m=err if xy is None else xy,
+    )
 
 
 def test_which_integrator_picks_the_cheapest_that_reaches_the_target(wp):
-    rows = [_r("a", 1.0, 1e-7), _r("b", 0.5, 1e-7), _r("c", 0.1, 1e-5),
-            _r("d", 0.05, 1e-5, xy=1e-2),
-            _r("mujoco euler", 2.0, 1e-3, xy=1e-3), _r("mujoco rk4", 3.0, 5e-4, xy=5e-4)]
-    assert wp.cheapest(rows, "p")["method"] == "b"          # c is cheaper but misses 1e-6
+    rows = [
+        _r("a", 1.0, 1e-7),
+        _r("b", 0.5, 1e-7),
+        _r("c", 0.1, 1e-5),
+        _r("d", 0.05, 1e-5, xy=1e-2),
+        _r("mujoco euler", 2.0, 1e-3, xy=1e-3),
+        _r("mujoco rk4", 3.0, 5e-4, xy=5e-4),
+    ]
+    assert wp.cheapest(rows, "p")["method"] == "b"  # c is cheaper but misses 1e-6
     assert wp.cheapest(rows, "p", target=1e-8) is None
-    (pb, best, vs), = wp.which_integrator(rows)
+    ((pb, best, vs),) = wp.which_integrator(rows)
     assert pb == "p" and best["method"] == "b"
     # the peer's most accurate is rk4 (5e-4 in x, y); d is cheaper but worse in x, y:
     # c (0.1 s) is our cheapest at least as accurate in every measure: 3.0 / 0.1 = 30x

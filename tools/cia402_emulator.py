@@ -91,10 +91,18 @@ class EmulatedDrive:
     log : callable(str)
     """
 
-    def __init__(self, network: canopen.Network, joint: c.JointDrive, *, inertia: float = 0.5,
-                 damping: float = 20.0, supported_modes: int = (1 << 9) | (1 << 3),
-                 sync_timeout_s: float = 0.5, q0: float = 0.0,
-                 log: Callable[[str], None] = print) -> None:
+    def __init__(
+        self,
+        network: canopen.Network,
+        joint: c.JointDrive,
+        *,
+        inertia: float = 0.5,
+        damping: float = 20.0,
+        supported_modes: int = (1 << 9) | (1 << 3),
+        sync_timeout_s: float = 0.5,
+        q0: float = 0.0,
+        log: Callable[[str], None] = print,
+    ) -> None:
         self.j, self.J, self.b, self.log = joint, inertia, damping, log
         self.network = network
         self.sync_timeout_s = sync_timeout_s
@@ -120,15 +128,14 @@ class EmulatedDrive:
         self.backlog = collections.deque()
         self.transitions: List[str] = []
         st = self.node.sdo
-        st[c.OBJ_DEVICE_TYPE].raw = 0x00020192          # CiA 402, servo drive
+        st[c.OBJ_DEVICE_TYPE].raw = 0x00020192  # CiA 402, servo drive
         st[c.OBJ_SUPPORTED_MODES].raw = supported_modes
         st[c.OBJ_MOTOR_RATED_TORQUE].raw = int(round(joint.rated_torque_nm * 1000))
         self.node.add_read_callback(self._on_read)
         self.node.add_write_callback(self._on_write)
         # every frame the drive sends goes through _send, which drops it once the drive is
         # silent: an SDO answer computed just before the silence must not leave after it
-        self.node.sdo.send_response = lambda data, cob=self.node.sdo.tx_cobid: \
-            self._send(cob, data)
+        self.node.sdo.send_response = lambda data, cob=self.node.sdo.tx_cobid: self._send(cob, data)
         network.subscribe(0x80, self._on_sync)
         network.subscribe(0, self._on_nmt)
         self._rpdo_subscribed: List = []
@@ -136,8 +143,7 @@ class EmulatedDrive:
     # ---------------------------------------------------------------- physics
     def counts(self) -> int:
         j = self.j
-        return int(round(j.direction * self.q[0] * j.gear_ratio * j.counts_per_rev
-                         / (2 * math.pi)))
+        return int(round(j.direction * self.q[0] * j.gear_ratio * j.counts_per_rev / (2 * math.pi)))
 
     def velocity_units(self) -> int:
         j = self.j
@@ -156,8 +162,9 @@ class EmulatedDrive:
     def advance(self, now: float) -> None:
         if self.last_sync is not None:
             dt = min(max(now - self.last_sync, 0.0), 0.5)
-            self.q, self.w = dc_motor_step(self.q, self.w, [self.joint_torque()], dt,
-                                           self.J, self.b)
+            self.q, self.w = dc_motor_step(
+                self.q, self.w, [self.joint_torque()], dt, self.J, self.b
+            )
 
     # ---------------------------------------------------------------- state machine
     def _go(self, new: S, why: str) -> None:
@@ -185,23 +192,23 @@ class EmulatedDrive:
                     self.error_code = self.error_register = 0
             elif st in (S.FAULT_REACTION_ACTIVE, S.NOT_READY_TO_SWITCH_ON):
                 pass
-            elif not b & 0x2:                                   # disable voltage
+            elif not b & 0x2:  # disable voltage
                 if st is not S.SWITCH_ON_DISABLED:
                     new, why = S.SWITCH_ON_DISABLED, 'disable voltage'
-            elif not b & 0x4:                                   # quick stop
+            elif not b & 0x4:  # quick stop
                 if st is S.OPERATION_ENABLED:
                     new, why = S.QUICK_STOP_ACTIVE, 'quick stop, 11'
                 elif st in (S.READY_TO_SWITCH_ON, S.SWITCHED_ON):
                     new, why = S.SWITCH_ON_DISABLED, 'quick stop, 7/10'
-            elif b & 0x7 == 0x6:                                # shutdown
+            elif b & 0x7 == 0x6:  # shutdown
                 if st in (S.SWITCH_ON_DISABLED, S.SWITCHED_ON, S.OPERATION_ENABLED):
                     new, why = S.READY_TO_SWITCH_ON, 'shutdown, 2/6/8'
-            elif b == 0x7:                                      # switch on / disable op
+            elif b == 0x7:  # switch on / disable op
                 if st is S.READY_TO_SWITCH_ON:
                     new, why = S.SWITCHED_ON, 'switch on, 3'
                 elif st is S.OPERATION_ENABLED:
                     new, why = S.SWITCHED_ON, 'disable operation, 5'
-            elif b == 0xF:                                      # enable operation
+            elif b == 0xF:  # enable operation
                 if st is S.SWITCHED_ON:
                     new, why = S.OPERATION_ENABLED, 'enable operation, 4'
                 elif st is S.READY_TO_SWITCH_ON:
@@ -209,16 +216,22 @@ class EmulatedDrive:
             if new is not None:
                 self._go(new, why)
             elif changed and b & 0x6 == 0x6 and not (st is S.OPERATION_ENABLED and b == 0xF):
-                line = (f'node {self.j.node_id}: controlword 0x{cw:04X} refused in '
-                        f'{st.value} (no transition)')
+                line = (
+                    f'node {self.j.node_id}: controlword 0x{cw:04X} refused in '
+                    f'{st.value} (no transition)'
+                )
                 if not (st is S.FAULT and cw & 0x80 and not rising_reset):
                     self.refused.append(line)
                     self.log(line)
 
     def statusword(self) -> int:
         sw = c.STATE_STATUSWORDS[self.state] | c.SW_REMOTE
-        if self.state in (S.SWITCHED_ON, S.OPERATION_ENABLED, S.QUICK_STOP_ACTIVE,
-                          S.FAULT_REACTION_ACTIVE):
+        if self.state in (
+            S.SWITCHED_ON,
+            S.OPERATION_ENABLED,
+            S.QUICK_STOP_ACTIVE,
+            S.FAULT_REACTION_ACTIVE,
+        ):
             sw |= c.SW_VOLTAGE_ENABLED
         return sw
 
@@ -229,8 +242,11 @@ class EmulatedDrive:
             self.last_sync = time.monotonic()
             self._go(S.FAULT_REACTION_ACTIVE, f'fault 0x{code:04X}: {why}, 13')
             self.error_code = code
-            self.error_register = 0x01 | (0x02 if code & 0xF000 == 0x2000 else 0) | \
-                (0x10 if code & 0xF000 == 0x8000 else 0)
+            self.error_register = (
+                0x01
+                | (0x02 if code & 0xF000 == 0x2000 else 0)
+                | (0x10 if code & 0xF000 == 0x8000 else 0)
+            )
             self.applied_pm = 0
             self._go(S.FAULT, 'fault reaction done, 14')
             if not self.silent:
@@ -256,7 +272,7 @@ class EmulatedDrive:
             self.network.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
             self.advance(time.monotonic())
             self.applied_pm = 0
-            self.state = S.NOT_READY_TO_SWITCH_ON      # power stage off, no logic
+            self.state = S.NOT_READY_TO_SWITCH_ON  # power stage off, no logic
 
     def _send(self, cob_id: int, data: bytes) -> None:
         """Put one frame on the bus, unless the drive went silent (checked under the lock)."""
@@ -267,15 +283,18 @@ class EmulatedDrive:
     # ---------------------------------------------------------------- CANopen callbacks
     def _on_read(self, index, subindex, od):
         with self.lock:
-            value = {c.OBJ_STATUSWORD: self.statusword,
-                     c.OBJ_POSITION_ACTUAL: self.counts,
-                     c.OBJ_VELOCITY_ACTUAL: self.velocity_units,
-                     c.OBJ_MODES_DISPLAY: lambda: self.mode,
-                     c.OBJ_ERROR_CODE: lambda: self.error_code,
-                     c.OBJ_ERROR_REGISTER: lambda: self.error_register,
-                     c.OBJ_TORQUE_ACTUAL: lambda: (self.applied_pm if self.state is
-                                                   S.OPERATION_ENABLED else 0),
-                     c.OBJ_CONTROLWORD: lambda: self.controlword}.get(index)
+            value = {
+                c.OBJ_STATUSWORD: self.statusword,
+                c.OBJ_POSITION_ACTUAL: self.counts,
+                c.OBJ_VELOCITY_ACTUAL: self.velocity_units,
+                c.OBJ_MODES_DISPLAY: lambda: self.mode,
+                c.OBJ_ERROR_CODE: lambda: self.error_code,
+                c.OBJ_ERROR_REGISTER: lambda: self.error_register,
+                c.OBJ_TORQUE_ACTUAL: lambda: (
+                    self.applied_pm if self.state is S.OPERATION_ENABLED else 0
+                ),
+                c.OBJ_CONTROLWORD: lambda: self.controlword,
+            }.get(index)
             return value() if value is not None else None
 
     def _on_write(self, index, subindex, od, data):
@@ -286,7 +305,8 @@ class EmulatedDrive:
             bit = c.SUPPORTED_MODE_BITS.get(value)
             if bit is None or not self.supported >> bit & 1:
                 from canopen.sdo import SdoAbortedError
-                raise SdoAbortedError(0x06090030)       # value range exceeded
+
+                raise SdoAbortedError(0x06090030)  # value range exceeded
             with self.lock:
                 self.mode = value
         elif index == c.OBJ_TARGET_TORQUE:
@@ -297,7 +317,7 @@ class EmulatedDrive:
         cmd, target = data[0], data[1]
         if target not in (0, self.j.node_id) or self.silent:
             return
-        if cmd == 0x01:                      # start remote node: take the PDO mapping
+        if cmd == 0x01:  # start remote node: take the PDO mapping
             with self.lock:
                 for cob, cb in self._rpdo_subscribed:
                     self.network.unsubscribe(cob, cb)
@@ -307,7 +327,7 @@ class EmulatedDrive:
                 for m in self.node.rpdo.map.values():
                     if m.enabled:
                         self._rpdo_subscribed.append((m.cob_id, m.on_message))
-                for m in self.node.tpdo.map.values():   # a slave does not receive its TPDOs
+                for m in self.node.tpdo.map.values():  # a slave does not receive its TPDOs
                     if m.enabled:
                         self.network.unsubscribe(m.cob_id, m.on_message)
 
@@ -330,10 +350,10 @@ class EmulatedDrive:
             if self.silent:
                 return
             self.syncs += 1
-            self.advance(now)           # the torque held since the previous SYNC
+            self.advance(now)  # the torque held since the previous SYNC
             self.last_sync = now
             self._take_rpdos()
-            if self.state is S.QUICK_STOP_ACTIVE:      # option code 2: stop, then disable
+            if self.state is S.QUICK_STOP_ACTIVE:  # option code 2: stop, then disable
                 self._go(S.SWITCH_ON_DISABLED, 'quick stop done, 12')
             if self.state is S.OPERATION_ENABLED:
                 self.sync_armed = True
@@ -360,10 +380,16 @@ class EmulatedDrive:
     def watch(self, now: float) -> None:
         """Late-SYNC watchdog (call every few ms)."""
         with self.lock:
-            if (self.state is S.OPERATION_ENABLED and self.sync_armed and self.last_sync
-                    and now - self.last_sync > self.sync_timeout_s):
-                self.log(f'node {self.j.node_id}: SYNC late by {now - self.last_sync:.3f} s '
-                         f'(> {self.sync_timeout_s} s)')
+            if (
+                self.state is S.OPERATION_ENABLED
+                and self.sync_armed
+                and self.last_sync
+                and now - self.last_sync > self.sync_timeout_s
+            ):
+                self.log(
+                    f'node {self.j.node_id}: SYNC late by {now - self.last_sync:.3f} s '
+                    f'(> {self.sync_timeout_s} s)'
+                )
                 self.inject_fault(EMCY_SYNC_LATE, 'SYNC late')
 
 
@@ -386,9 +412,9 @@ class DriveEmulator:
         for j in config.joints:
             self.drives[j.joint] = EmulatedDrive(self.network, j, log=log, **drive_kwargs)
         for d in self.drives.values():
-            d.node.nmt.state = 'INITIALISING'    # boot-up message; heartbeat once 0x1017 set
+            d.node.nmt.state = 'INITIALISING'  # boot-up message; heartbeat once 0x1017 set
             d.node.nmt.state = 'PRE-OPERATIONAL'
-        self.events: List = []          # (before the thread that reads them starts)
+        self.events: List = []  # (before the thread that reads them starts)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, daemon=True)
         self._thread.start()
@@ -452,7 +478,7 @@ class SlcanPtyAdapter:
             try:
                 chunk = os.read(self.master, 4096)
             except OSError:
-                time.sleep(0.01)         # no host has the slave side open yet
+                time.sleep(0.01)  # no host has the slave side open yet
                 continue
             buf += chunk
             while b'\r' in buf:
@@ -465,8 +491,8 @@ class SlcanPtyAdapter:
         if s[0] in 'tT':
             ext = s[0] == 'T'
             n = 8 if ext else 3
-            can_id, dlc = int(s[1:1 + n], 16), int(s[1 + n])
-            data = bytes.fromhex(s[2 + n:2 + n + 2 * dlc])
+            can_id, dlc = int(s[1 : 1 + n], 16), int(s[1 + n])
+            data = bytes.fromhex(s[2 + n : 2 + n + 2 * dlc])
             self.bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=ext))
             self.frames_in += 1
         elif s[0] == 'V':
@@ -502,16 +528,18 @@ def _parse_inject(text: str):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description='CiA 402 drive emulator (test fixture) on an '
-                                 'SLCAN pseudo-terminal')
+    ap = argparse.ArgumentParser(
+        description='CiA 402 drive emulator (test fixture) on an SLCAN pseudo-terminal'
+    )
     ap.add_argument('--config', default='emulated', help='drive parameter file')
     ap.add_argument('--inertia', type=float, default=0.5, help='joint-side J, kg·m²')
     ap.add_argument('--damping', type=float, default=20.0, help='b, N·m·s/rad')
     ap.add_argument('--sync-timeout-s', type=float, default=0.5)
     ap.add_argument('--no-cst', action='store_true', help='offer profile torque only')
     ap.add_argument('--inject', type=_parse_inject, action='append', default=[])
-    ap.add_argument('--nice', type=int, default=-10,
-                    help='scheduling priority change (see below; 0 = none)')
+    ap.add_argument(
+        '--nice', type=int, default=-10, help='scheduling priority change (see below; 0 = none)'
+    )
     a = ap.parse_args(argv)
     cfg = c.load_drive_config(a.config)
     channel = f'cia402-emulator-{os.getpid()}'
@@ -534,8 +562,15 @@ def main(argv=None) -> int:
             log(f'priority unchanged (nice {os.getpriority(os.PRIO_PROCESS, 0)}): {exc.strerror}')
 
     modes = (1 << 3) if a.no_cst else (1 << 9) | (1 << 3)
-    emu = DriveEmulator(cfg, drives_bus, log=log, inertia=a.inertia, damping=a.damping,
-                        sync_timeout_s=a.sync_timeout_s, supported_modes=modes)
+    emu = DriveEmulator(
+        cfg,
+        drives_bus,
+        log=log,
+        inertia=a.inertia,
+        damping=a.damping,
+        sync_timeout_s=a.sync_timeout_s,
+        supported_modes=modes,
+    )
     emu.events.extend(a.inject)
     adapter = SlcanPtyAdapter(bridge)
     log(f'SLCAN adapter on {adapter.path}')

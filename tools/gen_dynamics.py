@@ -37,6 +37,7 @@ branches, not formulas.
 Layout of ``P`` (see :data:`P_NAMES`) and of ``U`` (:data:`U_NAMES`) is
 written into the generated module.
 """
+
 from __future__ import annotations
 
 import os
@@ -48,8 +49,28 @@ import sympy as sp
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from soft_gripper.core import fingertip as ft  # noqa: E402  (the fingertip law's one source)
 
-P_NAMES = ("a", "E", "cn", "ct", "L", "dfi", "W", "Wobj", "m", "Iobj", "If",
-           "kH1", "kH0", "kR1", "kR0", "grav", "sigma", "rad", "kap1", "kap2")
+P_NAMES = (
+    "a",
+    "E",
+    "cn",
+    "ct",
+    "L",
+    "dfi",
+    "W",
+    "Wobj",
+    "m",
+    "Iobj",
+    "If",
+    "kH1",
+    "kH0",
+    "kR1",
+    "kR0",
+    "grav",
+    "sigma",
+    "rad",
+    "kap1",
+    "kap2",
+)
 U_NAMES = ("u1", "u2", "Fx", "Fy", "rx", "ry", "pth1", "pth2", "pw1", "pw2", "pa1", "pa2")
 #: the prescribed joint motion's entries of U, whose derivatives close the Jacobian's columns
 U_PRESCRIBED = U_NAMES[6:12]
@@ -86,12 +107,12 @@ U_NAMES = {un!r}
 def build(has_dt: bool, dynamic: bool):
     P = {n: sp.Symbol(n, real=True) for n in P_NAMES}
     Uv = {n: sp.Symbol(n, real=True) for n in U_NAMES}
-    x, y, th, th1, th2, dn1, dn2, dt1, dt2 = sp.symbols(
-        "x y th th1 th2 dn1 dn2 dt1 dt2", real=True)
+    x, y, th, th1, th2, dn1, dn2, dt1, dt2 = sp.symbols("x y th th1 th2 dn1 dn2 dt1 dt2", real=True)
     xd, yd, thd, w1, w2, dn1d, dn2d, dt1d, dt2d = sp.symbols(
-        "xd yd thd w1 w2 dn1d dn2d dt1d dt2d", real=True)
-    dp1, dp2 = sp.symbols("dp1 dp2", real=True)   # max(dn, 0)
-    on1, on2 = sp.symbols("on1 on2", real=True)   # [dn > 0], piecewise constant
+        "xd yd thd w1 w2 dn1d dn2d dt1d dt2d", real=True
+    )
+    dp1, dp2 = sp.symbols("dp1 dp2", real=True)  # max(dn, 0)
+    on1, on2 = sp.symbols("on1 on2", real=True)  # [dn > 0], piecewise constant
     a, E, L, dfi, W, Wobj = (P[k] for k in ("a", "E", "L", "dfi", "W", "Wobj"))
     q9 = [x, y, th, th1, th2, dn1, dn2, dt1, dt2]
     qd9 = [xd, yd, thd, w1, w2, dn1d, dn2d, dt1d, dt2d]
@@ -103,10 +124,14 @@ def build(has_dt: bool, dynamic: bool):
     t = sp.Matrix([-sp.sin(th), sp.cos(th)])
     GQ1, GQ2 = (G - O1).dot(t), (G - O2).dot(t)
     # (M3), (M4')
-    C = sp.Matrix([(O1 - G).dot(e) - (a - dn1) - Wobj / 2,
-                   (G - O2).dot(e) - (a - dn2) - Wobj / 2,
-                   GQ1 + a * (th1 - th) + dt1 - P["kap1"],
-                   GQ2 + a * (th2 + th) + dt2 - P["kap2"]])
+    C = sp.Matrix(
+        [
+            (O1 - G).dot(e) - (a - dn1) - Wobj / 2,
+            (G - O2).dot(e) - (a - dn2) - Wobj / 2,
+            GQ1 + a * (th1 - th) + dt1 - P["kap1"],
+            GQ2 + a * (th2 + th) + dt2 - P["kap2"],
+        ]
+    )
     # Phi = dC/dq (M11), differentiated here; gamma = Phi_dot q̇ = d(Phi q̇)/dq · q̇
     Phi = C.jacobian(sp.Matrix(q9))
     Cdot = Phi * sp.Matrix(qd9)
@@ -119,8 +144,9 @@ def build(has_dt: bool, dynamic: bool):
     if not has_dt:
         sub.update({dt1: 0, dt2: 0, dt1d: 0, dt2d: 0})
     C, Phi, Cdot, gamma = (M.subs(sub) for M in (C, Phi, Cdot, gamma))
-    th1, th2, w1, w2, dt1, dt2, dt1d, dt2d = (sp.sympify(v).subs(sub) for v in
-                                            (th1, th2, w1, w2, dt1, dt2, dt1d, dt2d))
+    th1, th2, w1, w2, dt1, dt2, dt1d, dt2d = (
+        sp.sympify(v).subs(sub) for v in (th1, th2, w1, w2, dt1, dt2, dt1d, dt2d)
+    )
     q9 = [x, y, th, th1, th2, dn1, dn2, dt1, dt2]
     qd9 = [xd, yd, thd, w1, w2, dn1d, dn2d, dt1d, dt2d]
     # the fingertip forces: the law's one source, soft_gripper/core/fingertip.py,
@@ -135,19 +161,28 @@ def build(has_dt: bool, dynamic: bool):
             return ft.parallel_gradient_law(dp, on, dt, c, tau, k, sig)
         # without d_t: the parallel law at d_t = 0 or the radial one, chosen by P["rad"]
         par_d, _, par_th = ft.parallel_gradient_law(dp, on, 0, c, tau, k, 0)
-        return (rad * ft.radial_gradient_law(dp, k) + (1 - rad) * par_d, sp.Integer(0),
-                (1 - rad) * par_th)
+        return (
+            rad * ft.radial_gradient_law(dp, k) + (1 - rad) * par_d,
+            sp.Integer(0),
+            (1 - rad) * par_th,
+        )
 
     u1d, u1t, u1th = tip(dp1, on1, dt1, thp1)
     u2d, u2t, u2th = tip(dp2, on2, dt2, thp2)
     u1, u2 = Uv["u1"], Uv["u2"]
     Fx, Fy, rx, ry = Uv["Fx"], Uv["Fy"], Uv["rx"], Uv["ry"]
     c0, s0 = sp.cos(th), sp.sin(th)
-    f = [Fx, -P["m"] * P["grav"] + Fy,
-         u1th - u2th + (c0 * rx - s0 * ry) * Fy - (s0 * rx + c0 * ry) * Fx,
-         -u1th + u1, -u2th + u2,
-         -u1d - P["cn"] * dn1d, -u2d - P["cn"] * dn2d,
-         -u1t - P["ct"] * dt1d, -u2t - P["ct"] * dt2d]
+    f = [
+        Fx,
+        -P["m"] * P["grav"] + Fy,
+        u1th - u2th + (c0 * rx - s0 * ry) * Fy - (s0 * rx + c0 * ry) * Fx,
+        -u1th + u1,
+        -u2th + u2,
+        -u1d - P["cn"] * dn1d,
+        -u2d - P["cn"] * dn2d,
+        -u1t - P["ct"] * dt1d,
+        -u2t - P["ct"] * dt2d,
+    ]
     b = [gamma[i] + P["kH1"] * Cdot[i] + P["kH0"] * C[i] for i in range(2)]
     b += [gamma[i] + P["kR1"] * Cdot[i] + P["kR0"] * C[i] for i in range(2, 4)]
     if not dynamic:
@@ -163,13 +198,17 @@ def build(has_dt: bool, dynamic: bool):
             qdd[j] = (f[j] + sum(Phi[i, j] * lam[i] for i in range(4))) / mass[j]
     else:
         base = {j: (f[j] + Phi[0, j] * lamH[0] + Phi[1, j] * lamH[1]) / mass[j] for j in massive}
-        S = sp.Matrix(2, 2, lambda r, s: sum(Phi[2 + r, j] * Phi[2 + s, j] / mass[j]
-                                             for j in massive))
-        rhs = sp.Matrix([-b[2 + r] - sum(Phi[2 + r, j] * base[j] for j in massive)
-                         for r in range(2)])
+        S = sp.Matrix(
+            2, 2, lambda r, s: sum(Phi[2 + r, j] * Phi[2 + s, j] / mass[j] for j in massive)
+        )
+        rhs = sp.Matrix(
+            [-b[2 + r] - sum(Phi[2 + r, j] * base[j] for j in massive) for r in range(2)]
+        )
         det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        lr = [(S[1, 1] * rhs[0] - S[0, 1] * rhs[1]) / det,
-              (S[0, 0] * rhs[1] - S[1, 0] * rhs[0]) / det]
+        lr = [
+            (S[1, 1] * rhs[0] - S[0, 1] * rhs[1]) / det,
+            (S[0, 0] * rhs[1] - S[1, 0] * rhs[0]) / det,
+        ]
         for j in massive:
             qdd[j] = base[j] + (Phi[2, j] * lr[0] + Phi[3, j] * lr[1]) / mass[j]
     for r, jd in ((0, 5), (1, 6)):
@@ -203,12 +242,20 @@ def emit(name, coords, exprs_flat, shape):
     repl, red = sp.cse(exprs_flat, symbols=sp.numbered_symbols("t"), optimizations="basic")
     pr = sp.printing.pycode
     lines = [f"def {name}(q9, qd9, P, U, out):"]
-    lines.append("    x, y, th, th1, th2, dn1, dn2, dt1, dt2 = "
-                 "q9[0], q9[1], q9[2], q9[3], q9[4], q9[5], q9[6], q9[7], q9[8]")
-    lines.append("    xd, yd, thd, w1, w2, dn1d, dn2d, dt1d, dt2d = "
-                 "qd9[0], qd9[1], qd9[2], qd9[3], qd9[4], qd9[5], qd9[6], qd9[7], qd9[8]")
-    lines.append("    " + ", ".join(P_NAMES) + " = " + ", ".join(f"P[{i}]" for i in range(len(P_NAMES))))
-    lines.append("    " + ", ".join(U_NAMES) + " = " + ", ".join(f"U[{i}]" for i in range(len(U_NAMES))))
+    lines.append(
+        "    x, y, th, th1, th2, dn1, dn2, dt1, dt2 = "
+        "q9[0], q9[1], q9[2], q9[3], q9[4], q9[5], q9[6], q9[7], q9[8]"
+    )
+    lines.append(
+        "    xd, yd, thd, w1, w2, dn1d, dn2d, dt1d, dt2d = "
+        "qd9[0], qd9[1], qd9[2], qd9[3], qd9[4], qd9[5], qd9[6], qd9[7], qd9[8]"
+    )
+    lines.append(
+        "    " + ", ".join(P_NAMES) + " = " + ", ".join(f"P[{i}]" for i in range(len(P_NAMES)))
+    )
+    lines.append(
+        "    " + ", ".join(U_NAMES) + " = " + ", ".join(f"U[{i}]" for i in range(len(U_NAMES)))
+    )
     lines.append("    dp1 = dn1 if dn1 > 0.0 else 0.0")
     lines.append("    dp2 = dn2 if dn2 > 0.0 else 0.0")
     lines.append("    on1 = 1.0 if dn1 > 0.0 else 0.0")

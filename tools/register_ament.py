@@ -27,6 +27,7 @@ touches the marker last, which is what Make keys the step on.
 
 Usage: ``.venv/bin/python tools/register_ament.py``
 """
+
 from __future__ import annotations
 
 import ast
@@ -60,13 +61,20 @@ def data_files(repo: Path = REPO) -> list:
     entry (``resource/``) is left out: :func:`register` writes the marker.
     """
     tree = ast.parse((repo / 'setup.py').read_text())
-    (node,) = [kw.value for kw in ast.walk(tree)
-               if isinstance(kw, ast.keyword) and kw.arg == 'data_files']
-    names = {'package_name': PACKAGE,
-             '_files': lambda pattern: sorted(os.path.relpath(p, repo)
-                                              for p in glob(str(repo / pattern)))}
-    entries = eval(compile(ast.Expression(node), 'setup.py', 'eval'),  # noqa: S307 (own file)
-                   {'__builtins__': {}}, names)
+    (node,) = [
+        kw.value for kw in ast.walk(tree) if isinstance(kw, ast.keyword) and kw.arg == 'data_files'
+    ]
+    names = {
+        'package_name': PACKAGE,
+        '_files': lambda pattern: sorted(
+            os.path.relpath(p, repo) for p in glob(str(repo / pattern))
+        ),
+    }
+    entries = eval(
+        compile(ast.Expression(node), 'setup.py', 'eval'),  # noqa: S307 (own file)
+        {'__builtins__': {}},
+        names,
+    )
     out = []
     for dest, files in entries:
         if not dest.startswith(f'share/{PACKAGE}'):
@@ -85,14 +93,17 @@ def _share_folders(share: Path, wanted: set) -> None:
     """Make ``share``'s sub-folders real directories; drop links into the checkout that
     are not wanted any more (a file removed from the checkout)."""
     for folder in sorted({d.parent for d in wanted} | {share}, key=lambda p: len(p.parts)):
-        if folder.is_symlink():       # the folder link of an older register_ament
+        if folder.is_symlink():  # the folder link of an older register_ament
             folder.unlink()
         folder.mkdir(parents=True, exist_ok=True)
     for root, _, files in os.walk(share):
         for name in files:
             path = Path(root) / name
-            if path.is_symlink() and path not in wanted \
-                    and Path(os.readlink(path)).is_relative_to(REPO):
+            if (
+                path.is_symlink()
+                and path not in wanted
+                and Path(os.readlink(path)).is_relative_to(REPO)
+            ):
                 path.unlink()
 
 
@@ -104,8 +115,9 @@ def register(prefix: Path, bindir: Path | None = None) -> Path:
     share = prefix / 'share' / PACKAGE
     files = data_files()
     if not any(dest.name == 'package.xml' for dest, _ in files):
-        raise SystemExit(f'register_ament: {REPO / "setup.py"} installs no package.xml '
-                         f'(run from a checkout)')
+        raise SystemExit(
+            f'register_ament: {REPO / "setup.py"} installs no package.xml (run from a checkout)'
+        )
     _share_folders(share, {prefix / dest for dest, _ in files})
     for dest, src in files:
         _link(src, prefix / dest)
@@ -113,20 +125,25 @@ def register(prefix: Path, bindir: Path | None = None) -> Path:
     for script in console_scripts():
         exe = bindir / script
         if not exe.is_file():
-            raise SystemExit(f'register_ament: console script {exe} is missing: pip install '
-                             f'the package into this environment first')
+            raise SystemExit(
+                f'register_ament: console script {exe} is missing: pip install '
+                f'the package into this environment first'
+            )
         _link(exe, prefix / 'lib' / PACKAGE / script)
     marker = prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / PACKAGE
     marker.parent.mkdir(parents=True, exist_ok=True)
-    marker.write_text('')           # the index entry is an (empty) file named after the package
+    marker.write_text('')  # the index entry is an (empty) file named after the package
     return marker
 
 
 def main() -> int:
     prefix = Path(sys.prefix)
     if prefix == Path(sys.base_prefix):
-        print(f'register_ament: {sys.executable} is not a virtual environment; refusing to '
-              f'write into {prefix}', file=sys.stderr)
+        print(
+            f'register_ament: {sys.executable} is not a virtual environment; refusing to '
+            f'write into {prefix}',
+            file=sys.stderr,
+        )
         return 2
     marker = register(prefix)
     print(f'register_ament: {PACKAGE} in the ament index of {prefix} ({marker})')

@@ -35,14 +35,14 @@ have no counterpart.  So θ_obj is set by the contact points' geometry and
 friction alone; its error against this package's reference is a modelling
 error, not an integration error, and it does not shrink with the time step.
 """
+
 from __future__ import annotations
 
 import math
 import time
 
-import numpy as np
-
 import mujoco  # noqa: F401  (ImportError here: the extra is absent)
+import numpy as np
 
 #: the pad's impedance (MuJoCo ``solimp``): dmin, dmax, width (m), midpoint, power
 SOLIMP = (0.95, 0.99, 0.01, 0.5, 2.0)
@@ -65,9 +65,11 @@ def mjcf(scene, timeconst: float, dt: float, integrator: str, dampratio: float =
     w = 0.5 * p.W_obj
     umax = g.u_clamp if math.isfinite(g.u_clamp) else 1e6
     pad = f'type="sphere" size="{p.a}"'
-    contact = (f'condim="3" friction="{FRICTION} {FRICTION} 0 0 0" solref="{timeconst} {dampratio}" '
-               f'solreffriction="{SOLREF_FRICTION} 1" '
-               f'solimp="{" ".join(str(v) for v in SOLIMP)}"')
+    contact = (
+        f'condim="3" friction="{FRICTION} {FRICTION} 0 0 0" solref="{timeconst} {dampratio}" '
+        f'solreffriction="{SOLREF_FRICTION} 1" '
+        f'solimp="{" ".join(str(v) for v in SOLIMP)}"'
+    )
     fin = f'<inertial pos="0 0 0" mass="0.01" diaginertia="{p.I_f / 2} {p.I_f / 2} {p.I_f}"/>'
     return f"""<mujoco model="soft_gripper_pinch">
   <option timestep="{dt}" integrator="{INTEGRATORS[integrator]}" cone="elliptic" impratio="{IMPRATIO}"
@@ -108,6 +110,7 @@ def mjcf(scene, timeconst: float, dt: float, integrator: str, dampratio: float =
 def run(scene, timeconst, dt, integrator, t_end=None, dampratio=1.0):
     """Integrate the schedule; samples (n, 6): t, x, y, θ_obj, penetration 1, 2; wall (s)."""
     import mujoco
+
     m = mujoco.MjModel.from_xml_string(mjcf(scene, timeconst, dt, integrator, dampratio))
     d = mujoco.MjData(m)
     g = scene.pid
@@ -164,13 +167,15 @@ def tune(scene, target_dn, dt=2.5e-4, log=print):
         mid = 0.5 * (lo + hi)
         S, _ = run(scene, math.exp(mid), dt, "implicitfast", t_end=t1)
         pen = 0.5 * (S[-1, 4] + S[-1, 5])
-        if pen > target_dn:      # too soft
+        if pen > target_dn:  # too soft
             hi = mid
         else:
             lo = mid
     tc = math.exp(0.5 * (lo + hi))
-    log(f"  mujoco: timeconst {tc:.4g} s gives a penetration of {pen * 1e3:.3f} mm at "
-        f"t = {t1:g} s (model dn {target_dn * 1e3:.3f} mm)")
+    log(
+        f"  mujoco: timeconst {tc:.4g} s gives a penetration of {pen * 1e3:.3f} mm at "
+        f"t = {t1:g} s (model dn {target_dn * 1e3:.3f} mm)"
+    )
     return tc, pen
 
 
@@ -187,20 +192,19 @@ def sweep(scene, ref, full_scene, problem, quick=False, log=print):
     reports when the grasp is lost.
     """
     from work_precision import Run  # the bench's record type
+
     k1 = int(round(scene.motions[0].duration_s * RATE_HZ))
     if len(ref.samples) <= k1:
         raise ValueError("the reference does not reach the end of motion 1")
     # the reference's normal deformation at the end of motion 1 (columns dn1, dn2: 6, 7)
-    target = 0.5 * (ref.samples[k1, 6] + ref.samples[k1, 7]) if ref.samples.shape[1] > 7 \
-        else None
+    target = 0.5 * (ref.samples[k1, 6] + ref.samples[k1, 7]) if ref.samples.shape[1] > 7 else None
     if target is None:
         raise ValueError("the reference run needs its dn columns")
     tc, pen = tune(scene, target, log=log)
     steps = (1e-3, 2.5e-4, 6.25e-5) if quick else (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)
     runs = []
     starts = scene.motion_starts()
-    ends_idx = [int(round((s + mo.duration_s) * RATE_HZ)) for s, mo in
-                zip(starts, scene.motions)]
+    ends_idx = [int(round((s + mo.duration_s) * RATE_HZ)) for s, mo in zip(starts, scene.motions)]
     for integ in ("euler", "implicitfast", "rk4"):
         for dt in steps:
             name, setting = f"mujoco {integ}", f"dt={dt:g}"
@@ -222,9 +226,19 @@ def sweep(scene, ref, full_scene, problem, quick=False, log=print):
             # motion-end pose; the joints are not compared (θ1, θ2 in MuJoCo are
             # positions of the actuated hinges too, but kept out: NaN)
             ends = np.column_stack([S[ends_idx, 1:4], np.full((len(ends_idx), 2), np.nan)])
-            runs.append(Run(problem, name, setting, walls, ends, S[:, :4],
-                            (0, 0, 0, int(round(scene.duration_s / dt))), "ok",
-                            scene.duration_s))
+            runs.append(
+                Run(
+                    problem,
+                    name,
+                    setting,
+                    walls,
+                    ends,
+                    S[:, :4],
+                    (0, 0, 0, int(round(scene.duration_s / dt))),
+                    "ok",
+                    scene.duration_s,
+                )
+            )
             log(f"  {name} {setting}: {statistics_median(walls):.3f} s")
     lost = {}
     for integ in ("euler", "implicitfast", "rk4"):
@@ -236,34 +250,44 @@ def sweep(scene, ref, full_scene, problem, quick=False, log=print):
     log(f"  mujoco on the whole Table II (dt {LOSS_CHECK_DT:g}): grasp lost at {lost}")
     ok = [r for r in runs if r.status == "ok" and r.method == "mujoco implicitfast"]
     best = ok[-1] if ok else None
-    compare = None if best is None else dict(
-        setting=best.setting, mujoco=best.ends[:, :3].copy(), reference=ref.ends[:, :3].copy())
-    lost_txt = "; ".join(f"{k}: " + (f"t = {v:.3f} s" if isinstance(v, float) else
-                                      "never" if v is None else v) for k, v in lost.items())
-    note = (f"**On the whole Table II MuJoCo loses the object** (a pad leaves contact; dt "
-            f"{LOSS_CHECK_DT:g} s, where all three integrators are stable; {lost_txt}): at the "
-            f"step to (20, −10)° of motion 2 the retracting finger separates from the box and "
-            f"the object falls — the model's contact "
-            f"is bilateral (dn is a coordinate; opening is a validity stop, docs/model.md §9) and "
-            f"its pads carry a moment, a point contact neither.  So the peer runs on Table "
-            f"II's motion 1 (panel d), the step to 6° and the settling of the grasp that it "
-            f"is tuned to.  Euler and RK4 lose it already in motion 1 at the larger steps "
-            f"(rows 'lost the object'): the position actuator's velocity feedback kv = kd = "
-            f"{scene.pid.d:g} N·m·s/rad on the small finger inertia is explicit in them and "
-            f"unstable there; implicitfast integrates it implicitly.  "
-            f"MuJoCo {mujoco.__version__} (`bench/peers/mujoco_pinch.py`; MJCF from the scene's "
-            f"parameters): the pads are spheres with soft contacts (solref = ({tc:.4g} s, 1), "
-            f"timeconst tuned once so that the penetration at the end of motion 1 is "
-            f"{pen * 1e3:.3f} mm against the model's dn = {target * 1e3:.3f} mm; solimp "
-            f"{SOLIMP}; elliptic cones, μ = {FRICTION}); PID as a position actuator (kp, kv = "
-            f"kd) plus ki·∫e through qfrc_applied per 1 ms.  Its errors are against this "
-            f"package's reference and are *model* errors: a point contact has no back-plate "
-            f"moment and no tangential deformation, so θ_obj follows the contact geometry and "
-            f"friction only, and the gap does not close with the step; in x, y it is the "
-            f"linear soft contact against the pad's F ∝ dn² law.  The MuJoCo joints are not "
-            f"compared (—).")
-    return runs, dict(note=note, timeconst=tc, penetration=pen, target=target, compare=compare,
-                      lost=lost)
+    compare = (
+        None
+        if best is None
+        else dict(
+            setting=best.setting, mujoco=best.ends[:, :3].copy(), reference=ref.ends[:, :3].copy()
+        )
+    )
+    lost_txt = "; ".join(
+        f"{k}: " + (f"t = {v:.3f} s" if isinstance(v, float) else "never" if v is None else v)
+        for k, v in lost.items()
+    )
+    note = (
+        f"**On the whole Table II MuJoCo loses the object** (a pad leaves contact; dt "
+        f"{LOSS_CHECK_DT:g} s, where all three integrators are stable; {lost_txt}): at the "
+        f"step to (20, −10)° of motion 2 the retracting finger separates from the box and "
+        f"the object falls — the model's contact "
+        f"is bilateral (dn is a coordinate; opening is a validity stop, docs/model.md §9) and "
+        f"its pads carry a moment, a point contact neither.  So the peer runs on Table "
+        f"II's motion 1 (panel d), the step to 6° and the settling of the grasp that it "
+        f"is tuned to.  Euler and RK4 lose it already in motion 1 at the larger steps "
+        f"(rows 'lost the object'): the position actuator's velocity feedback kv = kd = "
+        f"{scene.pid.d:g} N·m·s/rad on the small finger inertia is explicit in them and "
+        f"unstable there; implicitfast integrates it implicitly.  "
+        f"MuJoCo {mujoco.__version__} (`bench/peers/mujoco_pinch.py`; MJCF from the scene's "
+        f"parameters): the pads are spheres with soft contacts (solref = ({tc:.4g} s, 1), "
+        f"timeconst tuned once so that the penetration at the end of motion 1 is "
+        f"{pen * 1e3:.3f} mm against the model's dn = {target * 1e3:.3f} mm; solimp "
+        f"{SOLIMP}; elliptic cones, μ = {FRICTION}); PID as a position actuator (kp, kv = "
+        f"kd) plus ki·∫e through qfrc_applied per 1 ms.  Its errors are against this "
+        f"package's reference and are *model* errors: a point contact has no back-plate "
+        f"moment and no tangential deformation, so θ_obj follows the contact geometry and "
+        f"friction only, and the gap does not close with the step; in x, y it is the "
+        f"linear soft contact against the pad's F ∝ dn² law.  The MuJoCo joints are not "
+        f"compared (—)."
+    )
+    return runs, dict(
+        note=note, timeconst=tc, penetration=pen, target=target, compare=compare, lost=lost
+    )
 
 
 def statistics_median(v):

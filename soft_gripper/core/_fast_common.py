@@ -3,6 +3,7 @@
 Importing this module requires numba; :mod:`soft_gripper.core.fast` imports
 it only when numba is available.
 """
+
 from numba import njit
 
 from .generated import dynamics as _g

@@ -4,6 +4,7 @@ ROS-free; :func:`soft_gripper.nodes.markers.gripper_markers` turns it into
 RViz markers, and a plot could draw it the same way.  Frame ``gripper_base``
 (docs/model.md §1), metres.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,8 +39,9 @@ class GripperDrawing:
     object_width: float
 
 
-def deformed_fingertip_outline(centre, radius: float, face_point, face_normal,
-                               n: int = 48) -> np.ndarray:
+def deformed_fingertip_outline(
+    centre, radius: float, face_point, face_normal, n: int = 48
+) -> np.ndarray:
     """Outline of a fingertip flattened against the object's face, shape (n, 2).
 
     The undeformed fingertip is the disc of ``radius`` about ``centre``; the
@@ -52,7 +54,7 @@ def deformed_fingertip_outline(centre, radius: float, face_point, face_normal,
     fp = np.asarray(face_point, dtype=np.float64)
     phi = np.linspace(0.0, 2.0 * np.pi, n)
     pts = c + radius * np.column_stack([np.cos(phi), np.sin(phi)])
-    depth = (pts - fp) @ nrm          # < 0: inside the object
+    depth = (pts - fp) @ nrm  # < 0: inside the object
     inside = depth < 0.0
     pts[inside] -= np.outer(depth[inside], nrm)
     return pts
@@ -70,6 +72,8 @@ def gripper_drawing(params, q) -> GripperDrawing:
     e = np.array([math.cos(th), math.sin(th)])
     g = np.array([x, y])
     # the object's faces have outward normals +e (right) and -e (left)
-    tips = (deformed_fingertip_outline((o1x, o1y), params.a, g + 0.5 * params.W_obj * e, e),
-            deformed_fingertip_outline((o2x, o2y), params.a, g - 0.5 * params.W_obj * e, -e))
+    tips = (
+        deformed_fingertip_outline((o1x, o1y), params.a, g + 0.5 * params.W_obj * e, e),
+        deformed_fingertip_outline((o2x, o2y), params.a, g - 0.5 * params.W_obj * e, -e),
+    )
     return GripperDrawing(tuple(fingers), tips, (x, y, th), float(params.W_obj))

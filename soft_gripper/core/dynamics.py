@@ -25,6 +25,7 @@ effects call for, in the order of :data:`kinematics.COORDINATE_NAMES`:
 So the state has 2·nq + nz entries: 20 for the full model, 10 with
 prescribed fingers and no tangential deformation.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,8 +36,22 @@ import numpy as np
 
 from . import fingertip as ft
 from . import kinematics
-from .kinematics import (COORDINATE_NAMES, DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y,
-                         Geometry, constraint_values, constraints, jacobian_rows)
+from .kinematics import (
+    COORDINATE_NAMES,
+    DN1,
+    DN2,
+    DT1,
+    DT2,
+    TH,
+    TH1,
+    TH2,
+    Geometry,
+    X,
+    Y,
+    constraint_values,
+    constraints,
+    jacobian_rows,
+)
 from .params import Effects, GripperParams, PidGains
 from .pid import integral_rate, pid_law
 
@@ -155,8 +170,14 @@ class PinchSystem:
         default) or by a dense solve of :func:`augmented_system` (reference).
     """
 
-    def __init__(self, params: GripperParams = GripperParams(), effects: Effects = Effects(),
-                 gains: PidGains = PidGains(), kappa=(0.0, 0.0), solver: str = "structured"):
+    def __init__(
+        self,
+        params: GripperParams = GripperParams(),
+        effects: Effects = Effects(),
+        gains: PidGains = PidGains(),
+        kappa=(0.0, 0.0),
+        solver: str = "structured",
+    ):
         if solver not in ("structured", "augmented"):
             raise ValueError(f"solver = {solver!r}: must be 'structured' or 'augmented'")
         self.params, self.effects, self.gains = params, effects, gains
@@ -168,7 +189,7 @@ class PinchSystem:
         full += [DN1, DN2]
         if effects.has_dt:
             full += [DT1, DT2]
-        self.coords = tuple(full)                     # full index of each state coordinate
+        self.coords = tuple(full)  # full index of each state coordinate
         self.coordinate_names = tuple(COORDINATE_NAMES[i] for i in full)
         self.nq = len(full)
         self.nz = 2 if effects.controller == "pid" else 0
@@ -190,18 +211,19 @@ class PinchSystem:
         try:
             return self.coordinate_names.index(name)
         except ValueError:
-            raise KeyError(f"coordinate {name!r} is not in this system "
-                           f"(effects leave {self.coordinate_names})") from None
+            raise KeyError(
+                f"coordinate {name!r} is not in this system (effects leave {self.coordinate_names})"
+            ) from None
 
     def state_from_full(self, q9, qd9=None, z=None) -> np.ndarray:
         """Pack full 9-vectors (and PID integrals) into a state ``y`` (ny,)."""
         q9 = np.asarray(q9, float)
         qd9 = np.zeros(9) if qd9 is None else np.asarray(qd9, float)
         y = np.zeros(self.ny)
-        y[:self.nq] = q9[list(self.coords)]
-        y[self.nq:2 * self.nq] = qd9[list(self.coords)]
+        y[: self.nq] = q9[list(self.coords)]
+        y[self.nq : 2 * self.nq] = qd9[list(self.coords)]
         if self.nz:
-            y[2 * self.nq:] = np.zeros(2) if z is None else z
+            y[2 * self.nq :] = np.zeros(2) if z is None else z
         return y
 
     def full(self, t: float, y, inputs: Inputs):
@@ -222,8 +244,9 @@ class PinchSystem:
         acc = None
         if not self.effects.finger_dynamics:
             if inputs.joint_motion is None:
-                raise ValueError("prescribed fingers (finger_dynamics: false) need "
-                                 "inputs.joint_motion")
+                raise ValueError(
+                    "prescribed fingers (finger_dynamics: false) need inputs.joint_motion"
+                )
             th1, th2, w1, w2, a1, a2 = inputs.joint_motion(t)
             q[TH1], q[TH2], qd[TH1], qd[TH2] = th1, th2, w1, w2
             acc = (a1, a2)
@@ -237,8 +260,10 @@ class PinchSystem:
         """
         E = self.params.E
         if self.effects.fingertip_model == "radial":
-            return ((ft.radial_gradient_cs(q[DN1], E), 0.0, 0.0),
-                    (ft.radial_gradient_cs(q[DN2], E), 0.0, 0.0))
+            return (
+                (ft.radial_gradient_cs(q[DN1], E), 0.0, 0.0),
+                (ft.radial_gradient_cs(q[DN2], E), 0.0, 0.0),
+            )
         sig = self._sigma if self.effects.has_dt else 0.0
         out = []
         for dn, dt, thp in ((q[DN1], q[DT1], geo.thp1), (q[DN2], q[DT2], geo.thp2)):
@@ -258,8 +283,7 @@ class PinchSystem:
                 U += ft.radial_energy_cs(dn[i], E)
             else:
                 cos, tan = _trig(thp[i])
-                U += ft.parallel_energy_cs(dn[i], dt[i], cos(thp[i]), tan(thp[i]),
-                                           E, self._sigma)
+                U += ft.parallel_energy_cs(dn[i], dt[i], cos(thp[i]), tan(thp[i]), E, self._sigma)
         if self.effects.gravity:
             U += p.m * p.g * q[Y]
         return U
@@ -267,13 +291,16 @@ class PinchSystem:
     def kinetic(self, qd) -> float:
         """T of (M8) from full velocities (J)."""
         p = self.params
-        return 0.5 * (p.m * (qd[X] ** 2 + qd[Y] ** 2) + p.I_obj * qd[TH] ** 2
-                      + p.I_f * (qd[TH1] ** 2 + qd[TH2] ** 2))
+        return 0.5 * (
+            p.m * (qd[X] ** 2 + qd[Y] ** 2)
+            + p.I_obj * qd[TH] ** 2
+            + p.I_f * (qd[TH1] ** 2 + qd[TH2] ** 2)
+        )
 
     def torques(self, y, q, qd, inputs: Inputs):
         """Joint torques (u1, u2) and the PID integral rates (2,) or None."""
         if self.effects.controller == "pid":
-            z = y[2 * self.nq:]
+            z = y[2 * self.nq :]
             u, zd = [0.0, 0.0], [0.0, 0.0]
             for i, (j, g) in enumerate(((TH1, self.gains), (TH2, self.gains))):
                 e = q[j] - float(inputs.theta_d[i])
@@ -294,7 +321,7 @@ class PinchSystem:
         p, eff = self.params, self.effects
         (u1d, u1t, u1th), (u2d, u2t, u2th) = self.tip_gradients(q, geo)
         f = np.zeros((9,) + np.shape(q[X]))
-        f[TH] = u1th - u2th           # θp1 = θ1 − θ, θp2 = θ2 + θ
+        f[TH] = u1th - u2th  # θp1 = θ1 − θ, θp2 = θ2 + θ
         f[TH1] = -u1th + u[0]
         f[TH2] = -u2th + u[1]
         f[DN1], f[DN2] = -u1d, -u2d
@@ -334,22 +361,22 @@ class PinchSystem:
             b[2:] += 2.0 * al * Cdot[2:] + al * al * np.asarray(C[2:])
         else:
             b[2:] += p.beta * Cdot[2:]
-        if acc is not None:   # prescribed joints: their known θ̈ moves to the right
+        if acc is not None:  # prescribed joints: their known θ̈ moves to the right
             b += Phi[:, TH1] * acc[0] + Phi[:, TH2] * acc[1]
 
         cols = list(self.coords)
         if self.solver == "augmented":
             A, r = augmented_system(self.M_diag, Phi[:, cols], f[cols], b)
             sol = np.linalg.solve(A, r)
-            qdd_free, lam = sol[:self.nq], sol[self.nq:]
+            qdd_free, lam = sol[: self.nq], sol[self.nq :]
         else:
             qdd_free, lam = self._structured_solve(Phi, f, b)
 
         ydot = np.empty(self.ny)
-        ydot[:self.nq] = y[self.nq:2 * self.nq]
-        ydot[self.nq:2 * self.nq] = qdd_free
+        ydot[: self.nq] = y[self.nq : 2 * self.nq]
+        ydot[self.nq : 2 * self.nq] = qdd_free
         if self.nz:
-            ydot[2 * self.nq:] = zd
+            ydot[2 * self.nq :] = zd
         qdd = np.zeros(9)
         qdd[cols] = qdd_free
         if acc is not None:
@@ -361,7 +388,7 @@ class PinchSystem:
         mas = self._massive
         lam = np.empty(4)
         lam[0], lam[1] = -f[DN1], -f[DN2]
-        Pm = Phi[:, mas]                                   # (4, n_massive)
+        Pm = Phi[:, mas]  # (4, n_massive)
         if self.effects.has_dt:
             lam[2], lam[3] = -f[DT1], -f[DT2]
             qdd_m = (f[mas] + Pm.T @ lam) * self._inv_mass
@@ -407,7 +434,7 @@ class PinchSystem:
         q = np.zeros((9, N))
         qd = np.zeros((9, N))
         q[cols] = Ys[:, :nq].T
-        qd[cols] = Ys[:, nq:2 * nq].T
+        qd[cols] = Ys[:, nq : 2 * nq].T
         if not eff.finger_dynamics:
             J = np.array([inputs.joint_motion(float(t)) for t in ts], float).reshape(N, 6)
             q[TH1], q[TH2], qd[TH1], qd[TH2] = J[:, 0], J[:, 1], J[:, 2], J[:, 3]
@@ -432,7 +459,7 @@ class PinchSystem:
                     if j in mas:
                         P[:, mas.index(j)] = v
             Mm = self.M_diag[self._massive_pos]
-            r = (Mm * qdd9[mas].T - f[mas].T - PH1 * lam[:, :1] - PH2 * lam[:, 1:2])
+            r = Mm * qdd9[mas].T - f[mas].T - PH1 * lam[:, :1] - PH2 * lam[:, 1:2]
             A11 = np.einsum("ij,ij->i", PN1, PN1)
             A12 = np.einsum("ij,ij->i", PN1, PN2)
             A22 = np.einsum("ij,ij->i", PN2, PN2)
@@ -470,6 +497,7 @@ class PinchSystem:
             plain Python (~1 ms).
         """
         from . import fast
+
         if compiled is None:
             compiled = fast.HAVE_NUMBA
         if compiled:
@@ -491,4 +519,3 @@ class PinchSystem:
             of each fingertip's two constraints.
         """
         return kinematics.contact_wrenches(self.params, ev.q, ev.lam, self.kappa)
-

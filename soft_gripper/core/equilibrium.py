@@ -33,6 +33,7 @@ instead of ~350 µs).  Both return the local quantities by name
 pose), with the same classification and fold behaviour; iteration counts can
 differ where a far warm start backtracks (``test/core/test_equilibrium_fast.py``).
 """
+
 from __future__ import annotations
 
 import math
@@ -133,14 +134,26 @@ class NoEquilibrium(ValueError):
         The message without the joint angles.
     """
 
-    def __init__(self, theta1, theta2, quantity, message, fingertip=None, value=None,
-                 limit=None, gap=None, bracket=None):
+    def __init__(
+        self,
+        theta1,
+        theta2,
+        quantity,
+        message,
+        fingertip=None,
+        value=None,
+        limit=None,
+        gap=None,
+        bracket=None,
+    ):
         self.theta1, self.theta2 = theta1, theta2
         self.quantity, self.fingertip, self.value, self.limit = quantity, fingertip, value, limit
         self.gap, self.bracket = gap, bracket
-        self.reason = message      # without the angles: for wrapping in a longer diagnosis
-        super().__init__(f"no equilibrium at (theta1, theta2) = ({math.degrees(theta1):.4f}, "
-                         f"{math.degrees(theta2):.4f}) deg: {message}")
+        self.reason = message  # without the angles: for wrapping in a longer diagnosis
+        super().__init__(
+            f"no equilibrium at (theta1, theta2) = ({math.degrees(theta1):.4f}, "
+            f"{math.degrees(theta2):.4f}) deg: {message}"
+        )
 
 
 @dataclass(frozen=True)
@@ -198,15 +211,23 @@ class EquilibriumResult:
 
     def to_json(self) -> dict:
         """The documented ``soft-gripper predict --json`` schema."""
-        return {"theta_deg": [math.degrees(self.theta1), math.degrees(self.theta2)],
-                "x_m": self.x, "y_m": self.y, "theta_obj_rad": self.theta,
-                "dn_m": [float(v) for v in self.dn], "dt_m": [float(v) for v in self.dt],
-                "theta_p_rad": [float(v) for v in self.theta_p],
-                "normal_force_N": [float(v) for v in self.normal_force],
-                "tangential_force_N": [float(v) for v in self.tangential_force],
-                "stability": self.stability, "is_grasp": self.is_grasp,
-                "converged": self.converged, "iterations": self.iterations,
-                "residual": self.residual, "method": self.method}
+        return {
+            "theta_deg": [math.degrees(self.theta1), math.degrees(self.theta2)],
+            "x_m": self.x,
+            "y_m": self.y,
+            "theta_obj_rad": self.theta,
+            "dn_m": [float(v) for v in self.dn],
+            "dt_m": [float(v) for v in self.dt],
+            "theta_p_rad": [float(v) for v in self.theta_p],
+            "normal_force_N": [float(v) for v in self.normal_force],
+            "tangential_force_N": [float(v) for v in self.tangential_force],
+            "stability": self.stability,
+            "is_grasp": self.is_grasp,
+            "converged": self.converged,
+            "iterations": self.iterations,
+            "residual": self.residual,
+            "method": self.method,
+        }
 
 
 class EquilibriumSolver:
@@ -235,17 +256,27 @@ class EquilibriumSolver:
     result are the solver's, the same for both.
     """
 
-    def __init__(self, params: GripperParams = GripperParams(), effects: Effects = Effects(),
-                 kappa=(0.0, 0.0), initial_pose=None, fast=None):
+    def __init__(
+        self,
+        params: GripperParams = GripperParams(),
+        effects: Effects = Effects(),
+        kappa=(0.0, 0.0),
+        initial_pose=None,
+        fast=None,
+    ):
         self.params, self.effects = params, effects
         self.kappa = (float(kappa[0]), float(kappa[1]))
-        self.initial_pose = (np.array([0.0, params.L, 0.0]) if initial_pose is None
-                             else np.asarray(initial_pose, float))
+        self.initial_pose = (
+            np.array([0.0, params.L, 0.0])
+            if initial_pose is None
+            else np.asarray(initial_pose, float)
+        )
         self._has_dt = effects.has_dt
         self._radial = effects.fingertip_model == "radial"
         self._sigma = effects.sigma if self._has_dt else 0.0
         if fast is None:
             from .fast import HAVE_NUMBA
+
             fast = HAVE_NUMBA
         self.fast = bool(fast)
         self.strategy = CompiledNewton(self) if self.fast else ReferenceNewton(self)
@@ -275,11 +306,19 @@ class EquilibriumSolver:
     def _tip(self, d, dt, thp):
         E = self.params.E
         if self._radial:
-            return (ft.radial_gradient_cs(d, E), 0.0, 0.0), (ft.radial_hessian_cs(d, E),
-                                                              0.0, 0.0, 0.0, 0.0, 0.0)
+            return (ft.radial_gradient_cs(d, E), 0.0, 0.0), (
+                ft.radial_hessian_cs(d, E),
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            )
         c, tau = math.cos(thp), math.tan(thp)
-        return (ft.parallel_gradient_cs(d, dt, c, tau, E, self._sigma),
-                ft.parallel_hessian_cs(d, dt, c, tau, E, self._sigma))
+        return (
+            ft.parallel_gradient_cs(d, dt, c, tau, E, self._sigma),
+            ft.parallel_hessian_cs(d, dt, c, tau, E, self._sigma),
+        )
 
     def residual_and_jacobian(self, th1, th2, z):
         """Stationarity residual F(z) and its Jacobian.
@@ -297,11 +336,11 @@ class EquilibriumSolver:
         forces = []
         # local v = (dn, dt, θp) of tip i: ∂v/∂p rows, and ∇²v
         for i, (thp, sgn) in enumerate(((geo.thp1, -1.0), (geo.thp2, 1.0))):
-            (g_d, g_t, g_th), (h_dd, h_dt, h_dth, h_tt, h_tth, h_thth) = \
-                self._tip(dn[i], dt[i], thp)
+            (g_d, g_t, g_th), (h_dd, h_dt, h_dth, h_tt, h_tth, h_thth) = self._tip(
+                dn[i], dt[i], thp
+            )
             forces.append((g_d, g_t))
-            Jv = np.array([-Phi[i], -Phi[2 + i] if self._has_dt else np.zeros(3),
-                           [0.0, 0.0, sgn]])
+            Jv = np.array([-Phi[i], -Phi[2 + i] if self._has_dt else np.zeros(3), [0.0, 0.0, sgn]])
             gv = np.array([g_d, g_t, g_th])
             Hv = np.array([[h_dd, h_dt, h_dth], [h_dt, h_tt, h_tth], [h_dth, h_tth, h_thth]])
             grad += Jv.T @ gv
@@ -310,8 +349,15 @@ class EquilibriumSolver:
                 hess -= g_t * H[2 + i]
         if self.effects.gravity:
             grad[1] += p.m * p.g
-        extras = {"dn": dn, "dt": dt, "geo": geo, "forces": forces, "hess": hess,
-                  "PhiR": Phi[2:], "C": C}
+        extras = {
+            "dn": dn,
+            "dt": dt,
+            "geo": geo,
+            "forces": forces,
+            "hess": hess,
+            "PhiR": Phi[2:],
+            "C": C,
+        }
         if self._has_dt:
             return grad, hess, extras
         mu = z[3:]
@@ -335,31 +381,72 @@ class EquilibriumSolver:
         for i, name in enumerate(("right", "left")):
             d, thp = float(st.dn[i]), float(st.theta_p[i])
             if d <= 0.0:
-                return NoEquilibrium(th1, th2, "dn", f"contact lost at the {name} fingertip "
-                                    f"(dn = {d:.3e} m <= 0)", name, d, 0.0)
+                return NoEquilibrium(
+                    th1,
+                    th2,
+                    "dn",
+                    f"contact lost at the {name} fingertip (dn = {d:.3e} m <= 0)",
+                    name,
+                    d,
+                    0.0,
+                )
             if d <= GRASP_MIN_DN_FRACTION * p.a:
                 return NoEquilibrium(
-                    th1, th2, "dn", f"the {name} fingertip only touches the object (dn = "
+                    th1,
+                    th2,
+                    "dn",
+                    f"the {name} fingertip only touches the object (dn = "
                     f"{d:.3e} m, not above {GRASP_MIN_DN_FRACTION:g}·a): no squeeze holds "
-                    f"it; close the fingers further", name, d, GRASP_MIN_DN_FRACTION * p.a)
+                    f"it; close the fingers further",
+                    name,
+                    d,
+                    GRASP_MIN_DN_FRACTION * p.a,
+                )
             if d >= p.a:
-                return NoEquilibrium(th1, th2, "dn", f"{name} fingertip deformation dn = "
-                                    f"{d:.4e} m reaches the radius a = {p.a} m", name, d, p.a)
+                return NoEquilibrium(
+                    th1,
+                    th2,
+                    "dn",
+                    f"{name} fingertip deformation dn = {d:.4e} m reaches the radius a = {p.a} m",
+                    name,
+                    d,
+                    p.a,
+                )
             cap = float(ft.cap_edge_angle(d, thp, p.a))
             if cap >= 0.5 * math.pi:
-                return NoEquilibrium(th1, th2, "cap_edge_angle",
-                                    f"{name} fingertip |theta_p| + arccos(1 - dn/a) = "
-                                    f"{math.degrees(cap):.2f} deg >= 90 deg (closed forms "
-                                    f"invalid)", name, cap, 0.5 * math.pi)
+                return NoEquilibrium(
+                    th1,
+                    th2,
+                    "cap_edge_angle",
+                    f"{name} fingertip |theta_p| + arccos(1 - dn/a) = "
+                    f"{math.degrees(cap):.2f} deg >= 90 deg (closed forms "
+                    f"invalid)",
+                    name,
+                    cap,
+                    0.5 * math.pi,
+                )
         return None
 
     def _result(self, th1, th2, z, ok, it, r, st, method):
         kind, ev = self._classify(st)
         return EquilibriumResult(
-            th1, th2, float(z[0]), float(z[1]), float(z[2]),
-            np.array(st.dn, float), np.array(st.dt, float), np.array(st.theta_p, float),
-            np.array(st.normal_force, float), np.array(st.tangential_force, float),
-            kind, ev, ok, it, r, method)
+            th1,
+            th2,
+            float(z[0]),
+            float(z[1]),
+            float(z[2]),
+            np.array(st.dn, float),
+            np.array(st.dt, float),
+            np.array(st.theta_p, float),
+            np.array(st.normal_force, float),
+            np.array(st.tangential_force, float),
+            kind,
+            ev,
+            ok,
+            it,
+            r,
+            method,
+        )
 
     def solve(self, theta1: float, theta2: float, guess=None) -> EquilibriumResult:
         """Equilibrium for joint angles (rad), warm-started from the last answer.
@@ -419,7 +506,7 @@ class EquilibriumSolver:
     def _accept(self, th1, th2, z, it, r, ex, method):
         self._last = z = z.copy()
         res = self._result(th1, th2, z, True, it, r, ex, method)
-        if res.is_grasp:        # where the warm-started continuation starts next time
+        if res.is_grasp:  # where the warm-started continuation starts next time
             self._grasp = (th1, th2, z, ex, res.hessian_eigenvalues)
         return res
 
@@ -429,8 +516,9 @@ class EquilibriumSolver:
         if self._grasp is not None:
             b1, b2, zb, exb, evb = self._grasp
             try:
-                return self._follow((b1, b2), zb, exb, float(np.min(evb)), (th1, th2),
-                                    "the last grasp")
+                return self._follow(
+                    (b1, b2), zb, exb, float(np.min(evb)), (th1, th2), "the last grasp"
+                )
             except NoEquilibrium:
                 # the branch from the symmetric grasp decides (docs/model.md §8), unless
                 # its path passes through the last grasp: then it ends where this one did
@@ -439,26 +527,48 @@ class EquilibriumSolver:
         self._refuse_without_contact(th1, th2)
         z, ok, it_total, r, ex = self._newton(tbar, tbar, self._start_vector())
         if not ok:
-            raise NoEquilibrium(th1, th2, "newton", f"Newton did not converge at the "
-                                f"symmetric grasp ({math.degrees(tbar):.3f} deg) "
-                                f"(residual {r:.3e})")
+            raise NoEquilibrium(
+                th1,
+                th2,
+                "newton",
+                f"Newton did not converge at the "
+                f"symmetric grasp ({math.degrees(tbar):.3f} deg) "
+                f"(residual {r:.3e})",
+            )
         err = self._validity_error(tbar, tbar, ex)
         if err is not None:
-            raise NoEquilibrium(th1, th2, err.quantity, f"already at the symmetric grasp "
-                                f"({math.degrees(tbar):.3f} deg): {err.reason}", err.fingertip,
-                                err.value, err.limit)
+            raise NoEquilibrium(
+                th1,
+                th2,
+                err.quantity,
+                f"already at the symmetric grasp ({math.degrees(tbar):.3f} deg): {err.reason}",
+                err.fingertip,
+                err.value,
+                err.limit,
+            )
         kind, ev = self._classify(ex)
         if kind != "minimum":
             # no branch of minima to follow: the symmetric grasp itself does not hold
             raise NoEquilibrium(
-                th1, th2, "stability",
+                th1,
+                th2,
+                "stability",
                 f"the symmetric grasp ({math.degrees(tbar):.3f}, {math.degrees(tbar):.3f}) deg "
                 f"is already a {kind} (Hessian eigenvalues "
                 f"{np.array2string(np.asarray(ev), precision=3)}), not a grasp: the object "
-                f"tips out of so light a squeeze; close the fingers further", None,
-                float(np.min(ev)), 0.0)
-        z, it, ex = self._follow((tbar, tbar), z, ex, float(np.min(ev)), (th1, th2),
-                                 f"the symmetric grasp ({math.degrees(tbar):.3f} deg)")
+                f"tips out of so light a squeeze; close the fingers further",
+                None,
+                float(np.min(ev)),
+                0.0,
+            )
+        z, it, ex = self._follow(
+            (tbar, tbar),
+            z,
+            ex,
+            float(np.min(ev)),
+            (th1, th2),
+            f"the symmetric grasp ({math.degrees(tbar):.3f} deg)",
+        )
         return z, it_total + it, ex
 
     def _refuse_without_contact(self, th1, th2):
@@ -472,16 +582,25 @@ class EquilibriumSolver:
         gap = contact_gaps(p, th1, th2)
         D = 0.5 * (th2 - th1)
         onset = contact_onset_mean_angle(p, D)
-        where = ("never, for this half-difference (the fingertips cannot reach an upright "
-                 "object)" if onset is None else
-                 f"at (theta1, theta2) = ({math.degrees(onset - D):.4f}, "
-                 f"{math.degrees(onset + D):.4f}) deg (mean angle {math.degrees(onset):.4f} "
-                 f"deg, the same half-difference); close the fingers further")
+        where = (
+            "never, for this half-difference (the fingertips cannot reach an upright object)"
+            if onset is None
+            else f"at (theta1, theta2) = ({math.degrees(onset - D):.4f}, "
+            f"{math.degrees(onset + D):.4f}) deg (mean angle {math.degrees(onset):.4f} "
+            f"deg, the same half-difference); close the fingers further"
+        )
         raise NoEquilibrium(
-            th1, th2, "no_contact",
+            th1,
+            th2,
+            "no_contact",
             f"no contact at these angles: the fingertips do not reach the object (gap "
             f"{gap[0]:.4e} m right, {gap[1]:.4e} m left, object upright and centred; play "
-            f"{gap[0] + gap[1]:.4e} m); contact begins {where}", None, tbar, onset, gap=gap)
+            f"{gap[0] + gap[1]:.4e} m); contact begins {where}",
+            None,
+            tbar,
+            onset,
+            gap=gap,
+        )
 
     def _follow(self, start, z, ex, lam, target, origin):
         """Continue the branch of minima with step control from a minimum to ``target``.
@@ -527,8 +646,8 @@ class EquilibriumSolver:
         scale = np.array([1.0 / self.params.L, 1.0 / self.params.L, 1.0])
         h_max = min(1.0, CONTINUATION_MAX_STEP_RAD / span)
         h_min = 0.5 * FOLD_TOL_RAD / span
-        s, h, prev = 0.0, h_max, None       # prev: (s, z) of the minimum before
-        s_hi = None                         # the nearest rejected step beyond s
+        s, h, prev = 0.0, h_max, None  # prev: (s, z) of the minimum before
+        s_hi = None  # the nearest rejected step beyond s
         it_total = 0
         for _ in range(MAX_CONTINUATION_STEPS):
             sn = min(s + h, 1.0)
@@ -556,7 +675,7 @@ class EquilibriumSolver:
                 h_next = min(h_max, CONTINUATION_GROWTH * (sn - s))
                 if lam_n < lam:
                     # λ² ≈ c (s* − s) near the fold: the distance left to it
-                    e = lam_n ** 2 * (sn - s) / (lam ** 2 - lam_n ** 2)
+                    e = lam_n**2 * (sn - s) / (lam**2 - lam_n**2)
                     h_next = min(h_next, max(FOLD_APPROACH * e, h_min))
                 prev = (s, z)
                 s, z, ex, lam = sn, zn, exn, lam_n
@@ -571,33 +690,47 @@ class EquilibriumSolver:
                         # when repeated from this minimum, within the tolerance
                         h = s_hi - s
                     else:
-                        h = min(h, 0.5 * (s_hi - s))      # bisect the bracket
+                        h = min(h, 0.5 * (s_hi - s))  # bisect the bracket
             else:
                 if (sn - s) * span <= FOLD_TOL_RAD:
                     raise self._end_of_branch(target, a0 + s * d, an, why_n, origin)
                 s_hi = sn
                 h = 0.5 * (s_hi - s)
-        raise NoEquilibrium(*target, "continuation", f"the continuation from {origin} took "
-                            f"more than {MAX_CONTINUATION_STEPS} steps (last minimum at s = "
-                            f"{s:.6g} of the path); report this with the scene")
+        raise NoEquilibrium(
+            *target,
+            "continuation",
+            f"the continuation from {origin} took "
+            f"more than {MAX_CONTINUATION_STEPS} steps (last minimum at s = "
+            f"{s:.6g} of the path); report this with the scene",
+        )
 
     @staticmethod
     def _end_of_branch(target, lo, hi, why, origin):
         """The :class:`NoEquilibrium` where the branch ends between ``lo`` and ``hi``."""
-        where = (f"({math.degrees(lo[0]):.6f}, {math.degrees(lo[1]):.6f}) deg")
-        if isinstance(why, NoEquilibrium):      # the branch leaves the valid region
-            return NoEquilibrium(*target, why.quantity, f"on the way from {origin}, after "
-                                 f"the last valid minimum at {where}: {why.reason}",
-                                 why.fingertip, why.value, why.limit)
+        where = f"({math.degrees(lo[0]):.6f}, {math.degrees(lo[1]):.6f}) deg"
+        if isinstance(why, NoEquilibrium):  # the branch leaves the valid region
+            return NoEquilibrium(
+                *target,
+                why.quantity,
+                f"on the way from {origin}, after the last valid minimum at {where}: {why.reason}",
+                why.fingertip,
+                why.value,
+                why.limit,
+            )
         D_lo, D_hi = 0.5 * (lo[1] - lo[0]), 0.5 * (hi[1] - hi[0])
         return NoEquilibrium(
-            *target, "fold",
+            *target,
+            "fold",
             f"the branch of minima from {origin} ends in a fold between (theta1, theta2) = "
             f"{where} (half-difference D = {math.degrees(D_lo):.6f} deg, last minimum) and "
             f"({math.degrees(hi[0]):.6f}, {math.degrees(hi[1]):.6f}) deg (D = "
             f"{math.degrees(D_hi):.6f} deg, {why}; bisected to {FOLD_TOL_RAD:g} rad): beyond "
-            f"it there is no stable grasp", None, D_lo, D_hi,
-            bracket=((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))))
+            f"it there is no stable grasp",
+            None,
+            D_lo,
+            D_hi,
+            bracket=((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))),
+        )
 
     def _start_vector(self):
         return np.concatenate([self.initial_pose, np.zeros(0 if self._has_dt else 2)])
@@ -692,8 +825,15 @@ class ReferenceNewton:
     def _eval(self, th1, th2, z):
         F, J, ex = self.solver.residual_and_jacobian(th1, th2, z)
         geo, f = ex["geo"], ex["forces"]
-        st = Stationary(ex["dn"], ex["dt"], (geo.thp1, geo.thp2), (f[0][0], f[1][0]),
-                        (f[0][1], f[1][1]), ex["hess"], ex["PhiR"])
+        st = Stationary(
+            ex["dn"],
+            ex["dt"],
+            (geo.thp1, geo.thp2),
+            (f[0][0], f[1][0]),
+            (f[0][1], f[1][1]),
+            ex["hess"],
+            ex["PhiR"],
+        )
         return F, J, st
 
     def newton(self, th1, th2, z0, max_iterations=MAX_ITERATIONS):
@@ -752,7 +892,6 @@ class ReferenceNewton:
         return kind, ev
 
 
-
 #: Layout of the compiled strategy's output vector (see
 #: :mod:`soft_gripper.core.generated.fast_equilibrium`): the one place it is read.
 EX_DN, EX_DT, EX_THETA_P = slice(0, 2), slice(2, 4), slice(4, 6)
@@ -768,6 +907,7 @@ class CompiledNewton:
 
     def __init__(self, solver: "EquilibriumSolver"):
         from .generated import fast_equilibrium as fe
+
         self.fe = fe
         self._has_dt = solver._has_dt
         self.Q = _fast_params(solver)
@@ -799,14 +939,36 @@ KINDS = ("minimum", "saddle", "maximum", "neutral")
 def _fast_params(solver) -> np.ndarray:
     """``Q`` of :mod:`soft_gripper.core.generated.fast_equilibrium` for a solver."""
     p, eff = solver.params, solver.effects
-    return np.array([p.L, p.d_fi, p.W_fi, p.a, 0.5 * p.W_obj, p.E, solver._sigma,
-                     solver.kappa[0], solver.kappa[1], p.m * p.g if eff.gravity else 0.0,
-                     1.0 if solver._has_dt else 0.0, 1.0 if solver._radial else 0.0,
-                     NEUTRAL_RTOL, RESIDUAL_TOL, STEP_TOL, float(MAX_ITERATIONS)])
+    return np.array(
+        [
+            p.L,
+            p.d_fi,
+            p.W_fi,
+            p.a,
+            0.5 * p.W_obj,
+            p.E,
+            solver._sigma,
+            solver.kappa[0],
+            solver.kappa[1],
+            p.m * p.g if eff.gravity else 0.0,
+            1.0 if solver._has_dt else 0.0,
+            1.0 if solver._radial else 0.0,
+            NEUTRAL_RTOL,
+            RESIDUAL_TOL,
+            STEP_TOL,
+            float(MAX_ITERATIONS),
+        ]
+    )
 
 
-def solve_equilibrium(theta1: float, theta2: float, *, params: GripperParams = GripperParams(),
-                      effects: Effects = Effects(), kappa=(0.0, 0.0),
-                      guess=None) -> EquilibriumResult:
+def solve_equilibrium(
+    theta1: float,
+    theta2: float,
+    *,
+    params: GripperParams = GripperParams(),
+    effects: Effects = Effects(),
+    kappa=(0.0, 0.0),
+    guess=None,
+) -> EquilibriumResult:
     """One-shot :meth:`EquilibriumSolver.solve` from the initial state."""
     return EquilibriumSolver(params, effects, kappa).solve(theta1, theta2, guess)

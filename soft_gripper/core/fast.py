@@ -25,6 +25,7 @@ Vectors passed to the generated code (layouts are fixed by the generator):
 ``P`` (:func:`param_vector`), ``U`` (:func:`input_vector`), ``G``
 (:func:`pid_vector`) and, for the Rodas4 kernels, ``Q`` (:func:`ramp_vector`).
 """
+
 from __future__ import annotations
 
 import functools
@@ -57,7 +58,7 @@ KERNEL_SIGNATURES = {
     "rhs_batch": "(f8[:, ::1], f8[::1], f8[:, ::1], f8[::1], f8[:, ::1])",
     "rosw2": "(f8[::1], f8[::1], f8[::1], f8[::1], f8, i8, f8[:, ::1], i8[::1], f8[::1])",
     "rodas4s": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, f8, f8[::1], "
-               "i8, f8[::1])",
+    "i8, f8[::1])",
     "pid_torques_batch": "(f8[:, ::1], i8, f8[::1], f8[::1], f8[:, ::1])",
 }
 
@@ -66,8 +67,15 @@ KERNEL_SIGNATURES = {
 #: with the default integrator (the sampled Rodas4 of each variant and the
 #: batch right-hand side of the sample rows without d_t), so that a
 #: command-line run loads neither numba nor a JIT cache
-AOT_KERNELS = ("rodas4s_dt_dyn", "rodas4s_nodt_dyn", "rodas4s_dt_pre", "rodas4s_nodt_pre",
-               "rhs_batch_nodt_dyn", "rhs_batch_nodt_pre", "pid_torques_batch")
+AOT_KERNELS = (
+    "rodas4s_dt_dyn",
+    "rodas4s_nodt_dyn",
+    "rodas4s_dt_pre",
+    "rodas4s_nodt_pre",
+    "rhs_batch_nodt_dyn",
+    "rhs_batch_nodt_pre",
+    "pid_torques_batch",
+)
 
 #: the ahead-of-time module (an extension beside this file) and its stamp
 AOT_MODULE = "_fast_aot"
@@ -75,8 +83,11 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 AOT_STAMP = os.path.join(_HERE, AOT_MODULE + ".json")
 #: the sources the compiled kernels are built from: a change to any of them
 #: makes the ahead-of-time module stale (it is then not used)
-KERNEL_SOURCES = (os.path.join("generated", "dynamics.py"), "_fast_common.py",
-                  os.path.join("generated", "fast_kernels.py"))
+KERNEL_SOURCES = (
+    os.path.join("generated", "dynamics.py"),
+    "_fast_common.py",
+    os.path.join("generated", "fast_kernels.py"),
+)
 
 
 def kernel_source_hash() -> str:
@@ -97,9 +108,12 @@ def _load_aot():
     except (OSError, ValueError):
         return None
     if stamp.get("sha256") != kernel_source_hash():
-        print("soft_gripper: the ahead-of-time kernels are stale (the kernel sources "
-              "changed); using numba's JIT -- run `python -m soft_gripper.precompile` "
-              "(make venv does)", file=sys.stderr)
+        print(
+            "soft_gripper: the ahead-of-time kernels are stale (the kernel sources "
+            "changed); using numba's JIT -- run `python -m soft_gripper.precompile` "
+            "(make venv does)",
+            file=sys.stderr,
+        )
         return None
     try:
         return importlib.import_module(f"{__package__}.{AOT_MODULE}")
@@ -110,6 +124,7 @@ def _load_aot():
 def generated_digest() -> str:
     """sha256 of the generated dynamics module as installed (what the kernels stamp)."""
     import hashlib
+
     with open(_g.__file__, "rb") as fh:
         return hashlib.sha256(fh.read()).hexdigest()
 
@@ -126,7 +141,8 @@ def check_kernels_stamp(stamp: str) -> None:
         raise RuntimeError(
             f"soft_gripper/core/generated/fast_kernels.py was generated from another "
             f"dynamics.py (stamped sha256 {stamp[:12]}…, the installed one is {digest[:12]}…): "
-            f"run tools/gen_fast_kernels.py to regenerate the kernels")
+            f"run tools/gen_fast_kernels.py to regenerate the kernels"
+        )
 
 
 class _Kernels:
@@ -156,6 +172,7 @@ class _Kernels:
             if not HAVE_NUMBA:
                 raise RuntimeError("the compiled fast path needs numba (pip install numba)")
             from .generated import fast_kernels
+
             check_kernels_stamp(fast_kernels._GENERATED_SHA256)
             self._jit = fast_kernels
         return self._jit
@@ -202,10 +219,12 @@ def preload(effects, settings="rodas4") -> float:
     Nothing to load (0.0) without a compiled path.
     """
     import time
+
     t0 = time.perf_counter()
     record = getattr(settings, "record", None)
     if record is None:
         from .integrators import lookup
+
         record = lookup(settings)
     names = record.kernel_names(variant(effects), effects.has_dt)
     try:
@@ -214,7 +233,7 @@ def preload(effects, settings="rodas4") -> float:
         return 0.0
     for name in names:
         f = getattr(k, name, None)
-        if f is not None and hasattr(f, "compile"):     # a JIT dispatcher
+        if f is not None and hasattr(f, "compile"):  # a JIT dispatcher
             f.compile(kernel_signature(name))
     return time.perf_counter() - t0
 
@@ -229,14 +248,28 @@ def param_vector(system) -> np.ndarray:
     p, eff = system.params, system.effects
     al = p.alpha
     pos = eff.rolling_stabilisation == "position"
-    vals = dict(a=p.a, E=p.E, cn=p.c_n if eff.viscosity else 0.0,
-                ct=p.c_t if (eff.viscosity and eff.has_dt) else 0.0,
-                L=p.L, dfi=p.d_fi, W=p.W_fi, Wobj=p.W_obj, m=p.m, Iobj=p.I_obj, If=p.I_f,
-                kH1=2.0 * al, kH0=al * al, kR1=2.0 * al if pos else p.beta,
-                kR0=al * al if pos else 0.0, grav=p.g if eff.gravity else 0.0,
-                sigma=eff.sigma if eff.has_dt else 0.0,
-                rad=1.0 if eff.fingertip_model == "radial" else 0.0,
-                kap1=system.kappa[0], kap2=system.kappa[1])
+    vals = dict(
+        a=p.a,
+        E=p.E,
+        cn=p.c_n if eff.viscosity else 0.0,
+        ct=p.c_t if (eff.viscosity and eff.has_dt) else 0.0,
+        L=p.L,
+        dfi=p.d_fi,
+        W=p.W_fi,
+        Wobj=p.W_obj,
+        m=p.m,
+        Iobj=p.I_obj,
+        If=p.I_f,
+        kH1=2.0 * al,
+        kH0=al * al,
+        kR1=2.0 * al if pos else p.beta,
+        kR0=al * al if pos else 0.0,
+        grav=p.g if eff.gravity else 0.0,
+        sigma=eff.sigma if eff.has_dt else 0.0,
+        rad=1.0 if eff.fingertip_model == "radial" else 0.0,
+        kap1=system.kappa[0],
+        kap2=system.kappa[1],
+    )
     return np.array([vals[n] for n in _g.P_NAMES], float)
 
 
@@ -251,8 +284,7 @@ def input_vector(system, t: float, inputs) -> np.ndarray:
         U[4], U[5] = float(inputs.force_point[0]), float(inputs.force_point[1])
     if not eff.finger_dynamics:
         if inputs.joint_motion is None:
-            raise ValueError("prescribed fingers (finger_dynamics: false) need "
-                             "inputs.joint_motion")
+            raise ValueError("prescribed fingers (finger_dynamics: false) need inputs.joint_motion")
         U[6:12] = inputs.joint_motion(t)
     return U
 
@@ -275,9 +307,11 @@ def ramp_vector(system, t: float, inputs) -> np.ndarray:
         return np.zeros(RAMP_VECTOR_SIZE)
     ramp = getattr(inputs.joint_motion, "ramp_vector", None)
     if ramp is None:
-        raise ValueError(f"the compiled Rodas4 evaluates the scene's minimum-jerk joint "
-                         f"schedule (a JointSchedule); inputs.joint_motion is "
-                         f"{inputs.joint_motion!r}: use radau or bdf for another motion")
+        raise ValueError(
+            f"the compiled Rodas4 evaluates the scene's minimum-jerk joint "
+            f"schedule (a JointSchedule); inputs.joint_motion is "
+            f"{inputs.joint_motion!r}: use radau or bdf for another motion"
+        )
     return np.asarray(ramp(t), float)
 
 
@@ -286,8 +320,19 @@ def pid_vector(system, inputs) -> np.ndarray:
     if system.effects.controller != "pid":
         return np.zeros(9)
     g = system.gains
-    return np.array([1.0, g.p, g.d, g.i, g.u_clamp, g.i_clamp, float(g.antiwindup),
-                     float(inputs.theta_d[0]), float(inputs.theta_d[1])])
+    return np.array(
+        [
+            1.0,
+            g.p,
+            g.d,
+            g.i,
+            g.u_clamp,
+            g.i_clamp,
+            float(g.antiwindup),
+            float(inputs.theta_d[0]),
+            float(inputs.theta_d[1]),
+        ]
+    )
 
 
 def _full(system, y):
@@ -295,7 +340,7 @@ def _full(system, y):
     q9, qd9 = np.zeros(9), np.zeros(9)
     idx = list(system.coords)
     q9[idx] = y[:nq]
-    qd9[idx] = y[nq:2 * nq]
+    qd9[idx] = y[nq : 2 * nq]
     return q9, qd9
 
 
@@ -324,11 +369,11 @@ def python_rhs(system, t, y, inputs) -> np.ndarray:
     zd, _ = _pid_derivs(system, y, G, U)
     q9, qd9 = _full(system, y)
     out = np.empty(system.ny)
-    out[:nq] = y[nq:2 * nq]
+    out[:nq] = y[nq : 2 * nq]
     qdd = np.zeros(nq)
     getattr(_g, f"qdd_{v}")(q9, qd9, P, U, qdd)
-    out[nq:2 * nq] = qdd
-    out[2 * nq:] = zd[:system.nz]
+    out[nq : 2 * nq] = qdd
+    out[2 * nq :] = zd[: system.nz]
     return out
 
 
@@ -340,17 +385,17 @@ def python_jacobian(system, t, y, inputs) -> np.ndarray:
     P, U, G = param_vector(system), input_vector(system, t, inputs), pid_vector(system, inputs)
     _, D = _pid_derivs(system, y, G, U)
     q9, qd9 = _full(system, y)
-    B = np.zeros((nq, 2 * nq + 8))     # ∂q̈/∂[q, q̇, u1, u2, U[6:12]]
+    B = np.zeros((nq, 2 * nq + 8))  # ∂q̈/∂[q, q̇, u1, u2, U[6:12]]
     getattr(_g, f"jac_{v}")(q9, qd9, P, U, B)
     J = np.zeros((ny, ny))
-    J[:nq, nq:2 * nq] = np.eye(nq)
-    J[nq:2 * nq, :2 * nq] = B[:, :2 * nq]
+    J[:nq, nq : 2 * nq] = np.eye(nq)
+    J[nq : 2 * nq, : 2 * nq] = B[:, : 2 * nq]
     if system.nz:
         for i in range(2):
             c = B[:, 2 * nq + i]
-            J[nq:2 * nq, 3 + i] += c * D[i, 0]
-            J[nq:2 * nq, nq + 3 + i] += c * D[i, 1]
-            J[nq:2 * nq, 2 * nq + i] += c * D[i, 2]
+            J[nq : 2 * nq, 3 + i] += c * D[i, 0]
+            J[nq : 2 * nq, nq + 3 + i] += c * D[i, 1]
+            J[nq : 2 * nq, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
     return J
 
@@ -414,8 +459,17 @@ class FastPinch:
             self._piv = np.empty(n, dtype=np.int64)
             self._ros2_state = np.array([math.inf, 1.0, 0.0])
         self._ros2_state[1] = float(jac_every)
-        return self._rosw2(np.asarray(y, float), self.P, U, G, float(h), int(nsteps),
-                          self._W, self._piv, self._ros2_state)
+        return self._rosw2(
+            np.asarray(y, float),
+            self.P,
+            U,
+            G,
+            float(h),
+            int(nsteps),
+            self._W,
+            self._piv,
+            self._ros2_state,
+        )
 
     def reset_jacobian(self) -> None:
         """Force a Jacobian refresh at the next Rosenbrock-W step."""
@@ -438,6 +492,20 @@ def fast_for(system):
     return fp
 
 
-__all__ = ["HAVE_NUMBA", "AOT_KERNELS", "KERNEL_SIGNATURES", "kernel_source_hash", "preload",
-           "FastPinch", "fast_for", "python_jacobian", "python_rhs",
-           "param_vector", "input_vector", "pid_vector", "ramp_vector", "variant", "kernels"]
+__all__ = [
+    "HAVE_NUMBA",
+    "AOT_KERNELS",
+    "KERNEL_SIGNATURES",
+    "kernel_source_hash",
+    "preload",
+    "FastPinch",
+    "fast_for",
+    "python_jacobian",
+    "python_rhs",
+    "param_vector",
+    "input_vector",
+    "pid_vector",
+    "ramp_vector",
+    "variant",
+    "kernels",
+]

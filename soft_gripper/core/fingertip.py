@@ -23,6 +23,7 @@ equilibrium (``tools/gen_fast_kernels.py``) are produced from their source.
 A change of the law is a change here and a regeneration
 (``test/test_generated.py`` fails until it is done).
 """
+
 from __future__ import annotations
 
 import math
@@ -48,6 +49,7 @@ def _pos(d):
 # force at d = 0 from the d_t^2 term: the energy vanishes identically without
 # contact.
 
+
 def parallel_energy_law(dp, dt, c, tau, k, sigma):
     """U_par of (M5)."""
     return k * (dp * dp * dp / (3 * c * c) + dp * dt * dt + sigma * dp * dp * dt * tau)
@@ -70,8 +72,9 @@ def parallel_hessian_law(dp, on, dt, c, tau, k, sigma):
     h_dth = k * (2 * dp * dp * tau * s2 + 2 * sigma * dp * dt * s2)
     h_tt = k * 2 * dp
     h_tth = k * sigma * dp * dp * s2
-    h_thth = k * (2 * dp * dp * dp * s2 * (s2 + 2 * tau * tau) / 3
-                  + 2 * sigma * dp * dp * dt * tau * s2)
+    h_thth = k * (
+        2 * dp * dp * dp * s2 * (s2 + 2 * tau * tau) / 3 + 2 * sigma * dp * dp * dt * tau * s2
+    )
     return h_dd, h_dt, h_dth, h_tt, h_tth, h_thth
 
 
@@ -91,12 +94,17 @@ def radial_hessian_law(dp, k):
 
 
 #: The functions that tools/gen_fast_kernels.py copies into compiled code.
-COMPILED_LAW = (parallel_gradient_law, parallel_hessian_law, radial_gradient_law,
-                radial_hessian_law)
+COMPILED_LAW = (
+    parallel_gradient_law,
+    parallel_hessian_law,
+    radial_gradient_law,
+    radial_hessian_law,
+)
 
 
 # --------------------------------------------------------------------------
 # kernels on d (cos/tan precomputed): the law with dp = max(d, 0), on = [d > 0]
+
 
 def parallel_energy_cs(d, dt, c, tau, E, sigma):
     """U_par of (M5) given ``c = cos theta_p``, ``tau = tan theta_p``."""
@@ -136,6 +144,7 @@ def radial_hessian_cs(d, E):
 # --------------------------------------------------------------------------
 # public, vectorised API (angles in rad)
 
+
 def parallel_energy(d, dt, theta_p, E, sigma=-1.0):
     """Potential energy U_par (J) of one parallel-model fingertip, (M5).
 
@@ -171,8 +180,14 @@ def parallel_hessian(d, dt, theta_p, E, sigma=-1.0):
     h = parallel_hessian_cs(d, dt, np.cos(theta_p), np.tan(theta_p), E, sigma)
     h = np.broadcast_arrays(*[np.asarray(x, dtype=float) for x in h])
     dd, ddt, dth, tt, tth, thth = h
-    return np.stack([np.stack([dd, ddt, dth], -1), np.stack([ddt, tt, tth], -1),
-                     np.stack([dth, tth, thth], -1)], -2)
+    return np.stack(
+        [
+            np.stack([dd, ddt, dth], -1),
+            np.stack([ddt, tt, tth], -1),
+            np.stack([dth, tth, thth], -1),
+        ],
+        -2,
+    )
 
 
 def parallel_normal_force(d, theta_p, E):

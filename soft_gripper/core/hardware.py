@@ -16,6 +16,7 @@ release``: then the object is let go and falls (:mod:`~soft_gripper.core.release
 the fingers go on under the torques without its load, and :attr:`SimulatedGripper.release`
 says when and why, until :meth:`SimulatedGripper.reset`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -28,9 +29,16 @@ from .integrators import make_integrator, resolve_settings
 from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y
 from .release import FreeBody, ballistic, constant_torque_step, floor_height
 from .scene import Scene
-from .validity import (GRASP_LOSS_POLICIES, Diagnosis, SimulationError, check_state,
-                       friction_diagnosis, grasp_loss_cause, is_grasp_loss,
-                       releasing_fingertip)
+from .validity import (
+    GRASP_LOSS_POLICIES,
+    Diagnosis,
+    SimulationError,
+    check_state,
+    friction_diagnosis,
+    grasp_loss_cause,
+    is_grasp_loss,
+    releasing_fingertip,
+)
 
 #: Default integrator of the simulated hardware and its internal step: the
 #: L-stable Rosenbrock-W method, one step per 1 ms control period.  Not the
@@ -79,26 +87,41 @@ class SimulatedGripper:
         default: the scene's ``validity.on_grasp_loss``.
     """
 
-    def __init__(self, scene: Scene = Scene(), *, integrator: str = DEFAULT_INTEGRATOR,
-                 step_s: float | None = None, rtol: float | None = None,
-                 rolling_stabilisation: str | None = DEFAULT_ROLLING_STABILISATION,
-                 fast: bool = True, jacobian: str | None = None,
-                 on_grasp_loss: str | None = None):
+    def __init__(
+        self,
+        scene: Scene = Scene(),
+        *,
+        integrator: str = DEFAULT_INTEGRATOR,
+        step_s: float | None = None,
+        rtol: float | None = None,
+        rolling_stabilisation: str | None = DEFAULT_ROLLING_STABILISATION,
+        fast: bool = True,
+        jacobian: str | None = None,
+        on_grasp_loss: str | None = None,
+    ):
         if not scene.effects.finger_dynamics:
-            raise ValueError(f"scene {scene.name!r}: simulated hardware takes torques, so it "
-                             f"needs effects.finger_dynamics: true")
+            raise ValueError(
+                f"scene {scene.name!r}: simulated hardware takes torques, so it "
+                f"needs effects.finger_dynamics: true"
+            )
         self.settings = resolve_settings(
-            integrator, rtol, None, DEFAULT_SUBSTEP_S if step_s is None else step_s, jacobian)
+            integrator, rtol, None, DEFAULT_SUBSTEP_S if step_s is None else step_s, jacobian
+        )
         if self.settings.record.compiled:
-            raise ValueError(f"integrator {integrator!r} runs inside simulate() only; the "
-                             f"simulated hardware steps with rosenbrock_w2 (compiled) or an "
-                             f"OdeSolver")
+            raise ValueError(
+                f"integrator {integrator!r} runs inside simulate() only; the "
+                f"simulated hardware steps with rosenbrock_w2 (compiled) or an "
+                f"OdeSolver"
+            )
         self.scene = scene
-        self.on_grasp_loss = (scene.grasp_loss.on_grasp_loss if on_grasp_loss is None
-                              else on_grasp_loss)
+        self.on_grasp_loss = (
+            scene.grasp_loss.on_grasp_loss if on_grasp_loss is None else on_grasp_loss
+        )
         if self.on_grasp_loss not in GRASP_LOSS_POLICIES:
-            raise ValueError(f"on_grasp_loss = {self.on_grasp_loss!r}: must be one of "
-                             f"{', '.join(GRASP_LOSS_POLICIES)}")
+            raise ValueError(
+                f"on_grasp_loss = {self.on_grasp_loss!r}: must be one of "
+                f"{', '.join(GRASP_LOSS_POLICIES)}"
+            )
         effects = dataclasses.replace(scene.effects, controller="none")
         if rolling_stabilisation is not None:
             effects = dataclasses.replace(effects, rolling_stabilisation=rolling_stabilisation)
@@ -111,6 +134,7 @@ class SimulatedGripper:
         self._fast = None
         if fast and self.settings.record.period_kernel is not None:
             from . import fast as _fast
+
             self._fast = _fast.fast_for(self.system)
         self.reset()
 
@@ -126,8 +150,8 @@ class SimulatedGripper:
             self._fast.reset_jacobian()
         #: the grasp loss that released the object (None: held); its time is ``time_s``
         self.release = None
-        self._body = None          # the released object (FreeBody)
-        self._fingers = None       # (θ1, θ2, θ̇1, θ̇2) of the released fingers
+        self._body = None  # the released object (FreeBody)
+        self._fingers = None  # (θ1, θ2, θ̇1, θ̇2) of the released fingers
 
     def _fun(self, t, y):
         return self.system.rhs(t, y, self.inputs)
@@ -158,8 +182,9 @@ class SimulatedGripper:
         self.inputs.torque = np.asarray(torque, float)
         if force is not None:
             self.inputs.force = np.asarray(force, float)
-            self.inputs.force_point = np.zeros(2) if force_point is None else \
-                np.asarray(force_point, float)
+            self.inputs.force_point = (
+                np.zeros(2) if force_point is None else np.asarray(force_point, float)
+            )
         t1 = self.t + dt_s
         if self.release is not None:
             self._advance_released(t1)
@@ -175,19 +200,26 @@ class SimulatedGripper:
         """One period by an ``OdeSolver`` integrator, validity checked after every step."""
         solver = self._solver
         if solver is not None and self.settings.record.fixed_step:
-            solver.restart(t1)            # keeps the Jacobian/LU; re-reads the inputs
+            solver.restart(t1)  # keeps the Jacobian/LU; re-reads the inputs
         else:
             settings = self.settings
             if settings.record.fixed_step and settings.step_s > dt_s:
                 settings = dataclasses.replace(settings, step_s=dt_s)
-            solver = make_integrator(settings, self._fun, self.t, self.y, t1,
-                                     jac=self._jac if settings.analytic_jacobian else None)
+            solver = make_integrator(
+                settings,
+                self._fun,
+                self.t,
+                self.y,
+                t1,
+                jac=self._jac if settings.analytic_jacobian else None,
+            )
         y, t = self.y, self.t
         while solver.status == "running":
             msg = solver.step()
             if solver.status == "failed":
-                self._lose_or_raise(self._failure(t, y, f"{self.integrator_name} failed: "
-                                                  f"{msg}"), t, y, t1)
+                self._lose_or_raise(
+                    self._failure(t, y, f"{self.integrator_name} failed: {msg}"), t, y, t1
+                )
                 return
             q9, _, _ = self.system.full(solver.t, solver.y, self.inputs)
             diag = check_state(self.scene.gripper, solver.t, q9, solver.y)
@@ -217,9 +249,14 @@ class SimulatedGripper:
         y, nfev = self._fast.rosenbrock_w2(self.y, U, G, dt_s / n, n)
         self.nfev += nfev
         if not np.all(np.isfinite(y)):
-            self._lose_or_raise(self._failure(
-                self.t, self.y, f"rosenbrock_w2 failed: non-finite state after {dt_s:.3e} s"),
-                self.t, self.y, t1)
+            self._lose_or_raise(
+                self._failure(
+                    self.t, self.y, f"rosenbrock_w2 failed: non-finite state after {dt_s:.3e} s"
+                ),
+                self.t,
+                self.y,
+                t1,
+            )
             return
         q9, _, _ = self.system.full(t1, y, self.inputs)
         diag = check_state(self.scene.gripper, t1, q9, y)
@@ -237,9 +274,15 @@ class SimulatedGripper:
         tip = releasing_fingertip(self.scene.gripper, q9) if np.all(np.isfinite(y)) else None
         if tip is None:
             return Diagnosis(t, "integrator", None, None, None, reason)
-        return Diagnosis(t, "integrator", tip, float(q9[DN1 if tip == "right" else DN2]), None,
-                         f"{reason}: the {tip} fingertip's contact is about to open while it "
-                         f"carries the object (the model is singular there)")
+        return Diagnosis(
+            t,
+            "integrator",
+            tip,
+            float(q9[DN1 if tip == "right" else DN2]),
+            None,
+            f"{reason}: the {tip} fingertip's contact is about to open while it "
+            f"carries the object (the model is singular there)",
+        )
 
     def _lose_or_raise(self, diag, t, y, t1) -> None:
         if not self._lose(diag, t, y, t1):
@@ -251,9 +294,13 @@ class SimulatedGripper:
         if self.on_grasp_loss != "release" or not is_grasp_loss(diag):
             return False
         q9, qd9, _ = self.system.full(t, y, self.inputs)
-        self._body = FreeBody(float(t), (q9[X], q9[Y], q9[TH]), (qd9[X], qd9[Y], qd9[TH]),
-                              self.scene.gripper.g if self.scene.effects.gravity else 0.0,
-                              floor_height(self.scene))
+        self._body = FreeBody(
+            float(t),
+            (q9[X], q9[Y], q9[TH]),
+            (qd9[X], qd9[Y], qd9[TH]),
+            self.scene.gripper.g if self.scene.effects.gravity else 0.0,
+            floor_height(self.scene),
+        )
         self._fingers = np.array([q9[TH1], q9[TH2], qd9[TH1], qd9[TH2]], float)
         self.release = diag
         self.t = float(t)
@@ -268,15 +315,21 @@ class SimulatedGripper:
         if self.release is not None:
             return
         lam = self.evaluation().lam
-        diag = friction_diagnosis(np.array([self.t]), lam[None, :2], lam[None, 2:],
-                                  self.scene.grasp_loss.mu)
+        diag = friction_diagnosis(
+            np.array([self.t]), lam[None, :2], lam[None, 2:], self.scene.grasp_loss.mu
+        )
         if diag is not None:
             self._lose_or_raise(diag, self.t, self.y, self.t)
 
     def _advance_released(self, t1: float) -> None:
         """The fingers without load under the held torques (exact); the object falls."""
-        th, w = constant_torque_step(self._fingers[:2], self._fingers[2:], self.inputs.torque,
-                                     t1 - self.t, self.system.params.I_f)
+        th, w = constant_torque_step(
+            self._fingers[:2],
+            self._fingers[2:],
+            self.inputs.torque,
+            t1 - self.t,
+            self.system.params.I_f,
+        )
         self._fingers = np.concatenate([th, w])
         self.t = t1
 
@@ -294,10 +347,12 @@ class SimulatedGripper:
         """One sentence on the release ('' while held), for diagnostics."""
         if self.release is None:
             return ""
-        where = ("on the floor" if self.dropped else "falling")
-        return (f"object released at t = {self._body.t_s:.4f} s: "
-                f"{grasp_loss_cause(self.release)}; {where}; the fingers follow the "
-                f"commands without it")
+        where = "on the floor" if self.dropped else "falling"
+        return (
+            f"object released at t = {self._body.t_s:.4f} s: "
+            f"{grasp_loss_cause(self.release)}; {where}; the fingers follow the "
+            f"commands without it"
+        )
 
     # ---------------------------------------------------------------- outputs
     def evaluation(self):
@@ -311,14 +366,14 @@ class SimulatedGripper:
         if self.release is not None:
             return self._fingers[:2].copy()
         i = self.system.index("theta1")
-        return np.array(self.y[i:i + 2])
+        return np.array(self.y[i : i + 2])
 
     def joint_velocities(self) -> np.ndarray:
         """θ̇₁, θ̇₂ (rad/s), shape (2,)."""
         if self.release is not None:
             return self._fingers[2:].copy()
         i = self.system.nq + self.system.index("theta1")
-        return np.array(self.y[i:i + 2])
+        return np.array(self.y[i : i + 2])
 
     def applied_torque(self) -> np.ndarray:
         """The torques held over the last period (N·m), shape (2,)."""
@@ -348,8 +403,15 @@ class SimulatedGripper:
         return self.system.contact_wrenches(self.evaluation())
 
 
-def sampled_loop(sim: SimulatedGripper, pid, references, duration_s: float, *,
-                 period_s: float = 1e-3, delay_periods: int = 0):
+def sampled_loop(
+    sim: SimulatedGripper,
+    pid,
+    references,
+    duration_s: float,
+    *,
+    period_s: float = 1e-3,
+    delay_periods: int = 0,
+):
     """The closed loop of the node suite, offline: a sampled PID over the simulated hardware.
 
     What ``gripper_sim`` + ``pid_controller`` compute in synchronous pacing,

@@ -23,6 +23,7 @@ and the compiled Rodas4 kernels: ``tools/gen_fast_kernels.py`` copies the source
 fails until the kernels are regenerated after a change here).  The jerk is what the
 kernels need for ∂f/∂t (the chain rule through θ, θ̇, θ̈).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -95,10 +96,18 @@ class JointSchedule:
     def __call__(self, t: float):
         """``(θ1, θ2, θ̇1, θ̇2, θ̈1, θ̈2)`` at ``t`` (rad, rad/s, rad/s²)."""
         k = self.motion_index(t)
-        out = [min_jerk_ramp(t, self.t_start[k], self.ramp_s[k], self.start[k, i],
-                             self.goal[k, i]) for i in range(2)]
-        return (float(out[0][0]), float(out[1][0]), float(out[0][1]), float(out[1][1]),
-                float(out[0][2]), float(out[1][2]))
+        out = [
+            min_jerk_ramp(t, self.t_start[k], self.ramp_s[k], self.start[k, i], self.goal[k, i])
+            for i in range(2)
+        ]
+        return (
+            float(out[0][0]),
+            float(out[1][0]),
+            float(out[0][1]),
+            float(out[1][1]),
+            float(out[0][2]),
+            float(out[1][2]),
+        )
 
     def ramp_vector(self, t: float) -> np.ndarray:
         """The compiled kernels' description (7,) of the ramp of the motion active at ``t``.

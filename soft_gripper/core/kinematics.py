@@ -19,6 +19,7 @@ vectorised sample table of :func:`soft_gripper.core.steppers.sample_block`
 and the contact wrenches of a whole run (:func:`contact_wrenches`) use these
 formulas too: the kinematics is written once.
 """
+
 from __future__ import annotations
 
 import math
@@ -47,8 +48,12 @@ def fingertip_centres(p: GripperParams, th1, th2):
     """
     s1, c1 = np.sin(th1), np.cos(th1)
     s2, c2 = np.sin(th2), np.cos(th2)
-    return (p.W_fi - p.L * s1 - p.d_fi * c1, p.L * c1 - p.d_fi * s1,
-            -p.W_fi + p.L * s2 + p.d_fi * c2, p.L * c2 - p.d_fi * s2)
+    return (
+        p.W_fi - p.L * s1 - p.d_fi * c1,
+        p.L * c1 - p.d_fi * s1,
+        -p.W_fi + p.L * s2 + p.d_fi * c2,
+        p.L * c2 - p.d_fi * s2,
+    )
 
 
 class Geometry:
@@ -61,8 +66,22 @@ class Geometry:
     along e and t (``P1e, P1t, P2e, P2t``); relative angles ``thp1, thp2``.
     """
 
-    __slots__ = ("c", "s", "O1", "O2", "dO1", "dO2", "ddO1", "ddO2",
-                 "P1e", "P1t", "P2e", "P2t", "thp1", "thp2")
+    __slots__ = (
+        "c",
+        "s",
+        "O1",
+        "O2",
+        "dO1",
+        "dO2",
+        "ddO1",
+        "ddO2",
+        "P1e",
+        "P1t",
+        "P2e",
+        "P2t",
+        "thp1",
+        "thp2",
+    )
 
     def __init__(self, p: GripperParams, x, y, th, th1, th2):
         L, dfi, W = p.L, p.d_fi, p.W_fi
@@ -121,10 +140,12 @@ def constraints(p: GripperParams, q, qd, kappa=(0.0, 0.0)):
 def constraint_values(p: GripperParams, g: Geometry, dn1, dn2, dt1, dt2, kappa=(0.0, 0.0)):
     """``[C1H, C2H, R1, R2]`` of (M3), (M4′) (m); floats or broadcasting arrays."""
     a, w = p.a, 0.5 * p.W_obj
-    return [g.P1e - (a - dn1) - w,
-            g.P2e - (a - dn2) - w,
-            -g.P1t + a * g.thp1 + dt1 - kappa[0],
-            g.P2t + a * g.thp2 + dt2 - kappa[1]]
+    return [
+        g.P1e - (a - dn1) - w,
+        g.P2e - (a - dn2) - w,
+        -g.P1t + a * g.thp1 + dt1 - kappa[0],
+        g.P2t + a * g.thp2 + dt2 - kappa[1],
+    ]
 
 
 def jacobian_rows(p: GripperParams, g: Geometry):
@@ -138,10 +159,12 @@ def jacobian_rows(p: GripperParams, g: Geometry):
     dO1t = -g.dO1[0] * s + g.dO1[1] * c
     dO2e = g.dO2[0] * c + g.dO2[1] * s
     dO2t = -g.dO2[0] * s + g.dO2[1] * c
-    return (((X, -c), (Y, -s), (TH, g.P1t), (TH1, dO1e), (DN1, 1.0)),
-            ((X, c), (Y, s), (TH, g.P2t), (TH2, -dO2e), (DN2, 1.0)),
-            ((X, -s), (Y, c), (TH, g.P1e - a), (TH1, a - dO1t), (DT1, 1.0)),
-            ((X, -s), (Y, c), (TH, a - g.P2e), (TH2, a - dO2t), (DT2, 1.0)))
+    return (
+        ((X, -c), (Y, -s), (TH, g.P1t), (TH1, dO1e), (DN1, 1.0)),
+        ((X, c), (Y, s), (TH, g.P2t), (TH2, -dO2e), (DN2, 1.0)),
+        ((X, -s), (Y, c), (TH, g.P1e - a), (TH1, a - dO1t), (DT1, 1.0)),
+        ((X, -s), (Y, c), (TH, a - g.P2e), (TH2, a - dO2t), (DT2, 1.0)),
+    )
 
 
 def contact_wrenches(p: GripperParams, q, lam, kappa=(0.0, 0.0)):
@@ -163,7 +186,7 @@ def contact_wrenches(p: GripperParams, q, lam, kappa=(0.0, 0.0)):
         ``[..., tip, :] = (F_x, F_y, tau_z)``, tips right, left.
     """
     q, lam = np.asarray(q, float), np.asarray(lam, float)
-    if q.ndim == 1:      # one configuration (a control period): plain floats
+    if q.ndim == 1:  # one configuration (a control period): plain floats
         g = Geometry(p, *(float(q[i]) for i in (X, Y, TH, TH1, TH2)))
         lam = lam.tolist()
     else:
@@ -193,10 +216,12 @@ def convective_terms(g: Geometry, qd):
     a2e = g.ddO2[0] * c + g.ddO2[1] * s
     a2t = -g.ddO2[0] * s + g.ddO2[1] * c
     t2 = thd * thd
-    return [a1e * w1 * w1 + 2.0 * v1t * thd - g.P1e * t2,
-            -a2e * w2 * w2 + 2.0 * v2t * thd - g.P2e * t2,
-            -a1t * w1 * w1 + 2.0 * v1e * thd + g.P1t * t2,
-            -a2t * w2 * w2 - 2.0 * v2e * thd - g.P2t * t2]
+    return [
+        a1e * w1 * w1 + 2.0 * v1t * thd - g.P1e * t2,
+        -a2e * w2 * w2 + 2.0 * v2t * thd - g.P2e * t2,
+        -a1t * w1 * w1 + 2.0 * v1e * thd + g.P1t * t2,
+        -a2t * w2 * w2 - 2.0 * v2e * thd - g.P2t * t2,
+    ]
 
 
 def pose_hessians(g: Geometry):

@@ -5,6 +5,7 @@ metadata; :func:`validate` checks them when an instance is built, so an
 instance that exists is physically meaningful.  Parameters never change
 during a run: state lives in arrays (see :mod:`soft_gripper.core.dynamics`).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -32,11 +33,19 @@ class ParameterError(ValueError):
         super().__init__(f"{key} = {value!r}: {reason}")
 
 
-def _p(default: float, unit: str, lo: float | None = None, hi: float | None = None,
-       *, lo_open: bool = True, doc: str = "") -> Any:
+def _p(
+    default: float,
+    unit: str,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = True,
+    doc: str = "",
+) -> Any:
     """A float field with unit and bounds (open below unless ``lo_open=False``)."""
-    return field(default=default, metadata={
-        "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc})
+    return field(
+        default=default, metadata={"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc}
+    )
 
 
 def validate(obj: Any, prefix: str = "") -> None:
@@ -53,15 +62,16 @@ def validate(obj: Any, prefix: str = "") -> None:
             continue
         v = getattr(obj, f.name)
         key = f"{prefix}{f.name}"
-        if meta["unit"] is None:                     # a switch
+        if meta["unit"] is None:  # a switch
             if not isinstance(v, bool):
                 raise ParameterError(key, v, "must be true or false")
             continue
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ParameterError(key, v, f"must be a number in {meta['unit']}")
         if not math.isfinite(v) and not (meta.get("inf_ok") and v == math.inf):
-            raise ParameterError(key, v, "must be finite" if not meta.get("inf_ok")
-                                 else "must be a number or inf")
+            raise ParameterError(
+                key, v, "must be finite" if not meta.get("inf_ok") else "must be a number or inf"
+            )
         lo, hi = meta["lo"], meta["hi"]
         if lo is not None:
             if meta["lo_open"] and not v > lo:
@@ -77,10 +87,15 @@ def from_mapping(cls: type, data: Mapping[str, Any], prefix: str = ""):
     names = {f.name for f in dataclasses.fields(cls)}
     for k in data:
         if k not in names:
-            raise ParameterError(f"{prefix}{k}", data[k],
-                                 f"unknown key (known: {', '.join(sorted(names))})")
-    obj = cls(**{k: (float(v) if isinstance(v, int) and not isinstance(v, bool) else v)
-                 for k, v in data.items()})
+            raise ParameterError(
+                f"{prefix}{k}", data[k], f"unknown key (known: {', '.join(sorted(names))})"
+            )
+    obj = cls(
+        **{
+            k: (float(v) if isinstance(v, int) and not isinstance(v, bool) else v)
+            for k, v in data.items()
+        }
+    )
     return obj
 
 
@@ -113,22 +128,35 @@ class GripperParams:
     def __post_init__(self) -> None:
         validate(self, "gripper.")
         if self.a >= self.W_obj:
-            raise ParameterError("gripper.a", self.a,
-                                 f"fingertip radius must be smaller than the object width "
-                                 f"W_obj = {self.W_obj} m")
+            raise ParameterError(
+                "gripper.a",
+                self.a,
+                f"fingertip radius must be smaller than the object width W_obj = {self.W_obj} m",
+            )
         gap = self.W_fi - self.d_fi - self.W_obj / 2
         if gap <= 0:
-            raise ParameterError("gripper.W_obj", self.W_obj,
-                                 f"object wider than the space between the finger plates "
-                                 f"(W_fi - d_fi = {self.W_fi - self.d_fi} m)")
+            raise ParameterError(
+                "gripper.W_obj",
+                self.W_obj,
+                f"object wider than the space between the finger plates "
+                f"(W_fi - d_fi = {self.W_fi - self.d_fi} m)",
+            )
 
 
 def _gain(default: Any, unit: str | None, doc: str, *, positive: bool = False) -> Any:
     """A PID field: unit (``None``: a switch), bounds (``>= 0`` finite, or ``positive``:
     ``> 0`` and ``inf`` meaning none) and the doc the ROS parameter descriptions use."""
-    return field(default=default, metadata={
-        "unit": unit, "lo": 0.0, "hi": None, "lo_open": positive, "inf_ok": positive,
-        "doc": doc})
+    return field(
+        default=default,
+        metadata={
+            "unit": unit,
+            "lo": 0.0,
+            "hi": None,
+            "lo_open": positive,
+            "inf_ok": positive,
+            "doc": doc,
+        },
+    )
 
 
 @dataclass(frozen=True)
@@ -151,8 +179,9 @@ class PidGains:
     d: float = _gain(14.0, "N*m*s/rad", "derivative gain K_D (on the measured rate)")
     i_clamp: float = _gain(math.inf, "rad*s", "integral clamp |z|", positive=True)
     u_clamp: float = _gain(math.inf, "N*m", "output limit |u|", positive=True)
-    antiwindup: bool = _gain(False, None, "anti-windup (the integral stops growing while the "
-                                          "output is clamped)")
+    antiwindup: bool = _gain(
+        False, None, "anti-windup (the integral stops growing while the output is clamped)"
+    )
 
     def __post_init__(self) -> None:
         validate(self, "pid.")
@@ -161,12 +190,19 @@ class PidGains:
 #: The scene keys of the PID before it took the ROS parameters' names: read as the new
 #: key with a one-line warning (a scene file written before still runs; it says what to
 #: rename), see :func:`pid_gains_from_mapping`.
-PID_RENAMED = {"kp": "p", "ki": "i", "kd": "d", "u_max": "u_clamp", "i_max": "i_clamp",
-               "anti_windup": "antiwindup"}
+PID_RENAMED = {
+    "kp": "p",
+    "ki": "i",
+    "kd": "d",
+    "u_max": "u_clamp",
+    "i_max": "i_clamp",
+    "anti_windup": "antiwindup",
+}
 
 
-def pid_gains_from_mapping(data: Mapping[str, Any], prefix: str = "pid.",
-                           source: str = "") -> "PidGains":
+def pid_gains_from_mapping(
+    data: Mapping[str, Any], prefix: str = "pid.", source: str = ""
+) -> "PidGains":
     """:class:`PidGains` from a scene's ``pid:`` mapping; old key names warn once each.
 
     Raises
@@ -179,11 +215,16 @@ def pid_gains_from_mapping(data: Mapping[str, Any], prefix: str = "pid.",
         new = PID_RENAMED.get(k)
         if new is not None:
             if new in data:
-                raise ParameterError(f"{prefix}{k}", v, f"given twice, as {k} and as {new} "
-                                                        f"(keep {new})")
-            warnings.warn(f"{source + ': ' if source else ''}{prefix}{k} is now {prefix}{new} "
-                          f"(the name of the ROS parameter gains.<joint>.{new}); read as "
-                          f"{new}: rename it", FutureWarning, stacklevel=2)
+                raise ParameterError(
+                    f"{prefix}{k}", v, f"given twice, as {k} and as {new} (keep {new})"
+                )
+            warnings.warn(
+                f"{source + ': ' if source else ''}{prefix}{k} is now {prefix}{new} "
+                f"(the name of the ROS parameter gains.<joint>.{new}); read as "
+                f"{new}: rename it",
+                FutureWarning,
+                stacklevel=2,
+            )
             k = new
         out[k] = v
     return from_mapping(PidGains, out, prefix)
@@ -235,22 +276,35 @@ class Effects:
     rolling_stabilisation: str = "velocity"
 
     def __post_init__(self) -> None:
-        for name in ("gravity", "tangential_deformation", "viscosity", "finger_dynamics",
-                     "external_force"):
+        for name in (
+            "gravity",
+            "tangential_deformation",
+            "viscosity",
+            "finger_dynamics",
+            "external_force",
+        ):
             if not isinstance(getattr(self, name), bool):
-                raise ParameterError(f"effects.{name}", getattr(self, name),
-                                     "must be true or false")
-        choices = {"controller": ("pid", "none"), "fingertip_model": FINGERTIP_MODELS,
-                   "tangential_coupling": tuple(TANGENTIAL_COUPLINGS),
-                   "rolling_stabilisation": ROLLING_STABILISATIONS}
+                raise ParameterError(
+                    f"effects.{name}", getattr(self, name), "must be true or false"
+                )
+        choices = {
+            "controller": ("pid", "none"),
+            "fingertip_model": FINGERTIP_MODELS,
+            "tangential_coupling": tuple(TANGENTIAL_COUPLINGS),
+            "rolling_stabilisation": ROLLING_STABILISATIONS,
+        }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
-                raise ParameterError(f"effects.{name}", getattr(self, name),
-                                     f"must be one of {', '.join(allowed)}")
+                raise ParameterError(
+                    f"effects.{name}", getattr(self, name), f"must be one of {', '.join(allowed)}"
+                )
         if self.controller == "pid" and not self.finger_dynamics:
-            raise ParameterError("effects.controller", self.controller,
-                                 "a PID needs finger_dynamics: true (prescribed fingers take "
-                                 "no torque); use controller: none")
+            raise ParameterError(
+                "effects.controller",
+                self.controller,
+                "a PID needs finger_dynamics: true (prescribed fingers take "
+                "no torque); use controller: none",
+            )
 
     @property
     def has_dt(self) -> bool:

@@ -22,6 +22,7 @@ them the vectorised sample table of
 of the law, and ``test/test_generated.py`` fails until the kernels are
 regenerated).
 """
+
 from __future__ import annotations
 
 import math

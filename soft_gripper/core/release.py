@@ -21,6 +21,7 @@ same stiff −K_D/I_f as the grasp) at the scene's tolerance; the constant-torqu
 finger has the exact step :func:`constant_torque_step`, which the simulated
 hardware uses between periods.
 """
+
 from __future__ import annotations
 
 import math
@@ -95,12 +96,11 @@ def ballistic(body: FreeBody, t):
     landed = t >= t_land
     tau = np.minimum(t, t_land) - body.t_s
     (x0, y0, th0), (vx, vy, w) = body.pose, body.velocity
-    pose = np.stack([x0 + vx * tau, y0 + vy * tau - 0.5 * body.g * tau * tau,
-                     th0 + w * tau], 1)
+    pose = np.stack([x0 + vx * tau, y0 + vy * tau - 0.5 * body.g * tau * tau, th0 + w * tau], 1)
     vel = np.stack([np.full_like(tau, vx), vy - body.g * tau, np.full_like(tau, w)], 1)
     vel[landed] = 0.0
     if math.isfinite(t_land):
-        pose[landed, 1] = body.floor_y_m    # the root, without its rounding
+        pose[landed, 1] = body.floor_y_m  # the root, without its rounding
     return pose, vel, landed
 
 
@@ -160,12 +160,19 @@ class ReleaseRecord:
 
     def to_json(self) -> dict:
         from .validity import grasp_loss_cause
-        return {"t_s": self.t_s, "motion": self.motion, "cause": grasp_loss_cause(self.cause),
-                "diagnosis": self.cause.to_json(), "floor_y_m": self.floor_y_m,
-                "pose": list(self.pose), "velocity": list(self.velocity),
-                "joints_rad": list(self.joints), "joint_rates_rad_s": list(self.joint_rates),
-                "landing_time_s": (self.landing_time_s if math.isfinite(self.landing_time_s)
-                                   else None)}
+
+        return {
+            "t_s": self.t_s,
+            "motion": self.motion,
+            "cause": grasp_loss_cause(self.cause),
+            "diagnosis": self.cause.to_json(),
+            "floor_y_m": self.floor_y_m,
+            "pose": list(self.pose),
+            "velocity": list(self.velocity),
+            "joints_rad": list(self.joints),
+            "joint_rates_rad_s": list(self.joint_rates),
+            "landing_time_s": (self.landing_time_s if math.isfinite(self.landing_time_s) else None),
+        }
 
 
 def floor_height(scene) -> float:
@@ -196,9 +203,13 @@ class ReleasedRun:
     def __init__(self, system, t_s, q9, qd9, z, floor_y_m, rtol=1e-6):
         p, eff = system.params, system.effects
         self.system, self.rtol = system, float(rtol)
-        self.body = FreeBody(float(t_s), (float(q9[X]), float(q9[Y]), float(q9[TH])),
-                             (float(qd9[X]), float(qd9[Y]), float(qd9[TH])),
-                             p.g if eff.gravity else 0.0, float(floor_y_m))
+        self.body = FreeBody(
+            float(t_s),
+            (float(q9[X]), float(q9[Y]), float(q9[TH])),
+            (float(qd9[X]), float(qd9[Y]), float(qd9[TH])),
+            p.g if eff.gravity else 0.0,
+            float(floor_y_m),
+        )
         self.t = float(t_s)
         #: finger state (θ1, θ2, θ̇1, θ̇2, z1, z2)
         self.fingers = np.array([q9[TH1], q9[TH2], qd9[TH1], qd9[TH2], z[0], z[1]], float)
@@ -229,14 +240,28 @@ class ReleasedRun:
             return X6.reshape(len(ts), 6)
         if t1 <= t0:
             return np.tile(self.fingers, (len(ts), 1))
-        sol = solve_ivp(self.finger_rhs, (t0, t1), self.fingers, method="Radau",
-                        rtol=self.rtol, atol=self.rtol * 1e-3, dense_output=True,
-                        args=(inputs,))
+        sol = solve_ivp(
+            self.finger_rhs,
+            (t0, t1),
+            self.fingers,
+            method="Radau",
+            rtol=self.rtol,
+            atol=self.rtol * 1e-3,
+            dense_output=True,
+            args=(inputs,),
+        )
         if sol.status != 0:
-            raise SimulationError(Diagnosis(
-                float(t0), "integrator", None, None, None,
-                f"the released fingers' integration (radau) failed between t = {t0:.6f} s "
-                f"and {t1:.6f} s: try a looser rtol than {self.rtol:g}"))
+            raise SimulationError(
+                Diagnosis(
+                    float(t0),
+                    "integrator",
+                    None,
+                    None,
+                    None,
+                    f"the released fingers' integration (radau) failed between t = {t0:.6f} s "
+                    f"and {t1:.6f} s: try a looser rtol than {self.rtol:g}",
+                )
+            )
         self.fingers = sol.y[:, -1].copy()
         return sol.sol(ts).T.reshape(len(ts), 6) if len(ts) else np.zeros((0, 6))
 
@@ -276,20 +301,28 @@ class ReleasedRun:
         qd9 = np.zeros((9, len(ts)))
         qd9[[X, Y, TH, TH1, TH2]] = np.c_[vel, F[:, 2:4]].T
         out[:, col["T"]] = self.system.kinetic(qd9)
-        out[:, col["U"]] = p.m * self.body.g * pose[:, 1]     # no pads: the weight only
+        out[:, col["U"]] = p.m * self.body.g * pose[:, 1]  # no pads: the weight only
         return out
 
     def record(self, cause: Diagnosis, motion: int) -> ReleaseRecord:
         b = self.body
-        return ReleaseRecord(b.t_s, int(motion), cause, b.landing_time_s, b.floor_y_m,
-                             b.pose, b.velocity, tuple(float(v) for v in self.fingers[:2]),
-                             tuple(float(v) for v in self.fingers[2:4]))
+        return ReleaseRecord(
+            b.t_s,
+            int(motion),
+            cause,
+            b.landing_time_s,
+            b.floor_y_m,
+            b.pose,
+            b.velocity,
+            tuple(float(v) for v in self.fingers[:2]),
+            tuple(float(v) for v in self.fingers[2:4]),
+        )
 
 
 def release_state(system, t, y, inputs) -> tuple:
     """(q9, qd9, z) of the grasp's state ``y`` at ``t``: what :class:`ReleasedRun` starts from."""
     q9, qd9, _ = system.full(t, y, inputs)
-    z = np.asarray(y[2 * system.nq:], float) if system.nz else np.zeros(2)
+    z = np.asarray(y[2 * system.nq :], float) if system.nz else np.zeros(2)
     return q9, qd9, z
 
 
@@ -323,6 +356,7 @@ def sample_loss(scene, columns, S_piece, S_before, dt_sample) -> Optional[Diagno
         The blocks of samples before it (a tension may have started there).
     """
     from .validity import friction_diagnosis, tension_diagnosis, tension_event
+
     if not len(S_piece):
         return None
     col = {n: i for i, n in enumerate(columns)}

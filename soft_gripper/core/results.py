@@ -11,6 +11,7 @@ what its result holds and how it reads:
 * the validity policy applied to a finished run (:func:`apply_tension_policy`:
   the scene's ``validity.tension.policy`` ``warn | stop``).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -21,12 +22,11 @@ from typing import Optional
 
 import numpy as np
 
+from . import release as rel
 from .dynamics import PinchSystem
 from .kinematics import CONSTRAINT_NAMES, COORDINATE_NAMES
 from .scene import Scene
-from . import release as rel
-from .validity import (Diagnosis, SimulationError, friction_ratio, tension_diagnosis,
-                       tension_event)
+from .validity import Diagnosis, SimulationError, friction_ratio, tension_diagnosis, tension_event
 
 #: Joint angles count as settled once they stay within this band around their
 #: value at the motion's end (issue #2: 0.01°) ...
@@ -38,11 +38,39 @@ SETTLE_TOL_RAD = math.radians(0.01)
 SETTLE_DWELL_S = 0.2
 
 #: Columns of :attr:`SimulationResult.samples` (SI).
-SAMPLE_COLUMNS = ("t", "x", "y", "theta", "theta1", "theta2", "dn1", "dn2", "dt1", "dt2",
-                  "xd", "yd", "thetad", "theta1d", "theta2d",
-                  "theta1_ref", "theta2_ref", "u1", "u2",
-                  "lam1H", "lam2H", "lam1N", "lam2N", "C1H", "C2H", "R1", "R2",
-                  "Fx_ext", "Fy_ext", "T", "U")
+SAMPLE_COLUMNS = (
+    "t",
+    "x",
+    "y",
+    "theta",
+    "theta1",
+    "theta2",
+    "dn1",
+    "dn2",
+    "dt1",
+    "dt2",
+    "xd",
+    "yd",
+    "thetad",
+    "theta1d",
+    "theta2d",
+    "theta1_ref",
+    "theta2_ref",
+    "u1",
+    "u2",
+    "lam1H",
+    "lam2H",
+    "lam1N",
+    "lam2N",
+    "C1H",
+    "C2H",
+    "R1",
+    "R2",
+    "Fx_ext",
+    "Fy_ext",
+    "T",
+    "U",
+)
 _COL = {n: i for i, n in enumerate(SAMPLE_COLUMNS)}
 
 
@@ -72,7 +100,7 @@ def sample_rows(ts, ev, inputs) -> np.ndarray:
     out = np.empty((len(ts), len(SAMPLE_COLUMNS)))
     out[:, _COL["t"]] = ts
     out[:, columns(*COORDINATE_NAMES)] = ev.q
-    out[:, columns(*_VELOCITY_COLUMNS)] = ev.qd[:, :len(_VELOCITY_COLUMNS)]
+    out[:, columns(*_VELOCITY_COLUMNS)] = ev.qd[:, : len(_VELOCITY_COLUMNS)]
     out[:, columns("theta1_ref", "theta2_ref")] = np.asarray(inputs.theta_d, float)[:2]
     out[:, columns("u1", "u2")] = ev.u
     out[:, columns(*_MULTIPLIER_COLUMNS)] = ev.lam
@@ -101,16 +129,16 @@ class MotionSummary:
     dn: np.ndarray
     dt: np.ndarray
     settle_time_s: float
-    max_constraint_residual: float     # max |C1H|, |C2H|, |R1|, |R2| over the motion, m
+    max_constraint_residual: float  # max |C1H|, |C2H|, |R1|, |R2| over the motion, m
     max_holonomic_residual: float
     max_rolling_drift: float
-    min_normal_force: float            # smallest λH over the motion, N
-    max_friction_ratio: float          # largest |λN|/λH over the motion
-    max_cap_edge_angle: float          # rad
+    min_normal_force: float  # smallest λH over the motion, N
+    max_friction_ratio: float  # largest |λN|/λH over the motion
+    max_cap_edge_angle: float  # rad
     #: a normal force below −tolerance for longer than the scene's tension policy allows
     #: (docs/model.md §9, :class:`~soft_gripper.core.validity.TensionPolicy`)
     tension: bool = False
-    tension_duration_s: float = 0.0    # duration of the first such tension, s
+    tension_duration_s: float = 0.0  # duration of the first such tension, s
     tension_fingertip: Optional[str] = None
     #: the object was released during or before this motion (``on_grasp_loss: release``):
     #: the contact quantities above cover the samples before the release only (NaN: none)
@@ -124,13 +152,18 @@ class MotionSummary:
 
     def to_json(self) -> dict:
         """The documented ``simulate --json`` motion entry."""
-        return {"index": self.index, "t_end_s": self.t_end_s,
+        return (
+            {
+                "index": self.index,
+                "t_end_s": self.t_end_s,
                 "desired_deg": [math.degrees(v) for v in self.desired],
                 "theta_deg": [math.degrees(v) for v in self.theta],
                 "offset_deg": [math.degrees(a - b) for a, b in zip(self.theta, self.desired)],
-                "x_m": float(self.pose[0]), "y_m": float(self.pose[1]),
+                "x_m": float(self.pose[0]),
+                "y_m": float(self.pose[1]),
                 "theta_obj_rad": float(self.pose[2]),
-                "dn_m": [float(v) for v in self.dn], "dt_m": [float(v) for v in self.dt],
+                "dn_m": [float(v) for v in self.dn],
+                "dt_m": [float(v) for v in self.dt],
                 "settle_time_s": self.settle_time_s if self.settled else None,
                 "max_constraint_residual": self.max_constraint_residual,
                 "max_holonomic_residual_m": self.max_holonomic_residual,
@@ -138,10 +171,15 @@ class MotionSummary:
                 "min_normal_force_N": self.min_normal_force,
                 "max_friction_ratio": self.max_friction_ratio,
                 "max_cap_edge_angle_deg": math.degrees(self.max_cap_edge_angle),
-                "tension": self.tension, "tension_duration_s": self.tension_duration_s,
+                "tension": self.tension,
+                "tension_duration_s": self.tension_duration_s,
                 "tension_fingertip": self.tension_fingertip,
-                "released": self.released, "dropped": self.dropped} if not self.released \
+                "released": self.released,
+                "dropped": self.dropped,
+            }
+            if not self.released
             else _released_json(self)
+        )
 
 
 @dataclass
@@ -180,27 +218,49 @@ class SimulationResult:
 
     def to_json(self) -> dict:
         """The documented ``simulate --json`` schema."""
-        return {"scene": self.scene.name, "integrator": self.integrator,
-                "jacobian": self.settings.get("jacobian"), "settings": self.settings,
-                "wall_time_s": self.wall_time_s, "sim_time_s": self.sim_time_s,
-                "nfev": self.nfev, "njev": self.njev, "nlu": self.nlu, "steps": self.steps,
-                "state_size": self.system.ny,
-                "coordinates": list(self.system.coordinate_names),
-                "motions": [m.to_json() for m in self.motions],
-                "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json(),
-                "release": None if self.release is None else self.release.to_json()}
+        return {
+            "scene": self.scene.name,
+            "integrator": self.integrator,
+            "jacobian": self.settings.get("jacobian"),
+            "settings": self.settings,
+            "wall_time_s": self.wall_time_s,
+            "sim_time_s": self.sim_time_s,
+            "nfev": self.nfev,
+            "njev": self.njev,
+            "nlu": self.nlu,
+            "steps": self.steps,
+            "state_size": self.system.ny,
+            "coordinates": list(self.system.coordinate_names),
+            "motions": [m.to_json() for m in self.motions],
+            "diagnosis": None if self.diagnosis is None else self.diagnosis.to_json(),
+            "release": None if self.release is None else self.release.to_json(),
+        }
 
 
-def finish_result(scene, system, name, blocks, y, counters, t_wall, diag,
-                  settings, release=None) -> SimulationResult:
+def finish_result(
+    scene, system, name, blocks, y, counters, t_wall, diag, settings, release=None
+) -> SimulationResult:
     """The :class:`SimulationResult` of the sample blocks so far (wall time from ``t_wall``;
     ``release``: the :class:`~soft_gripper.core.release.ReleaseRecord`, if any)."""
     wall = time.perf_counter() - t_wall
     S = np.vstack(blocks) if blocks else empty_rows()
     motions = summarise_motions(scene, S, release) if len(S) else []
-    return SimulationResult(scene, system, name, S, np.array(y, float), motions, wall,
-                            counters["nfev"], counters["njev"], counters["nlu"],
-                            counters["steps"], diag, settings, release)
+    return SimulationResult(
+        scene,
+        system,
+        name,
+        S,
+        np.array(y, float),
+        motions,
+        wall,
+        counters["nfev"],
+        counters["njev"],
+        counters["nlu"],
+        counters["steps"],
+        diag,
+        settings,
+        release,
+    )
 
 
 def apply_tension_policy(result: SimulationResult) -> SimulationResult:
@@ -216,8 +276,9 @@ def apply_tension_policy(result: SimulationResult) -> SimulationResult:
     if policy.policy != "stop" or not any(m.tension for m in result.motions):
         return result
     S = result.samples
-    ev = tension_event(S[:, 0], S[:, columns("lam1H", "lam2H")], policy,
-                       _sample_interval(result.scene, S))
+    ev = tension_event(
+        S[:, 0], S[:, columns("lam1H", "lam2H")], policy, _sample_interval(result.scene, S)
+    )
     diag = tension_diagnosis(ev, policy)
     keep = S[:, 0] <= ev.t_report_s + 1e-12
     result.samples = S[keep]
@@ -262,35 +323,61 @@ def summarise_motions(scene: Scene, S: np.ndarray, release=None) -> list:
         lamH = Wc[:, [col["lam1H"], col["lam2H"]]]
         lamN = Wc[:, [col["lam1N"], col["lam2N"]]]
         ratio = friction_ratio(lamH, lamN) if not after.all() else np.full(2, np.nan)
-        thp = np.stack([Wc[:, col["theta1"]] - Wc[:, col["theta"]],
-                        Wc[:, col["theta2"]] + Wc[:, col["theta"]]], 1)
+        thp = np.stack(
+            [
+                Wc[:, col["theta1"]] - Wc[:, col["theta"]],
+                Wc[:, col["theta2"]] + Wc[:, col["theta"]],
+            ],
+            1,
+        )
         dn = np.clip(Wc[:, [col["dn1"], col["dn2"]]], 0, None)
         cap = np.abs(thp) + np.arccos(np.clip(1 - dn / a, -1, 1))
-        ev = (tension_event(Wc[:, 0], lamH, scene.tension, dt_sample) if not after.all()
-              else None)
-        out.append(MotionSummary(
-            k + 1, float(t0), float(end[0]), np.array(m.theta_d),
-            end[[col["theta1"], col["theta2"]]], end[[col["x"], col["y"], col["theta"]]],
-            end[[col["dn1"], col["dn2"]]], end[[col["dt1"], col["dt2"]]], settle,
-            float(C.max()), float(C[:, :2].max()), float(C[:, 2:].max()),
-            float(lamH.min()), float(ratio.max()), float(cap.max()),
-            ev is not None, 0.0 if ev is None else ev.duration_s,
-            None if ev is None else ev.fingertip,
-            released=bool(after.any() or (release is not None and release.t_s <= t0)),
-            dropped=bool(release is not None and end[0] >= release.landing_time_s - 1e-12)))
+        ev = tension_event(Wc[:, 0], lamH, scene.tension, dt_sample) if not after.all() else None
+        out.append(
+            MotionSummary(
+                k + 1,
+                float(t0),
+                float(end[0]),
+                np.array(m.theta_d),
+                end[[col["theta1"], col["theta2"]]],
+                end[[col["x"], col["y"], col["theta"]]],
+                end[[col["dn1"], col["dn2"]]],
+                end[[col["dt1"], col["dt2"]]],
+                settle,
+                float(C.max()),
+                float(C[:, :2].max()),
+                float(C[:, 2:].max()),
+                float(lamH.min()),
+                float(ratio.max()),
+                float(cap.max()),
+                ev is not None,
+                0.0 if ev is None else ev.duration_s,
+                None if ev is None else ev.fingertip,
+                released=bool(after.any() or (release is not None and release.t_s <= t0)),
+                dropped=bool(release is not None and end[0] >= release.landing_time_s - 1e-12),
+            )
+        )
     return out
 
 
 def _released_json(m: MotionSummary) -> dict:
     """The JSON entry of a motion with the object released: the fingers, the object's
     pose, ``dropped``; the contact quantities of the held part (null: none)."""
+
     def num(v):
         return None if v is None or not math.isfinite(v) else float(v)
+
     held = MotionSummary.to_json(dataclasses.replace(m, released=False))
     for key in ("dn_m", "dt_m"):
         held[key] = [None, None]
-    for key in ("max_constraint_residual", "max_holonomic_residual_m", "max_rolling_drift_m",
-                "min_normal_force_N", "max_friction_ratio", "max_cap_edge_angle_deg"):
+    for key in (
+        "max_constraint_residual",
+        "max_holonomic_residual_m",
+        "max_rolling_drift_m",
+        "min_normal_force_N",
+        "max_friction_ratio",
+        "max_cap_edge_angle_deg",
+    ):
         held[key] = num(held[key])
     held.update(released=True, dropped=m.dropped)
     return held

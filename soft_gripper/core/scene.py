@@ -47,21 +47,40 @@ Keys (SI; degrees only in keys ending ``_deg``)::
                                    :class:`~soft_gripper.core.validity.GraspLossPolicy`)
     press: {d_m: [...], theta_p_deg: [...]}     (kind: fingertip_press)
 """
+
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from .integrators import DEFAULT_INTEGRATOR, check_name
 from .joint_motion import JointSchedule
-from .kinematics import (DN1, DN2, DT1, DT2, TH, TH1, TH2, X, Y, constraints, fingertip_centres,
-                         kappa_from_state)
-from .params import (Effects, GripperParams, ParameterError, PidGains, from_mapping,
-                     pid_gains_from_mapping)
+from .kinematics import (
+    DN1,
+    DN2,
+    DT1,
+    DT2,
+    TH,
+    TH1,
+    TH2,
+    X,
+    Y,
+    constraints,
+    fingertip_centres,
+    kappa_from_state,
+)
+from .params import (
+    Effects,
+    GripperParams,
+    ParameterError,
+    PidGains,
+    from_mapping,
+    pid_gains_from_mapping,
+)
 from .validity import GRASP_LOSS_POLICIES, TENSION_POLICIES, GraspLossPolicy, TensionPolicy
 
 TABLE2_DEG = ((6, 6), (20, -10), (-2, 13), (-10, 20), (-7, 17), (17, -7), (-15, 25), (5, 5))
@@ -159,8 +178,15 @@ class Scene:
         """
         if self.initial_grasp is None:
             return self.contact_q()
-        return np.array(_grasp_q(self.gripper, self.effects, self.kappa(),
-                                 tuple(self.initial_pose), tuple(self.initial_grasp)))
+        return np.array(
+            _grasp_q(
+                self.gripper,
+                self.effects,
+                self.kappa(),
+                tuple(self.initial_pose),
+                tuple(self.initial_grasp),
+            )
+        )
 
     def initial_joint_angles(self) -> tuple:
         """θ₁, θ₂ of the initial state, rad."""
@@ -235,8 +261,10 @@ def undeformed_contact(p: GripperParams) -> tuple:
     R, phi = math.hypot(p.L, p.d_fi), math.atan2(p.d_fi, p.L)
     k = (p.W_fi - p.a - 0.5 * p.W_obj) / R
     if abs(k) > 1.0:
-        raise ValueError(f"no joint angle brings the fingertips to the object: "
-                         f"W_fi - a - W_obj/2 = {k * R:.4e} m exceeds hypot(L, d_fi) = {R:.4e} m")
+        raise ValueError(
+            f"no joint angle brings the fingertips to the object: "
+            f"W_fi - a - W_obj/2 = {k * R:.4e} m exceeds hypot(L, d_fi) = {R:.4e} m"
+        )
     th = math.asin(k) - phi
     return th, p.L * math.cos(th) - p.d_fi * math.sin(th)
 
@@ -245,11 +273,13 @@ def undeformed_contact(p: GripperParams) -> tuple:
 def _grasp_q(gripper, effects, kappa, pose0, angles) -> tuple:
     """Coordinates (9,) of the static grasp at ``angles`` (cached: scenes are immutable)."""
     from .equilibrium import EquilibriumSolver, NoEquilibrium
+
     solver = EquilibriumSolver(gripper, effects, kappa, initial_pose=pose0)
     r = solver.solve(*angles)
     if not r.is_grasp:
-        raise NoEquilibrium(angles[0], angles[1], "stability",
-                            f"the equilibrium is a {r.stability}, not a grasp")
+        raise NoEquilibrium(
+            angles[0], angles[1], "stability", f"the equilibrium is a {r.stability}, not a grasp"
+        )
     q = np.zeros(9)
     q[X], q[Y], q[TH], q[TH1], q[TH2] = r.x, r.y, r.theta, angles[0], angles[1]
     q[DN1], q[DN2] = r.dn
@@ -259,22 +289,38 @@ def _grasp_q(gripper, effects, kappa, pose0, angles) -> tuple:
 
 
 # ------------------------------------------------------------------ building
-_TOP_KEYS = {"name", "kind", "description", "gripper", "pid", "effects", "joint_limits_deg",
-             "initial_state", "schedule", "external_force", "integrator", "output", "press",
-             "validity"}
+_TOP_KEYS = {
+    "name",
+    "kind",
+    "description",
+    "gripper",
+    "pid",
+    "effects",
+    "joint_limits_deg",
+    "initial_state",
+    "schedule",
+    "external_force",
+    "integrator",
+    "output",
+    "press",
+    "validity",
+}
 
 
 def _grasp_loss(source, val) -> GraspLossPolicy:
     """``validity.on_grasp_loss``, ``validity.mu`` and ``validity.floor_y_m``."""
     on = val.get("on_grasp_loss", GraspLossPolicy.on_grasp_loss)
     if on not in GRASP_LOSS_POLICIES:
-        raise SceneError(source, "validity.on_grasp_loss", on,
-                         f"must be one of {', '.join(GRASP_LOSS_POLICIES)}")
+        raise SceneError(
+            source, "validity.on_grasp_loss", on, f"must be one of {', '.join(GRASP_LOSS_POLICIES)}"
+        )
     mu = val.get("mu")
     floor = val.get("floor_y_m")
     return GraspLossPolicy(
-        on, None if mu is None else _num(source, "validity.mu", mu, positive=True),
-        None if floor is None else _num(source, "validity.floor_y_m", floor))
+        on,
+        None if mu is None else _num(source, "validity.mu", mu, positive=True),
+        None if floor is None else _num(source, "validity.floor_y_m", floor),
+    )
 
 
 def _num(source, key, v, *, positive=False, nonneg=False):
@@ -304,8 +350,12 @@ def _mapping(source, key, v):
 def _unknown(source, prefix, data, allowed):
     for k in data:
         if k not in allowed:
-            raise SceneError(source, f"{prefix}{k}", data[k],
-                             f"unknown key (known: {', '.join(sorted(allowed))})")
+            raise SceneError(
+                source,
+                f"{prefix}{k}",
+                data[k],
+                f"unknown key (known: {', '.join(sorted(allowed))})",
+            )
 
 
 def _params(source, cls, data, prefix, build=None):
@@ -338,26 +388,37 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     kw["kind"] = kind
     if "description" in data:
         kw["description"] = str(data["description"])
-    gripper = _params(source, GripperParams, _mapping(source, "gripper", data.get("gripper")),
-                      "gripper.")
+    gripper = _params(
+        source, GripperParams, _mapping(source, "gripper", data.get("gripper")), "gripper."
+    )
     kw["gripper"] = gripper
-    kw["pid"] = _params(source, PidGains, _mapping(source, "pid", data.get("pid")), "pid.",
-                        build=lambda d, prefix: pid_gains_from_mapping(d, prefix, source))
-    effects = _params(source, Effects, _mapping(source, "effects", data.get("effects")),
-                      "effects.")
+    kw["pid"] = _params(
+        source,
+        PidGains,
+        _mapping(source, "pid", data.get("pid")),
+        "pid.",
+        build=lambda d, prefix: pid_gains_from_mapping(d, prefix, source),
+    )
+    effects = _params(source, Effects, _mapping(source, "effects", data.get("effects")), "effects.")
     kw["effects"] = effects
 
-    lim = _pair(source, "joint_limits_deg",
-                data.get("joint_limits_deg", list(DEFAULT_JOINT_LIMITS_DEG)))
+    lim = _pair(
+        source, "joint_limits_deg", data.get("joint_limits_deg", list(DEFAULT_JOINT_LIMITS_DEG))
+    )
     if not lim[0] < lim[1] or lim[0] < -90 or lim[1] > 90:
-        raise SceneError(source, "joint_limits_deg", list(lim),
-                         "must be [lo, hi] with -90 <= lo < hi <= 90")
+        raise SceneError(
+            source, "joint_limits_deg", list(lim), "must be [lo, hi] with -90 <= lo < hi <= 90"
+        )
     kw["joint_limits"] = tuple(math.radians(v) for v in lim)
 
     def in_limits(key, deg):
         if not lim[0] <= deg <= lim[1]:
-            raise SceneError(source, key, deg, f"outside the joint limits "
-                             f"[{lim[0]}, {lim[1]}] deg (joint_limits_deg)")
+            raise SceneError(
+                source,
+                key,
+                deg,
+                f"outside the joint limits [{lim[0]}, {lim[1]}] deg (joint_limits_deg)",
+            )
         return math.radians(deg)
 
     init = data.get("initial_state")
@@ -365,27 +426,40 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     if init == "grasp":
         init, grasp = {}, "first motion"
     init = _mapping(source, "initial_state", init)
-    _unknown(source, "initial_state.", init,
-             {"x", "y", "theta_deg", "theta1_deg", "theta2_deg", "grasp_deg"})
+    _unknown(
+        source,
+        "initial_state.",
+        init,
+        {"x", "y", "theta_deg", "theta1_deg", "theta2_deg", "grasp_deg"},
+    )
     if "grasp_deg" in init:
-        grasp = tuple(in_limits(f"initial_state.grasp_deg[{i}]", v) for i, v in
-                      enumerate(_pair(source, "initial_state.grasp_deg", init["grasp_deg"])))
+        grasp = tuple(
+            in_limits(f"initial_state.grasp_deg[{i}]", v)
+            for i, v in enumerate(_pair(source, "initial_state.grasp_deg", init["grasp_deg"]))
+        )
         if set(init) - {"grasp_deg"}:
-            raise SceneError(source, "initial_state", dict(init),
-                             "grasp_deg starts from the equilibrium; it takes no pose or "
-                             "joint keys beside it")
+            raise SceneError(
+                source,
+                "initial_state",
+                dict(init),
+                "grasp_deg starts from the equilibrium; it takes no pose or joint keys beside it",
+            )
     # the contact state: what the file gives, else this geometry's undeformed contact
     try:
         th_c, y_c = undeformed_contact(gripper)
     except ValueError as exc:
         th_c, y_c = 0.0, gripper.L
         if kind == "pinch" and not {"theta1_deg", "theta2_deg"} <= set(init):
-            raise SceneError(source, "gripper", dict(_mapping(source, "gripper",
-                                                              data.get("gripper"))),
-                             str(exc)) from None
-    joints = tuple(in_limits(f"initial_state.{k}", _num(source, f"initial_state.{k}",
-                                                         init.get(k, math.degrees(th_c))))
-                   for k in ("theta1_deg", "theta2_deg"))
+            raise SceneError(
+                source, "gripper", dict(_mapping(source, "gripper", data.get("gripper"))), str(exc)
+            ) from None
+    joints = tuple(
+        in_limits(
+            f"initial_state.{k}",
+            _num(source, f"initial_state.{k}", init.get(k, math.degrees(th_c))),
+        )
+        for k in ("theta1_deg", "theta2_deg")
+    )
     if "y" in init:
         y0 = _num(source, "initial_state.y", init["y"])
     elif "theta1_deg" in init or "theta2_deg" in init:
@@ -393,16 +467,22 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
         y0 = 0.5 * (float(c1) + float(c2))
     else:
         y0 = y_c
-    pose = (_num(source, "initial_state.x", init.get("x", 0.0)), y0,
-            math.radians(_num(source, "initial_state.theta_deg", init.get("theta_deg", 0.0))))
+    pose = (
+        _num(source, "initial_state.x", init.get("x", 0.0)),
+        y0,
+        math.radians(_num(source, "initial_state.theta_deg", init.get("theta_deg", 0.0))),
+    )
     kw["initial_pose"], kw["initial_joints"] = pose, joints
 
     sched = _mapping(source, "schedule", data.get("schedule"))
     _unknown(source, "schedule.", sched, {"hold_s", "ramp_s", "motions_deg"})
     hold = _num(source, "schedule.hold_s", sched.get("hold_s", 1.0), positive=True)
     kw["ramp_s"] = _num(source, "schedule.ramp_s", sched.get("ramp_s", 0.3), nonneg=True)
-    raw = sched.get("motions_deg", [list(m) for m in TABLE2_DEG]) if kind == "pinch" else \
-        sched.get("motions_deg", [[0, 0]])
+    raw = (
+        sched.get("motions_deg", [list(m) for m in TABLE2_DEG])
+        if kind == "pinch"
+        else sched.get("motions_deg", [[0, 0]])
+    )
     if not isinstance(raw, (list, tuple)) or not raw:
         raise SceneError(source, "schedule.motions_deg", raw, "must be a non-empty list")
     motions = []
@@ -419,8 +499,9 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
             m = m["theta_deg"]
             key += ".theta_deg"
         deg = _pair(source, key, m)
-        motions.append(Motion(tuple(in_limits(f"{key}[{j}]", deg[j]) for j in range(2)),
-                              dur, torque))
+        motions.append(
+            Motion(tuple(in_limits(f"{key}[{j}]", deg[j]) for j in range(2)), dur, torque)
+        )
     kw["motions"] = tuple(motions)
     if grasp == "first motion":
         grasp = motions[0].theta_d
@@ -442,11 +523,18 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
         t1 = _num(source, key + ".t_end_s", fp["t_end_s"])
         if not t1 > t0:
             raise SceneError(source, key + ".t_end_s", t1, f"must be after t_start_s = {t0}")
-        pulses.append(ForcePulse(t0, t1, _pair(source, key + ".force_N", fp["force_N"]),
-                                 _pair(source, key + ".point_m", fp.get("point_m", [0, 0]))))
+        pulses.append(
+            ForcePulse(
+                t0,
+                t1,
+                _pair(source, key + ".force_N", fp["force_N"]),
+                _pair(source, key + ".point_m", fp.get("point_m", [0, 0])),
+            )
+        )
     if pulses and not effects.external_force:
-        raise SceneError(source, "external_force", forces,
-                         "pulses are given but effects.external_force is false")
+        raise SceneError(
+            source, "external_force", forces, "pulses are given but effects.external_force is false"
+        )
     kw["forces"] = tuple(pulses)
 
     integ = _mapping(source, "integrator", data.get("integrator"))
@@ -458,13 +546,19 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
         raise SceneError(source, "integrator.name", name, str(e)) from None
     kw["integrator"] = IntegratorSettings(
         name,
-        *(None if integ.get(k) is None else _num(source, f"integrator.{k}", integ[k], positive=True)
-          for k in ("rtol", "atol", "step_s")))
+        *(
+            None
+            if integ.get(k) is None
+            else _num(source, f"integrator.{k}", integ[k], positive=True)
+            for k in ("rtol", "atol", "step_s")
+        ),
+    )
 
     out = _mapping(source, "output", data.get("output"))
     _unknown(source, "output.", out, {"sample_rate_hz"})
-    kw["sample_rate_hz"] = _num(source, "output.sample_rate_hz", out.get("sample_rate_hz", 1000.0),
-                                positive=True)
+    kw["sample_rate_hz"] = _num(
+        source, "output.sample_rate_hz", out.get("sample_rate_hz", 1000.0), positive=True
+    )
 
     val = _mapping(source, "validity", data.get("validity"))
     _unknown(source, "validity.", val, {"tension", "on_grasp_loss", "mu", "floor_y_m"})
@@ -473,14 +567,27 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
     _unknown(source, "validity.tension.", ten, {"policy", "tolerance_N", "min_duration_s"})
     policy = ten.get("policy", TensionPolicy.policy)
     if policy not in TENSION_POLICIES:
-        raise SceneError(source, "validity.tension.policy", policy,
-                         f"must be one of {', '.join(TENSION_POLICIES)}")
+        raise SceneError(
+            source,
+            "validity.tension.policy",
+            policy,
+            f"must be one of {', '.join(TENSION_POLICIES)}",
+        )
     kw["tension"] = TensionPolicy(
         policy,
-        _num(source, "validity.tension.tolerance_N",
-             ten.get("tolerance_N", TensionPolicy.tolerance_N), positive=True),
-        _num(source, "validity.tension.min_duration_s",
-             ten.get("min_duration_s", TensionPolicy.min_duration_s), nonneg=True))
+        _num(
+            source,
+            "validity.tension.tolerance_N",
+            ten.get("tolerance_N", TensionPolicy.tolerance_N),
+            positive=True,
+        ),
+        _num(
+            source,
+            "validity.tension.min_duration_s",
+            ten.get("min_duration_s", TensionPolicy.min_duration_s),
+            nonneg=True,
+        ),
+    )
 
     press = _mapping(source, "press", data.get("press"))
     _unknown(source, "press.", press, {"d_m", "theta_p_deg"})
@@ -490,18 +597,28 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
         for key, vals in (("press.d_m", d), ("press.theta_p_deg", th)):
             if not isinstance(vals, (list, tuple)) or not vals:
                 raise SceneError(source, key, vals, "must be a non-empty list of numbers")
-        kw["press_d"] = tuple(_num(source, f"press.d_m[{i}]", v, nonneg=True)
-                              for i, v in enumerate(d))
+        kw["press_d"] = tuple(
+            _num(source, f"press.d_m[{i}]", v, nonneg=True) for i, v in enumerate(d)
+        )
         for i, v in enumerate(kw["press_d"]):
             if v >= gripper.a:
-                raise SceneError(source, f"press.d_m[{i}]", v,
-                                 f"must be below the fingertip radius a = {gripper.a} m")
-        kw["press_theta_p"] = tuple(math.radians(_num(source, f"press.theta_p_deg[{i}]", v))
-                                    for i, v in enumerate(th))
+                raise SceneError(
+                    source,
+                    f"press.d_m[{i}]",
+                    v,
+                    f"must be below the fingertip radius a = {gripper.a} m",
+                )
+        kw["press_theta_p"] = tuple(
+            math.radians(_num(source, f"press.theta_p_deg[{i}]", v)) for i, v in enumerate(th)
+        )
         for i, v in enumerate(kw["press_theta_p"]):
             if abs(v) >= 0.5 * math.pi:
-                raise SceneError(source, f"press.theta_p_deg[{i}]", math.degrees(v),
-                                 "|theta_p| must be below 90 deg")
+                raise SceneError(
+                    source,
+                    f"press.theta_p_deg[{i}]",
+                    math.degrees(v),
+                    "|theta_p| must be below 90 deg",
+                )
     elif press:
         raise SceneError(source, "press", dict(press), "only for kind: fingertip_press")
 
@@ -510,20 +627,30 @@ def scene_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scene:
         q = scene.contact_q()
         for i, tip in enumerate(("right", "left")):
             if q[DN1 + i] < -gripper.delta_c:
-                raise SceneError(source, "initial_state", dict(init),
-                                 f"the {tip} fingertip does not touch the object "
-                                 f"(dn = {q[DN1 + i]:.4e} m)")
+                raise SceneError(
+                    source,
+                    "initial_state",
+                    dict(init),
+                    f"the {tip} fingertip does not touch the object (dn = {q[DN1 + i]:.4e} m)",
+                )
             if q[DN1 + i] >= gripper.a:
-                raise SceneError(source, "initial_state", dict(init),
-                                 f"the {tip} fingertip deformation {q[DN1 + i]:.4e} m "
-                                 f"reaches the radius a")
+                raise SceneError(
+                    source,
+                    "initial_state",
+                    dict(init),
+                    f"the {tip} fingertip deformation {q[DN1 + i]:.4e} m reaches the radius a",
+                )
         if scene.initial_grasp is not None:
             from .equilibrium import NoEquilibrium
+
             try:
                 scene.initial_q()
             except NoEquilibrium as exc:
                 deg = [round(math.degrees(v), 6) for v in scene.initial_grasp]
-                raise SceneError(source, "initial_state", data.get("initial_state"),
-                                 f"no stable grasp to start from at {deg} deg: {exc}") from None
+                raise SceneError(
+                    source,
+                    "initial_state",
+                    data.get("initial_state"),
+                    f"no stable grasp to start from at {deg} deg: {exc}",
+                ) from None
     return scene
-

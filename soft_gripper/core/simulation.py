@@ -26,6 +26,7 @@ with diagnosis quantity ``"step_size"`` and the segment's start time, and a
 ``ValueError``: the CLI exits with 2, refused input) before that segment is
 integrated.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -35,17 +36,26 @@ from typing import Optional
 
 import numpy as np
 
+from . import release as rel
 from .dynamics import Inputs, PinchSystem
 from .integrators import Settings, resolve_settings
-from .scene import Scene
-from . import release as rel
-from .validity import SimulationError, StepSizeRefused, is_grasp_loss
+
 # the result types and the steppers lived here: importable from here as before
-from .results import (SAMPLE_COLUMNS, SETTLE_DWELL_S, SETTLE_TOL_RAD, MotionSummary,  # noqa: F401
-                      SimulationResult, apply_tension_policy, finish_result, summarise_motions)
-from .steppers import (RODAS4_H0_S, RODAS4_MAX_STEPS, STEP_FLOOR_REL,  # noqa: F401
-                       STEP_FLOOR_STEPS, OdeSolverSegments, Rodas4Segments, SegmentOutcome,
-                       SegmentStepper, StepperRefused, make_stepper, sample_block, state_names)
+from .results import (
+    SAMPLE_COLUMNS,
+    MotionSummary,  # noqa: F401
+    SimulationResult,
+    apply_tension_policy,
+    finish_result,
+)
+from .scene import Scene
+from .steppers import (
+    STEP_FLOOR_REL,  # noqa: F401
+    StepperRefused,
+    make_stepper,
+)
+from .validity import SimulationError, StepSizeRefused, is_grasp_loss
+
 
 def held_segments(scene: Scene, inputs: Inputs):
     """Yield ``(t0, t1, held)``: the pieces of constant input and their inputs.
@@ -61,9 +71,17 @@ def held_segments(scene: Scene, inputs: Inputs):
     for t0, t1 in zip(bps[:-1], bps[1:]):
         motion = scene.motions[int(np.searchsorted(starts, t0, side="right") - 1)]
         force, point = scene.force_at(t0)
-        yield t0, t1, dataclasses.replace(
-            inputs, theta_d=np.asarray(motion.theta_d, float),
-            torque=np.asarray(motion.torque, float), force=force, force_point=point)
+        yield (
+            t0,
+            t1,
+            dataclasses.replace(
+                inputs,
+                theta_d=np.asarray(motion.theta_d, float),
+                torque=np.asarray(motion.torque, float),
+                force=force,
+                force_point=point,
+            ),
+        )
 
 
 def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
@@ -71,11 +89,19 @@ def build_system(scene: Scene, solver: str = "structured") -> PinchSystem:
     return PinchSystem(scene.gripper, scene.effects, scene.pid, scene.kappa(), solver=solver)
 
 
-def simulate(scene: Scene, settings: Optional[Settings] = None, *,
-             integrator: Optional[str] = None, rtol: Optional[float] = None, atol=None,
-             step_s: Optional[float] = None, sample_rate_hz: Optional[float] = None,
-             solver: str = "structured", jacobian=None,
-             on_grasp_loss: Optional[str] = None) -> SimulationResult:
+def simulate(
+    scene: Scene,
+    settings: Optional[Settings] = None,
+    *,
+    integrator: Optional[str] = None,
+    rtol: Optional[float] = None,
+    atol=None,
+    step_s: Optional[float] = None,
+    sample_rate_hz: Optional[float] = None,
+    solver: str = "structured",
+    jacobian=None,
+    on_grasp_loss: Optional[str] = None,
+) -> SimulationResult:
     """Integrate a pinch scene from its initial state through its schedule.
 
     Parameters
@@ -120,31 +146,36 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
         ``"step_size"``, value the step, limit the largest stable step.
     """
     if scene.kind != "pinch":
-        raise ValueError(f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' "
-                         f"scenes are integrated")
+        raise ValueError(
+            f"scene {scene.name!r} is of kind {scene.kind!r}: only 'pinch' scenes are integrated"
+        )
     if on_grasp_loss is not None:
-        scene = dataclasses.replace(scene, grasp_loss=dataclasses.replace(
-            scene.grasp_loss, on_grasp_loss=on_grasp_loss))
+        scene = dataclasses.replace(
+            scene, grasp_loss=dataclasses.replace(scene.grasp_loss, on_grasp_loss=on_grasp_loss)
+        )
     if settings is None:
-        settings = resolve_settings(integrator, rtol, atol, step_s, jacobian,
-                                    scene=scene.integrator)
+        settings = resolve_settings(
+            integrator, rtol, atol, step_s, jacobian, scene=scene.integrator
+        )
     elif any(v is not None for v in (integrator, rtol, atol, step_s, jacobian)):
         raise ValueError("simulate(): give either resolved settings or overrides, not both")
     name = settings.name
     rate = sample_rate_hz or scene.sample_rate_hz
     system = build_system(scene, solver)
-    base_inputs = Inputs(joint_motion=None if scene.effects.finger_dynamics
-                         else scene.joint_schedule)
+    base_inputs = Inputs(
+        joint_motion=None if scene.effects.finger_dynamics else scene.joint_schedule
+    )
     y = system.state_from_full(scene.initial_q())
     blocks: list = []
     counters = {"nfev": 0, "njev": 0, "nlu": 0, "steps": 0}
     t_wall = time.perf_counter()
 
-    released, record = None, None     # the run after a release (on_grasp_loss: release)
+    released, record = None, None  # the run after a release (on_grasp_loss: release)
 
     def finish(diag=None):
-        return finish_result(scene, system, name, blocks, y, counters, t_wall, diag,
-                             settings.to_json(), record)
+        return finish_result(
+            scene, system, name, blocks, y, counters, t_wall, diag, settings.to_json(), record
+        )
 
     try:
         stepper = make_stepper(settings, system)
@@ -153,7 +184,7 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
     # the one loop: every integrator behind the segment-stepper contract
     dt_sample = 1.0 / rate
     n_total = int(round(scene.duration_s * rate))
-    next_k = 0                                 # index of the next sample time
+    next_k = 0  # index of the next sample time
     for t0, t1, inputs in held_segments(scene, base_inputs):
         first = None
         if next_k == 0:
@@ -161,12 +192,12 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
             next_k = 1
         k_end = min(n_total, int(math.floor((t1 + 1e-12) / dt_sample)))
         ts = np.arange(next_k, k_end + 1) * dt_sample
-        if released is not None:                  # the fingers alone, the object free
+        if released is not None:  # the fingers alone, the object free
             blocks.append(released.run(t1, inputs, ts, SAMPLE_COLUMNS))
             next_k += len(ts)
             continue
         out = stepper.run(t0, t1, y, inputs, ts)
-        if first is not None and not out.refused:   # a refused run has no samples at all
+        if first is not None and not out.refused:  # a refused run has no samples at all
             blocks.append(first)
         for key in counters:
             counters[key] += int(out.counters.get(key, 0))
@@ -175,13 +206,18 @@ def simulate(scene: Scene, settings: Optional[Settings] = None, *,
         next_k += len(out.samples)
         y = out.y
         diag = out.diagnosis
-        if diag is not None and scene.grasp_loss.on_grasp_loss == "release" \
-                and is_grasp_loss(diag):
-            released = rel.ReleasedRun(system, diag.time_s, *rel.release_state(
-                system, diag.time_s, out.y if out.y_stop is None else out.y_stop, inputs),
-                rel.floor_height(scene), settings.rtol if settings.rtol is not None else 1e-6)
+        if diag is not None and scene.grasp_loss.on_grasp_loss == "release" and is_grasp_loss(diag):
+            released = rel.ReleasedRun(
+                system,
+                diag.time_s,
+                *rel.release_state(
+                    system, diag.time_s, out.y if out.y_stop is None else out.y_stop, inputs
+                ),
+                rel.floor_height(scene),
+                settings.rtol if settings.rtol is not None else 1e-6,
+            )
             record = released.record(diag, rel.motion_at(scene, diag.time_s))
-            rest = ts[len(out.samples):]
+            rest = ts[len(out.samples) :]
             blocks.append(released.run(t1, inputs, rest, SAMPLE_COLUMNS))
             next_k += len(rest)
         elif diag is not None:

@@ -8,6 +8,7 @@ motion's own time scales; :func:`explicit_step_limit` computes that bound
 from the spectrum so that a run with a larger step is refused before it
 starts, with the reason, instead of returning silently wrong numbers.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,7 +18,7 @@ import numpy as np
 
 #: Stability polynomials R(z) of the explicit methods, by integrator name.
 STABILITY_FUNCTIONS = {
-    "rk4": lambda z: 1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24,
+    "rk4": lambda z: 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24,
 }
 #: Eigenvalues with Re λ above −this·|λ|max are physical slow or neutral modes
 #: (rigid motion along the constraints, the PID integrator) and not a step limit.
@@ -46,17 +47,19 @@ class StepLimit:
 
     def explain(self, step_s: float) -> str:
         lam = self.limiting_eigenvalue
-        return (f"{self.method} at step {step_s:.3e} s is beyond its linear stability limit "
-                f"h_max = {self.h_max_s:.3e} s on this scene: the Jacobian's eigenvalue "
-                f"{lam.real:.4g}{lam.imag:+.4g}j 1/s (stiffness ratio {self.stiffness_ratio:.2e}) "
-                f"needs |R(h*lambda)| <= 1; use a step below {self.h_max_s:.3e} s or an implicit "
-                f"method (rosenbrock_w2, radau, bdf)")
+        return (
+            f"{self.method} at step {step_s:.3e} s is beyond its linear stability limit "
+            f"h_max = {self.h_max_s:.3e} s on this scene: the Jacobian's eigenvalue "
+            f"{lam.real:.4g}{lam.imag:+.4g}j 1/s (stiffness ratio {self.stiffness_ratio:.2e}) "
+            f"needs |R(h*lambda)| <= 1; use a step below {self.h_max_s:.3e} s or an implicit "
+            f"method (rosenbrock_w2, radau, bdf)"
+        )
 
 
 def _h_max_for(R, lam: complex) -> float:
     """sup{h > 0 : |R(s λ)| ≤ 1 for all 0 < s ≤ h}, by a scan and bisection."""
     r = abs(lam)
-    hs = np.linspace(1e-3, 8.0, 4000) / r          # explicit regions lie within |z| < 8
+    hs = np.linspace(1e-3, 8.0, 4000) / r  # explicit regions lie within |z| < 8
     bad = np.abs(R(hs * lam)) > 1.0 + 1e-12
     if not bad.any():
         return float(hs[-1])
@@ -89,4 +92,3 @@ def explicit_step_limit(method: str, jac: np.ndarray) -> StepLimit:
     k = int(np.argmin(limits))
     re = np.abs(stiff.real)
     return StepLimit(method, float(limits[k]), complex(stiff[k]), float(re.max() / re.min()))
-

@@ -19,6 +19,7 @@ start of every constant-input segment; a step beyond it refuses the piece
 (``SegmentOutcome.refused``) before it is integrated.  Adaptive explicit
 methods (rk45, dop853) choose stable steps themselves and are not checked.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -31,8 +32,13 @@ from .integrators import Settings
 from .kinematics import DN1, DN2
 from .results import empty_rows, sample_rows
 from .stability import explicit_step_limit
-from .validity import (Diagnosis, NonFiniteWatch, check_state, integrator_failure,
-                       releasing_fingertip)
+from .validity import (
+    Diagnosis,
+    NonFiniteWatch,
+    check_state,
+    integrator_failure,
+    releasing_fingertip,
+)
 
 #: An adaptive scipy method whose step stays below STEP_FLOOR_REL * max(1 s, |t|) for
 #: STEP_FLOOR_STEPS accepted steps in a row has stalled: LSODA does not report failure
@@ -44,7 +50,7 @@ STEP_FLOOR_STEPS = 100
 #: Initial step of the compiled Rodas4 in every constant-input segment (s).
 RODAS4_H0_S = 1e-5
 #: Step attempts per segment before the compiled Rodas4 gives up.
-RODAS4_MAX_STEPS = 10 ** 6
+RODAS4_MAX_STEPS = 10**6
 
 
 @dataclass
@@ -82,8 +88,9 @@ class SegmentStepper(Protocol):
     """The contract between the loop of :func:`~soft_gripper.core.simulation.simulate` and
     an integrator."""
 
-    def run(self, t0: float, t1: float, y: np.ndarray, inputs: Inputs,
-            ts: np.ndarray) -> SegmentOutcome:
+    def run(
+        self, t0: float, t1: float, y: np.ndarray, inputs: Inputs, ts: np.ndarray
+    ) -> SegmentOutcome:
         """Integrate [t0, t1] with ``inputs`` held, from a fresh start at ``y`` (ny,).
 
         Checks docs/model.md §9 after every accepted step and samples the
@@ -126,12 +133,19 @@ def _stack(evs, ts) -> BatchEvaluation:
     """One :class:`BatchEvaluation` of per-state :class:`Evaluation` s with their energies."""
     if not evs:
         z = np.zeros((0, 9))
-        return BatchEvaluation(z, z, np.zeros((0, 2)), np.zeros((0, 4)), np.zeros((0, 4)),
-                               np.zeros(0), np.zeros(0))
+        return BatchEvaluation(
+            z, z, np.zeros((0, 2)), np.zeros((0, 4)), np.zeros((0, 4)), np.zeros(0), np.zeros(0)
+        )
     ev, T, U = zip(*evs)
-    return BatchEvaluation(np.array([e.q for e in ev], float), np.array([e.qd for e in ev], float),
-                           np.array([e.u for e in ev], float), np.array([e.lam for e in ev]),
-                           np.array([e.C for e in ev]), np.array(T, float), np.array(U, float))
+    return BatchEvaluation(
+        np.array([e.q for e in ev], float),
+        np.array([e.qd for e in ev], float),
+        np.array([e.u for e in ev], float),
+        np.array([e.lam for e in ev]),
+        np.array([e.C for e in ev]),
+        np.array(T, float),
+        np.array(U, float),
+    )
 
 
 class OdeSolverSegments:
@@ -176,12 +190,24 @@ class OdeSolverSegments:
             h = settings.step_s
             lim = explicit_step_limit(settings.record.stability, system.jacobian(t0, y, inputs))
             if h > lim.h_max_s:
-                return outcome(y, Diagnosis(t0, "step_size", None, float(h), lim.h_max_s,
-                                            f"{lim.explain(h)} (checked at the start of the "
-                                            f"segment t = {t0:.6f} s)"), refused=True)
+                return outcome(
+                    y,
+                    Diagnosis(
+                        t0,
+                        "step_size",
+                        None,
+                        float(h),
+                        lim.h_max_s,
+                        f"{lim.explain(h)} (checked at the start of the segment t = {t0:.6f} s)",
+                    ),
+                    refused=True,
+                )
         fun = NonFiniteWatch(lambda t, yy: system.rhs(t, yy, inputs))
-        jac = ((lambda t, yy: system.jacobian(t, yy, inputs))  # noqa: E731
-               if settings.analytic_jacobian else None)
+        jac = (
+            (lambda t, yy: system.jacobian(t, yy, inputs))  # noqa: E731
+            if settings.analytic_jacobian
+            else None
+        )
         try:
             solver_obj = self.solver_class(fun, t0, y, t1, **settings.solver_options(jac))
         except ValueError as e:
@@ -192,17 +218,31 @@ class OdeSolverSegments:
             failure = _step(solver_obj)
             cnt["steps"] += 1
             h = getattr(solver_obj, "step_size", None)
-            tiny = tiny + 1 if h is not None and h < STEP_FLOOR_REL * max(
-                1.0, abs(solver_obj.t)) else 0
+            tiny = (
+                tiny + 1
+                if h is not None and h < STEP_FLOOR_REL * max(1.0, abs(solver_obj.t))
+                else 0
+            )
             if failure is None and tiny >= STEP_FLOOR_STEPS:
-                failure = (f"its step size stayed below {STEP_FLOOR_REL:g} s for "
-                           f"{STEP_FLOOR_STEPS} steps in a row (stalled)")
+                failure = (
+                    f"its step size stayed below {STEP_FLOOR_REL:g} s for "
+                    f"{STEP_FLOOR_STEPS} steps in a row (stalled)"
+                )
             if failure is None and not np.all(np.isfinite(solver_obj.y)):
                 failure = "the state went non-finite"
             if failure is not None:
-                return outcome(y, integrator_failure(
-                    name, solver_obj.t, failure, solver_obj.y, state_names(system), fun,
-                    _releasing(system, solver_obj.t, y, inputs)))
+                return outcome(
+                    y,
+                    integrator_failure(
+                        name,
+                        solver_obj.t,
+                        failure,
+                        solver_obj.y,
+                        state_names(system),
+                        fun,
+                        _releasing(system, solver_obj.t, y, inputs),
+                    ),
+                )
             y = solver_obj.y
             q9, _, _ = system.full(solver_obj.t, y, inputs)
             diag = check_state(p, solver_obj.t, q9, y)
@@ -213,8 +253,11 @@ class OdeSolverSegments:
                 while k < len(ts) and ts[k] <= solver_obj.t + 1e-12:
                     tk = float(ts[k])
                     t_rows.append(tk)
-                    evs.append(self._evaluation(tk, y if abs(tk - solver_obj.t) < 1e-12
-                                                else dense(tk), inputs))
+                    evs.append(
+                        self._evaluation(
+                            tk, y if abs(tk - solver_obj.t) < 1e-12 else dense(tk), inputs
+                        )
+                    )
                     k += 1
         return outcome(y)
 
@@ -237,10 +280,18 @@ class Rodas4Segments:
 
     def __init__(self, settings: Settings, system: PinchSystem):
         from . import fast
+
         if not fast.HAVE_NUMBA:
-            raise StepperRefused(Diagnosis(0.0, "integrator", None, None, None,
-                                           f"{settings.name} is compiled with numba, which is "
-                                           f"not installed"))
+            raise StepperRefused(
+                Diagnosis(
+                    0.0,
+                    "integrator",
+                    None,
+                    None,
+                    None,
+                    f"{settings.name} is compiled with numba, which is not installed",
+                )
+            )
         # the tolerances were checked once, when the settings were resolved
         self.system, self.rtol, self.atol = system, settings.rtol, float(settings.atol)
         self.fp = fast.fast_for(system)
@@ -250,13 +301,15 @@ class Rodas4Segments:
     def sample(self, ts, Ys, inputs) -> np.ndarray:
         """Sample rows (n, len(SAMPLE_COLUMNS)) of states ``Ys`` at times ``ts``."""
         U, G = self.fp.vectors(float(ts[0]) if len(ts) else 0.0, inputs)
-        return sample_block(self.system, self.fp, np.asarray(ts, float), np.asarray(Ys, float),
-                            inputs, U, G)
+        return sample_block(
+            self.system, self.fp, np.asarray(ts, float), np.asarray(Ys, float), inputs, U, G
+        )
 
     def run(self, t0, t1, y, inputs, ts) -> SegmentOutcome:
         """Integrate [t0, t1] with ``inputs`` held (a prescribed joint motion
         followed); samples at ``ts``."""
         from .fast import ramp_vector
+
         system, fp = self.system, self.fp
         U, G = fp.vectors(t0, inputs)
         ts = np.asarray(ts, float)
@@ -264,33 +317,72 @@ class Rodas4Segments:
         try:
             Q = ramp_vector(system, t0, inputs)
         except ValueError as e:
-            return SegmentOutcome(np.array(y, float), empty, {}, Diagnosis(
-                float(t0), "integrator", None, None, None, str(e)))
+            return SegmentOutcome(
+                np.array(y, float),
+                empty,
+                {},
+                Diagnosis(float(t0), "integrator", None, None, None, str(e)),
+            )
         try:
             # a fresh start at every input jump, as the OdeSolver integrators
             y_new, t_end, Ys, nout, cnt, _, status = self.kernel(
-                float(t0), float(t1), np.asarray(y, float), fp.P, U, G, Q, self.rtol,
-                self.atol, RODAS4_H0_S, ts, RODAS4_MAX_STEPS, self.V)
+                float(t0),
+                float(t1),
+                np.asarray(y, float),
+                fp.P,
+                U,
+                G,
+                Q,
+                self.rtol,
+                self.atol,
+                RODAS4_H0_S,
+                ts,
+                RODAS4_MAX_STEPS,
+                self.V,
+            )
         except (ZeroDivisionError, ValueError, FloatingPointError) as e:
-            return SegmentOutcome(np.array(y, float), empty, {}, integrator_failure(
-                "rodas4", float(t0), f"the segment from t = {t0:.6f} s raised "
-                f"{type(e).__name__}", y, state_names(system)))
-        counters = {"steps": int(cnt[0]), "nfev": int(cnt[2]), "njev": int(cnt[3]),
-                    "nlu": int(cnt[4])}
-        samples = (sample_block(system, fp, ts[:nout], Ys[:nout], inputs, U, G) if nout
-                   else empty)
+            return SegmentOutcome(
+                np.array(y, float),
+                empty,
+                {},
+                integrator_failure(
+                    "rodas4",
+                    float(t0),
+                    f"the segment from t = {t0:.6f} s raised {type(e).__name__}",
+                    y,
+                    state_names(system),
+                ),
+            )
+        counters = {
+            "steps": int(cnt[0]),
+            "nfev": int(cnt[2]),
+            "njev": int(cnt[3]),
+            "nlu": int(cnt[4]),
+        }
+        samples = sample_block(system, fp, ts[:nout], Ys[:nout], inputs, U, G) if nout else empty
         diag = None
         if status == 3:
             q9, _, _ = system.full(t_end, y_new, inputs)
             diag = check_state(system.params, t_end, q9, y_new) or Diagnosis(
-                t_end, "state", None, None, None, "rodas4 left the model's validity")
+                t_end, "state", None, None, None, "rodas4 left the model's validity"
+            )
         elif status != 0:
-            why = (f"more than {RODAS4_MAX_STEPS} steps in one segment" if status == 1
-                   else "step size underflow or non-finite state")
-            diag = integrator_failure("rodas4", t_end, why, y_new, state_names(system),
-                                      releasing=_releasing(system, t_end, y_new, inputs))
-            return SegmentOutcome(np.array(y, float), samples, counters, diag,
-                                  y_stop=np.array(y_new, float))
+            why = (
+                f"more than {RODAS4_MAX_STEPS} steps in one segment"
+                if status == 1
+                else "step size underflow or non-finite state"
+            )
+            diag = integrator_failure(
+                "rodas4",
+                t_end,
+                why,
+                y_new,
+                state_names(system),
+                releasing=_releasing(system, t_end, y_new, inputs),
+            )
+            return SegmentOutcome(
+                np.array(y, float), samples, counters, diag, y_stop=np.array(y_new, float)
+            )
         return SegmentOutcome(np.array(y_new, float), samples, counters, diag)
 
 
@@ -305,6 +397,7 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
     evaluated at each sample time from ``inputs.joint_motion``).
     """
     from . import fast
+
     k = fast.kernels()
     Ys = np.ascontiguousarray(Ys, float)
     N, nq = Ys.shape[0], system.nq
@@ -319,7 +412,7 @@ def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:
             Urows[:, 6:12] = [inputs.joint_motion(float(t)) for t in ts]
         ydot = np.empty_like(Ys)
         getattr(k, f"rhs_batch_{fp.variant}")(Ys, fp.P, Urows, G, ydot)
-        qdd = ydot[:, nq:2 * nq]
+        qdd = ydot[:, nq : 2 * nq]
     return sample_rows(ts, system.evaluate_batch(ts, Ys, inputs, u, qdd), inputs)
 
 
@@ -340,8 +433,10 @@ def _step(solver) -> Optional[str]:
         return f"its step raised {type(e).__name__}"
     if solver.status == "failed":
         if "step size" in str(msg).lower():
-            return ("its step size fell below the spacing of floating-point numbers at this "
-                    "time (it cannot resolve the solution here)")
+            return (
+                "its step size fell below the spacing of floating-point numbers at this "
+                "time (it cannot resolve the solution here)"
+            )
         return str(msg).rstrip(".")
     return None
 

@@ -7,6 +7,7 @@ Checked after every accepted integrator step:
 * the flattened cap stays on the hemisphere: ``dn_i < a`` and
   ``|theta_p_i| + arccos(1 − dn_i/a) < 90°``.
 """
+
 from __future__ import annotations
 
 import math
@@ -16,6 +17,7 @@ from typing import Optional
 import numpy as np
 
 from .fingertip import cap_edge_angle
+
 # the stiff integrators to suggest after a failure: their records say (stiff_rank)
 from .integrators import suitable_integrators
 from .kinematics import DN1, DN2, TH, TH1, TH2
@@ -95,27 +97,49 @@ def check_state(p: GripperParams, t: float, q9, y) -> Optional[Diagnosis]:
     """
     if not np.all(np.isfinite(y)):
         bad = int(np.flatnonzero(~np.isfinite(y))[0])
-        return Diagnosis(t, "state", None, float(y[bad]), None,
-                         f"state entry {bad} is {y[bad]} (not finite): the integration "
-                         f"diverged")
+        return Diagnosis(
+            t,
+            "state",
+            None,
+            float(y[bad]),
+            None,
+            f"state entry {bad} is {y[bad]} (not finite): the integration diverged",
+        )
     thp = (q9[TH1] - q9[TH], q9[TH2] + q9[TH])
     for i, dn in enumerate((q9[DN1], q9[DN2])):
         tip = FINGERTIPS[i]
         if dn < -p.delta_c:
-            return Diagnosis(t, "dn", tip, dn, -p.delta_c,
-                             f"contact lost at the {tip} fingertip: dn = {dn:.4e} m < "
-                             f"-delta_c = {-p.delta_c:.1e} m")
+            return Diagnosis(
+                t,
+                "dn",
+                tip,
+                dn,
+                -p.delta_c,
+                f"contact lost at the {tip} fingertip: dn = {dn:.4e} m < "
+                f"-delta_c = {-p.delta_c:.1e} m",
+            )
         if dn >= p.a:
-            return Diagnosis(t, "dn", tip, dn, p.a,
-                             f"{tip} fingertip deformation dn = {dn:.4e} m reached the "
-                             f"radius a = {p.a} m")
+            return Diagnosis(
+                t,
+                "dn",
+                tip,
+                dn,
+                p.a,
+                f"{tip} fingertip deformation dn = {dn:.4e} m reached the radius a = {p.a} m",
+            )
         cap = float(cap_edge_angle(dn, thp[i], p.a))
         if cap >= 0.5 * math.pi:
-            return Diagnosis(t, "cap_edge_angle", tip, cap, 0.5 * math.pi,
-                             f"{tip} fingertip |theta_p| + arccos(1 - dn/a) = "
-                             f"{math.degrees(cap):.3f} deg reached 90 deg "
-                             f"(theta_p = {math.degrees(thp[i]):.3f} deg, dn = {dn:.4e} m): "
-                             f"the closed forms of (M5) no longer hold")
+            return Diagnosis(
+                t,
+                "cap_edge_angle",
+                tip,
+                cap,
+                0.5 * math.pi,
+                f"{tip} fingertip |theta_p| + arccos(1 - dn/a) = "
+                f"{math.degrees(cap):.3f} deg reached 90 deg "
+                f"(theta_p = {math.degrees(thp[i]):.3f} deg, dn = {dn:.4e} m): "
+                f"the closed forms of (M5) no longer hold",
+            )
     return None
 
 
@@ -147,8 +171,9 @@ class NonFiniteWatch:
 
 def _non_finite(v, names, suffix=""):
     v = np.asarray(v, float)
-    return [(names[i] if i < len(names) else f"[{i}]") + suffix
-            for i in np.flatnonzero(~np.isfinite(v))]
+    return [
+        (names[i] if i < len(names) else f"[{i}]") + suffix for i in np.flatnonzero(~np.isfinite(v))
+    ]
 
 
 #: A deformation below this fraction of the radius counts as "about to open" when an
@@ -171,9 +196,15 @@ def releasing_fingertip(p: GripperParams, q9) -> Optional[str]:
     return None
 
 
-def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
-                       watch: Optional[NonFiniteWatch] = None,
-                       releasing: Optional[tuple] = None) -> Diagnosis:
+def integrator_failure(
+    name: str,
+    t: float,
+    reason: str,
+    y=None,
+    state_names=(),
+    watch: Optional[NonFiniteWatch] = None,
+    releasing: Optional[tuple] = None,
+) -> Diagnosis:
     """The diagnosis of an integrator that failed (or went non-finite) at time ``t``.
 
     Quantity ``"integrator"``; the message names the integrator, the time, what
@@ -209,23 +240,37 @@ def integrator_failure(name: str, t: float, reason: str, y=None, state_names=(),
     elif watch is not None and watch.first is not None:
         tw, yw, fw = watch.first
         bad = _non_finite(yw, state_names) or _non_finite(fw, state_names, " rate")
-        what = (f"; a trial state at t = {tw:.6f} s gave non-finite "
-                f"{', '.join(bad)} (it lies beyond the model's validity)")
+        what = (
+            f"; a trial state at t = {tw:.6f} s gave non-finite "
+            f"{', '.join(bad)} (it lies beyond the model's validity)"
+        )
     alt = ", ".join(suitable_integrators(name))
     head = f"integrator {name} failed at t = {t:.6f} s: {reason}{what}. "
     if releasing is not None:
         tip, dn = releasing
-        return Diagnosis(float(t), "integrator", tip, float(dn), None,
-                         head + f"The {tip} fingertip's contact is about to open (dn = "
-                         f"{dn:.3e} m) while it still carries the object: the normal force "
-                         f"and the pad's stiffness vanish, the friction the model assumes "
-                         f"grows without bound (no friction limit, docs/model.md §9) and the "
-                         f"equations are singular -- another integrator does not help "
-                         f"(measured: rodas4, bdf and lsoda stop at the same time); a real object "
-                         f"would slip out of the grasp")
-    return Diagnosis(float(t), "integrator", None, value, None,
-                     head + f"This is a numerical failure, not a property of the scene: "
-                     f"try another stiff integrator ({alt}) or a tighter rtol")
+        return Diagnosis(
+            float(t),
+            "integrator",
+            tip,
+            float(dn),
+            None,
+            head + f"The {tip} fingertip's contact is about to open (dn = "
+            f"{dn:.3e} m) while it still carries the object: the normal force "
+            f"and the pad's stiffness vanish, the friction the model assumes "
+            f"grows without bound (no friction limit, docs/model.md §9) and the "
+            f"equations are singular -- another integrator does not help "
+            f"(measured: rodas4, bdf and lsoda stop at the same time); a real object "
+            f"would slip out of the grasp",
+        )
+    return Diagnosis(
+        float(t),
+        "integrator",
+        None,
+        value,
+        None,
+        head + f"This is a numerical failure, not a property of the scene: "
+        f"try another stiff integrator ({alt}) or a tighter rtol",
+    )
 
 
 # ------------------------------------------------------------------ tension
@@ -263,8 +308,9 @@ class TensionPolicy:
 
     def __post_init__(self):
         if self.policy not in TENSION_POLICIES:
-            raise ValueError(f"policy = {self.policy!r}: must be one of "
-                             f"{', '.join(TENSION_POLICIES)}")
+            raise ValueError(
+                f"policy = {self.policy!r}: must be one of {', '.join(TENSION_POLICIES)}"
+            )
         if not (math.isfinite(self.tolerance_N) and self.tolerance_N > 0):
             raise ValueError(f"tolerance_N = {self.tolerance_N!r}: must be > 0")
         if not (math.isfinite(self.min_duration_s) and self.min_duration_s >= 0):
@@ -276,10 +322,10 @@ class TensionEvent:
     """A tension of one fingertip: consecutive samples below the tolerance (SI)."""
 
     fingertip: str
-    t_start_s: float        # first sample below −tolerance
-    duration_s: float       # consecutive samples x sample interval
-    min_force_N: float      # most tensile λᴴ in the stretch
-    t_report_s: float       # when the duration first exceeded min_duration_s
+    t_start_s: float  # first sample below −tolerance
+    duration_s: float  # consecutive samples x sample interval
+    min_force_N: float  # most tensile λᴴ in the stretch
+    t_report_s: float  # when the duration first exceeded min_duration_s
 
 
 def tension_event(t, lamH, policy: TensionPolicy, dt_sample: float) -> Optional[TensionEvent]:
@@ -308,9 +354,10 @@ def tension_event(t, lamH, policy: TensionPolicy, dt_sample: float) -> Optional[
             n_needed = int(math.floor(policy.min_duration_s / dt_sample + 1e-9)) + 1
             if e - s < n_needed:
                 continue
-            k = s + n_needed - 1          # the sample at which the duration exceeds it
-            ev = TensionEvent(tip, float(t[s]), float((e - s) * dt_sample),
-                              float(lamH[s:e, i].min()), float(t[k]))
+            k = s + n_needed - 1  # the sample at which the duration exceeds it
+            ev = TensionEvent(
+                tip, float(t[s]), float((e - s) * dt_sample), float(lamH[s:e, i].min()), float(t[k])
+            )
             if first is None or ev.t_report_s < first.t_report_s:
                 first = ev
             break
@@ -319,13 +366,18 @@ def tension_event(t, lamH, policy: TensionPolicy, dt_sample: float) -> Optional[
 
 def tension_diagnosis(ev: TensionEvent, policy: TensionPolicy) -> Diagnosis:
     """The diagnosis (quantity ``"tension"``) of a tension event."""
-    return Diagnosis(ev.t_report_s, "tension", ev.fingertip, ev.min_force_N,
-                     -policy.tolerance_N,
-                     f"{ev.fingertip} fingertip pulls on the object: normal force down to "
-                     f"{ev.min_force_N:.3f} N, below -{policy.tolerance_N:g} N for "
-                     f"{ev.duration_s * 1e3:.3g} ms from t = {ev.t_start_s:.6f} s "
-                     f"(longer than {policy.min_duration_s * 1e3:g} ms): a real fingertip "
-                     f"would separate; the model has no unilateral contact (docs/model.md §9)")
+    return Diagnosis(
+        ev.t_report_s,
+        "tension",
+        ev.fingertip,
+        ev.min_force_N,
+        -policy.tolerance_N,
+        f"{ev.fingertip} fingertip pulls on the object: normal force down to "
+        f"{ev.min_force_N:.3f} N, below -{policy.tolerance_N:g} N for "
+        f"{ev.duration_s * 1e3:.3g} ms from t = {ev.t_start_s:.6f} s "
+        f"(longer than {policy.min_duration_s * 1e3:g} ms): a real fingertip "
+        f"would separate; the model has no unilateral contact (docs/model.md §9)",
+    )
 
 
 # ------------------------------------------------------------------ grasp loss
@@ -367,8 +419,10 @@ class GraspLossPolicy:
 
     def __post_init__(self):
         if self.on_grasp_loss not in GRASP_LOSS_POLICIES:
-            raise ValueError(f"on_grasp_loss = {self.on_grasp_loss!r}: must be one of "
-                             f"{', '.join(GRASP_LOSS_POLICIES)}")
+            raise ValueError(
+                f"on_grasp_loss = {self.on_grasp_loss!r}: must be one of "
+                f"{', '.join(GRASP_LOSS_POLICIES)}"
+            )
         if self.mu is not None and not (math.isfinite(self.mu) and self.mu > 0):
             raise ValueError(f"mu = {self.mu!r}: must be > 0 (or absent: no friction limit)")
         if self.floor_y_m is not None and not math.isfinite(self.floor_y_m):
@@ -384,9 +438,9 @@ def is_grasp_loss(diag: Diagnosis) -> bool:
     """
     q = diag.quantity
     if q == "dn":
-        return diag.value is not None and diag.value < 0      # opened, not crushed (>= a)
+        return diag.value is not None and diag.value < 0  # opened, not crushed (>= a)
     if q == "integrator":
-        return diag.fingertip is not None                     # a contact about to open
+        return diag.fingertip is not None  # a contact about to open
     return q in ("cap_edge_angle", "tension", "friction")
 
 
@@ -419,19 +473,26 @@ def friction_diagnosis(t, lamH, lamN, mu: float) -> Optional[Diagnosis]:
     k = int(np.flatnonzero(over.any(axis=1))[0])
     i = int(np.argmax(ratio[k]))
     tip = FINGERTIPS[i]
-    return Diagnosis(float(t[k]), "friction", tip, float(ratio[k, i]), float(mu),
-                     f"{tip} pad slips: friction demand |lamN|/lamH = {ratio[k, i]:.4g} "
-                     f"exceeds mu = {mu:g} (tangential {float(lamN[k][i]):.4g} N, normal "
-                     f"{float(lamH[k][i]):.4g} N); the rolling constraint cannot represent "
-                     f"sliding")
+    return Diagnosis(
+        float(t[k]),
+        "friction",
+        tip,
+        float(ratio[k, i]),
+        float(mu),
+        f"{tip} pad slips: friction demand |lamN|/lamH = {ratio[k, i]:.4g} "
+        f"exceeds mu = {mu:g} (tangential {float(lamN[k][i]):.4g} N, normal "
+        f"{float(lamH[k][i]):.4g} N); the rolling constraint cannot represent "
+        f"sliding",
+    )
 
 
 def grasp_loss_cause(diag: Diagnosis) -> str:
     """A short clause naming the cause of a grasp loss (for diagnostics and tables)."""
     tip = diag.fingertip or "a"
-    return {"dn": f"{tip} pad contact opened",
-            "integrator": f"{tip} pad contact opened under load (the model is singular)",
-            "cap_edge_angle": f"{tip} pad reached its cap edge",
-            "tension": f"{tip} pad pulled on the object (tension)",
-            "friction": f"{tip} pad slipped (friction demand beyond mu)"}.get(
-        diag.quantity, diag.quantity)
+    return {
+        "dn": f"{tip} pad contact opened",
+        "integrator": f"{tip} pad contact opened under load (the model is singular)",
+        "cap_edge_angle": f"{tip} pad reached its cap edge",
+        "tension": f"{tip} pad pulled on the object (tension)",
+        "friction": f"{tip} pad slipped (friction demand beyond mu)",
+    }.get(diag.quantity, diag.quantity)

@@ -100,12 +100,15 @@ def cia402_object_dictionary(node_id: int) -> od.ObjectDictionary:
     for index, name, dtype, access, mappable, default in _VARIABLES:
         d.add_object(_var(name, index, 0, dtype, access, default, mappable))
     for n in range(N_PDOS):
-        for com, mp, base, label in ((c.OBJ_RPDO_COMM, c.OBJ_RPDO_MAP, 0x200, 'RPDO'),
-                                     (c.OBJ_TPDO_COMM, c.OBJ_TPDO_MAP, 0x180, 'TPDO')):
+        for com, mp, base, label in (
+            (c.OBJ_RPDO_COMM, c.OBJ_RPDO_MAP, 0x200, 'RPDO'),
+            (c.OBJ_TPDO_COMM, c.OBJ_TPDO_MAP, 0x180, 'TPDO'),
+        ):
             rec = od.ODRecord(f'{label}{n + 1} communication parameter', com + n)
             rec.add_member(_var('Highest sub-index', com + n, 0, od.UNSIGNED8, 'ro', 5))
-            rec.add_member(_var('COB-ID', com + n, 1, od.UNSIGNED32, 'rw',
-                                base + 0x100 * n + node_id))
+            rec.add_member(
+                _var('COB-ID', com + n, 1, od.UNSIGNED32, 'rw', base + 0x100 * n + node_id)
+            )
             rec.add_member(_var('Transmission type', com + n, 2, od.UNSIGNED8, 'rw', 255))
             rec.add_member(_var('Inhibit time', com + n, 3, od.UNSIGNED16, 'rw', 0))
             rec.add_member(_var('Event timer', com + n, 5, od.UNSIGNED16, 'rw', 0))
@@ -154,11 +157,13 @@ class LibraryLog(logging.Handler):
             return
         try:
             what = record.getMessage()
-        except Exception:                   # a malformed record: still say where it came from
+        except Exception:  # a malformed record: still say where it came from
             what = str(record.msg)
         when = time.strftime('%H:%M:%S', time.localtime(record.created))
-        line = (f'CAN stack ({record.name}, {record.levelname.lower()} at {when}'
-                f'.{int(record.msecs):03d}): {what}')
+        line = (
+            f'CAN stack ({record.name}, {record.levelname.lower()} at {when}'
+            f'.{int(record.msecs):03d}): {what}'
+        )
         for sink in list(self.sinks) or [lambda t: print(t, file=sys.stderr, flush=True)]:
             sink(line)
 
@@ -173,13 +178,16 @@ class Fault:
 
     joint: str
     node_id: int
-    kind: str                 # emcy, fault, state, heartbeat, tpdo, position_limit, sync, ...
+    kind: str  # emcy, fault, state, heartbeat, tpdo, position_limit, sync, ...
     text: str
     error_code: int = 0
 
     def describe(self) -> str:
-        code = (f'; error code 0x{self.error_code:04X} ({c.emcy_text(self.error_code)})'
-                if self.error_code else '')
+        code = (
+            f'; error code 0x{self.error_code:04X} ({c.emcy_text(self.error_code)})'
+            if self.error_code
+            else ''
+        )
         return f'{self.joint} (node {self.node_id}): {self.kind}: {self.text}{code}'
 
 
@@ -188,22 +196,22 @@ class _Axis:
     cfg: c.JointDrive
     node: canopen.RemoteNode
     mode: int = 0
-    rpdo: Any = None            # canopen PdoMap / PdoVariable, set by _map_pdos
+    rpdo: Any = None  # canopen PdoMap / PdoVariable, set by _map_pdos
     cw_var: Any = None
     torque_var: Any = None
     tpdo1: Any = None
     tpdo2: Any = None
     emcys: List = field(default_factory=list)
     last_hb: Optional[float] = None
-    answers: int = 0            # TPDO1 received since the drives were (re-)enabled
-    lag_since: Optional[float] = None   # monotonic time the answers began to trail > max_lag
+    answers: int = 0  # TPDO1 received since the drives were (re-)enabled
+    lag_since: Optional[float] = None  # monotonic time the answers began to trail > max_lag
 
 
 def _interrupted_drain(exc: BaseException) -> bool:
     """Whether ``exc`` (from a bus's send) is a serial drain cut short by a signal."""
     try:
         import termios
-    except ImportError:          # not a POSIX serial port
+    except ImportError:  # not a POSIX serial port
         return False
     cause = exc.__cause__
     return isinstance(cause, termios.error) and bool(cause.args) and cause.args[0] == errno.EINTR
@@ -250,9 +258,14 @@ class Cia402Master:
         acknowledge); default ``log``.
     """
 
-    def __init__(self, config: c.DriveConfig, period_s: float, bus=None,
-                 log: Callable[[str], None] = print,
-                 warn: Optional[Callable[[str], None]] = None) -> None:
+    def __init__(
+        self,
+        config: c.DriveConfig,
+        period_s: float,
+        bus=None,
+        log: Callable[[str], None] = print,
+        warn: Optional[Callable[[str], None]] = None,
+    ) -> None:
         self.config, self.period_s, self.log = config, float(period_s), log
         self.warn = warn or log
         self._library_log = LibraryLog.install()
@@ -284,12 +297,14 @@ class Cia402Master:
             else:
                 self.network.connect()
         except Exception as exc:
-            raise DriveError(f'cannot open the CAN bus {b.interface}:{b.channel} at {b.bitrate} '
-                             f'bit/s: {exc}; is the adapter plugged in and up (socketcan: '
-                             f'ip link set {b.channel} up type can bitrate {b.bitrate})? '
-                             f'Another adapter: set bus.interface/bus.channel in '
-                             f'{config.source} or the can_interface/can_channel '
-                             f'parameters') from None
+            raise DriveError(
+                f'cannot open the CAN bus {b.interface}:{b.channel} at {b.bitrate} '
+                f'bit/s: {exc}; is the adapter plugged in and up (socketcan: '
+                f'ip link set {b.channel} up type can bitrate {b.bitrate})? '
+                f'Another adapter: set bus.interface/bus.channel in '
+                f'{config.source} or the can_interface/can_channel '
+                f'parameters'
+            ) from None
         tolerate_interrupted_drain(self.network.bus)
         for j in config.joints:
             node = canopen.RemoteNode(j.node_id, cia402_object_dictionary(j.node_id))
@@ -326,10 +341,12 @@ class Cia402Master:
                 f'{ax.cfg.joint} (node {ax.cfg.node_id}): no SDO answer while {what} '
                 f'(waited {ax.node.sdo.RESPONSE_TIMEOUT:g} s); check power, wiring and '
                 f'termination, the node id and the bitrate ({self.config.bus.bitrate} '
-                f'bit/s)') from None
+                f'bit/s)'
+            ) from None
         except SdoAbortedError as exc:
-            raise DriveError(f'{ax.cfg.joint} (node {ax.cfg.node_id}): the drive refused '
-                             f'{what}: {exc}') from None
+            raise DriveError(
+                f'{ax.cfg.joint} (node {ax.cfg.node_id}): the drive refused {what}: {exc}'
+            ) from None
 
     def _read(self, ax, index, what=None):
         return self._sdo(ax, what or f'reading 0x{index:04X}', lambda: ax.node.sdo[index].raw)
@@ -337,6 +354,7 @@ class Cia402Master:
     def _write(self, ax, index, value, what=None, optional=False):
         def go():
             ax.node.sdo[index].raw = value
+
         if optional:
             try:
                 go()
@@ -361,8 +379,10 @@ class Cia402Master:
         ax.node.nmt.state = 'PRE-OPERATIONAL'
         dev = self._read(ax, c.OBJ_DEVICE_TYPE, 'reading the device type 0x1000')
         if dev & 0xFFFF != 402:
-            raise DriveError(f'{j.joint} (node {j.node_id}): device type 0x1000 = 0x{dev:08X}: '
-                             f'not a CiA 402 drive (low 16 bits must be 402)')
+            raise DriveError(
+                f'{j.joint} (node {j.node_id}): device type 0x1000 = 0x{dev:08X}: '
+                f'not a CiA 402 drive (low 16 bits must be 402)'
+            )
         rated_mnm = self._read(ax, c.OBJ_MOTOR_RATED_TORQUE)
         want = j.rated_torque_nm * 1000.0
         if abs(rated_mnm - want) > 0.01 * want:
@@ -370,13 +390,16 @@ class Cia402Master:
                 f'{j.joint} (node {j.node_id}): the drive\'s motor rated torque 0x6076 is '
                 f'{rated_mnm} mN·m, the parameter file says rated_torque_nm = '
                 f'{j.rated_torque_nm} N·m: target torques are in thousandths of 0x6076, so '
-                f'the torque scale would be wrong; set one to the other')
+                f'the torque scale would be wrong; set one to the other'
+            )
         bits = self._read(ax, c.OBJ_SUPPORTED_MODES)
         mode = c.choose_torque_mode(bits)
         if mode is None:
-            raise DriveError(f'{j.joint} (node {j.node_id}): supported drive modes 0x6502 = '
-                             f'0x{bits:08X} lists neither cyclic synchronous torque (bit 9) nor '
-                             f'profile torque (bit 3)')
+            raise DriveError(
+                f'{j.joint} (node {j.node_id}): supported drive modes 0x6502 = '
+                f'0x{bits:08X} lists neither cyclic synchronous torque (bit 9) nor '
+                f'profile torque (bit 3)'
+            )
         ax.mode = mode
 
     def _configure(self, ax: _Axis) -> None:
@@ -384,26 +407,28 @@ class Cia402Master:
         self._write(ax, c.OBJ_TARGET_TORQUE, 0)
         self._write(ax, c.OBJ_MAX_TORQUE, j.max_torque_permille)
         if b.sync == 'producer':
-            self._write(ax, c.OBJ_COMM_CYCLE_PERIOD, int(round(self.period_s * 1e6)),
-                        optional=True)
+            self._write(ax, c.OBJ_COMM_CYCLE_PERIOD, int(round(self.period_s * 1e6)), optional=True)
         self._write(ax, c.OBJ_HEARTBEAT_PRODUCER, b.heartbeat_period_ms)
         self._sdo(ax, 'configuring the PDOs', lambda: self._map_pdos(ax))
         self._write(ax, c.OBJ_MODES_OF_OPERATION, ax.mode)
         shown = self._read(ax, c.OBJ_MODES_DISPLAY)
         if shown != ax.mode:
-            raise DriveError(f'{j.joint} (node {j.node_id}): modes of operation 0x6060 = '
-                             f'{ax.mode} written, but 0x6061 shows {shown}')
-        self.log(f'{j.joint} (node {j.node_id}): CiA 402 drive, mode {ax.mode} '
-                 f'({c.MODE_NAMES[ax.mode]}), rated torque {j.rated_torque_nm:g} N·m, '
-                 f'gear {j.gear_ratio:g}, {j.counts_per_rev} counts/rev, direction '
-                 f'{j.direction:+d}, heartbeat {b.heartbeat_period_ms} ms')
+            raise DriveError(
+                f'{j.joint} (node {j.node_id}): modes of operation 0x6060 = '
+                f'{ax.mode} written, but 0x6061 shows {shown}'
+            )
+        self.log(
+            f'{j.joint} (node {j.node_id}): CiA 402 drive, mode {ax.mode} '
+            f'({c.MODE_NAMES[ax.mode]}), rated torque {j.rated_torque_nm:g} N·m, '
+            f'gear {j.gear_ratio:g}, {j.counts_per_rev} counts/rev, direction '
+            f'{j.direction:+d}, heartbeat {b.heartbeat_period_ms} ms'
+        )
 
     def _map_pdos(self, ax: _Axis) -> None:
         node, nid = ax.node, ax.cfg.node_id
         plan = (
             (node.rpdo, 1, 0x200, (c.OBJ_CONTROLWORD, c.OBJ_TARGET_TORQUE)),
-            (node.tpdo, 1, 0x180, (c.OBJ_STATUSWORD, c.OBJ_POSITION_ACTUAL,
-                                   c.OBJ_TORQUE_ACTUAL)),
+            (node.tpdo, 1, 0x180, (c.OBJ_STATUSWORD, c.OBJ_POSITION_ACTUAL, c.OBJ_TORQUE_ACTUAL)),
             (node.tpdo, 2, 0x280, (c.OBJ_VELOCITY_ACTUAL, c.OBJ_ERROR_CODE)),
         )
         used = {(id(p), n) for p, n, _, _ in plan}
@@ -418,14 +443,14 @@ class Cia402Master:
                 try:
                     m.save()
                 except SdoAbortedError:
-                    pass             # a drive with fewer PDOs
+                    pass  # a drive with fewer PDOs
         for pdos, n, base, objects in plan:
             m = pdos.map[n]
             m.clear()
             for index in objects:
                 m.add_variable(index)
             m.cob_id = base + nid
-            m.trans_type = 1            # synchronous, every SYNC
+            m.trans_type = 1  # synchronous, every SYNC
             m.enabled = True
             m.save()
         ax.rpdo = node.rpdo.map[1]
@@ -465,8 +490,10 @@ class Cia402Master:
             sw = self._read(ax, c.OBJ_STATUSWORD)
             state = c.decode_statusword(sw)
             if state is c.State.OPERATION_ENABLED:
-                self.log(f'{j.joint} (node {j.node_id}): operation enabled '
-                         f'({" → ".join(steps) or "already"})')
+                self.log(
+                    f'{j.joint} (node {j.node_id}): operation enabled '
+                    f'({" → ".join(steps) or "already"})'
+                )
                 return
             cw = c.enable_step(state, allow_fault_reset)
             if time.monotonic() > deadline:
@@ -475,16 +502,22 @@ class Cia402Master:
                     f'{j.joint} (node {j.node_id}): not enabled within '
                     f'{self.config.bus.enable_timeout_s} s: the drive stays in {state.value} '
                     f'(statusword 0x{sw:04X}) after controlword 0x{last_cw or 0:04X}'
-                    + (f'; error code 0x{code:04X} ({c.emcy_text(code)})' if code else ''))
+                    + (f'; error code 0x{code:04X} ({c.emcy_text(code)})' if code else '')
+                )
             if cw is not None:
                 if cw == c.CW_FAULT_RESET:
-                    self._write(ax, c.OBJ_CONTROLWORD, c.CW_DISABLE_VOLTAGE)   # rising edge
+                    self._write(ax, c.OBJ_CONTROLWORD, c.CW_DISABLE_VOLTAGE)  # rising edge
                 self._write(ax, c.OBJ_CONTROLWORD, cw)
                 if cw != last_cw:
-                    steps.append({c.CW_FAULT_RESET: 'fault reset', c.CW_SHUTDOWN: 'shutdown',
-                                  c.CW_SWITCH_ON: 'switch on',
-                                  c.CW_ENABLE_OPERATION: 'enable operation',
-                                  c.CW_DISABLE_VOLTAGE: 'disable voltage'}[cw])
+                    steps.append(
+                        {
+                            c.CW_FAULT_RESET: 'fault reset',
+                            c.CW_SHUTDOWN: 'shutdown',
+                            c.CW_SWITCH_ON: 'switch on',
+                            c.CW_ENABLE_OPERATION: 'enable operation',
+                            c.CW_DISABLE_VOLTAGE: 'disable voltage',
+                        }[cw]
+                    )
                 last_cw = cw
             time.sleep(0.002)
 
@@ -523,25 +556,35 @@ class Cia402Master:
         end = time.monotonic() + timeout_s
         t_sync = self._sync_wall
         while True:
-            if all(ax.tpdo2 is not None and (ax.tpdo2.timestamp or 0.0) >= t_sync
-                   and (ax.tpdo1.timestamp or 0.0) >= t_sync for ax in self.axes):
+            if all(
+                ax.tpdo2 is not None
+                and (ax.tpdo2.timestamp or 0.0) >= t_sync
+                and (ax.tpdo1.timestamp or 0.0) >= t_sync
+                for ax in self.axes
+            ):
                 return True
             if time.monotonic() > end:
                 return False
             time.sleep(0.0001)
 
     def positions(self) -> List[float]:
-        return [ax.cfg.counts_to_rad(ax.tpdo1[c.OBJ_POSITION_ACTUAL].raw) if ax.tpdo1 else 0.0
-                for ax in self.axes]
+        return [
+            ax.cfg.counts_to_rad(ax.tpdo1[c.OBJ_POSITION_ACTUAL].raw) if ax.tpdo1 else 0.0
+            for ax in self.axes
+        ]
 
     def velocities(self) -> List[float]:
-        return [ax.cfg.velocity_to_rad_s(ax.tpdo2[c.OBJ_VELOCITY_ACTUAL].raw) if ax.tpdo2
-                else 0.0 for ax in self.axes]
+        return [
+            ax.cfg.velocity_to_rad_s(ax.tpdo2[c.OBJ_VELOCITY_ACTUAL].raw) if ax.tpdo2 else 0.0
+            for ax in self.axes
+        ]
 
     def torques(self) -> List[float]:
         """Torque actual (0x6077) at the joint, N·m."""
-        return [ax.cfg.permille_to_torque(ax.tpdo1[c.OBJ_TORQUE_ACTUAL].raw) if ax.tpdo1
-                else 0.0 for ax in self.axes]
+        return [
+            ax.cfg.permille_to_torque(ax.tpdo1[c.OBJ_TORQUE_ACTUAL].raw) if ax.tpdo1 else 0.0
+            for ax in self.axes
+        ]
 
     def states(self) -> List[str]:
         out = []
@@ -572,22 +615,38 @@ class Cia402Master:
             j = ax.cfg
             for e in ax.emcys:
                 if e.code:
-                    return Fault(j.joint, j.node_id, 'emcy',
-                                 f'emergency message (error register 0x{e.register:02X})',
-                                 e.code)
+                    return Fault(
+                        j.joint,
+                        j.node_id,
+                        'emcy',
+                        f'emergency message (error register 0x{e.register:02X})',
+                        e.code,
+                    )
             if ax.last_hb is not None and now - ax.last_hb > b.heartbeat_timeout_s:
-                return Fault(j.joint, j.node_id, 'heartbeat',
-                             f'no heartbeat for {now - ax.last_hb:.3f} s (heartbeat_timeout_s '
-                             f'= {b.heartbeat_timeout_s} s): drive lost')
-            if not self.enabled or ax.tpdo1 is None or not ax.tpdo1.is_received \
-                    or (ax.tpdo1.timestamp or 0.0) < self._enabled_wall:
-                continue           # nothing received since the drives were (re-)enabled
+                return Fault(
+                    j.joint,
+                    j.node_id,
+                    'heartbeat',
+                    f'no heartbeat for {now - ax.last_hb:.3f} s (heartbeat_timeout_s '
+                    f'= {b.heartbeat_timeout_s} s): drive lost',
+                )
+            if (
+                not self.enabled
+                or ax.tpdo1 is None
+                or not ax.tpdo1.is_received
+                or (ax.tpdo1.timestamp or 0.0) < self._enabled_wall
+            ):
+                continue  # nothing received since the drives were (re-)enabled
             age = now - _monotonic_of(ax.tpdo1.timestamp)
             # later than the heartbeat timeout: a drive gone from the bus is reported as
             # such, a drive that still beats but ignores SYNC as this
             if age > max(1.5 * b.heartbeat_timeout_s, 20 * self.period_s):
-                return Fault(j.joint, j.node_id, 'tpdo',
-                             f'no TPDO for {age:.3f} s: the drive stopped answering SYNC')
+                return Fault(
+                    j.joint,
+                    j.node_id,
+                    'tpdo',
+                    f'no TPDO for {age:.3f} s: the drive stopped answering SYNC',
+                )
             lag = self._syncs_total() - self._syncs_at_enable - ax.answers
             # behind while answers keep coming (a drive gone silent is the heartbeat's
             # case), and for max_lag periods: a backlog that persists, not the burst of
@@ -599,32 +658,54 @@ class Cia402Master:
                 ax.lag_since = now
             trailing = 0.0 if ax.lag_since is None else now - ax.lag_since
             if ax.lag_since is not None and trailing >= self.max_lag * self.period_s:
-                return Fault(j.joint, j.node_id, 'lag',
-                             f'its answers trail the SYNCs by {lag} periods (limit '
-                             f'{self.max_lag}) for {trailing:.3f} s: the positions are stale; '
-                             f'the bus, the adapter or this host cannot keep up at '
-                             f'{1.0 / self.period_s:g} Hz: lower state_rate_hz')
+                return Fault(
+                    j.joint,
+                    j.node_id,
+                    'lag',
+                    f'its answers trail the SYNCs by {lag} periods (limit '
+                    f'{self.max_lag}) for {trailing:.3f} s: the positions are stale; '
+                    f'the bus, the adapter or this host cannot keep up at '
+                    f'{1.0 / self.period_s:g} Hz: lower state_rate_hz',
+                )
             sw = ax.tpdo1[c.OBJ_STATUSWORD].raw
             state = c.decode_statusword(sw)
             if state in (c.State.FAULT, c.State.FAULT_REACTION_ACTIVE):
                 code = ax.tpdo2[c.OBJ_ERROR_CODE].raw if ax.tpdo2.is_received else 0
                 code = code or next((e.code for e in ax.emcys if e.code), 0)
-                return Fault(j.joint, j.node_id, 'fault', f'drive in {state.value} '
-                             f'(statusword 0x{sw:04X})', code)
+                return Fault(
+                    j.joint,
+                    j.node_id,
+                    'fault',
+                    f'drive in {state.value} (statusword 0x{sw:04X})',
+                    code,
+                )
             if state is not c.State.OPERATION_ENABLED:
-                return Fault(j.joint, j.node_id, 'state', f'drive left Operation enabled: '
-                             f'{state.value} (statusword 0x{sw:04X})')
+                return Fault(
+                    j.joint,
+                    j.node_id,
+                    'state',
+                    f'drive left Operation enabled: {state.value} (statusword 0x{sw:04X})',
+                )
             q = j.counts_to_rad(ax.tpdo1[c.OBJ_POSITION_ACTUAL].raw)
             if not j.min_position_rad <= q <= j.max_position_rad:
-                return Fault(j.joint, j.node_id, 'position_limit',
-                             f'position {math.degrees(q):.2f}° outside the allowed travel '
-                             f'[{math.degrees(j.min_position_rad):.2f}°, '
-                             f'{math.degrees(j.max_position_rad):.2f}°]')
+                return Fault(
+                    j.joint,
+                    j.node_id,
+                    'position_limit',
+                    f'position {math.degrees(q):.2f}° outside the allowed travel '
+                    f'[{math.degrees(j.min_position_rad):.2f}°, '
+                    f'{math.degrees(j.max_position_rad):.2f}°]',
+                )
         if b.sync == 'external' and self.enabled:
             ref = self._last_sync
             if ref is not None and now - ref > b.sync_timeout_periods * self.period_s:
-                return Fault('bus', 0, 'sync', f'no SYNC from the external producer for '
-                             f'{now - ref:.3f} s ({b.sync_timeout_periods:g} periods)')
+                return Fault(
+                    'bus',
+                    0,
+                    'sync',
+                    f'no SYNC from the external producer for '
+                    f'{now - ref:.3f} s ({b.sync_timeout_periods:g} periods)',
+                )
         return None
 
     def new_emcys(self) -> List[Fault]:
@@ -635,9 +716,15 @@ class Cia402Master:
                 key = (ax.cfg.node_id, e.code, e.timestamp)
                 if e.code and key not in self._reported:
                     self._reported.add(key)
-                    out.append(Fault(ax.cfg.joint, ax.cfg.node_id, 'emcy',
-                                     f'emergency message (error register 0x{e.register:02X})',
-                                     e.code))
+                    out.append(
+                        Fault(
+                            ax.cfg.joint,
+                            ax.cfg.node_id,
+                            'emcy',
+                            f'emergency message (error register 0x{e.register:02X})',
+                            e.code,
+                        )
+                    )
         return out
 
     def stop(self, fault: Fault) -> None:
@@ -661,11 +748,16 @@ class Cia402Master:
             if self._heartbeat_age(ax, now) > self.config.bus.heartbeat_timeout_s:
                 continue
             try:
-                self._write(ax, c.OBJ_CONTROLWORD, c.CW_QUICK_STOP,
-                            f'sending quick stop (controlword 0x{c.CW_QUICK_STOP:04X})')
+                self._write(
+                    ax,
+                    c.OBJ_CONTROLWORD,
+                    c.CW_QUICK_STOP,
+                    f'sending quick stop (controlword 0x{c.CW_QUICK_STOP:04X})',
+                )
             except DriveError as exc:
-                self.warn(f'{exc}; the quick stop and disable voltage also go out by RPDO '
-                          f'at every SYNC')
+                self.warn(
+                    f'{exc}; the quick stop and disable voltage also go out by RPDO at every SYNC'
+                )
 
     def _heartbeat_age(self, ax: _Axis, now: float) -> float:
         """Seconds since the drive's last heartbeat (infinite if none was ever seen)."""
@@ -677,8 +769,10 @@ class Cia402Master:
             self.enabled = False
         for ax in self.axes:
             if self._heartbeat_age(ax, time.monotonic()) > self.config.bus.heartbeat_timeout_s:
-                raise DriveError(f'{ax.cfg.joint} (node {ax.cfg.node_id}): no heartbeat; '
-                                 f'the drive is not on the bus, not re-enabling')
+                raise DriveError(
+                    f'{ax.cfg.joint} (node {ax.cfg.node_id}): no heartbeat; '
+                    f'the drive is not on the bus, not re-enabling'
+                )
         self._enable_all(allow_fault_reset=True)
 
     def shutdown(self) -> List[str]:
@@ -709,8 +803,7 @@ class Cia402Master:
                 ax.node.nmt.state = 'PRE-OPERATIONAL'
                 lines.append(f'{j.joint} (node {j.node_id}): disabled, {state.value}')
             except (DriveError, ValueError) as exc:
-                lines.append(f'{j.joint} (node {j.node_id}): could not confirm the disable: '
-                             f'{exc}')
+                lines.append(f'{j.joint} (node {j.node_id}): could not confirm the disable: {exc}')
         try:
             self.network.disconnect()
         except Exception:

@@ -14,6 +14,7 @@ gathers their names:
 * :mod:`soft_gripper.io.drive_files` -- reading that file (:func:`load_drive_config`),
   every error naming file, key and value.
 """
+
 from __future__ import annotations
 
 from ..io.drive_files import drive_config_from_dict, load_drive_config, resolve_drive_config
@@ -24,6 +25,16 @@ from .state_machine import *  # noqa: F401,F403  (states, statusword, controlwor
 from .state_machine import __all__ as _states
 from .units import JointDrive
 
-__all__ = [*_objects, *_states, 'JointDrive', 'BusConfig', 'DriveConfig', 'DriveConfigError',
-           'VELOCITY_UNITS', 'SYNC_MODES', 'drive_config_from_dict', 'load_drive_config',
-           'resolve_drive_config']
+__all__ = [
+    *_objects,
+    *_states,
+    'JointDrive',
+    'BusConfig',
+    'DriveConfig',
+    'DriveConfigError',
+    'VELOCITY_UNITS',
+    'SYNC_MODES',
+    'drive_config_from_dict',
+    'load_drive_config',
+    'resolve_drive_config',
+]

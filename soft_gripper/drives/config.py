@@ -2,6 +2,7 @@
 :class:`~.units.JointDrive` per joint (:class:`DriveConfig`). The YAML file is read and
 validated by :mod:`soft_gripper.io.drive_files`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

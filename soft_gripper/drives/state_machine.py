@@ -5,15 +5,30 @@ command on the way to *Operation enabled*).
 CiA 402 numbers states and transitions as in its state diagram (transitions 0-16); the
 docstrings below cite them.
 """
+
 from __future__ import annotations
 
 import enum
 from typing import Optional
 
-__all__ = ['State', 'STATE_STATUSWORDS', 'SW_VOLTAGE_ENABLED', 'SW_WARNING', 'SW_REMOTE',
-           'SW_TARGET_REACHED', 'SW_INTERNAL_LIMIT', 'decode_statusword', 'CW_SHUTDOWN',
-           'CW_SWITCH_ON', 'CW_ENABLE_OPERATION', 'CW_DISABLE_VOLTAGE', 'CW_QUICK_STOP',
-           'CW_FAULT_RESET', 'enable_step']
+__all__ = [
+    'State',
+    'STATE_STATUSWORDS',
+    'SW_VOLTAGE_ENABLED',
+    'SW_WARNING',
+    'SW_REMOTE',
+    'SW_TARGET_REACHED',
+    'SW_INTERNAL_LIMIT',
+    'decode_statusword',
+    'CW_SHUTDOWN',
+    'CW_SWITCH_ON',
+    'CW_ENABLE_OPERATION',
+    'CW_DISABLE_VOLTAGE',
+    'CW_QUICK_STOP',
+    'CW_FAULT_RESET',
+    'enable_step',
+]
+
 
 # --------------------------------------------------------------------------- states
 class State(enum.Enum):
@@ -62,17 +77,18 @@ def decode_statusword(sw: int) -> State:
     for mask, value, state in _STATE_PATTERNS:
         if sw & mask == value:
             return state
-    raise ValueError(f'statusword 0x{sw:04X} matches no CiA 402 state (bits 0-3, 5, 6 = '
-                     f'0x{sw & 0x6F:02X})')
+    raise ValueError(
+        f'statusword 0x{sw:04X} matches no CiA 402 state (bits 0-3, 5, 6 = 0x{sw & 0x6F:02X})'
+    )
 
 
 # controlword 0x6040 commands (bits 0-3 and 7; CiA 402 "device control commands")
-CW_SHUTDOWN = 0x0006               #: transitions 2, 6, 8
-CW_SWITCH_ON = 0x0007              #: transition 3 (and 5: disable operation)
-CW_ENABLE_OPERATION = 0x000F       #: transitions 4, 16
-CW_DISABLE_VOLTAGE = 0x0000        #: transitions 7, 9, 10, 12
-CW_QUICK_STOP = 0x0002             #: transitions 7, 10, 11
-CW_FAULT_RESET = 0x0080            #: transition 15, on the rising edge of bit 7
+CW_SHUTDOWN = 0x0006  #: transitions 2, 6, 8
+CW_SWITCH_ON = 0x0007  #: transition 3 (and 5: disable operation)
+CW_ENABLE_OPERATION = 0x000F  #: transitions 4, 16
+CW_DISABLE_VOLTAGE = 0x0000  #: transitions 7, 9, 10, 12
+CW_QUICK_STOP = 0x0002  #: transitions 7, 10, 11
+CW_FAULT_RESET = 0x0080  #: transition 15, on the rising edge of bit 7
 
 
 def enable_step(state: State, allow_fault_reset: bool) -> Optional[int]:
@@ -84,7 +100,9 @@ def enable_step(state: State, allow_fault_reset: bool) -> Optional[int]:
     """
     if state is State.FAULT:
         return CW_FAULT_RESET if allow_fault_reset else None
-    return {State.SWITCH_ON_DISABLED: CW_SHUTDOWN,
-            State.READY_TO_SWITCH_ON: CW_SWITCH_ON,
-            State.SWITCHED_ON: CW_ENABLE_OPERATION,
-            State.QUICK_STOP_ACTIVE: CW_DISABLE_VOLTAGE}.get(state)
+    return {
+        State.SWITCH_ON_DISABLED: CW_SHUTDOWN,
+        State.READY_TO_SWITCH_ON: CW_SWITCH_ON,
+        State.SWITCHED_ON: CW_ENABLE_OPERATION,
+        State.QUICK_STOP_ACTIVE: CW_DISABLE_VOLTAGE,
+    }.get(state)

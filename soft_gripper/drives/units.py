@@ -9,6 +9,7 @@
   torque (0x6071) is in thousandths of the motor's rated torque ``τ_r`` (0x6076), so
   ``t‰ = round(1000 · s · τ / (N · τ_r))`` and back ``τ = s · t‰ · N · τ_r / 1000``.
 """
+
 from __future__ import annotations
 
 import math

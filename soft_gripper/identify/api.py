@@ -7,15 +7,13 @@ offsets); the replay whenever one is excited only by motion (c_n, c_t, I_f);
 a press table whenever given.  A requested parameter that no available
 experiment excites is refused, saying what to record.
 """
+
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Callable, List, Optional, Sequence
 
-import numpy as np
-
-from .parameters import Fittable, resolve
+from .parameters import resolve
 
 __all__ = ['IdentifyInputError', 'Identification', 'identify', 'write_fitted_scene']
 
@@ -28,8 +26,13 @@ class Identification:
     """A fit and what it was made from: ``fit`` (FitResult), ``experiments``, ``notes``."""
 
     def __init__(self, scene, fit, experiments, notes, series):
-        self.scene, self.fit, self.experiments, self.notes, self.series = \
-            scene, fit, experiments, notes, series
+        self.scene, self.fit, self.experiments, self.notes, self.series = (
+            scene,
+            fit,
+            experiments,
+            notes,
+            series,
+        )
 
     def to_json(self) -> dict:
         out = self.fit.to_json()
@@ -41,10 +44,18 @@ class Identification:
         return out
 
 
-def identify(scene, bags: Sequence = (), fit: Sequence[str] = ('E',), *,
-             pose_topic: str = '/object_pose/measured', press_tables: Sequence = (),
-             starts: int = 1, replay_every: int = 10,
-             progress: Optional[Callable[[str], None]] = None, series=None) -> Identification:
+def identify(
+    scene,
+    bags: Sequence = (),
+    fit: Sequence[str] = ('E',),
+    *,
+    pose_topic: str = '/object_pose/measured',
+    press_tables: Sequence = (),
+    starts: int = 1,
+    replay_every: int = 10,
+    progress: Optional[Callable[[str], None]] = None,
+    series=None,
+) -> Identification:
     """Fit ``fit`` (names, dotted or short) of ``scene`` to the recordings.
 
     Parameters
@@ -76,6 +87,7 @@ def identify(scene, bags: Sequence = (), fit: Sequence[str] = ('E',), *,
     from .press import PressExperiment, read_press_table
     from .replay import ReplayExperiment
     from .static import StaticExperiment, settled_windows
+
     params = resolve(fit)
     if series is None:
         series = [read_series(b, pose_topic=pose_topic) for b in bags]
@@ -84,13 +96,15 @@ def identify(scene, bags: Sequence = (), fit: Sequence[str] = ('E',), *,
         for topic, n in s.skipped.items():
             notes.append(f'{s.path}: {n} message(s) on {topic} skipped (non-finite values)')
         if s.truncated:
-            notes.append(f'{s.path}: the bag ends inside a message (recorder killed?); read '
-                         f'to its last complete message')
+            notes.append(
+                f'{s.path}: the bag ends inside a message (recorder killed?); read '
+                f'to its last complete message'
+            )
     wants = {e for p in params for e in p.experiments}
     experiments = []
     windows_per = [settled_windows(s) for s in series]
     if 'static' in wants and series:
-        for s, W in zip(series, windows_per):
+        for W in windows_per:
             e = StaticExperiment(W, scene=scene)
             notes += e.excluded
             if e.windows:
@@ -103,13 +117,20 @@ def identify(scene, bags: Sequence = (), fit: Sequence[str] = ('E',), *,
     have = {e.name for e in experiments}
     for p in params:
         if not have & set(p.experiments):
-            what = ('settled windows' if 'static' in p.experiments else 'a recorded run')
+            what = 'settled windows' if 'static' in p.experiments else 'a recorded run'
             raise IdentifyInputError(
                 f'{p.name}: nothing in the data identifies it (no {what}: '
                 f'{sum(len(W) for W in windows_per)} settled window(s) found); record '
-                f'{p.excite}')
-    result = run_fit(scene, experiments, params, starts=starts, progress=progress,
-                     diff_step=1e-4 if 'replay' in have else 1e-6)
+                f'{p.excite}'
+            )
+    result = run_fit(
+        scene,
+        experiments,
+        params,
+        starts=starts,
+        progress=progress,
+        diff_step=1e-4 if 'replay' in have else 1e-6,
+    )
     return Identification(scene, result, experiments, notes, series)
 
 
@@ -121,15 +142,21 @@ def write_fitted_scene(base_path, ident: Identification, out_path) -> Path:
     listed in the header comment (subtract them from the encoder readings).
     """
     import yaml
+
     from ..io.scene_files import load_scene, load_yaml, resolve_scene_path
+
     base = resolve_scene_path(base_path)
     data = load_yaml(base)
     f = ident.fit
-    header = [f'# fitted by soft-gripper identify from {base.name}',
-              f'# {f.evaluations} model evaluations, residual variance {f.s2:.4g}']
+    header = [
+        f'# fitted by soft-gripper identify from {base.name}',
+        f'# {f.evaluations} model evaluations, residual variance {f.s2:.4g}',
+    ]
     for p, v, (lo, hi), ok in zip(f.params, f.value, f.ci95, f.identifiable):
-        line = (f'# {p.name} = {v:.6g} {p.unit} (95 %: {lo:.6g} .. {hi:.6g})'
-                f'{"" if ok else " NOT identifiable from this data"}')
+        line = (
+            f'# {p.name} = {v:.6g} {p.unit} (95 %: {lo:.6g} .. {hi:.6g})'
+            f'{"" if ok else " NOT identifiable from this data"}'
+        )
         header.append(line)
         if p.scene_key is None:
             continue
@@ -138,5 +165,5 @@ def write_fitted_scene(base_path, ident: Identification, out_path) -> Path:
     data['name'] = f"{data.get('name', base.stem)}_fitted"
     out = Path(out_path)
     out.write_text('\n'.join(header) + '\n' + yaml.safe_dump(data, sort_keys=False))
-    load_scene(out)            # what simulate, predict and the nodes will do with it
+    load_scene(out)  # what simulate, predict and the nodes will do with it
     return out

@@ -3,6 +3,7 @@
 Only argparse at import: the fit's modules (numpy, scipy, rosbags) load when
 the command runs, so ``soft-gripper --help`` stays as fast as before.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,14 +15,29 @@ EXIT_OK, EXIT_DIAGNOSIS, EXIT_USAGE = 0, 1, 2
 def add_parser(sub) -> None:
     p = sub.add_parser('identify', help='fit scene parameters (E, c_n, c_t, ...) to recorded bags')
     p.add_argument('bags', nargs='*', metavar='BAG', help='rosbag2 (MCAP) bag directories')
-    p.add_argument('--scene', default=None, help='base scene (start values, fixed parameters, '
-                   'the recorded schedule; default table2)')
-    p.add_argument('--fit', default='E', help='comma-separated parameters: E, c_n, c_t, W_obj, '
-                   'I_f, offset_right, offset_left, offsets (or dotted: gripper.E, ...)')
-    p.add_argument('--pose-topic', default='/object_pose/measured',
-                   help='measured pose topic (/object_pose/simulated for a simulated bag)')
-    p.add_argument('--press', action='append', default=[], metavar='CSV',
-                   help='fingertip-press table (theta_p_deg, d_m, force_N) for E')
+    p.add_argument(
+        '--scene',
+        default=None,
+        help='base scene (start values, fixed parameters, the recorded schedule; default table2)',
+    )
+    p.add_argument(
+        '--fit',
+        default='E',
+        help='comma-separated parameters: E, c_n, c_t, W_obj, '
+        'I_f, offset_right, offset_left, offsets (or dotted: gripper.E, ...)',
+    )
+    p.add_argument(
+        '--pose-topic',
+        default='/object_pose/measured',
+        help='measured pose topic (/object_pose/simulated for a simulated bag)',
+    )
+    p.add_argument(
+        '--press',
+        action='append',
+        default=[],
+        metavar='CSV',
+        help='fingertip-press table (theta_p_deg, d_m, force_N) for E',
+    )
     p.add_argument('--out-scene', help='write the fitted scene YAML here')
     p.add_argument('--starts', type=int, default=1, help='multi-start over local processes')
     p.add_argument('--json', action='store_true', help='print the documented JSON result')
@@ -35,26 +51,39 @@ def _err(msg) -> None:
 def format_table(ident) -> str:
     """The human table: parameters, correlations, residuals, cost, diagnoses."""
     f = ident.fit
-    lines = [f"scene {ident.scene.name} ({ident.scene.source}); experiments: "
-             f"{', '.join(sorted({e.name for e in ident.experiments}))}",
-             f"{'parameter':<20} {'start':>12} {'fitted':>12} {'stderr':>10} "
-             f"{'95 % interval':>27} {'unit':>8}  identifiable"]
-    for p, s0, v, se, (lo, hi), ok in zip(f.params, f.start, f.value, f.stderr, f.ci95,
-                                          f.identifiable):
+    lines = [
+        f"scene {ident.scene.name} ({ident.scene.source}); experiments: "
+        f"{', '.join(sorted({e.name for e in ident.experiments}))}",
+        f"{'parameter':<20} {'start':>12} {'fitted':>12} {'stderr':>10} "
+        f"{'95 % interval':>27} {'unit':>8}  identifiable",
+    ]
+    for p, s0, v, se, (lo, hi), ok in zip(
+        f.params, f.start, f.value, f.stderr, f.ci95, f.identifiable
+    ):
         k = p.display_scale
-        lines.append(f"{p.name:<20} {s0 * k:>12.5g} {v * k:>12.5g} {se * k:>10.3g} "
-                     f"{lo * k:>13.5g} {hi * k:>13.5g} {p.display_unit:>8}  "
-                     f"{'yes' if ok else 'NO'}")
+        lines.append(
+            f"{p.name:<20} {s0 * k:>12.5g} {v * k:>12.5g} {se * k:>10.3g} "
+            f"{lo * k:>13.5g} {hi * k:>13.5g} {p.display_unit:>8}  "
+            f"{'yes' if ok else 'NO'}"
+        )
     if len(f.params) > 1:
         lines.append('correlation:')
         for i, p in enumerate(f.params):
-            lines.append(f"  {p.name:<20}" + ''.join(f"{f.correlation[i, j]:>+8.3f}"
-                                                     for j in range(len(f.params))))
-    lines.append('residual RMS: ' + ', '.join(f"{ch} {v:.4g} {f.residual_units[ch]}"
-                                              for ch, v in sorted(f.residual_rms.items())))
-    lines.append(f"residual variance {f.s2:.4g} (about 1: residuals at the noise level), "
-                 f"{f.evaluations} evaluations, {f.wall_s:.2f} s wall, "
-                 f"{'converged' if f.converged else 'NOT converged'}")
+            lines.append(
+                f"  {p.name:<20}"
+                + ''.join(f"{f.correlation[i, j]:>+8.3f}" for j in range(len(f.params)))
+            )
+    lines.append(
+        'residual RMS: '
+        + ', '.join(
+            f"{ch} {v:.4g} {f.residual_units[ch]}" for ch, v in sorted(f.residual_rms.items())
+        )
+    )
+    lines.append(
+        f"residual variance {f.s2:.4g} (about 1: residuals at the noise level), "
+        f"{f.evaluations} evaluations, {f.wall_s:.2f} s wall, "
+        f"{'converged' if f.converged else 'NOT converged'}"
+    )
     for n in ident.notes:
         lines.append(f'note: {n}')
     for d in f.diagnoses:
@@ -70,6 +99,7 @@ def cmd_identify(args) -> int:
     from .parameters import UnknownParameter
     from .press import PressTableError
     from .replay import ReplayRefused
+
     if not args.bags and not args.press:
         _err('give at least one BAG or --press CSV')
         return EXIT_USAGE
@@ -82,12 +112,16 @@ def cmd_identify(args) -> int:
         _err(f'scene refused: {e}')
         return EXIT_USAGE
     try:
-        ident = identify(scene, args.bags, args.fit.split(','), pose_topic=args.pose_topic,
-                         press_tables=args.press, starts=args.starts,
-                         progress=lambda s: print(f'identify: {s}', file=sys.stderr,
-                                                  flush=True))
-    except (UnknownParameter, BagError, IdentifyInputError, PressTableError,
-            ReplayRefused) as e:
+        ident = identify(
+            scene,
+            args.bags,
+            args.fit.split(','),
+            pose_topic=args.pose_topic,
+            press_tables=args.press,
+            starts=args.starts,
+            progress=lambda s: print(f'identify: {s}', file=sys.stderr, flush=True),
+        )
+    except (UnknownParameter, BagError, IdentifyInputError, PressTableError, ReplayRefused) as e:
         _err(str(e))
         return EXIT_USAGE
     if args.out_scene:

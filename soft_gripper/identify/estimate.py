@@ -14,6 +14,7 @@ when its interval is wider than ±50 % of its value (an absolute width for
 an encoder offset, :attr:`Fittable.ident_abs`) or when it correlates with
 another by |ρ| > 0.98; the diagnosis names the experiment to record.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -35,11 +36,19 @@ Z95 = 1.959963984540054
 FAILED_RESIDUAL = 1e4
 
 #: per channel: (SI -> shown, shown unit) for the residual RMS
-CHANNEL_UNITS = {'x': (1e3, 'mm'), 'y': (1e3, 'mm'), 'theta': (180 / math.pi, 'deg'),
-                 'theta1': (180 / math.pi, 'deg'), 'theta2': (180 / math.pi, 'deg'),
-                 'theta1d': (1.0, 'rad/s'), 'theta2d': (1.0, 'rad/s'),
-                 'effort': (1.0, 'N*m'), 'u1': (1.0, 'N*m'), 'u2': (1.0, 'N*m'),
-                 'force': (1.0, 'N')}
+CHANNEL_UNITS = {
+    'x': (1e3, 'mm'),
+    'y': (1e3, 'mm'),
+    'theta': (180 / math.pi, 'deg'),
+    'theta1': (180 / math.pi, 'deg'),
+    'theta2': (180 / math.pi, 'deg'),
+    'theta1d': (1.0, 'rad/s'),
+    'theta2d': (1.0, 'rad/s'),
+    'effort': (1.0, 'N*m'),
+    'u1': (1.0, 'N*m'),
+    'u2': (1.0, 'N*m'),
+    'force': (1.0, 'N'),
+}
 
 
 def apply(scene, params: Sequence[Fittable], values: Sequence[float]):
@@ -88,28 +97,42 @@ class FitResult:
     @property
     def ci95(self) -> np.ndarray:
         """(n, 2) lower and upper 95 % bounds."""
-        return np.column_stack([self.value - self.z95 * self.stderr,
-                                self.value + self.z95 * self.stderr])
+        return np.column_stack(
+            [self.value - self.z95 * self.stderr, self.value + self.z95 * self.stderr]
+        )
 
     def to_json(self) -> dict:
         names = [p.name for p in self.params]
         ci = self.ci95
         return {
-            'parameters': [{'name': p.name, 'value': float(v), 'stderr': float(s),
-                            'ci95': [float(a), float(b)], 'unit': p.unit,
-                            'identifiable': bool(i), 'start': float(s0),
-                            'scene_key': p.scene_key}
-                           for p, v, s, (a, b), i, s0 in zip(self.params, self.value,
-                                                             self.stderr, ci,
-                                                             self.identifiable, self.start)],
+            'parameters': [
+                {
+                    'name': p.name,
+                    'value': float(v),
+                    'stderr': float(s),
+                    'ci95': [float(a), float(b)],
+                    'unit': p.unit,
+                    'identifiable': bool(i),
+                    'start': float(s0),
+                    'scene_key': p.scene_key,
+                }
+                for p, v, s, (a, b), i, s0 in zip(
+                    self.params, self.value, self.stderr, ci, self.identifiable, self.start
+                )
+            ],
             'covariance': {'names': names, 'matrix': _nan_list(self.covariance)},
             'correlation': {'names': names, 'matrix': _nan_list(self.correlation)},
             'residual_rms': dict(self.residual_rms),
             'residual_units': dict(self.residual_units),
-            'evaluations': int(self.evaluations), 'wall_s': float(self.wall_s),
-            'converged': bool(self.converged), 'message': self.message,
-            'cost': float(self.cost), 'dof': int(self.dof), 'residual_variance': float(self.s2),
-            'failed_evaluations': int(self.failed_evaluations), 'starts': int(self.starts),
+            'evaluations': int(self.evaluations),
+            'wall_s': float(self.wall_s),
+            'converged': bool(self.converged),
+            'message': self.message,
+            'cost': float(self.cost),
+            'dof': int(self.dof),
+            'residual_variance': float(self.s2),
+            'failed_evaluations': int(self.failed_evaluations),
+            'starts': int(self.starts),
             'diagnoses': list(self.diagnoses),
         }
 
@@ -132,33 +155,51 @@ def _objective(scene, experiments, params, scale, counter):
             if m is None:
                 raise
             return np.full(m, FAILED_RESIDUAL)
+
     return fun
 
 
 def _solve_one(scene, experiments, params, start, scale, lo, hi, diff_step, max_nfev):
     from scipy.optimize import least_squares
+
     counter = {'n': 0, 'failed': 0}
     fun = _objective(scene, experiments, params, scale, counter)
     x0 = np.clip(np.asarray(start, float) / scale, lo, hi)
     r0 = fun(x0)
     counter['m'] = len(r0)
-    res = least_squares(fun, x0, bounds=(lo, hi), x_scale=1.0, method='trf',
-                        diff_step=diff_step, max_nfev=max_nfev, xtol=1e-10, ftol=1e-10,
-                        gtol=1e-10)
+    res = least_squares(
+        fun,
+        x0,
+        bounds=(lo, hi),
+        x_scale=1.0,
+        method='trf',
+        diff_step=diff_step,
+        max_nfev=max_nfev,
+        xtol=1e-10,
+        ftol=1e-10,
+        gtol=1e-10,
+    )
     return res, counter
 
 
 def _start_worker(job):
     scene, experiments, params, start, scale, lo, hi, diff_step, max_nfev = job
-    res, counter = _solve_one(scene, experiments, params, start, scale, lo, hi, diff_step,
-                              max_nfev)
+    res, counter = _solve_one(scene, experiments, params, start, scale, lo, hi, diff_step, max_nfev)
     return res.x, float(res.cost), counter['n'], counter['failed']
 
 
-def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
-        start: Optional[Sequence[float]] = None, starts: int = 1, seed: int = 0,
-        diff_step: float = 1e-6, max_nfev: int = 200,
-        progress: Optional[Callable[[str], None]] = None) -> FitResult:
+def fit(
+    scene,
+    experiments: Sequence,
+    params: Sequence[Fittable],
+    *,
+    start: Optional[Sequence[float]] = None,
+    starts: int = 1,
+    seed: int = 0,
+    diff_step: float = 1e-6,
+    max_nfev: int = 200,
+    progress: Optional[Callable[[str], None]] = None,
+) -> FitResult:
     """Fit ``params`` of ``scene`` to ``experiments``.
 
     Parameters
@@ -203,8 +244,11 @@ def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
     if len(starts_list) > 1:
         import concurrent.futures as cf
         import os
-        jobs = [(scene, list(experiments), params, s, scale, lo, hi, diff_step, max_nfev)
-                for s in starts_list]
+
+        jobs = [
+            (scene, list(experiments), params, s, scale, lo, hi, diff_step, max_nfev)
+            for s in starts_list
+        ]
         with cf.ProcessPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as ex:
             outs = list(ex.map(_start_worker, jobs))
         for i, (_, cost, n, f) in enumerate(outs):
@@ -216,8 +260,9 @@ def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
         best_start = outs[best][0] * scale
     else:
         best_start = start
-    res, counter = _solve_one(scene, experiments, params, best_start, scale, lo, hi, diff_step,
-                              max_nfev)
+    res, counter = _solve_one(
+        scene, experiments, params, best_start, scale, lo, hi, diff_step, max_nfev
+    )
     evaluations += counter['n']
     failed += counter['failed']
     weighted = [e for e in experiments if hasattr(e, 'reweight')]
@@ -227,13 +272,16 @@ def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
         sc, off = apply(scene, params, res.x * scale)
         for e in weighted:
             e.reweight(sc, off)
-        res, counter = _solve_one(scene, experiments, params, res.x * scale, scale, lo, hi,
-                                  diff_step, max_nfev)
+        res, counter = _solve_one(
+            scene, experiments, params, res.x * scale, scale, lo, hi, diff_step, max_nfev
+        )
         evaluations += counter['n'] + len(weighted)
         failed += counter['failed']
     if progress:
-        progress(f'fit: cost {res.cost:.6g} after {counter["n"]} evaluations '
-                 f'({time.perf_counter() - t_wall:.2f} s)')
+        progress(
+            f'fit: cost {res.cost:.6g} after {counter["n"]} evaluations '
+            f'({time.perf_counter() - t_wall:.2f} s)'
+        )
     value = res.x * scale
     m, n = len(res.fun), len(params)
     dof = max(m - n, 1)
@@ -261,18 +309,42 @@ def fit(scene, experiments: Sequence, params: Sequence[Fittable], *,
         rms[ch] = float(np.sqrt(np.mean(np.concatenate(parts) ** 2)) * k)
         units[ch] = u
     from scipy.stats import t as student_t
+
     z95 = float(student_t.ppf(0.975, dof))
     ident, diags = _identifiability(params, value, se, corr, experiments, z95)
     converged = bool(res.status > 0) and failed < evaluations
     if not res.status > 0:
-        diags.append(f'not converged: {res.message} after {counter["n"]} evaluations; '
-                     f'try --starts 4 or a start closer to the data')
+        diags.append(
+            f'not converged: {res.message} after {counter["n"]} evaluations; '
+            f'try --starts 4 or a start closer to the data'
+        )
     if failed:
-        diags.append(f'{failed} of {evaluations} model evaluations failed (no equilibrium or '
-                     f'the run left the model\'s validity); the optimiser stepped around them')
-    return FitResult(params, value, se, cov, corr, rms, units, evaluations,
-                     time.perf_counter() - t_wall, converged, str(res.message), float(res.cost),
-                     dof, s2, diags, ident, start, failed, len(starts_list), z95)
+        diags.append(
+            f'{failed} of {evaluations} model evaluations failed (no equilibrium or '
+            f'the run left the model\'s validity); the optimiser stepped around them'
+        )
+    return FitResult(
+        params,
+        value,
+        se,
+        cov,
+        corr,
+        rms,
+        units,
+        evaluations,
+        time.perf_counter() - t_wall,
+        converged,
+        str(res.message),
+        float(res.cost),
+        dof,
+        s2,
+        diags,
+        ident,
+        start,
+        failed,
+        len(starts_list),
+        z95,
+    )
 
 
 def _current(scene, p: Fittable) -> float:
@@ -292,15 +364,19 @@ def _identifiability(params, value, se, corr, experiments, z95=Z95):
         if not half <= lim:
             ident[i] = False
             have = ', '.join(sorted(used))
-            diags.append(f'{p.name} is not identifiable from this data (95 % interval '
-                         f'±{half * p.display_scale:.3g} {p.display_unit} around '
-                         f'{value[i] * p.display_scale:.4g} {p.display_unit}, experiments: '
-                         f'{have}); record {p.excite}')
+            diags.append(
+                f'{p.name} is not identifiable from this data (95 % interval '
+                f'±{half * p.display_scale:.3g} {p.display_unit} around '
+                f'{value[i] * p.display_scale:.4g} {p.display_unit}, experiments: '
+                f'{have}); record {p.excite}'
+            )
     for i in range(len(params)):
         for j in range(i + 1, len(params)):
             if math.isfinite(corr[i, j]) and abs(corr[i, j]) > CORR_LIMIT:
                 ident[i] = ident[j] = False
-                diags.append(f'{params[i].name} and {params[j].name} are not separable from '
-                             f'this data (correlation {corr[i, j]:+.4f}); record '
-                             f'{params[j].excite}')
+                diags.append(
+                    f'{params[i].name} and {params[j].name} are not separable from '
+                    f'this data (correlation {corr[i, j]:+.4f}); record '
+                    f'{params[j].excite}'
+                )
     return ident, diags

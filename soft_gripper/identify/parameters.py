@@ -19,6 +19,7 @@ Experiments (docs/identification.md):
 ``press``
     a fingertip-press table (θ_p, d, force: the Fig. 7 experiment).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -90,37 +91,89 @@ class Fittable:
 def _gripper(field_name: str, short: str, experiments, excite, scale=1.0, unit_shown=''):
     """A :class:`GripperParams` field as a :class:`Fittable`, bounds from its metadata."""
     meta = {f.name: f.metadata for f in dataclasses.fields(GripperParams)}[field_name]
-    return Fittable(f'gripper.{field_name}', short, meta['unit'], tuple(experiments), excite,
-                    f'gripper.{field_name}', meta['lo'], meta['hi'], meta['lo_open'],
-                    scale, unit_shown or meta['unit'])
+    return Fittable(
+        f'gripper.{field_name}',
+        short,
+        meta['unit'],
+        tuple(experiments),
+        excite,
+        f'gripper.{field_name}',
+        meta['lo'],
+        meta['hi'],
+        meta['lo_open'],
+        scale,
+        unit_shown or meta['unit'],
+    )
 
 
-_HOLD = ('settled holds at several set-points with different squeezes (record >= 0.3 s '
-         'at rest after each motion, effort on /joint_states)')
+_HOLD = (
+    'settled holds at several set-points with different squeezes (record >= 0.3 s '
+    'at rest after each motion, effort on /joint_states)'
+)
 FITTABLE: Tuple[Fittable, ...] = (
-    _gripper('E', 'E', ('static', 'replay', 'press'),
-             _HOLD + ', or a fingertip-press table', 1e-3, 'kPa'),
-    _gripper('c_n', 'c_n', ('replay',),
-             'fast squeezing motions (set-point steps that change the fingertip deformation '
-             'quickly), with the object pose measured at >= 200 Hz'),
-    _gripper('c_t', 'c_t', ('replay',),
-             'fast asymmetric motions that roll the object (steps between set-points like '
-             '[20, -10] and [-10, 20] deg), with the object pose measured at >= 200 Hz'),
-    _gripper('W_obj', 'W_obj', ('static',),
-             _HOLD + ' and the measured object pose (the width moves the pose and the '
-             'squeeze together)', 1e3, 'mm'),
-    _gripper('I_f', 'I_f', ('replay',),
-             'set-point steps under the PID (the fingers\' acceleration; '
-             'effort and joint rates on /joint_states); gripper_sim\'s actuator_inertia adds '
-             'to it', 1e6, 'kg*mm^2'),
-    Fittable('joint_offset.right', 'offset_right', 'rad', ('static',),
-             _HOLD + ' (the offset shifts pose and holding torque in a way E does not)',
-             None, None, None, display_scale=180.0 / math.pi, display_unit='deg',
-             ident_abs=math.radians(0.1), typical=math.radians(1.0)),
-    Fittable('joint_offset.left', 'offset_left', 'rad', ('static',),
-             _HOLD + ' (the offset shifts pose and holding torque in a way E does not)',
-             None, None, None, display_scale=180.0 / math.pi, display_unit='deg',
-             ident_abs=math.radians(0.1), typical=math.radians(1.0)),
+    _gripper(
+        'E', 'E', ('static', 'replay', 'press'), _HOLD + ', or a fingertip-press table', 1e-3, 'kPa'
+    ),
+    _gripper(
+        'c_n',
+        'c_n',
+        ('replay',),
+        'fast squeezing motions (set-point steps that change the fingertip deformation '
+        'quickly), with the object pose measured at >= 200 Hz',
+    ),
+    _gripper(
+        'c_t',
+        'c_t',
+        ('replay',),
+        'fast asymmetric motions that roll the object (steps between set-points like '
+        '[20, -10] and [-10, 20] deg), with the object pose measured at >= 200 Hz',
+    ),
+    _gripper(
+        'W_obj',
+        'W_obj',
+        ('static',),
+        _HOLD + ' and the measured object pose (the width moves the pose and the squeeze together)',
+        1e3,
+        'mm',
+    ),
+    _gripper(
+        'I_f',
+        'I_f',
+        ('replay',),
+        'set-point steps under the PID (the fingers\' acceleration; '
+        'effort and joint rates on /joint_states); gripper_sim\'s actuator_inertia adds '
+        'to it',
+        1e6,
+        'kg*mm^2',
+    ),
+    Fittable(
+        'joint_offset.right',
+        'offset_right',
+        'rad',
+        ('static',),
+        _HOLD + ' (the offset shifts pose and holding torque in a way E does not)',
+        None,
+        None,
+        None,
+        display_scale=180.0 / math.pi,
+        display_unit='deg',
+        ident_abs=math.radians(0.1),
+        typical=math.radians(1.0),
+    ),
+    Fittable(
+        'joint_offset.left',
+        'offset_left',
+        'rad',
+        ('static',),
+        _HOLD + ' (the offset shifts pose and holding torque in a way E does not)',
+        None,
+        None,
+        None,
+        display_scale=180.0 / math.pi,
+        display_unit='deg',
+        ident_abs=math.radians(0.1),
+        typical=math.radians(1.0),
+    ),
 )
 _BY_NAME = {p.name: p for p in FITTABLE}
 _BY_SHORT = {p.short: p for p in FITTABLE}
@@ -152,8 +205,9 @@ def resolve(names: Sequence[str]) -> Tuple[Fittable, ...]:
         for m in _GROUPS.get(n, (n,)):
             p = _BY_NAME.get(m) or _BY_SHORT.get(m)
             if p is None:
-                raise UnknownParameter(f'{raw!r} is not a fittable parameter; fittable: '
-                                       f'{fittable_names()}')
+                raise UnknownParameter(
+                    f'{raw!r} is not a fittable parameter; fittable: {fittable_names()}'
+                )
             if p not in out:
                 out.append(p)
     if not out:

@@ -9,6 +9,7 @@ table identifies E alone.  The residuals are weighted by one newton; the
 intervals are scaled by the residual variance, so that weight does not enter
 them.
 """
+
 from __future__ import annotations
 
 import csv
@@ -38,20 +39,25 @@ def read_press_table(path) -> np.ndarray:
         raise PressTableError(f'{path}: no rows (expected a header theta_p_deg,d_m,force_N)')
     cols = rows[0].keys()
     pick = {}
-    for want, alts in (('theta', ('theta_p_deg', 'theta_p')), ('d', ('d_m', 'd')),
-                       ('force', ('force_N', 'force'))):
+    for want, alts in (
+        ('theta', ('theta_p_deg', 'theta_p')),
+        ('d', ('d_m', 'd')),
+        ('force', ('force_N', 'force')),
+    ):
         name = next((a for a in alts if a in cols), None)
         if name is None:
-            raise PressTableError(f'{path}: no column {" or ".join(alts)} (columns: '
-                                  f'{", ".join(cols)})')
+            raise PressTableError(
+                f'{path}: no column {" or ".join(alts)} (columns: {", ".join(cols)})'
+            )
         pick[want] = name
     out = []
     for i, r in enumerate(rows, start=2):
         try:
             vals = [float(r[pick[k]]) for k in ('theta', 'd', 'force')]
         except (TypeError, ValueError):
-            raise PressTableError(f'{path}: line {i}: not a number in '
-                                  f'{[r.get(pick[k]) for k in pick]}') from None
+            raise PressTableError(
+                f'{path}: line {i}: not a number in {[r.get(pick[k]) for k in pick]}'
+            ) from None
         if not all(math.isfinite(v) for v in vals):
             raise PressTableError(f'{path}: line {i}: non-finite value {vals}')
         if pick['theta'] == 'theta_p_deg':
@@ -72,8 +78,11 @@ class PressExperiment:
 
     def raw_residuals(self, scene, offsets) -> np.ndarray:
         th, d, f = self.table.T
-        law = (ft.radial_force if scene.effects.fingertip_model == 'radial'
-               else ft.parallel_normal_force)
+        law = (
+            ft.radial_force
+            if scene.effects.fingertip_model == 'radial'
+            else ft.parallel_normal_force
+        )
         return law(d, th, scene.gripper.E) - f
 
     def residuals(self, scene, offsets) -> np.ndarray:

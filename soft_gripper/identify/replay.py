@@ -19,10 +19,10 @@ within the settled windows (:func:`~.static.settled_windows`), floored by
 one encoder count for the angles, and each channel's samples are counted by
 their correlation (:meth:`ReplayExperiment.reweight`).
 """
+
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -46,19 +46,30 @@ def channel_noise(series, windows, encoder_counts: int = ENCODER_COUNTS) -> np.n
     # a quantised angle's error is up to half a count and constant over a hold: the white
     # noise of a uniform error (q/sqrt(12)) would let a thousand samples of one hold
     # claim a precision they do not have; one count is the angle's noise here
-    floor = np.array([q] * 2 + [1e-4] * 2 + [FLOOR['effort']] * 2 +
-                     [FLOOR['x'], FLOOR['y'], FLOOR['theta']])
+    floor = np.array(
+        [q] * 2 + [1e-4] * 2 + [FLOOR['effort']] * 2 + [FLOOR['x'], FLOOR['y'], FLOOR['theta']]
+    )
     stds = []
     for w in windows:
         m = (series.t >= w.t0) & (series.t <= w.t1)
         pm = (series.t_pose >= w.t0) & (series.t_pose <= w.t1)
         if m.sum() < 3 or pm.sum() < 3:
             continue
-        stds.append(np.concatenate([series.position[m].std(0), series.velocity[m].std(0),
-                                    series.effort[m].std(0), series.pose[pm].std(0)]))
+        stds.append(
+            np.concatenate(
+                [
+                    series.position[m].std(0),
+                    series.velocity[m].std(0),
+                    series.effort[m].std(0),
+                    series.pose[pm].std(0),
+                ]
+            )
+        )
     if not stds:
-        raise ReplayRefused(f'{series.path}: no settled window with a pose to estimate the '
-                            f'noise from; record >= 0.3 s at rest after a motion')
+        raise ReplayRefused(
+            f'{series.path}: no settled window with a pose to estimate the '
+            f'noise from; record >= 0.3 s at rest after a motion'
+        )
     return np.maximum(np.median(np.array(stds), 0), floor)
 
 
@@ -74,7 +85,7 @@ def autocorrelation_time(r: np.ndarray, cutoff: float = 0.05) -> float:
     acf = acf / acf[0]
     below = np.flatnonzero(acf[1:] <= cutoff)
     k = below[0] if len(below) else n - 1
-    return float(min(max(1.0 + 2.0 * np.sum(acf[1:k + 1]), 1.0), n))
+    return float(min(max(1.0 + 2.0 * np.sum(acf[1 : k + 1]), 1.0), n))
 
 
 class ReplayExperiment:
@@ -93,31 +104,40 @@ class ReplayExperiment:
 
     name = 'replay'
 
-    def __init__(self, scene, series, windows, *, every: int = 10,
-                 rtol: float = REPLAY_RTOL):
+    def __init__(self, scene, series, windows, *, every: int = 10, rtol: float = REPLAY_RTOL):
         eff = scene.effects
         if not (eff.finger_dynamics and eff.controller == 'pid'):
-            raise ReplayRefused(f'{scene.source}: the replay needs the fingers under the '
-                                f'scene\'s PID (effects.finger_dynamics: true, controller: '
-                                f'pid); this scene has finger_dynamics: '
-                                f'{eff.finger_dynamics}, controller: {eff.controller}')
+            raise ReplayRefused(
+                f'{scene.source}: the replay needs the fingers under the '
+                f'scene\'s PID (effects.finger_dynamics: true, controller: '
+                f'pid); this scene has finger_dynamics: '
+                f'{eff.finger_dynamics}, controller: {eff.controller}'
+            )
         t = series.t - series.t[0]
         if t[-1] > scene.duration_s + 0.05 or t[-1] < 0.5 * scene.duration_s:
-            raise ReplayRefused(f'{series.path}: the recording lasts {t[-1]:.3f} s; the scene '
-                                f'{scene.name!r} ({scene.source}) lasts {scene.duration_s:.3f} s '
-                                f'-- replay a bag of that scene\'s schedule')
+            raise ReplayRefused(
+                f'{series.path}: the recording lasts {t[-1]:.3f} s; the scene '
+                f'{scene.name!r} ({scene.source}) lasts {scene.duration_s:.3f} s '
+                f'-- replay a bag of that scene\'s schedule'
+            )
         if not len(series.t_pose):
-            raise ReplayRefused(f'{series.path}: the replay needs the measured pose '
-                                f'({series.pose_topic})')
+            raise ReplayRefused(
+                f'{series.path}: the replay needs the measured pose ({series.pose_topic})'
+            )
         self.rtol = rtol
         idx = np.arange(0, len(t), max(1, int(every)))
         self.t = t[idx]
         tp = series.t_pose - series.t[0]
-        meas = np.column_stack([series.position[idx], series.velocity[idx], series.effort[idx],
-                                np.column_stack([np.interp(self.t, tp, series.pose[:, k])
-                                                 for k in range(3)])])
-        self.measured = meas                                   # (n, 9)
-        self.sigma = channel_noise(series, windows)            # (9,)
+        meas = np.column_stack(
+            [
+                series.position[idx],
+                series.velocity[idx],
+                series.effort[idx],
+                np.column_stack([np.interp(self.t, tp, series.pose[:, k]) for k in range(3)]),
+            ]
+        )
+        self.measured = meas  # (n, 9)
+        self.sigma = channel_noise(series, windows)  # (9,)
         self.channels = np.repeat(np.array(CHANNELS)[None, :], len(self.t), 0).ravel()
         #: per channel: sqrt(n_eff / n) of its residual sequence (:meth:`reweight`)
         self.weights = np.ones(len(CHANNELS))
@@ -136,15 +156,18 @@ class ReplayExperiment:
         estimate and its interval do not trust the correlated samples n times over.
         """
         r = self.model(scene, offsets) - self.measured
-        self.weights = np.array([1.0 / math.sqrt(autocorrelation_time(r[:, k]))
-                                 for k in range(r.shape[1])])
+        self.weights = np.array(
+            [1.0 / math.sqrt(autocorrelation_time(r[:, k])) for k in range(r.shape[1])]
+        )
         return self.weights
 
     def model(self, scene, offsets) -> np.ndarray:
         """The replay at the compared stamps, (n, 9) like :attr:`measured`."""
         import time
+
         from ..core.simulation import simulate
         from .synthetic import with_offsets
+
         t0 = time.perf_counter()
         r = simulate(with_offsets(scene, offsets), rtol=self.rtol)
         self.evaluations += 1

@@ -19,6 +19,7 @@ output is exactly this torque, so a recorded effort is a measurement of it
 set-points E × 1.3 moves the pose by < 0.1 mm but the holding torque by ~25 %;
 an encoder zero offset shifts the angles the model is solved at.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,11 +32,18 @@ from ..core import fingertip as ft
 from ..core.equilibrium import EquilibriumSolver, NoEquilibrium
 from ..core.kinematics import TH1, constraints
 
-__all__ = ['Window', 'settled_windows', 'holding_torques', 'StaticExperiment',
-           'ENCODER_COUNTS', 'DWELL_S', 'BAND_RAD']
+__all__ = [
+    'Window',
+    'settled_windows',
+    'holding_torques',
+    'StaticExperiment',
+    'ENCODER_COUNTS',
+    'DWELL_S',
+    'BAND_RAD',
+]
 
 #: encoder resolution assumed for the quantisation floor of the angle noise (2^16 counts/rev)
-ENCODER_COUNTS = 2 ** 16
+ENCODER_COUNTS = 2**16
 #: joints at rest for at least this long make a settled window ...
 DWELL_S = 0.3
 #: ... rest: both joint angles stay within this band over the dwell
@@ -86,8 +94,14 @@ def _runs(mask: np.ndarray):
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def settled_windows(series, *, dwell_s: float = DWELL_S, band_rad: float = BAND_RAD,
-                    use_s: float = USE_S, encoder_counts: int = ENCODER_COUNTS) -> List[Window]:
+def settled_windows(
+    series,
+    *,
+    dwell_s: float = DWELL_S,
+    band_rad: float = BAND_RAD,
+    use_s: float = USE_S,
+    encoder_counts: int = ENCODER_COUNTS,
+) -> List[Window]:
     """The settled windows of a :class:`~soft_gripper.io.series.RecordedSeries`.
 
     A joint-state sample is at rest when both angles stayed within ``band_rad``
@@ -103,9 +117,10 @@ def settled_windows(series, *, dwell_s: float = DWELL_S, band_rad: float = BAND_
     if len(t) <= k:
         return []
     from numpy.lib.stride_tricks import sliding_window_view
+
     span = np.zeros(len(t), bool)
-    w = sliding_window_view(th, k, axis=0)                      # (n-k+1, 2, k)
-    span[k - 1:] = np.all(w.max(-1) - w.min(-1) <= band_rad, axis=1)
+    w = sliding_window_view(th, k, axis=0)  # (n-k+1, 2, k)
+    span[k - 1 :] = np.all(w.max(-1) - w.min(-1) <= band_rad, axis=1)
     q = 2.0 * math.pi / encoder_counts
     out = []
     for a, b in _runs(span):
@@ -127,10 +142,24 @@ def settled_windows(series, *, dwell_s: float = DWELL_S, band_rad: float = BAND_
         else:
             pose, sig_p = np.full(3, np.nan), np.full(3, np.inf)
         # the mean of a quantised angle keeps its quantisation error (no averaging out)
-        sig_th = max(float(np.max(th[sel].std(0, ddof=1))) / math.sqrt(n) if n > 1 else 0.0,
-                     q / math.sqrt(12.0))
-        out.append(Window(float(t[sel[0]]), float(t_end), th[sel].mean(0), e.mean(0), pose,
-                          n, len(P), sig_e, sig_p, sig_th))
+        sig_th = max(
+            float(np.max(th[sel].std(0, ddof=1))) / math.sqrt(n) if n > 1 else 0.0,
+            q / math.sqrt(12.0),
+        )
+        out.append(
+            Window(
+                float(t[sel[0]]),
+                float(t_end),
+                th[sel].mean(0),
+                e.mean(0),
+                pose,
+                n,
+                len(P),
+                sig_e,
+                sig_p,
+                sig_th,
+            )
+        )
     return out
 
 
@@ -154,8 +183,13 @@ def holding_torques(solver: EquilibriumSolver, r) -> np.ndarray:
         else:
             thp = r.theta_p[tip]
             g_d, g_t, g_th = ft.parallel_gradient_cs(
-                r.dn[tip], r.dt[tip] if has_dt else 0.0, math.cos(thp), math.tan(thp), p.E,
-                solver.effects.sigma if has_dt else 0.0)
+                r.dn[tip],
+                r.dt[tip] if has_dt else 0.0,
+                math.cos(thp),
+                math.tan(thp),
+                p.E,
+                solver.effects.sigma if has_dt else 0.0,
+            )
         for j in range(2):
             u[j] -= g_d * Phi[tip, TH1 + j]
             if has_dt:
@@ -181,8 +215,9 @@ class StaticExperiment:
 
     name = 'static'
 
-    def __init__(self, windows: Sequence[Window], use_pose: bool = True, scene=None,
-                 offsets=(0.0, 0.0)):
+    def __init__(
+        self, windows: Sequence[Window], use_pose: bool = True, scene=None, offsets=(0.0, 0.0)
+    ):
         self.windows = list(windows)
         self.use_pose = use_pose
         #: why windows were left out (:meth:`screen`)
@@ -195,14 +230,18 @@ class StaticExperiment:
         """Leave out the windows without a static grasp under ``scene`` (said in
         :attr:`excluded`): a dynamic hold beyond the fold of docs/model.md §8 has no
         equilibrium to compare with."""
-        solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                                   initial_pose=scene.initial_pose)
+        solver = EquilibriumSolver(
+            scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
+        )
         keep = []
         for w in self.windows:
             th = w.theta - np.asarray(offsets, float)
             try:
-                r = solver.solve(float(th[0]), float(th[1]),
-                                 guess=w.pose if np.all(np.isfinite(w.pose)) else None)
+                r = solver.solve(
+                    float(th[0]),
+                    float(th[1]),
+                    guess=w.pose if np.all(np.isfinite(w.pose)) else None,
+                )
                 ok, why = r.is_grasp, f'a {r.stability}, not a grasp'
             except NoEquilibrium as e:
                 ok, why = False, e.reason
@@ -210,9 +249,11 @@ class StaticExperiment:
                 keep.append(w)
             else:
                 deg = np.degrees(w.theta).round(3).tolist()
-                self.excluded.append(f'settled window {w.t0:.3f}-{w.t1:.3f} s at {deg} deg left '
-                                     f'out: no static grasp there under the start values '
-                                     f'({why})')
+                self.excluded.append(
+                    f'settled window {w.t0:.3f}-{w.t1:.3f} s at {deg} deg left '
+                    f'out: no static grasp there under the start values '
+                    f'({why})'
+                )
         self.windows = keep
 
     def _setup(self) -> None:
@@ -226,16 +267,19 @@ class StaticExperiment:
 
     def _model(self, scene, offsets, eps=None):
         """Predicted (effort, pose) per window, stacked like the residual."""
-        solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                                   initial_pose=scene.initial_pose)
+        solver = EquilibriumSolver(
+            scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
+        )
         out = []
         for w in self.windows:
             th = w.theta - offsets + (0.0 if eps is None else eps)
-            r = solver.solve(float(th[0]), float(th[1]),
-                             guess=w.pose if np.all(np.isfinite(w.pose)) else None)
+            r = solver.solve(
+                float(th[0]), float(th[1]), guess=w.pose if np.all(np.isfinite(w.pose)) else None
+            )
             if not r.is_grasp:
-                raise NoEquilibrium(th[0], th[1], 'stability',
-                                    f'the equilibrium is a {r.stability}, not a grasp')
+                raise NoEquilibrium(
+                    th[0], th[1], 'stability', f'the equilibrium is a {r.stability}, not a grasp'
+                )
             out.append(holding_torques(solver, r))
             if self.use_pose and np.all(np.isfinite(w.pose)):
                 out.append(r.pose)
@@ -264,9 +308,13 @@ class StaticExperiment:
                 e = np.zeros(2)
                 e[j] = h
                 dm = (self._model(scene, offsets, e) - m0) / h
-                sig_th = np.repeat([w.sigma_theta for w in self.windows],
-                                   [5 if self.use_pose and np.all(np.isfinite(w.pose)) else 2
-                                    for w in self.windows])
+                sig_th = np.repeat(
+                    [w.sigma_theta for w in self.windows],
+                    [
+                        5 if self.use_pose and np.all(np.isfinite(w.pose)) else 2
+                        for w in self.windows
+                    ],
+                )
                 s = s + (dm * sig_th) ** 2
             self._sig = np.sqrt(s)
         return self._sig

@@ -8,6 +8,7 @@ encoder zero offset ``offsets`` (rad) is what the encoder adds to the true
 angle: the controller sees the measured angle, so the true set-points are
 the scene's minus the offset (:func:`with_offsets`).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -23,7 +24,7 @@ __all__ = ['Noise', 'NOISE', 'with_offsets', 'noisy_channels', 'record_synthetic
 class Noise:
     """Sensor noise of a synthetic recording (one standard deviation per sample)."""
 
-    encoder_counts: int = 2 ** 16
+    encoder_counts: int = 2**16
     torque_rel: float = 0.01
     pose_m: float = 1e-4
     pose_rad: float = math.radians(0.1)
@@ -38,8 +39,9 @@ def with_offsets(scene, offsets):
     off = np.asarray(offsets, float)
     if not np.any(off):
         return scene
-    motions = tuple(dataclasses.replace(m, theta_d=tuple(np.asarray(m.theta_d) - off))
-                    for m in scene.motions)
+    motions = tuple(
+        dataclasses.replace(m, theta_d=tuple(np.asarray(m.theta_d) - off)) for m in scene.motions
+    )
     return dataclasses.replace(scene, motions=motions)
 
 
@@ -57,15 +59,32 @@ def noisy_channels(result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0,
     u = np.column_stack([c('u1'), c('u2')])
     eff = u * (1.0 + rng.normal(0.0, noise.torque_rel, u.shape))
     pose = np.column_stack([c('x'), c('y'), c('theta')])
-    pose = pose + rng.normal(0.0, 1.0, pose.shape) * np.array([noise.pose_m, noise.pose_m,
-                                                               noise.pose_rad])
-    return {'t': t, 'position': pos, 'velocity': vel, 'effort': eff, 'command': u,
-            't_pose': t, 'pose': pose}
+    pose = pose + rng.normal(0.0, 1.0, pose.shape) * np.array(
+        [noise.pose_m, noise.pose_m, noise.pose_rad]
+    )
+    return {
+        't': t,
+        'position': pos,
+        'velocity': vel,
+        'effort': eff,
+        'command': u,
+        't_pose': t,
+        'pose': pose,
+    }
 
 
-def record_synthetic(scene, path, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0, 0.0),
-                     pose_topic: str = '/object_pose/simulated', overwrite: bool = False,
-                     result=None, **simulate_kwargs):
+def record_synthetic(
+    scene,
+    path,
+    *,
+    noise: Noise = NOISE,
+    seed: int = 0,
+    offsets=(0.0, 0.0),
+    pose_topic: str = '/object_pose/simulated',
+    overwrite: bool = False,
+    result=None,
+    **simulate_kwargs,
+):
     """Simulate ``scene`` (with encoder ``offsets``) and write its noisy recording as a bag.
 
     Returns
@@ -75,10 +94,20 @@ def record_synthetic(scene, path, *, noise: Noise = NOISE, seed: int = 0, offset
     """
     from ..core.simulation import simulate
     from ..io.series import write_series
+
     if result is None:
         result = simulate(with_offsets(scene, offsets), **simulate_kwargs)
     ch = noisy_channels(result, noise=noise, seed=seed, offsets=offsets)
-    write_series(path, ch['t'], ch['position'], ch['velocity'], ch['effort'],
-                 t_pose=ch['t_pose'], pose=ch['pose'], command=ch['command'],
-                 pose_topic=pose_topic, overwrite=overwrite)
+    write_series(
+        path,
+        ch['t'],
+        ch['position'],
+        ch['velocity'],
+        ch['effort'],
+        t_pose=ch['t_pose'],
+        pose=ch['pose'],
+        command=ch['command'],
+        pose_topic=pose_topic,
+        overwrite=overwrite,
+    )
     return result

@@ -39,14 +39,13 @@ Reading
 every known topic into numpy arrays (:class:`BagData`), which the plots
 use, so the plotted data are exactly the bag's data.
 """
+
 from __future__ import annotations
 
-import dataclasses
 import io
 import math
 import os
 import shutil
-import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple, Union
@@ -54,10 +53,24 @@ from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple, Un
 import numpy as np
 
 __all__ = [
-    'CONTRACT_TOPICS', 'DEFAULT_TOPICS', 'JOINT_NAMES', 'FRAME_ID', 'ROS_DISTRO',
-    'BagError', 'BagWriter', 'typestore', 'qos_reliable', 'qos_best_effort',
-    'default_qos', 'prepare_output', 'bag_info', 'format_bag_info',
-    'read_messages', 'extract', 'BagData', 'TopicSeries',
+    'CONTRACT_TOPICS',
+    'DEFAULT_TOPICS',
+    'JOINT_NAMES',
+    'FRAME_ID',
+    'ROS_DISTRO',
+    'BagError',
+    'BagWriter',
+    'typestore',
+    'qos_reliable',
+    'qos_best_effort',
+    'default_qos',
+    'prepare_output',
+    'bag_info',
+    'format_bag_info',
+    'read_messages',
+    'extract',
+    'BagData',
+    'TopicSeries',
 ]
 
 #: The topic contract (docs/interfaces.md): topic -> ROS 2 message type.
@@ -100,16 +113,33 @@ def typestore():
     global _TYPESTORE
     if _TYPESTORE is None:
         from rosbags.typesys import Stores, get_typestore
+
         _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
     return _TYPESTORE
 
 
 def _qos(reliability: str, depth: int = 10, durability: str = 'VOLATILE'):
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
     zero = QosTime(0, 0)
-    return Qos(QosHistory.KEEP_LAST, int(depth), QosReliability[reliability],
-               QosDurability[durability], zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        int(depth),
+        QosReliability[reliability],
+        QosDurability[durability],
+        zero,
+        zero,
+        QosLiveliness.AUTOMATIC,
+        zero,
+        False,
+    )
 
 
 def qos_reliable(depth: int = 10):
@@ -129,6 +159,7 @@ def default_qos(topic: str):
 
 # --------------------------------------------------------------------------- output directory
 
+
 def prepare_output(path: Union[str, os.PathLike], overwrite: bool = False) -> Path:
     """Check that a bag can be created at ``path``; with ``overwrite``, delete an old bag.
 
@@ -143,21 +174,34 @@ def prepare_output(path: Union[str, os.PathLike], overwrite: bool = False) -> Pa
     if not path.exists() and not path.is_symlink():
         return path
     if not overwrite:
-        raise BagError(f'bag output {str(path)!r} exists already; refusing to overwrite it '
-                       f'(remove it, choose another directory, or ask for overwrite)')
+        raise BagError(
+            f'bag output {str(path)!r} exists already; refusing to overwrite it '
+            f'(remove it, choose another directory, or ask for overwrite)'
+        )
     if not path.is_dir():
         raise BagError(f'bag output {str(path)!r} exists and is not a directory; not deleting it')
-    foreign = [p.name for p in path.iterdir()
-               if not (p.is_file() and (p.name in ('metadata.yaml', 'metadata.yaml.tmp')
-                                        or p.suffix in ('.mcap', '.db3', '.tmp')))]
+    foreign = [
+        p.name
+        for p in path.iterdir()
+        if not (
+            p.is_file()
+            and (
+                p.name in ('metadata.yaml', 'metadata.yaml.tmp')
+                or p.suffix in ('.mcap', '.db3', '.tmp')
+            )
+        )
+    ]
     if foreign:
-        raise BagError(f'bag output {str(path)!r} exists and does not look like a bag '
-                       f'(it holds {sorted(foreign)[:5]}); not deleting it')
+        raise BagError(
+            f'bag output {str(path)!r} exists and does not look like a bag '
+            f'(it holds {sorted(foreign)[:5]}); not deleting it'
+        )
     shutil.rmtree(path)
     return path
 
 
 # --------------------------------------------------------------------------- writer
+
 
 class _StagedBytes(io.BytesIO):
     """In-memory stand-in for the MCAP file: ``tell()`` reports file offsets.
@@ -200,10 +244,16 @@ class BagWriter:
     Use as a context manager, or call :meth:`open` and :meth:`close`.
     """
 
-    def __init__(self, path: Union[str, os.PathLike], *, overwrite: bool = False,
-                 chunk_bytes: int = DEFAULT_CHUNK_BYTES,
-                 custom_data: Optional[Dict[str, str]] = None) -> None:
+    def __init__(
+        self,
+        path: Union[str, os.PathLike],
+        *,
+        overwrite: bool = False,
+        chunk_bytes: int = DEFAULT_CHUNK_BYTES,
+        custom_data: Optional[Dict[str, str]] = None,
+    ) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
+
         self.path = prepare_output(path, overwrite)
         self.chunk_bytes = int(chunk_bytes)
         self._writer = Writer(self.path, version=VERSION, storage_plugin=StoragePlugin.MCAP)
@@ -214,7 +264,7 @@ class BagWriter:
         self._staged: Optional[_StagedBytes] = None
         self._last_ts = 0
         self._flushed_counts: Dict[int, int] = {}
-        self._flushed_range = (2 ** 63 - 1, 0)
+        self._flushed_range = (2**63 - 1, 0)
         self.closed = False
 
     # -- life cycle ------------------------------------------------------------
@@ -222,6 +272,7 @@ class BagWriter:
     def open(self) -> 'BagWriter':
         """Create the directory, the MCAP file and a provisional ``metadata.yaml``."""
         from rosbags.rosbag2 import WriterError
+
         try:
             self._writer.open()
         except WriterError as e:
@@ -248,8 +299,15 @@ class BagWriter:
 
     # -- topics and messages ---------------------------------------------------
 
-    def add_topic(self, topic: str, msgtype: str, qos: Sequence = (), *,
-                  msgdef: Optional[str] = None, rihs01: Optional[str] = None):
+    def add_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        qos: Sequence = (),
+        *,
+        msgdef: Optional[str] = None,
+        rihs01: Optional[str] = None,
+    ):
         """Register ``topic`` of ``msgtype`` (e.g. ``sensor_msgs/msg/JointState``).
 
         The message definition and type hash come from the Jazzy typestore
@@ -265,10 +323,18 @@ class BagWriter:
             raise BagError(f'topic {topic} is already in the bag')
         ts = typestore() if (msgdef is None or rihs01 is None) else None
         if ts is not None and msgtype not in ts.types:
-            raise BagError(f'message type {msgtype!r} of {topic} is not in the ROS 2 Jazzy '
-                           f'typestore; register it or pass msgdef and rihs01')
-        conn = self._writer.add_connection(topic, msgtype, typestore=ts, msgdef=msgdef,
-                                           rihs01=rihs01, offered_qos_profiles=list(qos))
+            raise BagError(
+                f'message type {msgtype!r} of {topic} is not in the ROS 2 Jazzy '
+                f'typestore; register it or pass msgdef and rihs01'
+            )
+        conn = self._writer.add_connection(
+            topic,
+            msgtype,
+            typestore=ts,
+            msgdef=msgdef,
+            rihs01=rihs01,
+            offered_qos_profiles=list(qos),
+        )
         self._connections[topic] = conn
         return conn
 
@@ -316,6 +382,7 @@ class BagWriter:
         """Atomically replace ``metadata.yaml`` with the provisional one."""
         from rosbags.rosbag2.metadata import dump_qos_v9
         from ruamel.yaml import YAML
+
         w = self._writer
         count = sum(self._flushed_counts.values())
         start, end = self._flushed_range
@@ -330,19 +397,28 @@ class BagWriter:
             'starting_time': {'nanoseconds_since_epoch': start},
             'message_count': count,
             'topics_with_message_count': [
-                {'topic_metadata': {
-                    'name': c.topic, 'type': c.msgtype,
-                    'serialization_format': c.ext.serialization_format,
-                    'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
-                    'type_description_hash': c.digest},
-                 'message_count': self._flushed_counts.get(c.id, 0)}
-                for c in w.connections],
+                {
+                    'topic_metadata': {
+                        'name': c.topic,
+                        'type': c.msgtype,
+                        'serialization_format': c.ext.serialization_format,
+                        'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                        'type_description_hash': c.digest,
+                    },
+                    'message_count': self._flushed_counts.get(c.id, 0),
+                }
+                for c in w.connections
+            ],
             'compression_format': '',
             'compression_mode': '',
-            'files': [{'path': self.storage_file.name,
-                       'starting_time': {'nanoseconds_since_epoch': start},
-                       'duration': {'nanoseconds': duration},
-                       'message_count': count}],
+            'files': [
+                {
+                    'path': self.storage_file.name,
+                    'starting_time': {'nanoseconds_since_epoch': start},
+                    'duration': {'nanoseconds': duration},
+                    'message_count': count,
+                }
+            ],
             'custom_data': {**w.custom_data, 'soft_gripper.complete': 'false'},
             'ros_distro': ROS_DISTRO,
         }
@@ -381,6 +457,7 @@ class BagWriter:
 
 # --------------------------------------------------------------------------- offline recording
 
+
 def _time_obj(seconds: float):
     T = typestore().types['builtin_interfaces/msg/Time']
     sec, nsec = divmod(int(round(float(seconds) * _NS)), _NS)
@@ -395,17 +472,21 @@ def _header(seconds: float, frame: str = ''):
 def clock_cdr(t: float) -> memoryview:
     """``rosgraph_msgs/msg/Clock`` for simulated time ``t`` (s), serialized."""
     ts = typestore()
-    return ts.serialize_cdr(ts.types['rosgraph_msgs/msg/Clock'](clock=_time_obj(t)),
-                            'rosgraph_msgs/msg/Clock')
+    return ts.serialize_cdr(
+        ts.types['rosgraph_msgs/msg/Clock'](clock=_time_obj(t)), 'rosgraph_msgs/msg/Clock'
+    )
 
 
 def joint_state_cdr(t: float, position, velocity, effort, names=JOINT_NAMES) -> memoryview:
     """``sensor_msgs/msg/JointState`` as ``gripper_sim`` publishes it, serialized."""
     ts = typestore()
     msg = ts.types['sensor_msgs/msg/JointState'](
-        header=_header(t), name=list(names),
-        position=np.asarray(position, np.float64), velocity=np.asarray(velocity, np.float64),
-        effort=np.asarray(effort, np.float64))
+        header=_header(t),
+        name=list(names),
+        position=np.asarray(position, np.float64),
+        velocity=np.asarray(velocity, np.float64),
+        effort=np.asarray(effort, np.float64),
+    )
     return ts.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
 
 
@@ -414,7 +495,8 @@ def float64_array_cdr(values) -> memoryview:
     ts = typestore()
     L = ts.types['std_msgs/msg/MultiArrayLayout']
     msg = ts.types['std_msgs/msg/Float64MultiArray'](
-        layout=L(dim=[], data_offset=0), data=np.asarray(values, np.float64).reshape(-1))
+        layout=L(dim=[], data_offset=0), data=np.asarray(values, np.float64).reshape(-1)
+    )
     return ts.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray')
 
 
@@ -425,7 +507,9 @@ def pose_cdr(t: float, x: float, y: float, theta: float, frame: str = FRAME_ID) 
     pose = tp['geometry_msgs/msg/Pose'](
         position=tp['geometry_msgs/msg/Point'](x=float(x), y=float(y), z=0.0),
         orientation=tp['geometry_msgs/msg/Quaternion'](
-            x=0.0, y=0.0, z=math.sin(0.5 * theta), w=math.cos(0.5 * theta)))
+            x=0.0, y=0.0, z=math.sin(0.5 * theta), w=math.cos(0.5 * theta)
+        ),
+    )
     msg = tp['geometry_msgs/msg/PoseStamped'](header=_header(t, frame), pose=pose)
     return ts.serialize_cdr(msg, 'geometry_msgs/msg/PoseStamped')
 
@@ -435,16 +519,19 @@ def wrench_cdr(t: float, fx: float, fy: float, tz: float, frame: str = FRAME_ID)
     ts = typestore()
     tp = ts.types
     V = tp['geometry_msgs/msg/Vector3']
-    w = tp['geometry_msgs/msg/Wrench'](force=V(x=float(fx), y=float(fy), z=0.0),
-                                       torque=V(x=0.0, y=0.0, z=float(tz)))
+    w = tp['geometry_msgs/msg/Wrench'](
+        force=V(x=float(fx), y=float(fy), z=0.0), torque=V(x=0.0, y=0.0, z=float(tz))
+    )
     msg = tp['geometry_msgs/msg/WrenchStamped'](header=_header(t, frame), wrench=w)
     return ts.serialize_cdr(msg, 'geometry_msgs/msg/WrenchStamped')
 
 
 # --------------------------------------------------------------------------- reading
 
+
 def _reader(path):
     from rosbags.rosbag2 import Reader
+
     path = Path(path)
     if not path.exists():
         raise BagError(f'bag {str(path)!r} does not exist')
@@ -472,6 +559,7 @@ def bag_info(path: Union[str, os.PathLike]) -> dict:
         qos}``.
     """
     import yaml
+
     path = Path(path)
     r = _reader(path)
     try:
@@ -481,10 +569,16 @@ def bag_info(path: Union[str, os.PathLike]) -> dict:
             counts[conn.topic] += 1
             t_min = ts if t_min is None else min(t_min, ts)
             t_max = ts if t_max is None else max(t_max, ts)
-        topics = [{'name': c.topic, 'type': c.msgtype, 'count': counts[c.topic],
-                   'serialization_format': c.ext.serialization_format,
-                   'qos': [q.reliability.name.lower() for q in c.ext.offered_qos_profiles]}
-                  for c in r.connections]
+        topics = [
+            {
+                'name': c.topic,
+                'type': c.msgtype,
+                'count': counts[c.topic],
+                'serialization_format': c.ext.serialization_format,
+                'qos': [q.reliability.name.lower() for q in c.ext.offered_qos_profiles],
+            }
+            for c in r.connections
+        ]
         custom = r.custom_data if hasattr(r, 'custom_data') else None
     finally:
         r.close()
@@ -508,8 +602,11 @@ def bag_info(path: Union[str, os.PathLike]) -> dict:
 
 def format_bag_info(info: dict) -> str:
     """``ros2 bag info``-style text of :func:`bag_info`'s result."""
-    size = sum((Path(info['path']) / f).stat().st_size for f in info['files']
-               if (Path(info['path']) / f).exists())
+    size = sum(
+        (Path(info['path']) / f).stat().st_size
+        for f in info['files']
+        if (Path(info['path']) / f).exists()
+    )
     lines = [
         f"Files:             {', '.join(info['files'])}",
         f"Bag size:          {size / 1024:.1f} KiB",
@@ -525,16 +622,19 @@ def format_bag_info(info: dict) -> str:
     width = max((len(t['name']) for t in info['topics']), default=0)
     for i, t in enumerate(info['topics']):
         head = 'Topic information: ' if i == 0 else ' ' * 19
-        lines.append(f"{head}Topic: {t['name']:<{width}} | Type: {t['type']} | "
-                     f"Count: {t['count']} | Serialization Format: "
-                     f"{t['serialization_format']}")
+        lines.append(
+            f"{head}Topic: {t['name']:<{width}} | Type: {t['type']} | "
+            f"Count: {t['count']} | Serialization Format: "
+            f"{t['serialization_format']}"
+        )
     if not info['topics']:
         lines.append('Topic information: (none)')
     return '\n'.join(lines)
 
 
-def read_messages(path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = None
-                  ) -> Iterator[Tuple[str, int, object]]:
+def read_messages(
+    path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = None
+) -> Iterator[Tuple[str, int, object]]:
     """Yield ``(topic, timestamp_ns, message)`` in bag order, deserialized by the typestore."""
     ts = typestore()
     r = _reader(path)
@@ -612,13 +712,25 @@ def _joint_row(msg, names=JOINT_NAMES) -> list:
 def _convert(msgtype: str, msg) -> Tuple[Optional[float], list, tuple]:
     """(stamp or None, row, columns) of one message."""
     if msgtype == 'sensor_msgs/msg/JointState':
-        return _stamp(msg.header), _joint_row(msg), (
-            'position_right', 'position_left', 'velocity_right', 'velocity_left',
-            'effort_right', 'effort_left')
+        return (
+            _stamp(msg.header),
+            _joint_row(msg),
+            (
+                'position_right',
+                'position_left',
+                'velocity_right',
+                'velocity_left',
+                'effort_right',
+                'effort_left',
+            ),
+        )
     if msgtype == 'geometry_msgs/msg/PoseStamped':
         p = msg.pose
-        return _stamp(msg.header), [p.position.x, p.position.y, _yaw(p.orientation)], (
-            'x', 'y', 'theta')
+        return (
+            _stamp(msg.header),
+            [p.position.x, p.position.y, _yaw(p.orientation)],
+            ('x', 'y', 'theta'),
+        )
     if msgtype == 'geometry_msgs/msg/WrenchStamped':
         w = msg.wrench
         return _stamp(msg.header), [w.force.x, w.force.y, w.torque.z], ('fx', 'fy', 'tz')
@@ -644,14 +756,15 @@ def extract(path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = Non
     try:
         want = None if topics is None else set(topics)
         conns = [c for c in r.connections if want is None or c.topic in want]
-        for conn, t_ns, raw in (r.messages(connections=conns) if conns else ()):
+        for conn, t_ns, raw in r.messages(connections=conns) if conns else ():
             msg = ts.deserialize_cdr(raw, conn.msgtype)
             try:
                 stamp, row, cols = _convert(conn.msgtype, msg)
             except KeyError:
                 continue
-            rows.setdefault(conn.topic, []).append((t_ns * 1e-9 if stamp is None else stamp,
-                                                    t_ns * 1e-9, row))
+            rows.setdefault(conn.topic, []).append(
+                (t_ns * 1e-9 if stamp is None else stamp, t_ns * 1e-9, row)
+            )
             info[conn.topic] = cols
         all_topics = [c.topic for c in conns]
     finally:
@@ -666,6 +779,7 @@ def extract(path: Union[str, os.PathLike], topics: Optional[Iterable[str]] = Non
             cols = cols[:k]
         else:
             vals = np.zeros((0, len(cols)))
-        data.topics[topic] = TopicSeries(np.array([x[0] for x in rr], float),
-                                         np.array([x[1] for x in rr], float), vals, cols)
+        data.topics[topic] = TopicSeries(
+            np.array([x[0] for x in rr], float), np.array([x[1] for x in rr], float), vals, cols
+        )
     return data

@@ -7,6 +7,7 @@ The wrenches are :func:`soft_gripper.core.kinematics.contact_wrenches` of the
 samples, the predicted poses the equilibrium solver's, as ``pose_predictor``
 computes them.
 """
+
 from __future__ import annotations
 
 import os
@@ -14,9 +15,20 @@ from typing import Dict, Iterable, List, Optional, Tuple, Union
 
 import numpy as np
 
-from .bags import (CONTRACT_TOPICS, DEFAULT_TOPICS, _NS, BagError, BagWriter, clock_cdr,
-                   default_qos, float64_array_cdr, joint_state_cdr, pose_cdr, prepare_output,
-                   wrench_cdr)
+from .bags import (
+    _NS,
+    CONTRACT_TOPICS,
+    DEFAULT_TOPICS,
+    BagError,
+    BagWriter,
+    clock_cdr,
+    default_qos,
+    float64_array_cdr,
+    joint_state_cdr,
+    pose_cdr,
+    prepare_output,
+    wrench_cdr,
+)
 
 __all__ = ['record_offline', 'contact_wrenches', 'wrench_indices', 'predicted_poses']
 
@@ -33,7 +45,9 @@ def contact_wrenches(result) -> np.ndarray:
     ndarray, shape (n_samples, 2, 3)
         ``[:, tip, :] = (F_x, F_y, tau_z)``, tips right, left.
     """
-    from ..core.kinematics import COORDINATE_NAMES, contact_wrenches as wrenches
+    from ..core.kinematics import COORDINATE_NAMES
+    from ..core.kinematics import contact_wrenches as wrenches
+
     q = np.stack([result.column(n) for n in COORDINATE_NAMES], -1)
     lam = np.stack([result.column(n) for n in ('lam1H', 'lam2H', 'lam1N', 'lam2N')], -1)
     return wrenches(result.scene.gripper, q, lam, result.system.kappa)
@@ -61,9 +75,11 @@ def predicted_poses(result, rate_hz: float) -> Tuple[np.ndarray, np.ndarray]:
         ``(x, y, theta)``.
     """
     from ..core.equilibrium import EquilibriumSolver, NoEquilibrium
+
     scene = result.scene
-    solver = EquilibriumSolver(scene.gripper, scene.effects, result.system.kappa,
-                               initial_pose=scene.initial_pose)
+    solver = EquilibriumSolver(
+        scene.gripper, scene.effects, result.system.kappa, initial_pose=scene.initial_pose
+    )
     t_all = result.column('t')
     th1, th2 = result.column('theta1'), result.column('theta2')
     if rate_hz <= 0 or len(t_all) == 0:
@@ -86,9 +102,17 @@ def predicted_poses(result, rate_hz: float) -> Tuple[np.ndarray, np.ndarray]:
     return np.asarray(ts, float), np.asarray(poses, float).reshape(-1, 3)
 
 
-def record_offline(scene, out_dir: Union[str, os.PathLike], *, overwrite: bool = False,
-                   topics: Optional[Iterable[str]] = None, predict_rate_hz: float = 25.0,
-                   wrench_rate_hz: float = 100.0, result=None, **simulate_kwargs) -> Dict[str, int]:
+def record_offline(
+    scene,
+    out_dir: Union[str, os.PathLike],
+    *,
+    overwrite: bool = False,
+    topics: Optional[Iterable[str]] = None,
+    predict_rate_hz: float = 25.0,
+    wrench_rate_hz: float = 100.0,
+    result=None,
+    **simulate_kwargs,
+) -> Dict[str, int]:
     """Write the bag of an offline :func:`simulate` run, without DDS.
 
     Same topics and types as a live recording of the demo; every message is
@@ -136,6 +160,7 @@ def record_offline(scene, out_dir: Union[str, os.PathLike], *, overwrite: bool =
         The run left the model's validity (nothing is written).
     """
     from ..core.simulation import simulate
+
     topics = list(DEFAULT_TOPICS if topics is None else topics)
     unknown = [t for t in topics if t not in CONTRACT_TOPICS]
     if unknown:
@@ -145,7 +170,7 @@ def record_offline(scene, out_dir: Union[str, os.PathLike], *, overwrite: bool =
         result = simulate(scene, **simulate_kwargs)
     c = result.column
     t = c('t')
-    msgs: List[Tuple[float, int, str, memoryview]] = []   # (t, order, topic, data)
+    msgs: List[Tuple[float, int, str, memoryview]] = []  # (t, order, topic, data)
     order = {tp: i for i, tp in enumerate(DEFAULT_TOPICS)}
 
     def add(tt, topic, data):
@@ -183,10 +208,14 @@ def record_offline(scene, out_dir: Union[str, os.PathLike], *, overwrite: bool =
             add(tt, '/object_pose/predicted', pose_cdr(tt, x, y, th))
     msgs.sort(key=lambda m: (m[0], m[1]))
 
-    custom = {'soft_gripper.source': 'record_offline', 'soft_gripper.scene': str(scene.name),
-              'soft_gripper.integrator': str(result.integrator)}
-    with BagWriter(out_dir, overwrite=overwrite, custom_data=custom,
-                   chunk_bytes=1024 * 1024) as bag:
+    custom = {
+        'soft_gripper.source': 'record_offline',
+        'soft_gripper.scene': str(scene.name),
+        'soft_gripper.integrator': str(result.integrator),
+    }
+    with BagWriter(
+        out_dir, overwrite=overwrite, custom_data=custom, chunk_bytes=1024 * 1024
+    ) as bag:
         for topic in DEFAULT_TOPICS:
             if topic in want:
                 bag.add_topic(topic, CONTRACT_TOPICS[topic], [default_qos(topic)])

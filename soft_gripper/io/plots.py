@@ -23,6 +23,7 @@ without looking at pixels.
 Time axis: the message stamps, in seconds; a bag stamped in wall-clock time
 (stamps after 1e6 s, i.e. not simulated time) is shifted to start at 0.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,9 +33,17 @@ from typing import Dict, Optional, Tuple, Union
 
 import numpy as np
 
-__all__ = ['BAG_FIGURES', 'MODEL_FIGURES', 'FINGERTIP_D_MM', 'plot_bag',
-           'plot_joint_angles', 'plot_object_pose', 'plot_theta_vs_x',
-           'plot_fingertip_model', 'time_origin']
+__all__ = [
+    'BAG_FIGURES',
+    'MODEL_FIGURES',
+    'FINGERTIP_D_MM',
+    'plot_bag',
+    'plot_joint_angles',
+    'plot_object_pose',
+    'plot_theta_vs_x',
+    'plot_fingertip_model',
+    'time_origin',
+]
 
 BAG_FIGURES = ('fig14ab_joint_angles.png', 'fig14cde_object_pose.png', 'fig10_theta_vs_x.png')
 MODEL_FIGURES = ('fig7_fingertip_force.png',)
@@ -47,8 +56,10 @@ _WALL_CLOCK_S = 1e6
 
 def _plt():
     import matplotlib
+
     matplotlib.use('Agg', force=True)
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -114,8 +125,9 @@ def plot_joint_angles(data, path: Union[str, os.PathLike]) -> Series:
     series: Series = {}
     ref = _reference_steps(data, t0, float(t[-1]))
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
-    for k, (ax, name, col) in enumerate(zip(axes, ('θ1 (right finger)', 'θ2 (left finger)'),
-                                            ('position_right', 'position_left'))):
+    for k, (ax, name, col) in enumerate(
+        zip(axes, ('θ1 (right finger)', 'θ2 (left finger)'), ('position_right', 'position_left'))
+    ):
         y = np.degrees(js.col(col))
         ax.plot(t, y, label='measured')
         series[f'theta{k + 1}'] = (t, y)
@@ -134,15 +146,16 @@ def plot_object_pose(data, path: Union[str, os.PathLike]) -> Series:
     sim = data.get('/object_pose/simulated')
     pred = data.get('/object_pose/predicted')
     if sim is None and pred is None:
-        raise ValueError(f'{data.path}: no /object_pose/simulated or /object_pose/predicted '
-                         f'messages, cannot plot the object pose')
+        raise ValueError(
+            f'{data.path}: no /object_pose/simulated or /object_pose/predicted '
+            f'messages, cannot plot the object pose'
+        )
     t0 = time_origin(data)
     series: Series = {}
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 7.5))
     spec = (('x', 'x_obj [mm]', 1e3), ('y', 'y_obj [mm]', 1e3), ('theta', 'θ_obj [deg]', None))
     for ax, (col, label, scale) in zip(axes, spec):
-        for s, name, kw in ((sim, 'simulated', dict()),
-                            (pred, 'predicted', dict(linestyle='--'))):
+        for s, name, kw in ((sim, 'simulated', dict()), (pred, 'predicted', dict(linestyle='--'))):
             if s is None:
                 continue
             y = s.col(col) * scale if scale else np.degrees(s.col(col))
@@ -197,6 +210,7 @@ def plot_bag(bag: Union[str, os.PathLike], out_dir: Union[str, os.PathLike]) -> 
         The bag holds none of the topics of any figure.
     """
     from .bags import extract
+
     data = extract(bag)
     out = Path(out_dir)
     written: Dict[str, Series] = {}
@@ -220,6 +234,7 @@ def fingertip_curves(params=None, d_mm=FINGERTIP_D_MM, n: int = 181):
     """
     from ..core import fingertip as ft
     from ..core.params import GripperParams
+
     p = params if params is not None else GripperParams()
     out = {}
     for d in d_mm:
@@ -253,8 +268,10 @@ def plot_fingertip_model(out_dir: Union[str, os.PathLike], params=None) -> Dict[
             series[label] = (x, y)
     ax.set_xlabel('relative angle θp [deg]')
     ax.set_ylabel('force [N]')
-    ax.set_title('Fingertip force against relative angle (Fig. 7)\n'
-                 'solid: parallel distributed model, dashed: radial model')
+    ax.set_title(
+        'Fingertip force against relative angle (Fig. 7)\n'
+        'solid: parallel distributed model, dashed: radial model'
+    )
     ax.grid(True, alpha=0.3)
     ax.legend(loc='upper left', bbox_to_anchor=(1.02, 1.0), fontsize='small')
     fig.tight_layout()

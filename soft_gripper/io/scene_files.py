@@ -4,6 +4,7 @@ Scenes are looked up by path, or by bare name in the package's
 ``config/scenes/`` (``table2`` → ``config/scenes/table2.yaml``), both in a
 source checkout and in an installed share directory.
 """
+
 from __future__ import annotations
 
 import os
@@ -24,12 +25,16 @@ def config_dir() -> Path:
     for prefix in [p for p in prefix_env.split(os.pathsep) if p]:
         candidates.append(Path(prefix) / "share" / "soft_gripper" / "config")
     import sys
+
     candidates.append(Path(sys.prefix) / "share" / "soft_gripper" / "config")
     for c in candidates:
         if (c / "scenes").is_dir():
             return c
-    raise FileNotFoundError("soft_gripper's config directory was not found (looked in "
-                            + ", ".join(str(c) for c in candidates) + ")")
+    raise FileNotFoundError(
+        "soft_gripper's config directory was not found (looked in "
+        + ", ".join(str(c) for c in candidates)
+        + ")"
+    )
 
 
 def resolve_scene_path(name_or_path: str | os.PathLike | None) -> Path:
@@ -46,8 +51,10 @@ def resolve_scene_path(name_or_path: str | os.PathLike | None) -> Path:
         if cand.is_file():
             return cand
     known = sorted(x.stem for x in base.glob("*.yaml"))
-    raise FileNotFoundError(f"scene {str(name_or_path)!r} is neither a file nor a scene of "
-                            f"{base} (known: {', '.join(known)})")
+    raise FileNotFoundError(
+        f"scene {str(name_or_path)!r} is neither a file nor a scene of "
+        f"{base} (known: {', '.join(known)})"
+    )
 
 
 def load_yaml(path: Path) -> dict:
@@ -83,7 +90,11 @@ def load_scene(name_or_path: str | os.PathLike | None = None) -> Scene:
     if not data:
         # an empty mapping would silently be the Table II defaults: a file the user meant to
         # fill in (or truncated) must not run as a different scene
-        raise SceneError(str(path), "<top>", None,
-                         "the file is empty: a scene file must set at least one key "
-                         "(e.g. name: table2 for the Table II defaults)")
+        raise SceneError(
+            str(path),
+            "<top>",
+            None,
+            "the file is empty: a scene file must set at least one key "
+            "(e.g. name: table2 for the Table II defaults)",
+        )
     return scene_from_dict(data, source=str(path))

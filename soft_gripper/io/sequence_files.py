@@ -10,6 +10,7 @@ Format (angles in degrees in ``_deg`` keys, as everywhere in ``config/``)::
 
 Errors name the file, the key and the value.
 """
+
 from __future__ import annotations
 
 import math
@@ -53,8 +54,9 @@ def resolve_sequence_path(name_or_path: str | os.PathLike | None) -> Path:
     if cand.is_file():
         return cand
     known = sorted(x.stem for x in base.glob('*.yaml'))
-    raise FileNotFoundError(f'sequence {str(p)!r} is neither a file nor one of {base} '
-                            f'(known: {", ".join(known)})')
+    raise FileNotFoundError(
+        f'sequence {str(p)!r} is neither a file nor one of {base} (known: {", ".join(known)})'
+    )
 
 
 def _number(src, key, v, positive=False):
@@ -65,8 +67,9 @@ def _number(src, key, v, positive=False):
     return float(v)
 
 
-def load_sequence(name_or_path: str | os.PathLike | None = None,
-                  hold_s: float | None = None) -> Sequence:
+def load_sequence(
+    name_or_path: str | os.PathLike | None = None, hold_s: float | None = None
+) -> Sequence:
     """Load and validate a sequence; ``hold_s`` overrides every motion's hold."""
     path = resolve_sequence_path(name_or_path)
     src = str(path)
@@ -91,8 +94,9 @@ def load_sequence(name_or_path: str | os.PathLike | None = None,
             h = _number(src, key + '.hold_s', mo.get('hold_s', default_hold), positive=True)
             mo = mo.get('deg')
         if not isinstance(mo, (list, tuple)) or len(mo) != 2:
-            raise SequenceError(f'{src}: {key} = {mo!r}: must be a pair [theta1, theta2] of '
-                                f'degrees')
+            raise SequenceError(
+                f'{src}: {key} = {mo!r}: must be a pair [theta1, theta2] of degrees'
+            )
         a, b = (_number(src, key, v) for v in mo)
         rad.append((math.radians(a), math.radians(b)))
         holds.append(float(hold_s) if hold_s else h)

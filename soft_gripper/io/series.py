@@ -25,29 +25,39 @@ recorder killed) is read to its last complete message
 :func:`write_series` writes such a bag from arrays (the synthetic recordings
 of the tests and the bench, with their noise).
 """
+
 from __future__ import annotations
 
-import math
 import os
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Dict, Optional, Sequence, Union
+from typing import Dict, Sequence, Union
 
 import numpy as np
 
-from .bags import FRAME_ID, JOINT_NAMES, _NS, BagError, _stamp, _yaw
+from .bags import _NS, FRAME_ID, JOINT_NAMES, BagError, _stamp, _yaw
 
-__all__ = ['JOINT_TOPIC', 'COMMAND_TOPIC', 'MEASURED_POSE_TOPIC', 'SIMULATED_POSE_TOPIC',
-           'SeriesError', 'RecordedSeries', 'read_series', 'write_series']
+__all__ = [
+    'JOINT_TOPIC',
+    'COMMAND_TOPIC',
+    'MEASURED_POSE_TOPIC',
+    'SIMULATED_POSE_TOPIC',
+    'SeriesError',
+    'RecordedSeries',
+    'read_series',
+    'write_series',
+]
 
 JOINT_TOPIC = '/joint_states'
 COMMAND_TOPIC = '/effort_controller/commands'
 MEASURED_POSE_TOPIC = '/object_pose/measured'
 SIMULATED_POSE_TOPIC = '/object_pose/simulated'
-_TYPES = {JOINT_TOPIC: 'sensor_msgs/msg/JointState',
-          COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray'}
+_TYPES = {
+    JOINT_TOPIC: 'sensor_msgs/msg/JointState',
+    COMMAND_TOPIC: 'std_msgs/msg/Float64MultiArray',
+}
 _POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
 
 
@@ -107,17 +117,21 @@ def _joint_row(path, msg, names) -> list:
     have = list(msg.name)
     missing = [n for n in names if n not in have]
     if missing:
-        raise SeriesError(f'{path}: {JOINT_TOPIC} names the joints {have}, not the scene\'s '
-                          f'{list(names)} (missing {missing}); record the gripper\'s joints '
-                          f'under these names')
+        raise SeriesError(
+            f'{path}: {JOINT_TOPIC} names the joints {have}, not the scene\'s '
+            f'{list(names)} (missing {missing}); record the gripper\'s joints '
+            f'under these names'
+        )
     idx = [have.index(n) for n in names]
     row = []
     for fld in ('position', 'velocity', 'effort'):
         a = np.asarray(getattr(msg, fld), float)
         if len(a) < len(have):
-            raise SeriesError(f'{path}: {JOINT_TOPIC} has {len(a)} {fld} values for '
-                              f'{len(have)} joints; the recorder must publish position, '
-                              f'velocity and effort')
+            raise SeriesError(
+                f'{path}: {JOINT_TOPIC} has {len(a)} {fld} values for '
+                f'{len(have)} joints; the recorder must publish position, '
+                f'velocity and effort'
+            )
         row += [float(a[i]) for i in idx]
     return row
 
@@ -131,7 +145,7 @@ class _Cdr:
         if len(self.b) < 4 or self.b[1] != 1:
             raise ValueError('not little-endian CDR')
         self.o = 4
-        self.spans = []          # (offset, count) of every float64 run read
+        self.spans = []  # (offset, count) of every float64 run read
 
     def _align(self, n):
         self.o += (-(self.o - 4)) % n
@@ -144,7 +158,7 @@ class _Cdr:
 
     def string(self):
         n = self.u32()
-        v = self.b[self.o:self.o + n - 1].decode()
+        v = self.b[self.o : self.o + n - 1].decode()
         self.o += n
         return v
 
@@ -160,8 +174,10 @@ class _Cdr:
 
     def header(self):
         sec, nsec = self.u32(), self.u32()
-        return SimpleNamespace(stamp=SimpleNamespace(sec=struct.unpack('<i', struct.pack(
-            '<I', sec))[0], nanosec=nsec), frame_id=self.string())
+        return SimpleNamespace(
+            stamp=SimpleNamespace(sec=struct.unpack('<i', struct.pack('<I', sec))[0], nanosec=nsec),
+            frame_id=self.string(),
+        )
 
     def done(self):
         if self.o > len(self.b):
@@ -187,20 +203,25 @@ def _decode_fields(raw, msgtype):
     if msgtype == 'sensor_msgs/msg/JointState':
         h = c.header()
         names = [c.string() for _ in range(c.u32())]
-        msg = SimpleNamespace(header=h, name=names, position=c.f64_seq(),
-                              velocity=c.f64_seq(), effort=c.f64_seq())
+        msg = SimpleNamespace(
+            header=h, name=names, position=c.f64_seq(), velocity=c.f64_seq(), effort=c.f64_seq()
+        )
     elif msgtype == 'geometry_msgs/msg/PoseStamped':
         h = c.header()
         x, y, z, qx, qy, qz, qw = c.f64(7)
-        msg = SimpleNamespace(header=h, pose=SimpleNamespace(
-            position=SimpleNamespace(x=x, y=y, z=z),
-            orientation=SimpleNamespace(x=qx, y=qy, z=qz, w=qw)))
+        msg = SimpleNamespace(
+            header=h,
+            pose=SimpleNamespace(
+                position=SimpleNamespace(x=x, y=y, z=z),
+                orientation=SimpleNamespace(x=qx, y=qy, z=qz, w=qw),
+            ),
+        )
     elif msgtype == 'std_msgs/msg/Float64MultiArray':
-        for _ in range(c.u32()):                 # layout.dim: label, size, stride
+        for _ in range(c.u32()):  # layout.dim: label, size, stride
             c.string()
             c.u32()
             c.u32()
-        c.u32()                                  # layout.data_offset
+        c.u32()  # layout.data_offset
         msg = SimpleNamespace(data=c.f64_seq())
     else:
         raise ValueError(msgtype)
@@ -229,10 +250,10 @@ def _bulk(msgtype, raws):
     if stamped:
         fixed[4:12] = False
     for off, cnt in spans:
-        fixed[off:off + 8 * cnt] = False
+        fixed[off : off + 8 * cnt] = False
     if not np.array_equal(A[:, fixed], np.broadcast_to(A[0, fixed], (n, int(fixed.sum())))):
         return None
-    runs = [np.ascontiguousarray(A[:, off:off + 8 * cnt]).view('<f8') for off, cnt in spans]
+    runs = [np.ascontiguousarray(A[:, off : off + 8 * cnt]).view('<f8') for off, cnt in spans]
     stamps = None
     if stamped:
         sec = np.ascontiguousarray(A[:, 4:8]).view('<i4')[:, 0].astype(float)
@@ -254,15 +275,19 @@ def _one(ts, raw, msgtype):
 
 def _check_frame(path, topic, msg, frame):
     if msg.header.frame_id != frame:
-        raise SeriesError(f'{path}: {topic} is in frame {msg.header.frame_id!r}, not '
-                          f'{frame!r}; transform the measured pose into {frame} before '
-                          f'recording')
+        raise SeriesError(
+            f'{path}: {topic} is in frame {msg.header.frame_id!r}, not '
+            f'{frame!r}; transform the measured pose into {frame} before '
+            f'recording'
+        )
 
 
 def _check_command(path, n, t_ns):
     if n != 2:
-        raise SeriesError(f'{path}: {COMMAND_TOPIC} carries {n} values at '
-                          f't = {t_ns / _NS:.6f} s; expected 2 (right, left)')
+        raise SeriesError(
+            f'{path}: {COMMAND_TOPIC} carries {n} values at '
+            f't = {t_ns / _NS:.6f} s; expected 2 (right, left)'
+        )
 
 
 def _row(path, topic, msg, t_ns, joint_names, frame) -> list:
@@ -281,7 +306,7 @@ def _bulk_rows(path, topic, fast, msgs, joint_names, frame) -> np.ndarray:
     """The rows of a topic decoded at once by :func:`_bulk` (same checks as :func:`_row`)."""
     first, runs, stamps = fast
     if topic == JOINT_TOPIC:
-        _joint_row(path, first, joint_names)          # the names and lengths, checked once
+        _joint_row(path, first, joint_names)  # the names and lengths, checked once
         idx = [list(first.name).index(n) for n in joint_names]
         return np.column_stack([stamps] + [runs[k][:, idx] for k in range(3)])
     if topic == COMMAND_TOPIC:
@@ -301,6 +326,7 @@ class _Source:
 
     def __init__(self, path: Path):
         from rosbags.rosbag2 import Reader
+
         self.path, self.truncated, self._reader = path, False, None
         try:
             r = Reader(path)
@@ -317,12 +343,15 @@ class _Source:
         self.topics = {}
         self._records = list(self._scan())
         if not self.topics:
-            raise SeriesError(f'cannot open bag {str(path)!r}: {first} (and no complete '
-                              f'message in {self._file.name})') from None
+            raise SeriesError(
+                f'cannot open bag {str(path)!r}: {first} (and no complete '
+                f'message in {self._file.name})'
+            ) from None
 
     def _scan(self):
         from mcap.records import Channel, Message, Schema
         from mcap.stream_reader import StreamReader
+
         schemas, channels = {}, {}
         with open(self._file, 'rb') as fh:
             try:
@@ -358,10 +387,15 @@ class _Source:
             self._reader.close()
 
 
-def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POSE_TOPIC,
-                require_pose: bool = True, require_command: bool = False,
-                joint_names: Sequence[str] = JOINT_NAMES, frame: str = FRAME_ID
-                ) -> RecordedSeries:
+def read_series(
+    path: Union[str, os.PathLike],
+    *,
+    pose_topic: str = MEASURED_POSE_TOPIC,
+    require_pose: bool = True,
+    require_command: bool = False,
+    joint_names: Sequence[str] = JOINT_NAMES,
+    frame: str = FRAME_ID,
+) -> RecordedSeries:
     """Read the recorded channels of a bag (see the module docstring).
 
     Parameters
@@ -383,31 +417,43 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
         Naming the bag and the topic, listing the bag's topics.
     """
     from .bags import typestore
+
     path = Path(path)
     if not path.exists():
         raise SeriesError(f'bag {str(path)!r} does not exist')
     source = _Source(path)
     ts = typestore()
-    want = {JOINT_TOPIC: _TYPES[JOINT_TOPIC], COMMAND_TOPIC: _TYPES[COMMAND_TOPIC],
-            pose_topic: _POSE_TYPE}
+    want = {
+        JOINT_TOPIC: _TYPES[JOINT_TOPIC],
+        COMMAND_TOPIC: _TYPES[COMMAND_TOPIC],
+        pose_topic: _POSE_TYPE,
+    }
     rows: Dict[str, list] = {k: [] for k in want}
     skipped = {k: 0 for k in want}
     try:
         present = source.topics
         listing = sorted(f'{k} ({v})' for k, v in present.items())
-        needed = [JOINT_TOPIC] + ([pose_topic] if require_pose else []) + \
-            ([COMMAND_TOPIC] if require_command else [])
+        needed = (
+            [JOINT_TOPIC]
+            + ([pose_topic] if require_pose else [])
+            + ([COMMAND_TOPIC] if require_command else [])
+        )
         for topic in needed:
             if topic not in present:
-                hint = (' (a simulated bag: --pose-topic /object_pose/simulated)'
-                        if topic == MEASURED_POSE_TOPIC and SIMULATED_POSE_TOPIC in present else '')
-                raise SeriesError(f'{path}: no topic {topic}{hint}; the bag has '
-                                  f'{", ".join(listing) or "no topics"}')
+                hint = (
+                    ' (a simulated bag: --pose-topic /object_pose/simulated)'
+                    if topic == MEASURED_POSE_TOPIC and SIMULATED_POSE_TOPIC in present
+                    else ''
+                )
+                raise SeriesError(
+                    f'{path}: no topic {topic}{hint}; the bag has '
+                    f'{", ".join(listing) or "no topics"}'
+                )
         for topic, tp in want.items():
             if topic in present and present[topic] != tp:
                 raise SeriesError(f'{path}: {topic} is {present[topic]}, expected {tp}')
         per_topic: Dict[str, list] = {k: [] for k in want}
-        for topic, msgtype, t_ns, raw in source.messages(set(want)):
+        for topic, _msgtype, t_ns, raw in source.messages(set(want)):
             per_topic[topic].append((t_ns, bytes(raw)))
         for topic, msgs in per_topic.items():
             fast = _bulk(want[topic], [m[1] for m in msgs])
@@ -416,13 +462,14 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
                 continue
             for t_ns, raw in msgs:
                 msg = _one(ts, raw, want[topic])
-                if msg is None:   # a message cut by a killed recorder: stop there
+                if msg is None:  # a message cut by a killed recorder: stop there
                     source.truncated = True
                     break
                 rows[topic].append(_row(path, topic, msg, t_ns, joint_names, frame))
         for topic in want:
-            a = np.array(rows[topic], float).reshape(-1, 7 if topic == JOINT_TOPIC else
-                                                      (3 if topic == COMMAND_TOPIC else 4))
+            a = np.array(rows[topic], float).reshape(
+                -1, 7 if topic == JOINT_TOPIC else (3 if topic == COMMAND_TOPIC else 4)
+            )
             ok = np.all(np.isfinite(a), axis=1)
             skipped[topic] = int(np.sum(~ok))
             rows[topic] = a[ok]
@@ -435,21 +482,48 @@ def read_series(path: Union[str, os.PathLike], *, pose_topic: str = MEASURED_POS
         return a[np.argsort(a[:, 0], kind='stable')]
 
     J, C, P = arr(JOINT_TOPIC, 7), arr(COMMAND_TOPIC, 3), arr(pose_topic, 4)
-    for topic, a, req in ((JOINT_TOPIC, J, True), (pose_topic, P, require_pose),
-                          (COMMAND_TOPIC, C, require_command)):
+    for topic, a, req in (
+        (JOINT_TOPIC, J, True),
+        (pose_topic, P, require_pose),
+        (COMMAND_TOPIC, C, require_command),
+    ):
         if req and len(a) == 0:
-            raise SeriesError(f'{path}: {topic} has no message with finite values '
-                              f'({skipped[topic]} skipped as non-finite)')
-    return RecordedSeries(str(path), J[:, 0], J[:, 1:3], J[:, 3:5], J[:, 5:7], C[:, 0], C[:, 1:],
-                          P[:, 0], P[:, 1:], pose_topic,
-                          {k: v for k, v in skipped.items() if v}, truncated)
+            raise SeriesError(
+                f'{path}: {topic} has no message with finite values '
+                f'({skipped[topic]} skipped as non-finite)'
+            )
+    return RecordedSeries(
+        str(path),
+        J[:, 0],
+        J[:, 1:3],
+        J[:, 3:5],
+        J[:, 5:7],
+        C[:, 0],
+        C[:, 1:],
+        P[:, 0],
+        P[:, 1:],
+        pose_topic,
+        {k: v for k, v in skipped.items() if v},
+        truncated,
+    )
 
 
-def write_series(path: Union[str, os.PathLike], t, position, velocity, effort, *,
-                 t_pose=None, pose=None, command=None, pose_topic: str = MEASURED_POSE_TOPIC,
-                 frame: str = FRAME_ID, overwrite: bool = False,
-                 joint_names: Sequence[str] = JOINT_NAMES, chunk_bytes: int = 1024 * 1024
-                 ) -> Dict[str, int]:
+def write_series(
+    path: Union[str, os.PathLike],
+    t,
+    position,
+    velocity,
+    effort,
+    *,
+    t_pose=None,
+    pose=None,
+    command=None,
+    pose_topic: str = MEASURED_POSE_TOPIC,
+    frame: str = FRAME_ID,
+    overwrite: bool = False,
+    joint_names: Sequence[str] = JOINT_NAMES,
+    chunk_bytes: int = 1024 * 1024,
+) -> Dict[str, int]:
     """Write recorded channels as a rosbag2 MCAP bag (the inverse of :func:`read_series`).
 
     Parameters
@@ -466,20 +540,31 @@ def write_series(path: Union[str, os.PathLike], t, position, velocity, effort, *
     dict of str to int
         Messages written per topic.
     """
-    from .bags import (BagWriter, default_qos, float64_array_cdr, joint_state_cdr, pose_cdr)
+    from .bags import BagWriter, default_qos, float64_array_cdr, joint_state_cdr, pose_cdr
+
     msgs = []
     t = np.asarray(t, float)
     for k, tt in enumerate(t):
-        msgs.append((tt, 0, JOINT_TOPIC, joint_state_cdr(tt, position[k], velocity[k],
-                                                          effort[k], joint_names)))
+        msgs.append(
+            (
+                tt,
+                0,
+                JOINT_TOPIC,
+                joint_state_cdr(tt, position[k], velocity[k], effort[k], joint_names),
+            )
+        )
         if command is not None:
             msgs.append((tt, 1, COMMAND_TOPIC, float64_array_cdr(command[k])))
     if pose is not None:
         for tt, (x, y, th) in zip(np.asarray(t_pose, float), np.asarray(pose, float)):
             msgs.append((tt, 2, pose_topic, pose_cdr(tt, x, y, th, frame)))
     msgs.sort(key=lambda m: (m[0], m[1]))
-    with BagWriter(path, overwrite=overwrite, chunk_bytes=chunk_bytes,
-                   custom_data={'soft_gripper.source': 'write_series'}) as bag:
+    with BagWriter(
+        path,
+        overwrite=overwrite,
+        chunk_bytes=chunk_bytes,
+        custom_data={'soft_gripper.source': 'write_series'},
+    ) as bag:
         bag.add_topic(JOINT_TOPIC, _TYPES[JOINT_TOPIC], [default_qos(JOINT_TOPIC)])
         if command is not None:
             bag.add_topic(COMMAND_TOPIC, _TYPES[COMMAND_TOPIC], [default_qos(COMMAND_TOPIC)])

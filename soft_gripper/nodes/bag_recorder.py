@@ -76,6 +76,7 @@ Behaviour
 * SIGINT (Ctrl-C) or SIGTERM closes the bag cleanly (MCAP summary and final
   ``metadata.yaml``); the node logs the message counts and exits 0.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -87,7 +88,7 @@ from typing import Dict, List, Optional, Tuple
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..io import bags
 from .node_support import follow_sim_clock, make_executor
@@ -115,14 +116,20 @@ def message_class(msgtype: str):
 def _qos_time(duration) -> Tuple[int, int]:
     ns = int(getattr(duration, 'nanoseconds', 0))
     if ns >= 2147483647 * 1_000_000_000 or ns < 0:
-        return 2147483647, 4294967295          # rmw's "infinite", as rosbag2 writes it
+        return 2147483647, 4294967295  # rmw's "infinite", as rosbag2 writes it
     return ns // 1_000_000_000, ns % 1_000_000_000
 
 
 def rosbags_qos(profile: QoSProfile):
     """An rclpy :class:`QoSProfile` as a rosbags ``Qos`` (for ``offered_qos_profiles``)."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     def enum(cls, value, default):
         try:
@@ -130,21 +137,27 @@ def rosbags_qos(profile: QoSProfile):
         except (KeyError, AttributeError):
             return default
 
-    return Qos(enum(QosHistory, profile.history, QosHistory.UNKNOWN), int(profile.depth),
-               enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
-               enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
-               QosTime(*_qos_time(profile.deadline)), QosTime(*_qos_time(profile.lifespan)),
-               enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
-               QosTime(*_qos_time(profile.liveliness_lease_duration)),
-               bool(profile.avoid_ros_namespace_conventions))
+    return Qos(
+        enum(QosHistory, profile.history, QosHistory.UNKNOWN),
+        int(profile.depth),
+        enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
+        enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
+        QosTime(*_qos_time(profile.deadline)),
+        QosTime(*_qos_time(profile.lifespan)),
+        enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
+        QosTime(*_qos_time(profile.liveliness_lease_duration)),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 #: The recorder's default topics: the contract and the PID's controller state, which
 #: docs/interfaces.md's ``ros2 bag record`` line records too (a live run's extra; the
 #: offline bags of :func:`soft_gripper.io.bags.record_offline` hold the contract only).
 CONTROLLER_STATE_TOPIC = '/pid_controller/controller_state'
-RECORDED_TOPICS: Dict[str, str] = {**bags.CONTRACT_TOPICS,
-                                   CONTROLLER_STATE_TOPIC: 'std_msgs/msg/Float64MultiArray'}
+RECORDED_TOPICS: Dict[str, str] = {
+    **bags.CONTRACT_TOPICS,
+    CONTROLLER_STATE_TOPIC: 'std_msgs/msg/Float64MultiArray',
+}
 
 
 def _parse_topic(entry: str) -> Tuple[str, Optional[str]]:
@@ -175,9 +188,17 @@ def publisher_names(infos) -> str:
         node name after the publisher itself, so names not known yet are left out, and
         ``'node name not discovered yet'`` stands for none known.
     """
-    names = sorted({(i.node_name if i.node_namespace in ('', '/') else
-                     f"{i.node_namespace.rstrip('/')}/{i.node_name}")
-                    for i in infos if i.node_name != _UNKNOWN_NODE_NAME})
+    names = sorted(
+        {
+            (
+                i.node_name
+                if i.node_namespace in ('', '/')
+                else f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            )
+            for i in infos
+            if i.node_name != _UNKNOWN_NODE_NAME
+        }
+    )
     return ', '.join(names) or 'node name not discovered yet'
 
 
@@ -204,8 +225,9 @@ class BagRecorder(Node):
         gp = lambda n: self.get_parameter(n).value  # noqa: E731
         output = str(gp('output'))
         if not output:
-            raise bags.BagError('parameter output is empty: give the bag directory, '
-                                'e.g. --ros-args -p output:=run1')
+            raise bags.BagError(
+                'parameter output is empty: give the bag directory, e.g. --ros-args -p output:=run1'
+            )
         self.discovery_timeout_s = float(gp('discovery_timeout_s'))
         self.discovery_period_s = float(gp('discovery_period_s'))
         self.flush_period_s = float(gp('flush_period_s'))
@@ -215,7 +237,7 @@ class BagRecorder(Node):
             topic, msgtype = _parse_topic(str(entry))
             self.wanted[topic] = msgtype
         self._subs: Dict[str, object] = {}
-        self._sub_qos: Dict[str, Tuple[bool, bool]] = {}      # (best effort, transient local)
+        self._sub_qos: Dict[str, Tuple[bool, bool]] = {}  # (best effort, transient local)
         self._last_payload: Dict[str, bytes] = {}
         self._skip_once: Dict[str, Optional[bytes]] = {}
         self._types: Dict[str, str] = {}
@@ -224,8 +246,11 @@ class BagRecorder(Node):
         self._reported_missing = False
         # last: nothing between opening the bag and returning can fail
         self.writer = bags.BagWriter(
-            output, overwrite=bool(gp('overwrite')), chunk_bytes=int(gp('chunk_bytes')),
-            custom_data={'soft_gripper.source': 'bag_recorder'}).open()
+            output,
+            overwrite=bool(gp('overwrite')),
+            chunk_bytes=int(gp('chunk_bytes')),
+            custom_data={'soft_gripper.source': 'bag_recorder'},
+        ).open()
 
     def start(self) -> None:
         """Subscribe to the topics of known type and poll the graph once."""
@@ -234,8 +259,10 @@ class BagRecorder(Node):
             if msgtype is not None:
                 self._subscribe(topic, msgtype, topic in bags.BEST_EFFORT_TOPICS, False)
         self.discover()
-        self.get_logger().info(f'recording {len(self.wanted)} topic(s) to '
-                               f'{self.writer.path} (mcap, rosbag2 metadata v9)')
+        self.get_logger().info(
+            f'recording {len(self.wanted)} topic(s) to '
+            f'{self.writer.path} (mcap, rosbag2 metadata v9)'
+        )
 
     # -- discovery ---------------------------------------------------------------
 
@@ -264,25 +291,30 @@ class BagRecorder(Node):
             if chosen not in types:
                 self.get_logger().warn(
                     f'{topic}: publishers offer {types}, not {chosen}; recording {chosen} only',
-                    once=True)
+                    once=True,
+                )
             if len(types) > 1 and msgtype is None:
-                self.get_logger().warn(f'{topic}: several types {types}; recording {chosen}',
-                                       once=True)
+                self.get_logger().warn(
+                    f'{topic}: several types {types}; recording {chosen}', once=True
+                )
             mine = [i for i in infos if i.topic_type == chosen]
             if not mine:
                 continue
-            best_effort = (topic in bags.BEST_EFFORT_TOPICS or any(
-                i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in mine))
-            transient = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                            for i in mine)
+            best_effort = topic in bags.BEST_EFFORT_TOPICS or any(
+                i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in mine
+            )
+            transient = all(
+                i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in mine
+            )
             if topic not in self._subs:
                 self._subscribe(topic, chosen, best_effort, transient)
-                if topic not in self._subs:          # type not installed: logged once
+                if topic not in self._subs:  # type not installed: logged once
                     continue
             elif self._sub_qos[topic] != (best_effort, transient):
                 self.get_logger().info(
                     f'{topic}: publishers are {"best effort" if best_effort else "reliable"}, '
-                    f'{"transient local" if transient else "volatile"}; re-subscribing so')
+                    f'{"transient local" if transient else "volatile"}; re-subscribing so'
+                )
                 self.destroy_subscription(self._subs.pop(topic))
                 if transient:
                     # the latched sample may be one already recorded: skip that duplicate
@@ -293,14 +325,19 @@ class BagRecorder(Node):
             if topic not in self._announced:
                 self._announced.add(topic)
                 self.get_logger().info(
-                    f'{topic}: {len(mine)} publisher(s) found ({publisher_names(mine)})')
+                    f'{topic}: {len(mine)} publisher(s) found ({publisher_names(mine)})'
+                )
         now = time.monotonic()
-        if (missing and not self._reported_missing
-                and now - self._t_start >= self.discovery_timeout_s):
+        if (
+            missing
+            and not self._reported_missing
+            and now - self._t_start >= self.discovery_timeout_s
+        ):
             self._reported_missing = True
             self.get_logger().warn(
                 f'no publisher yet on {missing} after {self.discovery_timeout_s:.1f} s; '
-                f'recording the others and still watching for these')
+                f'recording the others and still watching for these'
+            )
         return missing
 
     def _subscribe(self, topic: str, msgtype: str, best_effort: bool, transient: bool) -> None:
@@ -313,17 +350,22 @@ class BagRecorder(Node):
         self._types[topic] = msgtype
         self.wanted[topic] = msgtype
         qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=self.depth,
-            reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.depth,
+            reliability=ReliabilityPolicy.BEST_EFFORT
+            if best_effort
             else ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if transient
-            else DurabilityPolicy.VOLATILE)
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+        )
         self._subs[topic] = self.create_subscription(
-            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True
+        )
         self._sub_qos[topic] = (best_effort, transient)
-        self.get_logger().info(f'subscribed to {topic} [{msgtype}] '
-                               f'({"best effort" if best_effort else "reliable"}'
-                               f'{", transient local" if transient else ""})')
+        self.get_logger().info(
+            f'subscribed to {topic} [{msgtype}] '
+            f'({"best effort" if best_effort else "reliable"}'
+            f'{", transient local" if transient else ""})'
+        )
 
     def _add_to_bag(self, topic: str, offered: list) -> None:
         msgtype = self._types[topic]
@@ -345,8 +387,9 @@ class BagRecorder(Node):
         self._last_payload[topic] = data
         if not self.writer.has_topic(topic):
             infos = [i for i in self._publisher_info(topic) if i.topic_type == self._types[topic]]
-            self._add_to_bag(topic, [rosbags_qos(i.qos_profile) for i in infos]
-                             or [bags.default_qos(topic)])
+            self._add_to_bag(
+                topic, [rosbags_qos(i.qos_profile) for i in infos] or [bags.default_qos(topic)]
+            )
         self.writer.write(topic, self.get_clock().now().nanoseconds, data)
 
     def flush(self) -> None:
@@ -363,7 +406,9 @@ def _definition_from_share(msgtype: str):
     """(msgdef, rihs01) of a type absent from the Jazzy typestore, from its installed .msg."""
     import os
     from pathlib import Path
+
     from rosbags.typesys import get_types_from_msg
+
     pkg, _, name = msgtype.split('/')
     prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     prefixes.append(sys.prefix)
@@ -390,7 +435,7 @@ def main(args=None) -> int:
         rclpy.try_shutdown()
         return 0
     executor = make_executor()
-    follow_sim_clock(node)          # a synchronous simulator's /clock, unless set by hand
+    follow_sim_clock(node)  # a synchronous simulator's /clock, unless set by hand
     executor.add_node(node)
     # not the node's logger: after Ctrl-C the context (and /rosout) is gone
     log = rclpy.logging.get_logger('soft_gripper.bag_recorder')
@@ -415,9 +460,11 @@ def main(args=None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
         counts = node.close()
-        log.info(f'bag {node.writer.path} closed: ' + ', '.join(
-            f'{t} {n}' for t, n in counts.items()) if counts else
-            f'bag {node.writer.path} closed: no messages')
+        log.info(
+            f'bag {node.writer.path} closed: ' + ', '.join(f'{t} {n}' for t, n in counts.items())
+            if counts
+            else f'bag {node.writer.path} closed: no messages'
+        )
         try:
             node.destroy_node()
         except Exception:

@@ -49,25 +49,57 @@ from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run
 WALL_CLOCK_PACING = 'free_run'
 
 SPECS = (
-    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES),
-              'Joint names, right finger first (each must be in the drive file)', read_only=True),
-    ParamSpec('drive_config', 'epos4',
-              'Drive parameter file: a path, or a name in config/drives/', read_only=True),
-    ParamSpec('can_interface', '', "python-can interface, overrides the file's bus.interface "
-              "('' = as in the file)", read_only=True),
-    ParamSpec('can_channel', '', "CAN channel, overrides bus.channel ('' = as in the file)",
-              read_only=True),
-    ParamSpec('pacing', WALL_CLOCK_PACING,
-              f"'{WALL_CLOCK_PACING}' only: a drive runs on the wall clock",
-              read_only=True, additional=f'one of: {WALL_CLOCK_PACING}'),
-    ParamSpec('state_rate_hz', 200.0,
-              'Loop = SYNC rate, Hz (200: what the Python PID over DDS keeps up with; '
-              'docs/real_gripper.md)', 1.0, 10000.0, read_only=True),
-    ParamSpec('torque_timeout_s', 0.1,
-              'No valid torque command for this long (wall) stops the drives, s', 1e-3, 3600.0,
-              read_only=True),
-    ParamSpec('diagnostics_period_s', 1.0, 'Period of /diagnostics, s', 0.01, 3600.0,
-              read_only=True),
+    ParamSpec(
+        'joint_names',
+        list(DEFAULT_JOINT_NAMES),
+        'Joint names, right finger first (each must be in the drive file)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'drive_config',
+        'epos4',
+        'Drive parameter file: a path, or a name in config/drives/',
+        read_only=True,
+    ),
+    ParamSpec(
+        'can_interface',
+        '',
+        "python-can interface, overrides the file's bus.interface ('' = as in the file)",
+        read_only=True,
+    ),
+    ParamSpec(
+        'can_channel',
+        '',
+        "CAN channel, overrides bus.channel ('' = as in the file)",
+        read_only=True,
+    ),
+    ParamSpec(
+        'pacing',
+        WALL_CLOCK_PACING,
+        f"'{WALL_CLOCK_PACING}' only: a drive runs on the wall clock",
+        read_only=True,
+        additional=f'one of: {WALL_CLOCK_PACING}',
+    ),
+    ParamSpec(
+        'state_rate_hz',
+        200.0,
+        'Loop = SYNC rate, Hz (200: what the Python PID over DDS keeps up with; '
+        'docs/real_gripper.md)',
+        1.0,
+        10000.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'torque_timeout_s',
+        0.1,
+        'No valid torque command for this long (wall) stops the drives, s',
+        1e-3,
+        3600.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'diagnostics_period_s', 1.0, 'Period of /diagnostics, s', 0.01, 3600.0, read_only=True
+    ),
 )
 
 
@@ -78,27 +110,32 @@ class Cia402Driver(Node):
         super().__init__('cia402_driver', **kwargs)
         p = declare(self, SPECS)
         if p['pacing'] != WALL_CLOCK_PACING:
-            raise ValueError(f"pacing = {p['pacing']!r}: cia402_driver runs on the wall clock "
-                             f"(pacing '{WALL_CLOCK_PACING}'); drives cannot be lockstepped")
+            raise ValueError(
+                f"pacing = {p['pacing']!r}: cia402_driver runs on the wall clock "
+                f"(pacing '{WALL_CLOCK_PACING}'); drives cannot be lockstepped"
+            )
         self.joint_names = list(p['joint_names'])
         self.n = len(self.joint_names)
         self.period_s = 1.0 / p['state_rate_hz']
         self.torque_timeout_s = p['torque_timeout_s']
         cfg = c.load_drive_config(p['drive_config'], self.joint_names)
         bus = cfg.bus
-        overrides = {k: v for k, v in (('interface', p['can_interface']),
-                                       ('channel', p['can_channel'])) if v}
+        overrides = {
+            k: v for k, v in (('interface', p['can_interface']), ('channel', p['can_channel'])) if v
+        }
         if overrides:
             import dataclasses
+
             cfg = dataclasses.replace(cfg, bus=dataclasses.replace(bus, **overrides))
         self.cfg = cfg
         self._log = Throttle(1.0)
-        self.master = Cia402Master(cfg, self.period_s, log=self.get_logger().info,
-                                   warn=self.get_logger().warn)
+        self.master = Cia402Master(
+            cfg, self.period_s, log=self.get_logger().info, warn=self.get_logger().warn
+        )
         try:
             self.master.start()
         except Exception:
-            self.master.shutdown()       # leave no drive half-configured and enabled
+            self.master.shutdown()  # leave no drive half-configured and enabled
             raise
         self.modes = [c.MODE_NAMES[ax.mode] for ax in self.master.axes]
 
@@ -114,10 +151,10 @@ class Cia402Driver(Node):
 
         self._js_pub = self.create_publisher(JointState, '/joint_states', JOINT_STATES_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Float64MultiArray, '/effort_controller/commands',
-                                 self._on_command, COMMAND_QOS)
-        self.create_subscription(JointState, '/joint_commands', self._on_joint_command,
-                                 COMMAND_QOS)
+        self.create_subscription(
+            Float64MultiArray, '/effort_controller/commands', self._on_command, COMMAND_QOS
+        )
+        self.create_subscription(JointState, '/joint_commands', self._on_joint_command, COMMAND_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         wall = steady_clock()
         self.create_timer(self.period_s, self._on_tick, clock=wall)
@@ -125,26 +162,38 @@ class Cia402Driver(Node):
         self.get_logger().info(
             f'cia402_driver: {len(self.master.axes)} drives on {bus.interface}:'
             f'{cfg.bus.channel} ({cfg.source}), modes {self.modes}, SYNC {bus.sync} at '
-            f'{1.0 / self.period_s:g} Hz; joints {self.joint_names}; operation enabled')
+            f'{1.0 / self.period_s:g} Hz; joints {self.joint_names}; operation enabled'
+        )
 
     # ------------------------------------------------------------ input
     def _accept(self, u: np.ndarray, source: str) -> None:
-        over = [f'{name} {v:g} N·m' for name, v, j in zip(self.joint_names, u, self.cfg.joints)
-                if abs(v) > j.max_joint_torque_nm]
+        over = [
+            f'{name} {v:g} N·m'
+            for name, v, j in zip(self.joint_names, u, self.cfg.joints)
+            if abs(v) > j.max_joint_torque_nm
+        ]
         if over:
-            self._log(self.get_logger().warn, 'clamp:' + source,
-                      f'{source}: {", ".join(over)} beyond max_joint_torque_nm of '
-                      f'{self.cfg.source}: saturated at the limit')
+            self._log(
+                self.get_logger().warn,
+                'clamp:' + source,
+                f'{source}: {", ".join(over)} beyond max_joint_torque_nm of '
+                f'{self.cfg.source}: saturated at the limit',
+            )
         self._cmd, self._cmd_wall = u, time.monotonic()
 
     def _drop(self, source: str, reason: str) -> None:
         self.dropped_commands += 1
-        self._log(self.get_logger().warn, 'drop:' + source,
-                  f'dropped a command on {source}: {reason}; keeping the last valid torques')
+        self._log(
+            self.get_logger().warn,
+            'drop:' + source,
+            f'dropped a command on {source}: {reason}; keeping the last valid torques',
+        )
 
     def _on_command(self, msg: Float64MultiArray) -> None:
-        self._take('/effort_controller/commands',
-                   lambda: m.float64_array(msg, self.n, '/effort_controller/commands'))
+        self._take(
+            '/effort_controller/commands',
+            lambda: m.float64_array(msg, self.n, '/effort_controller/commands'),
+        )
 
     def _on_joint_command(self, msg: JointState) -> None:
         self._take('/joint_commands', lambda: m.joint_command_efforts(msg, self.joint_names))
@@ -165,24 +214,38 @@ class Cia402Driver(Node):
         self._last_tick = now
         if self.master.fault is None:
             fault = self.master.check(now)
-            if fault is None and self._cmd_wall is not None and \
-                    now - self._cmd_wall > self.torque_timeout_s:
-                fault = Fault('controller', 0, 'torque_timeout',
-                              f'no valid torque command for {now - self._cmd_wall:.3f} s '
-                              f'(torque_timeout_s = {self.torque_timeout_s} s)')
+            if (
+                fault is None
+                and self._cmd_wall is not None
+                and now - self._cmd_wall > self.torque_timeout_s
+            ):
+                fault = Fault(
+                    'controller',
+                    0,
+                    'torque_timeout',
+                    f'no valid torque command for {now - self._cmd_wall:.3f} s '
+                    f'(torque_timeout_s = {self.torque_timeout_s} s)',
+                )
             if fault is not None:
                 self._stop(fault)
         else:
-            for also in self.master.new_emcys():    # what else the drives report meanwhile
+            for also in self.master.new_emcys():  # what else the drives report meanwhile
                 self._also.append(also.describe())
                 self.get_logger().error(f'also: {also.describe()}')
-        torque = self._cmd if (self._cmd is not None and self.master.fault is None) \
-            else np.zeros(self.n)
+        torque = (
+            self._cmd if (self._cmd is not None and self.master.fault is None) else np.zeros(self.n)
+        )
         self.master.cycle(torque)
         self.master.wait_for_answers(0.4 * self.period_s)
-        self._js_pub.publish(m.arrays_to_joint_state(
-            self.get_clock().now(), self.joint_names, self.master.positions(),
-            self.master.velocities(), self.master.torques()))
+        self._js_pub.publish(
+            m.arrays_to_joint_state(
+                self.get_clock().now(),
+                self.joint_names,
+                self.master.positions(),
+                self.master.velocities(),
+                self.master.torques(),
+            )
+        )
         self._busy.append(time.monotonic() - now)
 
     def _stop(self, fault: Fault) -> None:
@@ -190,7 +253,8 @@ class Cia402Driver(Node):
         self.master.stop(fault)
         self.get_logger().error(
             f'drives stopped: {fault.describe()}; zero torque, quick stop and disable voltage '
-            f'sent to every drive; call ~/reset to re-enable')
+            f'sent to every drive; call ~/reset to re-enable'
+        )
 
     # ------------------------------------------------------------ reset, diagnostics
     def _on_reset(self, request, response):
@@ -204,8 +268,11 @@ class Cia402Driver(Node):
             self.get_logger().error(response.message)
             return response
         response.success = True
-        response.message = ('drives re-enabled' + (f' after: {was.describe()}' if was else '')
-                            + '; zero torque until the next command')
+        response.message = (
+            'drives re-enabled'
+            + (f' after: {was.describe()}' if was else '')
+            + '; zero torque until the next command'
+        )
         self.get_logger().info(response.message)
         return response
 
@@ -213,20 +280,26 @@ class Cia402Driver(Node):
         iv = np.asarray(self._intervals) if self._intervals else np.full(1, self.period_s)
         busy = np.asarray(self._busy) if self._busy else np.zeros(1)
         jit = np.abs(iv - self.period_s)
-        overruns = int(np.count_nonzero(iv > 1.5 * self.period_s)
-                       + np.count_nonzero(busy > self.period_s))
+        overruns = int(
+            np.count_nonzero(iv > 1.5 * self.period_s) + np.count_nonzero(busy > self.period_s)
+        )
         self._overruns_total += overruns
         window = max(now - self._win_start, 1e-9)
         f = self.master.fault
         stats = {
-            'cycles_per_s': len(self._busy) / window, 'rate_hz': 1.0 / self.period_s,
-            'overruns_window': overruns, 'overruns_total': self._overruns_total,
+            'cycles_per_s': len(self._busy) / window,
+            'rate_hz': 1.0 / self.period_s,
+            'overruns_window': overruns,
+            'overruns_total': self._overruns_total,
             'jitter_p50_us': float(np.percentile(jit, 50) * 1e6),
             'jitter_p99_us': float(np.percentile(jit, 99) * 1e6),
             'jitter_max_us': float(jit.max() * 1e6),
-            'tick_mean_us': float(busy.mean() * 1e6), 'tick_max_us': float(busy.max() * 1e6),
-            'dropped_commands_total': self.dropped_commands, 'stops_total': self.stops,
-            'sync': self.cfg.bus.sync, 'fault': f.describe() if f else '',
+            'tick_mean_us': float(busy.mean() * 1e6),
+            'tick_max_us': float(busy.max() * 1e6),
+            'dropped_commands_total': self.dropped_commands,
+            'stops_total': self.stops,
+            'sync': self.cfg.bus.sync,
+            'fault': f.describe() if f else '',
             'error_code': f'0x{f.error_code:04X}' if f else '0x0000',
             'error_text': c.emcy_text(f.error_code) if f and f.error_code else '',
         }
@@ -247,9 +320,16 @@ class Cia402Driver(Node):
             level, text = 1, f"{s['overruns_window']} overrun(s)"
         else:
             level, text = 0, 'operation enabled'
-        self._diag_pub.publish(m.diagnostic_array(
-            self.get_clock().now(), f'{self.get_name()}: drives', self.get_name(), level, text,
-            s))
+        self._diag_pub.publish(
+            m.diagnostic_array(
+                self.get_clock().now(),
+                f'{self.get_name()}: drives',
+                self.get_name(),
+                level,
+                text,
+                s,
+            )
+        )
         self._intervals, self._busy = [], []
         self._win_start = now
 

@@ -20,8 +20,9 @@ from .pose_predictor import PosePredictor
 
 
 def main(args=None) -> int:
-    return run(GripperSim, PidControllerNode, PosePredictor,
-               args=sys.argv if args is None else args)
+    return run(
+        GripperSim, PidControllerNode, PosePredictor, args=sys.argv if args is None else args
+    )
 
 
 if __name__ == '__main__':

@@ -5,17 +5,35 @@ their names and profiles from here, so that a publisher and its subscribers cann
 apart. The names and types are :data:`soft_gripper.io.bags.CONTRACT_TOPICS` (ROS-free:
 the offline bag writer records the same topics); the profiles need rclpy.
 """
+
 from __future__ import annotations
 
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..io.bags import BEST_EFFORT_TOPICS, CONTRACT_TOPICS
 
-__all__ = ['CONTRACT_TOPICS', 'BEST_EFFORT_TOPICS', 'JOINT_STATES', 'COMMANDS', 'JOINT_COMMANDS',
-           'REFERENCE', 'CONTROLLER_STATE', 'POSE_PREDICTED', 'POSE_SIMULATED', 'WRENCH_RIGHT',
-           'WRENCH_LEFT', 'CLOCK', 'DIAGNOSTICS', 'PUBLISH_DEPTH', 'STATE_PUBLISH_QOS',
-           'STATE_SUBSCRIBE_QOS', 'COMMAND_QOS', 'LATEST_ONLY_QOS', 'CLOCK_QOS',
-           'MONITOR_QOS']
+__all__ = [
+    'CONTRACT_TOPICS',
+    'BEST_EFFORT_TOPICS',
+    'JOINT_STATES',
+    'COMMANDS',
+    'JOINT_COMMANDS',
+    'REFERENCE',
+    'CONTROLLER_STATE',
+    'POSE_PREDICTED',
+    'POSE_SIMULATED',
+    'WRENCH_RIGHT',
+    'WRENCH_LEFT',
+    'CLOCK',
+    'DIAGNOSTICS',
+    'PUBLISH_DEPTH',
+    'STATE_PUBLISH_QOS',
+    'STATE_SUBSCRIBE_QOS',
+    'COMMAND_QOS',
+    'LATEST_ONLY_QOS',
+    'CLOCK_QOS',
+    'MONITOR_QOS',
+]
 
 # -- topic names (types: CONTRACT_TOPICS) -------------------------------------------
 JOINT_STATES = '/joint_states'
@@ -48,5 +66,6 @@ LATEST_ONLY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: A monitor that must see every sample of a 1 kHz stream although it spins in bursts
 #: (the demo's summary).
-MONITOR_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST)
+MONITOR_QOS = QoSProfile(
+    depth=5000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST
+)

@@ -26,12 +26,20 @@ from .hardware_node import HardwareNode
 from .node_support import ParamSpec, run
 
 DC_SPECS = (
-    ParamSpec('inertia', 0.05, 'Joint-side inertia J of motor + gearbox + finger, kg·m²',
-              1e-9, 1e3, read_only=True),
-    ParamSpec('damping', 0.05, 'Viscous friction b (incl. back-EMF), N·m·s/rad', 1e-9, 1e3,
-              read_only=True),
-    ParamSpec('initial_positions', [0.0, 0.0], 'Joint angles at start and reset, rad',
-              read_only=True),
+    ParamSpec(
+        'inertia',
+        0.05,
+        'Joint-side inertia J of motor + gearbox + finger, kg·m²',
+        1e-9,
+        1e3,
+        read_only=True,
+    ),
+    ParamSpec(
+        'damping', 0.05, 'Viscous friction b (incl. back-EMF), N·m·s/rad', 1e-9, 1e3, read_only=True
+    ),
+    ParamSpec(
+        'initial_positions', [0.0, 0.0], 'Joint angles at start and reset, rad', read_only=True
+    ),
 )
 
 
@@ -45,8 +53,9 @@ class DcMotorDriver(HardwareNode):
         self.J, self.b = float(p['inertia']), float(p['damping'])
         self.q0 = np.asarray(p['initial_positions'], dtype=np.float64)
         if self.q0.shape != (2,) or not np.all(np.isfinite(self.q0)):
-            raise ValueError(f"initial_positions = {list(p['initial_positions'])!r}: need two "
-                             f"finite angles")
+            raise ValueError(
+                f"initial_positions = {list(p['initial_positions'])!r}: need two finite angles"
+            )
         self.model_reset()
 
     def describe_model(self) -> str:

@@ -37,10 +37,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from . import messages as m
-from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock,
-                           switch_to_sim_clock)
-
 from .contract import COMMAND_QOS as REFERENCE_QOS  # noqa: E402  (the contract's profile)
+from .node_support import (
+    DEFAULT_JOINT_NAMES,
+    ParamSpec,
+    Throttle,
+    declare,
+    run,
+    steady_clock,
+    switch_to_sim_clock,
+)
+
 #: The current reference is published again this often (wall time), so that a
 #: controller restarted in the middle of a motion picks it up.
 REPUBLISH_S = 0.5
@@ -48,21 +55,47 @@ REPUBLISH_S = 0.5
 RELEASED_RE = re.compile(r'object released at t = ([-0-9.e+]+) s')
 
 SPECS = (
-    ParamSpec('sequence', 'table2',
-              'Sequence name (config/sequences/<name>.yaml) or YAML path', read_only=True),
-    ParamSpec('hold_s', 0.0, 'Override every motion\'s hold, s (0: as in the file)',
-              0.0, 1e6, read_only=True),
-    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES), 'Joint names, right finger first',
-              read_only=True),
-    ParamSpec('wait_for_controller_s', 60.0,
-              'Give up (exit 1) if no subscriber on the reference topic within this, s',
-              0.1, 1e6, read_only=True),
-    ParamSpec('stalled_clock_timeout_s', 30.0,
-              'Give up (exit 1) if the clock stands still this long during the sequence '
-              '(wall time), s', 0.1, 1e6, read_only=True),
-    ParamSpec('settle_tolerance_deg', 2.0,
-              'Tolerance of the "settled" time in the summary, deg', 0.0, 90.0,
-              read_only=True),
+    ParamSpec(
+        'sequence',
+        'table2',
+        'Sequence name (config/sequences/<name>.yaml) or YAML path',
+        read_only=True,
+    ),
+    ParamSpec(
+        'hold_s',
+        0.0,
+        'Override every motion\'s hold, s (0: as in the file)',
+        0.0,
+        1e6,
+        read_only=True,
+    ),
+    ParamSpec(
+        'joint_names', list(DEFAULT_JOINT_NAMES), 'Joint names, right finger first', read_only=True
+    ),
+    ParamSpec(
+        'wait_for_controller_s',
+        60.0,
+        'Give up (exit 1) if no subscriber on the reference topic within this, s',
+        0.1,
+        1e6,
+        read_only=True,
+    ),
+    ParamSpec(
+        'stalled_clock_timeout_s',
+        30.0,
+        'Give up (exit 1) if the clock stands still this long during the sequence (wall time), s',
+        0.1,
+        1e6,
+        read_only=True,
+    ),
+    ParamSpec(
+        'settle_tolerance_deg',
+        2.0,
+        'Tolerance of the "settled" time in the summary, deg',
+        0.0,
+        90.0,
+        read_only=True,
+    ),
 )
 
 
@@ -73,6 +106,7 @@ class GraspSequencer(Node):
         super().__init__('grasp_sequencer', **kwargs)
         p = declare(self, SPECS)
         from ..io.sequence_files import load_sequence
+
         self.sequence = load_sequence(p['sequence'], p['hold_s'] or None)
         self.joint_names = list(p['joint_names'])
         self.tol = math.radians(p['settle_tolerance_deg'])
@@ -91,15 +125,16 @@ class GraspSequencer(Node):
         self.k = -1
         self.done = False
         self.exit_code = 0
-        self._plant_stamp: Optional[float] = None   # latest /joint_states stamp
+        self._plant_stamp: Optional[float] = None  # latest /joint_states stamp
         self._waited = 0.0
         self._since_publish = 0.0
         self._log = Throttle(1.0)
         #: when the plant released the object, s since t0 (None: held)
         self.released_at: Optional[float] = None
 
-        self._pub = self.create_publisher(Float64MultiArray, '/pid_controller/reference',
-                                          REFERENCE_QOS)
+        self._pub = self.create_publisher(
+            Float64MultiArray, '/pid_controller/reference', REFERENCE_QOS
+        )
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, 10)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         self._tick_s = 0.002
@@ -107,7 +142,8 @@ class GraspSequencer(Node):
         self.get_logger().info(
             f'grasp_sequencer: {n} motions from {self.sequence.source} '
             f'({self.sequence.duration_s:g} s); waiting for a controller on '
-            f'/pid_controller/reference')
+            f'/pid_controller/reference'
+        )
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -126,8 +162,11 @@ class GraspSequencer(Node):
             q, _, _ = m.joint_state_to_arrays(msg, self.joint_names, require=('position',))
         except ValueError as exc:
             # not silently: a summary built without these states would look like a stall
-            self._log(self.get_logger().warn, 'bad-input',
-                      f'dropped a joint state (not counted in the summary): {exc}')
+            self._log(
+                self.get_logger().warn,
+                'bad-input',
+                f'dropped a joint state (not counted in the summary): {exc}',
+            )
             return
         t = m.time_to_seconds(msg.header.stamp) - self.t0
         # switch on the plant's own time, as soon as a state shows the motion's end (the
@@ -152,7 +191,8 @@ class GraspSequencer(Node):
                 self.released_at = float(found.group(1)) - self.t0
                 self.get_logger().warn(
                     f'{status.name}: {status.message}: the motions from '
-                    f't = {self.released_at:.4f} s on run without the object')
+                    f't = {self.released_at:.4f} s on run without the object'
+                )
                 return
 
     def _on_tick(self) -> None:
@@ -168,7 +208,8 @@ class GraspSequencer(Node):
                     self.get_logger().error(
                         f'no controller subscribed to /pid_controller/reference'
                         f'{"" if self._plant_stamp is not None else " (and no /joint_states)"}'
-                        f' within {self.wait_s} s: giving up')
+                        f' within {self.wait_s} s: giving up'
+                    )
                     self.exit_code, self.done = 1, True
             return
         self._since_publish += self._tick_s
@@ -181,7 +222,8 @@ class GraspSequencer(Node):
             if self._stalled > self.stall_s:
                 self.get_logger().error(
                     f'the clock has stood still at t = {now:.4f} s for {self.stall_s} s during '
-                    f'motion {self.k + 1}: giving up (is the simulator running?)')
+                    f'motion {self.k + 1}: giving up (is the simulator running?)'
+                )
                 self.exit_code, self.done = 1, True
                 return
         else:
@@ -202,8 +244,11 @@ class GraspSequencer(Node):
         self._pub.publish(m.make_float64_multiarray(ref))
         self._since_publish = 0.0
         d = np.degrees(ref)
-        print(f'motion {k + 1}/{len(self.ends)} start t={self.t0 + self.starts[k]:.6f} s '
-              f'reference_deg {d[0]:.6f} {d[1]:.6f}', flush=True)
+        print(
+            f'motion {k + 1}/{len(self.ends)} start t={self.t0 + self.starts[k]:.6f} s '
+            f'reference_deg {d[0]:.6f} {d[1]:.6f}',
+            flush=True,
+        )
 
     def _finish(self) -> None:
         self.k = len(self.ends)
@@ -212,8 +257,11 @@ class GraspSequencer(Node):
         for k in range(n):
             des = np.degrees(self.targets[k])
             if self.reached[k] is None:
-                print(f'summary motion {k + 1}/{n} desired_deg {des[0]:.3f} {des[1]:.3f} '
-                      f'reached_deg nan nan error_deg nan nan settle_s nan', flush=True)
+                print(
+                    f'summary motion {k + 1}/{n} desired_deg {des[0]:.3f} {des[1]:.3f} '
+                    f'reached_deg nan nan error_deg nan nan settle_s nan',
+                    flush=True,
+                )
                 continue
             got = np.degrees(self.reached[k])
             if self.last_unsettled[k] is None:
@@ -222,13 +270,18 @@ class GraspSequencer(Node):
                 settle = math.nan
             else:
                 settle = self.last_unsettled[k] - self.starts[k]
-            dropped = (f' object_released_at_s {self.released_at:.4f}'
-                       if self.released_at is not None and self.ends[k] > self.released_at
-                       else '')
-            print(f'summary motion {k + 1}/{n} desired_deg {des[0]:.3f} {des[1]:.3f} '
-                  f'reached_deg {got[0]:.3f} {got[1]:.3f} '
-                  f'error_deg {got[0] - des[0]:.3f} {got[1] - des[1]:.3f} '
-                  f'settle_s {settle:.3f}{dropped}', flush=True)
+            dropped = (
+                f' object_released_at_s {self.released_at:.4f}'
+                if self.released_at is not None and self.ends[k] > self.released_at
+                else ''
+            )
+            print(
+                f'summary motion {k + 1}/{n} desired_deg {des[0]:.3f} {des[1]:.3f} '
+                f'reached_deg {got[0]:.3f} {got[1]:.3f} '
+                f'error_deg {got[0] - des[0]:.3f} {got[1] - des[1]:.3f} '
+                f'settle_s {settle:.3f}{dropped}',
+                flush=True,
+            )
         self.done = True
 
 

@@ -37,7 +37,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from visualization_msgs.msg import MarkerArray
 
@@ -48,34 +47,61 @@ from .node_support import ParamSpec, run
 INITIAL_STATES = ('grasp', 'scene')
 
 SIM_SPECS = (
-    ParamSpec('scene', 'table2',
-              'Scene name (config/scenes/<name>.yaml) or YAML path: physics, initial state',
-              read_only=True),
-    ParamSpec('initial_state', 'grasp',
-              "'grasp' (start and reset holding the object at initial_grasp_deg) or "
-              "'scene' (the scene's own initial state)", read_only=True,
-              additional='one of: grasp, scene'),
-    ParamSpec('initial_grasp_deg', [6.0, 6.0],
-              'Joint angles of the held start (initial_state: grasp), deg', read_only=True),
-    ParamSpec('actuator_inertia', 0.05,
-              'Reflected motor inertia added to each finger joint, kg·m² (see the module '
-              'docstring: needed for a stable sampled torque loop)', 0.0, 100.0,
-              read_only=True),
-    ParamSpec('integrator', 'rosenbrock_w2',
-              'Core integrator name (fixed-step Rosenbrock-W by default)',
-              read_only=True),
-    ParamSpec('frame_id', 'gripper_base', 'Frame of poses, wrenches and markers',
-              read_only=True),
-    ParamSpec('wrench_rate_hz', 100.0,
-              'Rate of the fingertip wrench topics, Hz of simulated time (0: off)',
-              0.0, 100000.0),
-    ParamSpec('marker_rate_hz', 30.0,
-              'Rate of ~/markers, Hz of simulated time (0: off)', 0.0, 1000.0),
-    ParamSpec('on_grasp_loss', 'release',
-              "At a grasp loss (a pad's contact opening, the cap edge, friction beyond the "
-              "scene's mu): 'release' (the object falls to the floor, the fingers go on; "
-              "/diagnostics WARN) or 'stop' (fault: frozen until ~/reset)", read_only=True,
-              additional='one of: release, stop'),
+    ParamSpec(
+        'scene',
+        'table2',
+        'Scene name (config/scenes/<name>.yaml) or YAML path: physics, initial state',
+        read_only=True,
+    ),
+    ParamSpec(
+        'initial_state',
+        'grasp',
+        "'grasp' (start and reset holding the object at initial_grasp_deg) or "
+        "'scene' (the scene's own initial state)",
+        read_only=True,
+        additional='one of: grasp, scene',
+    ),
+    ParamSpec(
+        'initial_grasp_deg',
+        [6.0, 6.0],
+        'Joint angles of the held start (initial_state: grasp), deg',
+        read_only=True,
+    ),
+    ParamSpec(
+        'actuator_inertia',
+        0.05,
+        'Reflected motor inertia added to each finger joint, kg·m² (see the module '
+        'docstring: needed for a stable sampled torque loop)',
+        0.0,
+        100.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'integrator',
+        'rosenbrock_w2',
+        'Core integrator name (fixed-step Rosenbrock-W by default)',
+        read_only=True,
+    ),
+    ParamSpec('frame_id', 'gripper_base', 'Frame of poses, wrenches and markers', read_only=True),
+    ParamSpec(
+        'wrench_rate_hz',
+        100.0,
+        'Rate of the fingertip wrench topics, Hz of simulated time (0: off)',
+        0.0,
+        100000.0,
+    ),
+    ParamSpec(
+        'marker_rate_hz', 30.0, 'Rate of ~/markers, Hz of simulated time (0: off)', 0.0, 1000.0
+    ),
+    ParamSpec(
+        'on_grasp_loss',
+        'release',
+        "At a grasp loss (a pad's contact opening, the cap edge, friction beyond the "
+        "scene's mu): 'release' (the object falls to the floor, the fingers go on; "
+        "/diagnostics WARN) or 'stop' (fault: frozen until ~/reset)",
+        read_only=True,
+        additional='one of: release, stop',
+    ),
 )
 
 
@@ -84,12 +110,12 @@ class GripperSim(HardwareNode):
 
     def __init__(self, **kwargs):
         super().__init__('gripper_sim', SIM_SPECS, **kwargs)
-        self._pose_pub = self.create_publisher(PoseStamped, '/object_pose/simulated',
-                                               PUBLISH_DEPTH)
-        self._pose_msg = m.pose_stamped(0.0, self.frame_id, 0.0, 0.0, 0.0)   # refilled
+        self._pose_pub = self.create_publisher(PoseStamped, '/object_pose/simulated', PUBLISH_DEPTH)
+        self._pose_msg = m.pose_stamped(0.0, self.frame_id, 0.0, 0.0, 0.0)  # refilled
         self._wrench_pubs = (
             self.create_publisher(WrenchStamped, '/fingertip/right/wrench', PUBLISH_DEPTH),
-            self.create_publisher(WrenchStamped, '/fingertip/left/wrench', PUBLISH_DEPTH))
+            self.create_publisher(WrenchStamped, '/fingertip/left/wrench', PUBLISH_DEPTH),
+        )
         self._marker_pub = self.create_publisher(MarkerArray, '~/markers', 1)
         self._extras_step = -1
 
@@ -97,14 +123,16 @@ class GripperSim(HardwareNode):
     def build_model(self, p: dict) -> None:
         from ..core.hardware import SimulatedGripper
         from ..io.scene_files import load_scene
+
         scene = load_scene(p['scene'])
         g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + p['actuator_inertia'])
         scene = dataclasses.replace(scene, gripper=g)
         if p['initial_state'] == 'grasp':
             scene = dataclasses.replace(scene, initial_grasp=self._grasp_angles(scene, p))
         self.scene = scene
-        self.sim = SimulatedGripper(self.scene, integrator=p['integrator'],
-                                    on_grasp_loss=p['on_grasp_loss'])
+        self.sim = SimulatedGripper(
+            self.scene, integrator=p['integrator'], on_grasp_loss=p['on_grasp_loss']
+        )
         # warm up (first-call costs: caches, compiled kernels) so that the first real
         # period is not late; then back to the initial state
         self.sim.advance([0.0, 0.0], self.period_s)
@@ -116,38 +144,53 @@ class GripperSim(HardwareNode):
     def _grasp_angles(scene, p) -> tuple:
         """initial_grasp_deg in rad, checked: two angles within the limits, a stable grasp."""
         from ..core.equilibrium import NoEquilibrium
+
         deg = list(p['initial_grasp_deg'])
         lo, hi = (math.degrees(v) for v in scene.joint_limits)
-        if len(deg) != 2 or not all(isinstance(v, (int, float)) and lo <= v <= hi
-                                    for v in deg):
-            raise ValueError(f'initial_grasp_deg = {deg!r}: need two angles within the '
-                             f'joint limits [{lo:g}, {hi:g}] deg')
+        if len(deg) != 2 or not all(isinstance(v, (int, float)) and lo <= v <= hi for v in deg):
+            raise ValueError(
+                f'initial_grasp_deg = {deg!r}: need two angles within the '
+                f'joint limits [{lo:g}, {hi:g}] deg'
+            )
         angles = tuple(math.radians(v) for v in deg)
         try:
             dataclasses.replace(scene, initial_grasp=angles).initial_q()
         except NoEquilibrium as exc:
-            raise ValueError(f'initial_grasp_deg = {deg!r}: no stable grasp to start from '
-                             f'({exc}); choose other angles or initial_state: scene') from None
+            raise ValueError(
+                f'initial_grasp_deg = {deg!r}: no stable grasp to start from '
+                f'({exc}); choose other angles or initial_state: scene'
+            ) from None
         return angles
 
     def check_model_values(self, values: dict):
         from ..core.validity import GRASP_LOSS_POLICIES
+
         if values['initial_state'] not in INITIAL_STATES:
-            return (f"initial_state = {values['initial_state']!r}: must be one of "
-                    f"{', '.join(INITIAL_STATES)}")
+            return (
+                f"initial_state = {values['initial_state']!r}: must be one of "
+                f"{', '.join(INITIAL_STATES)}"
+            )
         if values['on_grasp_loss'] not in GRASP_LOSS_POLICIES:
-            return (f"on_grasp_loss = {values['on_grasp_loss']!r}: must be one of "
-                    f"{', '.join(GRASP_LOSS_POLICIES)}")
+            return (
+                f"on_grasp_loss = {values['on_grasp_loss']!r}: must be one of "
+                f"{', '.join(GRASP_LOSS_POLICIES)}"
+            )
         return None
 
     def describe_model(self) -> str:
-        start = ('undeformed contact' if self.scene.initial_grasp is None else
-                 'grasp at ' + str([round(math.degrees(v), 3) for v in self.scene.initial_grasp])
-                 + ' deg')
-        return (f"gripper_sim: scene {self.scene.name!r} ({self.scene.source}), "
-                f"integrator {self.sim.integrator_name}, finger inertia "
-                f"{self.scene.gripper.I_f:g} kg·m², initial state: {start}, "
-                f"on grasp loss: {self.sim.on_grasp_loss}")
+        start = (
+            'undeformed contact'
+            if self.scene.initial_grasp is None
+            else 'grasp at '
+            + str([round(math.degrees(v), 3) for v in self.scene.initial_grasp])
+            + ' deg'
+        )
+        return (
+            f"gripper_sim: scene {self.scene.name!r} ({self.scene.source}), "
+            f"integrator {self.sim.integrator_name}, finger inertia "
+            f"{self.scene.gripper.I_f:g} kg·m², initial state: {start}, "
+            f"on grasp loss: {self.sim.on_grasp_loss}"
+        )
 
     def apply_model_values(self, values: dict) -> None:
         self._rates = (values['wrench_rate_hz'], values['marker_rate_hz'])
@@ -175,21 +218,27 @@ class GripperSim(HardwareNode):
         return 0 if rate_hz <= 0 else max(1, int(round(1.0 / (rate_hz * self.period_s))))
 
     def publish_extras(self, stamp, step: int) -> None:
-        if self._pose_pub.get_subscription_count():      # see _publish_state: no reader,
-            x, y, th = self.sim.object_pose()               # no cost
+        if self._pose_pub.get_subscription_count():  # see _publish_state: no reader,
+            x, y, th = self.sim.object_pose()  # no cost
             self._pose_pub.publish(m.refill_pose_stamped(self._pose_msg, stamp, x, y, th))
         if step == self._extras_step:
-            return                          # the state was published before (held or offered again)
+            return  # the state was published before (held or offered again)
         self._extras_step = step
         every_w, every_m = self._every(self._rates[0]), self._every(self._rates[1])
-        if every_w and step % every_w == 0 and any(
-                pub.get_subscription_count() for pub in self._wrench_pubs):
+        if (
+            every_w
+            and step % every_w == 0
+            and any(pub.get_subscription_count() for pub in self._wrench_pubs)
+        ):
             w = self.sim.contact_wrenches()
             for pub, row in zip(self._wrench_pubs, w):
                 pub.publish(m.wrench_stamped(stamp, self.frame_id, *row))
         if every_m and step % every_m == 0 and self._marker_pub.get_subscription_count():
-            self._marker_pub.publish(m.gripper_markers(
-                stamp, self.frame_id, self.scene.gripper, self.sim.full_coordinates()))
+            self._marker_pub.publish(
+                m.gripper_markers(
+                    stamp, self.frame_id, self.scene.gripper, self.sim.full_coordinates()
+                )
+            )
 
 
 def main(args=None) -> int:

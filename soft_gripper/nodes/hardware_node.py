@@ -63,16 +63,25 @@ import time
 from typing import Optional, Sequence
 
 import numpy as np
-from rclpy.node import Node
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from . import messages as m
-from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, check_specs,
-                           declare, param_values, refuse, steady_clock)
+from .node_support import (
+    DEFAULT_JOINT_NAMES,
+    ParamSpec,
+    Throttle,
+    accept,
+    check_specs,
+    declare,
+    param_values,
+    refuse,
+    steady_clock,
+)
 
 PACING_MODES = ('synchronous', 'lockstep', 'free_run')
 SYNCHRONOUS_MODES = ('synchronous', 'lockstep')
@@ -97,42 +106,88 @@ OFFER_PERIOD_S = 0.2
 CONTROLLER_RESET_TIMEOUT_S = 2.0
 
 HARDWARE_SPECS = (
-    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES),
-              'Joint names, right finger first (docs/interfaces.md)', read_only=True),
-    ParamSpec('pacing', 'synchronous',
-              "'synchronous' (simulated time on /clock, one period per answered state, "
-              "paced at real_time_factor), 'lockstep' (synchronous, as fast as possible) or "
-              "'free_run' (wall-clock timer at state_rate_hz, answers applied when they come)",
-              read_only=True, additional='one of: synchronous, lockstep, free_run'),
-    ParamSpec('real_time_factor', 1.0,
-              'synchronous: target simulated seconds per wall second (0: as fast as the '
-              'loop allows)', 0.0, 1000.0),
-    ParamSpec('transport_delay_periods', 0,
-              'synchronous/lockstep: apply each torque answer this many periods late '
-              '(deterministic transport delay, to measure a loop\'s delay margin)', 0, 10000,
-              read_only=True),
-    ParamSpec('state_rate_hz', 1000.0,
-              'Control/state rate, Hz: one /joint_states per period', 1.0, 100000.0,
-              read_only=True),
-    ParamSpec('torque_timeout_s', 0.1,
-              'free_run: hold zero torque when no valid command arrived for this long '
-              '(wall time), s', 1e-4, 3600.0),
-    ParamSpec('answer_timeout_s', 1.0,
-              'synchronous/lockstep: report a state left unanswered this long (wall time), s',
-              1e-3, 3600.0),
-    ParamSpec('on_answer_timeout', 'wait',
-              "synchronous/lockstep, after a timeout: 'wait' (offer the state again, time "
-              "stands still) or 'zero_torque' (advance one period with zero torque)",
-              additional='one of: wait, zero_torque'),
-    ParamSpec('max_abs_torque', 500.0,
-              'Torque limit, N·m: larger commands are clamped to it (with a warning)',
-              1e-6, 1e9),
-    ParamSpec('controller_reset_service', '/pid_controller/reset',
-              "std_srvs/Trigger service called by ~/reset to clear the controller's "
-              "integral and cached command ('' for none)", read_only=True),
-    ParamSpec('diagnostics_period_s', 1.0,
-              'Period of /diagnostics and of the loop-statistics window (wall), s',
-              0.01, 3600.0, read_only=True),
+    ParamSpec(
+        'joint_names',
+        list(DEFAULT_JOINT_NAMES),
+        'Joint names, right finger first (docs/interfaces.md)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'pacing',
+        'synchronous',
+        "'synchronous' (simulated time on /clock, one period per answered state, "
+        "paced at real_time_factor), 'lockstep' (synchronous, as fast as possible) or "
+        "'free_run' (wall-clock timer at state_rate_hz, answers applied when they come)",
+        read_only=True,
+        additional='one of: synchronous, lockstep, free_run',
+    ),
+    ParamSpec(
+        'real_time_factor',
+        1.0,
+        'synchronous: target simulated seconds per wall second (0: as fast as the loop allows)',
+        0.0,
+        1000.0,
+    ),
+    ParamSpec(
+        'transport_delay_periods',
+        0,
+        'synchronous/lockstep: apply each torque answer this many periods late '
+        '(deterministic transport delay, to measure a loop\'s delay margin)',
+        0,
+        10000,
+        read_only=True,
+    ),
+    ParamSpec(
+        'state_rate_hz',
+        1000.0,
+        'Control/state rate, Hz: one /joint_states per period',
+        1.0,
+        100000.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'torque_timeout_s',
+        0.1,
+        'free_run: hold zero torque when no valid command arrived for this long (wall time), s',
+        1e-4,
+        3600.0,
+    ),
+    ParamSpec(
+        'answer_timeout_s',
+        1.0,
+        'synchronous/lockstep: report a state left unanswered this long (wall time), s',
+        1e-3,
+        3600.0,
+    ),
+    ParamSpec(
+        'on_answer_timeout',
+        'wait',
+        "synchronous/lockstep, after a timeout: 'wait' (offer the state again, time "
+        "stands still) or 'zero_torque' (advance one period with zero torque)",
+        additional='one of: wait, zero_torque',
+    ),
+    ParamSpec(
+        'max_abs_torque',
+        500.0,
+        'Torque limit, N·m: larger commands are clamped to it (with a warning)',
+        1e-6,
+        1e9,
+    ),
+    ParamSpec(
+        'controller_reset_service',
+        '/pid_controller/reset',
+        "std_srvs/Trigger service called by ~/reset to clear the controller's "
+        "integral and cached command ('' for none)",
+        read_only=True,
+    ),
+    ParamSpec(
+        'diagnostics_period_s',
+        1.0,
+        'Period of /diagnostics and of the loop-statistics window (wall), s',
+        0.01,
+        3600.0,
+        read_only=True,
+    ),
 )
 
 
@@ -167,13 +222,13 @@ class HardwareNode(Node):
         self.build_model(p)
         self._log = Throttle(1.0)
         self._stall_log = Throttle(STALL_LOG_PERIOD_S)
-        self._stalled_since: Optional[float] = None   # wall time of the first unanswered timeout
+        self._stalled_since: Optional[float] = None  # wall time of the first unanswered timeout
 
         # loop state
         self.t = 0.0
         self.steps = 0
-        self.torque = np.zeros(self.n)            # held over the next period
-        self._cmd: Optional[np.ndarray] = None     # last valid command
+        self.torque = np.zeros(self.n)  # held over the next period
+        self._cmd: Optional[np.ndarray] = None  # last valid command
         self._cmd_wall: Optional[float] = None
         self._pipeline: collections.deque = collections.deque(maxlen=self._delay_k + 1)
         self._torque_stale = False
@@ -187,7 +242,7 @@ class HardwareNode(Node):
         self._dups_expected = 0
         self._started = False
         self._said_waiting = False
-        self._pace_anchor: Optional[tuple] = None   # (wall, sim t) of the pacing schedule
+        self._pace_anchor: Optional[tuple] = None  # (wall, sim t) of the pacing schedule
         self.answer_timeouts = 0
         self.dropped_commands = 0
         self.clamped_commands = 0
@@ -196,16 +251,18 @@ class HardwareNode(Node):
 
         self._js_pub = self.create_publisher(JointState, '/joint_states', JOINT_STATES_QOS)
         # refilled and published every period (no message construction in the loop)
-        self._js_msg = m.arrays_to_joint_state(0.0, self.joint_names, [0.0] * self.n,
-                                               [0.0] * self.n, [0.0] * self.n)
+        self._js_msg = m.arrays_to_joint_state(
+            0.0, self.joint_names, [0.0] * self.n, [0.0] * self.n, [0.0] * self.n
+        )
         self._clock_msg = m.clock_msg(0.0)
-        self._clock_pub = (self.create_publisher(Clock, '/clock', CLOCK_QOS)
-                           if self.synchronous else None)
+        self._clock_pub = (
+            self.create_publisher(Clock, '/clock', CLOCK_QOS) if self.synchronous else None
+        )
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._cmd_sub = self.create_subscription(
-            Float64MultiArray, '/effort_controller/commands', self._on_command, COMMAND_QOS)
-        self.create_subscription(JointState, '/joint_commands', self._on_joint_command,
-                                 COMMAND_QOS)
+            Float64MultiArray, '/effort_controller/commands', self._on_command, COMMAND_QOS
+        )
+        self.create_subscription(JointState, '/joint_commands', self._on_joint_command, COMMAND_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         service = p['controller_reset_service']
         self._ctrl_reset = self.create_client(Trigger, service) if service else None
@@ -216,11 +273,13 @@ class HardwareNode(Node):
             self.create_timer(self.period_s, self._on_tick, clock=wall)
         self.create_timer(p['diagnostics_period_s'], self._on_diagnostics, clock=wall)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        pace = (f"at real-time factor {p['real_time_factor']:g}"
-                if self.pacing == 'synchronous' else '')
+        pace = (
+            f"at real-time factor {p['real_time_factor']:g}" if self.pacing == 'synchronous' else ''
+        )
         self.get_logger().info(
             f'{self.describe_model()}; pacing {self.pacing} {pace} at '
-            f'{1.0 / self.period_s:g} Hz; joints {self.joint_names}')
+            f'{1.0 / self.period_s:g} Hz; joints {self.joint_names}'
+        )
 
     # ------------------------------------------------------------ subclass API
     def build_model(self, p: dict) -> None:  # pragma: no cover - abstract
@@ -259,21 +318,28 @@ class HardwareNode(Node):
     # ------------------------------------------------------------ parameters
     def _check_values(self, v: dict) -> Optional[str]:
         if v['pacing'] not in PACING_MODES:
-            return (f"pacing = {v['pacing']!r}: must be one of {', '.join(PACING_MODES)} "
-                    f"(free_run was called realtime before)")
+            return (
+                f"pacing = {v['pacing']!r}: must be one of {', '.join(PACING_MODES)} "
+                f"(free_run was called realtime before)"
+            )
         if v['on_answer_timeout'] not in ON_ANSWER_TIMEOUT:
-            return (f"on_answer_timeout = {v['on_answer_timeout']!r}: must be one of "
-                    f"{', '.join(ON_ANSWER_TIMEOUT)}")
+            return (
+                f"on_answer_timeout = {v['on_answer_timeout']!r}: must be one of "
+                f"{', '.join(ON_ANSWER_TIMEOUT)}"
+            )
         if v['pacing'] == 'free_run' and v['transport_delay_periods']:
-            return (f"transport_delay_periods = {v['transport_delay_periods']}: only with "
-                    f"pacing synchronous or lockstep (free_run's delay is the host's)")
+            return (
+                f"transport_delay_periods = {v['transport_delay_periods']}: only with "
+                f"pacing synchronous or lockstep (free_run's delay is the host's)"
+            )
         if len(v['joint_names']) != 2 or len(set(v['joint_names'])) != 2:
             return f"joint_names = {list(v['joint_names'])!r}: need two distinct names"
         return self.check_model_values(v)
 
     def _on_set_parameters(self, params):
-        values, reason = check_specs(self._specs, param_values(
-            self, [s.name for s in self._specs], params))
+        values, reason = check_specs(
+            self._specs, param_values(self, [s.name for s in self._specs], params)
+        )
         reason = reason or self._check_values(values)
         if reason:
             self.get_logger().warn(f'parameter update refused: {reason}')
@@ -289,12 +355,15 @@ class HardwareNode(Node):
         lim = self._cfg['max_abs_torque']
         if np.any(np.abs(u) > lim):
             self.clamped_commands += 1
-            self._log(self.get_logger().warn, 'clamp:' + source,
-                      f'{source}: torque {np.array2string(u, precision=4)} N·m beyond '
-                      f'max_abs_torque = {lim:g} N·m: clamped')
+            self._log(
+                self.get_logger().warn,
+                'clamp:' + source,
+                f'{source}: torque {np.array2string(u, precision=4)} N·m beyond '
+                f'max_abs_torque = {lim:g} N·m: clamped',
+            )
             u = np.clip(u, -lim, lim)
         if self._resetting:
-            return                                  # an answer to a state before ~/reset
+            return  # an answer to a state before ~/reset
         now = time.monotonic()
         if self._torque_stale:
             self._torque_stale = False
@@ -302,10 +371,15 @@ class HardwareNode(Node):
         if self._stalled_since is not None:
             self.get_logger().info(
                 f'{source}: a torque command answered again after '
-                f'{now - self._stalled_since:.1f} s without one: the loop runs again')
+                f'{now - self._stalled_since:.1f} s without one: the loop runs again'
+            )
             self._stalled_since = None
-        if (self.synchronous and self._dups_expected > 0 and self._cmd is not None
-                and np.array_equal(u, self._cmd)):
+        if (
+            self.synchronous
+            and self._dups_expected > 0
+            and self._cmd is not None
+            and np.array_equal(u, self._cmd)
+        ):
             # the controller's second answer to a state we offered twice
             self._dups_expected -= 1
             return
@@ -331,16 +405,18 @@ class HardwareNode(Node):
         self.dropped_commands += 1
         kept = 'none yet' if self._cmd is None else np.array2string(self._cmd, precision=4)
         again = ''
-        if self.synchronous and self._awaiting and not self._offered_again \
-                and not self._faulted:
+        if self.synchronous and self._awaiting and not self._offered_again and not self._faulted:
             # offer the state again at once (once per state; later ones wait for the timeout)
             self._offered_again = True
             self._republished += 1
             again = '; offering the state again'
             self._publish_state()
-        self._log(self.get_logger().warn, 'drop:' + source,
-                  f'refused a command on {source}: {reason}; keeping the last valid torques '
-                  f'({kept} N·m){again}')
+        self._log(
+            self.get_logger().warn,
+            'drop:' + source,
+            f'refused a command on {source}: {reason}; keeping the last valid torques '
+            f'({kept} N·m){again}',
+        )
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
@@ -361,6 +437,7 @@ class HardwareNode(Node):
     # ------------------------------------------------------------ stepping
     def _step(self, torque: np.ndarray) -> None:
         from ..core.validity import SimulationError
+
         self.torque = np.asarray(torque, dtype=np.float64)
         t0 = time.perf_counter()
         try:
@@ -370,7 +447,8 @@ class HardwareNode(Node):
             self._faulted = str(diag if diag is not None else exc)
             self.get_logger().error(
                 f'the model left its validity at t = {self.t:.4f} s: {self._faulted}; '
-                f'the plant stops: frozen position, zero velocity and effort, until ~/reset')
+                f'the plant stops: frozen position, zero velocity and effort, until ~/reset'
+            )
             return
         finally:
             self._step_times.append(time.perf_counter() - t0)
@@ -388,7 +466,7 @@ class HardwareNode(Node):
             return
         due = self._pace_anchor[0] + (self.t - self._pace_anchor[1]) / rtf
         if now > due + PACING_SLIP_S:
-            self._pace_anchor = (now, self.t)       # behind: run on from here, no burst
+            self._pace_anchor = (now, self.t)  # behind: run on from here, no burst
         elif due > now:
             time.sleep(min(due - now, MAX_PACING_SLEEP_S))
 
@@ -408,8 +486,9 @@ class HardwareNode(Node):
             vel, eff = np.zeros(self.n), np.zeros(self.n)
         else:
             vel, eff = self.model_velocities(), self.torque
-        self._js_pub.publish(m.refill_joint_state(
-            self._js_msg, stamp, self.model_positions(), vel, eff))
+        self._js_pub.publish(
+            m.refill_joint_state(self._js_msg, stamp, self.model_positions(), vel, eff)
+        )
         self.publish_extras(stamp, self.steps)
         if self.synchronous and not self._faulted and not self._resetting:
             self._awaiting = True
@@ -433,7 +512,8 @@ class HardwareNode(Node):
                 self.get_logger().warn(
                     f'no valid torque command for {now - self._cmd_wall:.3f} s '
                     f"(torque_timeout_s = {self._cfg['torque_timeout_s']} s): "
-                    f'holding zero torque')
+                    f'holding zero torque'
+                )
             torque = np.zeros(self.n)
         else:
             torque = self._cmd if self._cmd is not None else np.zeros(self.n)
@@ -454,7 +534,8 @@ class HardwareNode(Node):
             self._said_waiting = True
             self.get_logger().info(
                 'waiting for the first torque command on /effort_controller/commands: '
-                'the plant holds its initial state (time does not advance) until then')
+                'the plant holds its initial state (time does not advance) until then'
+            )
 
     # synchronous --------------------------------------------------------
     def _on_watch(self) -> None:
@@ -462,15 +543,17 @@ class HardwareNode(Node):
             return
         now = time.monotonic()
         if self._faulted:
-            if now - self._sent_wall > OFFER_PERIOD_S:   # keep showing the stopped plant
+            if now - self._sent_wall > OFFER_PERIOD_S:  # keep showing the stopped plant
                 self._publish_state()
                 self._sent_wall = now
             return
         if not self._started:
             # first state once a controller is there (else it would be lost and the
             # start would wait for a timeout)
-            if (self._cmd_sub.get_publisher_count() > 0
-                    and self._js_pub.get_subscription_count() > 0):
+            if (
+                self._cmd_sub.get_publisher_count() > 0
+                and self._js_pub.get_subscription_count() > 0
+            ):
                 self._started = True
                 self._publish_state()
             return
@@ -485,22 +568,29 @@ class HardwareNode(Node):
             self._window_timeouts += 1
             controllers = self._cmd_sub.get_publisher_count()
             wait = self._cfg['on_answer_timeout'] == 'wait'
-            action = ('offering it again and waiting' if wait
-                      else 'advancing one period with zero torque')
+            action = (
+                'offering it again and waiting' if wait else 'advancing one period with zero torque'
+            )
             if self._stalled_since is None:
                 self._stalled_since = self._sent_wall
             # why, in the user's terms: no controller at all, or one that does not answer
-            cause = ('no controller: nothing publishes /effort_controller/commands (start '
-                     'pid_controller)' if controllers == 0 else
-                     f'{controllers} publisher(s) on /effort_controller/commands, none '
-                     f'answering: a pid_controller waiting for its first reference (publish '
-                     f'one on /pid_controller/reference) or a stalled controller')
-            self._stall_log(self.get_logger().warn, 'none' if controllers == 0 else 'silent',
-                            f'{self.pacing}: no torque command answered the state at t = '
-                            f'{self.t:.4f} s for {now - self._stalled_since:.1f} s '
-                            f"(answer_timeout_s = {self._cfg['answer_timeout_s']} s, "
-                            f'{self.answer_timeouts} timeouts in all): {cause}; {action} '
-                            f'(this line at most every {STALL_LOG_PERIOD_S:g} s)')
+            cause = (
+                'no controller: nothing publishes /effort_controller/commands (start '
+                'pid_controller)'
+                if controllers == 0
+                else f'{controllers} publisher(s) on /effort_controller/commands, none '
+                f'answering: a pid_controller waiting for its first reference (publish '
+                f'one on /pid_controller/reference) or a stalled controller'
+            )
+            self._stall_log(
+                self.get_logger().warn,
+                'none' if controllers == 0 else 'silent',
+                f'{self.pacing}: no torque command answered the state at t = '
+                f'{self.t:.4f} s for {now - self._stalled_since:.1f} s '
+                f"(answer_timeout_s = {self._cfg['answer_timeout_s']} s, "
+                f'{self.answer_timeouts} timeouts in all): {cause}; {action} '
+                f'(this line at most every {STALL_LOG_PERIOD_S:g} s)',
+            )
             self._pace_anchor = None
             if wait:
                 self._republished += 1
@@ -532,8 +622,8 @@ class HardwareNode(Node):
             future = self._ctrl_reset.call_async(Trigger.Request())
             future.add_done_callback(self._on_controller_reset)
             self._reset_timer = self.create_timer(
-                CONTROLLER_RESET_TIMEOUT_S, self._on_controller_reset_timeout,
-                clock=steady_clock())
+                CONTROLLER_RESET_TIMEOUT_S, self._on_controller_reset_timeout, clock=steady_clock()
+            )
             response.message += f'; resetting the controller ({self._ctrl_reset.srv_name})'
         else:
             self._resume_after_reset()
@@ -555,17 +645,18 @@ class HardwareNode(Node):
         if self._resetting:
             self.get_logger().warn(
                 f'the controller did not confirm its reset within '
-                f'{CONTROLLER_RESET_TIMEOUT_S} s: resuming without it')
+                f'{CONTROLLER_RESET_TIMEOUT_S} s: resuming without it'
+            )
             self._resume_after_reset()
 
     def _resume_after_reset(self) -> None:
-        if self._reset_timer is not None:          # one-shot
+        if self._reset_timer is not None:  # one-shot
             self.destroy_timer(self._reset_timer)
             self._reset_timer = None
         self._resetting = False
         self._cmd, self._cmd_wall = None, None
         if self.synchronous and self._started:
-            self._publish_state()                  # a fresh state for a fresh answer
+            self._publish_state()  # a fresh state for a fresh answer
 
     def _stats_reset(self, now: float) -> None:
         self._win_wall, self._win_t = now, getattr(self, 't', 0.0)
@@ -587,26 +678,35 @@ class HardwareNode(Node):
 
         def mean_us(v):
             return float(np.mean(v) * 1e6) if v else 0.0
+
         st = np.asarray(self._step_times) if self._step_times else np.zeros(1)
         return {
-            'pacing': self.pacing, 'sim_time_s': self.t, 'steps': self.steps,
-            'window_s': wall, 'real_time_factor': (self.t - self._win_t) / wall,
-            'target_real_time_factor': (self._cfg['real_time_factor']
-                                        if self.pacing == 'synchronous' else
-                                        (0.0 if self.pacing == 'lockstep' else 1.0)),
+            'pacing': self.pacing,
+            'sim_time_s': self.t,
+            'steps': self.steps,
+            'window_s': wall,
+            'real_time_factor': (self.t - self._win_t) / wall,
+            'target_real_time_factor': (
+                self._cfg['real_time_factor']
+                if self.pacing == 'synchronous'
+                else (0.0 if self.pacing == 'lockstep' else 1.0)
+            ),
             'steps_per_s': (self.t - self._win_t) / self.period_s / wall,
-            'overruns_total': self.overruns, 'overruns_window': self._window_overruns,
+            'overruns_total': self.overruns,
+            'overruns_window': self._window_overruns,
             'jitter_p50_us': float(np.percentile(jit, 50) * 1e6),
             'jitter_p99_us': float(np.percentile(jit, 99) * 1e6),
             'jitter_max_us': float(jit.max() * 1e6),
-            'step_mean_us': float(st.mean() * 1e6), 'step_max_us': float(st.max() * 1e6),
+            'step_mean_us': float(st.mean() * 1e6),
+            'step_max_us': float(st.max() * 1e6),
             'publish_mean_us': mean_us(self._publish_times),
             'answer_wait_mean_us': mean_us(self._wait_times),
             'transport_delay_periods': self._delay_k,
             'answer_timeouts_total': self.answer_timeouts,
             'dropped_commands_total': self.dropped_commands,
             'clamped_commands_total': self.clamped_commands,
-            'torque_stale': self._torque_stale, 'faulted': self._faulted or '',
+            'torque_stale': self._torque_stale,
+            'faulted': self._faulted or '',
         }
 
     def _on_diagnostics(self) -> None:
@@ -615,8 +715,13 @@ class HardwareNode(Node):
         level, text = 0, 'ok'
         warning = None if self._faulted else self.model_warning()
         if self._faulted:
-            level, text = 2, (f'faulted (model left validity): {self._faulted}; stopped, '
-                              f'zero velocity and effort published; call ~/reset')
+            level, text = (
+                2,
+                (
+                    f'faulted (model left validity): {self._faulted}; stopped, '
+                    f'zero velocity and effort published; call ~/reset'
+                ),
+            )
         elif warning:
             level, text = 1, warning
         elif self._torque_stale:
@@ -630,7 +735,11 @@ class HardwareNode(Node):
                 f'free_run: {self._window_overruns} overrun(s) in the last {s["window_s"]:.2f} s '
                 f'(worst tick interval {self._worst_late * 1e3:.2f} ms, worst tick '
                 f'{self._worst_busy * 1e3:.2f} ms, period {self.period_s * 1e3:.3f} ms); '
-                f'real-time factor {s["real_time_factor"]:.3f}; {self.overruns} in total')
-        self._diag_pub.publish(m.diagnostic_array(
-            self.get_clock().now(), f'{self.get_name()}: loop', self.get_name(), level, text, s))
+                f'real-time factor {s["real_time_factor"]:.3f}; {self.overruns} in total'
+            )
+        self._diag_pub.publish(
+            m.diagnostic_array(
+                self.get_clock().now(), f'{self.get_name()}: loop', self.get_name(), level, text, s
+            )
+        )
         self._stats_reset(now)

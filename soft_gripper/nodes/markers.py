@@ -16,11 +16,13 @@ __all__ = ['gripper_markers']
 
 def _point(x: float, y: float):
     from geometry_msgs.msg import Point
+
     return Point(x=float(x), y=float(y), z=0.0)
 
 
-def gripper_markers(stamp: Stamp, frame_id: str, params, q, *, object_height: float = 0.06,
-                    ns: str = 'soft_gripper'):
+def gripper_markers(
+    stamp: Stamp, frame_id: str, params, q, *, object_height: float = 0.06, ns: str = 'soft_gripper'
+):
     """``visualization_msgs/msg/MarkerArray`` of both fingers, both fingertips and the object.
 
     The geometry is :func:`soft_gripper.core.drawing.gripper_drawing`; this
@@ -46,6 +48,7 @@ def gripper_markers(stamp: Stamp, frame_id: str, params, q, *, object_height: fl
         4: the object (CUBE, ``W_obj`` wide). Right finger first.
     """
     from visualization_msgs.msg import Marker, MarkerArray
+
     from ..core.drawing import gripper_drawing
 
     q = _finite_vector(q, 'markers.q', 9)

@@ -69,6 +69,7 @@ _NS_PER_S = 1_000_000_000
 
 # --------------------------------------------------------------------------- time
 
+
 def seconds_to_time_msg(seconds: float) -> TimeMsg:
     """Convert seconds to a ``builtin_interfaces/msg/Time``.
 
@@ -89,13 +90,12 @@ def seconds_to_time_msg(seconds: float) -> TimeMsg:
         If ``seconds`` is not finite or does not fit the message's int32
         ``sec`` field.
     """
-    msg = TimeMsg()          # (setting fields is cheaper than the keyword constructor)
+    msg = TimeMsg()  # (setting fields is cheaper than the keyword constructor)
     set_stamp(msg, seconds)
     return msg
 
 
-def seconds_to_time(seconds: float,
-                    clock_type: ClockType = ClockType.ROS_TIME) -> Time:
+def seconds_to_time(seconds: float, clock_type: ClockType = ClockType.ROS_TIME) -> Time:
     """Convert seconds to an :class:`rclpy.time.Time`.
 
     Parameters
@@ -195,6 +195,7 @@ def clock_msg(seconds: float) -> Clock:
 
 # --------------------------------------------------------------------------- helpers
 
+
 def _finite_list(values: Iterable[float], what: str, expected_len: int) -> list:
     """``values`` as a list of ``expected_len`` finite floats, or raise ValueError naming
     ``what`` (the same checks as :func:`_finite_vector`, without numpy: this runs once per
@@ -211,8 +212,9 @@ def _finite_list(values: Iterable[float], what: str, expected_len: int) -> list:
     return out
 
 
-def _finite_vector(values: Iterable[float], what: str,
-                   expected_len: Optional[int] = None) -> np.ndarray:
+def _finite_vector(
+    values: Iterable[float], what: str, expected_len: Optional[int] = None
+) -> np.ndarray:
     """Return ``values`` as a 1-D float64 array, or raise ValueError naming ``what``."""
     try:
         arr = np.asarray(values, dtype=np.float64)
@@ -237,6 +239,7 @@ def _finite_scalar(value: float, what: str) -> float:
 
 
 # --------------------------------------------------------------------------- JointState
+
 
 def joint_state_to_arrays(
     msg: JointState,
@@ -296,12 +299,12 @@ def joint_state_to_arrays(
                 out.append(np.full(n, np.nan))
                 continue
             if len(data) != n:
-                raise ValueError(f'/joint_states: {field!r} has {len(data)} values '
-                                 f'for {n} names')
+                raise ValueError(f'/joint_states: {field!r} has {len(data)} values for {n} names')
             for j, v in zip(joint_names, data):
                 if not math.isfinite(v):
                     raise ValueError(
-                        f'/joint_states: non-finite {field} {float(v)!r} for joint {j!r}')
+                        f'/joint_states: non-finite {field} {float(v)!r} for joint {j!r}'
+                    )
             out.append(np.array(data, dtype=np.float64))
         return out[0], out[1], out[2]
     index = {}
@@ -311,8 +314,7 @@ def joint_state_to_arrays(
         index[n] = i
     missing = [j for j in joint_names if j not in index]
     if missing:
-        raise ValueError(
-            f'/joint_states: missing joint {missing[0]!r} (message has {names})')
+        raise ValueError(f'/joint_states: missing joint {missing[0]!r} (message has {names})')
     rows = [index[j] for j in joint_names]
 
     out = []
@@ -325,13 +327,12 @@ def joint_state_to_arrays(
             continue
         if data.shape[0] != len(names):
             raise ValueError(
-                f'/joint_states: {field!r} has {data.shape[0]} values '
-                f'for {len(names)} names')
+                f'/joint_states: {field!r} has {data.shape[0]} values for {len(names)} names'
+            )
         picked = data[rows]
         for j, v in zip(joint_names, picked):
             if not math.isfinite(v):
-                raise ValueError(
-                    f'/joint_states: non-finite {field} {float(v)!r} for joint {j!r}')
+                raise ValueError(f'/joint_states: non-finite {field} {float(v)!r} for joint {j!r}')
         out.append(picked)
     return out[0], out[1], out[2]
 
@@ -409,13 +410,18 @@ def set_stamp(stamp_msg: TimeMsg, seconds: float) -> None:
     if not math.isfinite(seconds):
         raise ValueError(f'time must be finite, got {seconds!r} s')
     sec, nanosec = divmod(int(round(seconds * _NS_PER_S)), _NS_PER_S)
-    if not -(2 ** 31) <= sec < 2 ** 31:
+    if not -(2**31) <= sec < 2**31:
         raise ValueError(f'time {seconds!r} s does not fit builtin_interfaces/Time')
     stamp_msg.sec, stamp_msg.nanosec = sec, nanosec
 
 
-def refill_joint_state(msg: JointState, stamp: Stamp, position: Sequence[float],
-                       velocity: Sequence[float], effort: Sequence[float]) -> JointState:
+def refill_joint_state(
+    msg: JointState,
+    stamp: Stamp,
+    position: Sequence[float],
+    velocity: Sequence[float],
+    effort: Sequence[float],
+) -> JointState:
     """Refill a JointState built by :func:`arrays_to_joint_state` (same names) in place.
 
     Same checks as :func:`arrays_to_joint_state`; returns ``msg``.
@@ -439,8 +445,8 @@ def refill_clock(msg: Clock, seconds: float) -> Clock:
 
 # --------------------------------------------------------------------------- Float64MultiArray
 
-def float64_array(msg: Float64MultiArray, expected_len: Optional[int],
-                  name: str) -> np.ndarray:
+
+def float64_array(msg: Float64MultiArray, expected_len: Optional[int], name: str) -> np.ndarray:
     """Validate a ``std_msgs/msg/Float64MultiArray`` and return its data.
 
     Parameters
@@ -502,20 +508,21 @@ def make_float64_multiarray(
         sizes = [int(s) for _, s in layout]
         if int(np.prod(sizes)) != data.size:
             raise ValueError(
-                f'layout {list(layout)} describes {int(np.prod(sizes))} values, '
-                f'got {data.size}')
+                f'layout {list(layout)} describes {int(np.prod(sizes))} values, got {data.size}'
+            )
         stride = data.size
-        for (label, size) in layout:
+        for label, size in layout:
             msg.layout.dim.append(
-                MultiArrayDimension(label=str(label), size=int(size), stride=int(stride)))
+                MultiArrayDimension(label=str(label), size=int(size), stride=int(stride))
+            )
             stride //= max(int(size), 1)
     return msg
 
 
 # --------------------------------------------------------------------------- poses, wrenches
 
-def pose_stamped(stamp: Stamp, frame_id: str, x: float, y: float,
-                 theta: float) -> PoseStamped:
+
+def pose_stamped(stamp: Stamp, frame_id: str, x: float, y: float, theta: float) -> PoseStamped:
     """Build a planar ``geometry_msgs/msg/PoseStamped``.
 
     Parameters
@@ -544,8 +551,9 @@ def pose_stamped(stamp: Stamp, frame_id: str, x: float, y: float,
     return refill_pose_stamped(msg, stamp, x, y, theta)
 
 
-def refill_pose_stamped(msg: PoseStamped, stamp: Stamp, x: float, y: float,
-                        theta: float) -> PoseStamped:
+def refill_pose_stamped(
+    msg: PoseStamped, stamp: Stamp, x: float, y: float, theta: float
+) -> PoseStamped:
     """Refill a planar PoseStamped in place (same checks as :func:`pose_stamped`)."""
     x = _finite_scalar(x, 'pose.x')
     y = _finite_scalar(y, 'pose.y')
@@ -589,16 +597,14 @@ def pose_from_msg(msg: Union[PoseStamped, Pose]) -> Tuple[float, float, float]:
     p, q = pose.position, pose.orientation
     x = _finite_scalar(p.x, 'pose.position.x')
     y = _finite_scalar(p.y, 'pose.position.y')
-    qx, qy, qz, qw = (_finite_scalar(v, 'pose.orientation')
-                      for v in (q.x, q.y, q.z, q.w))
+    qx, qy, qz, qw = (_finite_scalar(v, 'pose.orientation') for v in (q.x, q.y, q.z, q.w))
     if qx * qx + qy * qy + qz * qz + qw * qw == 0.0:
         raise ValueError('pose.orientation: zero quaternion')
     theta = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return x, y, theta
 
 
-def wrench_stamped(stamp: Stamp, frame: str, fx: float, fy: float,
-                   tz: float) -> WrenchStamped:
+def wrench_stamped(stamp: Stamp, frame: str, fx: float, fy: float, tz: float) -> WrenchStamped:
     """Build a planar ``geometry_msgs/msg/WrenchStamped``.
 
     Parameters
@@ -636,9 +642,15 @@ def wrench_stamped(stamp: Stamp, frame: str, fx: float, fy: float,
 
 # --------------------------------------------------------------------------- limits
 
-def check_within(values: Sequence[float], lo: Sequence[float], hi: Sequence[float],
-                 what: str, names: Optional[Sequence[str]] = None,
-                 unit: str = '') -> np.ndarray:
+
+def check_within(
+    values: Sequence[float],
+    lo: Sequence[float],
+    hi: Sequence[float],
+    what: str,
+    names: Optional[Sequence[str]] = None,
+    unit: str = '',
+) -> np.ndarray:
     """Return ``values`` as an array if ``lo <= values <= hi`` element-wise.
 
     Raises
@@ -651,8 +663,10 @@ def check_within(values: Sequence[float], lo: Sequence[float], hi: Sequence[floa
     for i, v in enumerate(arr):
         label = names[i] if names is not None and i < len(names) else f'index {i}'
         if not lo[i] <= v <= hi[i]:
-            raise ValueError(f'{what}: {float(v)!r}{unit} for {label} is outside '
-                             f'[{float(lo[i])!r}, {float(hi[i])!r}]{unit}')
+            raise ValueError(
+                f'{what}: {float(v)!r}{unit} for {label} is outside '
+                f'[{float(lo[i])!r}, {float(hi[i])!r}]{unit}'
+            )
     return arr
 
 
@@ -662,8 +676,9 @@ def check_within(values: Sequence[float], lo: Sequence[float], hi: Sequence[floa
 CONTROLLER_STATE_FIELDS = ('reference', 'position', 'velocity', 'error', 'output')
 
 
-def controller_state(joint_names: Sequence[str], reference, position, velocity, error,
-                     output) -> Float64MultiArray:
+def controller_state(
+    joint_names: Sequence[str], reference, position, velocity, error, output
+) -> Float64MultiArray:
     """Build the ``/pid_controller/controller_state`` message.
 
     A ``std_msgs/msg/Float64MultiArray`` of shape (joints, fields): one row
@@ -673,11 +688,16 @@ def controller_state(joint_names: Sequence[str], reference, position, velocity, 
     ``joint:<name>,<name>``, dimension 1 ``field:reference,position,...``,
     so a plotting tool can decode it without this package.
     """
-    rows = np.column_stack([np.asarray(v, dtype=np.float64) for v in
-                            (reference, position, velocity, error, output)])
+    rows = np.column_stack(
+        [np.asarray(v, dtype=np.float64) for v in (reference, position, velocity, error, output)]
+    )
     return make_float64_multiarray(
-        rows, layout=[('joint:' + ','.join(joint_names), rows.shape[0]),
-                      ('field:' + ','.join(CONTROLLER_STATE_FIELDS), rows.shape[1])])
+        rows,
+        layout=[
+            ('joint:' + ','.join(joint_names), rows.shape[0]),
+            ('field:' + ','.join(CONTROLLER_STATE_FIELDS), rows.shape[1]),
+        ],
+    )
 
 
 def controller_state_to_arrays(msg: Float64MultiArray) -> dict:
@@ -685,29 +705,38 @@ def controller_state_to_arrays(msg: Float64MultiArray) -> dict:
     dims = msg.layout.dim
     if len(dims) != 2 or not dims[1].label.startswith('field:'):
         raise ValueError('controller_state: layout is not (joint, field)')
-    fields = dims[1].label[len('field:'):].split(',')
+    fields = dims[1].label[len('field:') :].split(',')
     data = np.asarray(msg.data, dtype=np.float64).reshape(dims[0].size, dims[1].size)
     out = {f: data[:, i].copy() for i, f in enumerate(fields)}
-    out['joint_names'] = dims[0].label[len('joint:'):].split(',')
+    out['joint_names'] = dims[0].label[len('joint:') :].split(',')
     return out
 
 
 # --------------------------------------------------------------------------- diagnostics
 
-def diagnostic_array(stamp: Stamp, name: str, hardware_id: str, level: int,
-                     message: str, values: dict):
+
+def diagnostic_array(
+    stamp: Stamp, name: str, hardware_id: str, level: int, message: str, values: dict
+):
     """A ``diagnostic_msgs/msg/DiagnosticArray`` with one status.
 
     ``level`` is 0 (OK), 1 (WARN), 2 (ERROR) or 3 (STALE); ``values`` maps
     keys to anything ``str()`` can show (floats are printed with repr).
     """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
     arr = DiagnosticArray()
     arr.header.stamp = to_time_msg(stamp)
-    st = DiagnosticStatus(level=bytes([int(level)]), name=str(name), message=str(message),
-                          hardware_id=str(hardware_id))
-    st.values = [KeyValue(key=str(k), value=repr(v) if isinstance(v, float) else str(v))
-                 for k, v in values.items()]
+    st = DiagnosticStatus(
+        level=bytes([int(level)]),
+        name=str(name),
+        message=str(message),
+        hardware_id=str(hardware_id),
+    )
+    st.values = [
+        KeyValue(key=str(k), value=repr(v) if isinstance(v, float) else str(v))
+        for k, v in values.items()
+    ]
     arr.status = [st]
     return arr
 
@@ -721,8 +750,10 @@ def diagnostic_values(arr) -> dict:
 # in a file of their own (nodes/markers.py, which uses this module); ``m.gripper_markers``
 # still works, resolved on first use so that either module can be imported first
 
+
 def __getattr__(name: str):
     if name == 'gripper_markers':
         from .markers import gripper_markers
+
         return gripper_markers
     raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

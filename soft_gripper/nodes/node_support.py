@@ -30,16 +30,34 @@ from dataclasses import dataclass
 from typing import Any, Callable, Dict, Optional, Sequence
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-__all__ = ['ParamSpec', 'declare', 'param_values', 'check_specs', 'Throttle', 'steady_clock',
-           'follow_sim_clock', 'switch_to_sim_clock', 'make_executor', 'run', 'refuse', 'accept',
-           'SetParametersResult', 'hidden_node', 'topic_remaps']
+__all__ = [
+    'ParamSpec',
+    'declare',
+    'param_values',
+    'check_specs',
+    'Throttle',
+    'steady_clock',
+    'follow_sim_clock',
+    'switch_to_sim_clock',
+    'make_executor',
+    'run',
+    'refuse',
+    'accept',
+    'SetParametersResult',
+    'hidden_node',
+    'topic_remaps',
+]
 
 _NUMBERS = re.compile(r'[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?)', re.IGNORECASE)
 
@@ -82,16 +100,18 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> Dict[str, Any]:
     floats = _integers_as_doubles(node)
     out = {}
     for s in specs:
-        d = ParameterDescriptor(description=s.description, read_only=s.read_only,
-                                additional_constraints=s.additional)
+        d = ParameterDescriptor(
+            description=s.description, read_only=s.read_only, additional_constraints=s.additional
+        )
         if s.lo is not None and s.hi is not None:
             if isinstance(s.default, bool):
                 pass
             elif isinstance(s.default, int):
                 d.integer_range = [IntegerRange(from_value=int(s.lo), to_value=int(s.hi), step=0)]
             elif isinstance(s.default, float):
-                d.floating_point_range = [FloatingPointRange(
-                    from_value=float(s.lo), to_value=float(s.hi), step=0.0)]
+                d.floating_point_range = [
+                    FloatingPointRange(from_value=float(s.lo), to_value=float(s.hi), step=0.0)
+                ]
         if _is_float(s):
             floats.add(s.name)
             out[s.name] = _declare_double(node, s, d)
@@ -132,9 +152,12 @@ def _integers_as_doubles(node: Node) -> set:
         node._sg_double_parameters = names
 
         def convert(params):
-            return [Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-                    if p.name in names and p.type_ == Parameter.Type.INTEGER else p
-                    for p in params]
+            return [
+                Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                if p.name in names and p.type_ == Parameter.Type.INTEGER
+                else p
+                for p in params
+            ]
 
         node.add_pre_set_parameters_callback(convert)
     return names
@@ -167,6 +190,7 @@ def check_specs(specs: Sequence[ParamSpec], values: Dict[str, Any]):
             return out, f'{s.name} = {v!r}: out of range [{s.lo:g}, {s.hi:g}]'
         out[s.name] = v
     return out, None
+
 
 def param_values(node: Node, names: Sequence[str], updates=()) -> Dict[str, Any]:
     """Current values of ``names`` with the pending ``updates`` (Parameter list) applied."""
@@ -235,8 +259,9 @@ def switch_to_sim_clock(node: Node) -> bool:
     if 'use_sim_time' in node._parameter_overrides or node.count_publishers('/clock') == 0:
         return False
     node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-    node.get_logger().info('/clock is published: following simulated time '
-                           '(use_sim_time set to true)')
+    node.get_logger().info(
+        '/clock is published: following simulated time (use_sim_time set to true)'
+    )
     return True
 
 
@@ -255,14 +280,14 @@ def follow_sim_clock(node: Node, period_s: float = 0.1) -> None:
     is left alone. The switch happens once: a simulator that stops makes the
     clock stand still, it does not jump back to the wall clock.
     """
-    if 'use_sim_time' in node._parameter_overrides or \
-            node.get_parameter('use_sim_time').value:
+    if 'use_sim_time' in node._parameter_overrides or node.get_parameter('use_sim_time').value:
         return
     holder = {}
 
     def check():
         if switch_to_sim_clock(node):
             node.destroy_timer(holder['timer'])
+
     holder['timer'] = node.create_timer(period_s, check, clock=steady_clock())
 
 
@@ -299,9 +324,15 @@ def hidden_node(owner: Node, name: str) -> Node:
     parameter services and no rosout publisher: it only carries subscriptions.
     """
     assert name.startswith('_'), f'{name!r}: a hidden node\'s name starts with _'
-    return Node(name, context=owner.context, namespace=owner.get_namespace(),
-                use_global_arguments=False, cli_args=topic_remaps() or None,
-                start_parameter_services=False, enable_rosout=False)
+    return Node(
+        name,
+        context=owner.context,
+        namespace=owner.get_namespace(),
+        use_global_arguments=False,
+        cli_args=topic_remaps() or None,
+        start_parameter_services=False,
+        enable_rosout=False,
+    )
 
 
 def make_executor(context=None):
@@ -314,9 +345,11 @@ def make_executor(context=None):
     SingleThreadedExecutor.
     """
     import os
+
     if os.environ.get('SOFT_GRIPPER_EXECUTOR', 'events') == 'events':
         try:
             from rclpy.experimental import EventsExecutor
+
             return EventsExecutor(context=context)
         except (ImportError, AttributeError):  # pragma: no cover - older rclpy
             pass
@@ -333,6 +366,7 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
     spin by itself (the sequencer does when its sequence is over).
     """
     from rclpy.signals import SignalHandlerOptions
+
     # Ctrl-C / SIGTERM end the spin loop between two callbacks: rclpy's own handler shuts
     # the context down at once, so a callback caught publishing dies with a traceback
     # (EventsExecutor logs it as FATAL) and destroy_node can no longer send anything
@@ -341,7 +375,7 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
     previous = {}
 
     def _on_signal(signum, frame):
-        if stop.is_set():          # a second Ctrl-C: do not wait for a hung callback
+        if stop.is_set():  # a second Ctrl-C: do not wait for a hung callback
             raise KeyboardInterrupt
         stop.set()
 
@@ -356,12 +390,14 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
     try:
         for factory in node_factories:
             nodes.append(factory())
-            if getattr(nodes[-1], 'follows_clock', True) and \
-                    not getattr(nodes[-1], 'publishes_clock', False):
+            if getattr(nodes[-1], 'follows_clock', True) and not getattr(
+                nodes[-1], 'publishes_clock', False
+            ):
                 follow_sim_clock(nodes[-1])
             executor.add_node(nodes[-1])
-        while not stop.is_set() and rclpy.ok() and \
-                not any(getattr(n, 'done', False) for n in nodes):
+        while (
+            not stop.is_set() and rclpy.ok() and not any(getattr(n, 'done', False) for n in nodes)
+        ):
             executor.spin_once(timeout_sec=0.1)
         code = max([int(getattr(n, 'exit_code', 0)) for n in nodes] or [0])
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -370,7 +406,7 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
         if nodes and not rclpy.ok():
             # Ctrl-C shut the context down while a callback was publishing: a clean stop
             code = 0
-        else:   # a start-up error (bad parameter, bad file) or a bug: say it, exit 1
+        else:  # a start-up error (bad parameter, bad file) or a bug: say it, exit 1
             print(f'[FATAL] {type(exc).__name__}: {exc}', file=sys.stderr, flush=True)
             code = 1
     finally:

@@ -26,10 +26,13 @@ from . import messages as m
 from .node_support import ParamSpec, Throttle, declare, run
 
 SPECS = (
-    ParamSpec('joint_names', list(OBJECT_JOINT_NAMES),
-              "The object's x, y and theta joints of the URDF", read_only=True),
-    ParamSpec('frame_id', FRAME_ID, 'Frame the poses must be in (the URDF root)',
-              read_only=True),
+    ParamSpec(
+        'joint_names',
+        list(OBJECT_JOINT_NAMES),
+        "The object's x, y and theta joints of the URDF",
+        read_only=True,
+    ),
+    ParamSpec('frame_id', FRAME_ID, 'Frame the poses must be in (the URDF root)', read_only=True),
 )
 
 
@@ -50,8 +53,11 @@ class ObjectJointStates(Node):
 
     def _on_pose(self, msg: PoseStamped) -> None:
         if msg.header.frame_id != self.frame_id:
-            self._log(self.get_logger().warn, 'frame',
-                      f'dropped a pose in frame {msg.header.frame_id!r}: need {self.frame_id!r}')
+            self._log(
+                self.get_logger().warn,
+                'frame',
+                f'dropped a pose in frame {msg.header.frame_id!r}: need {self.frame_id!r}',
+            )
             return
         try:
             pose = m.pose_from_msg(msg)

@@ -59,8 +59,17 @@ from std_srvs.srv import Trigger
 from ..core.params import ParameterError, PidGains
 from ..core.pid import Pid
 from . import messages as m
-from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, accept, declare,
-                           param_values, refuse, run, steady_clock)
+from .node_support import (
+    DEFAULT_JOINT_NAMES,
+    ParamSpec,
+    Throttle,
+    accept,
+    declare,
+    param_values,
+    refuse,
+    run,
+    steady_clock,
+)
 
 #: The node's default gains: the paper's, with the output limit at gripper_sim's
 #: max_abs_torque (500 N·m, so that the controller saturates before the plant clamps)
@@ -80,40 +89,76 @@ def _gain_spec(joint: str, f: dataclasses.Field) -> ParamSpec:
     else:
         bound = f"{'>' if meta['lo_open'] else '>='} {meta['lo']:g}"
         what = f"{meta['unit']}, {bound}{'; .inf: none' if meta.get('inf_ok') else ''}"
-    return ParamSpec(f'gains.{joint}.{f.name}', getattr(NODE_GAINS, f.name),
-                     f"{joint}: {meta['doc']} ({what})")
+    return ParamSpec(
+        f'gains.{joint}.{f.name}', getattr(NODE_GAINS, f.name), f"{joint}: {meta['doc']} ({what})"
+    )
 
 
 def _joint_specs(joint: str):
     lim = f'limits.{joint}.'
     return tuple(_gain_spec(joint, f) for f in dataclasses.fields(PidGains)) + (
-        ParamSpec(lim + 'min_position', -JOINT_LIMIT_RAD,
-                  f'Lowest reference accepted for {joint}, rad', -math.pi, math.pi),
-        ParamSpec(lim + 'max_position', JOINT_LIMIT_RAD,
-                  f'Highest reference accepted for {joint}, rad', -math.pi, math.pi),
+        ParamSpec(
+            lim + 'min_position',
+            -JOINT_LIMIT_RAD,
+            f'Lowest reference accepted for {joint}, rad',
+            -math.pi,
+            math.pi,
+        ),
+        ParamSpec(
+            lim + 'max_position',
+            JOINT_LIMIT_RAD,
+            f'Highest reference accepted for {joint}, rad',
+            -math.pi,
+            math.pi,
+        ),
     )
 
 
 COMMON_SPECS = (
-    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES),
-              'Joint names, right finger first', read_only=True),
-    ParamSpec('initial_reference', [0.0, 0.0],
-              'Reference before any message on /pid_controller/reference, rad',
-              read_only=True),
-    ParamSpec('wait_for_reference', True,
-              'Do not command before the first valid reference (else start from '
-              'initial_reference)', read_only=True),
-    ParamSpec('joint_state_timeout_s', 0.5,
-              'Stop commanding when no valid joint state arrived for this long (wall), s',
-              1e-3, 3600.0),
-    ParamSpec('max_dt_s', 0.05,
-              'Largest sample time used by the integral (longer gaps are clamped), s',
-              1e-6, 10.0),
-    ParamSpec('nominal_dt_s', 0.001,
-              'Sample time of the first state after a start or reset, s', 1e-6, 10.0),
-    ParamSpec('controller_state_decimation', 10,
-              'Publish controller_state on every Nth joint state (0: never; 10 = 100 Hz '
-              'of a 1 kHz loop, off the loop\'s critical path)', 0, 1000000),
+    ParamSpec(
+        'joint_names', list(DEFAULT_JOINT_NAMES), 'Joint names, right finger first', read_only=True
+    ),
+    ParamSpec(
+        'initial_reference',
+        [0.0, 0.0],
+        'Reference before any message on /pid_controller/reference, rad',
+        read_only=True,
+    ),
+    ParamSpec(
+        'wait_for_reference',
+        True,
+        'Do not command before the first valid reference (else start from initial_reference)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'joint_state_timeout_s',
+        0.5,
+        'Stop commanding when no valid joint state arrived for this long (wall), s',
+        1e-3,
+        3600.0,
+    ),
+    ParamSpec(
+        'max_dt_s',
+        0.05,
+        'Largest sample time used by the integral (longer gaps are clamped), s',
+        1e-6,
+        10.0,
+    ),
+    ParamSpec(
+        'nominal_dt_s',
+        0.001,
+        'Sample time of the first state after a start or reset, s',
+        1e-6,
+        10.0,
+    ),
+    ParamSpec(
+        'controller_state_decimation',
+        10,
+        'Publish controller_state on every Nth joint state (0: never; 10 = 100 Hz '
+        'of a 1 kHz loop, off the loop\'s critical path)',
+        0,
+        1000000,
+    ),
 )
 
 
@@ -131,14 +176,19 @@ class PidControllerNode(Node):
         if len(self.joint_names) != 2 or len(set(self.joint_names)) != 2:
             raise ValueError(f'joint_names = {self.joint_names!r}: need two distinct names')
         self._specs = COMMON_SPECS + tuple(s for j in self.joint_names for s in _joint_specs(j))
-        values = dict(base, **declare(self, self._specs[len(COMMON_SPECS):]))
-        gains, lo, hi = self._build(values)          # raises at start-up on bad values
+        values = dict(base, **declare(self, self._specs[len(COMMON_SPECS) :]))
+        gains, lo, hi = self._build(values)  # raises at start-up on bad values
         self.pid = Pid(gains, n=2)
         self._lo, self._hi = lo, hi
         self._cfg = values
-        ref = m.check_within(m._finite_vector(values['initial_reference'],
-                                              'initial_reference', 2),
-                             lo, hi, 'initial_reference', self.joint_names, ' rad')
+        ref = m.check_within(
+            m._finite_vector(values['initial_reference'], 'initial_reference', 2),
+            lo,
+            hi,
+            'initial_reference',
+            self.joint_names,
+            ' rad',
+        )
         self.reference = ref
         self._have_reference = not values['wait_for_reference']
         self._pending: Optional[JointState] = None
@@ -153,13 +203,17 @@ class PidControllerNode(Node):
         self.answered = 0
 
         self._cmd_pub = self.create_publisher(
-            Float64MultiArray, '/effort_controller/commands', COMMAND_QOS)
+            Float64MultiArray, '/effort_controller/commands', COMMAND_QOS
+        )
         self._state_pub = self.create_publisher(
-            Float64MultiArray, '/pid_controller/controller_state', 10)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state,
-                                 JOINT_STATES_QOS)
-        self.create_subscription(Float64MultiArray, '/pid_controller/reference',
-                                 self._on_reference, COMMAND_QOS)
+            Float64MultiArray, '/pid_controller/controller_state', 10
+        )
+        self.create_subscription(
+            JointState, '/joint_states', self._on_joint_state, JOINT_STATES_QOS
+        )
+        self.create_subscription(
+            Float64MultiArray, '/pid_controller/reference', self._on_reference, COMMAND_QOS
+        )
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(0.05, self._on_watchdog, clock=steady_clock())
@@ -167,14 +221,20 @@ class PidControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         g = self.pid.gains[0]
         if self._have_reference:
-            start = (f'reference {np.degrees(self.reference).round(3).tolist()} deg '
-                     f'(initial_reference): commanding')
-        else:   # the one line that says what a (re)started controller waits for
-            start = ('waiting for a reference on /pid_controller/reference: nothing is '
-                     'commanded until one arrives (or start with wait_for_reference:=false '
-                     'and initial_reference)')
-        self.get_logger().info(f'pid_controller: joints {self.joint_names}, gains p={g.p} '
-                               f'i={g.i} d={g.d} (first joint); {start}')
+            start = (
+                f'reference {np.degrees(self.reference).round(3).tolist()} deg '
+                f'(initial_reference): commanding'
+            )
+        else:  # the one line that says what a (re)started controller waits for
+            start = (
+                'waiting for a reference on /pid_controller/reference: nothing is '
+                'commanded until one arrives (or start with wait_for_reference:=false '
+                'and initial_reference)'
+            )
+        self.get_logger().info(
+            f'pid_controller: joints {self.joint_names}, gains p={g.p} '
+            f'i={g.i} d={g.d} (first joint); {start}'
+        )
 
     # ------------------------------------------------------------ parameters
     def _build(self, v: dict):
@@ -187,15 +247,16 @@ class PidControllerNode(Node):
         for j in self.joint_names:
             g = f'gains.{j}.'
             try:
-                gains.append(PidGains(**{f.name: v[g + f.name]
-                                         for f in dataclasses.fields(PidGains)}))
-            except ParameterError as exc:   # the same field name: only the prefix differs
-                raise ValueError(f'{g}{exc.key.split(".")[-1]} = {exc.value!r}: '
-                                 f'{exc.reason}') from None
+                gains.append(
+                    PidGains(**{f.name: v[g + f.name] for f in dataclasses.fields(PidGains)})
+                )
+            except ParameterError as exc:  # the same field name: only the prefix differs
+                raise ValueError(
+                    f'{g}{exc.key.split(".")[-1]} = {exc.value!r}: {exc.reason}'
+                ) from None
             a, b = v[f'limits.{j}.min_position'], v[f'limits.{j}.max_position']
             if not a < b:
-                raise ValueError(f'limits.{j}: min_position {a!r} must be below '
-                                 f'max_position {b!r}')
+                raise ValueError(f'limits.{j}: min_position {a!r} must be below max_position {b!r}')
             lo.append(float(a))
             hi.append(float(b))
         return gains, np.array(lo), np.array(hi)
@@ -209,8 +270,10 @@ class PidControllerNode(Node):
             self.get_logger().warn(f'parameter update refused: {reason}')
             return refuse(reason)
         if np.any(self.reference < lo) or np.any(self.reference > hi):
-            reason = (f'the current reference {self.reference.tolist()} rad would be outside '
-                      f'the new limits [{lo.tolist()}, {hi.tolist()}] rad')
+            reason = (
+                f'the current reference {self.reference.tolist()} rad would be outside '
+                f'the new limits [{lo.tolist()}, {hi.tolist()}] rad'
+            )
             self.get_logger().warn(f'parameter update refused: {reason}')
             return refuse(reason)
         self.pid.set_gains(gains)
@@ -223,33 +286,40 @@ class PidControllerNode(Node):
     def _on_reference(self, msg: Float64MultiArray) -> None:
         try:
             ref = m.float64_array(msg, 2, '/pid_controller/reference')
-            ref = m.check_within(ref, self._lo, self._hi, '/pid_controller/reference',
-                                 self.joint_names, ' rad')
+            ref = m.check_within(
+                ref, self._lo, self._hi, '/pid_controller/reference', self.joint_names, ' rad'
+            )
         except ValueError as exc:
-            self._log(self.get_logger().warn, 'reference',
-                      f'refused a reference: {exc}; keeping '
-                      f'{self.reference.tolist()} rad')
+            self._log(
+                self.get_logger().warn,
+                'reference',
+                f'refused a reference: {exc}; keeping {self.reference.tolist()} rad',
+            )
             return
         old, self.reference = self.reference, ref
         if not self._have_reference:
             self._have_reference = True
             self.get_logger().info(
-                f'first reference {np.degrees(ref).round(3).tolist()} deg: commanding')
-            if self._pending is not None:      # answer the state that is waiting
+                f'first reference {np.degrees(ref).round(3).tolist()} deg: commanding'
+            )
+            if self._pending is not None:  # answer the state that is waiting
                 msg, self._pending = self._pending, None
                 self._on_joint_state(msg)
         elif not np.array_equal(ref, old):  # every new one (a stream: one line a second)
-            self._log(self.get_logger().info, 'reference accepted',
-                      f'reference {np.degrees(ref).round(3).tolist()} deg accepted (was '
-                      f'{np.degrees(old).round(3).tolist()} deg)')
+            self._log(
+                self.get_logger().info,
+                'reference accepted',
+                f'reference {np.degrees(ref).round(3).tolist()} deg accepted (was '
+                f'{np.degrees(old).round(3).tolist()} deg)',
+            )
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
-            q, qd, _ = m.joint_state_to_arrays(msg, self.joint_names,
-                                               require=('position', 'velocity'))
+            q, qd, _ = m.joint_state_to_arrays(
+                msg, self.joint_names, require=('position', 'velocity')
+            )
         except ValueError as exc:
-            self._log(self.get_logger().warn, 'joint_state',
-                      f'dropped a joint state: {exc}')
+            self._log(self.get_logger().warn, 'joint_state', f'dropped a joint state: {exc}')
             return
         self._last_js_wall = time.monotonic()
         if not self._have_reference:
@@ -262,7 +332,7 @@ class PidControllerNode(Node):
         stamp = m.time_to_seconds(msg.header.stamp)
         key = (stamp, q.tobytes(), qd.tobytes())
         if key == self._last_key and self._last_cmd is not None:
-            u = self._last_cmd                      # the same state, offered again
+            u = self._last_cmd  # the same state, offered again
         else:
             if self._last_stamp is None:
                 dt = self._cfg['nominal_dt_s']
@@ -270,7 +340,8 @@ class PidControllerNode(Node):
                 self.get_logger().info(
                     f'joint-state time went back ({self._last_stamp:.4f} s -> {stamp:.4f} s) '
                     f'or a different state came with the same stamp (a plant reset): '
-                    f'resetting the integral')
+                    f'resetting the integral'
+                )
                 self.pid.reset()
                 dt = self._cfg['nominal_dt_s']
             else:
@@ -283,8 +354,9 @@ class PidControllerNode(Node):
         dec = self._cfg['controller_state_decimation']
         self._count += 1
         if dec and self._count % dec == 0:
-            self._state_pub.publish(m.controller_state(
-                self.joint_names, self.reference, q, qd, q - self.reference, u))
+            self._state_pub.publish(
+                m.controller_state(self.joint_names, self.reference, q, qd, q - self.reference, u)
+            )
         self._busy.append(time.perf_counter() - t0)
 
     def _on_reset(self, request, response):
@@ -292,23 +364,35 @@ class PidControllerNode(Node):
         self.pid.reset()
         self._last_stamp = self._last_key = self._last_cmd = None
         response.success = True
-        response.message = (f'pid_controller: integral and cached command cleared; reference '
-                            f'kept at {np.degrees(self.reference).round(3).tolist()} deg')
+        response.message = (
+            f'pid_controller: integral and cached command cleared; reference '
+            f'kept at {np.degrees(self.reference).round(3).tolist()} deg'
+        )
         self.get_logger().info(response.message)
         return response
 
     def _on_diagnostics(self) -> None:
         busy = self._busy
         self._busy = []
-        values = {'answered_total': self.answered, 'callbacks_window': len(busy),
-                  'callback_mean_us': float(np.mean(busy) * 1e6) if busy else 0.0,
-                  'callback_max_us': float(np.max(busy) * 1e6) if busy else 0.0,
-                  'integral': np.array2string(self.pid.integral, precision=6),
-                  'stale': self._stale}
+        values = {
+            'answered_total': self.answered,
+            'callbacks_window': len(busy),
+            'callback_mean_us': float(np.mean(busy) * 1e6) if busy else 0.0,
+            'callback_max_us': float(np.max(busy) * 1e6) if busy else 0.0,
+            'integral': np.array2string(self.pid.integral, precision=6),
+            'stale': self._stale,
+        }
         level, text = (1, 'joint states stale: not commanding') if self._stale else (0, 'ok')
-        self._diag_pub.publish(m.diagnostic_array(
-            self.get_clock().now(), 'pid_controller: loop', 'pid_controller', level, text,
-            values))
+        self._diag_pub.publish(
+            m.diagnostic_array(
+                self.get_clock().now(),
+                'pid_controller: loop',
+                'pid_controller',
+                level,
+                text,
+                values,
+            )
+        )
 
     def _on_watchdog(self) -> None:
         # nothing to stop before the first command (waiting for a reference, or no state yet)
@@ -319,7 +403,8 @@ class PidControllerNode(Node):
             self._stale = True
             self.get_logger().warn(
                 f'no valid /joint_states for {age:.3f} s (joint_state_timeout_s = '
-                f"{self._cfg['joint_state_timeout_s']} s): stopped commanding")
+                f"{self._cfg['joint_state_timeout_s']} s): stopped commanding"
+            )
 
 
 def main(args=None) -> int:

@@ -32,11 +32,10 @@ Table II this happens in motion 7 (-15°, 25°), which is beyond the fold
 from __future__ import annotations
 
 import math
+import time
 from typing import Optional
 
 import numpy as np
-import time
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
@@ -44,23 +43,39 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from . import messages as m
-from .node_support import (DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, hidden_node, run,
-                           steady_clock)
-
 from .contract import LATEST_ONLY_QOS  # noqa: E402  (the contract's profile)
+from .node_support import (
+    DEFAULT_JOINT_NAMES,
+    ParamSpec,
+    Throttle,
+    declare,
+    hidden_node,
+    run,
+    steady_clock,
+)
 
 SPECS = (
-    ParamSpec('scene', 'table2',
-              'Scene (name or YAML path) whose physics and contact constants are used',
-              read_only=True),
-    ParamSpec('joint_names', list(DEFAULT_JOINT_NAMES), 'Joint names, right finger first',
-              read_only=True),
+    ParamSpec(
+        'scene',
+        'table2',
+        'Scene (name or YAML path) whose physics and contact constants are used',
+        read_only=True,
+    ),
+    ParamSpec(
+        'joint_names', list(DEFAULT_JOINT_NAMES), 'Joint names, right finger first', read_only=True
+    ),
     ParamSpec('frame_id', 'gripper_base', 'Frame of the published pose', read_only=True),
-    ParamSpec('log_throttle_s', 1.0, 'Least wall time between two "no grasp" lines, s',
-              0.0, 3600.0),
-    ParamSpec('rate_hz', 100.0,
-              'Most solves per wall second (the latest joint state each time)', 0.1, 10000.0,
-              read_only=True),
+    ParamSpec(
+        'log_throttle_s', 1.0, 'Least wall time between two "no grasp" lines, s', 0.0, 3600.0
+    ),
+    ParamSpec(
+        'rate_hz',
+        100.0,
+        'Most solves per wall second (the latest joint state each time)',
+        0.1,
+        10000.0,
+        read_only=True,
+    ),
 )
 
 
@@ -76,9 +91,11 @@ class PosePredictor(Node):
         p = declare(self, SPECS)
         from ..core.equilibrium import EquilibriumSolver
         from ..io.scene_files import load_scene
+
         self.scene = load_scene(p['scene'])
-        self.solver = EquilibriumSolver(params=self.scene.gripper, effects=self.scene.effects,
-                                        kappa=self.scene.kappa())
+        self.solver = EquilibriumSolver(
+            params=self.scene.gripper, effects=self.scene.effects, kappa=self.scene.kappa()
+        )
         self.joint_names = list(p['joint_names'])
         self.frame_id = p['frame_id']
         self._log = Throttle(p['log_throttle_s'])
@@ -88,9 +105,10 @@ class PosePredictor(Node):
         self._solve_times: list = []
         t0 = time.perf_counter()
         from ..core.equilibrium import NoEquilibrium
+
         q0 = self.scene.initial_joint_angles()
-        try:            # loads the compiled kernels before the first state: a refusal
-            self.solver.solve(*q0)      # (the undeformed contact holds nothing) loads them too
+        try:  # loads the compiled kernels before the first state: a refusal
+            self.solver.solve(*q0)  # (the undeformed contact holds nothing) loads them too
         except NoEquilibrium:
             pass
         self.solver.reset()
@@ -100,14 +118,15 @@ class PosePredictor(Node):
         # polled, not spun: the stream costs this process nothing between two solves
         # (a node of its own name: the launch's __node:= remap is this node's alone)
         self._input = hidden_node(self, '_pose_predictor_input')
-        self._sub = self._input.create_subscription(JointState, '/joint_states',
-                                                    self._on_raw_state, LATEST_ONLY_QOS,
-                                                    raw=True)
+        self._sub = self._input.create_subscription(
+            JointState, '/joint_states', self._on_raw_state, LATEST_ONLY_QOS, raw=True
+        )
         self.create_timer(1.0 / p['rate_hz'], self._on_timer, clock=steady_clock())
         self.create_timer(1.0, self._on_diagnostics, clock=steady_clock())
         self.get_logger().info(
             f"pose_predictor: ready (first solve {warm:.3f} s); scene {self.scene.name!r}, "
-            f"joints {self.joint_names}, at most {p['rate_hz']:g} solves/s")
+            f"joints {self.joint_names}, at most {p['rate_hz']:g} solves/s"
+        )
 
     def _no_grasp(self, text: str) -> None:
         self.refused += 1
@@ -117,7 +136,7 @@ class PosePredictor(Node):
         """Not called: the input node is polled by :meth:`_on_timer`."""
 
     def _on_timer(self) -> None:
-        with self._sub.handle:     # rclpy's own take (what an executor does before a callback)
+        with self._sub.handle:  # rclpy's own take (what an executor does before a callback)
             taken = self._sub.handle.take_message(self._sub.msg_type, True)
         if taken is not None:
             self._on_joint_state(deserialize_message(taken[0], JointState))
@@ -128,12 +147,18 @@ class PosePredictor(Node):
 
     def _on_diagnostics(self) -> None:
         st, self._solve_times = self._solve_times, []
-        values = {'solved_total': self.solved, 'published_total': self.published,
-                  'no_grasp_total': self.refused, 'solves_window': len(st),
-                  'solve_mean_us': float(np.mean(st) * 1e6) if st else 0.0}
-        self._diag_pub.publish(m.diagnostic_array(
-            self.get_clock().now(), 'pose_predictor: solver', 'pose_predictor', 0, 'ok',
-            values))
+        values = {
+            'solved_total': self.solved,
+            'published_total': self.published,
+            'no_grasp_total': self.refused,
+            'solves_window': len(st),
+            'solve_mean_us': float(np.mean(st) * 1e6) if st else 0.0,
+        }
+        self._diag_pub.publish(
+            m.diagnostic_array(
+                self.get_clock().now(), 'pose_predictor: solver', 'pose_predictor', 0, 'ok', values
+            )
+        )
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
@@ -152,6 +177,7 @@ class PosePredictor(Node):
 
     def _solve(self, q):
         from ..core.equilibrium import NoEquilibrium
+
         self.solved += 1
         t0 = time.perf_counter()
         try:
@@ -165,7 +191,8 @@ class PosePredictor(Node):
             ev = np.array2string(r.hessian_eigenvalues, precision=3)
             self._no_grasp(
                 f'the equilibrium at ({math.degrees(q[0]):.3f}, {math.degrees(q[1]):.3f}) deg '
-                f'is a {r.stability} (Hessian eigenvalues {ev}), not a grasp')
+                f'is a {r.stability} (Hessian eigenvalues {ev}), not a grasp'
+            )
             return None
         return (r.x, r.y, r.theta)
 

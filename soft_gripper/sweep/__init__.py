@@ -8,6 +8,7 @@ being swept: every point is one ordinary ``EquilibriumSolver.solve`` or
     spec = load_spec("grasp_map.yaml")
     info = run(spec, "out/", workers=2)        # or scheduler="local" / "tcp://host:8786"
 """
+
 from .run import Progress, SweepError, run
 from .spec import Spec, SpecError, load_spec
 

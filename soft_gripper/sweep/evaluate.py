@@ -9,6 +9,7 @@ batch's rows depend on the batch alone, not on which worker ran what before.
 A worker keeps what is costly to build between batches (:data:`_CACHE`: the
 scenes of the points and their compiled solvers, loaded once per process).
 """
+
 from __future__ import annotations
 
 import math
@@ -19,20 +20,52 @@ import numpy as np
 from .spec import ANGLE_KEYS, build_scene, scene_overrides
 
 #: class of a stationary point that Newton found, by its Hessian
-_STABILITY_CLASS = {"minimum": "stable", "saddle": "saddle", "maximum": "maximum",
-                    "neutral": "neutral"}
+_STABILITY_CLASS = {
+    "minimum": "stable",
+    "saddle": "saddle",
+    "maximum": "maximum",
+    "neutral": "neutral",
+}
 #: class of a refused prediction, by :attr:`NoEquilibrium.quantity`; a quantity not
 #: listed is its own class (a new quantity of the core shows up in the table by name)
-_QUANTITY_CLASS = {"fold": "beyond_fold", "cap_edge_angle": "cap_edge",
-                   "no_contact": "no_contact", "stability": "no_squeeze"}
+_QUANTITY_CLASS = {
+    "fold": "beyond_fold",
+    "cap_edge_angle": "cap_edge",
+    "no_contact": "no_contact",
+    "stability": "no_squeeze",
+}
 
-PREDICT_COLUMNS = ("class", "stability", "x_m", "y_m", "theta_obj_rad", "dn1_m", "dn2_m",
-                   "normal_force1_N", "normal_force2_N", "iterations", "method", "quantity",
-                   "diagnosis")
+PREDICT_COLUMNS = (
+    "class",
+    "stability",
+    "x_m",
+    "y_m",
+    "theta_obj_rad",
+    "dn1_m",
+    "dn2_m",
+    "normal_force1_N",
+    "normal_force2_N",
+    "iterations",
+    "method",
+    "quantity",
+    "diagnosis",
+)
 #: per motion of a simulate point (prefixed ``m<index>_``)
-MOTION_COLUMNS = ("outcome", "theta1_deg", "theta2_deg", "offset1_deg", "offset2_deg",
-                  "x_m", "y_m", "theta_obj_rad", "dn1_m", "dn2_m", "min_normal_force_N",
-                  "max_friction_ratio", "tension")
+MOTION_COLUMNS = (
+    "outcome",
+    "theta1_deg",
+    "theta2_deg",
+    "offset1_deg",
+    "offset2_deg",
+    "x_m",
+    "y_m",
+    "theta_obj_rad",
+    "dn1_m",
+    "dn2_m",
+    "min_normal_force_N",
+    "max_friction_ratio",
+    "tension",
+)
 SIMULATE_COLUMNS = ("status", "quantity", "stop_time_s", "diagnosis")
 
 
@@ -67,8 +100,9 @@ class _Worker:
     def scene(self, ov):
         k = tuple(sorted(ov.items()))
         if k not in self.scenes:
-            self.scenes[k] = build_scene(self.payload["scene_data"],
-                                         self.payload["scene_source"], ov)
+            self.scenes[k] = build_scene(
+                self.payload["scene_data"], self.payload["scene_source"], ov
+            )
             if len(self.scenes) > 256:
                 old, _ = self.scenes.popitem(last=False)
                 self.solvers.pop(old, None)
@@ -77,8 +111,10 @@ class _Worker:
     def solver(self, k, scene):
         if k not in self.solvers:
             from ..core.equilibrium import EquilibriumSolver
-            self.solvers[k] = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                                                initial_pose=scene.initial_pose)
+
+            self.solvers[k] = EquilibriumSolver(
+                scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
+            )
         return self.solvers[k]
 
     def run(self, ids, values) -> list:
@@ -92,6 +128,7 @@ class _Worker:
     def _predict(self, ids, values) -> list:
         from ..core.equilibrium import NoEquilibrium
         from ..core.scene import SceneError
+
         rows, last = [], None
         fixed = self.payload["fixed_angles_deg"]
         ia = [self.keys.index(k) if k in self.keys else None for k in ANGLE_KEYS]
@@ -105,7 +142,7 @@ class _Worker:
                 continue
             solver = self.solver(k, scene)
             if k != last:
-                solver.reset()       # a batch's rows depend on the batch alone
+                solver.reset()  # a batch's rows depend on the batch alone
                 last = k
             try:
                 th = (math.radians(deg[0]), math.radians(deg[1]))
@@ -119,20 +156,35 @@ class _Worker:
                     r = solver.solve(*th)
             except NoEquilibrium as e:
                 row.update(_blank(PREDICT_COLUMNS))
-                row.update({"class": classify_failure(e), "quantity": str(e.quantity),
-                            "diagnosis": e.reason})
+                row.update(
+                    {
+                        "class": classify_failure(e),
+                        "quantity": str(e.quantity),
+                        "diagnosis": e.reason,
+                    }
+                )
                 rows.append(row)
                 continue
-            except Exception as e:        # noqa: BLE001 - recorded, never a lost row
+            except Exception as e:  # noqa: BLE001 - recorded, never a lost row
                 rows.append(_raised(row, e, PREDICT_COLUMNS))
                 continue
-            row.update({"class": _STABILITY_CLASS.get(r.stability, r.stability),
-                        "stability": r.stability, "x_m": r.x, "y_m": r.y,
-                        "theta_obj_rad": r.theta, "dn1_m": float(r.dn[0]),
-                        "dn2_m": float(r.dn[1]), "normal_force1_N": float(r.normal_force[0]),
-                        "normal_force2_N": float(r.normal_force[1]),
-                        "iterations": int(r.iterations), "method": r.method, "quantity": "",
-                        "diagnosis": ""})
+            row.update(
+                {
+                    "class": _STABILITY_CLASS.get(r.stability, r.stability),
+                    "stability": r.stability,
+                    "x_m": r.x,
+                    "y_m": r.y,
+                    "theta_obj_rad": r.theta,
+                    "dn1_m": float(r.dn[0]),
+                    "dn2_m": float(r.dn[1]),
+                    "normal_force1_N": float(r.normal_force[0]),
+                    "normal_force2_N": float(r.normal_force[1]),
+                    "iterations": int(r.iterations),
+                    "method": r.method,
+                    "quantity": "",
+                    "diagnosis": "",
+                }
+            )
             rows.append(row)
         return rows
 
@@ -140,8 +192,9 @@ class _Worker:
         from ..core.scene import SceneError
         from ..core.simulation import simulate
         from ..core.validity import SimulationError
+
         row = self._head(i, v)
-        cols = columns(self.payload)[len(self.keys) + 1:]
+        cols = columns(self.payload)[len(self.keys) + 1 :]
         try:
             _, scene = self.scene(scene_overrides(self.keys, v))
         except (KeyError, SceneError) as e:
@@ -151,15 +204,20 @@ class _Worker:
             result = simulate(scene)
         except SimulationError as e:
             diagnosis, result = e.diagnosis, e.partial
-        except Exception as e:            # noqa: BLE001 - recorded, never a lost row
+        except Exception as e:  # noqa: BLE001 - recorded, never a lost row
             return _raised(row, e, cols)
         row.update(_blank(cols))
         if diagnosis is None:
             row.update({"status": "completed"})
         else:
-            row.update({"status": "stopped", "quantity": diagnosis.quantity,
-                        "stop_time_s": float(diagnosis.time_s),
-                        "diagnosis": diagnosis.message})
+            row.update(
+                {
+                    "status": "stopped",
+                    "quantity": diagnosis.quantity,
+                    "stop_time_s": float(diagnosis.time_s),
+                    "diagnosis": diagnosis.message,
+                }
+            )
         motions = [] if result is None else list(result.motions)
         n = self.payload["n_motions"]
         for j in range(1, n + 1):
@@ -167,18 +225,25 @@ class _Worker:
         for m in motions[:n]:
             p = f"m{m.index}_"
             stopped_here = diagnosis is not None and m.t_start_s <= diagnosis.time_s <= m.t_end_s
-            row[p + "outcome"] = ("stopped" if stopped_here else
-                                  "tension" if m.tension else "held")
+            row[p + "outcome"] = "stopped" if stopped_here else "tension" if m.tension else "held"
             th = [math.degrees(x) for x in m.theta]
             de = [math.degrees(x) for x in m.desired]
-            row.update({p + "theta1_deg": th[0], p + "theta2_deg": th[1],
-                        p + "offset1_deg": th[0] - de[0], p + "offset2_deg": th[1] - de[1],
-                        p + "x_m": float(m.pose[0]), p + "y_m": float(m.pose[1]),
-                        p + "theta_obj_rad": float(m.pose[2]), p + "dn1_m": float(m.dn[0]),
-                        p + "dn2_m": float(m.dn[1]),
-                        p + "min_normal_force_N": float(m.min_normal_force),
-                        p + "max_friction_ratio": float(m.max_friction_ratio),
-                        p + "tension": bool(m.tension)})
+            row.update(
+                {
+                    p + "theta1_deg": th[0],
+                    p + "theta2_deg": th[1],
+                    p + "offset1_deg": th[0] - de[0],
+                    p + "offset2_deg": th[1] - de[1],
+                    p + "x_m": float(m.pose[0]),
+                    p + "y_m": float(m.pose[1]),
+                    p + "theta_obj_rad": float(m.pose[2]),
+                    p + "dn1_m": float(m.dn[0]),
+                    p + "dn2_m": float(m.dn[1]),
+                    p + "min_normal_force_N": float(m.min_normal_force),
+                    p + "max_friction_ratio": float(m.max_friction_ratio),
+                    p + "tension": bool(m.tension),
+                }
+            )
         return row
 
 
@@ -190,9 +255,14 @@ def _refused(row, exc, cols) -> dict:
     """A point whose scene the scene loader refuses (a cross-check of two axes)."""
     row.update(_blank(cols))
     first = "class" if "class" in cols else "status"
-    row.update({first: "refused", "quantity": "scene",
-                "diagnosis": f"the point's scene is refused: "
-                             f"{exc.args[0] if isinstance(exc, KeyError) else exc}"})
+    row.update(
+        {
+            first: "refused",
+            "quantity": "scene",
+            "diagnosis": f"the point's scene is refused: "
+            f"{exc.args[0] if isinstance(exc, KeyError) else exc}",
+        }
+    )
     return row
 
 
@@ -200,9 +270,14 @@ def _raised(row, exc, cols) -> dict:
     """A point whose run raised something the core does not diagnose."""
     row.update(_blank(cols))
     first = "class" if "class" in cols else "status"
-    row.update({first: "error", "quantity": type(exc).__name__,
-                "diagnosis": f"the run raised {type(exc).__name__}: {exc} (rerun this point "
-                             f"alone with soft-gripper predict/simulate to see where)"})
+    row.update(
+        {
+            first: "error",
+            "quantity": type(exc).__name__,
+            "diagnosis": f"the run raised {type(exc).__name__}: {exc} (rerun this point "
+            f"alone with soft-gripper predict/simulate to see where)",
+        }
+    )
     return row
 
 

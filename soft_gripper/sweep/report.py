@@ -1,4 +1,5 @@
 """What a finished table says: class counts, per-motion hold probabilities, figures."""
+
 from __future__ import annotations
 
 import csv
@@ -7,10 +8,18 @@ from collections import Counter
 from pathlib import Path
 
 #: the grasp map's colours, by class (a class not listed gets grey)
-CLASS_COLOURS = {"stable": "#2e7d32", "saddle": "#f9a825", "beyond_fold": "#c62828",
-                 "no_contact": "#90a4ae", "no_squeeze": "#cfd8dc", "cap_edge": "#6a1b9a",
-                 "dn_at_radius": "#1565c0", "newton": "#e0e0e0",
-                 "refused": "#000000", "error": "#000000"}
+CLASS_COLOURS = {
+    "stable": "#2e7d32",
+    "saddle": "#f9a825",
+    "beyond_fold": "#c62828",
+    "no_contact": "#90a4ae",
+    "no_squeeze": "#cfd8dc",
+    "cap_edge": "#6a1b9a",
+    "dn_at_radius": "#1565c0",
+    "newton": "#e0e0e0",
+    "refused": "#000000",
+    "error": "#000000",
+}
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple:
@@ -36,8 +45,7 @@ def read_table(path) -> list:
 
 def summarise(spec, rows) -> dict:
     """Counts by class (predict) or, per motion, holds out of points with a Wilson interval."""
-    out = {"name": spec.name, "compute": spec.compute, "points": len(rows),
-           "keys": list(spec.keys)}
+    out = {"name": spec.name, "compute": spec.compute, "points": len(rows), "keys": list(spec.keys)}
     if spec.compute == "predict":
         out["classes"] = dict(sorted(Counter(r["class"] for r in rows).items()))
         return out
@@ -47,9 +55,16 @@ def summarise(spec, rows) -> dict:
         outcomes = Counter(r[f"m{j}_outcome"] for r in rows)
         k, n = outcomes.get("held", 0), len(rows)
         lo, hi = wilson_interval(k, n)
-        motions.append({"motion": j, "held": k, "points": n,
-                        "hold_probability": k / n if n else float("nan"),
-                        "wilson95": [lo, hi], "outcomes": dict(sorted(outcomes.items()))})
+        motions.append(
+            {
+                "motion": j,
+                "held": k,
+                "points": n,
+                "hold_probability": k / n if n else float("nan"),
+                "wilson95": [lo, hi],
+                "outcomes": dict(sorted(outcomes.items())),
+            }
+        )
     out["motions"] = motions
     return out
 
@@ -61,9 +76,11 @@ def plot(spec, rows, out_dir) -> list:
     simulate: each motion's hold probability with its Wilson 95 % interval.
     """
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
+
     out_dir = Path(out_dir)
     paths = []
     if spec.compute == "predict" and len(spec.grid_keys) == 2 and spec.n_samples == 1:
@@ -78,17 +95,24 @@ def plot(spec, rows, out_dir) -> list:
         xs = spec.points[::ny, 0]
         ys = spec.points[:ny, 1]
         from matplotlib.colors import ListedColormap
+
         cmap = ListedColormap([CLASS_COLOURS.get(c, "#bdbdbd") for c in classes])
         fig, ax = plt.subplots(figsize=(7.5, 5))
-        ax.pcolormesh(xs, ys, grid.T, cmap=cmap, vmin=-0.5, vmax=len(classes) - 0.5,
-                      shading="nearest")
+        ax.pcolormesh(
+            xs, ys, grid.T, cmap=cmap, vmin=-0.5, vmax=len(classes) - 0.5, shading="nearest"
+        )
         ax.set_xlabel(kx)
         ax.set_ylabel(ky)
         ax.set_title(f"{spec.name}: predicted class")
         from matplotlib.patches import Patch
-        ax.legend(handles=[Patch(color=CLASS_COLOURS.get(c, "#bdbdbd"), label=c)
-                           for c in classes], loc="upper left", bbox_to_anchor=(1.02, 1.0),
-                  fontsize=8, borderaxespad=0.0)
+
+        ax.legend(
+            handles=[Patch(color=CLASS_COLOURS.get(c, "#bdbdbd"), label=c) for c in classes],
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            fontsize=8,
+            borderaxespad=0.0,
+        )
         fig.tight_layout()
         p = out_dir / "grasp_map.png"
         fig.savefig(p, dpi=120)
@@ -103,7 +127,14 @@ def plot(spec, rows, out_dir) -> list:
         hi = np.array([m["wilson95"][1] for m in ms])
         fig, ax = plt.subplots(figsize=(6, 3.5))
         ax.bar(x, pr, color="#90caf9")
-        ax.errorbar(x, pr, yerr=[np.clip(pr - lo, 0, None), np.clip(hi - pr, 0, None)], fmt="none", ecolor="k", capsize=4)
+        ax.errorbar(
+            x,
+            pr,
+            yerr=[np.clip(pr - lo, 0, None), np.clip(hi - pr, 0, None)],
+            fmt="none",
+            ecolor="k",
+            capsize=4,
+        )
         ax.set_ylim(0, 1.05)
         ax.set_xlabel("motion")
         ax.set_ylabel("P(hold), Wilson 95 %")

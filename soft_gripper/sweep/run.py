@@ -20,6 +20,7 @@ fresh warm start, so a rerun batch gives the rows it gave the first time.
 When every point is in, the table is rewritten sorted by point: the same spec
 gives the same file on every backend.
 """
+
 from __future__ import annotations
 
 import csv
@@ -60,8 +61,10 @@ class Progress:
         rate = (self.done - self.done0) / el if el > 0 else 0.0
         left = (self.total - self.done) / rate if rate > 0 else math.inf
         eta = f"{left:.0f} s" if math.isfinite(left) else "?"
-        return (f"sweep: {self.done}/{self.total} points ({100.0 * self.done / max(self.total, 1):.0f}%), "
-                f"{rate:.1f} points/s, {eta} left")
+        return (
+            f"sweep: {self.done}/{self.total} points ({100.0 * self.done / max(self.total, 1):.0f}%), "
+            f"{rate:.1f} points/s, {eta} left"
+        )
 
     def add(self, n: int, force: bool = False) -> None:
         self.done += n
@@ -76,7 +79,7 @@ def _format(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return repr(v)            # shortest round-trip: the same float, the same text
+        return repr(v)  # shortest round-trip: the same float, the same text
     return str(v)
 
 
@@ -93,7 +96,7 @@ def _read_done(path: Path, cols, spec: Spec) -> tuple:
     last line and drops the rows of incomplete batches."""
     text = path.read_text()
     if text and not text.endswith("\n"):
-        text = text[:text.rfind("\n") + 1]          # a line cut by the kill
+        text = text[: text.rfind("\n") + 1]  # a line cut by the kill
     lines = text.splitlines(keepends=True)
     if not lines:
         return {}, set()
@@ -103,7 +106,7 @@ def _read_done(path: Path, cols, spec: Spec) -> tuple:
     by_point = {}
     for ln in lines[1:]:
         pid = int(ln.split(",", 1)[0])
-        by_point[pid] = ln                          # a duplicate can only repeat a row
+        by_point[pid] = ln  # a duplicate can only repeat a row
     n, b = spec.n_points, spec.batch
     complete = set()
     for k in range(math.ceil(n / b)):
@@ -117,22 +120,32 @@ def _prepare(spec: Spec, out: Path, resume: bool):
     out.mkdir(parents=True, exist_ok=True)
     cols = columns(spec.payload())
     table, meta = out / TABLE, out / META
-    info = {"spec": spec.source, "name": spec.name, "compute": spec.compute,
-            "digest": spec.digest(), "n_points": spec.n_points, "batch": spec.batch,
-            "keys": list(spec.keys)}
+    info = {
+        "spec": spec.source,
+        "name": spec.name,
+        "compute": spec.compute,
+        "digest": spec.digest(),
+        "n_points": spec.n_points,
+        "batch": spec.batch,
+        "keys": list(spec.keys),
+    }
     done_batches: set = set()
     if table.exists():
         if not resume:
-            raise SweepError(f"{table} exists: pass --resume to finish that sweep, or "
-                             f"another --out")
+            raise SweepError(
+                f"{table} exists: pass --resume to finish that sweep, or another --out"
+            )
         old = json.loads(meta.read_text()) if meta.exists() else {}
         if old.get("digest") != info["digest"]:
-            raise SweepError(f"{out} holds another sweep ({old.get('spec')}, digest "
-                             f"{str(old.get('digest'))[:12]}): --resume needs the same spec")
+            raise SweepError(
+                f"{out} holds another sweep ({old.get('spec')}, digest "
+                f"{str(old.get('digest'))[:12]}): --resume needs the same spec"
+            )
         keep, done_batches = _read_done(table, cols, spec)
         tmp = table.with_suffix(".tmp")
-        tmp.write_text(_rows_text(cols, [dict(zip(cols, cols))])
-                       + "".join(keep[p] for p in sorted(keep)))
+        tmp.write_text(
+            _rows_text(cols, [dict(zip(cols, cols))]) + "".join(keep[p] for p in sorted(keep))
+        )
         os.replace(tmp, table)
     else:
         table.write_text(_rows_text(cols, [dict(zip(cols, cols))]))
@@ -142,8 +155,11 @@ def _prepare(spec: Spec, out: Path, resume: bool):
 
 def _batches(spec: Spec, skip: set) -> list:
     n, b = spec.n_points, spec.batch
-    return [(k, list(range(k * b, min((k + 1) * b, n))))
-            for k in range(math.ceil(n / b)) if k not in skip]
+    return [
+        (k, list(range(k * b, min((k + 1) * b, n))))
+        for k in range(math.ceil(n / b))
+        if k not in skip
+    ]
 
 
 # ------------------------------------------------------------------ backends
@@ -162,13 +178,13 @@ def _processes(spec, batches, sink, workers: int):
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
+
     payload = spec.payload()
     tries = {k: 0 for k, _ in batches}
     pending = dict(batches)
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     while pending:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                   initializer=_ignore_sigint)
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
         try:
             futs = {}
             for k, ids in pending.items():
@@ -182,24 +198,36 @@ def _processes(spec, batches, sink, workers: int):
                     try:
                         rows = f.result()
                     except BrokenProcessPool:
-                        broken = True        # a worker died: rebuild, retry what is left
+                        broken = True  # a worker died: rebuild, retry what is left
                         continue
                     sink(k, rows)
                     pending.pop(k)
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
         if pending:
-            print(f"sweep: a worker process died; retrying {len(pending)} unfinished "
-                  f"batches in a new pool", file=sys.stderr, flush=True)
+            print(
+                f"sweep: a worker process died; retrying {len(pending)} unfinished "
+                f"batches in a new pool",
+                file=sys.stderr,
+                flush=True,
+            )
         for k in [k for k in pending if tries[k] >= MAX_TRIES]:
             ids = pending.pop(k)
-            sink(k, _lost_rows(spec, ids, f"the worker process running this batch died "
-                                          f"{tries[k]} times (killed, or out of memory)"))
+            sink(
+                k,
+                _lost_rows(
+                    spec,
+                    ids,
+                    f"the worker process running this batch died "
+                    f"{tries[k]} times (killed, or out of memory)",
+                ),
+            )
 
 
 def _lost_rows(spec, ids, why):
     from .evaluate import _raised
-    cols = columns(spec.payload())[len(spec.keys) + 1:]
+
+    cols = columns(spec.payload())[len(spec.keys) + 1 :]
     rows = []
     for i in ids:
         r = {"point": i, **{k: float(v) for k, v in zip(spec.keys, spec.points[i])}}
@@ -214,27 +242,44 @@ def dask_client(scheduler: str, workers: Optional[int]):
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'soft_gripper[cluster]' "
-                         "(dask[distributed]); without it use --workers N") from None
+        raise SweepError(
+            "--scheduler needs Dask: pip install 'soft_gripper[cluster]' "
+            "(dask[distributed]); without it use --workers N"
+        ) from None
     if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        )
         return Client(cluster), cluster
     try:
         return Client(scheduler, timeout="5s"), None
     except (OSError, TimeoutError) as e:
-        raise SweepError(f"--scheduler {scheduler}: no Dask scheduler answers there ({e}); "
-                         f"start one with dask scheduler / dask worker, or use "
-                         f"--scheduler local") from None
+        raise SweepError(
+            f"--scheduler {scheduler}: no Dask scheduler answers there ({e}); "
+            f"start one with dask scheduler / dask worker, or use "
+            f"--scheduler local"
+        ) from None
 
 
 def _dask(spec, batches, sink, client):
     from distributed import as_completed
+
     payload = client.scatter(spec.payload(), broadcast=True)
     digest = spec.digest()[:16]
-    futs = [client.submit(run_batch, payload, ids, spec.points[ids],
-                          key=f"soft-gripper-sweep-{digest}-{k}", retries=MAX_TRIES)
-            for k, ids in batches]
+    futs = [
+        client.submit(
+            run_batch,
+            payload,
+            ids,
+            spec.points[ids],
+            key=f"soft-gripper-sweep-{digest}-{k}",
+            retries=MAX_TRIES,
+        )
+        for k, ids in batches
+    ]
     keys = {f.key: k for f, (k, _) in zip(futs, batches)}
     try:
         for f in as_completed(futs):
@@ -246,8 +291,16 @@ def _dask(spec, batches, sink, client):
 
 
 # ------------------------------------------------------------------ run
-def run(spec: Spec, out, *, workers: Optional[int] = None, scheduler: Optional[str] = None,
-        resume: bool = False, progress: Optional[Callable] = None, client=None) -> dict:
+def run(
+    spec: Spec,
+    out,
+    *,
+    workers: Optional[int] = None,
+    scheduler: Optional[str] = None,
+    resume: bool = False,
+    progress: Optional[Callable] = None,
+    client=None,
+) -> dict:
     """Run every point of ``spec`` not yet in ``out/results.csv``.
 
     Parameters
@@ -280,7 +333,7 @@ def run(spec: Spec, out, *, workers: Optional[int] = None, scheduler: Optional[s
     fh = open(table, "a", newline="")
 
     def sink(k, rows):
-        fh.write(_rows_text(cols, rows))      # one write per batch, then flushed
+        fh.write(_rows_text(cols, rows))  # one write per batch, then flushed
         fh.flush()
         prog.add(len(rows))
 
@@ -315,8 +368,13 @@ def run(spec: Spec, out, *, workers: Optional[int] = None, scheduler: Optional[s
     if hasattr(prog, "add"):
         prog.add(0, force=True)
     _sort_table(table)
-    return {"points": spec.n_points, "computed": n_left, "wall_s": wall, "backend": backend,
-            "table": str(table)}
+    return {
+        "points": spec.n_points,
+        "computed": n_left,
+        "wall_s": wall,
+        "backend": backend,
+        "table": str(table),
+    }
 
 
 def _sort_table(table: Path) -> None:

@@ -24,6 +24,7 @@ building the scene with it (:func:`soft_gripper.core.scene.scene_from_dict`,
 whose dataclasses hold the names, units and bounds), so a renamed gain is
 found where the scene finds it.
 """
+
 from __future__ import annotations
 
 import copy
@@ -97,18 +98,27 @@ class Spec:
         """sha256 of what determines the table (the scene, the keys, every point, the
         computation): a resumed sweep must be this sweep."""
         h = hashlib.sha256()
-        h.update(json.dumps([self.compute, self.scene_data, list(self.keys),
-                             self.fixed_angles_deg, self.batch], sort_keys=True,
-                            default=str).encode())
+        h.update(
+            json.dumps(
+                [self.compute, self.scene_data, list(self.keys), self.fixed_angles_deg, self.batch],
+                sort_keys=True,
+                default=str,
+            ).encode()
+        )
         h.update(np.ascontiguousarray(self.points, dtype=np.float64).tobytes())
         return h.hexdigest()
 
     def payload(self) -> dict:
         """What a worker needs to evaluate points (picklable, small)."""
-        return {"compute": self.compute, "scene_data": self.scene_data,
-                "scene_source": self.scene_source, "keys": list(self.keys),
-                "fixed_angles_deg": self.fixed_angles_deg, "n_motions": self.n_motions,
-                "digest": self.digest()}
+        return {
+            "compute": self.compute,
+            "scene_data": self.scene_data,
+            "scene_source": self.scene_source,
+            "keys": list(self.keys),
+            "fixed_angles_deg": self.fixed_angles_deg,
+            "n_motions": self.n_motions,
+            "digest": self.digest(),
+        }
 
 
 # ------------------------------------------------------------------ scene overrides
@@ -140,11 +150,14 @@ def apply_overrides(data: Mapping, overrides: Mapping[str, float]) -> dict:
             elif isinstance(node, list) and isinstance(p, int) and p < len(node):
                 nxt = node[p]
             else:
-                raise KeyError(f"{'.'.join(map(str, parts[:i + 1]))} is not a mapping or "
-                               f"a list entry of the scene")
+                raise KeyError(
+                    f"{'.'.join(map(str, parts[: i + 1]))} is not a mapping or "
+                    f"a list entry of the scene"
+                )
             if not isinstance(nxt, (dict, list)):
-                raise KeyError(f"{'.'.join(map(str, parts[:i + 1]))} holds {nxt!r}, not a "
-                               f"mapping or list")
+                raise KeyError(
+                    f"{'.'.join(map(str, parts[: i + 1]))} holds {nxt!r}, not a mapping or list"
+                )
             if isinstance(nxt, list):
                 nxt = node[p] = list(nxt)
             node = nxt
@@ -164,6 +177,7 @@ def scene_overrides(keys, values) -> dict:
 # ------------------------------------------------------------------ loading
 def _load_yaml(path: Path) -> dict:
     import yaml
+
     try:
         data = yaml.safe_load(path.read_text())
     except OSError as e:
@@ -197,8 +211,9 @@ def _axis_values(src, key, ax) -> np.ndarray:
         return np.array([_number(src, f"{where}.values[{i}]", v) for i, v in enumerate(vals)])
     unknown = set(ax) - {"start", "stop", "num"}
     if unknown or len(ax) != 3:
-        raise SpecError(src, where, dict(ax), "needs exactly start, stop and num "
-                        "(or values: [...])")
+        raise SpecError(
+            src, where, dict(ax), "needs exactly start, stop and num (or values: [...])"
+        )
     num = ax["num"]
     if isinstance(num, bool) or not isinstance(num, int) or num < 1:
         raise SpecError(src, f"{where}.num", num, "empty axis: num must be an integer >= 1")
@@ -231,20 +246,34 @@ def read_identification(path: Path, src: str, keys=None):
         names = list(doc["covariance"]["names"])
         matrix = np.array(doc["covariance"]["matrix"], dtype=float)
     except (KeyError, TypeError, ValueError) as e:
-        raise SpecError(src, where, str(path), f"not an identification result: needs "
-                        f"parameters[].name/value and covariance.names/matrix ({e!r})") from None
+        raise SpecError(
+            src,
+            where,
+            str(path),
+            f"not an identification result: needs "
+            f"parameters[].name/value and covariance.names/matrix ({e!r})",
+        ) from None
     if matrix.shape != (len(names), len(names)):
-        raise SpecError(src, where, str(path), f"covariance.matrix is {matrix.shape}, "
-                        f"names has {len(names)} entries")
+        raise SpecError(
+            src,
+            where,
+            str(path),
+            f"covariance.matrix is {matrix.shape}, names has {len(names)} entries",
+        )
     keys = names if keys is None else list(keys)
     idx = []
     for k in keys:
         if k not in names or k not in params:
-            raise SpecError(src, "samples.normal.keys", k, f"not in {path.name}'s covariance "
-                            f"and parameters (has: {', '.join(names)})")
+            raise SpecError(
+                src,
+                "samples.normal.keys",
+                k,
+                f"not in {path.name}'s covariance and parameters (has: {', '.join(names)})",
+            )
         idx.append(names.index(k))
-    mean = np.array([_number(src, f"{path.name}: parameters[{k}].value", params[k]["value"])
-                     for k in keys])
+    mean = np.array(
+        [_number(src, f"{path.name}: parameters[{k}].value", params[k]["value"]) for k in keys]
+    )
     cov = matrix[np.ix_(idx, idx)]
     if not np.all(np.isfinite(cov)) or not np.allclose(cov, cov.T, rtol=1e-9, atol=0):
         raise SpecError(src, where, str(path), "covariance.matrix must be finite and symmetric")
@@ -257,8 +286,12 @@ def _samples(src, base: Path, s: Mapping):
     """Sampled keys and an (n, k) array of their values (seeded)."""
     unknown = set(s) - {"n", "seed", "method", "uniform", "normal"}
     if unknown:
-        raise SpecError(src, f"samples.{sorted(unknown)[0]}", s[sorted(unknown)[0]],
-                        "unknown key (known: method, n, normal, seed, uniform)")
+        raise SpecError(
+            src,
+            f"samples.{sorted(unknown)[0]}",
+            s[sorted(unknown)[0]],
+            "unknown key (known: method, n, normal, seed, uniform)",
+        )
     n = s.get("n")
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise SpecError(src, "samples.n", n, "must be an integer >= 1")
@@ -286,20 +319,27 @@ def _samples(src, base: Path, s: Mapping):
             hi.append(b)
         if method == "lhs":
             # one stratum per sample and key, strata shuffled independently per key
-            u = (rng.permuted(np.tile(np.arange(n), (len(lo), 1)), axis=1).T
-                 + rng.random((n, len(lo)))) / n
+            u = (
+                rng.permuted(np.tile(np.arange(n), (len(lo), 1)), axis=1).T
+                + rng.random((n, len(lo)))
+            ) / n
         else:
             u = rng.random((n, len(lo)))
         cols.append(np.asarray(lo) + u * (np.asarray(hi) - np.asarray(lo)))
     norm = s.get("normal")
     if norm is not None:
         if not isinstance(norm, Mapping) or "from" not in norm:
-            raise SpecError(src, "samples.normal", norm, "must be {from: RESULT.json, "
-                            "scale: 1.0, keys: [...]}")
+            raise SpecError(
+                src, "samples.normal", norm, "must be {from: RESULT.json, scale: 1.0, keys: [...]}"
+            )
         bad = set(norm) - {"from", "scale", "keys"}
         if bad:
-            raise SpecError(src, f"samples.normal.{sorted(bad)[0]}", norm[sorted(bad)[0]],
-                            "unknown key (known: from, keys, scale)")
+            raise SpecError(
+                src,
+                f"samples.normal.{sorted(bad)[0]}",
+                norm[sorted(bad)[0]],
+                "unknown key (known: from, keys, scale)",
+            )
         scale = _number(src, "samples.normal.scale", norm.get("scale", 1.0))
         if scale < 0:
             raise SpecError(src, "samples.normal.scale", scale, "must be >= 0")
@@ -309,8 +349,9 @@ def _samples(src, base: Path, s: Mapping):
         nkeys, mean, cov = read_identification(path, src, norm.get("keys"))
         dup = set(nkeys) & set(keys)
         if dup:
-            raise SpecError(src, "samples.normal.keys", sorted(dup)[0],
-                            "is sampled uniformly as well")
+            raise SpecError(
+                src, "samples.normal.keys", sorted(dup)[0], "is sampled uniformly as well"
+            )
         # scale multiplies the standard deviations: scale 0 gives the mean exactly
         # (z * 0 = 0), so every sample is the nominal run
         w, v = np.linalg.eigh(0.5 * (cov + cov.T))
@@ -366,8 +407,9 @@ def load_spec(path: str | os.PathLike) -> Spec:
         mesh = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=1)
     else:
         mesh = np.zeros((1, 0))
-    points = np.hstack([np.repeat(mesh, s_vals.shape[0], axis=0),
-                        np.tile(s_vals, (mesh.shape[0], 1))])
+    points = np.hstack(
+        [np.repeat(mesh, s_vals.shape[0], axis=0), np.tile(s_vals, (mesh.shape[0], 1))]
+    )
 
     fixed = None
     pred = data.get("predict")
@@ -375,9 +417,13 @@ def load_spec(path: str | os.PathLike) -> Spec:
         missing = [k for k in ANGLE_KEYS if k not in keys]
         if missing:
             if not isinstance(pred, Mapping) or "theta_deg" not in pred:
-                raise SpecError(src, "predict.theta_deg", None,
-                                f"{' and '.join(missing)} is no axis: give predict: "
-                                f"{{theta_deg: [THETA1, THETA2]}}")
+                raise SpecError(
+                    src,
+                    "predict.theta_deg",
+                    None,
+                    f"{' and '.join(missing)} is no axis: give predict: "
+                    f"{{theta_deg: [THETA1, THETA2]}}",
+                )
             th = pred["theta_deg"]
             if not (isinstance(th, list) and len(th) == 2):
                 raise SpecError(src, "predict.theta_deg", th, "must be [THETA1, THETA2]")
@@ -385,9 +431,14 @@ def load_spec(path: str | os.PathLike) -> Spec:
     else:
         for k in ANGLE_KEYS:
             if k in keys:
-                raise SpecError(src, k, None, "is predict's joint angle; a simulate sweep "
-                                "names scene keys (initial_state.theta1_deg, "
-                                "schedule.motions_deg.0.0, ...)")
+                raise SpecError(
+                    src,
+                    k,
+                    None,
+                    "is predict's joint angle; a simulate sweep "
+                    "names scene keys (initial_state.theta1_deg, "
+                    "schedule.motions_deg.0.0, ...)",
+                )
         if pred is not None:
             raise SpecError(src, "predict", pred, "only for compute: predict")
     batch = data.get("batch")
@@ -396,17 +447,31 @@ def load_spec(path: str | os.PathLike) -> Spec:
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise SpecError(src, "batch", batch, "must be an integer >= 1")
     name = str(data.get("name", path.stem))
-    spec = Spec(src, compute, scene_data, scene_source, tuple(keys), points, fixed, batch,
-                tuple(grid_keys), tuple(len(a) for a in axes), int(s_vals.shape[0]), name,
-                description={"grid": {k: [float(a[0]), float(a[-1]), len(a)]
-                                      for k, a in zip(grid_keys, axes)},
-                             "samples": data.get("samples")})
+    spec = Spec(
+        src,
+        compute,
+        scene_data,
+        scene_source,
+        tuple(keys),
+        points,
+        fixed,
+        batch,
+        tuple(grid_keys),
+        tuple(len(a) for a in axes),
+        int(s_vals.shape[0]),
+        name,
+        description={
+            "grid": {k: [float(a[0]), float(a[-1]), len(a)] for k, a in zip(grid_keys, axes)},
+            "samples": data.get("samples"),
+        },
+    )
     n_motions = check_points(spec, axes)
     return _replace(spec, n_motions=n_motions)
 
 
 def _replace(spec, **kw):
     import dataclasses
+
     return dataclasses.replace(spec, **kw)
 
 
@@ -420,13 +485,14 @@ def default_batch(compute, grid_keys, axes, n_points) -> int:
 
 def _base_scene(src, base: Path, name):
     from ..io.scene_files import load_scene, load_yaml, resolve_scene_path
+
     if not isinstance(name, str) or not name:
         raise SpecError(src, "scene", name, "must be a scene name or YAML path")
     cand = base / name
     ref = str(cand) if (name.endswith((".yaml", ".yml")) and cand.is_file()) else name
     try:
         p = resolve_scene_path(ref)
-        load_scene(p)          # the base scene itself must load
+        load_scene(p)  # the base scene itself must load
         return load_yaml(p), str(p)
     except (SceneError, FileNotFoundError) as e:
         raise SpecError(src, "scene", name, f"the scene does not load: {e}") from None
@@ -435,9 +501,11 @@ def _base_scene(src, base: Path, name):
 def build_scene(scene_data, scene_source, overrides):
     """The scene of one point (raises KeyError / SceneError on a refused key)."""
     from ..core.scene import scene_from_dict
-    return scene_from_dict(apply_overrides(scene_data, overrides),
-                           source=f"{scene_source} with {overrides}" if overrides
-                           else scene_source)
+
+    return scene_from_dict(
+        apply_overrides(scene_data, overrides),
+        source=f"{scene_source} with {overrides}" if overrides else scene_source,
+    )
 
 
 def check_points(spec: Spec, axes) -> int:
@@ -472,8 +540,12 @@ def check_points(spec: Spec, axes) -> int:
         if key in ANGLE_KEYS:
             bad = col[(col < lo) | (col > hi)]
             if bad.size:
-                raise SpecError(src, key, float(bad[0]), f"outside the joint limits "
-                                f"[{lo:g}, {hi:g}] deg of {spec.scene_source}")
+                raise SpecError(
+                    src,
+                    key,
+                    float(bad[0]),
+                    f"outside the joint limits [{lo:g}, {hi:g}] deg of {spec.scene_source}",
+                )
             continue
         if key in spec.grid_keys:
             for v in axes[spec.grid_keys.index(key)]:
@@ -481,21 +553,29 @@ def check_points(spec: Spec, axes) -> int:
     if spec.fixed_angles_deg is not None:
         for k, v in zip(ANGLE_KEYS, spec.fixed_angles_deg):
             if not lo <= v <= hi:
-                raise SpecError(src, "predict.theta_deg", v, f"{k} outside the joint limits "
-                                f"[{lo:g}, {hi:g}] deg")
-    s_idx = [j for j, k in enumerate(spec.keys)
-             if k not in spec.grid_keys and k not in ANGLE_KEYS]
+                raise SpecError(
+                    src,
+                    "predict.theta_deg",
+                    v,
+                    f"{k} outside the joint limits [{lo:g}, {hi:g}] deg",
+                )
+    s_idx = [j for j, k in enumerate(spec.keys) if k not in spec.grid_keys and k not in ANGLE_KEYS]
     if s_idx:
         s_keys = [spec.keys[j] for j in s_idx]
-        for i in range(spec.n_samples):       # the samples repeat for every grid point
+        for i in range(spec.n_samples):  # the samples repeat for every grid point
             vals = spec.points[i, s_idx]
             ov = dict(zip(s_keys, (float(v) for v in vals)))
             try:
                 build_scene(spec.scene_data, spec.scene_source, ov)
             except (KeyError, SceneError) as e:
                 k, v = _culprit(spec, ov, e)
-                raise SpecError(src, k, v, f"sample {i}: refused by the scene: "
-                                f"{e.args[0] if isinstance(e, KeyError) else e}") from None
+                raise SpecError(
+                    src,
+                    k,
+                    v,
+                    f"sample {i}: refused by the scene: "
+                    f"{e.args[0] if isinstance(e, KeyError) else e}",
+                ) from None
     return len(base.motions)
 
 

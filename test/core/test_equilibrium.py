@@ -1,14 +1,21 @@
 """The open-loop predictor (docs/model.md §8): stationarity, stability, fold, validity."""
+
 import dataclasses
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from soft_gripper.core.dynamics import Inputs, PinchSystem
-from soft_gripper.core.equilibrium import (FOLD_TOL_RAD, EquilibriumSolver, NoEquilibrium,
-                                           RESIDUAL_TOL, solve_equilibrium)
+from soft_gripper.core.equilibrium import (
+    FOLD_TOL_RAD,
+    RESIDUAL_TOL,
+    EquilibriumSolver,
+    NoEquilibrium,
+    solve_equilibrium,
+)
 from soft_gripper.core.params import Effects, GripperParams
 
 P = GripperParams()
@@ -61,7 +68,7 @@ def test_warm_start_takes_fewer_iterations():
     cold = EquilibriumSolver().solve(R(-2.1), R(13.1))
     warm = s.solve(R(-2.1), R(13.1))
     assert warm.iterations < cold.iterations
-    assert warm.pose == pytest.approx(cold.pose, abs=1e-9)      # the same grasp
+    assert warm.pose == pytest.approx(cold.pose, abs=1e-9)  # the same grasp
 
 
 def test_fold_beyond_table2_motion7_is_reported():
@@ -98,7 +105,7 @@ def test_just_before_the_fold_there_is_a_minimum():
 
 def test_contact_lost_is_refused_with_the_fingertip_named():
     with pytest.raises(NoEquilibrium) as ei:
-        EquilibriumSolver().solve(R(-3), R(-3))      # fingers open: nothing holds the object
+        EquilibriumSolver().solve(R(-3), R(-3))  # fingers open: nothing holds the object
     assert ei.value.quantity == "no_contact", str(ei.value)
     with pytest.raises(NoEquilibrium) as ei:
         EquilibriumSolver().solve(math.nan, 0.1)
@@ -145,7 +152,7 @@ def test_without_tangential_deformation_the_orientation_is_fixed_by_rolling():
     b = EquilibriumSolver(effects=Effects(fingertip_model="radial")).solve(R(2), R(10))
     assert a.is_grasp and b.is_grasp
     assert a.theta == pytest.approx(b.theta, abs=1e-9)
-    assert a.x != pytest.approx(b.x, abs=1e-6)      # the laws differ, the poses do too
+    assert a.x != pytest.approx(b.x, abs=1e-6)  # the laws differ, the poses do too
     np.testing.assert_array_equal(a.dt, [0, 0])
 
 
@@ -157,6 +164,7 @@ def test_without_tangential_deformation_the_slope_is_steeper():
         x = [p.x for p in pts]
         th = [p.theta for p in pts]
         return np.polyfit(x, th, 1)[0]
+
     with_t, without_t = slope(Effects()), slope(Effects(tangential_deformation=False))
     assert without_t > with_t * 1.1
 
@@ -165,7 +173,7 @@ def test_as_printed_coupling_gives_a_different_pose():
     a = EquilibriumSolver().solve(R(-2), R(13))
     b = EquilibriumSolver(effects=Effects(tangential_coupling="as_printed")).solve(R(-2), R(13))
     assert a.is_grasp and b.is_grasp
-    assert abs(math.degrees(a.theta - b.theta)) > 1.0      # ~2.9 deg apart (measured)
+    assert abs(math.degrees(a.theta - b.theta)) > 1.0  # ~2.9 deg apart (measured)
 
 
 @settings(max_examples=40, deadline=None)

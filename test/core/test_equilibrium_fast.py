@@ -1,21 +1,24 @@
 """The compiled equilibrium Newton agrees with the reference (docs/model.md §8)."""
+
 import dataclasses
 import math
 
 import numpy as np
 import pytest
+from deps import require
 
 from soft_gripper.core.equilibrium import EquilibriumSolver, NoEquilibrium
 from soft_gripper.core.fast import HAVE_NUMBA
 from soft_gripper.core.params import Effects, GripperParams
-from deps import require
 
-require("numba")        # the compiled Newton is what this module tests
+require("numba")  # the compiled Newton is what this module tests
 
-EFFECTS = {"parallel": Effects(),
-           "no_dt": dataclasses.replace(Effects(), tangential_deformation=False),
-           "radial": dataclasses.replace(Effects(), fingertip_model="radial"),
-           "no_gravity": dataclasses.replace(Effects(), gravity=False)}
+EFFECTS = {
+    "parallel": Effects(),
+    "no_dt": dataclasses.replace(Effects(), tangential_deformation=False),
+    "radial": dataclasses.replace(Effects(), fingertip_model="radial"),
+    "no_gravity": dataclasses.replace(Effects(), gravity=False),
+}
 
 
 def _solve(solver, th1, th2):
@@ -43,8 +46,7 @@ def test_fast_and_reference_agree_along_a_sweep_through_the_fold(name):
         kinds.add(ra.stability)
         # iteration counts may differ: a warm start far from the answer backtracks
         # along a path that rounding (1e-18 in the start) can change
-        assert (rb.stability, rb.method, rb.converged) == \
-            (ra.stability, ra.method, ra.converged)
+        assert (rb.stability, rb.method, rb.converged) == (ra.stability, ra.method, ra.converged)
         np.testing.assert_allclose(rb.pose, ra.pose, rtol=0, atol=1e-12)
         for f in ("dn", "dt", "theta_p"):
             np.testing.assert_allclose(getattr(rb, f), getattr(ra, f), rtol=0, atol=1e-12)
@@ -52,14 +54,16 @@ def test_fast_and_reference_agree_along_a_sweep_through_the_fold(name):
             np.testing.assert_allclose(getattr(rb, f), getattr(ra, f), rtol=1e-9, atol=1e-9)
         ev = ra.hessian_eigenvalues
         assert rb.hessian_eigenvalues.shape == ev.shape
-        np.testing.assert_allclose(rb.hessian_eigenvalues, ev, rtol=1e-7,
-                                   atol=1e-9 * np.max(np.abs(ev)))
+        np.testing.assert_allclose(
+            rb.hessian_eigenvalues, ev, rtol=1e-7, atol=1e-9 * np.max(np.abs(ev))
+        )
     if name == "parallel":
         assert {"minimum", "fold"} <= kinds
 
 
 def test_fast_residual_matches_the_reference_residual_and_jacobian():
     from soft_gripper.core.generated import fast_equilibrium as fe
+
     for eff in EFFECTS.values():
         s = EquilibriumSolver(GripperParams(), eff, fast=True)
         n = 3 if s._has_dt else 5

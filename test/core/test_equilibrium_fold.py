@@ -13,6 +13,7 @@ Independent references, written here and not taken from the solver under test:
 * the contact angle, a bracketed root (``brentq``) of the normal constraint (M3) of
   :func:`kinematics.constraints` at the upright centred pose.
 """
+
 import functools
 import json
 import math
@@ -26,10 +27,15 @@ import scipy.optimize as scipy_optimize
 from deps import require
 
 require("hypothesis")
-from hypothesis import HealthCheck, example, given, settings, strategies as st  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
+from hypothesis import strategies as st
 
 from soft_gripper.core.equilibrium import (  # noqa: E402
-    FOLD_TOL_RAD, EquilibriumSolver, NoEquilibrium, RESIDUAL_TOL)
+    FOLD_TOL_RAD,
+    RESIDUAL_TOL,
+    EquilibriumSolver,
+    NoEquilibrium,
+)
 from soft_gripper.core.kinematics import constraints  # noqa: E402
 from soft_gripper.core.params import Effects, GripperParams  # noqa: E402
 
@@ -49,15 +55,21 @@ def stepped_minimum(theta_bar, D_target, D_from=R(19.0), step=R(0.01)):
 
     Each root starts from the previous one (a stable neighbour) and must be positive definite.
     """
-    z = EquilibriumSolver(P, Effects(), fast=False).solve(theta_bar - D_from,
-                                                          theta_bar + D_from).pose
+    z = (
+        EquilibriumSolver(P, Effects(), fast=False)
+        .solve(theta_bar - D_from, theta_bar + D_from)
+        .pose
+    )
     Ds = np.arange(D_from, D_target, step)[1:].tolist() + [D_target]
     for D in Ds:
-        sol = scipy_optimize.root(lambda v: gradient(theta_bar, D, v), z, jac=True,
-                                  method="hybr", options={"xtol": 1e-13})
+        sol = scipy_optimize.root(
+            lambda v: gradient(theta_bar, D, v), z, jac=True, method="hybr", options={"xtol": 1e-13}
+        )
         # (hybr may stop at "xtol too small" once at rounding: judge by the residual)
-        assert np.max(np.abs(gradient(theta_bar, D, sol.x)[0])) < 1e-8, (math.degrees(D),
-                                                                          sol.message)
+        assert np.max(np.abs(gradient(theta_bar, D, sol.x)[0])) < 1e-8, (
+            math.degrees(D),
+            sol.message,
+        )
         assert np.max(np.abs(sol.x - z)[:2]) < 1e-3, "a jump: left the branch"
         z = sol.x
         assert np.all(np.linalg.eigvalsh(gradient(theta_bar, D, z)[1]) > 0), math.degrees(D)
@@ -86,21 +98,28 @@ def true_fold(theta_bar_deg):
         z, D, v = u[:3], u[3], u[4:]
         F, H = gradient(tb, D, z)
         return np.concatenate([F, H @ v, [v @ v - 1.0]])
-    sol = scipy_optimize.root(ext, np.concatenate([z0, [D0], v0]), method="hybr",
-                              options={"xtol": 1e-13})
+
+    sol = scipy_optimize.root(
+        ext, np.concatenate([z0, [D0], v0]), method="hybr", options={"xtol": 1e-13}
+    )
     assert np.max(np.abs(ext(sol.x))) < 1e-7, sol.message
-    z, D, v = sol.x[:3], sol.x[3], sol.x[4:]
+    z, D = sol.x[:3], sol.x[3]
     H = gradient(tb, D, z)[1]
     ev = np.linalg.eigvalsh(H)
-    assert abs(ev[0]) < 1e-6 * ev[-1] and ev[1] > 0, ev        # a simple zero eigenvalue
+    assert abs(ev[0]) < 1e-6 * ev[-1] and ev[1] > 0, ev  # a simple zero eigenvalue
     assert D > D0
     return float(D)
 
 
 def predict(*args):
     env = dict(os.environ, PYTHONPATH=os.getcwd())
-    return subprocess.run([sys.executable, "-m", "soft_gripper.cli", "predict", *args],
-                          capture_output=True, text=True, timeout=120, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "soft_gripper.cli", "predict", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
 
 
 @pytest.mark.parametrize("angles", [(-16.467, 22.467), (-16.447, 22.447)])
@@ -111,7 +130,7 @@ def test_table1_points_just_below_the_fold_are_stable_grasps(angles):
     d = json.loads(r.stdout)
     assert d["is_grasp"] and d["stability"] == "minimum"
     tb, D = R(0.5 * (angles[0] + angles[1])), R(0.5 * (angles[1] - angles[0]))
-    assert D < true_fold(3.0)                       # before the fold, by the extended system
+    assert D < true_fold(3.0)  # before the fold, by the extended system
     z = stepped_minimum(tb, D)
     np.testing.assert_allclose([d["x_m"], d["y_m"]], z[:2], rtol=0, atol=1e-12)
     assert d["theta_obj_rad"] == pytest.approx(z[2], abs=1e-12)
@@ -121,7 +140,7 @@ def test_table1_points_just_below_the_fold_are_stable_grasps(angles):
 
 def test_the_printed_fold_bracket_contains_the_true_fold():
     Dstar = true_fold(3.0)
-    r = predict("--angles-deg", "-16.5", "22.5")          # D = 19.5 deg, just beyond
+    r = predict("--angles-deg", "-16.5", "22.5")  # D = 19.5 deg, just beyond
     assert r.returncode == 1 and "fold" in r.stderr and "no stable grasp" in r.stderr
     with pytest.raises(NoEquilibrium) as ei:
         EquilibriumSolver(fast=False).solve(R(-16.5), R(22.5))
@@ -132,8 +151,11 @@ def test_the_printed_fold_bracket_contains_the_true_fold():
     assert 0.5 * (lo[1] - lo[0]) == e.value and 0.5 * (hi[1] - hi[0]) == e.limit
     # the printed bracket (6 decimals of a degree) holds it too
     assert f"D = {math.degrees(e.value):.6f} deg, last minimum" in r.stderr
-    assert float(f"{math.degrees(e.value):.6f}") - 1e-6 <= math.degrees(Dstar) <= \
-        float(f"{math.degrees(e.limit):.6f}") + 1e-6
+    assert (
+        float(f"{math.degrees(e.value):.6f}") - 1e-6
+        <= math.degrees(Dstar)
+        <= float(f"{math.degrees(e.limit):.6f}") + 1e-6
+    )
     d = json.loads(predict("--angles-deg", "-16.5", "22.5", "--json").stdout)
     assert d["quantity"] == "fold"
     np.testing.assert_allclose(d["fold_bracket_deg"], np.degrees(e.bracket), rtol=0, atol=1e-9)
@@ -144,17 +166,26 @@ def _d_of(t1, t2):
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(theta_bar=st.sampled_from([3.0, 5.0]), sign=st.sampled_from([1.0, -1.0]),
-       offsets=st.lists(st.one_of(st.floats(-2.0, 0.5),
-                                  st.floats(-7.0, -0.5).map(lambda u: 10.0 ** u),
-                                  st.floats(-7.0, -0.5).map(lambda u: -10.0 ** u)),
-                        min_size=2, max_size=6))
+@given(
+    theta_bar=st.sampled_from([3.0, 5.0]),
+    sign=st.sampled_from([1.0, -1.0]),
+    offsets=st.lists(
+        st.one_of(
+            st.floats(-2.0, 0.5),
+            st.floats(-7.0, -0.5).map(lambda u: 10.0**u),
+            st.floats(-7.0, -0.5).map(lambda u: -(10.0**u)),
+        ),
+        min_size=2,
+        max_size=6,
+    ),
+)
 @example(theta_bar=3.0, sign=1.0, offsets=[-1.0, -0.03, -0.05, 0.003, -1e-4])
 @example(theta_bar=5.0, sign=-1.0, offsets=[-0.5, 1e-3, -1e-5, -0.2])
-@example(theta_bar=3.0, sign=1.0, offsets=[-0.5, -0.03125])   # the saddle Newton found first
-@example(theta_bar=5.0, sign=1.0, offsets=[0.0, -1e-7])       # a rejection from far away
-def test_a_walk_towards_the_fold_says_no_grasp_only_beyond_the_bisected_fold(theta_bar, sign,
-                                                                            offsets):
+@example(theta_bar=3.0, sign=1.0, offsets=[-0.5, -0.03125])  # the saddle Newton found first
+@example(theta_bar=5.0, sign=1.0, offsets=[0.0, -1e-7])  # a rejection from far away
+def test_a_walk_towards_the_fold_says_no_grasp_only_beyond_the_bisected_fold(
+    theta_bar, sign, offsets
+):
     """A warm-started solver (the predictor's path) walks along θ̄ = const to targets at
     D* + offset (offsets in degrees, some within 1e-7° of the fold). Every grasp lies before
     the true fold and is stable; every "no grasp" lies beyond the bisected fold, whose bracket
@@ -172,13 +203,12 @@ def test_a_walk_towards_the_fold_says_no_grasp_only_beyond_the_bisected_fold(the
             lo, hi = sorted((abs(e.value), abs(e.limit)))
             assert lo - DSTAR_ACCURACY <= Dstar <= hi + DSTAR_ACCURACY, (lo, Dstar, hi)
             assert hi - lo <= FOLD_TOL_RAD
-            assert abs(D) >= lo, (abs(D), lo)       # beyond the bisected fold
+            assert abs(D) >= lo, (abs(D), lo)  # beyond the bisected fold
             continue
         if res.is_grasp:
-            assert abs(D) <= Dstar + DSTAR_ACCURACY, (math.degrees(abs(D)),
-                                                      math.degrees(Dstar))
+            assert abs(D) <= Dstar + DSTAR_ACCURACY, (math.degrees(abs(D)), math.degrees(Dstar))
             assert res.residual < RESIDUAL_TOL and np.all(res.hessian_eigenvalues > 0)
-        else:           # a saddle, flagged: only where the continuation found no minimum
+        else:  # a saddle, flagged: only where the continuation found no minimum
             assert abs(D) >= Dstar - FOLD_TOL_RAD, (math.degrees(abs(D)), res.stability)
 
 
@@ -189,9 +219,11 @@ NARROW = GripperParams(W_obj=0.040)
 def independent_contact_angle(p):
     """Mean angle at which the symmetric fingertips touch the upright centred object: the root
     of the (M3) constraint value with zero deformation (= the gap), bracketed."""
+
     def gap(t):
         C = constraints(p, [0.0, p.L, 0.0, t, t, 0, 0, 0, 0], [0.0] * 9)[0]
         return C[0]
+
     assert gap(0.0) > 0 > gap(R(20))
     return scipy_optimize.brentq(gap, 0.0, R(20), xtol=1e-15), gap
 
@@ -202,7 +234,7 @@ def test_fingertips_that_do_not_reach_the_object_are_refused_as_no_contact(fast)
     if fast:
         require("numba")
     onset, gap = independent_contact_angle(NARROW)
-    assert 3.0 < math.degrees(onset) < 3.8             # a narrower object: contact later
+    assert 3.0 < math.degrees(onset) < 3.8  # a narrower object: contact later
     with pytest.raises(NoEquilibrium) as ei:
         EquilibriumSolver(NARROW, fast=fast).solve(R(2.0), R(2.0))
     e = ei.value
@@ -234,7 +266,7 @@ def test_no_contact_with_unequal_angles_names_the_onset_at_the_same_half_differe
     t = e.limit
     C = constraints(NARROW, [0.0, NARROW.L, 0.0, t - D, t + D, 0, 0, 0, 0], [0.0] * 9)[0]
     assert C[0] + C[1] == pytest.approx(0.0, abs=1e-15)
-    assert t > onset0                                 # asymmetry widens the play
+    assert t > onset0  # asymmetry widens the play
     assert f"({math.degrees(t - D):.4f}, {math.degrees(t + D):.4f}) deg" in str(e)
 
 
@@ -253,9 +285,11 @@ def test_predict_cli_says_no_contact():
 def test_the_onset_for_equal_angles_is_the_undeformed_contact_angle():
     from soft_gripper.core.equilibrium import contact_onset_mean_angle
     from soft_gripper.core.scene import undeformed_contact
+
     for p in (P, NARROW):
-        assert contact_onset_mean_angle(p, 0.0) == pytest.approx(undeformed_contact(p)[0],
-                                                                 abs=1e-15)
+        assert contact_onset_mean_angle(p, 0.0) == pytest.approx(
+            undeformed_contact(p)[0], abs=1e-15
+        )
     # no onset where cos D makes the fingertips unable to reach an upright object
     assert contact_onset_mean_angle(NARROW, R(89.9)) is None
 

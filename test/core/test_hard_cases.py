@@ -17,17 +17,20 @@ at 1 ms takes 60 s).  The Table II x10 case (80 s simulated) takes 31 s wall wit
 idle 2-core machine (~150 s at load 7); SOFT_GRIPPER_SKIP_LONG_TESTS=1 skips it.  The whole
 module: 40 s wall idle (measured: `.venv/bin/python -m pytest test/core/test_hard_cases.py`).
 """
+
 from __future__ import annotations
 
 import dataclasses
 import functools
 import math
+import os
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
-
 from bounded import wall_deadline
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.equilibrium import EquilibriumSolver
 from soft_gripper.core.scene import Motion, scene_from_dict
@@ -35,8 +38,6 @@ from soft_gripper.core.simulation import build_system, simulate
 from soft_gripper.core.stability import explicit_step_limit
 from soft_gripper.core.validity import SimulationError, StepSizeRefused
 from soft_gripper.io.scene_files import config_dir, load_scene
-
-import os
 
 HARD = sorted(p.stem for p in (config_dir() / "scenes" / "hard").glob("*.yaml"))
 
@@ -84,16 +85,19 @@ SUITABLE = {
 
 #: Cases where the model leaves its validity: the expected diagnosis, and who must report it.
 LEAVES_VALIDITY = {
-    "step_to_joint_limit": (("cap_edge_angle", "right"), ("rk4_1e-5", "radau", "bdf", "rosenbrock_w2")),
+    "step_to_joint_limit": (
+        ("cap_edge_angle", "right"),
+        ("rk4_1e-5", "radau", "bdf", "rosenbrock_w2"),
+    ),
     "contact_opens": (("dn", "right"), ("rk4_1e-4", "radau", "bdf", "rosenbrock_w2")),
 }
 
 #: Cases with no work put in once the joints are fixed (prescribed joints, no controller, no
 #: external force): from this time on, T + U must not grow.
 NO_WORK_AFTER_S = {
-    "zero_deformation_gravity": 0.05,      # ramp_s
+    "zero_deformation_gravity": 0.05,  # ramp_s
     "theta_p_near_limit": 0.3,
-    "contact_about_to_open": 0.3,          # second motion starts at 0.2 s, ramp 0.1 s
+    "contact_about_to_open": 0.3,  # second motion starts at 0.2 s, ramp 0.1 s
     "zero_viscosity": 0.1,
 }
 
@@ -101,8 +105,17 @@ NO_WORK_AFTER_S = {
 #: Not contact_about_to_open: at d_n = 66 um the pads' tangential stiffness 2 pi E d_n (~96 N/m
 #: each) against c_t = 300 N*s/m each relaxes the object's height with a time constant of
 #: ~3 s, so at 0.7 s it still creeps (measured 0.19 mm from the prediction at |v| < 1e-4 m/s).
-SETTLES = ("baumgarte_x10", "baumgarte_x100", "kp_x10", "hard_rubber", "light_masses",
-           "force_impulse", "zero_deformation_gravity", "theta_p_near_limit", "long_hold_60s")
+SETTLES = (
+    "baumgarte_x10",
+    "baumgarte_x100",
+    "kp_x10",
+    "hard_rubber",
+    "light_masses",
+    "force_impulse",
+    "zero_deformation_gravity",
+    "theta_p_near_limit",
+    "long_hold_60s",
+)
 
 #: The long-horizon scenes are sampled at 100 Hz (the sampling, not the integration, would
 #: otherwise dominate: 60 000 right-hand-side evaluations for the table).
@@ -137,17 +150,30 @@ PAIRS = [(c, i) for c, ints in SUITABLE.items() for i in ints]
 
 
 def test_the_catalogue_is_complete():
-    required = {"baumgarte_x10", "baumgarte_x100", "kp_x10", "hard_rubber", "light_masses",
-                "step_to_joint_limit", "alternating_setpoints", "force_impulse",
-                "zero_deformation_gravity", "theta_p_near_limit", "contact_about_to_open",
-                "zero_viscosity", "long_hold_60s", "table2_x10", "contact_opens",
-                "release_under_gravity"}
+    required = {
+        "baumgarte_x10",
+        "baumgarte_x100",
+        "kp_x10",
+        "hard_rubber",
+        "light_masses",
+        "step_to_joint_limit",
+        "alternating_setpoints",
+        "force_impulse",
+        "zero_deformation_gravity",
+        "theta_p_near_limit",
+        "contact_about_to_open",
+        "zero_viscosity",
+        "long_hold_60s",
+        "table2_x10",
+        "contact_opens",
+        "release_under_gravity",
+    }
     assert required <= set(HARD)
     for case in HARD:
         text = (config_dir() / "scenes" / "hard" / f"{case}.yaml").read_text()
         assert text.startswith("# HARD CASE"), case
         assert "Expected:" in text, case
-        load_scene(case)                        # every file is a valid scene
+        load_scene(case)  # every file is a valid scene
 
 
 # ----------------------------------------------------------------------------- suitable runs
@@ -179,9 +205,10 @@ def test_energy_does_not_grow_when_no_work_is_put_in(case, integ):
 
 def _equilibrium_of(r):
     scene = r.scene
-    th = r.motions[-1].theta                    # the joint angles the run settled at
-    solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                               initial_pose=scene.initial_pose)
+    th = r.motions[-1].theta  # the joint angles the run settled at
+    solver = EquilibriumSolver(
+        scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
+    )
     return solver.solve(float(th[0]), float(th[1]))
 
 
@@ -210,9 +237,16 @@ def test_settled_pose_is_the_equilibrium_prediction(case, integ):
 #: (case, rk4 step): beyond the limit.  Stiffened cases at rk4's default 1e-5 s; the others at
 #: 5e-5 s, beyond the 2.18e-5 s of the default grasp (1.39e-4 s with prescribed joints: there
 #: alpha sets it, so 2e-4 s).
-RK4_BEYOND = [("baumgarte_x100", 1e-5), ("kp_x10", 1e-5), ("light_masses", 1e-5),
-              ("baumgarte_x10", 2e-5), ("hard_rubber", 5e-5), ("force_impulse", 5e-5),
-              ("alternating_setpoints", 5e-5), ("zero_viscosity", 2e-4)]
+RK4_BEYOND = [
+    ("baumgarte_x100", 1e-5),
+    ("kp_x10", 1e-5),
+    ("light_masses", 1e-5),
+    ("baumgarte_x10", 2e-5),
+    ("hard_rubber", 5e-5),
+    ("force_impulse", 5e-5),
+    ("alternating_setpoints", 5e-5),
+    ("zero_viscosity", 2e-4),
+]
 
 
 @pytest.mark.parametrize("case,h", RK4_BEYOND)
@@ -221,15 +255,16 @@ def test_rk4_beyond_its_limit_is_refused_with_the_cause_and_the_time(case, h):
     with pytest.raises(StepSizeRefused) as ei:
         simulate(scene, integrator="rk4", step_s=h)
     d = ei.value.diagnosis
-    assert isinstance(ei.value, ValueError)     # refused input: the CLI exits with 2
+    assert isinstance(ei.value, ValueError)  # refused input: the CLI exits with 2
     assert d.quantity == "step_size" and d.time_s == 0.0 and d.value == h
     # the limit is the one from the spectrum at the initial state
     system = build_system(scene)
     inp = Inputs(theta_d=np.asarray(scene.motions[0].theta_d, float))
     if not scene.effects.finger_dynamics:
         inp.joint_motion = scene.joint_motion
-    lim = explicit_step_limit("rk4", system.jacobian(0.0, system.state_from_full(
-        scene.initial_q()), inp))
+    lim = explicit_step_limit(
+        "rk4", system.jacobian(0.0, system.state_from_full(scene.initial_q()), inp)
+    )
     assert d.limit == pytest.approx(lim.h_max_s, rel=1e-9) and d.limit < h
     for needle in ("stability limit", "h_max", "eigenvalue", "stiffness ratio", "t = 0.000000"):
         assert needle in d.message, needle
@@ -240,12 +275,17 @@ def test_cli_refuses_rk4_beyond_its_limit_with_exit_code_2():
     import pathlib
     import subprocess
     import sys
+
     exe = str(pathlib.Path(sys.executable).parent / "soft-gripper")
-    p = subprocess.run([exe, "simulate", "baumgarte_x100", "--integrator", "rk4"],
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2, p.stderr           # refused input (docs/cli.md)
+    p = subprocess.run(
+        [exe, "simulate", "baumgarte_x100", "--integrator", "rk4"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 2, p.stderr  # refused input (docs/cli.md)
     assert "h_max = 1.393e-06 s" in p.stderr and "t = 0.000000 s" in p.stderr
-    assert p.stdout == ""                        # no numbers printed as if all were well
+    assert p.stdout == ""  # no numbers printed as if all were well
 
 
 def test_rk4_within_its_limit_runs_and_agrees_with_radau():
@@ -266,6 +306,7 @@ def test_refusal_happens_at_the_segment_where_the_limit_is_exceeded(monkeypatch)
     # checked by tightening the computed limit from the second segment on: the refusal then
     # names that segment's start, and the samples up to it are kept.
     from soft_gripper.core import steppers as sim
+
     calls = []
 
     def tightening(method, jac):
@@ -274,8 +315,16 @@ def test_refusal_happens_at_the_segment_where_the_limit_is_exceeded(monkeypatch)
         return lim if len(calls) == 1 else dataclasses.replace(lim, h_max_s=lim.h_max_s / 10)
 
     monkeypatch.setattr(sim, "explicit_step_limit", tightening)
-    scene = scene_from_dict({"schedule": {"motions_deg": [{"theta_deg": [6, 6], "hold_s": 0.002},
-                                                          {"theta_deg": [5, 5], "hold_s": 0.002}]}})
+    scene = scene_from_dict(
+        {
+            "schedule": {
+                "motions_deg": [
+                    {"theta_deg": [6, 6], "hold_s": 0.002},
+                    {"theta_deg": [5, 5], "hold_s": 0.002},
+                ]
+            }
+        }
+    )
     with pytest.raises(StepSizeRefused) as ei:
         simulate(scene, integrator="rk4", step_s=1e-5)
     d = ei.value.diagnosis
@@ -298,7 +347,7 @@ def test_every_integrator_reports_the_same_validity_event_at_the_same_time(case)
         events[integ] = d.time_s
     ref_name = integs[0]
     ref, h_ref = events[ref_name], SETTINGS[ref_name]["step_s"]
-    for integ, t in events.items():
+    for t in events.values():
         # The event is detected at the end of the first accepted step past the crossing: never
         # before it (up to the reference's own step), and at most one step after.  rk4's small
         # fixed step is the timing reference; rosenbrock_w2's step is 1 ms; the adaptive methods take
@@ -317,15 +366,17 @@ def test_release_under_gravity_is_diagnosed_as_the_model_singularity():
     assert d is not None and (d.quantity, d.fingertip) == ("integrator", "right"), d
     assert 0.90 < d.time_s < 0.92, d
     assert "about to open" in d.message and "singular" in d.message
-    assert "numerical failure" not in d.message           # not "try another integrator"
-    assert -r.scene.gripper.delta_c <= d.value < 1e-3 * r.scene.gripper.a   # dn there
+    assert "numerical failure" not in d.message  # not "try another integrator"
+    assert -r.scene.gripper.delta_c <= d.value < 1e-3 * r.scene.gripper.a  # dn there
     # the samples up to there: the joints near 0, the right pad nearly undeformed
     assert abs(r.column("theta1")[-1]) < math.radians(0.1)
     assert np.all(np.isfinite(r.samples))
 
 
-@pytest.mark.skipif(os.environ.get("SOFT_GRIPPER_SKIP_LONG_TESTS") == "1",
-                    reason="SOFT_GRIPPER_SKIP_LONG_TESTS=1: lsoda takes ~40 s to get there")
+@pytest.mark.skipif(
+    os.environ.get("SOFT_GRIPPER_SKIP_LONG_TESTS") == "1",
+    reason="SOFT_GRIPPER_SKIP_LONG_TESTS=1: lsoda takes ~40 s to get there",
+)
 def test_release_under_gravity_lsoda_stall_is_stopped_not_a_hang():
     # LSODA's steps collapse to 1e-14 s without scipy reporting failure; simulate() stops
     # it (STEP_FLOOR_STEPS steps below STEP_FLOOR_REL) at the same time as bdf
@@ -343,8 +394,9 @@ def test_long_hold_stays_on_the_equilibrium_of_its_joint_angles():
     assert d is None
     assert r.sim_time_s == pytest.approx(60.0)
     scene = r.scene
-    solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                               initial_pose=scene.initial_pose)
+    solver = EquilibriumSolver(
+        scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
+    )
     t = r.column("t")
     drift = max(m.max_rolling_drift for m in r.motions)
     # The PID integral keeps winding (K_I = 0.1 on the 0.54 deg offset), so the joints creep
@@ -360,9 +412,11 @@ def test_long_hold_stays_on_the_equilibrium_of_its_joint_angles():
         assert pose[2] == pytest.approx(eq.theta, abs=1e-5), tc
 
 
-@pytest.mark.skipif(os.environ.get("SOFT_GRIPPER_SKIP_LONG_TESTS") == "1",
-                    reason="SOFT_GRIPPER_SKIP_LONG_TESTS=1: skips the 80 s Table II x10 run "
-                           "(31 s wall with radau on an idle 2-core machine, ~150 s at load 7)")
+@pytest.mark.skipif(
+    os.environ.get("SOFT_GRIPPER_SKIP_LONG_TESTS") == "1",
+    reason="SOFT_GRIPPER_SKIP_LONG_TESTS=1: skips the 80 s Table II x10 run "
+    "(31 s wall with radau on an idle 2-core machine, ~150 s at load 7)",
+)
 def test_table2_repeated_ten_times_stays_bounded_and_on_the_equilibria():
     r, d = _run("table2_x10", "radau")
     assert d is None and r.sim_time_s == pytest.approx(80.0)
@@ -379,8 +433,9 @@ def test_table2_repeated_ten_times_stays_bounded_and_on_the_equilibria():
     # and each settled motion end sits on the equilibrium of its joint angles, except motion 7,
     # which lies beyond the fold (docs/model.md §8: no minimum, the object creeps)
     scene = r.scene
-    solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                               initial_pose=scene.initial_pose)
+    solver = EquilibriumSolver(
+        scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
+    )
     drift = max(m.max_rolling_drift for m in r.motions)
     for m in r.motions:
         if (m.index - 1) % 8 == 6:
@@ -400,9 +455,17 @@ def test_table2_repeated_ten_times_stays_bounded_and_on_the_equilibria():
 VALIDITY = {"dn", "cap_edge_angle", "tension"}
 #: Declared fuzzing ranges (multiples of Table I / the paper's gains; angles in degrees
 #: within the joint limits).
-RANGES = {"E": (0.3, 30.0), "alpha": (0.3, 30.0), "beta": (0.3, 30.0), "m": (0.1, 3.0),
-          "I_f": (0.1, 3.0), "kp": (0.1, 10.0), "c": (0.0, 2.0),
-          "theta1_deg": (-15.0, 20.0), "theta2_deg": (-15.0, 20.0)}
+RANGES = {
+    "E": (0.3, 30.0),
+    "alpha": (0.3, 30.0),
+    "beta": (0.3, 30.0),
+    "m": (0.1, 3.0),
+    "I_f": (0.1, 3.0),
+    "kp": (0.1, 10.0),
+    "c": (0.0, 2.0),
+    "theta1_deg": (-15.0, 20.0),
+    "theta2_deg": (-15.0, 20.0),
+}
 FUZZ_HORIZON_S = 0.03
 FUZZ_DEADLINE_S = 60.0
 FUZZ_EXAMPLES = 12
@@ -420,25 +483,50 @@ def _f(name):
 def test_fuzzed_scenes_run_or_stop_with_a_validity_diagnosis():
     outcomes = []
 
-    @settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True, database=None,
-              suppress_health_check=[HealthCheck.too_slow])
-    @given(E=_f("E"), alpha=_f("alpha"), beta=_f("beta"), m=_f("m"), I_f=_f("I_f"),
-           kp=_f("kp"), c=_f("c"), th1=_f("theta1_deg"), th2=_f("theta2_deg"),
-           gravity=st.booleans(), integ=st.sampled_from(["bdf", "radau", "rosenbrock_w2", "rk4"]),
-           h_rk4=st.sampled_from([1e-5, 5e-5]))
+    @settings(
+        max_examples=FUZZ_EXAMPLES,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+    @given(
+        E=_f("E"),
+        alpha=_f("alpha"),
+        beta=_f("beta"),
+        m=_f("m"),
+        I_f=_f("I_f"),
+        kp=_f("kp"),
+        c=_f("c"),
+        th1=_f("theta1_deg"),
+        th2=_f("theta2_deg"),
+        gravity=st.booleans(),
+        integ=st.sampled_from(["bdf", "radau", "rosenbrock_w2", "rk4"]),
+        h_rk4=st.sampled_from([1e-5, 5e-5]),
+    )
     def one(E, alpha, beta, m, I_f, kp, c, th1, th2, gravity, integ, h_rk4):
-        scene = scene_from_dict({
-            "gripper": {"E": 0.232e6 * E, "alpha": 2e4 * alpha, "beta": 1e4 * beta,
-                        "m": 0.3 * m, "I_obj": 125e-6 * m, "I_f": 125e-6 * I_f,
-                        "c_n": 300.0 * c, "c_t": 300.0 * c},
-            # K_D scaled by sqrt(K_P) keeps the finger mode's damping ratio
-            "pid": {"p": 300.0 * kp, "d": 14.0 * math.sqrt(kp)},
-            "effects": {"gravity": gravity},
-            "schedule": {"motions_deg": [{"theta_deg": [th1, th2],
-                                          "hold_s": FUZZ_HORIZON_S}]}},
-            source="<fuzz>")
-        kw = {"rk4": dict(step_s=h_rk4), "rosenbrock_w2": dict(step_s=1e-3)}.get(integ,
-                                                                        dict(rtol=1e-6))
+        scene = scene_from_dict(
+            {
+                "gripper": {
+                    "E": 0.232e6 * E,
+                    "alpha": 2e4 * alpha,
+                    "beta": 1e4 * beta,
+                    "m": 0.3 * m,
+                    "I_obj": 125e-6 * m,
+                    "I_f": 125e-6 * I_f,
+                    "c_n": 300.0 * c,
+                    "c_t": 300.0 * c,
+                },
+                # K_D scaled by sqrt(K_P) keeps the finger mode's damping ratio
+                "pid": {"p": 300.0 * kp, "d": 14.0 * math.sqrt(kp)},
+                "effects": {"gravity": gravity},
+                "schedule": {"motions_deg": [{"theta_deg": [th1, th2], "hold_s": FUZZ_HORIZON_S}]},
+            },
+            source="<fuzz>",
+        )
+        kw = {"rk4": dict(step_s=h_rk4), "rosenbrock_w2": dict(step_s=1e-3)}.get(
+            integ, dict(rtol=1e-6)
+        )
         with wall_deadline(FUZZ_DEADLINE_S, f"{integ} on a fuzzed scene"):
             try:
                 r = simulate(scene, integrator=integ, jacobian=True, **kw)

@@ -23,8 +23,9 @@ def test_table1_contact_is_fig9a():
     assert s.initial_pose == pytest.approx((0.0, 0.0762, 0.0))
 
 
-@pytest.mark.parametrize('gripper', [{'a': 0.018}, {'a': 0.022}, {'W_fi': 0.05},
-                                     {'W_obj': 0.047, 'L': 0.09}])
+@pytest.mark.parametrize(
+    'gripper', [{'a': 0.018}, {'a': 0.022}, {'W_fi': 0.05}, {'W_obj': 0.047, 'L': 0.09}]
+)
 def test_default_start_touches_without_deformation_for_any_geometry(gripper):
     """Only the geometry is changed: the default start is that geometry's first contact."""
     s = scene_from_dict({'gripper': gripper})
@@ -57,7 +58,7 @@ def test_grasp_start_is_the_static_equilibrium_at_the_first_set_point():
     np.testing.assert_allclose([q[DN1], q[DN2]], r.dn, atol=1e-12)
     np.testing.assert_allclose([q[DT1], q[DT2]], r.dt, atol=1e-12)
     assert (q[TH1], q[TH2]) == (th1, th2)
-    assert q[DN1] > 1e-3 and q[DN2] > 1e-3          # pressed in: held, not touching
+    assert q[DN1] > 1e-3 and q[DN2] > 1e-3  # pressed in: held, not touching
     # κ stays the contact state's: the rolling constraints hold at the grasp
     C, _, _, _ = constraints(s.gripper, q, [0.0] * 9, s.kappa())
     assert np.max(np.abs(C)) < 1e-12
@@ -68,9 +69,14 @@ def test_grasp_start_is_at_rest_with_the_fingers_held_there():
     dynamics (M11-M13, a different code path from the equilibrium's Newton) give zero
     acceleration to the object and the deformations there."""
     from soft_gripper.core.dynamics import Inputs, PinchSystem
-    s = scene_from_dict({'initial_state': {'grasp_deg': [20, -10]},
-                         'effects': {'finger_dynamics': False, 'controller': 'none'},
-                         'schedule': {'motions_deg': [[20, -10]]}})
+
+    s = scene_from_dict(
+        {
+            'initial_state': {'grasp_deg': [20, -10]},
+            'effects': {'finger_dynamics': False, 'controller': 'none'},
+            'schedule': {'motions_deg': [[20, -10]]},
+        }
+    )
     system = PinchSystem(s.gripper, s.effects, s.pid, s.kappa())
     y = system.state_from_full(s.initial_q())
     ev = system.evaluate(0.0, y, Inputs(joint_motion=s.joint_motion))

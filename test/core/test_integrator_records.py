@@ -1,5 +1,6 @@
 """Integrators are records (issue 19): the consumers ask the record, settings resolve once;
 the analytic Jacobian runs by default wherever one exists (issue 17)."""
+
 from __future__ import annotations
 
 import json
@@ -14,8 +15,13 @@ from scipy.integrate import RK23
 from soft_gripper import cli
 from soft_gripper.core import fast, integrators
 from soft_gripper.core.hardware import SimulatedGripper
-from soft_gripper.core.integrators import (ATOL_PER_RTOL, INTEGRATORS, IntegratorRecord,
-                                           make_integrator, resolve_settings)
+from soft_gripper.core.integrators import (
+    ATOL_PER_RTOL,
+    INTEGRATORS,
+    IntegratorRecord,
+    make_integrator,
+    resolve_settings,
+)
 from soft_gripper.core.scene import IntegratorSettings, scene_from_dict
 from soft_gripper.core.simulation import simulate
 from soft_gripper.io.scene_files import load_scene
@@ -37,9 +43,15 @@ def test_settings_resolve_scene_then_overrides_then_the_record_defaults():
     assert resolve_settings("radau").rtol == INTEGRATORS["radau"].default_rtol
 
 
-@pytest.mark.parametrize("kw, key", [({"rtol": 0.0}, "rtol"), ({"rtol": -1e-6}, "rtol"),
-                                     ({"rtol": float("nan")}, "rtol"),
-                                     ({"atol": 0.0}, "atol")])
+@pytest.mark.parametrize(
+    "kw, key",
+    [
+        ({"rtol": 0.0}, "rtol"),
+        ({"rtol": -1e-6}, "rtol"),
+        ({"rtol": float("nan")}, "rtol"),
+        ({"atol": 0.0}, "atol"),
+    ],
+)
 def test_a_tolerance_that_is_not_positive_is_refused_in_one_place(kw, key):
     for name in ("radau", "rodas4"):
         with pytest.raises(ValueError, match=rf"{key} = .*must be > 0"):
@@ -62,8 +74,13 @@ def test_the_jacobian_is_analytic_by_default_where_the_method_takes_one():
         s = resolve_settings(name)
         assert s.jacobian == ("analytic" if rec.takes_jacobian else "none"), name
         fd = resolve_settings(name, jacobian="finite-difference")
-        assert fd.jacobian == ("none" if not rec.takes_jacobian
-                               else "analytic" if rec.compiled else "finite-difference"), name
+        assert fd.jacobian == (
+            "none"
+            if not rec.takes_jacobian
+            else "analytic"
+            if rec.compiled
+            else "finite-difference"
+        ), name
     with pytest.raises(ValueError, match="jacobian = 'exact'"):
         resolve_settings("radau", jacobian="exact")
 
@@ -78,6 +95,7 @@ def test_every_odesolver_record_builds_its_class_with_its_settings():
     def jac(t, y):
         jac_calls.append(t)
         return A
+
     for name, rec in INTEGRATORS.items():
         if rec.compiled:
             with pytest.raises(ValueError, match="simulate"):
@@ -108,25 +126,38 @@ def test_the_records_name_kernels_that_exist():
 
 def test_a_new_integrator_is_one_record(monkeypatch, capsys):
     """Registering a record is all it takes: simulate(), the CLI and the JSON know it."""
-    monkeypatch.setitem(INTEGRATORS, "rk23", IntegratorRecord(
-        "rk23", "adaptive", "Bogacki-Shampine 3(2), scipy", lambda: RK23,
-        default_rtol=1e-3))
+    monkeypatch.setitem(
+        INTEGRATORS,
+        "rk23",
+        IntegratorRecord(
+            "rk23", "adaptive", "Bogacki-Shampine 3(2), scipy", lambda: RK23, default_rtol=1e-3
+        ),
+    )
     scene = scene_from_dict(SHORT, source="<short>")
     r = simulate(scene, integrator="rk23")
     assert r.integrator == "rk23" and r.settings["rtol"] == 1e-3
     assert r.settings["jacobian"] == "none" and r.steps > 0
     rc = cli.main(["simulate", str(ROOT / "config/scenes/table2.yaml"), "--integrator", "bogus"])
-    assert rc == cli.EXIT_USAGE and "rk23" in capsys.readouterr().err   # listed as known
+    assert rc == cli.EXIT_USAGE and "rk23" in capsys.readouterr().err  # listed as known
 
 
 def test_no_consumer_compares_the_integrator_name_to_literals():
     """fast.preload, simulate, make_stepper, the steppers, make_integrator and the hardware ask
     the record (kind, takes_jacobian, stability, kernels) instead."""
-    literal = re.compile(r"""(==|!=)\s*["'](rk4|rosenbrock_w2|rk45|dop853|radau|bdf|lsoda|"""
-                         r"""rodas4)["']|in\s*\(["'](radau|bdf|lsoda|rk4|rodas4)|"""
-                         r"""in STABILITY_FUNCTIONS|DEFAULT_STEP_S\[""")
-    files = ["core/fast.py", "core/simulation.py", "core/steppers.py", "core/hardware.py",
-             "core/integrators/__init__.py", "core/validity.py", "cli.py"]
+    literal = re.compile(
+        r"""(==|!=)\s*["'](rk4|rosenbrock_w2|rk45|dop853|radau|bdf|lsoda|"""
+        r"""rodas4)["']|in\s*\(["'](radau|bdf|lsoda|rk4|rodas4)|"""
+        r"""in STABILITY_FUNCTIONS|DEFAULT_STEP_S\["""
+    )
+    files = [
+        "core/fast.py",
+        "core/simulation.py",
+        "core/steppers.py",
+        "core/hardware.py",
+        "core/integrators/__init__.py",
+        "core/validity.py",
+        "cli.py",
+    ]
     for f in files:
         text = (ROOT / "soft_gripper" / f).read_text()
         assert not literal.search(text), (f, literal.search(text).group(0))
@@ -143,7 +174,11 @@ def test_radau_through_simulate_runs_the_analytic_jacobian_by_default():
     assert default.settings["jacobian"] == "analytic" == default.to_json()["jacobian"]
     assert fd.settings["jacobian"] == "finite-difference"
     assert (default.njev, default.nlu, default.nfev, default.steps) == (
-        analytic.njev, analytic.nlu, analytic.nfev, analytic.steps)
+        analytic.njev,
+        analytic.nlu,
+        analytic.nfev,
+        analytic.steps,
+    )
     # the finite-difference run is another run (scipy's own num_jac): other counters
     assert (fd.nfev, fd.njev, fd.nlu) != (default.nfev, default.njev, default.nlu)
     np.testing.assert_allclose(default.samples, analytic.samples, rtol=0, atol=0)
@@ -152,10 +187,12 @@ def test_radau_through_simulate_runs_the_analytic_jacobian_by_default():
 def test_cli_json_says_which_jacobian_ran(capsys, tmp_path):
     short = tmp_path / "short.yaml"
     short.write_text(yaml.safe_dump(SHORT))
-    for extra, expected in (([], "analytic"),
-                            (["--jacobian", "finite-difference"], "finite-difference"),
-                            (["--integrator", "rk45"], "none"),
-                            (["--integrator", "rodas4"], "analytic")):
+    for extra, expected in (
+        ([], "analytic"),
+        (["--jacobian", "finite-difference"], "finite-difference"),
+        (["--integrator", "rk45"], "none"),
+        (["--integrator", "rodas4"], "analytic"),
+    ):
         argv = ["simulate", str(short), "--integrator", "radau", "--json"] + extra
         rc = cli.main(argv)
         d = json.loads(capsys.readouterr().out)

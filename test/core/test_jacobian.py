@@ -14,14 +14,15 @@ We ask for 2e-6 of the row's max-norm: four decades below any real error
 generated code sums the same terms in another order, ~1e-15 relative; we
 ask for 1e-12.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from deps import require
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from deps import require
 from soft_gripper.core import fast
 from soft_gripper.core.dynamics import Inputs, PinchSystem
 from soft_gripper.core.params import Effects, PidGains
@@ -37,15 +38,19 @@ EFFECTS = {
     "position_rolling": Effects(rolling_stabilisation="position"),
     "torque_no_gravity_no_visc": Effects(controller="none", gravity=False, viscosity=False),
     "torque_external_force": Effects(controller="none", external_force=True),
-    "prescribed_external_force": Effects(finger_dynamics=False, controller="none",
-                                         external_force=True),
-    "prescribed_no_tangential": Effects(finger_dynamics=False, controller="none",
-                                        tangential_deformation=False),
-    "prescribed_radial_position": Effects(finger_dynamics=False, controller="none",
-                                          fingertip_model="radial",
-                                          rolling_stabilisation="position"),
-    "radial_torque_no_visc": Effects(controller="none", fingertip_model="radial",
-                                     viscosity=False),
+    "prescribed_external_force": Effects(
+        finger_dynamics=False, controller="none", external_force=True
+    ),
+    "prescribed_no_tangential": Effects(
+        finger_dynamics=False, controller="none", tangential_deformation=False
+    ),
+    "prescribed_radial_position": Effects(
+        finger_dynamics=False,
+        controller="none",
+        fingertip_model="radial",
+        rolling_stabilisation="position",
+    ),
+    "radial_torque_no_visc": Effects(controller="none", fingertip_model="radial", viscosity=False),
 }
 
 
@@ -54,9 +59,13 @@ def _joint_motion(t):
 
 
 def _inputs():
-    return Inputs(theta_d=np.array([0.1, 0.02]), torque=np.array([0.3, -0.2]),
-                  force=np.array([-2.0, 0.5]), force_point=np.array([0.0, 0.03]),
-                  joint_motion=_joint_motion)
+    return Inputs(
+        theta_d=np.array([0.1, 0.02]),
+        torque=np.array([0.3, -0.2]),
+        force=np.array([-2.0, 0.5]),
+        force_point=np.array([0.0, 0.03]),
+        joint_motion=_joint_motion,
+    )
 
 
 def _state(system, q9, qd9, z):
@@ -101,18 +110,33 @@ def test_jacobian_matches_central_differences(name):
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.sampled_from(["default", "no_tangential", "prescribed_external_force",
-                        "radial_torque_no_visc"]),
-       st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9),
-       st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9),
-       st.floats(0.2, 3.0), st.floats(0.2, 3.0))
+@given(
+    st.sampled_from(
+        ["default", "no_tangential", "prescribed_external_force", "radial_torque_no_visc"]
+    ),
+    st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9),
+    st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9),
+    st.floats(0.2, 3.0),
+    st.floats(0.2, 3.0),
+)
 def test_jacobian_over_states(name, u, v, d1, d2):
     """Random grasps: pose ±2 mm / ±0.2 rad, joints ±0.3 rad, dn 0.2–3 mm."""
     system = PinchSystem(effects=EFFECTS[name], kappa=(1e-4, -2e-4))
     inputs = _inputs()
     u, v = np.array(u), np.array(v)
-    q9 = np.array([2e-3 * u[0], 0.0762 + 2e-3 * u[1], 0.2 * u[2], 0.3 * u[3], 0.3 * u[4],
-                   1e-3 * d1, 1e-3 * d2, 5e-4 * u[7], 5e-4 * u[8]])
+    q9 = np.array(
+        [
+            2e-3 * u[0],
+            0.0762 + 2e-3 * u[1],
+            0.2 * u[2],
+            0.3 * u[3],
+            0.3 * u[4],
+            1e-3 * d1,
+            1e-3 * d2,
+            5e-4 * u[7],
+            5e-4 * u[8],
+        ]
+    )
     qd9 = np.array([0.05, 0.05, 1.0, 1.0, 1.0, 0.01, 0.01, 0.01, 0.01]) * v
     y = _state(system, q9, qd9, [0.01 * u[5], 0.01 * u[6]])
     J = system.jacobian(0.0, y, inputs, compiled=False)
@@ -127,7 +151,7 @@ def test_saturated_pid_has_no_torque_derivative():
     J = system.jacobian(0.0, y, inputs, compiled=False)
     assert _row_rel_error(J, _fd_jacobian(system, 0.0, y, inputs)) < FD_TOL
     nq = system.nq
-    assert np.all(J[nq:2 * nq, 2 * nq:] == 0.0)
+    assert np.all(J[nq : 2 * nq, 2 * nq :] == 0.0)
     assert J[2 * nq, 3] == 1.0 and J[2 * nq + 1, 4] == 1.0
 
 
@@ -163,8 +187,9 @@ def test_open_contact_with_tangential_deformation_has_no_force_in_every_path():
     nor the compiled kernels may keep the d_t^2 part of dU/dd (a past bug in all three)."""
     from soft_gripper.core import fast
     from soft_gripper.core.dynamics import Inputs, PinchSystem
+
     sysm = PinchSystem()
-    q9 = [0.0, 0.0762, 0.0, 0.0, 0.0, -1e-4, 0.002, 0.003, 0.0005]   # right tip open, dt1 != 0
+    q9 = [0.0, 0.0762, 0.0, 0.0, 0.0, -1e-4, 0.002, 0.003, 0.0005]  # right tip open, dt1 != 0
     y = sysm.state_from_full(q9)
     inp = Inputs()
     ev = sysm.evaluate(0.0, y, inp)
@@ -172,5 +197,4 @@ def test_open_contact_with_tangential_deformation_has_no_force_in_every_path():
     ref = sysm.rhs(0.0, y, inp)
     np.testing.assert_allclose(fast.python_rhs(sysm, 0.0, y, inp), ref, rtol=1e-12, atol=1e-9)
     if fast.HAVE_NUMBA:
-        np.testing.assert_allclose(fast.fast_for(sysm).rhs(0.0, y, inp), ref, rtol=1e-12,
-                                   atol=1e-9)
+        np.testing.assert_allclose(fast.fast_for(sysm).rhs(0.0, y, inp), ref, rtol=1e-12, atol=1e-9)

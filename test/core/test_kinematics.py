@@ -1,12 +1,13 @@
 """Constraint Jacobians and convective terms against finite differences (M1-M4')."""
+
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from soft_gripper.core.kinematics import (constraints, fingertip_centres, pose_hessians,
-                                          Geometry)
+from soft_gripper.core.kinematics import Geometry, constraints, fingertip_centres, pose_hessians
 from soft_gripper.core.params import GripperParams
 
 P = GripperParams()
@@ -27,9 +28,17 @@ def test_fingertip_centres_are_mirror_images():
     assert o2y == pytest.approx(P.L * math.cos(-0.2) - P.d_fi * math.sin(-0.2))
 
 
-states = st.tuples(st.floats(-0.02, 0.02), st.floats(0.06, 0.08), st.floats(-0.4, 0.4),
-                   st.floats(-0.4, 0.4), st.floats(-0.4, 0.4), st.floats(0, 0.008),
-                   st.floats(0, 0.008), st.floats(-0.003, 0.003), st.floats(-0.003, 0.003))
+states = st.tuples(
+    st.floats(-0.02, 0.02),
+    st.floats(0.06, 0.08),
+    st.floats(-0.4, 0.4),
+    st.floats(-0.4, 0.4),
+    st.floats(-0.4, 0.4),
+    st.floats(0, 0.008),
+    st.floats(0, 0.008),
+    st.floats(-0.003, 0.003),
+    st.floats(-0.003, 0.003),
+)
 velocities = st.lists(st.floats(-2, 2), min_size=9, max_size=9)
 
 
@@ -43,14 +52,18 @@ def test_jacobian_and_convective_terms_match_finite_differences(q, qd, kappa):
     for j in range(9):
         e = np.zeros(9)
         e[j] = h
-        Phi_fd[:, j] = (np.array(constraints(P, q + e, qd, kappa)[0])
-                        - np.array(constraints(P, q - e, qd, kappa)[0])) / (2 * h)
+        Phi_fd[:, j] = (
+            np.array(constraints(P, q + e, qd, kappa)[0])
+            - np.array(constraints(P, q - e, qd, kappa)[0])
+        ) / (2 * h)
     # central differences on O(0.1 m) trig expressions: truncation ~h^2 = 1e-12,
     # rounding ~eps*0.1/h ~ 1e-11
     np.testing.assert_allclose(Phi, Phi_fd, atol=1e-8)
     # Phi_dot qd = d/ds [Phi(q + s qd) qd] at s = 0
-    gamma_fd = (constraints(P, q + h * qd, qd, kappa)[1] @ qd
-                - constraints(P, q - h * qd, qd, kappa)[1] @ qd) / (2 * h)
+    gamma_fd = (
+        constraints(P, q + h * qd, qd, kappa)[1] @ qd
+        - constraints(P, q - h * qd, qd, kappa)[1] @ qd
+    ) / (2 * h)
     np.testing.assert_allclose(gamma, gamma_fd, atol=1e-6 * (1 + np.abs(gamma_fd).max()))
 
 
@@ -64,5 +77,7 @@ def test_pose_hessians_match_finite_differences(q):
     for j in range(3):
         e = np.zeros(9)
         e[j] = h
-        dPhi = (constraints(P, q + e, [0] * 9)[1][:, :3] - constraints(P, q - e, [0] * 9)[1][:, :3]) / (2 * h)
+        dPhi = (
+            constraints(P, q + e, [0] * 9)[1][:, :3] - constraints(P, q - e, [0] * 9)[1][:, :3]
+        ) / (2 * h)
         np.testing.assert_allclose(H[:, :, j], dPhi, atol=1e-8)

@@ -1,13 +1,15 @@
 """The one PID law (docs/model.md M15): closed forms, limits, anti-windup, validation."""
+
 import dataclasses
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
-from soft_gripper.core.params import ParameterError, PidGains
 from soft_gripper.core import pid as pidmod
+from soft_gripper.core.params import ParameterError, PidGains
 from soft_gripper.core.pid import Pid, integral_rate, pid_law
 
 PAPER = PidGains()
@@ -26,7 +28,7 @@ def test_law_is_the_papers(e, r, z):
 def test_derivative_acts_on_the_measurement_so_a_setpoint_step_gives_no_kick():
     pid = Pid(PAPER)
     u0 = pid.step(np.array([0.0, 0.0]), np.zeros(2), 1e-3)
-    u1 = pid.step(np.array([-0.1, -0.1]), np.zeros(2), 1e-3)     # set-point jumps by 0.1 rad
+    u1 = pid.step(np.array([-0.1, -0.1]), np.zeros(2), 1e-3)  # set-point jumps by 0.1 rad
     # only the proportional (+ tiny integral) part reacts: 30 N m, not kd * 0.1/dt = 1400 N m
     np.testing.assert_allclose(u1 - u0, 30.0 + 0.1 * 0.1 * 1e-3, rtol=1e-12)
 
@@ -52,15 +54,22 @@ def test_saturation_clamp_and_anti_windup():
     no_aw = Pid(PidGains(p=100, d=0, i=10, u_clamp=5.0, i_clamp=0.3))
     for _ in range(100):
         no_aw.step([-1.0, 1.0], [0, 0], 0.01)
-    np.testing.assert_allclose(no_aw.integral, [-0.3, 0.3])      # held by the clamp
+    np.testing.assert_allclose(no_aw.integral, [-0.3, 0.3])  # held by the clamp
     assert integral_rate(g, -1.0, 0.0, u_unsat=6.0) == 0.0
-    assert integral_rate(g, 1.0, 0.0, u_unsat=6.0) == 1.0        # unwinding is allowed
+    assert integral_rate(g, 1.0, 0.0, u_unsat=6.0) == 1.0  # unwinding is allowed
 
 
-@pytest.mark.parametrize("kw,key", [
-    (dict(p=-1.0), "pid.p"), (dict(d=math.nan), "pid.d"), (dict(i=math.inf), "pid.i"),
-    (dict(u_clamp=0.0), "pid.u_clamp"), (dict(i_clamp=-1.0), "pid.i_clamp"),
-    (dict(antiwindup="yes"), "pid.antiwindup")])
+@pytest.mark.parametrize(
+    "kw,key",
+    [
+        (dict(p=-1.0), "pid.p"),
+        (dict(d=math.nan), "pid.d"),
+        (dict(i=math.inf), "pid.i"),
+        (dict(u_clamp=0.0), "pid.u_clamp"),
+        (dict(i_clamp=-1.0), "pid.i_clamp"),
+        (dict(antiwindup="yes"), "pid.antiwindup"),
+    ],
+)
 def test_invalid_gains_are_refused_by_name(kw, key):
     with pytest.raises(ParameterError) as ei:
         PidGains(**kw)
@@ -70,7 +79,7 @@ def test_invalid_gains_are_refused_by_name(kw, key):
 def test_gain_update_is_validated_and_keeps_the_old_gains_on_error():
     pid = Pid(PAPER)
     with pytest.raises(ValueError):
-        pid.set_gains([PAPER])                   # one set for two joints: refused
+        pid.set_gains([PAPER])  # one set for two joints: refused
     assert pid.gains == (PAPER, PAPER)
     new = PidGains(p=100.0)
     pid.set_gains([new, PAPER])
@@ -85,7 +94,9 @@ def test_compiled_and_batched_pid_are_the_one_law():
     Random errors, rates and integrals around saturation (u_clamp = 2 N·m,
     i_clamp = 0.01 rad·s, anti-windup on) so that every branch is taken.
     """
-    from soft_gripper.core import fast, pid as pidmod
+    from soft_gripper.core import fast
+    from soft_gripper.core import pid as pidmod
+
     g = PidGains(p=300.0, d=14.0, i=50.0, u_clamp=2.0, i_clamp=0.01, antiwindup=True)
     rng = np.random.default_rng(11)
     k = fast.kernels()
@@ -95,11 +106,11 @@ def test_compiled_and_batched_pid_are_the_one_law():
     for _ in range(400):
         y = np.zeros(2 * nq + 2)
         y[3:5] = G[7:9] + rng.normal(0, 0.01, 2)
-        y[nq + 3:nq + 5] = rng.normal(0, 0.1, 2)
-        y[2 * nq:] = rng.choice([-0.01, 0.0, 0.005, 0.01], 2)
+        y[nq + 3 : nq + 5] = rng.normal(0, 0.1, 2)
+        y[2 * nq :] = rng.choice([-0.01, 0.0, 0.005, 0.01], 2)
         Ul, out, D = np.zeros(12), np.zeros(2 * nq + 2), np.zeros((2, 4))
         k.pid_torques(y, nq, G, Ul, out, D)
-        e, r, z = y[3:5] - G[7:9], y[nq + 3:nq + 5], y[2 * nq:]
+        e, r, z = y[3:5] - G[7:9], y[nq + 3 : nq + 5], y[2 * nq :]
         uv = np.empty((1, 2))
         k.pid_torques_batch(y[None, :], nq, G, np.zeros(12), uv)
         uv = uv[0]
@@ -111,7 +122,7 @@ def test_compiled_and_batched_pid_are_the_one_law():
             assert out[2 * nq + i] == zd == zv[i]
             branches.add((abs(uu) > g.u_clamp, zd == 0.0))
             assert D[i, 0] == (0.0 if abs(uu) > g.u_clamp else -g.p)
-    assert len(branches) == 4          # saturated or not × integrating or blocked
+    assert len(branches) == 4  # saturated or not × integrating or blocked
 
 
 def test_one_vocabulary_from_the_scene_to_the_law():
@@ -123,21 +134,27 @@ def test_one_vocabulary_from_the_scene_to_the_law():
 
     from soft_gripper.core.params import PID_RENAMED, pid_gains_from_mapping
     from soft_gripper.core.scene import SceneError, scene_from_dict
+
     fields = [f.name for f in dataclasses.fields(PidGains)]
     assert fields == ["p", "i", "d", "i_clamp", "u_clamp", "antiwindup"]
-    law = (list(inspect.signature(pidmod.pid_output).parameters)[:4]
-           + list(inspect.signature(pidmod.pid_zdot).parameters)[:3])
+    law = (
+        list(inspect.signature(pidmod.pid_output).parameters)[:4]
+        + list(inspect.signature(pidmod.pid_zdot).parameters)[:3]
+    )
     assert set(law) == set(fields)
     assert set(PID_RENAMED.values()) == set(fields)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         new = scene_from_dict({"pid": {"p": 600.0, "d": 20.0, "antiwindup": True}}).pid
     with pytest.warns(FutureWarning) as said:
-        old = pid_gains_from_mapping({"kp": 600.0, "kd": 20.0, "anti_windup": True},
-                                     source="my.yaml")
+        old = pid_gains_from_mapping(
+            {"kp": 600.0, "kd": 20.0, "anti_windup": True}, source="my.yaml"
+        )
     assert [str(w.message).split(" (")[0] for w in said] == [
-        "my.yaml: pid.kp is now pid.p", "my.yaml: pid.kd is now pid.d",
-        "my.yaml: pid.anti_windup is now pid.antiwindup"]
+        "my.yaml: pid.kp is now pid.p",
+        "my.yaml: pid.kd is now pid.d",
+        "my.yaml: pid.anti_windup is now pid.antiwindup",
+    ]
     assert all(str(w.message).endswith("rename it") for w in said)
     assert old == new == PidGains(p=600.0, d=20.0, antiwindup=True)
     with pytest.raises(SceneError, match=r"pid\.kp .*given twice, as kp and as p"):

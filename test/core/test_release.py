@@ -5,6 +5,7 @@ free body under gravity, the closed form of the unloaded finger under PD control
 (a second-order linear ODE), the first sample of a run without the friction limit whose
 friction demand exceeds ``mu``, and the samples of the same scene under ``stop``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,7 +16,8 @@ import numpy as np
 import pytest
 
 from soft_gripper.core.release import FreeBody, ballistic
-from soft_gripper.core.scene import SceneError, scene_from_dict as load
+from soft_gripper.core.scene import SceneError
+from soft_gripper.core.scene import scene_from_dict as load
 from soft_gripper.core.simulation import simulate
 from soft_gripper.core.validity import GraspLossPolicy, SimulationError, friction_ratio
 from soft_gripper.io.scene_files import load_scene
@@ -49,6 +51,7 @@ def _after(r):
 
 def _columns():
     from soft_gripper.core.simulation import SAMPLE_COLUMNS
+
     return SAMPLE_COLUMNS
 
 
@@ -59,13 +62,17 @@ def _c(S, name):
 def _object_energy(r, S):
     p = r.scene.gripper
     g = p.g if r.scene.effects.gravity else 0.0
-    return (0.5 * p.m * (_c(S, "xd") ** 2 + _c(S, "yd") ** 2)
-            + 0.5 * p.I_obj * _c(S, "thetad") ** 2 + p.m * g * _c(S, "y"))
+    return (
+        0.5 * p.m * (_c(S, "xd") ** 2 + _c(S, "yd") ** 2)
+        + 0.5 * p.I_obj * _c(S, "thetad") ** 2
+        + p.m * g * _c(S, "y")
+    )
 
 
-@pytest.mark.parametrize("fixture, quantity", [("opens", "dn"),
-                                               ("under_gravity", "integrator"),
-                                               ("friction", "friction")])
+@pytest.mark.parametrize(
+    "fixture, quantity",
+    [("opens", "dn"), ("under_gravity", "integrator"), ("friction", "friction")],
+)
 def test_the_run_goes_on_after_the_grasp_loss_and_says_why(request, fixture, quantity):
     r = request.getfixturevalue(fixture)
     assert r.diagnosis is None
@@ -94,7 +101,7 @@ def test_the_released_object_follows_the_ballistic_closed_form(request, fixture)
     assert rec.landing_time_s == pytest.approx(rec.t_s + tau_land, rel=1e-12)
     tau = np.minimum(S[:, 0], rec.t_s + tau_land) - rec.t_s
     np.testing.assert_allclose(_c(S, "x"), x0 + vx * tau, atol=1e-12)
-    np.testing.assert_allclose(_c(S, "y"), y0 + vy * tau - 0.5 * g * tau ** 2, atol=1e-12)
+    np.testing.assert_allclose(_c(S, "y"), y0 + vy * tau - 0.5 * g * tau**2, atol=1e-12)
     np.testing.assert_allclose(_c(S, "theta"), th0 + w * tau, atol=1e-12)
     flying = S[:, 0] < rec.landing_time_s
     np.testing.assert_allclose(_c(S, "yd")[flying], vy - g * tau[flying], atol=1e-12)
@@ -126,8 +133,9 @@ def test_the_release_state_is_the_held_trajectory_at_the_release(request, fixtur
         # its change over dt is bounded by |acc| + g (0 when the release is at a sample)
         acc = (v_b - a[_columns().index(name + "d")]) / h
         bound = abs(acc) + (g if name == "y" else abs(acc))
-        assert rec.pose[k] == pytest.approx(b[_columns().index(name)] + v_b * dt,
-                                            abs=bound * dt * dt + 1e-12)
+        assert rec.pose[k] == pytest.approx(
+            b[_columns().index(name)] + v_b * dt, abs=bound * dt * dt + 1e-12
+        )
         assert rec.velocity[k] == pytest.approx(v_b + acc * dt, abs=bound * dt + 1e-9)
     E_held = _object_energy(r, held[-2:])
     E_free = _object_energy(r, _after(r))
@@ -145,7 +153,7 @@ def _pd_closed_form(p, gains, theta0, omega0, theta_d, tau):
     """I θ̈ + K_D θ̇ + K_P (θ − θ_d) = 0 (no load, K_I = 0): sum of two exponentials."""
     I, kd, kp = p.I_f, gains.d, gains.p
     disc = kd * kd - 4 * I * kp
-    assert disc > 0            # the scenes' gains are overdamped on the bare finger
+    assert disc > 0  # the scenes' gains are overdamped on the bare finger
     r1, r2 = (-kd + math.sqrt(disc)) / (2 * I), (-kd - math.sqrt(disc)) / (2 * I)
     e0 = theta0 - theta_d
     B = (omega0 - r1 * e0) / (r2 - r1)
@@ -160,14 +168,20 @@ def test_the_fingers_after_release_follow_the_unloaded_closed_loop(request, fixt
     rec, S = r.release, _after(r)
     k = rec.motion - 1
     end = r.scene.motion_starts()[k] + r.scene.motions[k].duration_s
-    S = S[S[:, 0] <= end + 1e-12]            # the set-point of the release's motion
+    S = S[S[:, 0] <= end + 1e-12]  # the set-point of the release's motion
     tau = S[:, 0] - rec.t_s
     for i, name in enumerate(("theta1", "theta2")):
-        want = _pd_closed_form(r.scene.gripper, r.scene.pid, rec.joints[i],
-                               rec.joint_rates[i], r.scene.motions[k].theta_d[i], tau)
+        want = _pd_closed_form(
+            r.scene.gripper,
+            r.scene.pid,
+            rec.joints[i],
+            rec.joint_rates[i],
+            r.scene.motions[k].theta_d[i],
+            tau,
+        )
         scale = max(abs(rec.joints[i] - r.scene.motions[k].theta_d[i]), 1e-9)
         np.testing.assert_allclose(_c(S, name), want, rtol=0, atol=1e-5 * scale)
-    if fixture == "friction":        # the fingers reach their set-point without the load
+    if fixture == "friction":  # the fingers reach their set-point without the load
         th = np.array([_c(S, "theta1")[-1], _c(S, "theta2")[-1]])
         np.testing.assert_allclose(th, r.scene.motions[k].theta_d, atol=1e-5)
 
@@ -175,9 +189,11 @@ def test_the_fingers_after_release_follow_the_unloaded_closed_loop(request, fixt
 def test_prescribed_fingers_keep_their_schedule_after_release(opens):
     S = _after(opens)
     want = np.array([opens.scene.joint_schedule(float(t))[:4] for t in S[:, 0]])
-    np.testing.assert_allclose(S[:, [_columns().index(n) for n in
-                                     ("theta1", "theta2", "theta1d", "theta2d")]],
-                               want, atol=1e-15)
+    np.testing.assert_allclose(
+        S[:, [_columns().index(n) for n in ("theta1", "theta2", "theta1d", "theta2d")]],
+        want,
+        atol=1e-15,
+    )
 
 
 def test_a_low_mu_releases_at_the_first_sample_whose_friction_demand_exceeds_it(friction):
@@ -222,8 +238,7 @@ def test_stop_keeps_the_diagnosis_of_contact_opens():
 def test_numerical_failures_still_stop_under_release():
     """A diagnosis that is not a grasp loss (here: rk4's refused step) is not a release."""
     with pytest.raises(SimulationError) as e:
-        simulate(_scene("contact_opens"), integrator="rk4", step_s=1e-2,
-                 on_grasp_loss="release")
+        simulate(_scene("contact_opens"), integrator="rk4", step_s=1e-2, on_grasp_loss="release")
     assert e.value.diagnosis.quantity == "step_size"
 
 
@@ -238,12 +253,15 @@ def test_the_ballistic_closed_form_lands_on_the_floor():
     assert FreeBody(0, (0, 1, 0), (0, 1, 0), 0.0, 0.0).landing_time_s == math.inf
 
 
-@pytest.mark.parametrize("key, value, words", [
-    ("on_grasp_loss", "drop", "stop, release"),
-    ("mu", 0.0, "> 0"),
-    ("mu", "high", "finite number"),
-    ("floor_y_m", float("nan"), "finite number"),
-])
+@pytest.mark.parametrize(
+    "key, value, words",
+    [
+        ("on_grasp_loss", "drop", "stop, release"),
+        ("mu", 0.0, "> 0"),
+        ("mu", "high", "finite number"),
+        ("floor_y_m", float("nan"), "finite number"),
+    ],
+)
 def test_bad_grasp_loss_keys_are_refused_naming_the_key(key, value, words):
     with pytest.raises(SceneError) as e:
         load({"name": "x", "validity": {key: value}}, source="bad.yaml")
@@ -252,16 +270,19 @@ def test_bad_grasp_loss_keys_are_refused_naming_the_key(key, value, words):
 
 
 def test_the_grasp_loss_keys_are_read():
-    sc = load({"name": "x", "validity": {"on_grasp_loss": "release", "mu": 0.3,
-                                         "floor_y_m": -0.5}}, source="ok.yaml")
+    sc = load(
+        {"name": "x", "validity": {"on_grasp_loss": "release", "mu": 0.3, "floor_y_m": -0.5}},
+        source="ok.yaml",
+    )
     assert sc.grasp_loss == GraspLossPolicy("release", 0.3, -0.5)
     assert load({"name": "x"}).grasp_loss == GraspLossPolicy("stop", None, None)
 
 
 def _held_hardware(**kw):
     from soft_gripper.core.hardware import SimulatedGripper
+
     sc = load_scene("table2")
-    g = dataclasses.replace(sc.gripper, I_f=sc.gripper.I_f + 0.05)   # gripper_sim's default
+    g = dataclasses.replace(sc.gripper, I_f=sc.gripper.I_f + 0.05)  # gripper_sim's default
     sc = dataclasses.replace(sc, gripper=g, initial_grasp=tuple(np.radians([6.0, 6.0])))
     return SimulatedGripper(sc, **kw)
 
@@ -269,6 +290,7 @@ def _held_hardware(**kw):
 def test_the_simulated_hardware_drops_the_object_and_its_fingers_go_on():
     from soft_gripper.core.hardware import sampled_loop
     from soft_gripper.core.pid import Pid
+
     sim = _held_hardware(on_grasp_loss="release")
     refs = [(0.0, np.radians([6.0, 6.0])), (0.1, np.radians([-5.0, -5.0]))]
     t, q, pose, fault = sampled_loop(sim, Pid(sim.scene.pid), refs, 1.0)
@@ -282,7 +304,7 @@ def test_the_simulated_hardware_drops_the_object_and_its_fingers_go_on():
     y = pose[:, 1]
     flying = np.flatnonzero(y > sim._body.floor_y_m)
     k1 = flying[flying >= k0].max()
-    d2 = y[k0:k1 - 1] - 2 * y[k0 + 1:k1] + y[k0 + 2:k1 + 1]
+    d2 = y[k0 : k1 - 1] - 2 * y[k0 + 1 : k1] + y[k0 + 2 : k1 + 1]
     np.testing.assert_allclose(d2, -sim.scene.gripper.g * 1e-6, rtol=1e-9)
     assert y[-1] == sim._body.floor_y_m == pytest.approx(sim.scene.initial_pose[1] - 0.1)
     sim.reset()
@@ -293,7 +315,8 @@ def test_the_simulated_hardware_drops_the_object_and_its_fingers_go_on():
 def test_the_simulated_hardware_under_stop_still_faults():
     from soft_gripper.core.hardware import sampled_loop
     from soft_gripper.core.pid import Pid
-    sim = _held_hardware()                     # the scene's policy: stop
+
+    sim = _held_hardware()  # the scene's policy: stop
     refs = [(0.0, np.radians([6.0, 6.0])), (0.1, np.radians([-5.0, -5.0]))]
     *_, fault = sampled_loop(sim, Pid(sim.scene.pid), refs, 1.0)
     assert fault is not None and fault.quantity == "dn" and not sim.released
@@ -301,7 +324,9 @@ def test_the_simulated_hardware_under_stop_still_faults():
 
 def test_the_cli_reports_the_release_in_the_table_and_the_json(capsys):
     import json
+
     from soft_gripper import cli
+
     path = str(HARD / "friction_limit.yaml")
     assert cli.main(["simulate", path, "--on-grasp-loss", "release"]) == 0
     out = capsys.readouterr().out
@@ -313,5 +338,5 @@ def test_the_cli_reports_the_release_in_the_table_and_the_json(capsys):
     assert j["release"]["diagnosis"]["quantity"] == "friction"
     assert [m["released"] for m in j["motions"]] == [False, True]
     assert [m["dropped"] for m in j["motions"]] == [False, True]
-    assert cli.main(["simulate", path]) == 1          # the scene's own policy: stop
+    assert cli.main(["simulate", path]) == 1  # the scene's own policy: stop
     assert "friction demand" in capsys.readouterr().err

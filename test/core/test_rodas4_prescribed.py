@@ -10,31 +10,39 @@ is a function of time inside the kernel (issue 11).
 * holding the inputs constant over a ramp segment (the kernel before issue 11) ends at
   a visibly wrong pose: the test that fails on the old behaviour.
 """
+
 import dataclasses
 import math
 
 import numpy as np
 import pytest
+from deps import require
 
 from soft_gripper.core import fast
 from soft_gripper.core.dynamics import Inputs
 from soft_gripper.core.simulation import SAMPLE_COLUMNS, build_system, simulate
 from soft_gripper.core.validity import SimulationError
 from soft_gripper.io.scene_files import load_scene
-from deps import require
 
-require("numba")        # the compiled kernels are what this module tests
+require("numba")  # the compiled kernels are what this module tests
 
 #: every scene of config/scenes/ with prescribed fingers
-PRESCRIBED = ("external_force", "hard/zero_viscosity", "hard/contact_about_to_open",
-              "hard/contact_opens", "hard/zero_deformation_gravity", "hard/theta_p_near_limit")
+PRESCRIBED = (
+    "external_force",
+    "hard/zero_viscosity",
+    "hard/contact_about_to_open",
+    "hard/contact_opens",
+    "hard/zero_deformation_gravity",
+    "hard/theta_p_near_limit",
+)
 
 
 def _scene(name):
     if name == "external_force_no_dt":
         s = load_scene("external_force")
-        return dataclasses.replace(s, effects=dataclasses.replace(
-            s.effects, tangential_deformation=False))
+        return dataclasses.replace(
+            s, effects=dataclasses.replace(s.effects, tangential_deformation=False)
+        )
     return load_scene(name)
 
 
@@ -70,9 +78,10 @@ def test_kernel_inputs_rhs_and_time_derivative_match_the_reference(name):
         np.testing.assert_allclose(Ul[6:12], scene.joint_motion(t), rtol=1e-14, atol=1e-15)
         # a state off the initial one: velocities and a small pose offset
         y = y0.copy()
-        y[:system.nq] += 1e-5 * rng.standard_normal(system.nq) * np.r_[1, 1, 1, 0.1, 0.1,
-                                                                      np.ones(system.nq - 5)]
-        y[system.nq:2 * system.nq] = 1e-3 * rng.standard_normal(system.nq)
+        y[: system.nq] += (
+            1e-5 * rng.standard_normal(system.nq) * np.r_[1, 1, 1, 0.1, 0.1, np.ones(system.nq - 5)]
+        )
+        y[system.nq : 2 * system.nq] = 1e-3 * rng.standard_normal(system.nq)
         f = np.empty(system.ny)
         rhs(y, fp.P, Ul, G, f)
         ref = system.rhs(t, y, inp)
@@ -88,7 +97,7 @@ def test_kernel_inputs_rhs_and_time_derivative_match_the_reference(name):
             np.testing.assert_allclose(ft / scale, fd / scale, rtol=0, atol=1e-5)
             checked += 1
         if t > ramp:
-            assert not np.any(ft)            # the hold: the rhs does not depend on t
+            assert not np.any(ft)  # the hold: the rhs does not depend on t
     assert checked >= 3
 
 
@@ -111,8 +120,9 @@ def test_rodas4_agrees_with_radau_on_prescribed_scenes(name):
 
     def run(integrator, rtol):
         try:
-            return simulate(scene, integrator=integrator, rtol=rtol,
-                            jacobian=integrator == "radau"), None
+            return simulate(
+                scene, integrator=integrator, rtol=rtol, jacobian=integrator == "radau"
+            ), None
         except SimulationError as e:
             return e.partial, e.diagnosis
 
@@ -131,8 +141,9 @@ def test_rodas4_agrees_with_radau_on_prescribed_scenes(name):
     assert max(dlt[col(c)] for c in ("x", "y", "dn1", "dn2")) < GLOBAL_FACTOR * RTOL * 0.08, dlt
     assert dlt[col("theta")] < GLOBAL_FACTOR * RTOL * 0.2
     # the prescribed joints are the law at the sample times in both
-    np.testing.assert_allclose(a.samples[:n, col("theta1")], b.samples[:n, col("theta1")],
-                               rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        a.samples[:n, col("theta1")], b.samples[:n, col("theta1")], rtol=0, atol=1e-14
+    )
     assert a.integrator == "rodas4" and a.steps > 0 and a.nfev == 6 * a.nlu
 
 
@@ -150,7 +161,7 @@ def test_holding_the_inputs_over_a_ramp_is_visibly_wrong():
     y0 = system.state_from_full(scene.initial_q())
     kern = getattr(fast.kernels(), f"rodas4s_{fp.variant}")
     ts = np.zeros(0)
-    args = (1e-8, 1e-11, 1e-5, ts, 10 ** 6, V)
+    args = (1e-8, 1e-11, 1e-5, ts, 10**6, V)
     y_ramp = kern(0.0, 0.5, y0, fp.P, U, G, Q, *args)
     y_held = kern(0.0, 0.5, y0, fp.P, U, G, np.zeros_like(Q), *args)
     ref = simulate(scene, integrator="radau", rtol=1e-10, jacobian=True).final_state
@@ -169,11 +180,17 @@ def test_an_arbitrary_joint_motion_callable_is_refused_with_a_diagnosis():
     """Only the scene's minimum-jerk schedule is compiled: another callable is a diagnosis."""
     from soft_gripper.core.integrators import resolve_settings
     from soft_gripper.core.simulation import Rodas4Segments
+
     scene = _short(load_scene("external_force"), 0.1)
     system = build_system(scene)
     st = Rodas4Segments(resolve_settings("rodas4", rtol=1e-6), system)
-    out = st.run(0.0, 0.1, system.state_from_full(scene.initial_q()),
-                 Inputs(joint_motion=scene.joint_motion), np.array([0.05]))
+    out = st.run(
+        0.0,
+        0.1,
+        system.state_from_full(scene.initial_q()),
+        Inputs(joint_motion=scene.joint_motion),
+        np.array([0.05]),
+    )
     assert out.diagnosis is not None and out.diagnosis.quantity == "integrator"
     assert "JointSchedule" in out.diagnosis.message and "radau" in out.diagnosis.message
 
@@ -182,9 +199,13 @@ def test_a_scene_without_an_integrator_runs_rodas4_with_prescribed_fingers_too()
     """One default integrator for every scene: a prescribed-finger scene that names none."""
     from soft_gripper.core.integrators import DEFAULT_INTEGRATOR
     from soft_gripper.core.scene import scene_from_dict
-    scene = scene_from_dict({"effects": {"finger_dynamics": False, "controller": "none"},
-                             "schedule": {"hold_s": 0.2, "ramp_s": 0.1,
-                                          "motions_deg": [[3, 3]]}})
+
+    scene = scene_from_dict(
+        {
+            "effects": {"finger_dynamics": False, "controller": "none"},
+            "schedule": {"hold_s": 0.2, "ramp_s": 0.1, "motions_deg": [[3, 3]]},
+        }
+    )
     assert DEFAULT_INTEGRATOR == "rodas4" and scene.integrator.name == "rodas4"
     r = simulate(scene)
     assert r.integrator == "rodas4" and r.diagnosis is None and r.steps > 0

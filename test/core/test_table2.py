@@ -2,6 +2,7 @@
 
 One run of the shipped scene (its own integrator settings) is shared by the tests of this module.
 """
+
 import dataclasses
 import math
 
@@ -12,7 +13,7 @@ from soft_gripper.core.equilibrium import EquilibriumSolver, NoEquilibrium
 from soft_gripper.core.simulation import SETTLE_DWELL_S, simulate
 from soft_gripper.io.scene_files import load_scene
 
-FOLD_MOTION = 7      # docs/model.md §8: Table II motion 7 lies beyond the fold of minima
+FOLD_MOTION = 7  # docs/model.md §8: Table II motion 7 lies beyond the fold of minima
 
 
 @pytest.fixture(scope="module")
@@ -39,14 +40,15 @@ def test_a_motion_still_moving_at_its_end_has_not_settled():
     # it has, and the settle time is the full run's.
     scene = load_scene("table2")
     full = simulate(dataclasses.replace(scene, motions=scene.motions[:1]))
-    short = simulate(dataclasses.replace(
-        scene, motions=(dataclasses.replace(scene.motions[0], duration_s=0.3),)))
+    short = simulate(
+        dataclasses.replace(scene, motions=(dataclasses.replace(scene.motions[0], duration_s=0.3),))
+    )
     assert not short.motions[0].settled and short.motions[0].to_json()["settle_time_s"] is None
     assert full.motions[0].settled and 0.2 < full.motions[0].settle_time_s < 0.5
-    mid = simulate(dataclasses.replace(
-        scene, motions=(dataclasses.replace(scene.motions[0], duration_s=0.6),)))
-    assert mid.motions[0].settle_time_s == pytest.approx(full.motions[0].settle_time_s,
-                                                         abs=2e-3)
+    mid = simulate(
+        dataclasses.replace(scene, motions=(dataclasses.replace(scene.motions[0], duration_s=0.6),))
+    )
+    assert mid.motions[0].settle_time_s == pytest.approx(full.motions[0].settle_time_s, abs=2e-3)
 
 
 def test_proportional_offset_is_at_most_about_one_and_a_half_degrees(run, capsys):
@@ -58,7 +60,7 @@ def test_proportional_offset_is_at_most_about_one_and_a_half_degrees(run, capsys
             print(f"  motion {m.index}: {o[0]:+.3f} {o[1]:+.3f}")
     # docs/model.md §7: (contact force x lever arm)/K_P ~ 0.4-1.5 deg with the paper's tiny K_I
     assert np.all(np.abs(offsets) <= 1.5)
-    assert np.all(np.abs(offsets) >= 0.3)       # and it is really there (K_I is tiny)
+    assert np.all(np.abs(offsets) >= 0.3)  # and it is really there (K_I is tiny)
 
 
 def test_object_rotates_opposite_to_fingers_turning_the_same_way(run):
@@ -66,7 +68,7 @@ def test_object_rotates_opposite_to_fingers_turning_the_same_way(run):
     checked = 0
     for m in r.motions:
         th1, th2 = m.theta
-        if th1 * th2 < 0:       # right ccw by th1, left ccw by -th2: same way when th1*th2 < 0
+        if th1 * th2 < 0:  # right ccw by th1, left ccw by -th2: same way when th1*th2 < 0
             assert np.sign(m.pose[2]) == -np.sign(th1), m.index
             checked += 1
     assert checked >= 4
@@ -121,7 +123,6 @@ def test_diagnostics_are_reported(run):
     # docs/model.md §9: settled ratio ~0.7, several times larger right after set-point steps
     assert 0.3 < r.motions[2].max_friction_ratio < 5
     assert m2.max_cap_edge_angle < math.pi / 2
-
 
 
 def test_normal_forces_are_the_predictors_and_compressive_where_the_grasp_holds(run):

@@ -5,6 +5,7 @@ Small bags written by :func:`soft_gripper.io.series.write_series` (the format of
 read back by :func:`read_series` through rosbags -- or, for a file cut short, by a
 linear scan.  The command's exit codes: 0 fitted, 1 a diagnosis, 2 bad input.
 """
+
 from __future__ import annotations
 
 import glob
@@ -14,8 +15,8 @@ import os
 
 import numpy as np
 import pytest
-
 from deps import require
+
 require('rosbags')
 require('mcap')
 
@@ -56,9 +57,11 @@ def test_round_trip_of_the_recorded_channels(tmp_path):
 def test_the_offline_record_bag_reads_with_the_simulated_pose(tmp_path):
     """A bag of ``soft-gripper record`` (io/offline_record.py) equals the run's samples."""
     import dataclasses
+
     from soft_gripper.core.simulation import simulate
     from soft_gripper.io.offline_record import record_offline
     from soft_gripper.io.scene_files import load_scene
+
     scene = load_scene()
     scene = dataclasses.replace(scene, motions=scene.motions[:1])
     r = simulate(scene)
@@ -112,12 +115,12 @@ def test_a_bag_cut_short_is_read_to_its_last_complete_chunk(tmp_path):
     S.write_series(path, t, pos, vel, eff, t_pose=t, pose=pose, chunk_bytes=64 * 1024)
     mcap = glob.glob(str(path / '*.mcap'))[0]
     size = os.path.getsize(mcap)
-    with open(mcap, 'r+b') as fh:                     # the recorder killed mid-write
+    with open(mcap, 'r+b') as fh:  # the recorder killed mid-write
         fh.truncate(int(size * 0.6))
     s = S.read_series(path)
     assert s.truncated
     assert 0.3 * len(t) < len(s.t) < 0.6 * len(t)
-    np.testing.assert_allclose(s.t, t[:len(s.t)], atol=1e-9)   # a prefix, nothing reordered
+    np.testing.assert_allclose(s.t, t[: len(s.t)], atol=1e-9)  # a prefix, nothing reordered
 
 
 def test_identify_cli_answers(tmp_path, capsys):
@@ -136,6 +139,7 @@ def test_identify_cli_answers(tmp_path, capsys):
 def test_press_table_identifies_E(tmp_path, capsys):
     """The Fig. 7 experiment: forces of the parallel law at E_true, 1 % noise."""
     from soft_gripper.core import fingertip as ft
+
     rng = np.random.default_rng(4)
     E_true = 0.232e6 * 0.8
     rows = ['theta_p_deg,d_m,force_N']
@@ -144,8 +148,9 @@ def test_press_table_identifies_E(tmp_path, capsys):
             f = float(ft.parallel_normal_force(d, math.radians(th), E_true))
             rows.append(f'{th},{d},{f * (1 + 0.01 * rng.normal())}')
     (tmp_path / 'press.csv').write_text('\n'.join(rows) + '\n')
-    assert cli.main(['identify', '--press', str(tmp_path / 'press.csv'), '--fit', 'E',
-                     '--json']) == 0
+    assert (
+        cli.main(['identify', '--press', str(tmp_path / 'press.csv'), '--fit', 'E', '--json']) == 0
+    )
     out = json.loads(capsys.readouterr().out)
     (p,) = out['parameters']
     assert p['name'] == 'gripper.E' and p['ci95'][0] <= E_true <= p['ci95'][1]
@@ -158,23 +163,34 @@ def test_press_table_identifies_E(tmp_path, capsys):
 def test_the_cdr_reader_decodes_as_rosbags_does():
     """The reader's own little-endian decoder against rosbags' general one."""
     from soft_gripper.io.bags import float64_array_cdr, joint_state_cdr, pose_cdr, typestore
+
     ts = typestore()
-    js = joint_state_cdr(12.345, [0.1, -0.2], [1, 2], [3, 4],
-                         names=('left_finger_joint', 'right_finger_joint'))
-    a, b = S._decode(js, 'sensor_msgs/msg/JointState'), ts.deserialize_cdr(
-        js, 'sensor_msgs/msg/JointState')
-    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.name) == \
-        (b.header.stamp.sec, b.header.stamp.nanosec, b.name)
+    js = joint_state_cdr(
+        12.345, [0.1, -0.2], [1, 2], [3, 4], names=('left_finger_joint', 'right_finger_joint')
+    )
+    a, b = (
+        S._decode(js, 'sensor_msgs/msg/JointState'),
+        ts.deserialize_cdr(js, 'sensor_msgs/msg/JointState'),
+    )
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.name) == (
+        b.header.stamp.sec,
+        b.header.stamp.nanosec,
+        b.name,
+    )
     for f in ('position', 'velocity', 'effort'):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
     ps = pose_cdr(3.5, 0.01, 0.07, 0.2, frame='cam')
-    a, b = S._decode(ps, 'geometry_msgs/msg/PoseStamped'), ts.deserialize_cdr(
-        ps, 'geometry_msgs/msg/PoseStamped')
+    a, b = (
+        S._decode(ps, 'geometry_msgs/msg/PoseStamped'),
+        ts.deserialize_cdr(ps, 'geometry_msgs/msg/PoseStamped'),
+    )
     assert a.header.frame_id == b.header.frame_id == 'cam'
     assert (a.pose.position.y, a.pose.orientation.z) == (b.pose.position.y, b.pose.orientation.z)
     fa = float64_array_cdr([1.5, -2.5])
-    np.testing.assert_array_equal(S._decode(fa, 'std_msgs/msg/Float64MultiArray').data,
-                                  ts.deserialize_cdr(fa, 'std_msgs/msg/Float64MultiArray').data)
+    np.testing.assert_array_equal(
+        S._decode(fa, 'std_msgs/msg/Float64MultiArray').data,
+        ts.deserialize_cdr(fa, 'std_msgs/msg/Float64MultiArray').data,
+    )
     with pytest.raises(ValueError):
         S._decode(bytes(js)[:30], 'sensor_msgs/msg/JointState')
 
@@ -185,9 +201,11 @@ def test_multi_start_over_local_processes_reaches_the_same_optimum():
     from soft_gripper.identify import estimate, parameters
     from soft_gripper.identify.press import PressExperiment
     from soft_gripper.io.scene_files import load_scene
+
     th, d = np.meshgrid(np.radians([-20, 0, 20]), [0.002, 0.005])
-    table = np.column_stack([th.ravel(), d.ravel(),
-                             ft.parallel_normal_force(d.ravel(), th.ravel(), 3.0e5)])
+    table = np.column_stack(
+        [th.ravel(), d.ravel(), ft.parallel_normal_force(d.ravel(), th.ravel(), 3.0e5)]
+    )
     scene = load_scene()
     P = parameters.resolve(['E'])
     one = estimate.fit(scene, [PressExperiment(table)], P)
@@ -199,14 +217,21 @@ def test_multi_start_over_local_processes_reaches_the_same_optimum():
 def test_messages_of_differing_layouts_are_decoded_one_by_one(tmp_path):
     """Joint states that sometimes carry a third joint: no common layout, same values."""
     from soft_gripper.io.bags import BagWriter, default_qos, joint_state_cdr
+
     with BagWriter(tmp_path / 'b') as bag:
         bag.add_topic(S.JOINT_TOPIC, 'sensor_msgs/msg/JointState', [default_qos(S.JOINT_TOPIC)])
         for k in range(10):
-            names = ('wrist', 'left_finger_joint', 'right_finger_joint') if k % 2 else \
-                ('right_finger_joint', 'left_finger_joint')
+            names = (
+                ('wrist', 'left_finger_joint', 'right_finger_joint')
+                if k % 2
+                else ('right_finger_joint', 'left_finger_joint')
+            )
             vals = [9.0, -0.01 * k, 0.01 * k] if k % 2 else [0.01 * k, -0.01 * k]
-            bag.write(S.JOINT_TOPIC, int(k * 1e6), joint_state_cdr(k * 1e-3, vals, vals, vals,
-                                                                     names=names))
+            bag.write(
+                S.JOINT_TOPIC,
+                int(k * 1e6),
+                joint_state_cdr(k * 1e-3, vals, vals, vals, names=names),
+            )
     s = S.read_series(tmp_path / 'b', require_pose=False)
     np.testing.assert_allclose(s.position[:, 0], 0.01 * np.arange(10))
     np.testing.assert_allclose(s.effort[:, 1], -0.01 * np.arange(10))

@@ -7,6 +7,7 @@ identified from the Table I values through the ``identify`` command (``--json``,
 ``--out-scene``).  The fitted scene then predicts held-out motions (other set-points,
 not in the bag) to the noise level, where the Table I scene does not.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -16,8 +17,8 @@ import math
 import numpy as np
 import pytest
 import yaml
-
 from deps import require
+
 require('rosbags')
 
 from soft_gripper import cli  # noqa: E402
@@ -42,8 +43,9 @@ def _scene_file(tmp, motions_deg):
 
 def _perturbed(scene):
     g = scene.gripper
-    return dataclasses.replace(scene, gripper=dataclasses.replace(
-        g, **{k: getattr(g, k) * f for k, f in FACTORS.items()}))
+    return dataclasses.replace(
+        scene, gripper=dataclasses.replace(g, **{k: getattr(g, k) * f for k, f in FACTORS.items()})
+    )
 
 
 @pytest.fixture(scope='module')
@@ -54,9 +56,19 @@ def fitted(tmp_path_factory):
     truth = _perturbed(base)
     synthetic.record_synthetic(truth, tmp / 'bag', seed=11, offsets=OFFSETS)
     out_scene = tmp / 'fitted.yaml'
-    argv = ['identify', str(tmp / 'bag'), '--scene', str(base_path),
-            '--fit', 'E,c_n,c_t,I_f,offsets', '--pose-topic', '/object_pose/simulated',
-            '--out-scene', str(out_scene), '--json']
+    argv = [
+        'identify',
+        str(tmp / 'bag'),
+        '--scene',
+        str(base_path),
+        '--fit',
+        'E,c_n,c_t,I_f,offsets',
+        '--pose-topic',
+        '/object_pose/simulated',
+        '--out-scene',
+        str(out_scene),
+        '--json',
+    ]
     return base, truth, tmp, out_scene, argv
 
 
@@ -64,6 +76,7 @@ def fitted(tmp_path_factory):
 def result(fitted):
     import contextlib
     import io
+
     base, truth, tmp, out_scene, argv = fitted
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
@@ -74,12 +87,26 @@ def result(fitted):
 def test_json_has_the_documented_keys(result):
     rc, out = result
     assert rc == 0, out['diagnoses']
-    for key in ('parameters', 'covariance', 'correlation', 'residual_rms', 'evaluations',
-                'wall_s', 'diagnoses', 'scene'):
+    for key in (
+        'parameters',
+        'covariance',
+        'correlation',
+        'residual_rms',
+        'evaluations',
+        'wall_s',
+        'diagnoses',
+        'scene',
+    ):
         assert key in out
     names = [p['name'] for p in out['parameters']]
-    assert names == ['gripper.E', 'gripper.c_n', 'gripper.c_t', 'gripper.I_f',
-                     'joint_offset.right', 'joint_offset.left']
+    assert names == [
+        'gripper.E',
+        'gripper.c_n',
+        'gripper.c_t',
+        'gripper.I_f',
+        'joint_offset.right',
+        'joint_offset.left',
+    ]
     assert out['covariance']['names'] == names == out['correlation']['names']
     assert np.allclose(np.diag(out['correlation']['matrix']), 1.0)
     for p in out['parameters']:
@@ -96,7 +123,7 @@ def test_each_parameter_is_in_its_interval_and_near_the_truth(fitted, result):
         lo, hi = p['ci95']
         assert lo <= want[p['name']] <= hi, p
         assert p['identifiable'], p
-        if p['name'] == 'joint_offset.left':          # truth 0: an absolute test
+        if p['name'] == 'joint_offset.left':  # truth 0: an absolute test
             assert abs(p['value']) < math.radians(0.01)
         elif p['name'] != 'gripper.I_f':
             assert abs(p['value'] / want[p['name']] - 1) < 0.05, p
@@ -111,18 +138,17 @@ def test_at_the_truth_the_replay_residuals_are_at_the_noise_level(fitted):
     s = read_series(tmp / 'bag', pose_topic='/object_pose/simulated')
     exp = replay.ReplayExperiment(base, s, static.settled_windows(s))
     r = exp.residuals(truth, OFFSETS).reshape(-1, len(replay.CHANNELS))
-    ms = np.mean(r ** 2, axis=0)
+    ms = np.mean(r**2, axis=0)
     assert np.all(ms < 2.0), dict(zip(replay.CHANNELS, ms))
-    assert np.mean(r ** 2) > 0.5
+    assert np.mean(r**2) > 0.5
     r0 = exp.residuals(base, np.zeros(2))
-    assert np.mean(r0 ** 2) > 10 * np.mean(r ** 2)
+    assert np.mean(r0**2) > 10 * np.mean(r**2)
 
 
 def test_the_fitted_scene_predicts_held_out_motions_to_the_noise_level(fitted, result):
     base, truth, tmp, out_scene, _ = fitted
-    fitted_scene = load_scene(out_scene)                 # what simulate/predict/the nodes load
-    held = [Motion(tuple(math.radians(v) for v in m), 1.0)
-            for m in ([8, 8], [-2, 13], [-10, 20])]
+    fitted_scene = load_scene(out_scene)  # what simulate/predict/the nodes load
+    held = [Motion(tuple(math.radians(v) for v in m), 1.0) for m in ([8, 8], [-2, 13], [-10, 20])]
 
     def pose(scene):
         r = simulate(dataclasses.replace(scene, motions=tuple(held)))

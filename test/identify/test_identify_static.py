@@ -7,10 +7,10 @@ encoder offsets 0.3° / −0.2°), its channels with seeded realistic noise
 (the bag path is test_identify_bags.py): the channels go straight into a
 RecordedSeries, so twenty noise draws stay cheap.
 """
+
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
@@ -43,8 +43,17 @@ def truth(base):
 
 def series_of(result, seed, offsets=OFFSETS):
     ch = synthetic.noisy_channels(result, seed=seed, offsets=offsets)
-    return RecordedSeries(f'<synthetic seed {seed}>', ch['t'], ch['position'], ch['velocity'],
-                          ch['effort'], ch['t'], ch['command'], ch['t_pose'], ch['pose'])
+    return RecordedSeries(
+        f'<synthetic seed {seed}>',
+        ch['t'],
+        ch['position'],
+        ch['velocity'],
+        ch['effort'],
+        ch['t'],
+        ch['command'],
+        ch['t_pose'],
+        ch['pose'],
+    )
 
 
 def fit_static(base, result, seed, names=('E', 'offsets'), use_pose=True):
@@ -57,16 +66,18 @@ def test_holding_torque_law_equals_the_pid_torque_of_a_simulated_hold(base):
     """u = ∂V/∂θ at the equilibrium against the PID's torque at the end of each settled
     hold of the dynamic run (another method: the integrated closed loop)."""
     r = simulate(base)
-    solver = EquilibriumSolver(base.gripper, base.effects, base.kappa(),
-                               initial_pose=base.initial_pose)
+    solver = EquilibriumSolver(
+        base.gripper, base.effects, base.kappa(), initial_pose=base.initial_pose
+    )
     t = r.column('t')
     for m in r.motions:
         i = int(np.searchsorted(t, m.t_end_s)) - 2
         eq = solver.solve(r.column('theta1')[i], r.column('theta2')[i])
         u = static.holding_torques(solver, eq)
-        np.testing.assert_allclose(u, [r.column('u1')[i], r.column('u2')[i]], atol=2e-4,
-                                   err_msg=f'motion {m.index}')
-        assert np.all(np.abs(u) > 1.0)          # a real squeeze: the check is not 0 == 0
+        np.testing.assert_allclose(
+            u, [r.column('u1')[i], r.column('u2')[i]], atol=2e-4, err_msg=f'motion {m.index}'
+        )
+        assert np.all(np.abs(u) > 1.0)  # a real squeeze: the check is not 0 == 0
 
 
 def test_settled_windows_are_the_holds(truth):
@@ -87,7 +98,7 @@ def test_static_fit_recovers_E_and_the_offsets(base, truth):
     assert np.all((lo <= want) & (want <= hi)), (f.value, f.ci95, want)
     assert abs(f.value[0] / want[0] - 1) < 0.05
     assert np.all(np.abs(f.value[1:] - want[1:]) < 0.05 * np.abs(want[1:]))
-    assert 0.3 < f.s2 < 3.0                     # residuals at the noise level
+    assert 0.3 < f.s2 < 3.0  # residuals at the noise level
 
 
 def test_E_only_is_biased_when_the_offsets_are_ignored(base, truth):
@@ -101,9 +112,9 @@ def test_at_the_truth_the_residuals_are_at_the_noise_level(base, truth):
     scene, result = truth
     exp = static.StaticExperiment(static.settled_windows(series_of(result, 3)), scene=base)
     r = exp.residuals(scene, OFFSETS)
-    assert 0.3 < np.mean(r ** 2) < 3.0
+    assert 0.3 < np.mean(r**2) < 3.0
     r_table1 = exp.residuals(base, np.zeros(2))
-    assert np.mean(r_table1 ** 2) > 100 * np.mean(r ** 2)
+    assert np.mean(r_table1**2) > 100 * np.mean(r**2)
 
 
 def test_95_percent_intervals_hold_the_truth_in_at_least_85_percent_of_20_draws(base, truth):
@@ -138,7 +149,9 @@ def test_unknown_parameter_is_refused_with_the_list():
 
 def test_every_fittable_bound_is_the_validation_bound():
     import dataclasses as dc
+
     from soft_gripper.core.params import GripperParams
+
     meta = {f.name: f.metadata for f in dc.fields(GripperParams)}
     for p in parameters.FITTABLE:
         if p.scene_key:

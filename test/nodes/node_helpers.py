@@ -14,31 +14,45 @@ DEEP = 5000
 
 JOINTS = ['right_finger_joint', 'left_finger_joint']
 
-MOTION_RE = re.compile(r'^motion (\d+)/(\d+) start t=([-0-9.e+]+) s reference_deg (\S+) (\S+)$',
-                       re.MULTILINE)
+MOTION_RE = re.compile(
+    r'^motion (\d+)/(\d+) start t=([-0-9.e+]+) s reference_deg (\S+) (\S+)$', re.MULTILINE
+)
 SUMMARY_RE = re.compile(
     r'^summary motion (\d+)/\d+ desired_deg (\S+) (\S+) reached_deg (\S+) (\S+) '
-    r'error_deg (\S+) (\S+) settle_s (\S+)$', re.MULTILINE)
+    r'error_deg (\S+) (\S+) settle_s (\S+)$',
+    re.MULTILINE,
+)
 
 
 def deep_qos(best_effort: bool = False):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    return QoSProfile(depth=DEEP, reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
-                                               else ReliabilityPolicy.RELIABLE))
+
+    return QoSProfile(
+        depth=DEEP,
+        reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE),
+    )
 
 
 def motion_starts(text: str) -> List[tuple]:
     """``[(k, start_s, (deg1, deg2)), ...]`` from the sequencer's stdout."""
-    return [(int(m.group(1)), float(m.group(3)), (float(m.group(4)), float(m.group(5))))
-            for m in MOTION_RE.finditer(text)]
+    return [
+        (int(m.group(1)), float(m.group(3)), (float(m.group(4)), float(m.group(5))))
+        for m in MOTION_RE.finditer(text)
+    ]
 
 
 def stamp_s(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
-def prediction_and_its_state(ros_node, preds, states, after_s=float('-inf'), timeout=60.0,
-                             what='a prediction and the joint state it was made from'):
+def prediction_and_its_state(
+    ros_node,
+    preds,
+    states,
+    after_s=float('-inf'),
+    timeout=60.0,
+    what='a prediction and the joint state it was made from',
+):
     """The latest prediction (stamp > ``after_s``) whose joint state this node also received.
 
     Bounded wait. The predictor answers states that the test's own subscription may not
@@ -58,6 +72,7 @@ def prediction_and_its_state(ros_node, preds, states, after_s=float('-inf'), tim
                 found.append((p, stamps[t]))
                 return True
         return False
+
     ros_node.wait_for(pair, timeout=timeout, what=what)
     return found[-1]
 
@@ -68,6 +83,7 @@ def by_stamp(msgs) -> Dict[float, object]:
 
 def planar(pose_msg):
     from soft_gripper.nodes.messages import pose_from_msg
+
     return np.array(pose_from_msg(pose_msg))
 
 
@@ -75,15 +91,18 @@ def set_parameters(ros_node, node_name: str, **values):
     """Call ``/<node>/set_parameters``; returns the list of SetParametersResult."""
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
+
     req = SetParameters.Request()
-    req.parameters = [Parameter(k.replace('__', '.'), value=v).to_parameter_msg()
-                      for k, v in values.items()]
+    req.parameters = [
+        Parameter(k.replace('__', '.'), value=v).to_parameter_msg() for k, v in values.items()
+    ]
     return ros_node.call_service(SetParameters, f'/{node_name}/set_parameters', req).results
 
 
 def get_parameters(ros_node, node_name: str, *names):
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python
+
     req = GetParameters.Request(names=list(names))
     res = ros_node.call_service(GetParameters, f'/{node_name}/get_parameters', req)
     return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
@@ -91,6 +110,7 @@ def get_parameters(ros_node, node_name: str, *names):
 
 def reference_msg(*rad):
     from std_msgs.msg import Float64MultiArray
+
     return Float64MultiArray(data=[float(v) for v in rad])
 
 

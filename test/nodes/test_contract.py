@@ -1,5 +1,6 @@
 """The contract's QoS profiles are defined once (soft_gripper/nodes/contract.py) and are
 what docs/interfaces.md says of the topics."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -26,13 +27,20 @@ def test_no_node_file_or_the_demo_builds_its_own_profile():
 def test_the_profiles_are_the_documented_ones():
     assert contract.STATE_PUBLISH_QOS.depth == 1000
     assert contract.COMMAND_QOS.depth == 1 and contract.CLOCK_QOS.depth == 1
-    for q in (contract.STATE_PUBLISH_QOS, contract.STATE_SUBSCRIBE_QOS, contract.COMMAND_QOS,
-              contract.LATEST_ONLY_QOS, contract.MONITOR_QOS):
+    for q in (
+        contract.STATE_PUBLISH_QOS,
+        contract.STATE_SUBSCRIBE_QOS,
+        contract.COMMAND_QOS,
+        contract.LATEST_ONLY_QOS,
+        contract.MONITOR_QOS,
+    ):
         assert q.reliability == ReliabilityPolicy.RELIABLE
     assert contract.CLOCK_QOS.reliability == ReliabilityPolicy.BEST_EFFORT
     assert set(contract.BEST_EFFORT_TOPICS) == {contract.CLOCK}
     doc = (PKG.parent / 'docs' / 'interfaces.md').read_text()
-    assert '| publishes | `/joint_states` | `sensor_msgs/msg/JointState` | reliable, depth 1000' in doc
+    assert (
+        '| publishes | `/joint_states` | `sensor_msgs/msg/JointState` | reliable, depth 1000' in doc
+    )
     assert '| publishes | `/clock` | `rosgraph_msgs/msg/Clock` | best effort, depth 1 |' in doc
 
 

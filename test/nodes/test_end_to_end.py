@@ -8,9 +8,7 @@ import math
 
 import numpy as np
 import pytest
-
-from node_helpers import (JOINTS, SUMMARY_RE, by_stamp, deep_qos, motion_starts, planar,
-                          stamp_s)
+from node_helpers import JOINTS, SUMMARY_RE, by_stamp, deep_qos, motion_starts, planar, stamp_s
 
 pytestmark = pytest.mark.ros
 
@@ -56,8 +54,9 @@ def test_table2_end_to_end(ros_processes, ros_node):
     for p in (sim, pid, pred):
         ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ')
     seq = ros_processes.start('grasp_sequencer', *SIMTIME)
-    ros_node.wait_for(lambda: not seq.running(), timeout=280,
-                      what='the sequencer to play Table II and exit')
+    ros_node.wait_for(
+        lambda: not seq.running(), timeout=280, what='the sequencer to play Table II and exit'
+    )
     assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
     ros_node.spin_for(0.5)
 
@@ -82,11 +81,15 @@ def test_table2_end_to_end(ros_processes, ros_node):
         bad = np.flatnonzero(err >= SETTLE_DEG)
         # settled from the first joint state after the last one outside the band
         t_w = t_js[window]
-        t_settle = (t_w[bad[-1] + 1] - t0) if bad.size and bad[-1] + 1 < t_w.size else \
-            (math.inf if bad.size else 0.0)
-        assert t_settle <= SETTLE_S - SETTLE_DWELL_S, \
-            (f'motion {k}: within {SETTLE_DEG} deg only from {t_settle:.3f} s, less than '
-             f'{SETTLE_DWELL_S} s before the motion ends (final error {err[-1]:.3f} deg)')
+        t_settle = (
+            (t_w[bad[-1] + 1] - t0)
+            if bad.size and bad[-1] + 1 < t_w.size
+            else (math.inf if bad.size else 0.0)
+        )
+        assert t_settle <= SETTLE_S - SETTLE_DWELL_S, (
+            f'motion {k}: within {SETTLE_DEG} deg only from {t_settle:.3f} s, less than '
+            f'{SETTLE_DWELL_S} s before the motion ends (final error {err[-1]:.3f} deg)'
+        )
         # the sequencer's own summary agrees
         s = summary[k - 1]
         assert abs(float(s[5])) < SETTLE_DEG and abs(float(s[6])) < SETTLE_DEG, s
@@ -106,7 +109,8 @@ def test_table2_end_to_end(ros_processes, ros_node):
         gaps.append((k, d[0] * 1e3, d[1] * 1e3, math.degrees(d[2])))
     print('predicted - simulated (mm, mm, deg):', gaps)
     for k, dx, dy, dth in gaps:
-        assert abs(dx) < POSE_TOL_MM and abs(dy) < POSE_TOL_MM and abs(dth) < POSE_TOL_DEG, \
+        assert abs(dx) < POSE_TOL_MM and abs(dy) < POSE_TOL_MM and abs(dth) < POSE_TOL_DEG, (
             f'motion {k}: predicted - simulated = ({dx:.2e} mm, {dy:.2e} mm, {dth:.2e} deg)'
+        )
     # and the predictor says why it published nothing in motion 7
-    assert ('fold' in pred.output() or 'saddle' in pred.output()), pred.describe()
+    assert 'fold' in pred.output() or 'saddle' in pred.output(), pred.describe()

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import os
-import signal
 import sys
 import textwrap
 import time
 from pathlib import Path
 
 import pytest
-
 from ros_harness import RosProcesses, allocate_domain_id
 
 TEST_DIR = Path(__file__).resolve().parents[1]
@@ -112,8 +109,10 @@ def test_other_domain_is_invisible(ros_processes, ros_node):
 
     with allocate_domain_id(exclude=[ros_node.domain_id]) as other:
         talker = ros_processes.start_command(
-            [sys.executable, '-c', TALKER], name='foreign-talker',
-            env_extra={'ROS_DOMAIN_ID': str(other.domain_id)})
+            [sys.executable, '-c', TALKER],
+            name='foreign-talker',
+            env_extra={'ROS_DOMAIN_ID': str(other.domain_id)},
+        )
         ros_processes.wait_for_log(talker, r'talker up')
         heard = ros_node.subscribe('/smoke_chatter', String)
         ros_node.spin_for(2.0)
@@ -122,10 +121,13 @@ def test_other_domain_is_invisible(ros_processes, ros_node):
         ros_processes.stop(talker)
 
 
-@pytest.mark.parametrize('ignored, ended_by', [
-    ('SIGINT', 'SIGTERM'),
-    ('SIGINT,SIGTERM', 'SIGKILL'),
-])
+@pytest.mark.parametrize(
+    'ignored, ended_by',
+    [
+        ('SIGINT', 'SIGTERM'),
+        ('SIGINT,SIGTERM', 'SIGKILL'),
+    ],
+)
 def test_stop_escalates(tmp_path, ignored, ended_by):
     procs = RosProcesses(0, tmp_path, sigint_timeout=0.5, sigterm_timeout=0.5)
     p = procs.start_command([sys.executable, '-c', STUBBORN, ignored], name='stubborn')
@@ -140,7 +142,8 @@ def test_stop_escalates(tmp_path, ignored, ended_by):
 def test_wait_for_log_timeout_names_what_and_shows_logs(tmp_path):
     procs = RosProcesses(0, tmp_path)
     p = procs.start_command(
-        [sys.executable, '-c', 'import time; print("hello from child", flush=True); time.sleep(60)'])
+        [sys.executable, '-c', 'import time; print("hello from child", flush=True); time.sleep(60)']
+    )
     try:
         procs.wait_for_log(p, r'^hello from child$', timeout=10)
         with pytest.raises(AssertionError) as err:
@@ -186,7 +189,8 @@ def test_fixture_cleans_up_when_the_test_fails(pytester):
     pytester.makeini(f'[pytest]\npythonpath = {TEST_DIR}\n')
     pytester.makeconftest((TEST_DIR / 'conftest.py').read_text())
     pid_file = pytester.path / 'pids.txt'
-    pytester.makepyfile(test_inner=textwrap.dedent(f'''
+    pytester.makepyfile(
+        test_inner=textwrap.dedent(f'''
         import sys
         STUBBORN = {STUBBORN!r}
 
@@ -196,7 +200,8 @@ def test_fixture_cleans_up_when_the_test_fails(pytester):
             m = ros_processes.wait_for_log(p, r'stubborn ready (\\d+) (\\d+)')
             open({str(pid_file)!r}, 'w').write(m.group(1) + ' ' + m.group(2))
             assert False, 'deliberate failure'
-    '''))
+    ''')
+    )
     result = pytester.runpytest_subprocess('-q', timeout=120)
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(['*ROS process logs*', '*stubborn ready*'])

@@ -13,9 +13,7 @@ import time
 
 import numpy as np
 import pytest
-
-from node_helpers import (SUMMARY_RE, deep_qos, deg, motion_starts, planar, reference_msg,
-                          stamp_s)
+from node_helpers import SUMMARY_RE, deep_qos, deg, motion_starts, planar, reference_msg, stamp_s
 
 pytestmark = pytest.mark.ros
 
@@ -38,22 +36,29 @@ BEYOND_FOLD = 7
 
 def _burners(n=2, seconds=240):
     """CPU-bound processes loading the machine; each ends itself after ``seconds``."""
-    code = ('import time\nend = time.monotonic() + %d\nwhile time.monotonic() < end:\n'
-            '    sum(i * i for i in range(1000))\n' % seconds)
+    code = (
+        'import time\nend = time.monotonic() + %d\nwhile time.monotonic() < end:\n'
+        '    sum(i * i for i in range(1000))\n' % seconds
+    )
     return [subprocess.Popen([sys.executable, '-c', code]) for _ in range(n)]
 
 
 def _offline_table2(initial_state):
     from soft_gripper.core.hardware import SimulatedGripper, sampled_loop
-    from soft_gripper.core.pid import Pid
     from soft_gripper.core.params import PidGains
+    from soft_gripper.core.pid import Pid
     from soft_gripper.io.scene_files import load_scene
+
     scene = load_scene('table2')
     g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)  # actuator_inertia
     scene = dataclasses.replace(scene, gripper=g, initial_grasp=initial_state)
     refs = [(float(t), mo.theta_d) for t, mo in zip(scene.motion_starts(), scene.motions)]
-    return sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_clamp=500.0, antiwindup=True)),
-                        refs, scene.duration_s)
+    return sampled_loop(
+        SimulatedGripper(scene),
+        Pid(PidGains(u_clamp=500.0, antiwindup=True)),
+        refs,
+        scene.duration_s,
+    )
 
 
 def _diag(values, key, default=''):
@@ -70,16 +75,20 @@ def _missing_steps(stamps, t_last, period_s=0.001):
 
 def _latest_stamp(raw, cls):
     from rclpy.serialization import deserialize_message
+
     return stamp_s(deserialize_message(raw[-1], cls)) if raw else -math.inf
 
 
 def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
-        ros_processes, ros_node):
+    ros_processes, ros_node
+):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
-    from sensor_msgs.msg import JointState
-    from soft_gripper.nodes.messages import diagnostic_values
     from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from soft_gripper.nodes.messages import diagnostic_values
+
     burners = _burners()
     try:
         # raw (undecoded) takes: the test node must keep up with 2 kHz of messages on a
@@ -87,20 +96,25 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         # reader stalled at ~1.4 s of the 8 s under this load (rmw_fastrtps, twice); a
         # sample the test still loses is counted below and reported as the test's loss
         raw_js, raw_truth = [], []
-        ros_node.node.create_subscription(JointState, '/joint_states', raw_js.append,
-                                          deep_qos(), raw=True)
-        ros_node.node.create_subscription(PoseStamped, '/object_pose/simulated',
-                                          raw_truth.append, deep_qos(), raw=True)
+        ros_node.node.create_subscription(
+            JointState, '/joint_states', raw_js.append, deep_qos(), raw=True
+        )
+        ros_node.node.create_subscription(
+            PoseStamped, '/object_pose/simulated', raw_truth.append, deep_qos(), raw=True
+        )
         diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
         # the user's command lines: no use_sim_time anywhere
         sim = ros_processes.start('gripper_sim', *SYNC, '-p', 'initial_state:=scene')
-        pid = ros_processes.start('pid_controller')
+        ros_processes.start('pid_controller')
         pred = ros_processes.start('pose_predictor')
         ros_processes.wait_for_log(pred, r'pose_predictor: ready', timeout=60)
         ros_processes.wait_for_log(sim, r'\]: gripper_sim: ', timeout=60)
         seq = ros_processes.start('grasp_sequencer')
-        ros_node.wait_for(lambda: not seq.running(), timeout=240,
-                          what='the sequencer to play Table II under load and exit')
+        ros_node.wait_for(
+            lambda: not seq.running(),
+            timeout=240,
+            what='the sequencer to play Table II under load and exit',
+        )
         assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()
     finally:
         for b in burners:
@@ -113,22 +127,30 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
     assert [k for k, _, _ in starts] == list(range(1, 9))
     t_last = round(starts[-1][1] + 1.0 - 0.001, 6)
     try:
-        ros_node.wait_for(lambda: min(_latest_stamp(raw_js, JointState),
-                                      _latest_stamp(raw_truth, PoseStamped)) >= t_last - 1e-9,
-                          timeout=120, what='the test to take the states up to the last end')
+        ros_node.wait_for(
+            lambda: (
+                min(_latest_stamp(raw_js, JointState), _latest_stamp(raw_truth, PoseStamped))
+                >= t_last - 1e-9
+            ),
+            timeout=120,
+            what='the test to take the states up to the last end',
+        )
     except AssertionError as e:
         raise AssertionError(
             f"the test's own subscriptions fell behind (a test-side backlog, not the "
             f"product's loss): up to t = {_latest_stamp(raw_js, JointState)} s "
             f"(/joint_states) and {_latest_stamp(raw_truth, PoseStamped)} s "
-            f"(/object_pose/simulated) of {t_last} s taken; {e}") from None
+            f"(/object_pose/simulated) of {t_last} s taken; {e}"
+        ) from None
     assert 'left its validity' not in sim.output(), sim.describe()
     loop = [diagnostic_values(d) for d in diags if d.status[0].name == 'gripper_sim: loop']
     assert loop and all(_diag(v, 'faulted') == '' for v in loop), loop[-1]
     rtf = [float(v['real_time_factor']) for v in loop if float(v['steps']) > 0]
-    print(f'achieved real-time factor under two CPU burners: median {np.median(rtf):.3f}, '
-          f'min {min(rtf):.3f}, max {max(rtf):.3f} (target 1.0)')
-    assert 'simulated time' in seq.output()      # it followed /clock by itself
+    print(
+        f'achieved real-time factor under two CPU burners: median {np.median(rtf):.3f}, '
+        f'min {min(rtf):.3f}, max {max(rtf):.3f} (target 1.0)'
+    )
+    assert 'simulated time' in seq.output()  # it followed /clock by itself
     assert len(SUMMARY_RE.findall(seq.stdout())) == 8
 
     js = [deserialize_message(b, JointState) for b in raw_js]
@@ -143,15 +165,21 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
     # product lost would have stalled or faulted the loop (checked above). A step missing
     # from the test's own readers was lost on the test's side -- say so, apart from a
     # product failure (it once showed as a KeyError on the pose dictionary).
-    lost = {topic: _missing_steps(t, t_last) for topic, t in (
-        ('/joint_states', t_js), ('/object_pose/simulated', list(poses)))}
+    lost = {
+        topic: _missing_steps(t, t_last)
+        for topic, t in (('/joint_states', t_js), ('/object_pose/simulated', list(poses)))
+    }
     assert not any(len(v) for v in lost.values()), (
         "the test's own subscriptions missed steps the simulator published (a test-side "
-        "loss, not the product's): " + '; '.join(
+        "loss, not the product's): "
+        + '; '.join(
             f'{topic}: {len(v)} steps, e.g. {np.round(v[:5], 6).tolist()}'
-            for topic, v in lost.items() if len(v)))
+            for topic, v in lost.items()
+            if len(v)
+        )
+    )
     for k, t0, _ in starts:
-        t_end = round(t0 + 1.0 - 0.001, 6)        # the motion's last state
+        t_end = round(t0 + 1.0 - 0.001, 6)  # the motion's last state
         i = int(np.argmin(np.abs(t_js - t_end)))
         assert abs(t_js[i] - t_end) < 1e-9, f'motion {k}: no joint state at {t_end} s'
         j = int(round(t_end / 0.001))
@@ -160,8 +188,10 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         assert np.max(np.abs(dq)) < END_TOL_DEG * scale, f'motion {k}: joints off by {dq} deg'
         assert t_end in poses, f'motion {k}: no pose at {t_end} s (after the last received)'
         dp = poses[t_end] - p_off[j]
-        assert np.max(np.abs(dp[:2])) * 1e3 < END_TOL_MM * scale and \
-            abs(math.degrees(dp[2])) < END_TOL_DEG * scale, f'motion {k}: pose off by {dp}'
+        assert (
+            np.max(np.abs(dp[:2])) * 1e3 < END_TOL_MM * scale
+            and abs(math.degrees(dp[2])) < END_TOL_DEG * scale
+        ), f'motion {k}: pose off by {dp}'
 
 
 def test_pid_saturates_with_antiwindup_and_the_sim_clamps(ros_processes, ros_node):
@@ -170,34 +200,58 @@ def test_pid_saturates_with_antiwindup_and_the_sim_clamps(ros_processes, ros_nod
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
+
     from soft_gripper.nodes.messages import arrays_to_joint_state, diagnostic_values
-    ros_processes.start('pid_controller', '--ros-args',
-                        '-p', 'gains.right_finger_joint.u_clamp:=20.0',
-                        '-p', 'gains.left_finger_joint.u_clamp:=20.0',
-                        '-p', 'gains.left_finger_joint.antiwindup:=false')
+
+    ros_processes.start(
+        'pid_controller',
+        '--ros-args',
+        '-p',
+        'gains.right_finger_joint.u_clamp:=20.0',
+        '-p',
+        'gains.left_finger_joint.u_clamp:=20.0',
+        '-p',
+        'gains.left_finger_joint.antiwindup:=false',
+    )
     cmds = ros_node.subscribe('/effort_controller/commands', Float64MultiArray, deep_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray)
     js = ros_node.publisher('/joint_states', JointState, deep_qos())
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
     ros_node.wait_for_subscribers(ref, 1)
     ros_node.wait_for_subscribers(js, 1)
-    ros_node.wait_for(lambda: ref.publish(reference_msg(*deg(25, 25))) or
-                      ros_node.node.count_subscribers('/pid_controller/reference'),
-                      what='the reference to be taken')
+    ros_node.wait_for(
+        lambda: (
+            ref.publish(reference_msg(*deg(25, 25)))
+            or ros_node.node.count_subscribers('/pid_controller/reference')
+        ),
+        what='the reference to be taken',
+    )
     ros_node.spin_for(0.3)
     # 1 s of states at 1 ms, 25 deg below the reference: K_P e = 131 N·m >> 20 N·m
-    for k in range(1000):     # one state, one answer (as the synchronous simulator does)
-        js.publish(arrays_to_joint_state(k * 1e-3, ['right_finger_joint', 'left_finger_joint'],
-                                         [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]))
+    for k in range(1000):  # one state, one answer (as the synchronous simulator does)
+        js.publish(
+            arrays_to_joint_state(
+                k * 1e-3,
+                ['right_finger_joint', 'left_finger_joint'],
+                [0.0, 0.0],
+                [0.0, 0.0],
+                [0.0, 0.0],
+            )
+        )
         ros_node.wait_for(lambda: len(cmds) > k, what=f'the answer to state {k}')
     u = np.array([c.data for c in cmds])
-    np.testing.assert_array_equal(u, 20.0)          # clamped, every answer
-    ros_node.wait_for(lambda: any('integral' in diagnostic_values(d) and
-                                  float(diagnostic_values(d)['answered_total']) >= len(cmds)
-                                  for d in diags), what='diagnostics after the answers')
+    np.testing.assert_array_equal(u, 20.0)  # clamped, every answer
+    ros_node.wait_for(
+        lambda: any(
+            'integral' in diagnostic_values(d)
+            and float(diagnostic_values(d)['answered_total']) >= len(cmds)
+            for d in diags
+        ),
+        what='diagnostics after the answers',
+    )
     last = [diagnostic_values(d) for d in diags][-1]
     z = np.array(last['integral'].strip('[]').split(), float)
-    assert z[0] == 0.0, last                         # anti-windup: frozen at zero
+    assert z[0] == 0.0, last  # anti-windup: frozen at zero
     # without anti-windup the integral of e = -25 deg over ~1 s: -0.436 rad·s
     assert z[1] == pytest.approx(-math.radians(25) * 1.0, rel=0.01), last
 
@@ -205,23 +259,26 @@ def test_pid_saturates_with_antiwindup_and_the_sim_clamps(ros_processes, ros_nod
 def test_refused_answer_is_offered_again_at_once_then_a_good_one_steps(ros_processes, ros_node):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
-                              '-p', 'answer_timeout_s:=30.0')
+
+    sim = ros_processes.start(
+        'gripper_sim', '--ros-args', '-p', 'pacing:=lockstep', '-p', 'answer_timeout_s:=30.0'
+    )
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     cmd = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
     ros_node.wait_for_subscribers(cmd, 1)
     ros_node.wait_for(lambda: js, what='the first offered state')
-    cmd.publish(Float64MultiArray(data=[0.0, 0.0]))          # one good answer: t = 1 ms
+    cmd.publish(Float64MultiArray(data=[0.0, 0.0]))  # one good answer: t = 1 ms
     ros_node.wait_for(lambda: stamp_s(js[-1]) == pytest.approx(1e-3), what='t = 1 ms')
     n = len(js)
     t_sent = time.monotonic()
     cmd.publish(Float64MultiArray(data=[math.nan, 0.0]))
     ros_node.wait_for(lambda: len(js) > n, timeout=5, what='the state offered again')
-    assert time.monotonic() - t_sent < 2.0          # at once, not after answer_timeout_s
-    assert stamp_s(js[-1]) == pytest.approx(1e-3)   # the same state: time did not advance
-    assert 'offering the state again' in sim.output() or \
-        ros_processes.wait_for_log(sim, 'offering the state again', timeout=5)
+    assert time.monotonic() - t_sent < 2.0  # at once, not after answer_timeout_s
+    assert stamp_s(js[-1]) == pytest.approx(1e-3)  # the same state: time did not advance
+    assert 'offering the state again' in sim.output() or ros_processes.wait_for_log(
+        sim, 'offering the state again', timeout=5
+    )
     cmd.publish(Float64MultiArray(data=[0.0, 0.0]))
     ros_node.wait_for(lambda: stamp_s(js[-1]) == pytest.approx(2e-3), what='t = 2 ms')
 
@@ -230,10 +287,20 @@ def test_fault_publishes_zero_velocity_and_effort_and_says_so(ros_processes, ros
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
+
     from soft_gripper.nodes.messages import diagnostic_values
+
     # on_grasp_loss: stop -- the default, release, lets the object fall and runs on
-    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
-                              '-p', 'diagnostics_period_s:=0.2', '-p', 'on_grasp_loss:=stop')
+    sim = ros_processes.start(
+        'gripper_sim',
+        '--ros-args',
+        '-p',
+        'pacing:=lockstep',
+        '-p',
+        'diagnostics_period_s:=0.2',
+        '-p',
+        'on_grasp_loss:=stop',
+    )
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
@@ -246,12 +313,14 @@ def test_fault_publishes_zero_velocity_and_effort_and_says_so(ros_processes, ros
     def answer(msg):
         answered.append(msg)
         cmd.publish(Float64MultiArray(data=[-400.0, -400.0]))
+
     ros_node.node.create_subscription(JointState, '/joint_states', answer, deep_qos())
     cmd.publish(Float64MultiArray(data=[-400.0, -400.0]))
-    ros_node.wait_for(lambda: 'left its validity' in sim.output(), timeout=30,
-                      what='the fault')
-    ros_node.wait_for(lambda: any(diagnostic_values(d).get('faulted') for d in diags),
-                      what='/diagnostics to report the fault')
+    ros_node.wait_for(lambda: 'left its validity' in sim.output(), timeout=30, what='the fault')
+    ros_node.wait_for(
+        lambda: any(diagnostic_values(d).get('faulted') for d in diags),
+        what='/diagnostics to report the fault',
+    )
     d = next(d for d in diags if diagnostic_values(d).get('faulted'))
     assert d.status[0].level == bytes([2]) and 'zero velocity' in d.status[0].message
     moving = [s for s in js if max(abs(v) for v in s.velocity) > 1.0]
@@ -267,14 +336,17 @@ def test_fault_publishes_zero_velocity_and_effort_and_says_so(ros_processes, ros
 
 @pytest.mark.parametrize('pacing', ['synchronous', 'free_run'])
 def test_reset_under_a_held_reference_keeps_the_grasp_and_the_loop_runs(
-        ros_processes, ros_node, pacing):
+    ros_processes, ros_node, pacing
+):
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
+
     from soft_gripper.nodes.messages import diagnostic_values
+
     args = ['--ros-args', '-p', f'pacing:={pacing}', '-p', 'diagnostics_period_s:=0.2']
-    if pacing == 'free_run':     # a shared CI machine: late ticks are overruns, not faults
+    if pacing == 'free_run':  # a shared CI machine: late ticks are overruns, not faults
         args += ['-p', 'torque_timeout_s:=2.0']
     sim = ros_processes.start('gripper_sim', *args)
     pid = ros_processes.start('pid_controller', '--ros-args', '-p', 'joint_state_timeout_s:=2.0')
@@ -284,17 +356,22 @@ def test_reset_under_a_held_reference_keeps_the_grasp_and_the_loop_runs(
     ros_node.wait_for_subscribers(ref, 1)
     ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
     ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(20, -10))))
-    ros_node.wait_for(lambda: js and np.degrees(js[-1].position[1]) < -9.0, timeout=60,
-                      what='the grasp at (20, -10) deg')
+    ros_node.wait_for(
+        lambda: js and np.degrees(js[-1].position[1]) < -9.0,
+        timeout=60,
+        what='the grasp at (20, -10) deg',
+    )
     ros_node.spin_for(0.5)
     for _ in range(2):
         res = ros_node.call_service(Trigger, '/gripper_sim/reset')
         assert res.success, res.message
         ros_processes.wait_for_log(pid, r'integral and cached command cleared', timeout=10)
         n = len(js)
-        ros_node.wait_for(lambda: len(js) > n + 10 and
-                          np.degrees(js[-1].position[1]) < -9.0, timeout=60,
-                          what='the loop back at (20, -10) deg after the reset')
+        ros_node.wait_for(
+            lambda: len(js) > n + 10 and np.degrees(js[-1].position[1]) < -9.0,
+            timeout=60,
+            what='the loop back at (20, -10) deg after the reset',
+        )
     assert 'left its validity' not in sim.output(), sim.describe()
     ros_node.spin_for(0.5)
     assert all(diagnostic_values(d).get('faulted', '') == '' for d in diags)
@@ -308,21 +385,30 @@ def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_n
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
+
     from soft_gripper.nodes.messages import arrays_to_joint_state
+
     names = ['right_finger_joint', 'left_finger_joint']
     # K_I large enough that the integral of a few samples shows in the torque
     kp, ki, kd, nominal_dt, step = 300.0, 100.0, 14.0, 0.001, 0.04
-    ros_processes.start('pid_controller', '--ros-args',
-                        '-p', f'gains.right_finger_joint.i:={ki}',
-                        '-p', f'gains.left_finger_joint.i:={ki}',
-                        '-p', f'nominal_dt_s:={nominal_dt}')
+    ros_processes.start(
+        'pid_controller',
+        '--ros-args',
+        '-p',
+        f'gains.right_finger_joint.i:={ki}',
+        '-p',
+        f'gains.left_finger_joint.i:={ki}',
+        '-p',
+        f'nominal_dt_s:={nominal_dt}',
+    )
     cmds = ros_node.subscribe('/effort_controller/commands', Float64MultiArray, deep_qos())
     js = ros_node.publisher('/joint_states', JointState, deep_qos())
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
     ros_node.wait_for_subscribers(js, 1)
     ros_node.wait_for_subscribers(ref, 1)
-    ros_node.wait_for(lambda: ros_node.node.count_publishers('/effort_controller/commands'),
-                      what='the controller')
+    ros_node.wait_for(
+        lambda: ros_node.node.count_publishers('/effort_controller/commands'), what='the controller'
+    )
     ref.publish(reference_msg(0.0, 0.0))
     ros_node.spin_for(0.3)
 
@@ -335,6 +421,7 @@ def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_n
     def law(e, rate, z):
         # u = -K_P e - K_D θ̇ - K_I z (no saturation here: |u| < 50 N·m), independently
         return -kp * np.asarray(e) - kd * np.asarray(rate) - ki * np.asarray(z)
+
     e, still = np.array([0.1, -0.1]), [0.0, 0.0]
     # build up an integral: backward Euler, z_n = e (nominal_dt + n step)
     for n in range(5):
@@ -342,12 +429,13 @@ def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_n
         np.testing.assert_allclose(u, law(e, still, e * (nominal_dt + n * step)), rtol=1e-9)
     cached = u
     assert np.all(np.abs(cached - law(e, still, e * nominal_dt)) > 1.0)  # the integral shows
-    np.testing.assert_allclose(answer_to(e, still, 4 * step), cached)    # offered again
+    np.testing.assert_allclose(answer_to(e, still, 4 * step), cached)  # offered again
     # same stamp, another state (a plant reset): integral restarted from this sample
     moving = [1.0, 0.0]
-    np.testing.assert_allclose(answer_to(e, moving, 4 * step),
-                               law(e, moving, e * nominal_dt), rtol=1e-9)
-    for n in range(5, 8):                                    # build it up again
+    np.testing.assert_allclose(
+        answer_to(e, moving, 4 * step), law(e, moving, e * nominal_dt), rtol=1e-9
+    )
+    for n in range(5, 8):  # build it up again
         u = answer_to(e, still, n * step)
     np.testing.assert_allclose(u, law(e, still, e * (nominal_dt + 3 * step)), rtol=1e-9)
     res = ros_node.call_service(Trigger, '/pid_controller/reset')
@@ -365,26 +453,48 @@ def test_transport_delay_is_exact_and_reproduces_the_offline_margin(ros_processe
     (core.hardware.sampled_loop, same delay line), which a delay that were not exactly k
     periods could not reproduce; k = 4 holds (docs/performance.md, "Delay margin")."""
     import re
-    from std_msgs.msg import Float64MultiArray
+
     from soft_gripper.core.hardware import SimulatedGripper, sampled_loop
     from soft_gripper.core.params import PidGains
     from soft_gripper.core.pid import Pid
     from soft_gripper.io.scene_files import load_scene
+
     scene = load_scene('table2')
     g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)
     scene = dataclasses.replace(scene, gripper=g, initial_grasp=tuple(deg(6, 6)))
     step = [(0.0, tuple(deg(20, -10)))]
-    *_, fault = sampled_loop(SimulatedGripper(scene), Pid(PidGains(u_clamp=500.0, antiwindup=True)),
-                             step, 1.0, delay_periods=5)
+    *_, fault = sampled_loop(
+        SimulatedGripper(scene),
+        Pid(PidGains(u_clamp=500.0, antiwindup=True)),
+        step,
+        1.0,
+        delay_periods=5,
+    )
     assert fault is not None
-    sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'pacing:=lockstep',
-                              '-p', 'transport_delay_periods:=5', '-p', 'on_grasp_loss:=stop')
-    ros_processes.start('pid_controller', '--ros-args', '-p', 'wait_for_reference:=false',
-                        '-p', f'initial_reference:=[{deg(20, -10)[0]!r}, {deg(20, -10)[1]!r}]')
-    ros_node.wait_for(lambda: 'left its validity' in sim.output(), timeout=60,
-                      what='the delayed loop to fault')
-    t_node = float(re.search(r'left its validity at t = [0-9.]+ s: t = ([0-9.]+) s',
-                             sim.output()).group(1))
+    sim = ros_processes.start(
+        'gripper_sim',
+        '--ros-args',
+        '-p',
+        'pacing:=lockstep',
+        '-p',
+        'transport_delay_periods:=5',
+        '-p',
+        'on_grasp_loss:=stop',
+    )
+    ros_processes.start(
+        'pid_controller',
+        '--ros-args',
+        '-p',
+        'wait_for_reference:=false',
+        '-p',
+        f'initial_reference:=[{deg(20, -10)[0]!r}, {deg(20, -10)[1]!r}]',
+    )
+    ros_node.wait_for(
+        lambda: 'left its validity' in sim.output(), timeout=60, what='the delayed loop to fault'
+    )
+    t_node = float(
+        re.search(r'left its validity at t = [0-9.]+ s: t = ([0-9.]+) s', sim.output()).group(1)
+    )
     assert t_node == pytest.approx(fault.time_s, abs=1e-9), (t_node, fault)
     assert fault.quantity in sim.output() or 'arccos' in sim.output()
 
@@ -395,6 +505,7 @@ def test_ctrl_c_mid_loop_ends_every_node_cleanly(ros_processes, ros_node):
     shut the context down under a publishing callback and the executor logged the error."""
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
+
     js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
     ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(20, -10))))
@@ -403,7 +514,7 @@ def test_ctrl_c_mid_loop_ends_every_node_cleanly(ros_processes, ros_node):
         pid = ros_processes.start('pid_controller')
         js.clear()
         ros_node.wait_for(lambda: len(js) > 500, timeout=60, what='the loop running')
-        for p in (sim, pid):         # at once: the other keeps calling back meanwhile
+        for p in (sim, pid):  # at once: the other keeps calling back meanwhile
             ros_processes.kill(p, signal.SIGINT)
         for p in (sim, pid):
             assert ros_processes.wait_for_exit(p, 20) == 0, p.describe()

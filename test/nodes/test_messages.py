@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 import pytest
-
 from deps import require  # noqa: E402
+
 require('rclpy')
 
-from hypothesis import given, strategies as st  # noqa: E402
 from builtin_interfaces.msg import Time as TimeMsg  # noqa: E402
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st
 from rclpy.time import Time  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
@@ -29,8 +30,12 @@ def test_joint_state_round_trip_and_name_matching():
     np.testing.assert_array_equal(qd, [1.0, 2.0])
     np.testing.assert_array_equal(u, [0.01, 0.02])
     # reversed order in the message, plus an extra joint: matched by name
-    rev = JointState(name=['extra', JOINTS[1], JOINTS[0]], position=[9.0, 0.2, 0.1],
-                     velocity=[9.0, 2.0, 1.0], effort=[9.0, 0.02, 0.01])
+    rev = JointState(
+        name=['extra', JOINTS[1], JOINTS[0]],
+        position=[9.0, 0.2, 0.1],
+        velocity=[9.0, 2.0, 1.0],
+        effort=[9.0, 0.02, 0.01],
+    )
     q2, qd2, u2 = m.joint_state_to_arrays(rev, JOINTS)
     np.testing.assert_array_equal(q2, q)
     np.testing.assert_array_equal(qd2, qd)
@@ -39,10 +44,12 @@ def test_joint_state_round_trip_and_name_matching():
 
 def test_joint_state_errors_name_the_problem():
     with pytest.raises(ValueError, match='left_finger_joint'):
-        m.joint_state_to_arrays(JointState(name=[JOINTS[0]], position=[0.0],
-                                           velocity=[0.0], effort=[0.0]), JOINTS)
-    bad = JointState(name=JOINTS, position=[0.0, float('nan')], velocity=[0.0, 0.0],
-                     effort=[0.0, 0.0])
+        m.joint_state_to_arrays(
+            JointState(name=[JOINTS[0]], position=[0.0], velocity=[0.0], effort=[0.0]), JOINTS
+        )
+    bad = JointState(
+        name=JOINTS, position=[0.0, float('nan')], velocity=[0.0, 0.0], effort=[0.0, 0.0]
+    )
     with pytest.raises(ValueError, match=r"non-finite position nan for joint 'left_finger_joint'"):
         m.joint_state_to_arrays(bad, JOINTS)
     short = JointState(name=JOINTS, position=[0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
@@ -63,14 +70,21 @@ def test_float64_array_validation():
     np.testing.assert_array_equal(arr, [0.5, -0.5])
     with pytest.raises(ValueError, match=r'/pid_controller/reference: expected 2 values, got 3'):
         m.float64_array(Float64MultiArray(data=[1.0, 2.0, 3.0]), 2, '/pid_controller/reference')
-    with pytest.raises(ValueError, match=r'/effort_controller/commands: non-finite value inf at index 1'):
-        m.float64_array(Float64MultiArray(data=[1.0, float('inf')]), 2, '/effort_controller/commands')
+    with pytest.raises(
+        ValueError, match=r'/effort_controller/commands: non-finite value inf at index 1'
+    ):
+        m.float64_array(
+            Float64MultiArray(data=[1.0, float('inf')]), 2, '/effort_controller/commands'
+        )
     assert m.float64_array(Float64MultiArray(data=[1.0, 2.0, 3.0]), None, 't').shape == (3,)
 
 
 def test_multiarray_layout():
     msg = m.make_float64_multiarray(np.arange(8.0).reshape(2, 4), [('joint', 2), ('field', 4)])
-    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [('joint', 2, 8), ('field', 4, 4)]
+    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [
+        ('joint', 2, 8),
+        ('field', 4, 4),
+    ]
     with pytest.raises(ValueError, match='layout'):
         m.make_float64_multiarray([1.0, 2.0], [('joint', 3)])
 
@@ -80,7 +94,7 @@ def test_planar_pose_round_trip(x, y, theta):
     msg = m.pose_stamped(0.0, 'gripper_base', x, y, theta)
     assert msg.header.frame_id == 'gripper_base'
     q = msg.pose.orientation
-    assert q.x == 0.0 and q.y == 0.0 and math.isclose(q.z ** 2 + q.w ** 2, 1.0)
+    assert q.x == 0.0 and q.y == 0.0 and math.isclose(q.z**2 + q.w**2, 1.0)
     x2, y2, th2 = m.pose_from_msg(msg)
     assert (x2, y2) == (x, y)
     assert math.isclose(math.remainder(th2 - theta, 2 * math.pi), 0.0, abs_tol=1e-12)

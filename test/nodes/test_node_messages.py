@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-
 from deps import require  # noqa: E402
+
 require('rclpy')
 
 from soft_gripper.core.drawing import deformed_fingertip_outline  # noqa: E402
@@ -19,14 +19,18 @@ JOINTS = ['right_finger_joint', 'left_finger_joint']
 
 def test_check_within_names_joint_value_and_limit():
     np.testing.assert_array_equal(m.check_within([0.1, -0.2], [-1, -1], [1, 1], 'ref'), [0.1, -0.2])
-    with pytest.raises(ValueError, match=r"ref: 1.5 rad for left_finger_joint is outside "
-                                         r"\[-1.0, 1.0\] rad"):
+    with pytest.raises(
+        ValueError,
+        match=r"ref: 1.5 rad for left_finger_joint is outside "
+        r"\[-1.0, 1.0\] rad",
+    ):
         m.check_within([0.0, 1.5], [-1, -1], [1, 1], 'ref', JOINTS, ' rad')
 
 
 def test_controller_state_round_trip():
-    msg = m.controller_state(JOINTS, [0.1, 0.2], [0.09, 0.19], [0.0, 0.1], [-0.01, -0.01],
-                             [3.0, 3.0])
+    msg = m.controller_state(
+        JOINTS, [0.1, 0.2], [0.09, 0.19], [0.0, 0.1], [-0.01, -0.01], [3.0, 3.0]
+    )
     assert msg.layout.dim[0].size == 2 and msg.layout.dim[1].size == 5
     d = m.controller_state_to_arrays(msg)
     assert d['joint_names'] == JOINTS
@@ -51,8 +55,9 @@ def test_deformed_fingertip_is_flattened_on_the_face():
 
 def test_gripper_markers_at_the_initial_grasp():
     from soft_gripper.core.params import GripperParams
+
     p = GripperParams()
-    q = [0.0, p.L, 0.0, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0]      # fingers pressed in
+    q = [0.0, p.L, 0.0, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0]  # fingers pressed in
     arr = m.gripper_markers(2.0, 'gripper_base', p, q)
     assert [mk.id for mk in arr.markers] == [0, 1, 2, 3, 4]
     right_tip = np.array([[pt.x, pt.y] for pt in arr.markers[2].points])
@@ -65,6 +70,7 @@ def test_gripper_markers_at_the_initial_grasp():
 
 def test_sequence_files(tmp_path):
     from soft_gripper.io.sequence_files import SequenceError, load_sequence
+
     s = load_sequence()
     assert len(s.motions_rad) == 8 and s.holds_s == (1.0,) * 8
     assert s.motions_rad[1] == pytest.approx((math.radians(20), math.radians(-10)))

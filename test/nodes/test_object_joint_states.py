@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from node_helpers import deep_qos
 
 pytestmark = pytest.mark.ros
@@ -15,6 +14,7 @@ OBJECT_JOINTS = ['object_x_joint', 'object_y_joint', 'object_theta_joint']
 
 def _pose(frame: str, x: float, y: float, theta: float, sec: int):
     from geometry_msgs.msg import PoseStamped
+
     msg = PoseStamped()
     msg.header.frame_id = frame
     msg.header.stamp.sec = sec
@@ -24,8 +24,7 @@ def _pose(frame: str, x: float, y: float, theta: float, sec: int):
     return msg
 
 
-def test_poses_become_object_joint_states_and_other_frames_are_dropped(ros_processes,
-                                                                        ros_node):
+def test_poses_become_object_joint_states_and_other_frames_are_dropped(ros_processes, ros_node):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
 
@@ -36,13 +35,14 @@ def test_poses_become_object_joint_states_and_other_frames_are_dropped(ros_proce
     ros_node.wait_for_subscribers(pub, 1, timeout=30)
     ros_node.wait_for_publishers('/object_joint_states', 1, timeout=30)
 
-    pub.publish(_pose('world', 1.0, 2.0, 0.5, sec=1))          # not the URDF's root: dropped
+    pub.publish(_pose('world', 1.0, 2.0, 0.5, sec=1))  # not the URDF's root: dropped
     ros_processes.wait_for_log(relay, r"dropped a pose in frame 'world'", timeout=30)
     poses = [(0.003, 0.0762, 0.2), (-0.01, 0.07, -2.5), (0.0, 0.08, 3.0)]
     for k, (x, y, th) in enumerate(poses, start=2):
         pub.publish(_pose('gripper_base', x, y, th, sec=k))
-    ros_node.wait_for(lambda: len(got) >= len(poses), timeout=30,
-                      what='one joint state per pose in gripper_base')
+    ros_node.wait_for(
+        lambda: len(got) >= len(poses), timeout=30, what='one joint state per pose in gripper_base'
+    )
     ros_node.spin_for(0.3)
     assert len(got) == len(poses)
     for msg, (k, pose) in zip(got, enumerate(poses, start=2)):

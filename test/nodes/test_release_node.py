@@ -6,13 +6,13 @@ Expected values: the reference itself (the unloaded fingers reach it: K_I integr
 error away), the floor height of the scene (docs: 0.1 m below the object's start), zero
 contact wrenches, the held start of the default initial state (6, 6) deg.
 """
+
 from __future__ import annotations
 
 import re
 
 import numpy as np
 import pytest
-
 from node_helpers import deep_qos, deg, planar, reference_msg, stamp_s
 
 pytestmark = pytest.mark.ros
@@ -22,13 +22,14 @@ SIMTIME = ('--ros-args', '-p', 'use_sim_time:=true')
 
 
 def _released(diags):
-    return [d.status[0] for d in diags
-            if d.status and d.status[0].level == bytes([1])
-            and 'object released' in d.status[0].message]
+    return [
+        d.status[0]
+        for d in diags
+        if d.status and d.status[0].level == bytes([1]) and 'object released' in d.status[0].message
+    ]
 
 
-def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_processes,
-                                                                        ros_node):
+def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_processes, ros_node):
     _drop_and_reset(ros_processes, ros_node, LOCKSTEP)
 
 
@@ -38,11 +39,14 @@ def _drop_and_reset(ros_processes, ros_node, pacing):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
+
     from soft_gripper.core.validity import DEFAULT_FLOOR_DROP_M
     from soft_gripper.io.scene_files import load_scene
+
     floor = load_scene('table2').initial_pose[1] - DEFAULT_FLOOR_DROP_M
-    sim = ros_processes.start('gripper_sim', '--ros-args', *pacing,
-                              '-p', 'diagnostics_period_s:=0.2')
+    sim = ros_processes.start(
+        'gripper_sim', '--ros-args', *pacing, '-p', 'diagnostics_period_s:=0.2'
+    )
     ros_processes.start('pid_controller', *SIMTIME)
     # raw (undecoded) takes of the 1 kHz topics: the test node keeps up on a loaded machine
     js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
@@ -56,24 +60,41 @@ def _drop_and_reset(ros_processes, ros_node, pacing):
     ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.2, timeout=60, what='0.2 s held')
     assert 0.06 < planar(truth[-1])[1] < 0.08
 
-    target[0] = deg(-5, -5)                       # open the fingers: the pads let go
-    ros_node.wait_for(lambda: re.search(r'object released at t = [0-9.]+ s: \w+ pad contact '
-                                        r'opened', sim.output()), timeout=60,
-                      what='gripper_sim to log the release')
-    ros_node.wait_for(lambda: abs(planar(truth[-1])[1] - floor) < 1e-9, timeout=60,
-                      what='the object on the floor')
-    ros_node.wait_for(lambda: np.allclose(js[-1].position, deg(-5, -5), atol=np.radians(0.1)),
-                      timeout=60, what='the fingers at the reference without the object')
+    target[0] = deg(-5, -5)  # open the fingers: the pads let go
+    ros_node.wait_for(
+        lambda: re.search(
+            r'object released at t = [0-9.]+ s: \w+ pad contact '
+            r'opened',
+            sim.output(),
+        ),
+        timeout=60,
+        what='gripper_sim to log the release',
+    )
+    ros_node.wait_for(
+        lambda: abs(planar(truth[-1])[1] - floor) < 1e-9, timeout=60, what='the object on the floor'
+    )
+    ros_node.wait_for(
+        lambda: np.allclose(js[-1].position, deg(-5, -5), atol=np.radians(0.1)),
+        timeout=60,
+        what='the fingers at the reference without the object',
+    )
     t_now = stamp_s(js[-1])
-    ros_node.wait_for(lambda: stamp_s(js[-1]) > t_now + 0.1, timeout=30,
-                      what='the loop to run on (no fault, time advances)')
+    ros_node.wait_for(
+        lambda: stamp_s(js[-1]) > t_now + 0.1,
+        timeout=30,
+        what='the loop to run on (no fault, time advances)',
+    )
     assert 'left its validity' not in sim.output(), sim.describe()
-    ros_node.wait_for(lambda: any('on the floor' in s.message for s in _released(diags)),
-                      timeout=30, what='a WARN on /diagnostics: released, on the floor')
+    ros_node.wait_for(
+        lambda: any('on the floor' in s.message for s in _released(diags)),
+        timeout=30,
+        what='a WARN on /diagnostics: released, on the floor',
+    )
     msg = _released(diags)[-1].message
     assert 'pad contact opened' in msg and 'faulted' not in msg, msg
-    ros_node.wait_for(lambda: wrench and stamp_s(wrench[-1]) > t_now, timeout=30,
-                      what='a wrench after the drop')
+    ros_node.wait_for(
+        lambda: wrench and stamp_s(wrench[-1]) > t_now, timeout=30, what='a wrench after the drop'
+    )
     f = wrench[-1].wrench
     assert (f.force.x, f.force.y, f.torque.z) == (0.0, 0.0, 0.0)
     assert max(abs(v) for v in js[-1].velocity) < 0.1 and any(js[-1].effort)
@@ -84,35 +105,50 @@ def _drop_and_reset(ros_processes, ros_node, pacing):
     res = ros_node.call_service(Trigger, '/gripper_sim/reset')
     assert res.success
     # time went back (under load the test node may miss the very first states after it)
-    ros_node.wait_for(lambda: any(stamp_s(s) < min(t_before, 0.5) for s in js[n_before:]),
-                      timeout=60, what='a state from t = 0 again')
+    ros_node.wait_for(
+        lambda: any(stamp_s(s) < min(t_before, 0.5) for s in js[n_before:]),
+        timeout=60,
+        what='a state from t = 0 again',
+    )
     ros_node.wait_for(lambda: stamp_s(js[-1]) > 0.5, timeout=60, what='0.5 s after reset')
     assert np.allclose(js[-1].position, deg(8, 8), atol=np.radians(2.0))
-    assert 0.06 < planar(truth[-1])[1] < 0.08                   # held, not fallen
+    assert 0.06 < planar(truth[-1])[1] < 0.08  # held, not fallen
     n = len(diags)
-    ros_node.wait_for(lambda: len(diags) > n + 1 and diags[-1].status[0].level == bytes([0]),
-                      timeout=30, what='/diagnostics ok after the reset')
+    ros_node.wait_for(
+        lambda: len(diags) > n + 1 and diags[-1].status[0].level == bytes([0]),
+        timeout=30,
+        what='/diagnostics ok after the reset',
+    )
 
 
 RELEASED_SUMMARY_RE = re.compile(
     r'^summary motion (\d+)/\d+ desired_deg \S+ \S+ reached_deg (\S+) (\S+) error_deg \S+ \S+ '
-    r'settle_s \S+(?: object_released_at_s (\S+))?$', re.MULTILINE)
+    r'settle_s \S+(?: object_released_at_s (\S+))?$',
+    re.MULTILINE,
+)
 
 
 def test_the_sequencer_marks_the_motions_after_a_drop_and_the_predictor_goes_on(
-        ros_processes, ros_node, tmp_path):
+    ros_processes, ros_node, tmp_path
+):
     from geometry_msgs.msg import PoseStamped
+
     seq_file = tmp_path / 'drop.yaml'
-    seq_file.write_text('name: drop\nhold_s: 1.0\nmotions_deg:\n  - [6, 6]\n  - [-5, -5]\n'
-                        '  - [4, 4]\n')
+    seq_file.write_text(
+        'name: drop\nhold_s: 1.0\nmotions_deg:\n  - [6, 6]\n  - [-5, -5]\n  - [4, 4]\n'
+    )
     preds = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
     # synchronous pacing (the default) at real time: the sequencer sees the WARN in time
     sim = ros_processes.start('gripper_sim', '--ros-args', '-p', 'diagnostics_period_s:=0.1')
-    procs = [sim, ros_processes.start('pid_controller', *SIMTIME),
-             ros_processes.start('pose_predictor', *SIMTIME)]
+    procs = [
+        sim,
+        ros_processes.start('pid_controller', *SIMTIME),
+        ros_processes.start('pose_predictor', *SIMTIME),
+    ]
     for p in procs:
-        ros_processes.wait_for_log(p, r'\]: (gripper_sim|pid_controller|pose_predictor): ',
-                                   timeout=120)
+        ros_processes.wait_for_log(
+            p, r'\]: (gripper_sim|pid_controller|pose_predictor): ', timeout=120
+        )
     seq = ros_processes.start('grasp_sequencer', *SIMTIME, '-p', f'sequence:={seq_file}')
     ros_node.wait_for(lambda: not seq.running(), timeout=180, what='the sequence to end')
     assert ros_processes.wait_for_exit(seq, 5) == 0, seq.describe()

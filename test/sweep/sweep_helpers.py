@@ -1,4 +1,5 @@
 """Specs and scenes of the sweep tests, written into a test's temporary directory."""
+
 from __future__ import annotations
 
 import json
@@ -17,22 +18,34 @@ SHORT_SCENE = {"name": "short_hold", "schedule": {"hold_s": 0.3, "motions_deg": 
 
 def write(tmp: Path, name: str, data) -> Path:
     p = Path(tmp) / name
-    p.write_text(yaml.safe_dump(data, sort_keys=False) if name.endswith(".yaml")
-                 else json.dumps(data))
+    p.write_text(
+        yaml.safe_dump(data, sort_keys=False) if name.endswith(".yaml") else json.dumps(data)
+    )
     return p
 
 
 def cli(*args, timeout=600, **kw):
     """``soft-gripper`` in a subprocess, importing this tree."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "soft_gripper.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout, env=env, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "soft_gripper.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        **kw,
+    )
 
 
 def popen(*args):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, "-m", "soft_gripper.cli", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        [sys.executable, "-m", "soft_gripper.cli", *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def table_lines(out_dir) -> list:
@@ -44,6 +57,7 @@ def _gains():
     import dataclasses
 
     from soft_gripper.core.params import PidGains
+
     return [f.name for f in dataclasses.fields(PidGains) if f.metadata.get("unit")]
 
 

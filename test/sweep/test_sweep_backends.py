@@ -5,6 +5,7 @@ same file byte for byte (the table is sorted by point when complete).  A worker
 killed mid-sweep (SIGKILL: no chance to clean up) and a Ctrl-C followed by
 --resume must end with every point once, equal to the serial table.
 """
+
 from __future__ import annotations
 
 import os
@@ -13,12 +14,11 @@ import threading
 import time
 
 import pytest
-
 from deps import require
+from sweep_helpers import KP, SHORT_SCENE, popen, table_lines, write
+
 from soft_gripper.cli import main
 from soft_gripper.sweep import load_spec, run
-
-from sweep_helpers import KP, SHORT_SCENE, popen, table_lines, write
 
 distributed = require("distributed")
 psutil = require("psutil")
@@ -36,14 +36,33 @@ class Quiet:
 def specs(tmp_path_factory):
     d = tmp_path_factory.mktemp("specs")
     write(d, "short.yaml", SHORT_SCENE)
-    predict = write(d, "predict.yaml", {
-        "compute": "predict", "batch": 5,
-        "grid": {"theta1_deg": {"start": 4, "stop": 10, "num": 4},
-                 "theta2_deg": {"start": 2, "stop": 12, "num": 6}}})
-    simulate = write(d, "simulate.yaml", {
-        "scene": "short.yaml", "compute": "simulate", "batch": 1,
-        "samples": {"n": N_SIM, "seed": 5, "method": "lhs",
-                    "uniform": {"gripper.E": [2.0e5, 2.6e5], KP: [250.0, 350.0]}}})
+    predict = write(
+        d,
+        "predict.yaml",
+        {
+            "compute": "predict",
+            "batch": 5,
+            "grid": {
+                "theta1_deg": {"start": 4, "stop": 10, "num": 4},
+                "theta2_deg": {"start": 2, "stop": 12, "num": 6},
+            },
+        },
+    )
+    simulate = write(
+        d,
+        "simulate.yaml",
+        {
+            "scene": "short.yaml",
+            "compute": "simulate",
+            "batch": 1,
+            "samples": {
+                "n": N_SIM,
+                "seed": 5,
+                "method": "lhs",
+                "uniform": {"gripper.E": [2.0e5, 2.6e5], KP: [250.0, 350.0]},
+            },
+        },
+    )
     ref = {}
     for name, path in (("predict", predict), ("simulate", simulate)):
         run(load_spec(path), d / f"serial_{name}", workers=1, progress=Quiet())
@@ -54,8 +73,9 @@ def specs(tmp_path_factory):
 @pytest.fixture(scope="module")
 def client():
     """One two-worker LocalCluster for the module (its start-up is the slow part)."""
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     c = distributed.Client(cluster)
     yield c
     c.close()
@@ -101,6 +121,7 @@ def _sweep_and(spec, out, workers, action):
 
 def test_a_killed_local_worker_loses_nothing(specs, tmp_path):
     out = tmp_path / "out"
+
     def kill_a_worker(p):
         kids = psutil.Process(p.pid).children()
         assert kids, "no worker processes"
@@ -120,7 +141,7 @@ def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path, capsys):
     done = table_lines(out)[1:]
     assert 1 <= len(done) < N_SIM
     args = ["sweep", str(specs["simulate"]), "--out", str(out), "--workers", "1"]
-    assert main(args) == 2 and "--resume" in capsys.readouterr().err     # no silent overwrite
+    assert main(args) == 2 and "--resume" in capsys.readouterr().err  # no silent overwrite
     assert main(args + ["--resume"]) == 0
     assert (out / "results.csv").read_text() == specs["ref"]["simulate"]
     assert f"{N_SIM - len(done)} run now" in capsys.readouterr().out
@@ -128,13 +149,13 @@ def test_ctrl_c_then_resume_finishes_the_rest(specs, tmp_path, capsys):
 
 def test_resume_drops_a_cut_line_and_an_incomplete_batch(specs, tmp_path):
     """What a kill during a write leaves: the complete batches are kept, the rest rerun."""
-    spec = load_spec(specs["predict"])               # batches of 5 points
+    spec = load_spec(specs["predict"])  # batches of 5 points
     out = tmp_path / "out"
     ref = specs["ref"]["predict"].splitlines(keepends=True)
     (out).mkdir()
     # batch 0 complete, batch 1 three rows, then a line cut in the middle
-    (out / "results.csv").write_text("".join(ref[:1 + 5 + 3]) + ref[9][:17])
-    run(spec, tmp_path / "scratch", workers=1, progress=Quiet())      # writes sweep.json
+    (out / "results.csv").write_text("".join(ref[: 1 + 5 + 3]) + ref[9][:17])
+    run(spec, tmp_path / "scratch", workers=1, progress=Quiet())  # writes sweep.json
     (out / "sweep.json").write_text((tmp_path / "scratch" / "sweep.json").read_text())
     info = run(spec, out, workers=1, resume=True, progress=Quiet())
     assert info["computed"] == spec.n_points - 5
@@ -145,8 +166,7 @@ def test_a_killed_dask_worker_loses_nothing(specs, client, tmp_path):
     spec = load_spec(specs["simulate"])
     out = tmp_path / "out"
     pids = list(client.run(os.getpid).values())
-    killer = threading.Thread(target=lambda: (_wait_rows(out, 2),
-                                              os.kill(pids[0], signal.SIGKILL)))
+    killer = threading.Thread(target=lambda: (_wait_rows(out, 2), os.kill(pids[0], signal.SIGKILL)))
     killer.start()
     run(spec, out, client=client, progress=Quiet())
     killer.join(timeout=60)
@@ -155,6 +175,17 @@ def test_a_killed_dask_worker_loses_nothing(specs, client, tmp_path):
 
 
 def test_scheduler_without_a_cluster_names_the_problem(specs, tmp_path, capsys):
-    assert main(["sweep", str(specs["predict"]), "--out", str(tmp_path / "o"), "--scheduler",
-                 "tcp://127.0.0.1:9"]) == 2
+    assert (
+        main(
+            [
+                "sweep",
+                str(specs["predict"]),
+                "--out",
+                str(tmp_path / "o"),
+                "--scheduler",
+                "tcp://127.0.0.1:9",
+            ]
+        )
+        == 2
+    )
     assert "tcp://127.0.0.1:9" in capsys.readouterr().err

@@ -7,6 +7,7 @@
 * Monte Carlo: far inside the stable region every sample holds; with the
   covariance shrunk to zero every sample is the nominal run.
 """
+
 from __future__ import annotations
 
 import csv
@@ -14,14 +15,13 @@ import math
 
 import numpy as np
 import pytest
+from sweep_helpers import KP, SHORT_SCENE, write
 
 from soft_gripper.core.equilibrium import EquilibriumSolver
 from soft_gripper.core.simulation import simulate
 from soft_gripper.io.scene_files import load_scene
 from soft_gripper.sweep import load_spec, run
 from soft_gripper.sweep.report import summarise, wilson_interval
-
-from sweep_helpers import KP, SHORT_SCENE, write
 
 NEG, POS = list(range(-19, -12)), list(range(17, 26))
 #: (mean angle, deg): lines that cross the fold inside the grid
@@ -53,8 +53,9 @@ def _branch_minimum(solver, tbar, D, z):
 
 def fold_half_difference(scene, tbar, step=math.radians(0.25), tol=math.radians(1e-4)):
     """D (rad) where the branch of minima from (tbar, tbar) ends: march, then bisect."""
-    solver = EquilibriumSolver(scene.gripper, scene.effects, scene.kappa(),
-                               initial_pose=scene.initial_pose, fast=False)
+    solver = EquilibriumSolver(
+        scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose, fast=False
+    )
     z, ok = _branch_minimum(solver, tbar, 0.0, np.array(scene.initial_pose, float))
     assert ok, "no grasp at the symmetric start"
     D = 0.0
@@ -78,8 +79,17 @@ def fold_half_difference(scene, tbar, step=math.radians(0.25), tol=math.radians(
 def grasp_map(tmp_path_factory):
     d = tmp_path_factory.mktemp("map")
     axis = {"values": [float(v) for v in NEG + POS]}
-    spec = load_spec(write(d, "map.yaml", {"scene": "table2", "compute": "predict",
-                                           "grid": {"theta1_deg": axis, "theta2_deg": axis}}))
+    spec = load_spec(
+        write(
+            d,
+            "map.yaml",
+            {
+                "scene": "table2",
+                "compute": "predict",
+                "grid": {"theta1_deg": axis, "theta2_deg": axis},
+            },
+        )
+    )
     run(spec, d / "out", workers=1, progress=Quiet())
     return {(float(r["theta1_deg"]), float(r["theta2_deg"])): r for r in _rows(d / "out")}
 
@@ -110,8 +120,7 @@ def test_the_map_is_mirror_symmetric(grasp_map):
             n_stable += 1
             # the mirror: x and the object's angle change sign, y is the same
             assert float(r["x_m"]) == pytest.approx(-float(m["x_m"]), abs=1e-12)
-            assert float(r["theta_obj_rad"]) == pytest.approx(-float(m["theta_obj_rad"]),
-                                                              abs=1e-10)
+            assert float(r["theta_obj_rad"]) == pytest.approx(-float(m["theta_obj_rad"]), abs=1e-10)
             assert float(r["y_m"]) == pytest.approx(float(m["y_m"]), abs=1e-12)
     assert n_stable > 10 and len({r["class"] for r in grasp_map.values()}) >= 3
 
@@ -121,20 +130,41 @@ def _ident(d, scale_E=0.03, scale_kp=0.05):
     mean = [2.32e5, getattr(load_scene("table2").pid, KP.split(".")[1])]
     sd = [scale_E * mean[0], scale_kp * mean[1]]
     cov = [[sd[0] ** 2, 0.3 * sd[0] * sd[1]], [0.3 * sd[0] * sd[1], sd[1] ** 2]]
-    return write(d, "ident.json", {
-        "parameters": [{"name": n, "value": v, "stderr": s, "ci95": [v - 2 * s, v + 2 * s],
-                        "unit": u, "identifiable": True}
-                       for n, v, s, u in zip(names, mean, sd, ["Pa", "N*m/rad"])],
-        "covariance": {"names": names, "matrix": cov}})
+    return write(
+        d,
+        "ident.json",
+        {
+            "parameters": [
+                {
+                    "name": n,
+                    "value": v,
+                    "stderr": s,
+                    "ci95": [v - 2 * s, v + 2 * s],
+                    "unit": u,
+                    "identifiable": True,
+                }
+                for n, v, s, u in zip(names, mean, sd, ["Pa", "N*m/rad"])
+            ],
+            "covariance": {"names": names, "matrix": cov},
+        },
+    )
 
 
 def test_far_inside_the_stable_region_every_sample_holds(tmp_path):
     write(tmp_path, "short.yaml", SHORT_SCENE)
     _ident(tmp_path)
-    spec = load_spec(write(tmp_path, "mc.yaml", {
-        "scene": "short.yaml", "compute": "simulate",
-        "samples": {"n": 8, "seed": 11, "normal": {"from": "ident.json"}}}))
-    assert np.std(spec.points[:, 0]) > 1e3            # the samples do differ
+    spec = load_spec(
+        write(
+            tmp_path,
+            "mc.yaml",
+            {
+                "scene": "short.yaml",
+                "compute": "simulate",
+                "samples": {"n": 8, "seed": 11, "normal": {"from": "ident.json"}},
+            },
+        )
+    )
+    assert np.std(spec.points[:, 0]) > 1e3  # the samples do differ
     run(spec, tmp_path / "out", workers=1, progress=Quiet())
     s = summarise(spec, _rows(tmp_path / "out"))
     for m in s["motions"]:
@@ -145,12 +175,20 @@ def test_far_inside_the_stable_region_every_sample_holds(tmp_path):
 def test_covariance_shrunk_to_zero_gives_the_nominal_run_for_every_sample(tmp_path):
     short = write(tmp_path, "short.yaml", SHORT_SCENE)
     _ident(tmp_path)
-    spec = load_spec(write(tmp_path, "mc.yaml", {
-        "scene": "short.yaml", "compute": "simulate",
-        "samples": {"n": 3, "seed": 11, "normal": {"from": "ident.json", "scale": 0.0}}}))
+    spec = load_spec(
+        write(
+            tmp_path,
+            "mc.yaml",
+            {
+                "scene": "short.yaml",
+                "compute": "simulate",
+                "samples": {"n": 3, "seed": 11, "normal": {"from": "ident.json", "scale": 0.0}},
+            },
+        )
+    )
     run(spec, tmp_path / "out", workers=1, progress=Quiet())
     rows = _rows(tmp_path / "out")
-    nominal = simulate(load_scene(short))          # the scene itself, no sweep involved
+    nominal = simulate(load_scene(short))  # the scene itself, no sweep involved
     for r in rows:
         assert r["status"] == "completed"
         for m in nominal.motions:

@@ -58,8 +58,9 @@ def parallel_hessian_law(dp, on, dt, c, tau, k, sigma):
     h_dth = k * (2 * dp * dp * tau * s2 + 2 * sigma * dp * dt * s2)
     h_tt = k * 2 * dp
     h_tth = k * sigma * dp * dp * s2
-    h_thth = k * (2 * dp * dp * dp * s2 * (s2 + 2 * tau * tau) / 3
-                  + 2 * sigma * dp * dp * dt * tau * s2)
+    h_thth = k * (
+        2 * dp * dp * dp * s2 * (s2 + 2 * tau * tau) / 3 + 2 * sigma * dp * dp * dt * tau * s2
+    )
     return h_dd, h_dt, h_dth, h_tt, h_tth, h_thth
 
 

@@ -49,6 +49,7 @@ The fixed-step Rosenbrock-W method was called ``ros2`` (its name in the
 literature) until that clashed with ROS 2 in a ROS 2 package; the old name is
 refused with a message naming the new one (:data:`RENAMED`, :func:`lookup`).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -136,8 +137,10 @@ class IntegratorRecord:
     def solver_class(self):
         """The ``OdeSolver`` class (imported here); ValueError for a compiled method."""
         if self.factory is None:
-            raise ValueError(f"integrator {self.name!r} is compiled and runs inside "
-                             f"simulate() only (no OdeSolver object)")
+            raise ValueError(
+                f"integrator {self.name!r} is compiled and runs inside "
+                f"simulate() only (no OdeSolver object)"
+            )
         return self.factory()
 
     def kernel_names(self, variant: str, has_dt: bool) -> tuple:
@@ -154,36 +157,83 @@ class IntegratorRecord:
 def _imported(module: str, cls: str) -> Callable[[], Any]:
     def factory():
         return getattr(importlib.import_module(module, __package__), cls)
+
     factory.__qualname__ = f"{module}.{cls}"
     return factory
 
 
 _BUILT_IN = (
-    IntegratorRecord("rk4", "fixed", "classical explicit Runge-Kutta, order 4",
-                     _imported(".fixed_step", "RK4"), stability="rk4", default_step_s=1e-5),
-    IntegratorRecord("rosenbrock_w2", "fixed",
-                     "2-stage L-stable Rosenbrock-W (Verwer et al.'s ROS2), order 2",
-                     _imported(".fixed_step", "RosenbrockW2"), takes_jacobian=True,
-                     default_step_s=1e-3, period_kernel="rosw2_{variant}"),
-    IntegratorRecord("rk45", "adaptive", "Dormand-Prince 5(4), scipy",
-                     _imported("scipy.integrate", "RK45"), default_rtol=DEFAULT_RTOL),
-    IntegratorRecord("dop853", "adaptive", "Dormand-Prince 8(5,3), scipy",
-                     _imported("scipy.integrate", "DOP853"), default_rtol=DEFAULT_RTOL),
-    IntegratorRecord("radau", "adaptive", "Radau IIA order 5, scipy",
-                     _imported("scipy.integrate", "Radau"), takes_jacobian=True,
-                     default_rtol=DEFAULT_RTOL, stiff_rank=2),
-    IntegratorRecord("bdf", "adaptive", "variable-order BDF 1-5, scipy",
-                     _imported("scipy.integrate", "BDF"), takes_jacobian=True,
-                     default_rtol=DEFAULT_RTOL, stiff_rank=4),
-    IntegratorRecord("lsoda", "adaptive", "Adams/BDF switching (ODEPACK), scipy",
-                     _imported("scipy.integrate", "LSODA"), takes_jacobian=True,
-                     default_rtol=DEFAULT_RTOL, stiff_rank=3),
-    IntegratorRecord("rodas4", "compiled",
-                     "Rodas4 4(3), L-stable Rosenbrock, analytic Jacobian, compiled",
-                     None, takes_jacobian=True, default_rtol=DEFAULT_RTOL, scalar_atol=True,
-                     kernels=("rodas4s_{variant}", "pid_torques_batch",
-                              "rhs_batch_{variant}?nodt"), stiff_rank=1),
+    IntegratorRecord(
+        "rk4",
+        "fixed",
+        "classical explicit Runge-Kutta, order 4",
+        _imported(".fixed_step", "RK4"),
+        stability="rk4",
+        default_step_s=1e-5,
+    ),
+    IntegratorRecord(
+        "rosenbrock_w2",
+        "fixed",
+        "2-stage L-stable Rosenbrock-W (Verwer et al.'s ROS2), order 2",
+        _imported(".fixed_step", "RosenbrockW2"),
+        takes_jacobian=True,
+        default_step_s=1e-3,
+        period_kernel="rosw2_{variant}",
+    ),
+    IntegratorRecord(
+        "rk45",
+        "adaptive",
+        "Dormand-Prince 5(4), scipy",
+        _imported("scipy.integrate", "RK45"),
+        default_rtol=DEFAULT_RTOL,
+    ),
+    IntegratorRecord(
+        "dop853",
+        "adaptive",
+        "Dormand-Prince 8(5,3), scipy",
+        _imported("scipy.integrate", "DOP853"),
+        default_rtol=DEFAULT_RTOL,
+    ),
+    IntegratorRecord(
+        "radau",
+        "adaptive",
+        "Radau IIA order 5, scipy",
+        _imported("scipy.integrate", "Radau"),
+        takes_jacobian=True,
+        default_rtol=DEFAULT_RTOL,
+        stiff_rank=2,
+    ),
+    IntegratorRecord(
+        "bdf",
+        "adaptive",
+        "variable-order BDF 1-5, scipy",
+        _imported("scipy.integrate", "BDF"),
+        takes_jacobian=True,
+        default_rtol=DEFAULT_RTOL,
+        stiff_rank=4,
+    ),
+    IntegratorRecord(
+        "lsoda",
+        "adaptive",
+        "Adams/BDF switching (ODEPACK), scipy",
+        _imported("scipy.integrate", "LSODA"),
+        takes_jacobian=True,
+        default_rtol=DEFAULT_RTOL,
+        stiff_rank=3,
+    ),
+    IntegratorRecord(
+        "rodas4",
+        "compiled",
+        "Rodas4 4(3), L-stable Rosenbrock, analytic Jacobian, compiled",
+        None,
+        takes_jacobian=True,
+        default_rtol=DEFAULT_RTOL,
+        scalar_atol=True,
+        kernels=("rodas4s_{variant}", "pid_torques_batch", "rhs_batch_{variant}?nodt"),
+        stiff_rank=1,
+    ),
 )
+
 
 class _Registry(MutableMapping):
     """``name -> IntegratorRecord``.
@@ -199,8 +249,9 @@ class _Registry(MutableMapping):
 
     def __setitem__(self, name, record):
         if not isinstance(record, IntegratorRecord):
-            raise TypeError(f"INTEGRATORS[{name!r}] must be an IntegratorRecord, "
-                            f"not {type(record).__name__}")
+            raise TypeError(
+                f"INTEGRATORS[{name!r}] must be an IntegratorRecord, not {type(record).__name__}"
+            )
         self._own[name] = record
 
     def __delitem__(self, name):
@@ -245,8 +296,10 @@ def lookup(name: str, where: str = "integrator") -> IntegratorRecord:
     if name in INTEGRATORS:
         return INTEGRATORS[name]
     if name in RENAMED:
-        raise ValueError(f"{where} {name!r} was renamed {RENAMED[name]!r} (Verwer et al.'s "
-                         f"2-stage Rosenbrock-W method ROS2; the short name clashed with ROS 2)")
+        raise ValueError(
+            f"{where} {name!r} was renamed {RENAMED[name]!r} (Verwer et al.'s "
+            f"2-stage Rosenbrock-W method ROS2; the short name clashed with ROS 2)"
+        )
     raise ValueError(f"{where} {name!r} is unknown (known: {', '.join(INTEGRATORS)})")
 
 
@@ -296,13 +349,15 @@ class Settings:
     def to_json(self) -> dict:
         """The ``settings`` entry of ``simulate --json``."""
         atol = self.atol if self.atol is None or np.ndim(self.atol) == 0 else list(self.atol)
-        return {"rtol": self.rtol, "atol": atol, "step_s": self.step_s,
-                "jacobian": self.jacobian}
+        return {"rtol": self.rtol, "atol": atol, "step_s": self.step_s, "jacobian": self.jacobian}
 
     def solver_options(self, jac=None) -> dict:
         """Keyword arguments of the record's ``OdeSolver`` (``jac`` where it takes one)."""
-        kw = ({"step_s": self.step_s} if self.record.fixed_step
-              else {"rtol": self.rtol, "atol": self.atol})
+        kw = (
+            {"step_s": self.step_s}
+            if self.record.fixed_step
+            else {"rtol": self.rtol, "atol": self.atol}
+        )
         if self.record.takes_jacobian and jac is not None:
             kw["jac"] = jac
         return kw
@@ -315,9 +370,16 @@ def _positive(value, what: str) -> float:
     return v
 
 
-def resolve_settings(integrator: Optional[str] = None, rtol: Optional[float] = None,
-                     atol=None, step_s: Optional[float] = None, jacobian=None, *,
-                     scene=None, where: str = "integrator") -> Settings:
+def resolve_settings(
+    integrator: Optional[str] = None,
+    rtol: Optional[float] = None,
+    atol=None,
+    step_s: Optional[float] = None,
+    jacobian=None,
+    *,
+    scene=None,
+    where: str = "integrator",
+) -> Settings:
     """One :class:`Settings` from the scene's ``integrator:`` block and the overrides.
 
     Parameters
@@ -340,6 +402,7 @@ def resolve_settings(integrator: Optional[str] = None, rtol: Optional[float] = N
         finite, a per-component atol for a method that takes a scalar only, or
         an unknown ``jacobian``.
     """
+
     def pick(override, key):
         if override is not None:
             return override
@@ -356,7 +419,7 @@ def resolve_settings(integrator: Optional[str] = None, rtol: Optional[float] = N
     if not rec.takes_jacobian:
         jacobian = "none"
     elif rec.compiled:
-        jacobian = "analytic"              # the kernel differentiates analytically, always
+        jacobian = "analytic"  # the kernel differentiates analytically, always
     if rec.fixed_step:
         h = pick(step_s, "step_s")
         h = rec.default_step_s if h is None else h
@@ -375,8 +438,18 @@ def resolve_settings(integrator: Optional[str] = None, rtol: Optional[float] = N
     return Settings(rec, rtol=r, atol=a, jacobian=jacobian)
 
 
-def make_integrator(name, fun, t0: float, y0, t_bound: float, *, rtol: float | None = None,
-                    atol=None, step_s: float | None = None, jac=None):
+def make_integrator(
+    name,
+    fun,
+    t0: float,
+    y0,
+    t_bound: float,
+    *,
+    rtol: float | None = None,
+    atol=None,
+    step_s: float | None = None,
+    jac=None,
+):
     """Build the ``OdeSolver`` of an integrator.
 
     Parameters
@@ -398,8 +471,17 @@ def make_integrator(name, fun, t0: float, y0, t_bound: float, *, rtol: float | N
     ValueError
         Unknown name, a compiled method, or a tolerance/step that is not positive.
     """
-    settings = name if isinstance(name, Settings) else resolve_settings(
-        name, rtol, atol, step_s, jacobian="analytic" if jac is not None else "finite-difference")
+    settings = (
+        name
+        if isinstance(name, Settings)
+        else resolve_settings(
+            name,
+            rtol,
+            atol,
+            step_s,
+            jacobian="analytic" if jac is not None else "finite-difference",
+        )
+    )
     cls = settings.record.solver_class()
     return cls(fun, t0, y0, t_bound, **settings.solver_options(jac))
 
@@ -413,11 +495,28 @@ def __getattr__(name):
     # RK4, RosenbrockW2, FixedStepSolver subclass scipy's OdeSolver: imported on demand
     if name in ("RK4", "RosenbrockW2", "FixedStepSolver"):
         from . import fixed_step
+
         return getattr(fixed_step, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["INTEGRATORS", "IntegratorRecord", "Settings", "resolve_settings", "lookup",
-           "RENAMED", "check_name", "make_integrator", "RK4", "RosenbrockW2",
-           "FixedStepSolver", "DEFAULT_INTEGRATOR", "DEFAULT_RTOL", "ATOL_PER_RTOL",
-           "JACOBIANS", "JACOBIAN_CHOICES", "integrator_kind", "suitable_integrators"]
+__all__ = [
+    "INTEGRATORS",
+    "IntegratorRecord",
+    "Settings",
+    "resolve_settings",
+    "lookup",
+    "RENAMED",
+    "check_name",
+    "make_integrator",
+    "RK4",
+    "RosenbrockW2",
+    "FixedStepSolver",
+    "DEFAULT_INTEGRATOR",
+    "DEFAULT_RTOL",
+    "ATOL_PER_RTOL",
+    "JACOBIANS",
+    "JACOBIAN_CHOICES",
+    "integrator_kind",
+    "suitable_integrators",
+]

@@ -5,6 +5,7 @@ exactly one period per torque command.  The last step of an interval is
 shortened to land on ``t_bound``.  Dense output is the cubic Hermite
 interpolant through both ends (value and slope), accurate to O(h⁴).
 """
+
 from __future__ import annotations
 
 import math
@@ -30,15 +31,23 @@ class HermiteDense(DenseOutput):
 
     def _call_impl(self, t):
         s = (np.asarray(t) - self.t_old) / self.h
-        h00 = 2 * s ** 3 - 3 * s ** 2 + 1
-        h10 = s ** 3 - 2 * s ** 2 + s
-        h01 = -2 * s ** 3 + 3 * s ** 2
-        h11 = s ** 3 - s ** 2
+        h00 = 2 * s**3 - 3 * s**2 + 1
+        h10 = s**3 - 2 * s**2 + s
+        h01 = -2 * s**3 + 3 * s**2
+        h11 = s**3 - s**2
         if np.ndim(s) == 0:
-            return (h00 * self.y_old + h10 * self.h * self.f_old + h01 * self.y_new
-                    + h11 * self.h * self.f_new)
-        return (np.outer(self.y_old, h00) + np.outer(self.h * self.f_old, h10)
-                + np.outer(self.y_new, h01) + np.outer(self.h * self.f_new, h11))
+            return (
+                h00 * self.y_old
+                + h10 * self.h * self.f_old
+                + h01 * self.y_new
+                + h11 * self.h * self.f_new
+            )
+        return (
+            np.outer(self.y_old, h00)
+            + np.outer(self.h * self.f_old, h10)
+            + np.outer(self.y_new, h01)
+            + np.outer(self.h * self.f_new, h11)
+        )
 
 
 class FixedStepSolver(OdeSolver):
@@ -72,9 +81,11 @@ class FixedStepSolver(OdeSolver):
 
     def _advance(self, y_new, h):
         if not np.all(np.isfinite(y_new)):
-            return False, (f"non-finite state after a step of {abs(h):.3e} s at t = "
-                           f"{self.t:.6f} s (the step is beyond the method's stability "
-                           f"limit, or the model diverged)")
+            return False, (
+                f"non-finite state after a step of {abs(h):.3e} s at t = "
+                f"{self.t:.6f} s (the step is beyond the method's stability "
+                f"limit, or the model diverged)"
+            )
         t_new = self.t_bound if abs(self.t_bound - (self.t + h)) < 1e-12 else self.t + h
         f_new = self.fun(t_new, y_new)
         self._old = (self.t, self.y, self.f)
