@@ -239,7 +239,21 @@ class Throttle:
             return False
         n = self._suppressed.pop(key, 0)
         self._last[key] = now
-        log(text + (f' ({n} more like this suppressed)' if n else ''))
+        line = text + (f' ({n} more like this suppressed)' if n else '')
+        # rclpy binds one severity to each line that logs (rcutils_logger.log: "Logger severity
+        # cannot be changed between calls"), and the line it sees is this one: each severity is
+        # emitted from a line of its own, so one Throttle serves info and warnings alike
+        name = getattr(log, '__name__', '')
+        if name == 'info':
+            log(line)
+        elif name in ('warn', 'warning'):
+            log(line)
+        elif name == 'error':
+            log(line)
+        elif name == 'debug':
+            log(line)
+        else:
+            log(line)
         return True
 
 
