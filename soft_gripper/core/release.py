@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .kinematics import TH, TH1, TH2, X, Y
 from .pid import integral_rate, pid_law
@@ -240,6 +239,10 @@ class ReleasedRun:
             return X6.reshape(len(ts), 6)
         if t1 <= t0:
             return np.tile(self.fingers, (len(ts), 1))
+        # imported here: a run that never releases (and `simulate` with the compiled default
+        # integrator) starts without scipy.integrate (docs/startup.md)
+        from scipy.integrate import solve_ivp
+
         sol = solve_ivp(
             self.finger_rhs,
             (t0, t1),
