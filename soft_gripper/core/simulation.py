@@ -40,21 +40,62 @@ from . import release as rel
 from .dynamics import Inputs, PinchSystem
 from .integrators import Settings, resolve_settings
 
-# the result types and the steppers lived here: importable from here as before
+# the result types and the steppers lived here: importable from here as before (__all__)
 from .results import (
     SAMPLE_COLUMNS,
-    MotionSummary,  # noqa: F401
+    SETTLE_DWELL_S,
+    SETTLE_TOL_RAD,
+    MotionSummary,
     SimulationResult,
     apply_tension_policy,
     finish_result,
+    summarise_motions,
 )
 from .scene import Scene
 from .steppers import (
-    STEP_FLOOR_REL,  # noqa: F401
+    RODAS4_H0_S,
+    RODAS4_MAX_STEPS,
+    STEP_FLOOR_REL,
+    STEP_FLOOR_STEPS,
+    OdeSolverSegments,
+    Rodas4Segments,
+    SegmentOutcome,
+    SegmentStepper,
     StepperRefused,
     make_stepper,
+    sample_block,
+    state_names,
 )
 from .validity import SimulationError, StepSizeRefused, is_grasp_loss
+
+__all__ = [
+    "held_segments",
+    "build_system",
+    "simulate",
+    # re-exported from results.py and steppers.py
+    "SAMPLE_COLUMNS",
+    "SETTLE_DWELL_S",
+    "SETTLE_TOL_RAD",
+    "MotionSummary",
+    "SimulationResult",
+    "apply_tension_policy",
+    "finish_result",
+    "summarise_motions",
+    "RODAS4_H0_S",
+    "RODAS4_MAX_STEPS",
+    "STEP_FLOOR_REL",
+    "STEP_FLOOR_STEPS",
+    "OdeSolverSegments",
+    "Rodas4Segments",
+    "SegmentOutcome",
+    "SegmentStepper",
+    "StepperRefused",
+    "make_stepper",
+    "sample_block",
+    "state_names",
+    "SimulationError",
+    "StepSizeRefused",
+]
 
 
 def held_segments(scene: Scene, inputs: Inputs):
