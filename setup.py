@@ -42,7 +42,15 @@ setup(
     install_requires=['numpy', 'scipy', 'PyYAML', 'numba'],
     extras_require={
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest', 'hypothesis', 'colcon-common-extensions', 'sympy', 'yourdfpy', 'ruff'],
+        'test': [
+            'pytest',
+            'hypothesis',
+            'colcon-common-extensions',
+            'sympy',
+            'yourdfpy',
+            'ruff',
+            'pytest-rerunfailures',
+        ],
         # soft-gripper sweep --scheduler (a Dask LocalCluster or an existing cluster);
         # CI installs it (the Makefile's EXTRAS) to run the LocalCluster tests
         'cluster': ['dask[distributed]'],
