@@ -110,6 +110,26 @@ _HOLD = (
     'settled holds at several set-points with different squeezes (record >= 0.3 s '
     'at rest after each motion, effort on /joint_states)'
 )
+
+
+def _joint_offset(side: str) -> Fittable:
+    """The encoder zero offset of one finger, rad (``side``: ``'right'`` or ``'left'``)."""
+    return Fittable(
+        f'joint_offset.{side}',
+        f'offset_{side}',
+        'rad',
+        ('static',),
+        _HOLD + ' (the offset shifts pose and holding torque in a way E does not)',
+        None,
+        None,
+        None,
+        display_scale=180.0 / math.pi,
+        display_unit='deg',
+        ident_abs=math.radians(0.1),
+        typical=math.radians(1.0),
+    )
+
+
 FITTABLE: Tuple[Fittable, ...] = (
     _gripper(
         'E', 'E', ('static', 'replay', 'press'), _HOLD + ', or a fingertip-press table', 1e-3, 'kPa'
@@ -146,34 +166,7 @@ FITTABLE: Tuple[Fittable, ...] = (
         1e6,
         'kg*mm^2',
     ),
-    Fittable(
-        'joint_offset.right',
-        'offset_right',
-        'rad',
-        ('static',),
-        _HOLD + ' (the offset shifts pose and holding torque in a way E does not)',
-        None,
-        None,
-        None,
-        display_scale=180.0 / math.pi,
-        display_unit='deg',
-        ident_abs=math.radians(0.1),
-        typical=math.radians(1.0),
-    ),
-    Fittable(
-        'joint_offset.left',
-        'offset_left',
-        'rad',
-        ('static',),
-        _HOLD + ' (the offset shifts pose and holding torque in a way E does not)',
-        None,
-        None,
-        None,
-        display_scale=180.0 / math.pi,
-        display_unit='deg',
-        ident_abs=math.radians(0.1),
-        typical=math.radians(1.0),
-    ),
+    *(_joint_offset(side) for side in ('right', 'left')),
 )
 _BY_NAME = {p.name: p for p in FITTABLE}
 _BY_SHORT = {p.short: p for p in FITTABLE}
