@@ -65,8 +65,10 @@ KERNEL_SIGNATURES = {
 #: kernels compiled ahead of time into :data:`AOT_MODULE` by
 #: ``python -m soft_gripper.precompile``: what ``soft-gripper simulate`` needs
 #: with the default integrator (the sampled Rodas4 of each variant and the
-#: batch right-hand side of the sample rows without d_t), so that a
-#: command-line run loads neither numba nor a JIT cache
+#: batch right-hand side of the sample rows without d_t) and with scipy's
+#: (the right-hand side and Jacobian of each variant,
+#: :meth:`FastPinch.held_functions`), so that a command-line run loads neither
+#: numba nor a JIT cache
 AOT_KERNELS = (
     "rodas4s_dt_dyn",
     "rodas4s_nodt_dyn",
@@ -75,7 +77,7 @@ AOT_KERNELS = (
     "rhs_batch_nodt_dyn",
     "rhs_batch_nodt_pre",
     "pid_torques_batch",
-)
+) + tuple(f"{k}_{v}" for k in ("rhs", "jac") for v in ("dt_dyn", "nodt_dyn", "dt_pre", "nodt_pre"))
 
 #: the ahead-of-time module (an extension beside this file) and its stamp
 AOT_MODULE = "_fast_aot"
@@ -442,6 +444,39 @@ class FastPinch:
         J = np.empty((n, n))
         self._jac(np.asarray(y, float), self.P, U, G, J)
         return J
+
+    def held_functions(self, t0: float, inputs):
+        """``(fun, jac)`` of one piece of held input, compiled: what an ``OdeSolver`` calls.
+
+        ``fun(t, y)`` is ẏ (ny,) and ``jac(t, y)`` ∂ẏ/∂y (ny, ny), the kernels
+        ``rhs_<variant>`` and ``jac_<variant>`` with ``U`` and ``G`` built once
+        for the piece (:meth:`vectors` at ``t0``; the inputs are held between
+        jumps, :func:`~soft_gripper.core.simulation.held_segments`), except a
+        prescribed joint motion, written into ``U[6:12]`` at every ``t`` (the
+        one time dependence of :func:`input_vector`).  Each call costs a few
+        µs against ~70 µs for :meth:`PinchSystem.rhs`; both compute the same
+        generated model (``test/core/test_jacobian.py``).
+        """
+        U, G = self.vectors(t0, inputs)
+        P, ny = self.P, self.system.ny
+        rhs_k, jac_k = self._rhs, self._jac
+        motion = None if self.system.effects.finger_dynamics else inputs.joint_motion
+
+        def fun(t, y):
+            if motion is not None:
+                U[6:12] = motion(t)
+            out = np.empty(ny)
+            rhs_k(np.ascontiguousarray(y, float), P, U, G, out)
+            return out
+
+        def jac(t, y):
+            if motion is not None:
+                U[6:12] = motion(t)
+            J = np.empty((ny, ny))
+            jac_k(np.ascontiguousarray(y, float), P, U, G, J)
+            return J
+
+        return fun, jac
 
     def rosenbrock_w2(self, y, U, G, h: float, nsteps: int, jac_every: int = 10):
         """``nsteps`` fixed Rosenbrock-W (ROS2) steps of ``h`` with inputs held: (y, nfev).

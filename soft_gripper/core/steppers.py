@@ -8,7 +8,10 @@ samples the dense output and reports its counters (:class:`SegmentOutcome`);
 ``sample`` gives the sample rows of given states.  Two implementations:
 
 * :class:`OdeSolverSegments` drives any ``OdeSolver`` integrator (rk4,
-  rosenbrock_w2, scipy's) step by step;
+  rosenbrock_w2, scipy's) step by step, on the compiled right-hand side and
+  Jacobian (:meth:`~soft_gripper.core.fast.FastPinch.held_functions`) where the
+  kernels load, and turns the dense output at the sample times into rows once
+  per piece (:func:`sample_block`);
 * :class:`Rodas4Segments` runs the compiled Rodas4 as one kernel call per
   piece (the prescribed joint motion evaluated inside the kernel) and samples
   vectorised (:func:`sample_block`).
@@ -159,6 +162,10 @@ class OdeSolverSegments:
         self.settings, self.system = settings, system
         self.name = settings.name
         self.solver_class = settings.record.solver_class()
+        #: the compiled kernels (:class:`~soft_gripper.core.fast.FastPinch`) behind the
+        #: right-hand side, the Jacobian and the samples, or None: the reference Python
+        #: (:meth:`PinchSystem.rhs`, :meth:`PinchSystem.evaluate`), ~20x slower an evaluation
+        self.fp = compiled_pinch(system)
 
     def _evaluation(self, t, yv, inputs):
         ev = self.system.evaluate(t, yv, inputs)
@@ -166,15 +173,21 @@ class OdeSolverSegments:
 
     def sample(self, ts, Ys, inputs) -> np.ndarray:
         """Sample rows (n, len(SAMPLE_COLUMNS)) of states ``Ys`` at times ``ts``."""
+        ts = np.asarray(ts, float)
+        if self.fp is not None and len(ts):
+            U, G = self.fp.vectors(float(ts[0]), inputs)
+            return sample_block(self.system, self.fp, ts, np.asarray(Ys, float), inputs, U, G)
         evs = [self._evaluation(float(t), yv, inputs) for t, yv in zip(ts, Ys)]
-        return sample_rows(np.asarray(ts, float), _stack(evs, ts), inputs)
+        return sample_rows(ts, _stack(evs, ts), inputs)
 
     def run(self, t0, t1, y, inputs, ts) -> SegmentOutcome:
         """Integrate [t0, t1] with ``inputs`` held; samples at ``ts``."""
         system, name = self.system, self.name
         p = system.params
         cnt = {"steps": 0, "nfev": 0, "njev": 0, "nlu": 0}
-        evs: list = []
+        # the sampled states, turned into rows once at the end of the piece (one
+        # vectorised evaluation, :func:`sample_block`, where the kernels are loaded)
+        y_rows: list = []
         t_rows: list = []
         solver_obj = None
 
@@ -182,7 +195,11 @@ class OdeSolverSegments:
             if solver_obj is not None:
                 for key in ("nfev", "njev", "nlu"):
                     cnt[key] = getattr(solver_obj, key, 0)
-            rows = sample_rows(np.array(t_rows, float), _stack(evs, t_rows), inputs)
+            rows = (
+                self.sample(np.array(t_rows, float), np.array(y_rows, float), inputs)
+                if t_rows
+                else empty_rows()
+            )
             return SegmentOutcome(np.array(yv, float), rows, cnt, diag, refused)
 
         settings = self.settings
@@ -202,12 +219,13 @@ class OdeSolverSegments:
                     ),
                     refused=True,
                 )
-        fun = NonFiniteWatch(lambda t, yy: system.rhs(t, yy, inputs))
-        jac = (
-            (lambda t, yy: system.jacobian(t, yy, inputs))  # noqa: E731
-            if settings.analytic_jacobian
-            else None
-        )
+        if self.fp is not None:
+            rhs, analytic = self.fp.held_functions(t0, inputs)
+        else:
+            rhs = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
+            analytic = lambda t, yy: system.jacobian(t, yy, inputs)  # noqa: E731
+        fun = NonFiniteWatch(rhs)
+        jac = analytic if settings.analytic_jacobian else None
         try:
             solver_obj = self.solver_class(fun, t0, y, t1, **settings.solver_options(jac))
         except ValueError as e:
@@ -249,16 +267,17 @@ class OdeSolverSegments:
             if diag is not None:
                 return outcome(y, diag)
             if k < len(ts) and ts[k] <= solver_obj.t + 1e-12:
-                dense = solver_obj.dense_output()
-                while k < len(ts) and ts[k] <= solver_obj.t + 1e-12:
-                    tk = float(ts[k])
-                    t_rows.append(tk)
-                    evs.append(
-                        self._evaluation(
-                            tk, y if abs(tk - solver_obj.t) < 1e-12 else dense(tk), inputs
-                        )
-                    )
-                    k += 1
+                # every sample time in this step at once: one call of the dense output
+                k1 = int(np.searchsorted(ts, solver_obj.t + 1e-12, side="right"))
+                tk = ts[k:k1]
+                at_end = np.abs(tk - solver_obj.t) < 1e-12
+                Yk = np.empty((len(tk), len(y)))
+                if not at_end.all():
+                    Yk[:] = solver_obj.dense_output()(tk).T
+                Yk[at_end] = y
+                t_rows.extend(tk)
+                y_rows.extend(Yk)
+                k = k1
         return outcome(y)
 
 
@@ -384,6 +403,32 @@ class Rodas4Segments:
                 np.array(y, float), samples, counters, diag, y_stop=np.array(y_new, float)
             )
         return SegmentOutcome(np.array(y_new, float), samples, counters, diag)
+
+
+def compiled_pinch(system: PinchSystem):
+    """The compiled kernels of ``system`` an ``OdeSolver`` stepper needs, or None.
+
+    A :class:`~soft_gripper.core.fast.FastPinch` whose right-hand side, Jacobian
+    and sampling kernels all load (ahead of time, or numba's JIT); None without
+    numba and without those kernels in the ahead-of-time module: the stepper
+    then runs the reference Python.
+    """
+    from . import fast
+
+    try:
+        fp = fast.fast_for(system)
+        if fp is None:
+            return None
+        # resolved now, not mid-run: a missing kernel means the reference path
+        names = [f"rhs_{fp.variant}", f"jac_{fp.variant}", "pid_torques_batch"]
+        if not system.effects.has_dt:
+            names.append(f"rhs_batch_{fp.variant}")
+        k = fast.kernels()
+        for name in names:
+            getattr(k, name)
+    except (RuntimeError, AttributeError, ImportError):
+        return None
+    return fp
 
 
 def sample_block(system, fp, ts, Ys, inputs, U, G) -> np.ndarray:

@@ -164,7 +164,14 @@ class NonFiniteWatch:
 
     def __call__(self, t, y):
         out = self.fun(t, y)
-        if self.first is None and not (np.all(np.isfinite(out)) and np.all(np.isfinite(y))):
+        # the sums first (NaN and inf propagate; ~10x cheaper than isfinite on the
+        # arrays, and this is every right-hand side call); an overflowing sum of
+        # finite entries goes on to the exact test
+        if (
+            self.first is None
+            and not math.isfinite(float(np.asarray(out).sum()) + float(np.asarray(y).sum()))
+            and not (np.all(np.isfinite(out)) and np.all(np.isfinite(y)))
+        ):
             self.first = (float(t), np.array(y, float), np.array(out, float))
         return out
 

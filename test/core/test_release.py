@@ -126,6 +126,12 @@ def test_the_release_state_is_the_held_trajectory_at_the_release(request, fixtur
     h = b[0] - a[0]
     p = r.scene.gripper
     g = p.g if r.scene.effects.gravity else 0.0
+    # a floor of 1e-4 of the object's speed for every component: a release under load
+    # stops where the equations are singular (docs/model.md §9), and there the components
+    # a symmetric grasp keeps at zero (x, theta) carry rounding that the singularity has
+    # amplified (1e-10 with the reference right-hand side, 8e-8 m/s with the compiled
+    # one, which differs from it by rounding only: test/core/test_compiled_ode_path.py)
+    speed = float(np.hypot(*rec.velocity[:2]))
     for k, name in enumerate(("x", "y", "theta")):
         v_b = b[_columns().index(name + "d")]
         # a first-order extrapolation over the gap dt (< one sample interval): while the
@@ -136,7 +142,9 @@ def test_the_release_state_is_the_held_trajectory_at_the_release(request, fixtur
         assert rec.pose[k] == pytest.approx(
             b[_columns().index(name)] + v_b * dt, abs=bound * dt * dt + 1e-12
         )
-        assert rec.velocity[k] == pytest.approx(v_b + acc * dt, abs=bound * dt + 1e-9)
+        assert rec.velocity[k] == pytest.approx(
+            v_b + acc * dt, abs=bound * dt + 1e-9 + 1e-4 * speed
+        )
     E_held = _object_energy(r, held[-2:])
     E_free = _object_energy(r, _after(r))
     flying = _after(r)[:, 0] < rec.landing_time_s
@@ -179,8 +187,10 @@ def test_the_fingers_after_release_follow_the_unloaded_closed_loop(request, fixt
             r.scene.motions[k].theta_d[i],
             tau,
         )
+        # 1e-5 of the distance to go, or where that is rounding (a joint released at its
+        # set-point, 3e-12 rad off), 1e-3 of the released fingers' atol (rtol 1e-6 * 1e-3)
         scale = max(abs(rec.joints[i] - r.scene.motions[k].theta_d[i]), 1e-9)
-        np.testing.assert_allclose(_c(S, name), want, rtol=0, atol=1e-5 * scale)
+        np.testing.assert_allclose(_c(S, name), want, rtol=0, atol=max(1e-5 * scale, 1e-12))
     if fixture == "friction":  # the fingers reach their set-point without the load
         th = np.array([_c(S, "theta1")[-1], _c(S, "theta2")[-1]])
         np.testing.assert_allclose(th, r.scene.motions[k].theta_d, atol=1e-5)

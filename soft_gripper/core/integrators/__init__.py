@@ -101,7 +101,9 @@ class IntegratorRecord:
     kernels : tuple of str
         Compiled kernels a run needs, ``{variant}`` standing for the effects'
         variant (:func:`~soft_gripper.core.fast.variant`); a name ending in
-        ``?nodt`` is needed without tangential deformation only.
+        ``?nodt`` is needed without tangential deformation only.  The default
+        is what :class:`~soft_gripper.core.steppers.OdeSolverSegments` calls:
+        the compiled right-hand side and Jacobian, and the sampling kernels.
     stiff_rank : int or None
         Suited to the pinch's stiff spectrum (−α, −β, −K_D/I_f, the pads'
         stiffness over the object's mass): suggested after another integrator
@@ -122,7 +124,12 @@ class IntegratorRecord:
     default_step_s: Optional[float] = None
     default_rtol: Optional[float] = None
     scalar_atol: bool = False
-    kernels: tuple = ("jac_{variant}",)
+    kernels: tuple = (
+        "rhs_{variant}",
+        "jac_{variant}",
+        "pid_torques_batch",
+        "rhs_batch_{variant}?nodt",
+    )
     stiff_rank: Optional[int] = None
     period_kernel: Optional[str] = None
 
@@ -198,7 +205,7 @@ _BUILT_IN = (
         "radau",
         "adaptive",
         "Radau IIA order 5, scipy",
-        _imported("scipy.integrate", "Radau"),
+        _imported(".lapack_lu", "Radau"),
         takes_jacobian=True,
         default_rtol=DEFAULT_RTOL,
         stiff_rank=2,
@@ -207,7 +214,7 @@ _BUILT_IN = (
         "bdf",
         "adaptive",
         "variable-order BDF 1-5, scipy",
-        _imported("scipy.integrate", "BDF"),
+        _imported(".lapack_lu", "BDF"),
         takes_jacobian=True,
         default_rtol=DEFAULT_RTOL,
         stiff_rank=4,

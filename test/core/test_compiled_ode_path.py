@@ -1,0 +1,161 @@
+"""scipy's integrators on the compiled right-hand side give the reference path's run.
+
+:class:`~soft_gripper.core.steppers.OdeSolverSegments` calls the compiled kernels
+(:meth:`FastPinch.held_functions`, :func:`sample_block`) where they load and the
+reference Python (:meth:`PinchSystem.rhs`, :meth:`PinchSystem.evaluate`) otherwise;
+radau and bdf factorise in LAPACK directly (:mod:`core.integrators.lapack_lu`).
+Each run here is made both ways: the two compute the same model, so the same steps
+and the same samples, to far below the integrator's tolerance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import Radau as ScipyRadau
+
+from soft_gripper.core import fast, steppers
+from soft_gripper.core.dynamics import Inputs
+from soft_gripper.core.integrators import lapack_lu, resolve_settings
+from soft_gripper.core.results import SAMPLE_COLUMNS
+from soft_gripper.core.scene import scene_from_dict
+from soft_gripper.core.simulation import build_system, held_segments, simulate
+
+#: short scenes of each kernel variant: PID with d_t, PID without d_t, prescribed joints
+#: with an external force (the joint motion evaluated at every right-hand side call)
+SCENES = {
+    "dt_dyn": {"name": "dt_dyn", "schedule": {"hold_s": 0.1, "motions_deg": [[6, 6], [8, 4]]}},
+    "nodt_dyn": {
+        "name": "nodt_dyn",
+        "effects": {"tangential_deformation": False},
+        "schedule": {"hold_s": 0.1, "motions_deg": [[6, 6], [4, 8]]},
+    },
+    "dt_pre": {
+        "name": "dt_pre",
+        "effects": {"finger_dynamics": False, "controller": "none", "external_force": True},
+        "schedule": {"ramp_s": 0.1, "motions_deg": [{"theta_deg": [6, 6], "hold_s": 0.3}]},
+        "external_force": [
+            {"t_start_s": 0.15, "t_end_s": 0.2, "force_N": [-2.0, 0.0], "point_m": [0.0, 0.03]}
+        ],
+    },
+}
+
+
+RTOL = 1e-6
+
+
+def _both(monkeypatch, scene, integrator):
+    compiled = simulate(scene, integrator=integrator, rtol=RTOL)
+    with monkeypatch.context() as m:
+        m.setattr(steppers, "compiled_pinch", lambda system: None)
+        reference = simulate(scene, integrator=integrator, rtol=RTOL)
+    return compiled, reference
+
+
+def _stepper(variant):
+    scene = scene_from_dict(SCENES[variant], source=f"<{variant}>")
+    return steppers.make_stepper(resolve_settings("radau"), build_system(scene)), scene
+
+
+@pytest.mark.parametrize("variant", sorted(SCENES))
+def test_the_compiled_functions_and_rows_are_the_reference_ones_at_the_same_states(
+    monkeypatch, variant
+):
+    st, scene = _stepper(variant)
+    assert st.fp is not None
+    system = st.system
+    r = simulate(scene, integrator="radau", rtol=RTOL)
+    nq = system.nq
+    # the run's states at its samples (the prescribed joints are not part of the state)
+    cols = [SAMPLE_COLUMNS.index(n) for n in system.coordinate_names]
+    dcols = [
+        SAMPLE_COLUMNS.index(n + "d") for n in system.coordinate_names if n + "d" in SAMPLE_COLUMNS
+    ]
+    for t0, t1, inputs in held_segments(
+        scene, Inputs(joint_motion=None if scene.effects.finger_dynamics else scene.joint_schedule)
+    ):
+        fun, jac = st.fp.held_functions(t0, inputs)
+        rows = r.samples[(r.samples[:, 0] >= t0) & (r.samples[:, 0] < t1)]
+        ts = rows[:, 0]
+        Ys = np.zeros((len(rows), system.ny))
+        Ys[:, :nq] = rows[:, cols]
+        if len(dcols) == nq:
+            Ys[:, nq : 2 * nq] = rows[:, dcols]
+        Ys[:, 2 * nq :] = 1e-3  # any PID integrals
+        # the same formulas in another order: rounding, up to 1e-8 of the largest entry
+        # where a massless coordinate's acceleration is a difference of large terms
+        for t, y in zip(ts[::7], Ys[::7]):
+            f_ref = system.rhs(t, y, inputs)
+            J_ref = fast.python_jacobian(system, t, y, inputs)
+            np.testing.assert_allclose(fun(t, y), f_ref, rtol=1e-9, atol=1e-8 * np.abs(f_ref).max())
+            np.testing.assert_allclose(jac(t, y), J_ref, rtol=1e-9, atol=1e-9 * np.abs(J_ref).max())
+        # the vectorised rows against PinchSystem.evaluate one state at a time
+        fast_rows = st.sample(ts, Ys, inputs)
+        st.fp = None
+        ref_rows = st.sample(ts, Ys, inputs)
+        st.fp = steppers.compiled_pinch(system)
+        for i, c in enumerate(SAMPLE_COLUMNS):
+            a, b = fast_rows[:, i], ref_rows[:, i]
+            tol = 1e-9 * np.nanmax(np.abs(b), initial=0.0) + 1e-15
+            np.testing.assert_allclose(a, b, rtol=0, atol=tol, err_msg=c)
+
+
+@pytest.mark.parametrize("variant", sorted(SCENES))
+@pytest.mark.parametrize("integrator", ["radau", "bdf"])
+def test_the_compiled_path_agrees_with_the_reference_path_within_the_tolerance(
+    monkeypatch, variant, integrator
+):
+    """The whole run both ways: the same model to rounding, so the runs differ by at most
+    the integrator's own error (the step sequences may differ: BDF's order choice
+    turns on rounding)."""
+    scene = scene_from_dict(SCENES[variant], source=f"<{variant}>")
+    fast_run, ref = _both(monkeypatch, scene, integrator)
+    assert fast_run.samples.shape == ref.samples.shape
+    assert abs(fast_run.steps - ref.steps) <= 0.1 * ref.steps, (fast_run.steps, ref.steps)
+    for name in fast_run.system.coordinate_names:
+        i = SAMPLE_COLUMNS.index(name)
+        a, b = fast_run.samples[:, i], ref.samples[:, i]
+        # 10x the local tolerance rtol |x| + atol (atol = 1e-3 rtol)
+        tol = 10 * (RTOL * np.max(np.abs(b)) + 1e-3 * RTOL)
+        assert np.max(np.abs(a - b)) <= tol, (name, np.max(np.abs(a - b)), tol)
+
+
+def test_the_steppers_use_the_compiled_kernels_where_they_load():
+    st, _ = _stepper("dt_dyn")
+    assert st.fp is not None and st.fp is steppers.compiled_pinch(st.system)
+
+
+def _stiff(t, y):
+    return np.array([-1e4 * (y[0] - np.cos(t)), y[0] - 2.0 * y[1]])
+
+
+def _stiff_jac(t, y):
+    return np.array([[-1e4, 0.0], [1.0, -2.0]])
+
+
+def test_radau_with_lapack_lu_is_scipys_radau_step_for_step():
+    runs = []
+    for cls in (lapack_lu.Radau, ScipyRadau):
+        s = cls(_stiff, 0.0, np.array([0.0, 0.0]), 2.0, rtol=1e-8, atol=1e-10, jac=_stiff_jac)
+        ts = []
+        while s.status == "running":
+            s.step()
+            ts.append(s.t)
+        runs.append((np.array(ts), s.y.copy(), s.nfev, s.nlu))
+    (t1, y1, f1, l1), (t2, y2, f2, l2) = runs
+    assert (f1, l1) == (f2, l2) and len(t1) == len(t2)
+    np.testing.assert_allclose(t1, t2, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(y1, y2, rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("cls", [lapack_lu.Radau, lapack_lu.BDF])
+def test_a_non_finite_newton_matrix_raises_as_scipys_lu_does(cls):
+    # a trial state beyond the model's validity: the step must raise ValueError (the
+    # steppers' diagnosis), never factorise NaN silently
+    s = cls(_stiff, 0.0, np.array([0.0, 0.0]), 1.0, jac=_stiff_jac)
+    with pytest.raises(ValueError, match="infs or NaNs"):
+        s.lu(np.full((2, 2), np.nan))
+    LU = s.lu(np.eye(2))
+    with pytest.raises(ValueError, match="infs or NaNs"):
+        s.solve_lu(LU, np.array([np.inf, 0.0]))
+    np.testing.assert_allclose(s.solve_lu(LU, np.array([1.0, 2.0])), [1.0, 2.0])
