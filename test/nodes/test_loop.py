@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -65,12 +66,38 @@ def _diag(values, key, default=''):
     return values.get(key, default)
 
 
-def _missing_steps(stamps, t_last, period_s=0.001):
-    """The stamps (s) of the steps from the first of ``stamps`` to ``t_last`` not among them."""
-    k = np.unique(np.round(np.asarray(stamps) / period_s).astype(np.int64))
-    if not k.size:
-        return np.array([t_last])
-    return np.setdiff1d(np.arange(k[0], int(round(t_last / period_s)) + 1), k) * period_s
+def _missing_steps(stamps, t_last, period_s=0.001, t_first=None):
+    """The stamps (s) of the steps from ``t_first`` (default: the first of ``stamps``) to
+    ``t_last`` not among them."""
+    k = np.unique(np.round(np.asarray(list(stamps), float) / period_s).astype(np.int64))
+    if t_first is None:
+        if not k.size:
+            return np.array([t_last])
+        t_first = k[0] * period_s
+    k0 = int(round(t_first / period_s))
+    return np.setdiff1d(np.arange(k0, int(round(t_last / period_s)) + 1), k) * period_s
+
+
+def _bag_messages(path):
+    """{topic: [raw CDR bytes, ...]} of a bag bag_recorder wrote (read with rosbags)."""
+    from deps import require
+
+    require('rosbags')
+    from rosbags.rosbag2 import Reader
+
+    out = {}
+    with Reader(path) as r:
+        for conn, _, data in r.messages():
+            out.setdefault(conn.topic, []).append(bytes(data))
+    return out
+
+
+def _cdr_stamp(raw: bytes) -> float:
+    """The header stamp (s, rounded to 1 µs) of a serialized stamped message: the header
+    comes first, after the 4-byte encapsulation (little-endian CDR, what DDS sends here)."""
+    assert raw[:2] == b'\x00\x01', f'not little-endian CDR: {raw[:4]!r}'
+    sec, nsec = struct.unpack_from('<iI', raw, 4)
+    return round(sec + nsec * 1e-9, 6)
 
 
 def _latest_stamp(raw, cls):
@@ -83,7 +110,7 @@ def _latest_stamp(raw, cls):
 # run and passed in another and alone); a stopgap until the cause is found
 @pytest.mark.flaky(reruns=2)
 def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
-    ros_processes, ros_node
+    ros_processes, ros_node, tmp_path
 ):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
@@ -108,10 +135,25 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
         # the user's command lines: no use_sim_time anywhere
         sim = ros_processes.start('gripper_sim', *SYNC, '-p', 'initial_state:=scene')
+        ros_processes.wait_for_log(sim, r'\]: gripper_sim: ', timeout=60)
+        # a second, independent reader of the same two topics in a process of its own
+        # (the product's recorder): a step the test's own reader misses (its process is
+        # the one the burners and its own bookkeeping starve) is then told apart from a
+        # step nobody received
+        recorder = ros_processes.start(
+            'bag_recorder',
+            '--ros-args',
+            '-p',
+            f'output:={tmp_path / "bag"}',
+            '-p',
+            "topics:=['/joint_states', '/object_pose/simulated']",
+            '-p',
+            'discovery_timeout_s:=5.0',
+        )
+        ros_processes.wait_for_log(recorder, r'recording 2 topic', timeout=60)
         ros_processes.start('pid_controller')
         pred = ros_processes.start('pose_predictor')
         ros_processes.wait_for_log(pred, r'pose_predictor: ready', timeout=60)
-        ros_processes.wait_for_log(sim, r'\]: gripper_sim: ', timeout=60)
         seq = ros_processes.start('grasp_sequencer')
         ros_node.wait_for(
             lambda: not seq.running(),
@@ -138,13 +180,16 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
             timeout=120,
             what='the test to take the states up to the last end',
         )
-    except AssertionError as e:
-        raise AssertionError(
-            f"the test's own subscriptions fell behind (a test-side backlog, not the "
-            f"product's loss): up to t = {_latest_stamp(raw_js, JointState)} s "
-            f"(/joint_states) and {_latest_stamp(raw_truth, PoseStamped)} s "
-            f"(/object_pose/simulated) of {t_last} s taken; {e}"
-        ) from None
+    except AssertionError as e:  # the recorder's bag may still hold them: counted below
+        print(
+            f"the test's own subscriptions fell behind: up to t = "
+            f"{_latest_stamp(raw_js, JointState)} s (/joint_states) and "
+            f"{_latest_stamp(raw_truth, PoseStamped)} s (/object_pose/simulated) of "
+            f"{t_last} s taken; {e}"
+        )
+    ros_processes.kill(recorder, signal.SIGINT)
+    assert ros_processes.wait_for_exit(recorder, 60) == 0, recorder.describe()
+    bag = _bag_messages(tmp_path / 'bag')
     assert 'left its validity' not in sim.output(), sim.describe()
     loop = [diagnostic_values(d) for d in diags if d.status[0].name == 'gripper_sim: loop']
     assert loop and all(_diag(v, 'faulted') == '' for v in loop), loop[-1]
@@ -160,27 +205,50 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
     truth = [deserialize_message(b, PoseStamped) for b in raw_truth]
     t_off, q_off, p_off, fault = _offline_table2(None)
     assert fault is None, fault
-    t_js = np.array([stamp_s(x) for x in js])
-    q_js = np.array([x.position for x in js])
-    poses = {round(stamp_s(x), 6): planar(x) for x in truth}
     # Every step publishes its joint state and pose (gripper_sim._publish_state) before the
     # controller can answer it, and synchronous pacing steps only on an answer: a step the
-    # product lost would have stalled or faulted the loop (checked above). A step missing
-    # from the test's own readers was lost on the test's side -- say so, apart from a
-    # product failure (it once showed as a KeyError on the pose dictionary).
-    lost = {
-        topic: _missing_steps(t, t_last)
-        for topic, t in (('/joint_states', t_js), ('/object_pose/simulated', list(poses)))
+    # product lost would have stalled or faulted the loop (checked above). Two readers took
+    # the stream: the test's own subscriptions and bag_recorder in its own process. A step
+    # one of them missed and the other has was published and lost by that reader: the
+    # test's own misses are counted and reported, and the comparison runs on the union. A
+    # step neither has is what fails here (it once showed as a KeyError on the poses).
+    mine = {
+        '/joint_states': {round(stamp_s(x), 6): x for x in js},
+        '/object_pose/simulated': {round(stamp_s(x), 6): x for x in truth},
     }
-    assert not any(len(v) for v in lost.values()), (
-        "the test's own subscriptions missed steps the simulator published (a test-side "
-        "loss, not the product's): "
+    # the recorder's messages by their header stamps (read from the CDR, not decoded: 16k
+    # decodes cost tens of seconds on the loaded machine); decoded where the test has none
+    theirs = {t: {_cdr_stamp(b): b for b in bag.get(t, [])} for t in mine}
+    first = {t: min(list(mine[t]) + list(theirs[t]) or [math.inf]) for t in mine}
+    test_side = {t: _missing_steps(mine[t], t_last, t_first=first[t]) for t in mine}
+    recorder_side = {t: _missing_steps(theirs[t], t_last, t_first=first[t]) for t in mine}
+    union = {
+        t: {
+            **{k: deserialize_message(b, cls) for k, b in theirs[t].items() if k not in mine[t]},
+            **mine[t],
+        }
+        for t, cls in (('/joint_states', JointState), ('/object_pose/simulated', PoseStamped))
+    }
+    lost = {t: _missing_steps(union[t], t_last) for t in mine}
+    print(
+        'steps missed by the test reader / by bag_recorder / by both: '
         + '; '.join(
-            f'{topic}: {len(v)} steps, e.g. {np.round(v[:5], 6).tolist()}'
+            f'{t}: {len(test_side[t])} / {len(recorder_side[t])} / {len(lost[t])}' for t in mine
+        )
+    )
+    assert not any(len(v) for v in lost.values()), (
+        'steps that neither the test nor bag_recorder received (of what the simulator must '
+        'publish every step): '
+        + '; '.join(
+            f'{topic}: {len(v)} steps, e.g. {np.round(v[:5], 6).tolist()} (the test alone '
+            f'missed {len(test_side[topic])}, the recorder alone {len(recorder_side[topic])})'
             for topic, v in lost.items()
             if len(v)
         )
     )
+    t_js = np.array(sorted(union['/joint_states']))
+    q_js = np.array([union['/joint_states'][t].position for t in t_js])
+    poses = {t: planar(x) for t, x in union['/object_pose/simulated'].items()}
     for k, t0, _ in starts:
         t_end = round(t0 + 1.0 - 0.001, 6)  # the motion's last state
         i = int(np.argmin(np.abs(t_js - t_end)))
