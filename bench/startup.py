@@ -61,21 +61,24 @@ def time_process(argv, runs):
     return ts, out
 
 
+def _row(label, ts, target_s=None, timing=None):
+    """One row of :func:`measure` from the wall times ``ts`` (s) of a command."""
+    return dict(
+        label=label,
+        median_s=statistics.median(ts),
+        min_s=min(ts),
+        max_s=max(ts),
+        target_s=target_s,
+        timing=timing,
+    )
+
+
 def measure(runs=7, log=print):
     """Rows: dict(label, median_s, min_s, max_s, target_s, timing) per command."""
     rows = []
     for label, argv in BASELINES:
         ts, _ = time_process(argv, runs)
-        rows.append(
-            dict(
-                label=label,
-                median_s=statistics.median(ts),
-                min_s=min(ts),
-                max_s=max(ts),
-                target_s=None,
-                timing=None,
-            )
-        )
+        rows.append(_row(label, ts))
     for label, args, target in COMMANDS:
         ts, out = time_process([EXE, *args], runs)
         timing = None
@@ -84,16 +87,7 @@ def measure(runs=7, log=print):
                 timing = json.loads(out).get("timing")
             except ValueError:
                 timing = None
-        rows.append(
-            dict(
-                label=label,
-                median_s=statistics.median(ts),
-                min_s=min(ts),
-                max_s=max(ts),
-                target_s=target,
-                timing=timing,
-            )
-        )
+        rows.append(_row(label, ts, target, timing))
         log(f"  {label}: median {rows[-1]['median_s']:.3f} s")
     return rows
 
