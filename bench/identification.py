@@ -153,17 +153,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     for seed in range(args.draws):
         ch = synthetic.noisy_channels(run, seed=1000 + seed, offsets=off)
-        s = RecordedSeries(
-            '<draw>',
-            ch['t'],
-            ch['position'],
-            ch['velocity'],
-            ch['effort'],
-            ch['t'],
-            ch['command'],
-            ch['t_pose'],
-            ch['pose'],
-        )
+        s = RecordedSeries.from_channels('<draw>', ch)
         e = static.StaticExperiment(static.settled_windows(s), scene=base)
         f = estimate.fit(base, [e], parameters.resolve(['E', 'offsets']))
         lo, hi = f.ci95.T

@@ -33,7 +33,7 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Dict, Sequence, Union
+from typing import Dict, Mapping, Sequence, Union
 
 import numpy as np
 
@@ -101,6 +101,35 @@ class RecordedSeries:
     pose_topic: str = MEASURED_POSE_TOPIC
     skipped: Dict[str, int] = field(default_factory=dict)
     truncated: bool = False
+
+    @classmethod
+    def from_channels(cls, path: str, channels: Mapping[str, np.ndarray]) -> RecordedSeries:
+        """A series from a dict of channels.
+
+        As :func:`soft_gripper.identify.synthetic.noisy_channels` gives them: ``t``,
+        ``position``, ``velocity``, ``effort``, ``command``, ``t_pose``, ``pose``, and
+        optionally ``t_cmd`` (the command's stamps; ``t`` when absent).
+
+        Parameters
+        ----------
+        path : str
+            What the series is called in messages (no file needs to exist).
+        channels : mapping of str to ndarray
+            Shapes as the attributes of this class.
+        """
+        c = channels
+        t_cmd = c['t_cmd'] if 't_cmd' in c else c['t']
+        return cls(
+            path,
+            c['t'],
+            c['position'],
+            c['velocity'],
+            c['effort'],
+            t_cmd,
+            c['command'],
+            c['t_pose'],
+            c['pose'],
+        )
 
     @property
     def duration_s(self) -> float:

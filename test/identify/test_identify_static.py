@@ -43,17 +43,7 @@ def truth(base):
 
 def series_of(result, seed, offsets=OFFSETS):
     ch = synthetic.noisy_channels(result, seed=seed, offsets=offsets)
-    return RecordedSeries(
-        f'<synthetic seed {seed}>',
-        ch['t'],
-        ch['position'],
-        ch['velocity'],
-        ch['effort'],
-        ch['t'],
-        ch['command'],
-        ch['t_pose'],
-        ch['pose'],
-    )
+    return RecordedSeries.from_channels(f'<synthetic seed {seed}>', ch)
 
 
 def fit_static(base, result, seed, names=('E', 'offsets'), use_pose=True):
