@@ -26,7 +26,7 @@ import numpy as np
 
 from .dynamics import Inputs, PinchSystem
 from .integrators import make_integrator, resolve_settings
-from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y
+from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y, coordinates
 from .release import FreeBody, ballistic, constant_torque_step, floor_height
 from .scene import Scene
 from .validity import (
@@ -389,10 +389,7 @@ class SimulatedGripper:
         """All nine coordinates of docs/model.md §1 (absent ones zero; released: the
         object's pose, the fingers, no deformation)."""
         if self.release is not None:
-            q = [0.0] * 9
-            q[X], q[Y], q[TH] = (float(v) for v in self.object_pose())
-            q[TH1], q[TH2] = (float(v) for v in self._fingers[:2])
-            return q
+            return coordinates(self.object_pose(), self._fingers[:2]).tolist()
         return self.evaluation().q
 
     def contact_wrenches(self) -> np.ndarray:

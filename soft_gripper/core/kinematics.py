@@ -33,6 +33,26 @@ COORDINATE_NAMES = ("x", "y", "theta", "theta1", "theta2", "dn1", "dn2", "dt1", 
 CONSTRAINT_NAMES = ("C1H", "C2H", "R1", "R2")
 
 
+def coordinates(pose, joints, dn=(0.0, 0.0), dt=(0.0, 0.0)) -> np.ndarray:
+    """The nine coordinates of docs/model.md §1 from their parts, shape (9,).
+
+    Parameters
+    ----------
+    pose : array_like, shape (3,)
+        The object's x, y (m) and θ (rad).
+    joints : array_like, shape (2,)
+        θ₁, θ₂, rad.
+    dn, dt : array_like, shape (2,), optional
+        Normal and tangential deformations of the two fingertips, m (zero by default).
+    """
+    q = np.zeros(9)
+    q[[X, Y, TH]] = pose
+    q[[TH1, TH2]] = joints
+    q[[DN1, DN2]] = dn
+    q[[DT1, DT2]] = dt
+    return q
+
+
 def fingertip_centres(p: GripperParams, th1, th2):
     """O₁, O₂ of (M1) in ``gripper_base`` (m).
 

@@ -62,14 +62,10 @@ from .joint_motion import JointSchedule
 from .kinematics import (
     DN1,
     DN2,
-    DT1,
-    DT2,
-    TH,
     TH1,
     TH2,
-    X,
-    Y,
     constraints,
+    coordinates,
     fingertip_centres,
     kappa_from_state,
 )
@@ -157,9 +153,7 @@ class Scene:
     def contact_q(self) -> np.ndarray:
         """Coordinates of the contact state (9,): pose and joints of
         ``initial_state``, deformations from (M3), d_t = 0."""
-        q = np.zeros(9)
-        q[X], q[Y], q[TH] = self.initial_pose
-        q[TH1], q[TH2] = self.initial_joints
+        q = coordinates(self.initial_pose, self.initial_joints)
         C, _, _, _ = constraints(self.gripper, q, [0.0] * 9)
         q[DN1], q[DN2] = -C[0], -C[1]
         return q
@@ -280,11 +274,8 @@ def _grasp_q(gripper, effects, kappa, pose0, angles) -> tuple:
         raise NoEquilibrium(
             angles[0], angles[1], "stability", f"the equilibrium is a {r.stability}, not a grasp"
         )
-    q = np.zeros(9)
-    q[X], q[Y], q[TH], q[TH1], q[TH2] = r.x, r.y, r.theta, angles[0], angles[1]
-    q[DN1], q[DN2] = r.dn
-    if effects.has_dt:
-        q[DT1], q[DT2] = r.dt
+    dt = r.dt if effects.has_dt else (0.0, 0.0)
+    q = coordinates((r.x, r.y, r.theta), angles, r.dn, dt)
     return tuple(float(v) for v in q)
 
 

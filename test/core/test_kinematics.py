@@ -7,7 +7,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from soft_gripper.core.kinematics import Geometry, constraints, fingertip_centres, pose_hessians
+from soft_gripper.core.kinematics import (
+    COORDINATE_NAMES,
+    Geometry,
+    constraints,
+    coordinates,
+    fingertip_centres,
+    pose_hessians,
+)
 from soft_gripper.core.params import GripperParams
 
 P = GripperParams()
@@ -18,6 +25,24 @@ def test_undeformed_fingertips_touch_the_object_at_zero_angles():
     q = [0, P.L, 0, 0, 0, 0, 0, 0, 0]
     C, _, _, _ = constraints(P, q, [0] * 9)
     np.testing.assert_allclose(C, 0.0, atol=1e-17)
+
+
+def test_coordinates_put_each_part_under_its_name():
+    # by COORDINATE_NAMES (docs/model.md §1), not by the index constants coordinates() uses
+    q = coordinates((1.0, 2.0, 3.0), (4.0, 5.0), (6.0, 7.0), (8.0, 9.0))
+    assert q.shape == (9,)
+    assert dict(zip(COORDINATE_NAMES, q)) == {
+        'x': 1.0,
+        'y': 2.0,
+        'theta': 3.0,
+        'theta1': 4.0,
+        'theta2': 5.0,
+        'dn1': 6.0,
+        'dn2': 7.0,
+        'dt1': 8.0,
+        'dt2': 9.0,
+    }
+    assert list(coordinates((1.0, 2.0, 3.0), (4.0, 5.0))[5:]) == [0.0] * 4
 
 
 def test_fingertip_centres_are_mirror_images():
