@@ -23,7 +23,6 @@ import sys
 from launch.actions import DeclareLaunchArgument, SetLaunchConfiguration
 from launch.conditions import IfCondition
 from launch.substitutions import EqualsSubstitution, IfElseSubstitution, LaunchConfiguration
-from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 from launch import LaunchDescription
@@ -36,27 +35,16 @@ def generate_launch_description():
     pacing = LaunchConfiguration('pacing')
     driver = LaunchConfiguration('driver')
     sim_time = common.sim_time()
-    dc_motor = Node(
-        package='soft_gripper',
-        executable='dc_motor_driver',
-        name='dc_motor_driver',
-        output='screen',
-        condition=IfCondition(EqualsSubstitution(driver, 'dc_motor_driver')),
-        parameters=[{'pacing': pacing, 'use_sim_time': sim_time}],
+    dc_motor = common.package_node(
+        'dc_motor_driver',
+        [{'pacing': pacing, 'use_sim_time': sim_time}],
+        IfCondition(EqualsSubstitution(driver, 'dc_motor_driver')),
     )
-    cia402 = Node(
-        package='soft_gripper',
-        executable='cia402_driver',
-        name='cia402_driver',
-        output='screen',
-        condition=IfCondition(EqualsSubstitution(driver, 'cia402_driver')),
-        parameters=[
-            {
-                'drive_config': ParameterValue(LaunchConfiguration('drive_config'), value_type=str),
-                'pacing': pacing,
-                'use_sim_time': sim_time,
-            }
-        ],
+    drive_config = ParameterValue(LaunchConfiguration('drive_config'), value_type=str)
+    cia402 = common.package_node(
+        'cia402_driver',
+        [{'drive_config': drive_config, 'pacing': pacing, 'use_sim_time': sim_time}],
+        IfCondition(EqualsSubstitution(driver, 'cia402_driver')),
     )
     pid, predictor = common.controller_and_predictor()
     return LaunchDescription(

@@ -15,7 +15,6 @@ import sys
 from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
-from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 from launch import LaunchDescription
@@ -25,29 +24,17 @@ import soft_gripper_launch as common  # noqa: E402
 
 
 def generate_launch_description():
-    sequencer = Node(
-        package='soft_gripper',
-        executable='grasp_sequencer',
-        name='grasp_sequencer',
-        output='screen',
-        parameters=[
-            {
-                'sequence': ParameterValue(LaunchConfiguration('sequence'), value_type=str),
-                'hold_s': ParameterValue(LaunchConfiguration('hold_s'), value_type=float),
-                'use_sim_time': common.sim_time(),
-            }
-        ],
+    sequence = ParameterValue(LaunchConfiguration('sequence'), value_type=str)
+    hold_s = ParameterValue(LaunchConfiguration('hold_s'), value_type=float)
+    sequencer = common.package_node(
+        'grasp_sequencer',
+        [{'sequence': sequence, 'hold_s': hold_s, 'use_sim_time': common.sim_time()}],
     )
     return LaunchDescription(
         [
             common.scene_argument(),
             common.pacing_argument('gripper_sim pacing'),
-            DeclareLaunchArgument(
-                'record_dir',
-                default_value='',
-                description='record to this bag directory (empty: no)',
-            ),
-            DeclareLaunchArgument('rviz', default_value='false', description='open RViz'),
+            *common.recording_arguments(),
             DeclareLaunchArgument(
                 'sequence',
                 default_value='table2',

@@ -27,7 +27,6 @@ get SIGINT): no process outlives it.
 import os
 import sys
 
-from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import (
     Command,
@@ -55,12 +54,9 @@ def generate_launch_description():
         [FindPackagePrefix('soft_gripper'), 'lib', 'soft_gripper', 'soft-gripper']
     )
     urdf = Command([cli, ' urdf ', LaunchConfiguration('scene')])
-    sim = Node(
-        package='soft_gripper',
-        executable='gripper_sim',
-        name='gripper_sim',
-        output='screen',
-        parameters=[
+    sim = common.package_node(
+        'gripper_sim',
+        [
             PathJoinSubstitution([common.SHARE, 'config', 'gripper.yaml']),
             {'scene': scene, 'pacing': pacing, 'use_sim_time': sim_time},
         ],
@@ -70,15 +66,7 @@ def generate_launch_description():
         [
             common.scene_argument(),
             common.pacing_argument('gripper_sim pacing'),
-            DeclareLaunchArgument(
-                'record_dir',
-                default_value='',
-                description='record the contract topics to this MCAP bag '
-                'directory (empty: no recording)',
-            ),
-            DeclareLaunchArgument(
-                'rviz', default_value='false', description='open RViz with rviz/soft_gripper.rviz'
-            ),
+            *common.recording_arguments(),
             common.optional_packages(),
             sim,
             pid,
@@ -86,53 +74,22 @@ def generate_launch_description():
             common.end_with(sim, 'gripper_sim exited'),
             common.end_with(pid, 'pid_controller exited'),
             common.end_with(predictor, 'pose_predictor exited'),
-            Node(
-                package='robot_state_publisher',
-                executable='robot_state_publisher',
-                name='robot_state_publisher',
-                output='screen',
-                condition=have_rsp,
-                parameters=[
-                    {
-                        'robot_description': ParameterValue(urdf, value_type=str),
-                        'use_sim_time': sim_time,
-                    }
-                ],
-            ),
+            common.state_publisher('robot_state_publisher', urdf, have_rsp),
             # the object's frame: its pose as joint states, through a second state publisher
-            Node(
-                package='soft_gripper',
-                executable='object_joint_states',
-                name='object_joint_states',
-                output='screen',
-                parameters=[{'use_sim_time': sim_time}],
-            ),
-            Node(
-                package='robot_state_publisher',
-                executable='robot_state_publisher',
-                name='object_state_publisher',
-                output='screen',
-                condition=have_rsp,
-                remappings=[
+            common.package_node('object_joint_states', [{'use_sim_time': sim_time}]),
+            common.state_publisher(
+                'object_state_publisher',
+                urdf,
+                have_rsp,
+                [
                     ('joint_states', '/object_joint_states'),
                     ('robot_description', 'object_state_publisher/robot_description'),
                 ],
-                parameters=[
-                    {
-                        'robot_description': ParameterValue(urdf, value_type=str),
-                        'use_sim_time': sim_time,
-                    }
-                ],
             ),
-            Node(
-                package='soft_gripper',
-                executable='bag_recorder',
-                name='bag_recorder',
-                output='screen',
-                condition=IfCondition(NotEqualsSubstitution(record_dir, '')),
-                parameters=[
-                    {'output': ParameterValue(record_dir, value_type=str), 'use_sim_time': sim_time}
-                ],
+            common.package_node(
+                'bag_recorder',
+                [{'output': ParameterValue(record_dir, value_type=str), 'use_sim_time': sim_time}],
+                IfCondition(NotEqualsSubstitution(record_dir, '')),
             ),
             Node(
                 package='rviz2',

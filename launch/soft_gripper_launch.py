@@ -6,6 +6,10 @@
   ``/clock``);
 * :func:`controller_and_predictor` -- ``pid_controller`` and ``pose_predictor``,
   the same two nodes on the simulator and on hardware;
+* :func:`package_node`, :func:`state_publisher` and :func:`recording_arguments`
+  -- a node of this package under its contract name, a ``robot_state_publisher``
+  of a URDF, and the ``record_dir`` / ``rviz`` arguments that ``sequence.launch.py``
+  passes on to ``sim.launch.py``;
 * :func:`end_with` -- a launch starts every node it names or none: when an
   essential node exits (a bad parameter, a driver that cannot start, Ctrl-C
   on it), the launch shuts down and the others get SIGINT;
@@ -56,30 +60,59 @@ def sim_time():
     return NotEqualsSubstitution(LaunchConfiguration('pacing'), 'free_run')
 
 
-def controller_and_predictor():
-    """``pid_controller`` (config/controller.yaml) and ``pose_predictor`` (the scene)."""
-    pid = Node(
+def package_node(executable, parameters, condition=None):
+    """A node of this package under its own name (the contract's), output on the screen."""
+    return Node(
         package='soft_gripper',
-        executable='pid_controller',
-        name='pid_controller',
+        executable=executable,
+        name=executable,
         output='screen',
-        parameters=[
-            PathJoinSubstitution([SHARE, 'config', 'controller.yaml']),
-            {'use_sim_time': sim_time()},
-        ],
+        condition=condition,
+        parameters=parameters,
     )
-    predictor = Node(
-        package='soft_gripper',
-        executable='pose_predictor',
-        name='pose_predictor',
+
+
+def state_publisher(name, description, condition, remappings=None):
+    """A ``robot_state_publisher`` named ``name`` publishing the URDF ``description``."""
+    return Node(
+        package='robot_state_publisher',
+        executable='robot_state_publisher',
+        name=name,
         output='screen',
+        condition=condition,
+        remappings=remappings,
         parameters=[
             {
-                'scene': ParameterValue(LaunchConfiguration('scene'), value_type=str),
+                'robot_description': ParameterValue(description, value_type=str),
                 'use_sim_time': sim_time(),
             }
         ],
     )
+
+
+def recording_arguments():
+    """``record_dir`` and ``rviz``: sim.launch.py's, passed on by sequence.launch.py."""
+    return [
+        DeclareLaunchArgument(
+            'record_dir',
+            default_value='',
+            description='record the contract topics to this MCAP bag '
+            'directory (empty: no recording)',
+        ),
+        DeclareLaunchArgument(
+            'rviz', default_value='false', description='open RViz with rviz/soft_gripper.rviz'
+        ),
+    ]
+
+
+def controller_and_predictor():
+    """``pid_controller`` (config/controller.yaml) and ``pose_predictor`` (the scene)."""
+    pid = package_node(
+        'pid_controller',
+        [PathJoinSubstitution([SHARE, 'config', 'controller.yaml']), {'use_sim_time': sim_time()}],
+    )
+    scene = ParameterValue(LaunchConfiguration('scene'), value_type=str)
+    predictor = package_node('pose_predictor', [{'scene': scene, 'use_sim_time': sim_time()}])
     return [pid, predictor]
 
 
