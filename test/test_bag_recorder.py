@@ -421,6 +421,54 @@ def test_default_topics_cover_the_documented_ros2_bag_record_line():
     assert documented == set(RECORDED_TOPICS)
 
 
+def test_rosbags_qos_converts_every_field_of_an_rclpy_profile():
+    """An rclpy profile as the rosbags ``Qos`` the recorder writes, field by field against
+    one built directly with rosbags; the contract's default QoS the same way."""
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy
+    from rosbags import interfaces as ri
+
+    from soft_gripper.nodes.bag_recorder import rosbags_qos
+
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL,
+        depth=7,
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        deadline=Duration(seconds=1, nanoseconds=500),
+        lifespan=Duration(seconds=2),
+        liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+        liveliness_lease_duration=Duration(nanoseconds=3),
+        avoid_ros_namespace_conventions=True,
+    )
+    assert rosbags_qos(profile) == ri.Qos(
+        ri.QosHistory.KEEP_ALL,
+        7,
+        ri.QosReliability.BEST_EFFORT,
+        ri.QosDurability.TRANSIENT_LOCAL,
+        ri.QosTime(1, 500),
+        ri.QosTime(2, 0),
+        ri.QosLiveliness.MANUAL_BY_TOPIC,
+        ri.QosTime(0, 3),
+        True,
+    )
+    # a duration beyond rmw's range: rmw's "infinite", as rosbag2 writes it
+    forever = QoSProfile(depth=1, deadline=Duration(seconds=2**31))
+    assert rosbags_qos(forever).deadline == ri.QosTime(2147483647, 4294967295)
+    zero = ri.QosTime(0, 0)
+    assert bags.qos_best_effort(3) == ri.Qos(
+        ri.QosHistory.KEEP_LAST,
+        3,
+        ri.QosReliability.BEST_EFFORT,
+        ri.QosDurability.VOLATILE,
+        zero,
+        zero,
+        ri.QosLiveliness.AUTOMATIC,
+        zero,
+        False,
+    )
+
+
 def test_names_the_publishers_nodes():
     """The recorder's log names each topic's publishing nodes: endpoints with known node
     names (one in a namespace), one whose name the graph has not learnt yet (left out),

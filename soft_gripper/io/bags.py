@@ -62,6 +62,7 @@ __all__ = [
     'BagWriter',
     'typestore',
     'qos_reliable',
+    'rosbags_qos_of',
     'qos_best_effort',
     'default_qos',
     'prepare_output',
@@ -118,7 +119,31 @@ def typestore():
     return _TYPESTORE
 
 
-def _qos(reliability: str, depth: int = 10, durability: str = 'VOLATILE'):
+def rosbags_qos_of(
+    reliability: str,
+    depth: int = 10,
+    durability: str = 'VOLATILE',
+    *,
+    history: str = 'KEEP_LAST',
+    liveliness: str = 'AUTOMATIC',
+    deadline: Tuple[int, int] = (0, 0),
+    lifespan: Tuple[int, int] = (0, 0),
+    liveliness_lease: Tuple[int, int] = (0, 0),
+    avoid_ros_namespace_conventions: bool = False,
+):
+    """A rosbags ``Qos`` (for ``offered_qos_profiles``) from the policies' names.
+
+    Parameters
+    ----------
+    reliability, durability, history, liveliness : str
+        Policy names as rclpy's enums and rosbags spell them (``'RELIABLE'``,
+        ``'TRANSIENT_LOCAL'``, ...); a name rosbags does not know, or None, is its ``UNKNOWN``.
+    depth : int
+        History depth.
+    deadline, lifespan, liveliness_lease : (int, int)
+        Durations as ``(sec, nsec)``; ``(0, 0)``: none.
+    avoid_ros_namespace_conventions : bool
+    """
     from rosbags.interfaces import (
         Qos,
         QosDurability,
@@ -128,28 +153,30 @@ def _qos(reliability: str, depth: int = 10, durability: str = 'VOLATILE'):
         QosTime,
     )
 
-    zero = QosTime(0, 0)
+    def policy(cls, name):
+        return cls.__members__.get(name, cls.UNKNOWN)
+
     return Qos(
-        QosHistory.KEEP_LAST,
+        policy(QosHistory, history),
         int(depth),
-        QosReliability[reliability],
-        QosDurability[durability],
-        zero,
-        zero,
-        QosLiveliness.AUTOMATIC,
-        zero,
-        False,
+        policy(QosReliability, reliability),
+        policy(QosDurability, durability),
+        QosTime(*deadline),
+        QosTime(*lifespan),
+        policy(QosLiveliness, liveliness),
+        QosTime(*liveliness_lease),
+        bool(avoid_ros_namespace_conventions),
     )
 
 
 def qos_reliable(depth: int = 10):
     """rosbags ``Qos``: reliable, volatile, keep last ``depth``."""
-    return _qos('RELIABLE', depth)
+    return rosbags_qos_of('RELIABLE', depth)
 
 
 def qos_best_effort(depth: int = 10):
     """rosbags ``Qos``: best effort, volatile, keep last ``depth`` (``/clock``)."""
-    return _qos('BEST_EFFORT', depth)
+    return rosbags_qos_of('BEST_EFFORT', depth)
 
 
 def default_qos(topic: str):

@@ -122,31 +122,20 @@ def _qos_time(duration) -> Tuple[int, int]:
 
 def rosbags_qos(profile: QoSProfile):
     """An rclpy :class:`QoSProfile` as a rosbags ``Qos`` (for ``offered_qos_profiles``)."""
-    from rosbags.interfaces import (
-        Qos,
-        QosDurability,
-        QosHistory,
-        QosLiveliness,
-        QosReliability,
-        QosTime,
-    )
 
-    def enum(cls, value, default):
-        try:
-            return cls[value.name]
-        except (KeyError, AttributeError):
-            return default
+    def name(policy):
+        return getattr(policy, 'name', None)
 
-    return Qos(
-        enum(QosHistory, profile.history, QosHistory.UNKNOWN),
-        int(profile.depth),
-        enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
-        enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
-        QosTime(*_qos_time(profile.deadline)),
-        QosTime(*_qos_time(profile.lifespan)),
-        enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
-        QosTime(*_qos_time(profile.liveliness_lease_duration)),
-        bool(profile.avoid_ros_namespace_conventions),
+    return bags.rosbags_qos_of(
+        name(profile.reliability),
+        profile.depth,
+        name(profile.durability),
+        history=name(profile.history),
+        liveliness=name(profile.liveliness),
+        deadline=_qos_time(profile.deadline),
+        lifespan=_qos_time(profile.lifespan),
+        liveliness_lease=_qos_time(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
     )
 
 
