@@ -328,6 +328,24 @@ def test_plotted_data_equal_the_bag_data(run, tmp_path):
     np.testing.assert_array_equal(tx['predicted'][1], np.degrees(pred.col('theta')))
 
 
+def test_a_bag_without_object_poses_plots_the_joints_and_says_why_not_the_rest(tmp_path):
+    from soft_gripper.io.series import write_series
+
+    path = tmp_path / 'joints_only'
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.zeros((11, 2))
+    write_series(path, t, q, q, q)
+    assert list(plots.plot_bag(path, tmp_path)) == ['fig14ab_joint_angles.png']
+    data = bags.extract(path)
+    for fn, what in (
+        (plots.plot_object_pose, 'cannot plot the object pose'),
+        (plots.plot_theta_vs_x, 'cannot plot θ_obj against x'),
+    ):
+        with pytest.raises(ValueError, match=what) as e:
+            fn(data, tmp_path / 'x.png')
+        assert str(path) in str(e.value) and '/object_pose/simulated' in str(e.value)
+
+
 def test_fingertip_model_figure_data(tmp_path):
     from soft_gripper.core.params import GripperParams
 

@@ -140,16 +140,22 @@ def plot_joint_angles(data, path: Union[str, os.PathLike]) -> Series:
     return series
 
 
-def plot_object_pose(data, path: Union[str, os.PathLike]) -> Series:
-    """Fig. 14 (c–e): object x, y, θ_obj against time; predicted pose overlaid."""
-    plt = _plt()
+def _object_poses(data, what: str):
+    """The simulated and the predicted pose series of ``data`` (either may be None, not both)."""
     sim = data.get('/object_pose/simulated')
     pred = data.get('/object_pose/predicted')
     if sim is None and pred is None:
         raise ValueError(
             f'{data.path}: no /object_pose/simulated or /object_pose/predicted '
-            f'messages, cannot plot the object pose'
+            f'messages, cannot plot {what}'
         )
+    return sim, pred
+
+
+def plot_object_pose(data, path: Union[str, os.PathLike]) -> Series:
+    """Fig. 14 (c–e): object x, y, θ_obj against time; predicted pose overlaid."""
+    plt = _plt()
+    sim, pred = _object_poses(data, 'the object pose')
     t0 = time_origin(data)
     series: Series = {}
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 7.5))
@@ -170,10 +176,7 @@ def plot_object_pose(data, path: Union[str, os.PathLike]) -> Series:
 def plot_theta_vs_x(data, path: Union[str, os.PathLike]) -> Series:
     """Fig. 10/11: object orientation θ_obj against position x_obj."""
     plt = _plt()
-    sim = data.get('/object_pose/simulated')
-    pred = data.get('/object_pose/predicted')
-    if sim is None and pred is None:
-        raise ValueError(f'{data.path}: no object pose messages, cannot plot θ_obj against x')
+    sim, pred = _object_poses(data, 'θ_obj against x')
     series: Series = {}
     fig, ax = plt.subplots(figsize=(6, 5))
     if sim is not None:
