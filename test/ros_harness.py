@@ -245,10 +245,8 @@ class RosProcesses:
             E.g. ``'gripper_sim'``; resolved next to ``sys.executable``.
         *args : str
             Its arguments, e.g. ``'--ros-args', '-p', 'rate_hz:=100.0'``.
-        env_extra : dict, optional
-            Extra environment variables, applied last.
-        cwd : path, optional
-            Working directory.
+        env_extra, cwd
+            As :meth:`start_command`.
 
         Returns
         -------
