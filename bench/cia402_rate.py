@@ -24,7 +24,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import datetime as _dt
 import math
 import subprocess
@@ -38,7 +37,7 @@ sys.path.insert(0, str(ROOT / 'test' / 'nodes'))
 sys.path.insert(0, str(ROOT / 'tools'))
 sys.path.insert(0, str(ROOT / 'bench'))
 
-from loop_rate import _machine  # noqa: E402
+from loop_rate import _machine, performance_arguments  # noqa: E402
 
 MARK = '<!-- cia402_rate -->'
 PERIOD_S = 1e-3
@@ -150,11 +149,7 @@ def _table(case: dict, spec) -> list:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--seconds', type=float, default=10.0, help='warm seconds per case')
-    ap.add_argument('--output', default=str(ROOT / 'docs' / 'performance.md'))
-    args = ap.parse_args(argv)
-    command = 'python bench/cia402_rate.py ' + ' '.join(argv if argv is not None else sys.argv[1:])
+    args, command = performance_arguments(__doc__, 'cia402_rate.py', 'warm seconds per case', argv)
     machine = _machine()
     ip = _in_process(args.seconds)
     print('in-process', ip, flush=True)

@@ -282,12 +282,19 @@ def _publish_cost(readers=(0, 1, 2, 3), n=2000, gap_s=5e-4):
     return out
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--seconds', type=float, default=10.0, help='measured time per case')
+def performance_arguments(doc: str, script: str, seconds_help: str, argv=None):
+    """``--seconds`` and ``--output`` (docs/performance.md by default) of a bench that writes
+    a section of docs/performance.md: the parsed arguments and the command that ran it."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument('--seconds', type=float, default=10.0, help=seconds_help)
     ap.add_argument('--output', default=str(ROOT / 'docs' / 'performance.md'))
     args = ap.parse_args(argv)
-    command = 'python bench/loop_rate.py ' + ' '.join(argv if argv is not None else sys.argv[1:])
+    command = f'python bench/{script} ' + ' '.join(argv if argv is not None else sys.argv[1:])
+    return args, command
+
+
+def main(argv=None) -> int:
+    args, command = performance_arguments(__doc__, 'loop_rate.py', 'measured time per case', argv)
     log_dir = Path(tempfile.mkdtemp(prefix='loop_rate_'))
     machine, load0 = _machine(), _load()
     S = args.seconds
