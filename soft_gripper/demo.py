@@ -541,25 +541,13 @@ class _Observer:
     """The demo's own node: records joint states, both poses and the fingertip wrenches."""
 
     def __init__(self, domain: int):
-        import rclpy
         from geometry_msgs.msg import PoseStamped, WrenchStamped
-        from rclpy.context import Context
-        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
         from .nodes.contract import MONITOR_QOS
-        from .nodes.node_support import make_executor
+        from .nodes.node_support import private_node
 
-        self.context = Context()
-        rclpy.init(
-            args=[],
-            context=self.context,
-            domain_id=domain,
-            signal_handler_options=SignalHandlerOptions.NO,
-        )
-        self.node = rclpy.create_node('demo_observer', context=self.context)
-        self.executor = make_executor(context=self.context)
-        self.executor.add_node(self.node)
+        self.context, self.node, self.executor = private_node('demo_observer', domain)
         qos = MONITOR_QOS
         self.js, self.sim, self.pred = [], [], []
         self.node.create_subscription(JointState, '/joint_states', self.js.append, qos)

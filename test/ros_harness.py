@@ -113,6 +113,19 @@ def ros_environment(domain_id: int, log_dir: Optional[Path] = None) -> Dict[str,
 # --------------------------------------------------------------------------- processes
 
 
+def ros_args(**params) -> tuple:
+    """A node's command-line parameters: ``('--ros-args', '-p', 'name:=value', ...)``.
+
+    Values as ROS reads them from the command line (YAML): ``True`` is ``true``, numbers and
+    strings as written (``100.0`` stays a double, ``5`` an integer).
+    """
+    args = ['--ros-args']
+    for name, value in params.items():
+        text = str(value).lower() if isinstance(value, bool) else str(value)
+        args += ['-p', f'{name}:={text}']
+    return tuple(args)
+
+
 def _tail(text: str, lines: int = _LOG_TAIL_LINES) -> str:
     return '\n'.join(text.splitlines()[-lines:])
 
@@ -494,28 +507,16 @@ class RosTestNode:
         name: str = 'test_harness',
         describe_processes: Optional[Callable[[], str]] = None,
     ) -> None:
-        import rclpy
-        from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
+
+        from soft_gripper.nodes.node_support import private_node
 
         self.domain_id = domain_id
         self._describe = describe_processes or (lambda: '')
-        self.context = Context()
         # No signal handlers: Ctrl-C must stay pytest's.
-        rclpy.init(
-            args=[],
-            context=self.context,
-            domain_id=domain_id,
-            signal_handler_options=SignalHandlerOptions.NO,
+        self.context, self.node, self.executor = private_node(
+            name, domain_id, SingleThreadedExecutor
         )
-        try:
-            self.node = rclpy.create_node(name, context=self.context)
-            self.executor = SingleThreadedExecutor(context=self.context)
-            self.executor.add_node(self.node)
-        except Exception:
-            self.context.try_shutdown()
-            raise
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""

@@ -51,6 +51,7 @@ __all__ = [
     'follow_sim_clock',
     'switch_to_sim_clock',
     'make_executor',
+    'private_node',
     'run',
     'refuse',
     'accept',
@@ -368,6 +369,46 @@ def make_executor(context=None):
         except (ImportError, AttributeError):  # pragma: no cover - older rclpy
             pass
     return SingleThreadedExecutor(context=context)
+
+
+def private_node(name: str, domain_id: int, executor: Optional[Callable[..., Any]] = None):
+    """A node in an rclpy context of its own on ``domain_id``, added to an executor.
+
+    For a process that watches a graph beside its own work (the demo's observer, the tests'
+    node): no signal handlers, so Ctrl-C stays the caller's; if the node or the executor
+    cannot be made, the context is shut down again before the error propagates.
+
+    Parameters
+    ----------
+    name : str
+        The node's name.
+    domain_id : int
+        ``ROS_DOMAIN_ID`` of the context.
+    executor : callable, optional
+        The executor class (called with ``context=``); :func:`make_executor` by default.
+
+    Returns
+    -------
+    (Context, Node, Executor)
+    """
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    rclpy.init(
+        args=[],
+        context=context,
+        domain_id=domain_id,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    try:
+        node = rclpy.create_node(name, context=context)
+        spinner = (executor or make_executor)(context=context)
+        spinner.add_node(node)
+    except Exception:
+        context.try_shutdown()
+        raise
+    return context, node, spinner
 
 
 def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = None) -> int:
