@@ -17,24 +17,23 @@ def start_emulator(ros_processes, *args: str):
 
 
 def start_driver(
-    ros_processes, pty: str, *params: str, rate_hz: float = 200.0, torque_timeout_s: float = 1.0
+    ros_processes, pty: str, *, rate_hz: float = 200.0, torque_timeout_s: float = 1.0, **params
 ):
-    """``cia402_driver`` on the emulator's pty. The torque timeout is widened from the
-    default 0.1 s: on a loaded shared machine the Python PID can stall that long."""
+    """``cia402_driver`` on the emulator's pty, with further ``params``. The torque timeout
+    is widened from the default 0.1 s: on a loaded shared machine the Python PID can stall
+    that long."""
+    from node_helpers import ros_args
+
     drv = ros_processes.start(
         'cia402_driver',
-        '--ros-args',
-        '-p',
-        'drive_config:=emulated',
-        '-p',
-        f'can_channel:={pty}',
-        '-p',
-        'pacing:=free_run',
-        '-p',
-        f'state_rate_hz:={rate_hz}',
-        '-p',
-        f'torque_timeout_s:={torque_timeout_s}',
-        *params,
+        *ros_args(
+            drive_config='emulated',
+            can_channel=pty,
+            pacing='free_run',
+            state_rate_hz=rate_hz,
+            torque_timeout_s=torque_timeout_s,
+            **params,
+        ),
     )
     ros_processes.wait_for_log(drv, r'cia402_driver: 2 drives on slcan', timeout=30)
     return drv

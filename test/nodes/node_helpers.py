@@ -1,4 +1,4 @@
-"""Helpers shared by the node tests: QoS, log parsing, parameter services."""
+"""Helpers shared by the node tests: command lines, QoS, log parsing, parameter services."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import re
 from typing import Dict, List
 
 import numpy as np
+from ros_harness import ros_args
 
 #: Deep history for the test's own subscriptions: the test node spins in
 #: bursts, and must not lose states published at up to 1 kHz meanwhile.
@@ -116,3 +117,29 @@ def reference_msg(*rad):
 
 def deg(*d):
     return [math.radians(v) for v in d]
+
+
+def start_sim(ros_processes, ros_node, **params):
+    """``gripper_sim`` with ``params`` (:func:`ros_args`), started (its first log line seen),
+    and this node's deep subscription to its ``/joint_states``: ``(process, states)``."""
+    from sensor_msgs.msg import JointState
+
+    sim = ros_processes.start('gripper_sim', *ros_args(**params))
+    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
+    return sim, ros_node.subscribe('/joint_states', JointState, deep_qos())
+
+
+def matched_publisher(ros_node, topic: str, msg_type=None):
+    """A publisher on ``topic`` (``Float64MultiArray`` by default) once a node subscribes."""
+    if msg_type is None:
+        from std_msgs.msg import Float64MultiArray as msg_type
+    pub = ros_node.publisher(topic, msg_type)
+    ros_node.wait_for_subscribers(pub, 1)
+    return pub
+
+
+def keep_publishing_reference(ros_node, *rad, period_s: float = 0.2):
+    """Publish the reference ``rad`` on ``/pid_controller/reference`` every ``period_s``
+    from the time a controller subscribes; returns the timer."""
+    ref = matched_publisher(ros_node, '/pid_controller/reference')
+    return ros_node.node.create_timer(period_s, lambda: ref.publish(reference_msg(*rad)))

@@ -7,11 +7,12 @@ from __future__ import annotations
 import os
 import re
 import signal
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 from cia402_helpers import start_driver, start_emulator
-from node_helpers import SUMMARY_RE, deep_qos
+from node_helpers import SUMMARY_RE, deep_qos, matched_publisher
 
 pytestmark = pytest.mark.ros
 
@@ -65,19 +66,60 @@ def test_table2_through_pid_and_cia402_driver(ros_processes, ros_node):
     assert 'Fault' not in emu.output()
 
 
-def _enabled_rig(ros_processes, ros_node, *emu_args, torque_timeout_s=1.0):
+@dataclass
+class _Rig:
+    """The emulated drives, the driver on them, its /diagnostics and the torque stream."""
+
+    ros_processes: object
+    ros_node: object
+    emu: object
+    drv: object
+    diags: list
+    timer: object
+
+    def assert_stopped(self, cause_re, alive=(1, 2), prefix=r'drives stopped: ', mark=None):
+        """The driver stopped the drives for ``cause_re``, said so, and they stay stopped.
+
+        (mark: only what the processes logged since; a second stop in one test must not
+        be found in the lines of the first)"""
+        ros_node, emu, drv, diags = self.ros_node, self.emu, self.drv, self.diags
+        mark = mark or {}
+        n_diags = len(diags) if mark else 0
+        _wait_for_new_log(ros_node, drv, prefix + cause_re, mark)
+        # every drive still on the bus: zero torque and disabled (a faulted one stays in Fault)
+        for node in alive:
+            _wait_for_new_log(
+                ros_node,
+                emu,
+                rf'node {node}: Operation enabled -> '
+                rf'(Quick stop active|Fault reaction active)',
+                mark,
+            )
+        ros_node.wait_for(
+            lambda: any(
+                s.level == b'\x02' and re.search(cause_re, s.message)
+                for s in _diag(diags[n_diags:])
+            ),
+            what='/diagnostics at ERROR naming the cause',
+        )
+        # latched: torque commands keep coming, the drives stay disabled
+        n = len(re.findall(r'-> Operation enabled', emu.output()))
+        ros_node.spin_for(0.5)
+        assert len(re.findall(r'-> Operation enabled', emu.output())) == n
+        assert drv.running()
+
+
+def _enabled_rig(ros_processes, ros_node, *emu_args, torque_timeout_s=1.0) -> _Rig:
     from diagnostic_msgs.msg import DiagnosticArray
-    from std_msgs.msg import Float64MultiArray
 
     emu, pty = start_emulator(ros_processes, *emu_args)
     drv = start_driver(
-        ros_processes, pty, '-p', 'diagnostics_period_s:=0.2', torque_timeout_s=torque_timeout_s
+        ros_processes, pty, torque_timeout_s=torque_timeout_s, diagnostics_period_s=0.2
     )
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray)
-    pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
-    ros_node.wait_for_subscribers(pub, 1)
+    pub = matched_publisher(ros_node, '/effort_controller/commands')
     timer = ros_node.node.create_timer(0.02, lambda: pub.publish(_torque(0.3, 0.3)))
-    return emu, drv, diags, timer
+    return _Rig(ros_processes, ros_node, emu, drv, diags, timer)
 
 
 def _mark(*procs):
@@ -98,44 +140,6 @@ def _wait_for_new_log(ros_node, proc, regex, mark, timeout=20.0):
     )
 
 
-def _assert_stopped(
-    ros_processes,
-    ros_node,
-    emu,
-    drv,
-    diags,
-    cause_re,
-    alive=(1, 2),
-    prefix=r'drives stopped: ',
-    mark=None,
-):
-    # (mark: only what the processes logged since; a second stop in one test must not be
-    # found in the lines of the first)
-    mark = mark or {}
-    n_diags = len(diags) if mark else 0
-    _wait_for_new_log(ros_node, drv, prefix + cause_re, mark)
-    # every drive still on the bus: zero torque and disabled (a faulted one stays in Fault)
-    for node in alive:
-        _wait_for_new_log(
-            ros_node,
-            emu,
-            rf'node {node}: Operation enabled -> '
-            rf'(Quick stop active|Fault reaction active)',
-            mark,
-        )
-    ros_node.wait_for(
-        lambda: any(
-            s.level == b'\x02' and re.search(cause_re, s.message) for s in _diag(diags[n_diags:])
-        ),
-        what='/diagnostics at ERROR naming the cause',
-    )
-    # latched: torque commands keep coming, the drives stay disabled
-    n = len(re.findall(r'-> Operation enabled', emu.output()))
-    ros_node.spin_for(0.5)
-    assert len(re.findall(r'-> Operation enabled', emu.output())) == n
-    assert drv.running()
-
-
 @pytest.mark.parametrize(
     'event, cause',
     [
@@ -150,16 +154,9 @@ def _assert_stopped(
 def test_drive_fault_and_lost_heartbeat_stop_the_drives(ros_processes, ros_node, event, cause):
     from std_srvs.srv import Trigger
 
-    emu, drv, diags, _ = _enabled_rig(ros_processes, ros_node, '--inject', event)
-    _assert_stopped(
-        ros_processes,
-        ros_node,
-        emu,
-        drv,
-        diags,
-        cause,
-        alive=(1, 2) if event.startswith('fault') else (2,),
-    )
+    rig = _enabled_rig(ros_processes, ros_node, '--inject', event)
+    emu, drv, diags = rig.emu, rig.drv, rig.diags
+    rig.assert_stopped(cause, alive=(1, 2) if event.startswith('fault') else (2,))
     res = ros_node.call_service(Trigger, '/cia402_driver/reset')
     if event.startswith('fault'):
         assert res.success, res.message
@@ -180,9 +177,8 @@ def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
 
     # (timeouts sized for a loaded machine: a stall of the test's publisher or of the driver
     # shorter than these must not stop the drives before the test provokes it)
-    emu, drv, diags, timer = _enabled_rig(
-        ros_processes, ros_node, '--sync-timeout-s', '0.5', torque_timeout_s=1.0
-    )
+    rig = _enabled_rig(ros_processes, ros_node, '--sync-timeout-s', '0.5', torque_timeout_s=1.0)
+    emu, drv = rig.emu, rig.drv
     ros_node.spin_for(1.0)
     # the driver stalls (as a loaded host would): the drives see SYNC late and fault
     os.kill(drv.pid, signal.SIGSTOP)
@@ -192,12 +188,7 @@ def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
         os.kill(drv.pid, signal.SIGCONT)
     # (after the stall the driver may first find its own torque stream stale; the drives'
     # EMCY is then reported as well, in the log and on /diagnostics)
-    _assert_stopped(
-        ros_processes,
-        ros_node,
-        emu,
-        drv,
-        diags,
+    rig.assert_stopped(
         r'\w+_finger_joint \(node \d\): emcy: .*error code 0x8100 \(communication\)',
         prefix=r'(drives stopped|also): ',
     )
@@ -207,13 +198,8 @@ def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
     # the torque stream stops: the driver stops the drives (found in the lines logged from
     # here on: the first stop may have been a torque timeout too)
     mark = _mark(emu, drv)
-    timer.cancel()
-    _assert_stopped(
-        ros_processes,
-        ros_node,
-        emu,
-        drv,
-        diags,
+    rig.timer.cancel()
+    rig.assert_stopped(
         r'controller \(node 0\): torque_timeout: no valid torque command for '
         r'(\d+\.\d+) s \(torque_timeout_s = 1\.0 s\)',
         mark=mark,
@@ -227,7 +213,8 @@ def test_late_sync_and_stale_torques_stop_the_drives(ros_processes, ros_node):
 
 
 def test_ctrl_c_disables_the_drives_before_exit(ros_processes, ros_node):
-    emu, drv, diags, _ = _enabled_rig(ros_processes, ros_node)
+    rig = _enabled_rig(ros_processes, ros_node)
+    emu, drv = rig.emu, rig.drv
     ros_node.spin_for(0.5)
     ros_processes.kill(drv, signal.SIGINT)
     assert ros_processes.wait_for_exit(drv, 20) == 0, drv.describe()

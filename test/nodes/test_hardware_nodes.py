@@ -14,11 +14,14 @@ from node_helpers import (
     JOINTS,
     deep_qos,
     deg,
+    keep_publishing_reference,
+    matched_publisher,
     planar,
     prediction_and_its_state,
-    reference_msg,
+    ros_args,
     set_parameters,
     stamp_s,
+    start_sim,
 )
 
 pytestmark = pytest.mark.ros
@@ -43,25 +46,15 @@ def _torque(data):
 def test_sim_refuses_bad_torques_clamps_large_ones_and_refuses_bad_parameters(
     ros_processes, ros_node
 ):
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-
-    sim = ros_processes.start(
-        'gripper_sim',
-        '--ros-args',
-        '-p',
-        'state_rate_hz:=100.0',
-        '-p',
-        'pacing:=free_run',
-        '-p',
-        'torque_timeout_s:=60.0',
-        '-p',
-        'max_abs_torque:=2.0',
+    sim, js = start_sim(
+        ros_processes,
+        ros_node,
+        state_rate_hz=100.0,
+        pacing='free_run',
+        torque_timeout_s=60.0,
+        max_abs_torque=2.0,
     )
-    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
-    pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
-    ros_node.wait_for_subscribers(pub, 1)
+    pub = matched_publisher(ros_node, '/effort_controller/commands')
     ros_node.wait_for(
         lambda: js and list(js[-1].effort) == [0.0, 0.0], what='zero effort before any command'
     )
@@ -107,26 +100,17 @@ def test_sim_refuses_bad_torques_clamps_large_ones_and_refuses_bad_parameters(
 
 def test_sim_holds_zero_torque_when_torques_go_stale(ros_processes, ros_node):
     from diagnostic_msgs.msg import DiagnosticArray
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
 
-    sim = ros_processes.start(
-        'gripper_sim',
-        '--ros-args',
-        '-p',
-        'state_rate_hz:=100.0',
-        '-p',
-        'pacing:=free_run',
-        '-p',
-        'torque_timeout_s:=0.3',
-        '-p',
-        'diagnostics_period_s:=0.2',
+    sim, js = start_sim(
+        ros_processes,
+        ros_node,
+        state_rate_hz=100.0,
+        pacing='free_run',
+        torque_timeout_s=0.3,
+        diagnostics_period_s=0.2,
     )
-    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray)
-    pub = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
-    ros_node.wait_for_subscribers(pub, 1)
+    pub = matched_publisher(ros_node, '/effort_controller/commands')
     timer = ros_node.node.create_timer(0.05, lambda: pub.publish(_torque([0.4, 0.4])))
     ros_node.wait_for(lambda: js and list(js[-1].effort) == [0.4, 0.4], what='effort 0.4')
     ros_node.spin_for(0.5)
@@ -146,14 +130,11 @@ def test_sim_holds_zero_torque_when_torques_go_stale(ros_processes, ros_node):
 
 def test_killing_a_node_never_hangs_the_other_and_restart_resumes(ros_processes, ros_node):
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64MultiArray
 
     sim = ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP, '-p', 'answer_timeout_s:=0.3')
     pid = ros_processes.start('pid_controller', *SIMTIME, '-p', 'joint_state_timeout_s:=0.3')
     clock = ros_node.subscribe('/clock', Clock, deep_qos(best_effort=True))
-    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
-    ros_node.wait_for_subscribers(ref, 1)
-    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    keep_publishing_reference(ros_node, *deg(6, 6))
     ros_node.wait_for(lambda: _clock_time(clock) > 0.05, what='simulated time to run')
 
     # the controller dies: the simulator reports the unanswered state, keeps serving
@@ -195,7 +176,6 @@ def test_killing_a_node_never_hangs_the_other_and_restart_resumes(ros_processes,
 def test_reset_service_markers_wrenches_and_truth(ros_processes, ros_node):
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import Trigger
     from visualization_msgs.msg import MarkerArray
 
@@ -205,9 +185,7 @@ def test_reset_service_markers_wrenches_and_truth(ros_processes, ros_node):
     markers = ros_node.subscribe('/gripper_sim/markers', MarkerArray)
     wrench = ros_node.subscribe('/fingertip/right/wrench', WrenchStamped)
     truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos())
-    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
-    ros_node.wait_for_subscribers(ref, 1)
-    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    keep_publishing_reference(ros_node, *deg(6, 6))
     ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.3, timeout=40, what='0.3 s simulated')
     assert np.degrees(js[-1].position) == pytest.approx([6.0, 6.0], abs=1.0)
     ros_node.wait_for(lambda: markers and wrench, what='markers and wrenches')
@@ -230,7 +208,6 @@ def test_swap_dc_motor_driver_for_the_simulator(ros_processes, ros_node):
     """The PID and predictor run unchanged against a plant of a different kind."""
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
 
     from soft_gripper.core.equilibrium import EquilibriumSolver
     from soft_gripper.io.scene_files import load_scene
@@ -241,9 +218,7 @@ def test_swap_dc_motor_driver_for_the_simulator(ros_processes, ros_node):
     ros_processes.wait_for_log(drv, r'dc_motor_driver: J = ')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
     pred = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
-    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
-    ros_node.wait_for_subscribers(ref, 1)
-    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 4))))
+    keep_publishing_reference(ros_node, *deg(6, 4))
     ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 1.0, timeout=60, what='1 s simulated')
     assert not ros_node.node.count_publishers('/object_pose/simulated')
     # no load on the motors: the PID reaches the reference (no proportional offset)
@@ -261,7 +236,6 @@ def test_in_process_composition(ros_processes, ros_node):
     """Simulator, PID and predictor as three nodes in one process and one executor."""
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
 
     proc = ros_processes.start_command(
         [sys.executable, '-m', 'soft_gripper.nodes.composed', '--ros-args', *LOCKSTEP],
@@ -270,9 +244,7 @@ def test_in_process_composition(ros_processes, ros_node):
     ros_processes.wait_for_log(proc, r'pose_predictor: ready')
     js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     pred = ros_node.subscribe('/object_pose/predicted', PoseStamped)
-    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
-    ros_node.wait_for_subscribers(ref, 1)
-    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    keep_publishing_reference(ros_node, *deg(6, 6))
     ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.4, timeout=60, what='0.4 s simulated')
     # Regression value, from another method: 5.459 deg is where the offline continuous-time
     # run (`soft-gripper simulate table2`, no actuator inertia, rodas4) settles in motion 1;
@@ -296,20 +268,10 @@ def test_sim_takes_torques_by_name_on_joint_commands(ros_processes, ros_node):
     effort, is dropped."""
     from sensor_msgs.msg import JointState
 
-    sim = ros_processes.start(
-        'gripper_sim',
-        '--ros-args',
-        '-p',
-        'state_rate_hz:=100.0',
-        '-p',
-        'pacing:=free_run',
-        '-p',
-        'torque_timeout_s:=60.0',
+    sim, js = start_sim(
+        ros_processes, ros_node, state_rate_hz=100.0, pacing='free_run', torque_timeout_s=60.0
     )
-    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
-    pub = ros_node.publisher('/joint_commands', JointState)
-    ros_node.wait_for_subscribers(pub, 1)
+    pub = matched_publisher(ros_node, '/joint_commands', JointState)
     cmd = JointState(name=[JOINTS[1], JOINTS[0]], effort=[0.2, 0.4])  # left first
     ros_node.wait_for(
         lambda: (js and list(js[-1].effort) == [0.4, 0.2]) or pub.publish(cmd),
@@ -334,16 +296,13 @@ def test_killing_the_predictor_leaves_the_loop_running_and_a_restart_resumes(
     picks up the joint states and publishes again."""
     from geometry_msgs.msg import PoseStamped
     from rosgraph_msgs.msg import Clock
-    from std_msgs.msg import Float64MultiArray
 
     ros_processes.start('gripper_sim', '--ros-args', *LOCKSTEP)
     ros_processes.start('pid_controller', *SIMTIME)
     pred = ros_processes.start('pose_predictor', *SIMTIME)
     clock = ros_node.subscribe('/clock', Clock, deep_qos(best_effort=True))
     poses = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
-    ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
-    ros_node.wait_for_subscribers(ref, 1)
-    ros_node.node.create_timer(0.2, lambda: ref.publish(reference_msg(*deg(6, 6))))
+    keep_publishing_reference(ros_node, *deg(6, 6))
     ros_node.wait_for(lambda: len(poses) > 5, timeout=30, what='predicted poses')
     ros_processes.kill(pred, signal.SIGKILL)
     ros_processes.wait_for_exit(pred, 10)
@@ -364,25 +323,9 @@ def test_killing_the_predictor_leaves_the_loop_running_and_a_restart_resumes(
 #: gripper_sim and dc_motor_driver get the emulated drives' joint-side inertia, so that the
 #: paper's K_D stays stable with a loop delay of a few periods (docs/real_gripper.md).
 SWAP_PLANTS = {
-    'gripper_sim': (
-        '-p',
-        'pacing:=free_run',
-        '-p',
-        'state_rate_hz:=200.0',
-        '-p',
-        'actuator_inertia:=0.5',
-    ),
-    'dc_motor_driver': (
-        '-p',
-        'pacing:=free_run',
-        '-p',
-        'state_rate_hz:=200.0',
-        '-p',
-        'inertia:=0.5',
-        '-p',
-        'damping:=20.0',
-    ),
-    'cia402_driver': (),
+    'gripper_sim': dict(pacing='free_run', state_rate_hz=200.0, actuator_inertia=0.5),
+    'dc_motor_driver': dict(pacing='free_run', state_rate_hz=200.0, inertia=0.5, damping=20.0),
+    'cia402_driver': {},
 }
 
 
@@ -415,12 +358,12 @@ def test_swap_three_plants_under_the_same_controller_processes(ros_processes, ro
     poses = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
     scene = load_scene()
     solver = EquilibriumSolver(params=scene.gripper, effects=scene.effects, kappa=scene.kappa())
-    for name, args in SWAP_PLANTS.items():
+    for name, params in SWAP_PLANTS.items():
         if name == 'cia402_driver':
             emu, pty = start_emulator(ros_processes)
             plant = start_driver(ros_processes, pty)
         else:
-            plant = ros_processes.start(name, '--ros-args', *args)
+            plant = ros_processes.start(name, *ros_args(**params))
             ros_processes.wait_for_log(plant, rf'\]: {name}: ')
         js.clear()
         poses.clear()

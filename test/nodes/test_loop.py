@@ -13,7 +13,18 @@ import time
 
 import numpy as np
 import pytest
-from node_helpers import SUMMARY_RE, deep_qos, deg, motion_starts, planar, reference_msg, stamp_s
+from node_helpers import (
+    SUMMARY_RE,
+    deep_qos,
+    deg,
+    matched_publisher,
+    motion_starts,
+    planar,
+    reference_msg,
+    ros_args,
+    stamp_s,
+    start_sim,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -206,16 +217,12 @@ def test_pid_saturates_with_antiwindup_and_the_sim_clamps(ros_processes, ros_nod
 
     from soft_gripper.nodes.messages import arrays_to_joint_state, diagnostic_values
 
-    ros_processes.start(
-        'pid_controller',
-        '--ros-args',
-        '-p',
-        'gains.right_finger_joint.u_clamp:=20.0',
-        '-p',
-        'gains.left_finger_joint.u_clamp:=20.0',
-        '-p',
-        'gains.left_finger_joint.antiwindup:=false',
-    )
+    gains = {
+        'gains.right_finger_joint.u_clamp': 20.0,
+        'gains.left_finger_joint.u_clamp': 20.0,
+        'gains.left_finger_joint.antiwindup': False,
+    }
+    ros_processes.start('pid_controller', *ros_args(**gains))
     cmds = ros_node.subscribe('/effort_controller/commands', Float64MultiArray, deep_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray)
     js = ros_node.publisher('/joint_states', JointState, deep_qos())
@@ -294,21 +301,11 @@ def test_fault_publishes_zero_velocity_and_effort_and_says_so(ros_processes, ros
     from soft_gripper.nodes.messages import diagnostic_values
 
     # on_grasp_loss: stop -- the default, release, lets the object fall and runs on
-    sim = ros_processes.start(
-        'gripper_sim',
-        '--ros-args',
-        '-p',
-        'pacing:=lockstep',
-        '-p',
-        'diagnostics_period_s:=0.2',
-        '-p',
-        'on_grasp_loss:=stop',
+    sim, js = start_sim(
+        ros_processes, ros_node, pacing='lockstep', diagnostics_period_s=0.2, on_grasp_loss='stop'
     )
-    ros_processes.wait_for_log(sim, r'\]: gripper_sim: ')
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
-    cmd = ros_node.publisher('/effort_controller/commands', Float64MultiArray)
-    ros_node.wait_for_subscribers(cmd, 1)
+    cmd = matched_publisher(ros_node, '/effort_controller/commands')
     ros_node.wait_for(lambda: js, what='the first offered state')
     # open both fingers hard: the object is let go (contact lost) within a few periods
     answered = []
@@ -394,16 +391,12 @@ def test_a_reset_never_brings_back_the_stale_cached_command(ros_processes, ros_n
     names = ['right_finger_joint', 'left_finger_joint']
     # K_I large enough that the integral of a few samples shows in the torque
     kp, ki, kd, nominal_dt, step = 300.0, 100.0, 14.0, 0.001, 0.04
-    ros_processes.start(
-        'pid_controller',
-        '--ros-args',
-        '-p',
-        f'gains.right_finger_joint.i:={ki}',
-        '-p',
-        f'gains.left_finger_joint.i:={ki}',
-        '-p',
-        f'nominal_dt_s:={nominal_dt}',
-    )
+    params = {
+        'gains.right_finger_joint.i': ki,
+        'gains.left_finger_joint.i': ki,
+        'nominal_dt_s': nominal_dt,
+    }
+    ros_processes.start('pid_controller', *ros_args(**params))
     cmds = ros_node.subscribe('/effort_controller/commands', Float64MultiArray, deep_qos())
     js = ros_node.publisher('/joint_states', JointState, deep_qos())
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
@@ -476,21 +469,11 @@ def test_transport_delay_is_exact_and_reproduces_the_offline_margin(ros_processe
     assert fault is not None
     sim = ros_processes.start(
         'gripper_sim',
-        '--ros-args',
-        '-p',
-        'pacing:=lockstep',
-        '-p',
-        'transport_delay_periods:=5',
-        '-p',
-        'on_grasp_loss:=stop',
+        *ros_args(pacing='lockstep', transport_delay_periods=5, on_grasp_loss='stop'),
     )
+    reference = f'[{deg(20, -10)[0]!r}, {deg(20, -10)[1]!r}]'
     ros_processes.start(
-        'pid_controller',
-        '--ros-args',
-        '-p',
-        'wait_for_reference:=false',
-        '-p',
-        f'initial_reference:=[{deg(20, -10)[0]!r}, {deg(20, -10)[1]!r}]',
+        'pid_controller', *ros_args(wait_for_reference=False, initial_reference=reference)
     )
     ros_node.wait_for(
         lambda: 'left its validity' in sim.output(), timeout=60, what='the delayed loop to fault'

@@ -8,7 +8,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from node_helpers import JOINTS, deep_qos, get_parameters, reference_msg, set_parameters
+from node_helpers import JOINTS, deep_qos, get_parameters, reference_msg, ros_args, set_parameters
 
 pytestmark = pytest.mark.ros
 
@@ -246,14 +246,7 @@ def test_a_restarted_controller_restarts_the_loop_and_the_stall_is_explained(
 
     sim_time = ('--ros-args', '-p', 'use_sim_time:=true', '-p', 'joint_state_timeout_s:=0.3')
     sim = ros_processes.start(
-        'gripper_sim',
-        '--ros-args',
-        '-p',
-        'pacing:=lockstep',
-        '-p',
-        'use_sim_time:=true',
-        '-p',
-        'answer_timeout_s:=0.2',
+        'gripper_sim', *ros_args(pacing='lockstep', use_sim_time=True, answer_timeout_s=0.2)
     )
     pid = ros_processes.start('pid_controller', *sim_time)
     ros_processes.wait_for_log(pid, r'waiting for a reference on /pid_controller/reference')
