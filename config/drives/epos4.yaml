@@ -11,6 +11,7 @@ bus:
   heartbeat_timeout_s: 0.1  # a heartbeat older than this = drive lost -> every drive stopped
   sync_timeout_periods: 20  # external SYNC only: this many periods without SYNC = fault
   enable_timeout_s: 2.0     # bound of fault reset -> shutdown -> switch on -> enable operation
+  max_lag_s: 0.1            # TPDO answers trailing the SYNCs this long = stale positions -> stop
 joints:
   right_finger_joint:
     node_id: 1                      # CANopen node id (drive's DIP switches / configuration)

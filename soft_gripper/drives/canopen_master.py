@@ -240,6 +240,17 @@ def tolerate_interrupted_drain(bus) -> None:
     bus.send = send_tolerating_eintr
 
 
+def _interface_options(interface: str) -> dict:
+    """Keyword arguments of ``can.Bus`` beyond interface, channel and bit rate.
+
+    python-can's slcan reader asks the serial port for one byte at a time with the port's
+    timeout, 1 ms by default: with nothing on the line it polls the port a thousand times
+    a second, which took most of this process's CPU on a small host. A read returns as soon
+    as a byte arrives, so a longer port timeout adds no latency; it only ends the polling.
+    """
+    return {'timeout': 0.05} if interface == 'slcan' else {}
+
+
 class Cia402Master:
     """Several CiA 402 drives on one bus; see the module docstring.
 
@@ -272,6 +283,7 @@ class Cia402Master:
         self._library_log.sinks.append(self.warn)
         self.network = canopen.Network(bus)
         self._lock = threading.Lock()
+        self._answered = threading.Condition()
         self.axes: List[_Axis] = []
         self.fault: Optional[Fault] = None
         self._stop_cycles = 0
@@ -284,8 +296,9 @@ class Cia402Master:
         #: TPDO answers may trail the SYNCs by at most this many, for at most this many
         #: periods (a bus, an adapter or a host that cannot keep up delivers ever older
         #: positions: stop, do not steer on them; a backlog that drains within that time
-        #: is a stall that ended — the answers of the SYNCs sent meanwhile arrive together)
-        self.max_lag = max(10, int(math.ceil(0.1 / self.period_s)))
+        #: is a stall that ended — the answers of the SYNCs sent meanwhile arrive together);
+        #: ``bus.max_lag_s`` of the drive file, at least 10 periods
+        self.max_lag = max(10, int(math.ceil(config.bus.max_lag_s / self.period_s - 1e-9)))
         self.cycles = 0
         self.syncs_seen = 0
         self._last_sync: Optional[float] = None
@@ -293,7 +306,12 @@ class Cia402Master:
         b = config.bus
         try:
             if bus is None:
-                self.network.connect(interface=b.interface, channel=b.channel, bitrate=b.bitrate)
+                self.network.connect(
+                    interface=b.interface,
+                    channel=b.channel,
+                    bitrate=b.bitrate,
+                    **_interface_options(b.interface),
+                )
             else:
                 self.network.connect()
         except Exception as exc:
@@ -321,7 +339,13 @@ class Cia402Master:
         ax.emcys.append(err)
 
     def _on_answer(self, ax: _Axis) -> None:
-        ax.answers += 1
+        with self._answered:
+            ax.answers += 1
+            self._answered.notify_all()
+
+    def _on_second_answer(self) -> None:
+        with self._answered:
+            self._answered.notify_all()
 
     def _on_heartbeat(self, ax: _Axis) -> None:
         ax.last_hb = time.monotonic()
@@ -459,6 +483,8 @@ class Cia402Master:
         ax.tpdo1, ax.tpdo2 = node.tpdo.map[1], node.tpdo.map[2]
         if not ax.tpdo1.callbacks:
             ax.tpdo1.add_callback(lambda _m, ax=ax: self._on_answer(ax))
+        if not ax.tpdo2.callbacks:
+            ax.tpdo2.add_callback(lambda _m: self._on_second_answer())
 
     def _enable_all(self, allow_fault_reset: bool) -> None:
         for ax in self.axes:
@@ -553,19 +579,20 @@ class Cia402Master:
         Publishing the answer of *this* SYNC rather than of the previous one
         takes a period out of the control loop's delay.
         """
-        end = time.monotonic() + timeout_s
         t_sync = self._sync_wall
-        while True:
-            if all(
+
+        def answered() -> bool:
+            return all(
                 ax.tpdo2 is not None
                 and (ax.tpdo2.timestamp or 0.0) >= t_sync
                 and (ax.tpdo1.timestamp or 0.0) >= t_sync
                 for ax in self.axes
-            ):
-                return True
-            if time.monotonic() > end:
-                return False
-            time.sleep(0.0001)
+            )
+
+        # woken by the notifier thread's TPDO callbacks: a polling loop here competed
+        # with that thread for the interpreter lock and made the answers it waits for late
+        with self._answered:
+            return self._answered.wait_for(answered, timeout_s)
 
     def positions(self) -> List[float]:
         return [
@@ -663,9 +690,10 @@ class Cia402Master:
                     j.node_id,
                     'lag',
                     f'its answers trail the SYNCs by {lag} periods (limit '
-                    f'{self.max_lag}) for {trailing:.3f} s: the positions are stale; '
-                    f'the bus, the adapter or this host cannot keep up at '
-                    f'{1.0 / self.period_s:g} Hz: lower state_rate_hz',
+                    f'{self.max_lag}, bus.max_lag_s = {self.config.bus.max_lag_s:g} s) for '
+                    f'{trailing:.3f} s: the positions are stale; the bus, the adapter or '
+                    f'this host cannot keep up at {1.0 / self.period_s:g} Hz: lower '
+                    f'state_rate_hz',
                 )
             sw = ax.tpdo1[c.OBJ_STATUSWORD].raw
             state = c.decode_statusword(sw)

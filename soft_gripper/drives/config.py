@@ -46,6 +46,11 @@ class BusConfig:
         External SYNC: no SYNC for this many loop periods is a fault.
     enable_timeout_s : float
         Bound of the enable sequence per drive.
+    max_lag_s : float
+        The drives' answers (TPDO1) may trail the SYNCs by at most this much, and for at
+        most this long, before the positions count as stale and the drives are stopped.
+        0.1 s suits a real bus with its own drive processors; an emulator sharing the
+        host's CPU with the driver needs more.
     """
 
     interface: str = 'socketcan'
@@ -56,6 +61,7 @@ class BusConfig:
     heartbeat_timeout_s: float = 0.2
     sync_timeout_periods: float = 20.0
     enable_timeout_s: float = 2.0
+    max_lag_s: float = 0.1
 
 
 @dataclass(frozen=True)

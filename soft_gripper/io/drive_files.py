@@ -36,6 +36,7 @@ _BUS_KEYS = {
     'heartbeat_timeout_s': (float, 1e-3, 60.0),
     'sync_timeout_periods': (float, 1.5, 1e6),
     'enable_timeout_s': (float, 1e-3, 60.0),
+    'max_lag_s': (float, 1e-3, 60.0),
 }
 _REQUIRED_JOINT = (
     'node_id',

@@ -139,6 +139,10 @@ def test_protocol_module_needs_neither_ros_nor_can():
 
 
 # ----------------------------------------------------------------- master + emulator
+def _real_bus_lag(cfg):
+    return dataclasses.replace(cfg, bus=dataclasses.replace(cfg.bus, max_lag_s=0.1))
+
+
 @pytest.fixture
 def rig():
     """A master and two emulated drives on a fresh virtual bus; both closed at the end."""
@@ -147,7 +151,9 @@ def rig():
     made = []
 
     def make(cfg=None, period_s=0.002, warn=None, **emu_kwargs):
-        cfg = cfg or c.load_drive_config('emulated')
+        # the lag limit of a real bus (emulated.yaml widens it for the emulator as a separate
+        # process on a loaded host; here the tests provoke and time the lag themselves)
+        cfg = cfg or _real_bus_lag(c.load_drive_config('emulated'))
         ch = f'cia402-test-{next(_channels)}'
         log = []
         emu = DriveEmulator(
@@ -308,7 +314,7 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
         d1.answer_delay_syncs = master.max_lag + 5  # its answers fall behind the SYNCs
         want = (
             r'right_finger_joint \(node 1\): lag: its answers trail the SYNCs by \d+ '
-            r'periods \(limit \d+\) for 0\.\d+ s: the positions are stale'
+            r'periods \(limit \d+, bus\.max_lag_s = [\d.]+ s\) for 0\.\d+ s: the positions are stale'
         )
     else:
         want = r'right_finger_joint \(node 1\): position_limit: position 4\d\.\d\d° outside'
@@ -553,7 +559,12 @@ def _slcan_frames_under_a_signal_storm(n: int, wrap: bool):
         storm.kill()
         storm.wait(10)
         signal.signal(signal.SIGUSR1, old)
-        time.sleep(0.2)
+        # the far end reads until every frame written has arrived (bounded: a loaded host
+        # may take longer than any fixed pause to schedule the reader)
+        deadline = time.monotonic() + 10.0
+        while got.count(b't0800\r') < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.1)  # and a little longer, so a frame sent twice would be seen too
         done.set()
         bus.shutdown()
         os.close(master_fd)
@@ -567,7 +578,10 @@ def test_a_signal_during_the_serial_drain_neither_fails_nor_repeats_a_frame():
     disable (seen in CI: 'Could not write to serial device' at SIGINT). The frame was
     written before the drain: counted as sent, never sent twice (a second SYNC)."""
     n = 20000
-    raw_errors, raw_seen = _slcan_frames_under_a_signal_storm(n, wrap=False)
+    for _ in range(3):  # a loaded host may schedule the storm too rarely to interrupt a drain
+        raw_errors, raw_seen = _slcan_frames_under_a_signal_storm(n, wrap=False)
+        if raw_errors:
+            break
     # the storm provokes the failure on a bare bus (else this test would show nothing) ...
     assert raw_errors, 'no interrupted drain under the signal storm: nothing was exercised'
     assert raw_seen == n  # ... and every failed send had written its frame

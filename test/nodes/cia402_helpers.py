@@ -17,10 +17,15 @@ def start_emulator(ros_processes, *args: str):
 
 
 def start_driver(
-    ros_processes, pty: str, *params: str, rate_hz: float = 200.0, torque_timeout_s: float = 1.0
+    ros_processes, pty: str, *params: str, rate_hz: float = 100.0, torque_timeout_s: float = 1.0
 ):
     """``cia402_driver`` on the emulator's pty. The torque timeout is widened from the
-    default 0.1 s: on a loaded shared machine the Python PID can stall that long."""
+    default 0.1 s: on a loaded shared machine the Python PID can stall that long. The loop
+    runs at 100 Hz, not the default 200: here the emulated drives, the driver, the
+    controller, the sequencer and the test share two cores, and at 200 Hz the driver alone
+    needs a third of one — a host that falls behind makes the drives' answers trail the
+    SYNCs, which the driver rightly stops on (its lag check), failing the test for the
+    host's sake. The lag limit in time (0.1 s) is the same at either rate."""
     drv = ros_processes.start(
         'cia402_driver',
         '--ros-args',
