@@ -106,6 +106,7 @@ def test_parameter_file_errors_name_file_key_and_value(tmp_path):
         (('joints', 'right_finger_joint', 'gear'), 10, 'gear = 10: unknown key'),
         (('bus', 'sync'), 'sometimes', "bus.sync = 'sometimes': must be one of"),
         (('bus', 'heartbeat_timeout_s'), 0.01, 'must exceed the heartbeat period'),
+        (('bus', 'max_lag_s'), 0.0, 'bus.max_lag_s = 0.0: must be within'),
     ]
     for keys, value, msg in cases:
         data = yaml.safe_load(yaml.safe_dump(base))
@@ -126,6 +127,14 @@ def test_parameter_file_errors_name_file_key_and_value(tmp_path):
         c.load_drive_config(f)
     with pytest.raises(c.DriveConfigError, match='joints.elbow = None: missing'):
         c.load_drive_config('emulated', ['elbow', 'right_finger_joint'])
+
+
+def test_the_lag_limit_is_the_drive_files_time_in_periods_of_at_least_ten(rig):
+    cfg = c.load_drive_config('emulated')
+    for lag_s, period_s, periods in ((0.1, 0.005, 20), (0.5, 0.005, 100), (0.01, 0.005, 10)):
+        bus = dataclasses.replace(cfg.bus, max_lag_s=lag_s)
+        master, _, _ = rig(dataclasses.replace(cfg, bus=bus), period_s=period_s)
+        assert master.max_lag == periods, (lag_s, period_s)
 
 
 def test_protocol_module_needs_neither_ros_nor_can():
