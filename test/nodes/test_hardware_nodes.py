@@ -386,9 +386,6 @@ SWAP_PLANTS = {
 }
 
 
-# Rerun on failure (known timing-sensitive on a 2-core machine: failed in one fresh-clone
-# run and passed in another and alone); a stopgap until the cause is found
-@pytest.mark.flaky(reruns=2)
 def test_swap_three_plants_under_the_same_controller_processes(ros_processes, ros_node, tmp_path):
     """One pid_controller and one pose_predictor process, never restarted, and the same
     grasp_sequencer command line, against gripper_sim, dc_motor_driver and cia402_driver
