@@ -63,6 +63,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from soft_gripper.core.dc_motor import dc_motor_step  # noqa: E402
 from soft_gripper.drives import cia402 as c  # noqa: E402
 from soft_gripper.drives.canopen_master import cia402_object_dictionary  # noqa: E402
+from soft_gripper.drives.host import change_priority  # noqa: E402
 
 S = c.State
 EMCY_SYNC_LATE = 0x8100
@@ -554,12 +555,7 @@ def main(argv=None) -> int:
     # answers SYNCs in late bursts and integrates the motor over the gap with a stale torque
     # — faults of the fixture, not of the driver. A higher priority (where permitted) keeps
     # it closer to hardware; without the permission it runs as it is and says so.
-    if a.nice:
-        try:
-            os.setpriority(os.PRIO_PROCESS, 0, os.getpriority(os.PRIO_PROCESS, 0) + a.nice)
-            log(f'priority raised (nice {os.getpriority(os.PRIO_PROCESS, 0)})')
-        except OSError as exc:
-            log(f'priority unchanged (nice {os.getpriority(os.PRIO_PROCESS, 0)}): {exc.strerror}')
+    log(change_priority(a.nice))
 
     modes = (1 << 3) if a.no_cst else (1 << 9) | (1 << 3)
     emu = DriveEmulator(

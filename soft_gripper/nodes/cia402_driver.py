@@ -41,6 +41,7 @@ from std_srvs.srv import Trigger
 
 from ..drives import cia402 as c
 from ..drives.canopen_master import Cia402Master, DriveError, Fault
+from ..drives.host import change_priority
 from . import messages as m
 from .hardware_node import COMMAND_QOS, JOINT_STATES_QOS
 from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
@@ -100,6 +101,15 @@ SPECS = (
     ParamSpec(
         'diagnostics_period_s', 1.0, 'Period of /diagnostics, s', 0.01, 3600.0, read_only=True
     ),
+    ParamSpec(
+        'nice',
+        0,
+        'Change of this process\'s nice value at start (negative = higher priority, where '
+        'the host permits it): a starved loop reads the drives\' answers late and stops on lag',
+        -20,
+        19,
+        read_only=True,
+    ),
 )
 
 
@@ -129,6 +139,8 @@ class Cia402Driver(Node):
             cfg = dataclasses.replace(cfg, bus=dataclasses.replace(bus, **overrides))
         self.cfg = cfg
         self._log = Throttle(1.0)
+        if p['nice']:
+            self.get_logger().info(change_priority(p['nice']))
         self.master = Cia402Master(
             cfg, self.period_s, log=self.get_logger().info, warn=self.get_logger().warn
         )

@@ -597,3 +597,17 @@ def test_a_signal_during_the_serial_drain_neither_fails_nor_repeats_a_frame():
     errors, seen = _slcan_frames_under_a_signal_storm(n, wrap=True)
     assert not errors, errors[:3]
     assert seen == n
+
+
+def test_change_priority_reports_what_it_did():
+    # in a child process: a nice value, once raised, cannot be lowered without permission
+    code = (
+        'import os; from soft_gripper.drives.host import change_priority as c; '
+        'n = os.getpriority(os.PRIO_PROCESS, 0); print(c(0)); print(c(1)); '
+        'assert os.getpriority(os.PRIO_PROCESS, 0) == n + 1'
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, timeout=60, check=True
+    ).stdout.splitlines()
+    assert out[0].startswith('priority unchanged (nice '), out
+    assert re.fullmatch(r'priority changed \(nice (-?\d+) -> (-?\d+)\)', out[1]), out

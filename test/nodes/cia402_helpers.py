@@ -39,6 +39,9 @@ def start_driver(
         f'state_rate_hz:={rate_hz}',
         '-p',
         f'torque_timeout_s:={torque_timeout_s}',
+        # as a hardware host would run it (ros2_control raises its loop's priority too)
+        '-p',
+        'nice:=-10',
         *params,
     )
     ros_processes.wait_for_log(drv, r'cia402_driver: 2 drives on slcan', timeout=30)
