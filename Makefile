@@ -39,7 +39,7 @@ $(KSTAMP): $(STAMP) $(KERNEL_SOURCES)
 	@touch $@
 
 test: venv
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q --durations=30 test
 
 demo: venv
 	$(VENV)/bin/soft-gripper demo
