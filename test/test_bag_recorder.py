@@ -10,6 +10,7 @@ unknown type appearing later is picked up.
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from pathlib import Path
@@ -241,6 +242,33 @@ def test_keeps_up_with_the_simulator_rate(ros_processes, ros_node, tmp_path):
     assert counts['/object_pose/simulated'] == n
 
 
+def test_ctrl_c_after_a_stall_writes_what_the_recorder_had_received(
+    ros_processes, ros_node, tmp_path
+):
+    """A recorder that fell behind (here: stopped while 500 states were published) and is
+    then interrupted at once writes every state before it closes the bag."""
+    out = tmp_path / 'bag'
+    proc = _start(ros_processes, out)
+    n = 500
+    js = ros_node.publisher('/joint_states', JointState, n)
+    ros_node.wait_for_subscribers(js)
+    ros_node.spin_for(0.5)
+    js.publish(_joint_state(0))
+    ros_node.spin_for(0.5)
+    os.kill(proc.pid, signal.SIGSTOP)
+    try:
+        for i in range(1, n):
+            js.publish(_joint_state(i))
+        ros_node.spin_for(0.5)
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+    ros_processes.kill(proc, signal.SIGINT)  # at once: the states are still queued
+    assert ros_processes.wait_for_exit(proc, 15.0) == 0, proc.describe()
+    assert 'Exception in' not in proc.output(), proc.output()
+    counts = {t['name']: t['count'] for t in bags.bag_info(out)['topics']}
+    assert counts['/joint_states'] == n, (counts, proc.output()[-2000:])
+
+
 def test_records_latched_reference_published_before_start(ros_processes, ros_node, tmp_path):
     """grasp_sequencer latches /pid_controller/reference (transient local)."""
     from rclpy.qos import DurabilityPolicy
@@ -275,9 +303,6 @@ def test_records_latched_reference_published_before_start(ros_processes, ros_nod
     assert tm['offered_qos_profiles'][0]['durability'] == 'transient_local'
 
 
-# Rerun on failure (known timing-sensitive on a 2-core machine: failed in one fresh-clone
-# run and passed in another and alone); a stopgap until the cause is found
-@pytest.mark.flaky(reruns=2)
 def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tmp_path):
     """The demo's node graph (lockstep sim, PID, predictor, sequencer) on simulated time,
     a two-motion sequence: the bag has every contract topic with the offline bag's types,
@@ -345,9 +370,11 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     )
     np.testing.assert_array_equal(js.t[js.t > 0], running)
     assert np.all(np.diff(js.t_bag) >= 0)
-    # bag timestamps are receive times on simulated time: at or just after the stamps
+    # bag timestamps are receive times on simulated time: at or after the stamps, and
+    # simulated, not wall time (which is ~1.8e9 s ahead); how far after depends on how far
+    # behind the recorder fell on this host (its queue held seconds of states at load 19)
     lag = js.t_bag - js.t
-    assert np.all(lag >= -1e-3) and np.median(lag) < 0.05, (lag.min(), np.median(lag))
+    assert np.all(lag >= -1e-3) and np.median(lag) < 10.0, (lag.min(), np.median(lag))
     with open(out / f'{out.name}.mcap', 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         n = sum(1 for _ in reader.iter_decoded_messages(topics=['/joint_states']))

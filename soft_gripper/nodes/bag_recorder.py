@@ -74,7 +74,11 @@ Behaviour
   machine (messages beyond ``depth`` per topic are then lost): record at a
   real-time factor the recorder sustains.
 * SIGINT (Ctrl-C) or SIGTERM closes the bag cleanly (MCAP summary and final
-  ``metadata.yaml``); the node logs the message counts and exits 0.
+  ``metadata.yaml``); the node logs the message counts and exits 0. Before
+  closing it writes what its subscriptions have already received — a recorder
+  that fell behind on a busy host holds up to ``depth`` messages per topic —
+  until no message arrives for 0.2 s (at most 5 s): a Ctrl-C right after the
+  publishers stop loses none of what they published.
 """
 
 from __future__ import annotations
@@ -422,9 +426,42 @@ def _definition_from_share(msgtype: str):
     return None, None
 
 
+#: After Ctrl-C: drain the subscriptions until they are quiet this long, at most DRAIN_LIMIT_S.
+DRAIN_QUIET_S = 0.2
+DRAIN_LIMIT_S = 5.0
+
+
+def _drain(node: 'BagRecorder', executor) -> None:
+    """Write the messages already received but not yet taken (bounded)."""
+    end = time.monotonic() + DRAIN_LIMIT_S
+    quiet_since = time.monotonic()
+    seen = sum(node.writer.counts().values())
+    while rclpy.ok() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        now_seen = sum(node.writer.counts().values())
+        if now_seen != seen:
+            seen, quiet_since = now_seen, time.monotonic()
+        elif time.monotonic() - quiet_since >= DRAIN_QUIET_S:
+            return
+
+
 def main(args=None) -> int:
     """Console script ``bag_recorder``."""
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+
+    # Ctrl-C / SIGTERM end the spin loop, not the context: rclpy's own handler shuts the
+    # context down at once, and the messages still queued in the subscriptions are lost
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+
+    def _on_signal(signum, frame):
+        if stop:  # a second Ctrl-C: stop draining
+            raise KeyboardInterrupt
+        stop.append(signum)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_signal)
+        signal.siginterrupt(sig, False)
     try:
         node = BagRecorder()
     except bags.BagError as e:
@@ -443,7 +480,7 @@ def main(args=None) -> int:
     next_flush = time.monotonic() + node.flush_period_s
     try:
         node.start()
-        while rclpy.ok():
+        while rclpy.ok() and not stop:
             executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
             if now >= next_discovery:
@@ -453,6 +490,7 @@ def main(args=None) -> int:
             if now >= next_flush:
                 node.flush()
                 next_flush = now + node.flush_period_s
+        _drain(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
