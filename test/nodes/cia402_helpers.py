@@ -17,11 +17,15 @@ def start_emulator(ros_processes, *args: str):
 
 
 def start_driver(
-    ros_processes, pty: str, *, rate_hz: float = 200.0, torque_timeout_s: float = 1.0, **params
+    ros_processes, pty: str, *, rate_hz: float = 100.0, torque_timeout_s: float = 1.0, **params
 ):
     """``cia402_driver`` on the emulator's pty, with further ``params``. The torque timeout
     is widened from the default 0.1 s: on a loaded shared machine the Python PID can stall
-    that long."""
+    that long. The loop runs at 100 Hz, not the default 200: here the emulated drives, the
+    driver, the controller, the sequencer and the test share two cores, and at 200 Hz the
+    driver alone needs a third of one — a host that falls behind makes the drives' answers
+    trail the SYNCs, which the driver rightly stops on (its lag check), failing the test for
+    the host's sake. The lag limit in time (0.1 s) is the same at either rate."""
     from node_helpers import ros_args
 
     drv = ros_processes.start(
@@ -32,6 +36,8 @@ def start_driver(
             pacing='free_run',
             state_rate_hz=rate_hz,
             torque_timeout_s=torque_timeout_s,
+            # as a hardware host would run it (ros2_control raises its loop's priority too)
+            nice=-10,
             **params,
         ),
     )
