@@ -583,11 +583,9 @@ class _Observer:
             self.executor.spin_once(timeout_sec=min(left, 0.05))
 
     def close(self) -> None:
-        try:
-            self.executor.shutdown(timeout_sec=1.0)
-            self.node.destroy_node()
-        finally:
-            self.context.try_shutdown()
+        from .nodes.node_support import close_private_node
+
+        close_private_node(self.context, self.node, self.executor)
 
 
 def main(argv=None) -> int:

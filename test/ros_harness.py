@@ -520,11 +520,9 @@ class RosTestNode:
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""
-        try:
-            self.executor.shutdown(timeout_sec=1.0)
-            self.node.destroy_node()
-        finally:
-            self.context.try_shutdown()
+        from soft_gripper.nodes.node_support import close_private_node
+
+        close_private_node(self.context, self.node, self.executor)
 
     # -- spinning ------------------------------------------------------------
 

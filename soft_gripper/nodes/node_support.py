@@ -52,6 +52,7 @@ __all__ = [
     'switch_to_sim_clock',
     'make_executor',
     'private_node',
+    'close_private_node',
     'run',
     'refuse',
     'accept',
@@ -409,6 +410,16 @@ def private_node(name: str, domain_id: int, executor: Optional[Callable[..., Any
         context.try_shutdown()
         raise
     return context, node, spinner
+
+
+def close_private_node(context, node, executor) -> None:
+    """Undo :func:`private_node`: stop the executor, destroy the node, and shut the context
+    down even if either of those fails."""
+    try:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
 
 
 def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = None) -> int:
