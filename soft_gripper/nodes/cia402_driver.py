@@ -44,7 +44,15 @@ from ..drives.canopen_master import Cia402Master, DriveError, Fault
 from ..drives.host import change_priority
 from . import messages as m
 from .hardware_node import COMMAND_QOS, JOINT_STATES_QOS
-from .node_support import DEFAULT_JOINT_NAMES, ParamSpec, Throttle, declare, run, steady_clock
+from .node_support import (
+    DEFAULT_JOINT_NAMES,
+    ParamSpec,
+    Throttle,
+    declare,
+    jitter_us,
+    run,
+    steady_clock,
+)
 
 #: The wall-clock pacing of HardwareNode, the only one a drive can follow.
 WALL_CLOCK_PACING = 'free_run'
@@ -291,7 +299,6 @@ class Cia402Driver(Node):
     def loop_statistics(self, now: float) -> dict:
         iv = np.asarray(self._intervals) if self._intervals else np.full(1, self.period_s)
         busy = np.asarray(self._busy) if self._busy else np.zeros(1)
-        jit = np.abs(iv - self.period_s)
         overruns = int(
             np.count_nonzero(iv > 1.5 * self.period_s) + np.count_nonzero(busy > self.period_s)
         )
@@ -303,9 +310,7 @@ class Cia402Driver(Node):
             'rate_hz': 1.0 / self.period_s,
             'overruns_window': overruns,
             'overruns_total': self._overruns_total,
-            'jitter_p50_us': float(np.percentile(jit, 50) * 1e6),
-            'jitter_p99_us': float(np.percentile(jit, 99) * 1e6),
-            'jitter_max_us': float(jit.max() * 1e6),
+            **jitter_us(iv, self.period_s),
             'tick_mean_us': float(busy.mean() * 1e6),
             'tick_max_us': float(busy.max() * 1e6),
             'dropped_commands_total': self.dropped_commands,

@@ -78,6 +78,7 @@ from .node_support import (
     accept,
     check_specs,
     declare,
+    jitter_us,
     param_values,
     refuse,
     steady_clock,
@@ -673,8 +674,6 @@ class HardwareNode(Node):
     def loop_statistics(self, now: float) -> dict:
         """Statistics of the current window (see :meth:`_on_diagnostics`)."""
         wall = max(now - self._win_wall, 1e-9)
-        iv = np.asarray(self._intervals) if self._intervals else np.zeros(0)
-        jit = np.abs(iv - self.period_s) if iv.size else np.zeros(1)
 
         def mean_us(v):
             return float(np.mean(v) * 1e6) if v else 0.0
@@ -694,9 +693,7 @@ class HardwareNode(Node):
             'steps_per_s': (self.t - self._win_t) / self.period_s / wall,
             'overruns_total': self.overruns,
             'overruns_window': self._window_overruns,
-            'jitter_p50_us': float(np.percentile(jit, 50) * 1e6),
-            'jitter_p99_us': float(np.percentile(jit, 99) * 1e6),
-            'jitter_max_us': float(jit.max() * 1e6),
+            **jitter_us(self._intervals, self.period_s),
             'step_mean_us': float(st.mean() * 1e6),
             'step_max_us': float(st.max() * 1e6),
             'publish_mean_us': mean_us(self._publish_times),

@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, Optional, Sequence
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -51,6 +52,7 @@ __all__ = [
     'follow_sim_clock',
     'switch_to_sim_clock',
     'make_executor',
+    'jitter_us',
     'private_node',
     'close_private_node',
     'run',
@@ -349,6 +351,27 @@ def hidden_node(owner: Node, name: str) -> Node:
         start_parameter_services=False,
         enable_rosout=False,
     )
+
+
+def jitter_us(intervals, period_s: float) -> Dict[str, float]:
+    """Tick jitter of one diagnostics window, µs: ``|interval − period|`` as its median,
+    99th percentile and maximum (``jitter_p50_us``, ``jitter_p99_us``, ``jitter_max_us``;
+    zero for a window without intervals).
+
+    Parameters
+    ----------
+    intervals : array_like, shape (n,)
+        Wall times between consecutive ticks, s.
+    period_s : float
+        The loop's period, s.
+    """
+    iv = np.asarray(intervals, float)
+    jit = np.abs(iv - period_s) if iv.size else np.zeros(1)
+    return {
+        'jitter_p50_us': float(np.percentile(jit, 50) * 1e6),
+        'jitter_p99_us': float(np.percentile(jit, 99) * 1e6),
+        'jitter_max_us': float(jit.max() * 1e6),
+    }
 
 
 def make_executor(context=None):

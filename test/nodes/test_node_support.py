@@ -6,9 +6,10 @@ from deps import require
 
 require('rclpy')
 
+import pytest  # noqa: E402
 import rclpy.logging  # noqa: E402
 
-from soft_gripper.nodes.node_support import Throttle  # noqa: E402
+from soft_gripper.nodes.node_support import Throttle, jitter_us  # noqa: E402
 
 
 def test_one_throttle_logs_at_every_severity():
@@ -29,3 +30,14 @@ def test_a_repeated_line_is_suppressed_and_counted():
     assert not throttle(lines.append, 'k', 'fault at 2.0 s')  # the same kind of text
     assert throttle(lines.append, 'k', 'another fault')  # another kind: logged at once
     assert lines == ['fault at 1.0 s', 'another fault']
+
+
+def test_jitter_is_the_deviation_from_the_period_in_microseconds():
+    # |interval - 1 ms| = 0, 200, 100, 0 µs: median 50 µs, max 200 µs, and numpy's linear
+    # 99th percentile between the two largest, 100 + 0.97 · 100 µs
+    j = jitter_us([0.001, 0.0012, 0.0009, 0.001], 0.001)
+    assert list(j) == ['jitter_p50_us', 'jitter_p99_us', 'jitter_max_us']
+    assert j['jitter_p50_us'] == pytest.approx(50.0)
+    assert j['jitter_p99_us'] == pytest.approx(197.0)
+    assert j['jitter_max_us'] == pytest.approx(200.0)
+    assert jitter_us([], 0.001) == dict.fromkeys(j, 0.0)
