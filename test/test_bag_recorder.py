@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 import yaml
 from deps import require  # noqa: E402
+from ros_harness import ros_args  # noqa: E402
 
 require('rclpy')
 require('rosbags')
@@ -47,15 +48,9 @@ def _raw(path: Path):
     return out
 
 
-def _start(ros_processes, out: Path, *extra: str):
+def _start(ros_processes, out: Path, **params):
     proc = ros_processes.start(
-        'bag_recorder',
-        '--ros-args',
-        '-p',
-        f'output:={out}',
-        '-p',
-        'discovery_timeout_s:=1.0',
-        *extra,
+        'bag_recorder', *ros_args(output=out, discovery_timeout_s=1.0, **params)
     )
     ros_processes.wait_for_log(proc, r'recording \d+ topic')
     return proc
@@ -139,7 +134,7 @@ def test_signal_closes_complete_bag(ros_processes, ros_node, tmp_path, stop_sign
 
 def test_sigkill_leaves_bag_readable_up_to_last_flush(ros_processes, ros_node, tmp_path):
     out = tmp_path / 'bag'
-    proc = _start(ros_processes, out, '-p', 'flush_period_s:=0.25')
+    proc = _start(ros_processes, out, flush_period_s=0.25)
     js = ros_node.publisher('/joint_states', JointState, 10)
     ros_node.wait_for_subscribers(js)
     ros_node.spin_for(0.5)
@@ -179,7 +174,7 @@ def test_refuses_existing_output_unless_overwrite(ros_processes, tmp_path):
     assert 'refusing to overwrite' in proc.output()
     assert (out / 'metadata.yaml').read_text() == 'keep me'
 
-    proc = _start(ros_processes, out, '-p', 'overwrite:=true')
+    proc = _start(ros_processes, out, overwrite=True)
     ros_processes.kill(proc, signal.SIGINT)
     assert ros_processes.wait_for_exit(proc, 15.0) == 0
     assert bags.bag_info(out)['complete']
@@ -190,10 +185,8 @@ def test_picks_up_topic_of_unknown_type_appearing_later(ros_processes, ros_node,
     proc = _start(
         ros_processes,
         out,
-        '-p',
-        "topics:=['/joint_states', '/late_chatter']",
-        '-p',
-        'discovery_period_s:=0.2',
+        topics="['/joint_states', '/late_chatter']",
+        discovery_period_s=0.2,
     )
     ros_processes.wait_for_log(proc, r'no publisher yet on .*/late_chatter')
     pub = ros_node.publisher('/late_chatter', String, 10)
@@ -316,7 +309,7 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     seq_file.write_text('name: short\nhold_s: 1.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
     simtime = ('--ros-args', '-p', 'use_sim_time:=true')
     out = tmp_path / 'bag'
-    rec = _start(ros_processes, out, '-p', 'use_sim_time:=true')
+    rec = _start(ros_processes, out, use_sim_time=True)
     mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000), raw=True)
     # synchronous at real-time factor 1 (the default): uncapped lockstep outruns a Python
     # recorder on two cores (the recorder's docstring)

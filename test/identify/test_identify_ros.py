@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import yaml
 from deps import require
+from ros_harness import ros_args
 
 require('rosbags')
 
@@ -56,14 +57,7 @@ def test_record_identify_predict_through_ros(ros_processes, ros_node, tmp_path):
     simtime = ('--ros-args', '-p', 'use_sim_time:=true')
     out = tmp_path / 'bag'
     rec = ros_processes.start(
-        'bag_recorder',
-        '--ros-args',
-        '-p',
-        f'output:={out}',
-        '-p',
-        'discovery_timeout_s:=1.0',
-        '-p',
-        'use_sim_time:=true',
+        'bag_recorder', *ros_args(output=out, discovery_timeout_s=1.0, use_sim_time=True)
     )
     ros_processes.wait_for_log(rec, r'recording \d+ topic', timeout=90)
     # a slow real-time factor: the Python recorder keeps every state on a loaded machine
