@@ -1,25 +1,20 @@
 """bench/catalogue.py: the row of one CLI run and the docs section it rewrites (no timings
 asserted).  The rows are checked against the run's own ``--json`` and the scene's declaration."""
 
-import importlib.util
 import json
 import os
 import subprocess
 
 import pytest
 import yaml
+from script_module import load_script
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @pytest.fixture(scope="module")
 def cat():
-    spec = importlib.util.spec_from_file_location(
-        "catalogue", os.path.join(ROOT, "bench", "catalogue.py")
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench/catalogue.py")
 
 
 def test_the_catalogue_is_every_scene_file(cat):

@@ -49,13 +49,9 @@ def test_fast_kernels_and_equilibrium_are_what_the_generator_writes(tmp_path):
 
 def test_a_changed_law_makes_the_generated_code_stale(tmp_path, monkeypatch):
     """The comparison can fail: the kernels generated from an edited PID law differ."""
-    import importlib.util
+    from script_module import load_script
 
-    spec = importlib.util.spec_from_file_location(
-        "gen_fast_kernels", os.path.join(ROOT, "tools", "gen_fast_kernels.py")
-    )
-    gen = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gen)
+    gen = load_script("tools/gen_fast_kernels.py")
     from soft_gripper.core import pid
 
     def pid_output(kp, kd, ki, u_max, error, rate, integral):

@@ -6,14 +6,13 @@ independently of the bench's slicing; the CSV is read back by its header.
 
 import csv
 import dataclasses
-import importlib.util
 import math
 import os
 import statistics
-import sys
 
 import numpy as np
 import pytest
+from script_module import load_script
 
 from soft_gripper.core.scene import Motion
 from soft_gripper.core.simulation import SAMPLE_COLUMNS, simulate
@@ -24,13 +23,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 @pytest.fixture(scope="module")
 def wp():
-    spec = importlib.util.spec_from_file_location(
-        "work_precision", os.path.join(ROOT, "bench", "work_precision.py")
-    )
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["work_precision"] = mod  # its dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench/work_precision.py")
 
 
 @pytest.fixture(scope="module")
