@@ -79,13 +79,9 @@ def generate_launch_description():
                 ),
             ),
             common.scene_argument('scene whose physics the predictor uses'),
-            dc_motor,
-            cia402,
-            pid,
-            predictor,
-            common.end_with(dc_motor, 'dc_motor_driver exited'),
-            common.end_with(cia402, 'cia402_driver exited'),
-            common.end_with(pid, 'pid_controller exited'),
-            common.end_with(predictor, 'pose_predictor exited'),
+            *common.essential(dc_motor, 'dc_motor_driver'),
+            *common.essential(cia402, 'cia402_driver'),
+            *common.essential(pid, 'pid_controller'),
+            *common.essential(predictor, 'pose_predictor'),
         ]
     )

@@ -10,7 +10,8 @@
   -- a node of this package under its contract name, a ``robot_state_publisher``
   of a URDF, and the ``record_dir`` / ``rviz`` arguments that ``sequence.launch.py``
   passes on to ``sim.launch.py``;
-* :func:`end_with` -- a launch starts every node it names or none: when an
+* :func:`end_with` and :func:`essential` (a node with its handler) -- a launch
+  starts every node it names or none: when an
   essential node exits (a bad parameter, a driver that cannot start, Ctrl-C
   on it), the launch shuts down and the others get SIGINT;
 * :func:`optional_packages` -- checked before anything starts: a missing
@@ -121,6 +122,11 @@ def end_with(node, reason='an essential node exited'):
     return RegisterEventHandler(
         OnProcessExit(target_action=node, on_exit=[EmitEvent(event=Shutdown(reason=reason))])
     )
+
+
+def essential(node, name):
+    """``node`` and the handler that ends the launch when it exits (``'<name> exited'``)."""
+    return [node, end_with(node, name + ' exited')]
 
 
 def _have(package):
