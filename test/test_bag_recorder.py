@@ -10,6 +10,7 @@ unknown type appearing later is picked up.
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from pathlib import Path
@@ -18,6 +19,7 @@ import numpy as np
 import pytest
 import yaml
 from deps import require  # noqa: E402
+from ros_harness import ros_args  # noqa: E402
 
 require('rclpy')
 require('rosbags')
@@ -46,15 +48,9 @@ def _raw(path: Path):
     return out
 
 
-def _start(ros_processes, out: Path, *extra: str):
+def _start(ros_processes, out: Path, **params):
     proc = ros_processes.start(
-        'bag_recorder',
-        '--ros-args',
-        '-p',
-        f'output:={out}',
-        '-p',
-        'discovery_timeout_s:=1.0',
-        *extra,
+        'bag_recorder', *ros_args(output=out, discovery_timeout_s=1.0, **params)
     )
     ros_processes.wait_for_log(proc, r'recording \d+ topic')
     return proc
@@ -138,7 +134,7 @@ def test_signal_closes_complete_bag(ros_processes, ros_node, tmp_path, stop_sign
 
 def test_sigkill_leaves_bag_readable_up_to_last_flush(ros_processes, ros_node, tmp_path):
     out = tmp_path / 'bag'
-    proc = _start(ros_processes, out, '-p', 'flush_period_s:=0.25')
+    proc = _start(ros_processes, out, flush_period_s=0.25)
     js = ros_node.publisher('/joint_states', JointState, 10)
     ros_node.wait_for_subscribers(js)
     ros_node.spin_for(0.5)
@@ -178,7 +174,7 @@ def test_refuses_existing_output_unless_overwrite(ros_processes, tmp_path):
     assert 'refusing to overwrite' in proc.output()
     assert (out / 'metadata.yaml').read_text() == 'keep me'
 
-    proc = _start(ros_processes, out, '-p', 'overwrite:=true')
+    proc = _start(ros_processes, out, overwrite=True)
     ros_processes.kill(proc, signal.SIGINT)
     assert ros_processes.wait_for_exit(proc, 15.0) == 0
     assert bags.bag_info(out)['complete']
@@ -189,10 +185,8 @@ def test_picks_up_topic_of_unknown_type_appearing_later(ros_processes, ros_node,
     proc = _start(
         ros_processes,
         out,
-        '-p',
-        "topics:=['/joint_states', '/late_chatter']",
-        '-p',
-        'discovery_period_s:=0.2',
+        topics="['/joint_states', '/late_chatter']",
+        discovery_period_s=0.2,
     )
     ros_processes.wait_for_log(proc, r'no publisher yet on .*/late_chatter')
     pub = ros_node.publisher('/late_chatter', String, 10)
@@ -241,6 +235,33 @@ def test_keeps_up_with_the_simulator_rate(ros_processes, ros_node, tmp_path):
     assert counts['/object_pose/simulated'] == n
 
 
+def test_ctrl_c_after_a_stall_writes_what_the_recorder_had_received(
+    ros_processes, ros_node, tmp_path
+):
+    """A recorder that fell behind (here: stopped while 500 states were published) and is
+    then interrupted at once writes every state before it closes the bag."""
+    out = tmp_path / 'bag'
+    proc = _start(ros_processes, out)
+    n = 500
+    js = ros_node.publisher('/joint_states', JointState, n)
+    ros_node.wait_for_subscribers(js)
+    ros_node.spin_for(0.5)
+    js.publish(_joint_state(0))
+    ros_node.spin_for(0.5)
+    os.kill(proc.pid, signal.SIGSTOP)
+    try:
+        for i in range(1, n):
+            js.publish(_joint_state(i))
+        ros_node.spin_for(0.5)
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+    ros_processes.kill(proc, signal.SIGINT)  # at once: the states are still queued
+    assert ros_processes.wait_for_exit(proc, 15.0) == 0, proc.describe()
+    assert 'Exception in' not in proc.output(), proc.output()
+    counts = {t['name']: t['count'] for t in bags.bag_info(out)['topics']}
+    assert counts['/joint_states'] == n, (counts, proc.output()[-2000:])
+
+
 def test_records_latched_reference_published_before_start(ros_processes, ros_node, tmp_path):
     """grasp_sequencer latches /pid_controller/reference (transient local)."""
     from rclpy.qos import DurabilityPolicy
@@ -275,9 +296,6 @@ def test_records_latched_reference_published_before_start(ros_processes, ros_nod
     assert tm['offered_qos_profiles'][0]['durability'] == 'transient_local'
 
 
-# Rerun on failure (known timing-sensitive on a 2-core machine: failed in one fresh-clone
-# run and passed in another and alone); a stopgap until the cause is found
-@pytest.mark.flaky(reruns=2)
 def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tmp_path):
     """The demo's node graph (lockstep sim, PID, predictor, sequencer) on simulated time,
     a two-motion sequence: the bag has every contract topic with the offline bag's types,
@@ -291,7 +309,7 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     seq_file.write_text('name: short\nhold_s: 1.5\nmotions_deg:\n  - [6, 6]\n  - [20, -10]\n')
     simtime = ('--ros-args', '-p', 'use_sim_time:=true')
     out = tmp_path / 'bag'
-    rec = _start(ros_processes, out, '-p', 'use_sim_time:=true')
+    rec = _start(ros_processes, out, use_sim_time=True)
     mine = ros_node.subscribe('/joint_states', JointState, QoSProfile(depth=5000), raw=True)
     # synchronous at real-time factor 1 (the default): uncapped lockstep outruns a Python
     # recorder on two cores (the recorder's docstring)
@@ -345,9 +363,11 @@ def test_records_the_live_nodes_like_the_offline_bag(ros_processes, ros_node, tm
     )
     np.testing.assert_array_equal(js.t[js.t > 0], running)
     assert np.all(np.diff(js.t_bag) >= 0)
-    # bag timestamps are receive times on simulated time: at or just after the stamps
+    # bag timestamps are receive times on simulated time: at or after the stamps, and
+    # simulated, not wall time (which is ~1.8e9 s ahead); how far after depends on how far
+    # behind the recorder fell on this host (its queue held seconds of states at load 19)
     lag = js.t_bag - js.t
-    assert np.all(lag >= -1e-3) and np.median(lag) < 0.05, (lag.min(), np.median(lag))
+    assert np.all(lag >= -1e-3) and np.median(lag) < 10.0, (lag.min(), np.median(lag))
     with open(out / f'{out.name}.mcap', 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         n = sum(1 for _ in reader.iter_decoded_messages(topics=['/joint_states']))
@@ -419,6 +439,54 @@ def test_default_topics_cover_the_documented_ros2_bag_record_line():
     documented = {w for w in line.split() if w.startswith('/')}
     assert '/pid_controller/controller_state' in documented
     assert documented == set(RECORDED_TOPICS)
+
+
+def test_rosbags_qos_converts_every_field_of_an_rclpy_profile():
+    """An rclpy profile as the rosbags ``Qos`` the recorder writes, field by field against
+    one built directly with rosbags; the contract's default QoS the same way."""
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy
+    from rosbags import interfaces as ri
+
+    from soft_gripper.nodes.bag_recorder import rosbags_qos
+
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL,
+        depth=7,
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        deadline=Duration(seconds=1, nanoseconds=500),
+        lifespan=Duration(seconds=2),
+        liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+        liveliness_lease_duration=Duration(nanoseconds=3),
+        avoid_ros_namespace_conventions=True,
+    )
+    assert rosbags_qos(profile) == ri.Qos(
+        ri.QosHistory.KEEP_ALL,
+        7,
+        ri.QosReliability.BEST_EFFORT,
+        ri.QosDurability.TRANSIENT_LOCAL,
+        ri.QosTime(1, 500),
+        ri.QosTime(2, 0),
+        ri.QosLiveliness.MANUAL_BY_TOPIC,
+        ri.QosTime(0, 3),
+        True,
+    )
+    # a duration beyond rmw's range: rmw's "infinite", as rosbag2 writes it
+    forever = QoSProfile(depth=1, deadline=Duration(seconds=2**31))
+    assert rosbags_qos(forever).deadline == ri.QosTime(2147483647, 4294967295)
+    zero = ri.QosTime(0, 0)
+    assert bags.qos_best_effort(3) == ri.Qos(
+        ri.QosHistory.KEEP_LAST,
+        3,
+        ri.QosReliability.BEST_EFFORT,
+        ri.QosDurability.VOLATILE,
+        zero,
+        zero,
+        ri.QosLiveliness.AUTOMATIC,
+        zero,
+        False,
+    )
 
 
 def test_names_the_publishers_nodes():

@@ -106,6 +106,7 @@ def test_parameter_file_errors_name_file_key_and_value(tmp_path):
         (('joints', 'right_finger_joint', 'gear'), 10, 'gear = 10: unknown key'),
         (('bus', 'sync'), 'sometimes', "bus.sync = 'sometimes': must be one of"),
         (('bus', 'heartbeat_timeout_s'), 0.01, 'must exceed the heartbeat period'),
+        (('bus', 'max_lag_s'), 0.0, 'bus.max_lag_s = 0.0: must be within'),
     ]
     for keys, value, msg in cases:
         data = yaml.safe_load(yaml.safe_dump(base))
@@ -128,6 +129,14 @@ def test_parameter_file_errors_name_file_key_and_value(tmp_path):
         c.load_drive_config('emulated', ['elbow', 'right_finger_joint'])
 
 
+def test_the_lag_limit_is_the_drive_files_time_in_periods_of_at_least_ten(rig):
+    cfg = c.load_drive_config('emulated')
+    for lag_s, period_s, periods in ((0.1, 0.005, 20), (0.5, 0.005, 100), (0.01, 0.005, 10)):
+        bus = dataclasses.replace(cfg.bus, max_lag_s=lag_s)
+        master, _, _ = rig(dataclasses.replace(cfg, bus=bus), period_s=period_s)
+        assert master.max_lag == periods, (lag_s, period_s)
+
+
 def test_protocol_module_needs_neither_ros_nor_can():
     code = (
         'import sys, soft_gripper.drives.cia402; '
@@ -139,6 +148,10 @@ def test_protocol_module_needs_neither_ros_nor_can():
 
 
 # ----------------------------------------------------------------- master + emulator
+def _real_bus_lag(cfg):
+    return dataclasses.replace(cfg, bus=dataclasses.replace(cfg.bus, max_lag_s=0.1))
+
+
 @pytest.fixture
 def rig():
     """A master and two emulated drives on a fresh virtual bus; both closed at the end."""
@@ -147,7 +160,9 @@ def rig():
     made = []
 
     def make(cfg=None, period_s=0.002, warn=None, **emu_kwargs):
-        cfg = cfg or c.load_drive_config('emulated')
+        # the lag limit of a real bus (emulated.yaml widens it for the emulator as a separate
+        # process on a loaded host; here the tests provoke and time the lag themselves)
+        cfg = cfg or _real_bus_lag(c.load_drive_config('emulated'))
         ch = f'cia402-test-{next(_channels)}'
         log = []
         emu = DriveEmulator(
@@ -308,7 +323,7 @@ def test_each_fault_ends_in_zero_torque_a_disabled_drive_and_a_named_cause(rig, 
         d1.answer_delay_syncs = master.max_lag + 5  # its answers fall behind the SYNCs
         want = (
             r'right_finger_joint \(node 1\): lag: its answers trail the SYNCs by \d+ '
-            r'periods \(limit \d+\) for 0\.\d+ s: the positions are stale'
+            r'periods \(limit \d+, bus\.max_lag_s = [\d.]+ s\) for 0\.\d+ s: the positions are stale'
         )
     else:
         want = r'right_finger_joint \(node 1\): position_limit: position 4\d\.\d\d° outside'
@@ -553,7 +568,12 @@ def _slcan_frames_under_a_signal_storm(n: int, wrap: bool):
         storm.kill()
         storm.wait(10)
         signal.signal(signal.SIGUSR1, old)
-        time.sleep(0.2)
+        # the far end reads until every frame written has arrived (bounded: a loaded host
+        # may take longer than any fixed pause to schedule the reader)
+        deadline = time.monotonic() + 10.0
+        while got.count(b't0800\r') < n and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.1)  # and a little longer, so a frame sent twice would be seen too
         done.set()
         bus.shutdown()
         os.close(master_fd)
@@ -567,10 +587,27 @@ def test_a_signal_during_the_serial_drain_neither_fails_nor_repeats_a_frame():
     disable (seen in CI: 'Could not write to serial device' at SIGINT). The frame was
     written before the drain: counted as sent, never sent twice (a second SYNC)."""
     n = 20000
-    raw_errors, raw_seen = _slcan_frames_under_a_signal_storm(n, wrap=False)
+    for _ in range(3):  # a loaded host may schedule the storm too rarely to interrupt a drain
+        raw_errors, raw_seen = _slcan_frames_under_a_signal_storm(n, wrap=False)
+        if raw_errors:
+            break
     # the storm provokes the failure on a bare bus (else this test would show nothing) ...
     assert raw_errors, 'no interrupted drain under the signal storm: nothing was exercised'
     assert raw_seen == n  # ... and every failed send had written its frame
     errors, seen = _slcan_frames_under_a_signal_storm(n, wrap=True)
     assert not errors, errors[:3]
     assert seen == n
+
+
+def test_change_priority_reports_what_it_did():
+    # in a child process: a nice value, once raised, cannot be lowered without permission
+    code = (
+        'import os; from soft_gripper.drives.host import change_priority as c; '
+        'n = os.getpriority(os.PRIO_PROCESS, 0); print(c(0)); print(c(1)); '
+        'assert os.getpriority(os.PRIO_PROCESS, 0) == n + 1'
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code], capture_output=True, text=True, timeout=60, check=True
+    ).stdout.splitlines()
+    assert out[0].startswith('priority unchanged (nice '), out
+    assert re.fullmatch(r'priority changed \(nice (-?\d+) -> (-?\d+)\)', out[1]), out
