@@ -85,7 +85,7 @@ def identify(
     from ..io.series import read_series
     from .estimate import fit as run_fit
     from .press import PressExperiment, read_press_table
-    from .replay import ReplayExperiment
+    from .replay import REPLAY_DIFF_STEP, ReplayExperiment
     from .static import StaticExperiment, settled_windows
 
     params = resolve(fit)
@@ -129,7 +129,7 @@ def identify(
         params,
         starts=starts,
         progress=progress,
-        diff_step=1e-4 if 'replay' in have else 1e-6,
+        diff_step=REPLAY_DIFF_STEP if 'replay' in have else 1e-6,
     )
     return Identification(scene, result, experiments, notes, series)
 

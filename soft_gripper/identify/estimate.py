@@ -32,6 +32,13 @@ __all__ = ['FitResult', 'fit', 'apply', 'CORR_LIMIT', 'REL_LIMIT', 'Z95']
 CORR_LIMIT = 0.98
 REL_LIMIT = 0.5
 Z95 = 1.959963984540054
+#: least_squares' stopping rules.  The variables are scaled to O(1) and the cost is about
+#: m/2 at the optimum: a relative cost decrease of FTOL is a move of ~sqrt(2 m FTOL / m)
+#: ~ 1e-4 standard errors, a relative step of XTOL below 1e-2 of the smallest relative
+#: standard error met (E from the static windows, ~1e-4): both stop the iteration once it
+#: only moves the estimate by a small fraction of its interval; tighter rules spent their
+#: evaluations chasing the forward runs' integration noise (docs/identification.md, Speed)
+XTOL, FTOL, GTOL = 1e-6, 1e-8, 1e-8
 #: a failed model evaluation (no equilibrium, a run leaving validity) costs this per residual
 FAILED_RESIDUAL = 1e4
 
@@ -175,9 +182,9 @@ def _solve_one(scene, experiments, params, start, scale, lo, hi, diff_step, max_
         method='trf',
         diff_step=diff_step,
         max_nfev=max_nfev,
-        xtol=1e-10,
-        ftol=1e-10,
-        gtol=1e-10,
+        xtol=XTOL,
+        ftol=FTOL,
+        gtol=GTOL,
     )
     return res, counter
 
@@ -286,12 +293,7 @@ def fit(
     m, n = len(res.fun), len(params)
     dof = max(m - n, 1)
     s2 = 2.0 * float(res.cost) / dof
-    J = np.asarray(res.jac, float)
-    try:
-        cov_x = np.linalg.inv(J.T @ J) * s2
-    except np.linalg.LinAlgError:
-        cov_x = np.full((n, n), np.inf)
-    cov = cov_x * np.outer(scale, scale)
+    cov = _covariance(np.asarray(res.jac, float), s2) * np.outer(scale, scale)
     with np.errstate(invalid='ignore', divide='ignore'):
         se = np.sqrt(np.clip(np.diag(cov), 0, None))
         corr = cov / np.outer(se, se)
@@ -345,6 +347,28 @@ def fit(
         len(starts_list),
         z95,
     )
+
+
+def _covariance(J: np.ndarray, s2: float) -> np.ndarray:
+    """s² (JᵀJ)⁻¹ of the scaled variables, (n, n), from the SVD of J (m, n).
+
+    A direction whose singular value is below sqrt(eps) of the largest is not resolved
+    by a finite-difference Jacobian (nor by the data): every parameter in it gets an
+    infinite variance.  ``inv(JᵀJ)`` of such a J returned round-off instead, once even
+    zero variances, so that two inseparable parameters passed as identifiable.
+    """
+    n = J.shape[1]
+    if not np.all(np.isfinite(J)):
+        return np.full((n, n), np.inf)
+    _, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = sv > math.sqrt(np.finfo(float).eps) * max(sv[0], 1e-300)
+    V = Vt[keep].T
+    cov = (V / sv[keep] ** 2) @ V.T * s2
+    if not keep.all():
+        lost = np.any(np.abs(Vt[~keep]) > 1e-8, axis=0)
+        cov[lost, :] = np.inf
+        cov[:, lost] = np.inf
+    return cov
 
 
 def _current(scene, p: Fittable) -> float:

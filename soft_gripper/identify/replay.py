@@ -28,11 +28,22 @@ import numpy as np
 
 from .static import ENCODER_COUNTS, FLOOR
 
-__all__ = ['ReplayExperiment', 'ReplayRefused', 'REPLAY_RTOL', 'CHANNELS']
+__all__ = ['ReplayExperiment', 'ReplayRefused', 'REPLAY_RTOL', 'REPLAY_DIFF_STEP', 'CHANNELS']
 
-#: the forward run's tolerance: finite differences need the run's error well below the
-#: parameter step's effect (rodas4, docs/accuracy.md: ~1e-8 m at this tolerance)
-REPLAY_RTOL = 1e-6
+#: the forward run's tolerance (the compiled Rodas4's rtol; atol 1e-3 of it).  Measured on
+#: one 8 s Table II bag (bench/identification.py, docs/identification.md "Speed"): E, c_n, c_t
+#: fitted at rtol 1e-4 agree with the fit at 1e-6 to < 0.01 of their standard errors, at a
+#: ninth of the cost per forward run; the integration error there (~1e-7 m) is a thousandth
+#: of the pose noise.  The finite-difference step must stay well above the run's error:
+#: :data:`REPLAY_DIFF_STEP`.
+REPLAY_RTOL = 1e-4
+#: relative finite-difference step of the parameters in a replay fit: the error of an
+#: adaptive run at :data:`REPLAY_RTOL` jumps as its step sequence changes, so a step of 1e-2
+#: (the derivative's truncation error ~1 %, which moves the Gauss-Newton iterate and the
+#: interval by less than that) keeps that jitter out of the Jacobian
+REPLAY_DIFF_STEP = 1e-2
+#: the forward runs' integrator: the compiled one (one kernel call per segment)
+REPLAY_INTEGRATOR = 'rodas4'
 CHANNELS = ('theta1', 'theta2', 'theta1d', 'theta2d', 'u1', 'u2', 'x', 'y', 'theta')
 
 
@@ -124,9 +135,18 @@ class ReplayExperiment:
             raise ReplayRefused(
                 f'{series.path}: the replay needs the measured pose ({series.pose_topic})'
             )
+        from ..core.integrators import resolve_settings
+
         self.rtol = rtol
+        #: resolved once: every forward run takes the same settings (no re-validation)
+        self.settings = resolve_settings(REPLAY_INTEGRATOR, rtol, scene=scene.integrator)
         idx = np.arange(0, len(t), max(1, int(every)))
         self.t = t[idx]
+        # the model is sampled at the compared rate only (the samples' derived columns cost
+        # as much as the integration at this tolerance); on a regular recording the compared
+        # stamps fall on that grid and the interpolation below moves them by the jitter only
+        dt_cmp = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 1e-3
+        self.sample_rate_hz = max(round(scene.duration_s / dt_cmp), 1) / scene.duration_s
         tp = series.t_pose - series.t[0]
         meas = np.column_stack(
             [
@@ -169,7 +189,9 @@ class ReplayExperiment:
         from .synthetic import with_offsets
 
         t0 = time.perf_counter()
-        r = simulate(with_offsets(scene, offsets), rtol=self.rtol)
+        r = simulate(
+            with_offsets(scene, offsets), self.settings, sample_rate_hz=self.sample_rate_hz
+        )
         self.evaluations += 1
         self.wall_s += time.perf_counter() - t0
         tr = r.column('t')

@@ -165,3 +165,26 @@ def test_the_fitted_scene_file_runs_predict_unchanged(fitted, result, capsys):
     *_, out_scene, _ = fitted
     assert cli.main(['predict', '--angles-deg', '6', '6', '--scene', str(out_scene)]) == 0
     assert 'minimum' in capsys.readouterr().out
+
+
+def test_the_fit_at_the_replay_tolerance_equals_the_fit_at_a_tight_one(fitted):
+    # the forward runs' loose tolerance (REPLAY_RTOL, with its finite-difference step) is a
+    # speed choice: it must not move the estimate by more than a small part of its stderr
+    from soft_gripper.identify import estimate, parameters
+
+    base, truth, tmp, *_ = fitted
+    s = read_series(tmp / 'bag', pose_topic='/object_pose/simulated')
+    W = static.settled_windows(s)
+    P = parameters.resolve(['E', 'c_n', 'c_t', 'offsets'])
+    fits = []
+    for rtol, step in ((replay.REPLAY_RTOL, replay.REPLAY_DIFF_STEP), (1e-6, 1e-4)):
+        exps = [
+            static.StaticExperiment(W, scene=base),
+            replay.ReplayExperiment(base, s, W, rtol=rtol),
+        ]
+        fits.append(estimate.fit(base, exps, P, diff_step=step))
+    loose, tight = fits
+    assert loose.converged and tight.converged
+    z = (loose.value - tight.value) / tight.stderr
+    assert np.all(np.abs(z) < 0.05), dict(zip([p.name for p in P], z))
+    assert np.allclose(loose.stderr, tight.stderr, rtol=0.02)
