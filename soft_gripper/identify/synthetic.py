@@ -29,6 +29,13 @@ class Noise:
     pose_m: float = 1e-4
     pose_rad: float = math.radians(0.1)
     velocity_rad_s: float = 1e-3
+    #: each draw puts the encoders' count boundaries at a random sub-count phase.  A
+    #: settled angle's quantisation error is one constant per hold, set by where the true
+    #: angle falls between two counts; with the grid fixed, noise draws of one run all
+    #: share that error, and their estimates one bias (measured: a mean z of 0.4-0.85 of
+    #: the offsets over 30 draws of Table II, spread 1.0), which is no property of the
+    #: intervals.  On a real gripper that phase differs from run to run.
+    encoder_phase: bool = True
 
 
 NOISE = Noise()
@@ -53,7 +60,6 @@ def noisy_channels(result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0,
     t = c('t')
     q = 2.0 * math.pi / noise.encoder_counts
     th = np.column_stack([c('theta1'), c('theta2')]) + np.asarray(offsets, float)
-    pos = np.round(th / q) * q
     vel = np.column_stack([c('theta1d'), c('theta2d')])
     vel = vel + rng.normal(0.0, noise.velocity_rad_s, vel.shape)
     u = np.column_stack([c('u1'), c('u2')])
@@ -62,6 +68,9 @@ def noisy_channels(result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0,
     pose = pose + rng.normal(0.0, 1.0, pose.shape) * np.array(
         [noise.pose_m, noise.pose_m, noise.pose_rad]
     )
+    # drawn last, so the other channels' noise of a seed is what it was without the phase
+    phase = rng.uniform(0.0, q, 2) if noise.encoder_phase else np.zeros(2)
+    pos = np.round((th + phase) / q) * q - phase
     return {
         't': t,
         'position': pos,

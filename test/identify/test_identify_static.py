@@ -158,3 +158,21 @@ def test_every_fittable_bound_is_the_validation_bound():
             m = meta[p.scene_key.split('.')[1]]
             assert (p.lo, p.hi, p.unit) == (m['lo'], m['hi'], m['unit'])
         assert p.experiments and p.excite
+
+
+def test_each_noise_draw_has_its_own_quantisation_error(truth):
+    """Draws of one run re-draw the encoders' sub-count phase (their settled angles'
+    quantisation errors differ), unless the phase is switched off; the readings stay on a
+    grid of one count."""
+    _, result = truth
+    q = 2 * np.pi / synthetic.NOISE.encoder_counts
+    fixed = synthetic.Noise(encoder_phase=False)
+    pos = [synthetic.noisy_channels(result, seed=s)['position'] for s in (1, 2)]
+    same = [synthetic.noisy_channels(result, seed=s, noise=fixed)['position'] for s in (1, 2)]
+    assert not np.array_equal(pos[0], pos[1])
+    np.testing.assert_array_equal(same[0], same[1])
+    for p in pos + same:
+        steps = np.diff(p, axis=0) / q
+        np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+    th = np.column_stack([result.column('theta1'), result.column('theta2')])
+    assert np.max(np.abs(pos[0] - th)) <= 0.5 * q + 1e-12
