@@ -142,6 +142,7 @@ def simulate(
     solver: str = "structured",
     jacobian=None,
     on_grasp_loss: Optional[str] = None,
+    joint_motion=None,
 ) -> SimulationResult:
     """Integrate a pinch scene from its initial state through its schedule.
 
@@ -169,6 +170,12 @@ def simulate(
         (:func:`~soft_gripper.core.validity.is_grasp_loss`) stop with the
         diagnosis, or release the object (:mod:`~soft_gripper.core.release`) and
         go on (``result.release`` says when and why).
+    joint_motion : callable, optional
+        Prescribed fingers (``finger_dynamics: false``) only: ``t -> (θ1, θ2, θ̇1, θ̇2,
+        θ̈1, θ̈2)`` (rad, rad/s, rad/s²) instead of the scene's schedule, e.g. recorded
+        angles interpolated (the replay of soft_gripper.identify).  The compiled rodas4
+        evaluates the schedule's ramps inside its kernel and refuses another motion: run
+        it with ``bdf`` or ``radau``.
 
     Returns
     -------
@@ -203,8 +210,15 @@ def simulate(
     name = settings.name
     rate = sample_rate_hz or scene.sample_rate_hz
     system = build_system(scene, solver)
+    if joint_motion is not None and scene.effects.finger_dynamics:
+        raise ValueError(
+            f"simulate(): joint_motion prescribes the fingers; scene {scene.name!r} has "
+            f"effects.finger_dynamics: true (set it false, controller: none)"
+        )
     base_inputs = Inputs(
-        joint_motion=None if scene.effects.finger_dynamics else scene.joint_schedule
+        joint_motion=None
+        if scene.effects.finger_dynamics
+        else (joint_motion if joint_motion is not None else scene.joint_schedule)
     )
     y = system.state_from_full(scene.initial_q())
     blocks: list = []
