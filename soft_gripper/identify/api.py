@@ -53,6 +53,7 @@ def identify(
     press_tables: Sequence = (),
     starts: int = 1,
     replay_every: int = 10,
+    prescribed: bool = False,
     progress: Optional[Callable[[str], None]] = None,
     series=None,
 ) -> Identification:
@@ -70,6 +71,11 @@ def identify(
         Fingertip-press CSVs (θ_p, d, force).
     starts : int
         Multi-start over local processes (:func:`~.estimate.fit`).
+    prescribed : bool
+        Fit the parameters excited by motion (c_n, c_t) to the object's motion
+        with the recorded joint angles prescribed (:class:`~.replay.PrescribedReplay`,
+        Python BDF: ~30x slower a run than the closed-loop replay) instead of the
+        closed-loop replay of the scene's PID.
     series : sequence of RecordedSeries, optional
         Already-read recordings instead of ``bags``.
 
@@ -85,7 +91,7 @@ def identify(
     from ..io.series import read_series
     from .estimate import fit as run_fit
     from .press import PressExperiment, read_press_table
-    from .replay import REPLAY_DIFF_STEP, ReplayExperiment
+    from .replay import REPLAY_DIFF_STEP, PrescribedReplay, ReplayExperiment
     from .static import StaticExperiment, settled_windows
 
     params = resolve(fit)
@@ -109,9 +115,10 @@ def identify(
             notes += e.excluded
             if e.windows:
                 experiments.append(e)
-    if any(p.experiments == ('replay',) for p in params):
+    if any(not {'static', 'press'} & set(p.experiments) for p in params):
+        run = PrescribedReplay if prescribed else ReplayExperiment
         for s, W in zip(series, windows_per):
-            experiments.append(ReplayExperiment(scene, s, W, every=replay_every))
+            experiments.append(run(scene, s, W, every=replay_every))
     for path in press_tables:
         experiments.append(PressExperiment(read_press_table(path), str(path)))
     have = {e.name for e in experiments}
@@ -129,7 +136,7 @@ def identify(
         params,
         starts=starts,
         progress=progress,
-        diff_step=REPLAY_DIFF_STEP if 'replay' in have else 1e-6,
+        diff_step=REPLAY_DIFF_STEP if have & {'replay', 'prescribed'} else 1e-6,
     )
     return Identification(scene, result, experiments, notes, series)
 

@@ -16,6 +16,9 @@ Experiments (docs/identification.md):
     the recorded run replayed through the scene's schedule (closed loop: the
     scene's PID drives the model's fingers), against the recorded joint
     angles, rates, efforts and the measured pose;
+``prescribed``
+    the object's motion with the recorded joint angles prescribed (fingers'
+    dynamics off), against the measured pose (``identify(prescribed=True)``);
 ``press``
     a fingertip-press table (θ_p, d, force: the Fig. 7 experiment).
 """
@@ -132,19 +135,24 @@ def _joint_offset(side: str) -> Fittable:
 
 FITTABLE: Tuple[Fittable, ...] = (
     _gripper(
-        'E', 'E', ('static', 'replay', 'press'), _HOLD + ', or a fingertip-press table', 1e-3, 'kPa'
+        'E',
+        'E',
+        ('static', 'replay', 'prescribed', 'press'),
+        _HOLD + ', or a fingertip-press table',
+        1e-3,
+        'kPa',
     ),
     _gripper(
         'c_n',
         'c_n',
-        ('replay',),
+        ('replay', 'prescribed'),
         'fast squeezing motions (set-point steps that change the fingertip deformation '
         'quickly), with the object pose measured at >= 200 Hz',
     ),
     _gripper(
         'c_t',
         'c_t',
-        ('replay',),
+        ('replay', 'prescribed'),
         'fast asymmetric motions that roll the object (steps between set-points like '
         '[20, -10] and [-10, 20] deg), with the object pose measured at >= 200 Hz',
     ),

@@ -28,7 +28,15 @@ import numpy as np
 
 from .static import ENCODER_COUNTS, FLOOR
 
-__all__ = ['ReplayExperiment', 'ReplayRefused', 'REPLAY_RTOL', 'REPLAY_DIFF_STEP', 'CHANNELS']
+__all__ = [
+    'ReplayExperiment',
+    'PrescribedReplay',
+    'SampledJointMotion',
+    'ReplayRefused',
+    'REPLAY_RTOL',
+    'REPLAY_DIFF_STEP',
+    'CHANNELS',
+]
 
 #: the forward run's tolerance (the compiled Rodas4's rtol; atol 1e-3 of it).  Measured on
 #: one 8 s Table II bag (bench/identification.py, docs/identification.md "Speed"): E, c_n, c_t
@@ -115,7 +123,11 @@ class ReplayExperiment:
 
     name = 'replay'
 
-    def __init__(self, scene, series, windows, *, every: int = 10, rtol: float = REPLAY_RTOL):
+    #: the compared channels, indices into :data:`CHANNELS`
+    keep = tuple(range(len(CHANNELS)))
+    integrator = REPLAY_INTEGRATOR
+
+    def _check(self, scene) -> None:
         eff = scene.effects
         if not (eff.finger_dynamics and eff.controller == 'pid'):
             raise ReplayRefused(
@@ -124,6 +136,9 @@ class ReplayExperiment:
                 f'pid); this scene has finger_dynamics: '
                 f'{eff.finger_dynamics}, controller: {eff.controller}'
             )
+
+    def __init__(self, scene, series, windows, *, every: int = 10, rtol: float = REPLAY_RTOL):
+        self._check(scene)
         t = series.t - series.t[0]
         if t[-1] > scene.duration_s + 0.05 or t[-1] < 0.5 * scene.duration_s:
             raise ReplayRefused(
@@ -139,7 +154,7 @@ class ReplayExperiment:
 
         self.rtol = rtol
         #: resolved once: every forward run takes the same settings (no re-validation)
-        self.settings = resolve_settings(REPLAY_INTEGRATOR, rtol, scene=scene.integrator)
+        self.settings = resolve_settings(self.integrator, rtol, scene=scene.integrator)
         idx = np.arange(0, len(t), max(1, int(every)))
         self.t = t[idx]
         # the model is sampled at the compared rate only (the samples' derived columns cost
@@ -156,11 +171,13 @@ class ReplayExperiment:
                 np.column_stack([np.interp(self.t, tp, series.pose[:, k]) for k in range(3)]),
             ]
         )
-        self.measured = meas  # (n, 9)
-        self.sigma = channel_noise(series, windows)  # (9,)
-        self.channels = np.repeat(np.array(CHANNELS)[None, :], len(self.t), 0).ravel()
+        k = list(self.keep)
+        self.names = [CHANNELS[i] for i in k]
+        self.measured = meas[:, k]  # (n, len(keep))
+        self.sigma = channel_noise(series, windows)[k]  # (len(keep),)
+        self.channels = np.repeat(np.array(self.names)[None, :], len(self.t), 0).ravel()
         #: per channel: sqrt(n_eff / n) of its residual sequence (:meth:`reweight`)
-        self.weights = np.ones(len(CHANNELS))
+        self.weights = np.ones(len(k))
         self.evaluations = 0
         self.wall_s = 0.0
 
@@ -185,26 +202,102 @@ class ReplayExperiment:
         """The replay at the compared stamps, (n, 9) like :attr:`measured`."""
         import time
 
-        from ..core.simulation import simulate
-        from .synthetic import with_offsets
-
         t0 = time.perf_counter()
-        r = simulate(
-            with_offsets(scene, offsets), self.settings, sample_rate_hz=self.sample_rate_hz
-        )
+        r = self._run(scene, offsets)
         self.evaluations += 1
         self.wall_s += time.perf_counter() - t0
         tr = r.column('t')
         cols = []
-        for k, name in enumerate(CHANNELS):
+        for name in self.names:
             v = r.column(name)
             if name in ('theta1', 'theta2'):
-                v = v + offsets[k]
+                v = v + offsets[CHANNELS.index(name)]
             cols.append(np.interp(self.t, tr, v))
         return np.column_stack(cols)
+
+    def _run(self, scene, offsets):
+        from ..core.simulation import simulate
+        from .synthetic import with_offsets
+
+        return simulate(
+            with_offsets(scene, offsets), self.settings, sample_rate_hz=self.sample_rate_hz
+        )
 
     def raw_residuals(self, scene, offsets) -> np.ndarray:
         return (self.model(scene, offsets) - self.measured).ravel()
 
     def residuals(self, scene, offsets) -> np.ndarray:
         return ((self.model(scene, offsets) - self.measured) * (self.weights / self.sigma)).ravel()
+
+
+#: the prescribed replay's integrator: the compiled Rodas4 evaluates only a schedule's
+#: minimum-jerk ramps, a motion given by samples needs one that calls it (BDF: ~10x
+#: faster than Radau here)
+PRESCRIBED_INTEGRATOR = 'bdf'
+#: knot spacing of the quintic least-squares spline through the recorded joint angles
+#: (s): wide enough to average the encoder's quantisation out of the acceleration (the
+#: object's load sees θ̈), narrow against a set-point ramp (Table II: 0.2 s)
+KNOT_S = 0.01
+
+
+class SampledJointMotion:
+    """The recorded joint angles as a prescribed motion: ``t -> (θ1, θ2, θ̇1, θ̇2, θ̈1, θ̈2)``.
+
+    A quintic least-squares B-spline with knots every ``knot_s`` through the
+    measured angles (t from the recording's start), minus the encoder offsets;
+    held at its end values outside the recording.
+    """
+
+    def __init__(self, t: np.ndarray, position: np.ndarray, knot_s: float = KNOT_S):
+        from scipy.interpolate import make_lsq_spline
+
+        k = 5
+        n_in = max(int((t[-1] - t[0]) / knot_s), 1)
+        inner = np.linspace(t[0], t[-1], n_in + 1)[1:-1]
+        knots = np.concatenate([[t[0]] * (k + 1), inner, [t[-1]] * (k + 1)])
+        self.spline = make_lsq_spline(t, position, knots, k=k, axis=0)
+        self.d1, self.d2 = self.spline.derivative(1), self.spline.derivative(2)
+        self.t0, self.t1 = float(t[0]), float(t[-1])
+        self.offsets = np.zeros(2)
+
+    def __call__(self, t):
+        t = min(max(float(t), self.t0), self.t1)
+        return np.concatenate([self.spline(t) - self.offsets, self.d1(t), self.d2(t)]).tolist()
+
+
+class PrescribedReplay(ReplayExperiment):
+    """The object's motion with the recorded joint angles prescribed: c_n, c_t (and E).
+
+    The fingers' dynamics are off (``finger_dynamics: false``, no controller): the
+    joints follow the recorded angles (minus the encoder offsets;
+    :class:`SampledJointMotion`) and the model's object pose is compared with the
+    measured one at the recorded stamps.  The fingers' inertia, the PID and any
+    actuator effect drop out: what is left is the fingertips' law and damping, so
+    c_n and c_t are not traded against an actuator error.  The recording need not
+    follow the scene's schedule in its set-points (only its duration bounds the run).
+    """
+
+    name = 'prescribed'
+    keep = tuple(CHANNELS.index(c) for c in ('x', 'y', 'theta'))
+    integrator = PRESCRIBED_INTEGRATOR
+
+    def _check(self, scene) -> None:
+        pass  # any scene: its fingers are switched to prescribed in _run
+
+    def __init__(self, scene, series, windows, *, every: int = 10, rtol: float = REPLAY_RTOL):
+        super().__init__(scene, series, windows, every=every, rtol=rtol)
+        self.motion = SampledJointMotion(series.t - series.t[0], series.position)
+
+    def _run(self, scene, offsets):
+        import dataclasses
+
+        from ..core.simulation import simulate
+
+        eff = dataclasses.replace(scene.effects, finger_dynamics=False, controller='none')
+        self.motion.offsets = np.asarray(offsets, float)
+        return simulate(
+            dataclasses.replace(scene, effects=eff),
+            self.settings,
+            sample_rate_hz=self.sample_rate_hz,
+            joint_motion=self.motion,
+        )

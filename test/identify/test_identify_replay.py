@@ -188,3 +188,44 @@ def test_the_fit_at_the_replay_tolerance_equals_the_fit_at_a_tight_one(fitted):
     z = (loose.value - tight.value) / tight.stderr
     assert np.all(np.abs(z) < 0.05), dict(zip([p.name for p in P], z))
     assert np.allclose(loose.stderr, tight.stderr, rtol=0.02)
+
+
+def _closed_loop_truth(fitted):
+    base, truth, *_ = fitted
+    return truth, simulate(synthetic.with_offsets(truth, np.zeros(2)))
+
+
+def test_sampled_joint_motion_follows_the_schedule_it_was_sampled_from(fitted):
+    # closed form: the scene's minimum-jerk ramps, sampled at 1 kHz without noise
+    base, *_ = fitted
+    t = np.arange(0.0, base.duration_s + 1e-9, 1e-3)
+    J = np.array([base.joint_schedule(float(x)) for x in t])
+    m = replay.SampledJointMotion(t, J[:, :2])
+    tm = t[:-1] + 5e-4
+    got = np.array([m(float(x)) for x in tm])
+    want = np.array([base.joint_schedule(float(x)) for x in tm])
+    err = np.max(np.abs(got - want), axis=0)
+    scale = np.max(np.abs(want), axis=0)
+    assert np.all(err[:2] < 0.05 * 2 * np.pi / synthetic.NOISE.encoder_counts), err
+    assert np.all(err[2:4] < 1e-3 * scale[2:4]), (err, scale)
+    # the jerk jumps at both ends of a ramp: within ~2 % of the peak over one knot span
+    assert np.all(err[4:] < 3e-2 * scale[4:]), (err, scale)
+
+
+def test_prescribed_replay_of_the_true_angles_is_the_closed_loop_run(fitted):
+    # another method: the closed-loop run's own joint angles, prescribed, move the object
+    # as the closed loop did, to a small part of the pose noise (measured: 10 um RMS, a
+    # y offset of ~4 um from the first milliseconds on, whose impact transient the 10 ms
+    # knots of the spline do not follow and the tangential contact state keeps)
+    truth, run = _closed_loop_truth(fitted)
+    t = run.column('t')
+    th = np.column_stack([run.column('theta1'), run.column('theta2')])
+    m = replay.SampledJointMotion(t, th)
+    eff = dataclasses.replace(truth.effects, finger_dynamics=False, controller='none')
+    pre = simulate(
+        dataclasses.replace(truth, effects=eff), integrator='bdf', rtol=1e-6, joint_motion=m
+    )
+    d = np.column_stack([pre.column(c) - run.column(c) for c in ('x', 'y')])
+    assert np.sqrt(np.mean(d**2)) < 0.2 * POSE_NOISE_M, np.sqrt(np.mean(d**2))
+    with pytest.raises(ValueError, match='finger_dynamics: true'):
+        simulate(truth, joint_motion=m)
