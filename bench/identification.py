@@ -13,7 +13,8 @@
 6. A figure of measured against fitted (and Table I) trajectories.
 
 Prints a Markdown summary (docs/identification.md quotes it).  Timings on a shared
-machine are noisy: one run, said so in the docs.
+machine are noisy: one run, wall and CPU time (this process's ``time.process_time``, the
+cold child's user + sys) beside the load average, said so in the docs.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import argparse
 import dataclasses
 import json
 import math
+import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -81,6 +84,7 @@ def main(argv=None):
 
     # cold: a fresh process, as a user runs it
     t0 = time.perf_counter()
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     p = subprocess.run(
         [
             sys.executable,
@@ -99,14 +103,16 @@ def main(argv=None):
         cwd=ROOT,
     )
     cold_s = time.perf_counter() - t0
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cold_cpu_s = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     if p.returncode not in (0, 1):
         raise SystemExit(p.stderr)
     cold = json.loads(p.stdout)
     # warm: this process, twice (the first loads the kernels)
     identify(base, [bag], ['E', 'c_n', 'c_t'], pose_topic=POSE_TOPIC)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ident = identify(base, [bag], ['E', 'c_n', 'c_t'], pose_topic=POSE_TOPIC)
-    warm_s = time.perf_counter() - t0
+    warm_s, warm_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     fit = ident.fit
     rep = [e for e in ident.experiments if e.name == 'replay'][0]
     t0 = time.perf_counter()
@@ -115,7 +121,11 @@ def main(argv=None):
     tv = [getattr(truth.gripper, k) for k in FACTORS]
     report['dynamic'] = {
         'cold_s': cold_s,
+        'cold_cpu_s': cold_cpu_s,
         'warm_s': warm_s,
+        'warm_cpu_s': warm_cpu_s,
+        'load_average': os.getloadavg(),
+        'rtol': rep.rtol,
         'read_s': read_s,
         'evaluations': fit.evaluations,
         'forward_runs': rep.evaluations,
@@ -130,11 +140,12 @@ def main(argv=None):
     exp = static.StaticExperiment(W, scene=base)
     estimate.fit(base, [exp], parameters.resolve(['E']))  # load the compiled Newton
     exp._sig = None
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     fE = estimate.fit(base, [exp], parameters.resolve(['E']))
-    static_s = time.perf_counter() - t0
+    static_s, static_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     report['static_E'] = {
         'wall_s': static_s,
+        'cpu_s': static_cpu_s,
         'evaluations': fE.evaluations,
         'windows': len(exp.windows),
         'value': fE.value[0],
@@ -220,15 +231,17 @@ def main(argv=None):
     print('## E, c_n, c_t from one 8 s Table II bag (replay + static)\n')
     print(dyn_table)
     print(
-        f"\ncold (fresh process, from outside): {d['cold_s']:.2f} s "
-        f"({d['cold_evaluations']} evaluations, fit {d['cold_fit_s']:.2f} s); "
-        f"warm: {d['warm_s']:.2f} s ({d['evaluations']} evaluations, "
-        f"{d['forward_runs']} forward runs of {d['forward_run_s'] * 1e3:.0f} ms); "
-        f"bag read {d['read_s']:.2f} s"
+        f"\ncold (fresh process, from outside): {d['cold_s']:.2f} s wall, "
+        f"{d['cold_cpu_s']:.2f} s CPU ({d['cold_evaluations']} evaluations, fit "
+        f"{d['cold_fit_s']:.2f} s); warm: {d['warm_s']:.2f} s wall, {d['warm_cpu_s']:.2f} s "
+        f"CPU ({d['evaluations']} evaluations, {d['forward_runs']} forward runs of "
+        f"{d['forward_run_s'] * 1e3:.0f} ms wall at rtol {d['rtol']:g}); bag read "
+        f"{d['read_s']:.2f} s; load average {np.round(d['load_average'], 2).tolist()}"
     )
     s = report['static_E']
     print(
-        f"\n## static fit, E only: {s['wall_s']:.3f} s, {s['evaluations']} evaluations, "
+        f"\n## static fit, E only: {s['wall_s']:.3f} s wall, {s['cpu_s']:.3f} s CPU, "
+        f"{s['evaluations']} evaluations, "
         f"{s['windows']} windows; E = {s['value']:.6g} ± {s['stderr']:.3g} Pa "
         f"(truth {s['truth']:.6g})"
     )

@@ -11,8 +11,9 @@ This needs a bag recorded from the scene's own schedule (``soft-gripper
 record``, or ``bag_recorder`` during a ``grasp_sequencer`` run of the scene);
 :class:`ReplayExperiment` refuses a bag whose duration does not fit it.
 Replaying the recorded joint angles as a prescribed motion (fingers off,
-the object's motion alone) needs a sampled joint motion the compiled
-kernels do not have yet (docs/identification.md, "left to do").
+the object's motion alone) is :class:`PrescribedReplay`: any recording of
+the scene's length, on Python BDF (the compiled kernels take a schedule's
+ramps only).
 
 Noise per channel is estimated from the data: the scatter of each channel
 within the settled windows (:func:`~.static.settled_windows`), floored by
