@@ -4,8 +4,10 @@ Which experiment a parameter comes from (docs/identification.md): the
 static experiment (settled windows) is used whenever the bags have settled
 windows and a requested parameter is excited by it (E, W_obj, the encoder
 offsets); the replay whenever one is excited only by motion (c_n, c_t, I_f);
-a press table whenever given.  A requested parameter that no available
-experiment excites is refused, saying what to record.
+a press table whenever given; the actuator experiment (efforts against the
+commanded torques) for a torque constant, from every bag with commands.  A
+requested parameter that no available experiment excites is refused, saying
+what to record.
 """
 
 from __future__ import annotations
@@ -89,6 +91,7 @@ def identify(
         No experiment in the data excites a requested parameter.
     """
     from ..io.series import read_series
+    from .actuator import ActuatorExperiment
     from .estimate import fit as run_fit
     from .press import PressExperiment, read_press_table
     from .replay import REPLAY_DIFF_STEP, PrescribedReplay, ReplayExperiment
@@ -115,16 +118,26 @@ def identify(
             notes += e.excluded
             if e.windows:
                 experiments.append(e)
-    if any(not {'static', 'press'} & set(p.experiments) for p in params):
+    if any(set(p.experiments) <= {'replay', 'prescribed'} for p in params):
         run = PrescribedReplay if prescribed else ReplayExperiment
         for s, W in zip(series, windows_per):
             experiments.append(run(scene, s, W, every=replay_every))
+    if 'actuator' in wants:
+        for s, W in zip(series, windows_per):
+            if len(s.t_cmd):
+                experiments.append(ActuatorExperiment(s, W))
     for path in press_tables:
         experiments.append(PressExperiment(read_press_table(path), str(path)))
     have = {e.name for e in experiments}
     for p in params:
         if not have & set(p.experiments):
-            what = 'settled windows' if 'static' in p.experiments else 'a recorded run'
+            what = (
+                'settled windows'
+                if 'static' in p.experiments
+                else 'commanded torques'
+                if 'actuator' in p.experiments
+                else 'a recorded run'
+            )
             raise IdentifyInputError(
                 f'{p.name}: nothing in the data identifies it (no {what}: '
                 f'{sum(len(W) for W in windows_per)} settled window(s) found); record '

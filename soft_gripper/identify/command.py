@@ -95,6 +95,7 @@ def cmd_identify(args) -> int:
     from ..core.scene import SceneError
     from ..io.bags import BagError
     from ..io.scene_files import load_scene, resolve_scene_path
+    from .actuator import ActuatorRefused
     from .api import IdentifyInputError, identify, write_fitted_scene
     from .parameters import UnknownParameter
     from .press import PressTableError
@@ -121,7 +122,14 @@ def cmd_identify(args) -> int:
             starts=args.starts,
             progress=lambda s: print(f'identify: {s}', file=sys.stderr, flush=True),
         )
-    except (UnknownParameter, BagError, IdentifyInputError, PressTableError, ReplayRefused) as e:
+    except (
+        UnknownParameter,
+        BagError,
+        IdentifyInputError,
+        PressTableError,
+        ReplayRefused,
+        ActuatorRefused,
+    ) as e:
         _err(str(e))
         return EXIT_USAGE
     if args.out_scene:

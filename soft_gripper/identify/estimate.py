@@ -55,6 +55,7 @@ CHANNEL_UNITS = {
     'u1': (1.0, 'N*m'),
     'u2': (1.0, 'N*m'),
     'force': (1.0, 'N'),
+    'k_effort': (1.0, 'N*m'),
 }
 
 
@@ -67,11 +68,26 @@ def apply(scene, params: Sequence[Fittable], values: Sequence[float]):
             section, key = p.scene_key.split('.')
             assert section == 'gripper', p.scene_key
             gripper[key] = float(v)
-        else:
+        elif p.name.startswith('joint_offset.'):
             offsets[1 if p.name == 'joint_offset.left' else 0] = float(v)
     if gripper:
         scene = dataclasses.replace(scene, gripper=dataclasses.replace(scene.gripper, **gripper))
     return scene, offsets
+
+
+def measurement(params: Sequence[Fittable], values: Sequence[float]) -> Dict[str, float]:
+    """The measurement-model parameters other than the offsets (name -> value), e.g. the
+    actuators' torque constants; an experiment that reads them has ``takes_measurement``."""
+    return {
+        p.name: float(v)
+        for p, v in zip(params, values)
+        if p.scene_key is None and not p.name.startswith('joint_offset.')
+    }
+
+
+def _call(e, method: str, sc, off, meas):
+    f = getattr(e, method)
+    return f(sc, off, meas) if getattr(e, 'takes_measurement', False) else f(sc, off)
 
 
 @dataclass
@@ -154,7 +170,8 @@ def _objective(scene, experiments, params, scale, counter):
         values = x * scale
         try:
             sc, off = apply(scene, params, values)
-            return np.concatenate([e.residuals(sc, off) for e in experiments])
+            meas = measurement(params, values)
+            return np.concatenate([_call(e, 'residuals', sc, off, meas) for e in experiments])
         except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError):
             # no equilibrium, a run that left validity, a refused parameter: a wall
             counter['failed'] += 1
@@ -300,9 +317,10 @@ def fit(
     se = np.where(np.isfinite(se), se, np.inf)
     # residual RMS per channel, in shown units, at the optimum
     sc, off = apply(scene, params, value)
+    meas = measurement(params, value)
     sq: Dict[str, list] = {}
     for e in experiments:
-        raw = e.raw_residuals(sc, off)
+        raw = _call(e, 'raw_residuals', sc, off, meas)
         for ch in np.unique(e.channels):
             sq.setdefault(str(ch), []).append(raw[e.channels == ch])
     rms, units = {}, {}
@@ -373,7 +391,7 @@ def _covariance(J: np.ndarray, s2: float) -> np.ndarray:
 
 def _current(scene, p: Fittable) -> float:
     if p.scene_key is None:
-        return 0.0
+        return p.default
     section, key = p.scene_key.split('.')
     return float(getattr(getattr(scene, section), key))
 

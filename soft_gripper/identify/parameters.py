@@ -20,7 +20,9 @@ Experiments (docs/identification.md):
     the object's motion with the recorded joint angles prescribed (fingers'
     dynamics off), against the measured pose (``identify(prescribed=True)``);
 ``press``
-    a fingertip-press table (θ_p, d, force: the Fig. 7 experiment).
+    a fingertip-press table (θ_p, d, force: the Fig. 7 experiment);
+``actuator``
+    the measured joint efforts against the commanded torques (effort = k·command).
 """
 
 from __future__ import annotations
@@ -78,6 +80,8 @@ class Fittable:
     ident_abs: Optional[float] = None
     #: scale of the optimiser's variable when the start value is 0 (parameter units)
     typical: float = 1.0
+    #: start value of a measurement-model parameter (no scene key): 0 for an offset
+    default: float = 0.0
 
     def scale(self, start: float) -> float:
         return abs(start) if start != 0 else self.typical
@@ -133,6 +137,23 @@ def _joint_offset(side: str) -> Fittable:
     )
 
 
+def _torque_constant(side: str) -> Fittable:
+    """The torque constant of one joint's actuator: measured effort = k · commanded torque."""
+    return Fittable(
+        f'actuator.k_{side}',
+        f'k_{side}',
+        '1',
+        ('actuator',),
+        '/effort_controller/commands beside the efforts on /joint_states, over motions and '
+        'holds with different torques',
+        None,
+        0.0,
+        None,
+        display_unit='',
+        default=1.0,
+    )
+
+
 FITTABLE: Tuple[Fittable, ...] = (
     _gripper(
         'E',
@@ -175,11 +196,15 @@ FITTABLE: Tuple[Fittable, ...] = (
         'kg*mm^2',
     ),
     *(_joint_offset(side) for side in ('right', 'left')),
+    *(_torque_constant(side) for side in ('right', 'left')),
 )
 _BY_NAME = {p.name: p for p in FITTABLE}
 _BY_SHORT = {p.short: p for p in FITTABLE}
 #: ``--fit offsets`` asks for both encoder offsets
-_GROUPS = {'offsets': ('joint_offset.right', 'joint_offset.left')}
+_GROUPS = {
+    'offsets': ('joint_offset.right', 'joint_offset.left'),
+    'torque_constants': ('actuator.k_right', 'actuator.k_left'),
+}
 
 
 class UnknownParameter(ValueError):
@@ -187,7 +212,10 @@ class UnknownParameter(ValueError):
 
 
 def fittable_names() -> str:
-    return ', '.join(f'{p.name} ({p.short})' for p in FITTABLE) + ', offsets (both offsets)'
+    return (
+        ', '.join(f'{p.name} ({p.short})' for p in FITTABLE)
+        + ', offsets (both offsets), torque_constants (both)'
+    )
 
 
 def resolve(names: Sequence[str]) -> Tuple[Fittable, ...]:

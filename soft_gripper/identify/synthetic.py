@@ -52,9 +52,14 @@ def with_offsets(scene, offsets):
     return dataclasses.replace(scene, motions=motions)
 
 
-def noisy_channels(result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0, 0.0)) -> dict:
+def noisy_channels(
+    result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0, 0.0), torque_constant=(1.0, 1.0)
+) -> dict:
     """The measured channels of a run: dict of ``t``, ``position``, ``velocity``, ``effort``,
-    ``command`` ((n, 2) each), ``t_pose``, ``pose`` ((n, 3))."""
+    ``command`` ((n, 2) each), ``t_pose``, ``pose`` ((n, 3)).
+
+    The run's joint torque is what the actuators delivered; with ``torque_constant`` k
+    (per joint) the drive was commanded ``torque / k`` (effort = k · command)."""
     rng = np.random.default_rng(seed)
     c = result.column
     t = c('t')
@@ -76,7 +81,7 @@ def noisy_channels(result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0,
         'position': pos,
         'velocity': vel,
         'effort': eff,
-        'command': u,
+        'command': u / np.asarray(torque_constant, float),
         't_pose': t,
         'pose': pose,
     }
@@ -92,6 +97,7 @@ def record_synthetic(
     pose_topic: str = '/object_pose/simulated',
     overwrite: bool = False,
     result=None,
+    torque_constant=(1.0, 1.0),
     **simulate_kwargs,
 ):
     """Simulate ``scene`` (with encoder ``offsets``) and write its noisy recording as a bag.
@@ -106,7 +112,9 @@ def record_synthetic(
 
     if result is None:
         result = simulate(with_offsets(scene, offsets), **simulate_kwargs)
-    ch = noisy_channels(result, noise=noise, seed=seed, offsets=offsets)
+    ch = noisy_channels(
+        result, noise=noise, seed=seed, offsets=offsets, torque_constant=torque_constant
+    )
     write_series(
         path,
         ch['t'],
