@@ -139,18 +139,13 @@ def _joint_offset(side: str) -> Fittable:
 
 def _torque_constant(side: str) -> Fittable:
     """The torque constant of one joint's actuator: measured effort = k · commanded torque."""
-    return Fittable(
-        f'actuator.k_{side}',
-        f'k_{side}',
-        '1',
-        ('actuator',),
+    excite = (
         '/effort_controller/commands beside the efforts on /joint_states, over motions and '
-        'holds with different torques',
-        None,
-        0.0,
-        None,
-        display_unit='',
-        default=1.0,
+        'holds with different torques'
+    )
+    # not a scene key (the pinch model takes the delivered torque): reported only
+    return Fittable(
+        f'actuator.k_{side}', f'k_{side}', '1', ('actuator',), excite, lo=0.0, default=1.0
     )
 
 
