@@ -243,11 +243,13 @@ def simulate(
         for key in counters:
             counters[key] += int(out.counters.get(key, 0))
         out = _sample_loss(scene, stepper, out, t0, y, inputs, ts, blocks, counters, dt_sample)
+        if _releases(scene, out.diagnosis):
+            out = _held_to_release(stepper, out, t0, y, inputs, ts, counters)
         blocks.append(out.samples)
         next_k += len(out.samples)
         y = out.y
         diag = out.diagnosis
-        if diag is not None and scene.grasp_loss.on_grasp_loss == "release" and is_grasp_loss(diag):
+        if _releases(scene, diag):
             released = rel.ReleasedRun(
                 system,
                 diag.time_s,
@@ -264,6 +266,35 @@ def simulate(
         elif diag is not None:
             raise (StepSizeRefused if out.refused else SimulationError)(diag, finish(diag))
     return finish() if record is not None else apply_tension_policy(finish())
+
+
+def _releases(scene, diag) -> bool:
+    """Whether the run lets go of the object at ``diag`` (a grasp loss under ``release``)."""
+    return diag is not None and scene.grasp_loss.on_grasp_loss == "release" and is_grasp_loss(diag)
+
+
+def _held_to_release(stepper, out, t0, y0, inputs, ts, counters):
+    """``out`` with the held grasp's samples up to its grasp loss.
+
+    A validity exit is seen at the end of the accepted step that left the region, and a
+    stepper samples only the steps before it: the sample times inside that step, up to
+    the loss, still belong to the held grasp (the released run must not extrapolate its
+    free flight back to them).  The piece is integrated again to the last of them: the
+    model holds there (those samples join the held ones; the loss stays where it was
+    seen), or the run leaves the region before it, and that earlier exit is the loss.
+    """
+    while True:
+        inside = ts[len(out.samples) :]
+        inside = inside[inside <= out.diagnosis.time_s + 1e-12]
+        if not len(inside):
+            return out
+        t_k = float(inside[-1])
+        again = stepper.run(t0, t_k, y0, inputs, ts[ts <= t_k + 1e-12])
+        for key in counters:
+            counters[key] += int(again.counters.get(key, 0))
+        if again.diagnosis is None:
+            return dataclasses.replace(out, samples=again.samples)
+        out = again
 
 
 def _sample_loss(scene, stepper, out, t0, y0, inputs, ts, blocks, counters, dt_sample):

@@ -19,7 +19,12 @@ from soft_gripper.core.release import FreeBody, ballistic
 from soft_gripper.core.scene import SceneError
 from soft_gripper.core.scene import scene_from_dict as load
 from soft_gripper.core.simulation import simulate
-from soft_gripper.core.validity import GraspLossPolicy, SimulationError, friction_ratio
+from soft_gripper.core.validity import (
+    GraspLossPolicy,
+    SimulationError,
+    TensionPolicy,
+    friction_ratio,
+)
 from soft_gripper.io.scene_files import load_scene
 
 HARD = Path(__file__).resolve().parents[2] / "config" / "scenes" / "hard"
@@ -42,6 +47,21 @@ def under_gravity():
 @pytest.fixture(scope="module")
 def friction():
     return simulate(_scene("friction_limit"), on_grasp_loss="release")
+
+
+@pytest.fixture(scope="module")
+def cap_edge():
+    return simulate(_scene("cap_edge_push"), on_grasp_loss="release")
+
+
+def _tension_scene():
+    """Table II with ``validity.tension.policy: stop`` (motion 7 pulls, test_diagnoses)."""
+    return dataclasses.replace(load_scene("table2"), tension=TensionPolicy("stop"))
+
+
+@pytest.fixture(scope="module")
+def tension():
+    return simulate(_tension_scene(), on_grasp_loss="release")
 
 
 def _after(r):
@@ -71,7 +91,13 @@ def _object_energy(r, S):
 
 @pytest.mark.parametrize(
     "fixture, quantity",
-    [("opens", "dn"), ("under_gravity", "integrator"), ("friction", "friction")],
+    [
+        ("opens", "dn"),
+        ("under_gravity", "integrator"),
+        ("friction", "friction"),
+        ("cap_edge", "cap_edge_angle"),
+        ("tension", "tension"),
+    ],
 )
 def test_the_run_goes_on_after_the_grasp_loss_and_says_why(request, fixture, quantity):
     r = request.getfixturevalue(fixture)
@@ -89,7 +115,7 @@ def test_the_run_goes_on_after_the_grasp_loss_and_says_why(request, fixture, qua
     assert j["motions"][k - 1]["released"] and j["motions"][k - 1]["dn_m"] == [None, None]
 
 
-@pytest.mark.parametrize("fixture", ["opens", "under_gravity", "friction"])
+@pytest.mark.parametrize("fixture", ["opens", "under_gravity", "friction", "cap_edge", "tension"])
 def test_the_released_object_follows_the_ballistic_closed_form(request, fixture):
     r = request.getfixturevalue(fixture)
     rec, p = r.release, r.scene.gripper
@@ -114,7 +140,7 @@ def test_the_released_object_follows_the_ballistic_closed_form(request, fixture)
     assert np.all(_c(S, "lam1H") == 0) and np.all(np.isnan(_c(S, "dn1")))
 
 
-@pytest.mark.parametrize("fixture", ["opens", "under_gravity", "friction"])
+@pytest.mark.parametrize("fixture", ["opens", "under_gravity", "friction", "cap_edge", "tension"])
 def test_the_release_state_is_the_held_trajectory_at_the_release(request, fixture):
     """The object's state at the switch continues the held samples: no jump of pose,
     velocity or kinetic + potential energy at the release."""
@@ -161,26 +187,53 @@ def _pd_closed_form(p, gains, theta0, omega0, theta_d, tau):
     return theta_d + A * np.exp(r1 * tau) + B * np.exp(r2 * tau)
 
 
-@pytest.mark.parametrize("fixture", ["under_gravity", "friction"])
+def _pid_closed_form(p, gains, theta0, omega0, z0, theta_d, tau):
+    """I θ̈ = −K_P e − K_D θ̇ − K_I z, ż = e (no load, no clamp): the linear system
+    x = (e, θ̇, z), ẋ = A x, solved by its matrix exponential."""
+    from scipy.linalg import expm
+
+    I, kd, kp, ki = p.I_f, gains.d, gains.p, gains.i
+    A = np.array([[0.0, 1.0, 0.0], [-kp / I, -kd / I, -ki / I], [1.0, 0.0, 0.0]])
+    x0 = np.array([theta0 - theta_d, omega0, z0])
+    return theta_d + np.array([(expm(A * t) @ x0)[0] for t in tau])
+
+
+def _held_integral(r, name):
+    """z = ∫ (θ − θ_d) dt over the held samples (trapezoid, 1 kHz).
+
+    Its error (≲ 1e-4 rad·s, from the set-point steps between two samples) moves the
+    unloaded finger by at most K_I δz / K_P ≈ 3e-8 rad, far below the comparison's tolerance.
+    """
+    S = r.samples[r.samples[:, 0] <= r.release.t_s + 1e-12]
+    e = _c(S, name) - _c(S, name + "_ref")
+    return float(np.sum(0.5 * (e[1:] + e[:-1]) * np.diff(S[:, 0])))
+
+
+@pytest.mark.parametrize("fixture", ["under_gravity", "friction", "cap_edge", "tension"])
 def test_the_fingers_after_release_follow_the_unloaded_closed_loop(request, fixture):
     r = request.getfixturevalue(fixture)
-    assert r.scene.pid.i == 0 and math.isinf(r.scene.pid.u_clamp)
+    assert math.isinf(r.scene.pid.u_clamp) and math.isinf(r.scene.pid.i_clamp)
     rec, S = r.release, _after(r)
     k = rec.motion - 1
     end = r.scene.motion_starts()[k] + r.scene.motions[k].duration_s
     S = S[S[:, 0] <= end + 1e-12]  # the set-point of the release's motion
     tau = S[:, 0] - rec.t_s
+    # the released fingers are integrated at the scene's tolerance: ten times it, relative
+    # to the distance still to go
+    tol = 10 * r.settings["rtol"]
     for i, name in enumerate(("theta1", "theta2")):
-        want = _pd_closed_form(
-            r.scene.gripper,
-            r.scene.pid,
-            rec.joints[i],
-            rec.joint_rates[i],
-            r.scene.motions[k].theta_d[i],
-            tau,
-        )
-        scale = max(abs(rec.joints[i] - r.scene.motions[k].theta_d[i]), 1e-9)
-        np.testing.assert_allclose(_c(S, name), want, rtol=0, atol=1e-5 * scale)
+        theta_d = r.scene.motions[k].theta_d[i]
+        if r.scene.pid.i == 0:
+            want = _pd_closed_form(
+                r.scene.gripper, r.scene.pid, rec.joints[i], rec.joint_rates[i], theta_d, tau
+            )
+        else:  # Table II's K_I: the integral the held grasp built up goes on acting
+            z0 = _held_integral(r, name)
+            want = _pid_closed_form(
+                r.scene.gripper, r.scene.pid, rec.joints[i], rec.joint_rates[i], z0, theta_d, tau
+            )
+        scale = max(abs(rec.joints[i] - theta_d), 1e-9)
+        np.testing.assert_allclose(_c(S, name), want, rtol=0, atol=tol * scale)
     if fixture == "friction":  # the fingers reach their set-point without the load
         th = np.array([_c(S, "theta1")[-1], _c(S, "theta2")[-1]])
         np.testing.assert_allclose(th, r.scene.motions[k].theta_d, atol=1e-5)
@@ -340,3 +393,79 @@ def test_the_cli_reports_the_release_in_the_table_and_the_json(capsys):
     assert [m["dropped"] for m in j["motions"]] == [False, True]
     assert cli.main(["simulate", path]) == 1  # the scene's own policy: stop
     assert "friction demand" in capsys.readouterr().err
+
+
+def _first_tension_sample(S, policy):
+    """Index of the first sample at which a normal force has stayed below −tolerance for
+    longer than ``min_duration_s`` (each sample counts one interval), or None."""
+    dt = S[1, 0] - S[0, 0]
+    lam = np.c_[_c(S, "lam1H"), _c(S, "lam2H")]
+    run = np.zeros(2)
+    for k in range(len(S)):
+        run = np.where(lam[k] < -policy.tolerance_N, run + dt, 0.0)
+        if np.any(run > policy.min_duration_s + 1e-12):
+            return k
+    return None
+
+
+def test_a_tension_beyond_a_stop_policy_releases_where_it_outlasts_the_policy(tension):
+    """Expected: the first sample of the same scene under ``warn`` (the run goes on, no
+    release) at which a pad's pull has lasted longer than the policy allows."""
+    sc = _tension_scene()
+    warn = simulate(load_scene("table2"))  # policy warn: flagged, not stopped
+    S = warn.samples
+    first = _first_tension_sample(S, sc.tension)
+    assert first is not None and S[first, 0] > 6.0  # in motion 7 (test_diagnoses)
+    rec = tension.release
+    assert rec.cause.quantity == "tension" and rec.motion == 7
+    assert rec.t_s == pytest.approx(S[first, 0], abs=1e-12)
+    tip = int(np.argmin(S[first, [_columns().index("lam1H"), _columns().index("lam2H")]]))
+    assert rec.cause.fingertip == ("right", "left")[tip]
+    # up to it the samples are the warn run's (the same integration); the last one ends the
+    # piece integrated again up to it: its state agrees within the scene's tolerance (1e-4)
+    held = tension.samples[tension.samples[:, 0] <= rec.t_s + 1e-12]
+    np.testing.assert_allclose(held[:-1], S[:first], rtol=1e-9, atol=1e-12)
+    state = [_columns().index(n) for n in ("x", "y", "theta", "theta1", "theta2")]
+    state += [_columns().index(n + "d") for n in ("x", "y", "theta", "theta1", "theta2")]
+    tol = 10 * tension.settings["rtol"]
+    np.testing.assert_allclose(held[-1, state], S[first, state], rtol=tol, atol=1e-9)
+    # motions 7 and 8 report the fingers: the object was let go in motion 7
+    assert [m.released for m in tension.motions] == [False] * 6 + [True, True]
+    # and under stop the run still ends there with the tension diagnosis
+    with pytest.raises(SimulationError) as e:
+        simulate(sc)
+    assert (e.value.diagnosis.quantity, e.value.diagnosis.time_s) == ("tension", rec.t_s)
+
+
+def _cap_angles(S, a):
+    """|θ_p| + arccos(1 − d_n/a) of both pads at the samples (docs/model.md §9), rad;
+    θ_p1 = θ1 − θ, θ_p2 = θ2 + θ."""
+    th = _c(S, "theta")
+    thp = np.c_[_c(S, "theta1") - th, _c(S, "theta2") + th]
+    dn = np.c_[_c(S, "dn1"), _c(S, "dn2")]
+    return np.abs(thp) + np.arccos(1 - dn / a)
+
+
+def test_the_cap_edge_releases_where_stop_ends_the_run(cap_edge):
+    """Expected: the time of the ``stop`` run's diagnosis (the same integration), with every
+    held sample's cap angle, computed here from its d_n and angles, below 90 deg."""
+    sc = _scene("cap_edge_push")
+    with pytest.raises(SimulationError) as e:
+        simulate(sc)
+    d = e.value.diagnosis
+    rec = cap_edge.release
+    assert (d.quantity, d.fingertip) == ("cap_edge_angle", "right") and d.value >= math.pi / 2
+    assert rec.cause == d and rec.t_s == d.time_s and rec.motion == 2
+    held = cap_edge.samples[cap_edge.samples[:, 0] <= rec.t_s + 1e-12]
+    part = e.value.partial.samples
+    np.testing.assert_array_equal(held[: len(part)], part)
+    # stop's samples end with the last step inside the region; the sample times between it
+    # and the release (inside the step that left it) are held too, not the free flight
+    assert held[-1, 0] == pytest.approx(math.floor(rec.t_s * 1e3) * 1e-3, abs=1e-12)
+    cap = _cap_angles(held, sc.gripper.a)
+    assert np.all(cap < math.pi / 2)
+    # the right pad's cap is the one approaching the edge as the release comes
+    assert cap[-1, 0] > cap[-1, 1] and math.degrees(cap[-1, 0]) > 88.0
+    # after it no pad, no cap: deformations NaN, contact forces zero
+    S = _after(cap_edge)
+    assert np.all(np.isnan(_c(S, "dn1"))) and np.all(_c(S, "lam2N") == 0)
