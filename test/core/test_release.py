@@ -469,3 +469,74 @@ def test_the_cap_edge_releases_where_stop_ends_the_run(cap_edge):
     # after it no pad, no cap: deformations NaN, contact forces zero
     S = _after(cap_edge)
     assert np.all(np.isnan(_c(S, "dn1"))) and np.all(_c(S, "lam2N") == 0)
+
+
+def _friction_hardware_scene():
+    """friction_limit as gripper_sim runs it: the actuator inertia added, held at (6, 6) deg."""
+    sc = _scene("friction_limit")
+    g = dataclasses.replace(sc.gripper, I_f=sc.gripper.I_f + 0.05)  # gripper_sim's default
+    return dataclasses.replace(sc, gripper=g, initial_grasp=tuple(np.radians([6.0, 6.0])))
+
+
+def test_the_simulated_hardware_releases_where_the_friction_demand_first_exceeds_mu():
+    """Expected values from the same sampled loop without ``mu``: the first period whose
+    friction demand |λN|/λH exceeds it; after it the object's ballistic closed form from
+    that period's state, and the unloaded fingers under the same sampled PID stepped here
+    exactly (I θ̈ = u held over each period)."""
+    import copy
+
+    from soft_gripper.core.hardware import SimulatedGripper
+    from soft_gripper.core.params import PidGains
+    from soft_gripper.core.pid import Pid
+
+    sc = _friction_hardware_scene()
+    T, n, theta_d = 1e-3, 600, np.radians([10.0, 2.0])
+    gains = PidGains(u_clamp=500.0, antiwindup=True)  # pid_controller's defaults
+    free, pid_free = (
+        SimulatedGripper(dataclasses.replace(sc, grasp_loss=GraspLossPolicy())),
+        Pid(gains),
+    )
+    k_rel = None
+    for k in range(n):
+        u = pid_free.step(free.joint_positions() - theta_d, free.joint_velocities(), T)
+        free.advance(u, T)
+        lam = free.evaluation().lam
+        if np.max(np.where(lam[2:] == 0, 0.0, np.abs(lam[2:]) / lam[:2])) > sc.grasp_loss.mu:
+            k_rel = k
+            break
+    assert k_rel is not None and 0 < k_rel < n - 1
+    nq, ix = free.system.nq, free.system.index
+    pose0 = free.object_pose()
+    vel0 = np.array([free.y[nq + ix(c)] for c in ("x", "y", "theta")])
+    th, om, pid_fingers = free.joint_positions(), free.joint_velocities(), copy.deepcopy(pid_free)
+
+    sim, pid = SimulatedGripper(sc, on_grasp_loss="release"), Pid(gains)
+    got = []
+    for _ in range(n):
+        u = pid.step(sim.joint_positions() - theta_d, sim.joint_velocities(), T)
+        sim.advance(u, T)
+        got.append((sim.t, *sim.object_pose(), *sim.joint_positions()))
+    got = np.array(got)
+    assert sim.release.quantity == "friction" and "slipped" in sim.release_text()
+    assert sim.release.time_s == pytest.approx((k_rel + 1) * T, abs=1e-12)
+    after = got[k_rel + 1 :]
+    # the free body: y0 + vy τ − g τ²/2 down to the floor, 0.1 m below the held start
+    g, floor = sc.gripper.g, sc.initial_pose[1] - 0.1
+    tau_land = (vel0[1] + math.sqrt(vel0[1] ** 2 + 2 * g * (pose0[1] - floor))) / g
+    tau = np.minimum(after[:, 0] - sim.release.time_s, tau_land)
+    want = np.c_[
+        pose0[0] + vel0[0] * tau,
+        np.maximum(pose0[1] + vel0[1] * tau - 0.5 * g * tau**2, floor),
+        pose0[2] + vel0[2] * tau,
+    ]
+    np.testing.assert_allclose(after[:, 1:4], want, rtol=0, atol=1e-12)
+    assert after[-1, 2] == floor
+    # the fingers without the object: exact steps of the bare inertia under the same PID
+    I_f, fingers = sc.gripper.I_f, []
+    for _ in range(len(after)):
+        u = pid_fingers.step(th - theta_d, om, T)
+        th, om = th + om * T + 0.5 * u / I_f * T * T, om + u / I_f * T
+        fingers.append(th)
+    np.testing.assert_allclose(after[:, 4:6], np.array(fingers), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(after[-1, 4:6], theta_d, atol=np.radians(0.01))
+    assert np.all(sim.contact_wrenches() == 0)
