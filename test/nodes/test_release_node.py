@@ -9,6 +9,7 @@ contact wrenches, the held start of the default initial state (6, 6) deg.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
@@ -122,6 +123,85 @@ def _drop_and_reset(ros_processes, ros_node, pacing):
         timeout=30,
         what='/diagnostics ok after the reset',
     )
+
+
+def test_friction_beyond_mu_drops_the_object_at_the_offline_loops_period(ros_processes, ros_node):
+    """gripper_sim on friction_limit (mu = 0.2), the reference (10, 2) deg from t = 0: the
+    object is released (slip) at the very period the offline sampled loop releases it
+    (test_release: the first period whose friction demand exceeds mu), falls to the floor,
+    and the unloaded fingers reach the reference; /diagnostics says why."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+
+    from soft_gripper.core.hardware import SimulatedGripper, sampled_loop
+    from soft_gripper.core.params import PidGains
+    from soft_gripper.core.pid import Pid
+    from soft_gripper.core.validity import DEFAULT_FLOOR_DROP_M, grasp_loss_cause
+    from soft_gripper.io.scene_files import config_dir, load_scene
+
+    path = config_dir() / 'scenes' / 'hard' / 'friction_limit.yaml'
+    scene = load_scene(path)
+    g = dataclasses.replace(scene.gripper, I_f=scene.gripper.I_f + 0.05)  # actuator_inertia
+    offline = SimulatedGripper(
+        dataclasses.replace(scene, gripper=g, initial_grasp=tuple(deg(6, 6))),
+        on_grasp_loss='release',
+    )
+    ref = deg(10, 2)
+    *_, fault = sampled_loop(
+        offline, Pid(PidGains(u_clamp=500.0, antiwindup=True)), [(0, ref)], 0.1
+    )
+    assert fault is None and offline.release.quantity == 'friction'
+    floor = scene.initial_pose[1] - DEFAULT_FLOOR_DROP_M
+
+    js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
+    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos(), raw=True)
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
+    sim = ros_processes.start(
+        'gripper_sim',
+        '--ros-args',
+        '-p',
+        'pacing:=lockstep',
+        '-p',
+        f'scene:={path}',
+        '-p',
+        'diagnostics_period_s:=0.2',
+    )
+    ros_processes.start(
+        'pid_controller',
+        '--ros-args',
+        '-p',
+        'wait_for_reference:=false',
+        '-p',
+        f'initial_reference:=[{ref[0]!r}, {ref[1]!r}]',
+    )
+    found = ros_node.wait_for(
+        lambda: re.search(r'object released at t = ([0-9.]+) s: (.*?);', sim.output()),
+        timeout=60,
+        what='gripper_sim to log the release',
+    )
+    # the log prints the time to 0.1 ms; the periods are 1 ms apart
+    assert float(found.group(1)) == pytest.approx(offline.release.time_s, abs=1e-6), found.group(0)
+    assert found.group(2) == grasp_loss_cause(offline.release), found.group(0)
+    assert 'slipped' in found.group(2)
+    ros_node.wait_for(
+        lambda: truth and abs(planar(truth[-1])[1] - floor) < 1e-9,
+        timeout=60,
+        what='the object on the floor',
+    )
+    ros_node.wait_for(
+        lambda: js and np.allclose(js[-1].position, ref, atol=np.radians(0.05)),
+        timeout=60,
+        what='the fingers at the reference without the object',
+    )
+    ros_node.wait_for(
+        lambda: any(
+            'slipped' in s.message and 'on the floor' in s.message for s in _released(diags)
+        ),
+        timeout=30,
+        what='a WARN on /diagnostics: released by slip, on the floor',
+    )
+    assert 'left its validity' not in sim.output(), sim.describe()
 
 
 RELEASED_SUMMARY_RE = re.compile(
