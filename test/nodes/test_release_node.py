@@ -30,14 +30,50 @@ def _released(diags):
     ]
 
 
-# Rerun on failure (known timing-sensitive on a 2-core machine: failed in one fresh-clone
-# run and passed in another and alone); a stopgap until the cause is found
-@pytest.mark.flaky(reruns=2)
+class _AfterReset:
+    """The part of a take (a list the test's subscription appends to) received after a
+    ``~/reset``: from the first message whose stamp went back.
+
+    Scans only what arrived since the last call. A reader may lose messages but not reorder
+    them, so the first stamp lower than its predecessor is from after the reset, whichever
+    ones were lost (before, a wait for "a stamp below 0.5 s" missed the reset when the
+    test's take lost the first states after it).
+    """
+
+    def __init__(self, take):
+        self.take, self.k = take, len(take)
+        self.prev = stamp_s(take[-1]) if take else float('inf')
+        self.start = None
+
+    def __call__(self) -> bool:
+        while self.start is None and self.k < len(self.take):
+            t = stamp_s(self.take[self.k])
+            if t < self.prev:
+                self.start = self.k
+            self.prev, self.k = t, self.k + 1
+        return self.start is not None
+
+    def msgs(self):
+        return self.take[self.start :] if self.start is not None else []
+
+
+def _latest_qos():
+    """Reliable, keep the last message only: a take that holds the newest state whenever the
+    test looks, however far its intake lags behind the loop."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _sim_loop_status(diags):
+    return [d.status[0] for d in diags if d.status and d.status[0].name == 'gripper_sim: loop']
+
+
 def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_processes, ros_node):
-    _drop_and_reset(ros_processes, ros_node, LOCKSTEP)
+    _drop_and_reset(ros_processes, ros_node, LOCKSTEP, SIMTIME)
 
 
-def _drop_and_reset(ros_processes, ros_node, pacing):
+def _drop_and_reset(ros_processes, ros_node, sim_args, controller_args):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from sensor_msgs.msg import JointState
@@ -49,19 +85,28 @@ def _drop_and_reset(ros_processes, ros_node, pacing):
 
     floor = load_scene('table2').initial_pose[1] - DEFAULT_FLOOR_DROP_M
     sim = ros_processes.start(
-        'gripper_sim', '--ros-args', *pacing, '-p', 'diagnostics_period_s:=0.2'
+        'gripper_sim', '--ros-args', *sim_args, '-p', 'diagnostics_period_s:=0.2'
     )
-    ros_processes.start('pid_controller', *SIMTIME)
-    # raw (undecoded) takes of the 1 kHz topics: the test node keeps up on a loaded machine
-    js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
-    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos(), raw=True)
-    wrench = ros_node.subscribe('/fingertip/left/wrench', WrenchStamped, deep_qos())
+    pid = ros_processes.start('pid_controller', *controller_args)
+    # The test acts on the loop's current state: latest-only takes of the 1 kHz topics. With
+    # deep ones its intake (one callback per spin of a Python executor) fell ever further
+    # behind the loop on a loaded machine -- at 0.65 s of simulated time while the loop was at
+    # 3.4 s, measured under the two burners -- and every wait on "the latest state" then
+    # timed out: the cause of this test's failures under load
+    js = ros_node.subscribe('/joint_states', JointState, _latest_qos(), raw=True)
+    truth = ros_node.subscribe('/object_pose/simulated', PoseStamped, _latest_qos(), raw=True)
+    wrench = ros_node.subscribe('/fingertip/left/wrench', WrenchStamped, _latest_qos())
     diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
     ref = ros_node.publisher('/pid_controller/reference', Float64MultiArray)
     ros_node.wait_for_subscribers(ref, 1)
     target = [deg(6, 6)]
     ros_node.node.create_timer(0.1, lambda: ref.publish(reference_msg(*target[0])))
-    ros_node.wait_for(lambda: js and stamp_s(js[-1]) > 0.2, timeout=60, what='0.2 s held')
+    # both takes: the pose reader may lag behind the joint-state reader
+    ros_node.wait_for(
+        lambda: js and truth and min(stamp_s(js[-1]), stamp_s(truth[-1])) > 0.2,
+        timeout=60,
+        what='0.2 s held',
+    )
     assert 0.06 < planar(truth[-1])[1] < 0.08
 
     target[0] = deg(-5, -5)  # open the fingers: the pads let go
@@ -103,23 +148,38 @@ def _drop_and_reset(ros_processes, ros_node, pacing):
     assert (f.force.x, f.force.y, f.torque.z) == (0.0, 0.0, 0.0)
     assert max(abs(v) for v in js[-1].velocity) < 0.1 and any(js[-1].effort)
 
-    # ~/reset: the held start again, and the next reference is followed with the object
+    # ~/reset: the held start again, and the next reference is followed with the object.
+    # The controller must hold that reference before the reset: one that reached it only
+    # after (the test's timer publishes every 0.1 s of wall time) would leave the old
+    # opening reference acting on the held start, and the object would fall again
     target[0] = deg(8, 8)
-    n_before, t_before = len(js), stamp_s(js[-1])
+    ros_node.wait_for(
+        lambda: min(js[-1].position) > 0.0,
+        timeout=60,
+        what='the bare fingers to move towards the next reference (the controller took it)',
+    )
+    after_js, after_truth = _AfterReset(js), _AfterReset(truth)
     res = ros_node.call_service(Trigger, '/gripper_sim/reset')
     assert res.success
-    # time went back (under load the test node may miss the very first states after it)
+    ros_processes.wait_for_log(pid, r'reference kept at \[8\.0, 8\.0\] deg', timeout=30)
     ros_node.wait_for(
-        lambda: any(stamp_s(s) < min(t_before, 0.5) for s in js[n_before:]),
+        lambda: after_js() and after_truth(),
         timeout=60,
-        what='a state from t = 0 again',
+        what='states from after the reset on both takes (time went back)',
     )
-    ros_node.wait_for(lambda: stamp_s(js[-1]) > 0.5, timeout=60, what='0.5 s after reset')
-    assert np.allclose(js[-1].position, deg(8, 8), atol=np.radians(2.0))
-    assert 0.06 < planar(truth[-1])[1] < 0.08  # held, not fallen
-    n = len(diags)
     ros_node.wait_for(
-        lambda: len(diags) > n + 1 and diags[-1].status[0].level == bytes([0]),
+        lambda: min(stamp_s(js[-1]), stamp_s(truth[-1])) > 0.5,
+        timeout=60,
+        what='0.5 s after reset',
+    )
+    assert np.allclose(js[-1].position, deg(8, 8), atol=np.radians(2.0))
+    ys = [planar(p)[1] for p in after_truth.msgs()]
+    assert 0.06 < min(ys) and max(ys) < 0.08, (min(ys), max(ys))  # held, never fallen
+    # gripper_sim's own status (the controller publishes on /diagnostics too): held, ok;
+    # every status from before the reset was a WARN (released)
+    n = len(_sim_loop_status(diags))
+    ros_node.wait_for(
+        lambda: any(st.level == bytes([0]) for st in _sim_loop_status(diags)[n:]),
         timeout=30,
         what='/diagnostics ok after the reset',
     )
