@@ -57,6 +57,11 @@ class _AfterReset:
         return self.take[self.start :] if self.start is not None else []
 
 
+def _values(status):
+    """``{key: value-string}`` of one DiagnosticStatus."""
+    return {kv.key: kv.value for kv in status.values}
+
+
 def _latest_qos():
     """Reliable, keep the last message only: a take that holds the newest state whenever the
     test looks, however far its intake lags behind the loop."""
@@ -71,6 +76,63 @@ def _sim_loop_status(diags):
 
 def test_an_opening_reference_drops_the_object_and_reset_holds_it_again(ros_processes, ros_node):
     _drop_and_reset(ros_processes, ros_node, LOCKSTEP, SIMTIME)
+
+
+def test_the_drop_and_reset_under_two_cpu_burners_as_a_user_starts_the_nodes(
+    ros_processes, ros_node
+):
+    """The same with the user's command lines (synchronous pacing at real time, no
+    use_sim_time) beside test_loop's two CPU burners.
+
+    The test's own takes are latest-only (it acts on the current state); a deep take of
+    /joint_states, read only once the loop has stopped, counts what the test itself lost,
+    apart from the product: gripper_sim steps only on an answered state and publishes each
+    state before its answer, and its own counters (faults, refused commands, unanswered
+    states) say whether it lost any.
+    """
+    from sensor_msgs.msg import JointState
+    from test_loop import _burners, _missing_steps
+
+    every = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
+    burners = _burners(seconds=300)
+    try:
+        sim, pid, diags = _drop_and_reset(ros_processes, ros_node, (), ())
+    finally:
+        for b in burners:
+            b.kill()
+            b.wait()
+    # stop the loop (no answers, no steps), then let the deep take drain
+    assert ros_processes.stop(pid) == 0, pid.describe()
+    status = _sim_loop_status(diags)
+    n = len(status)
+    ros_node.wait_for(
+        lambda: len(_sim_loop_status(diags)) > n + 1,
+        timeout=60,
+        what='statuses of the stopped loop',
+    )
+    last = _values(_sim_loop_status(diags)[-1])
+    t_last = float(last['sim_time_s'])
+    ros_node.wait_for(
+        lambda: every and abs(stamp_s(every[-1]) - t_last) < 1e-9,
+        timeout=120,
+        what=f'the deep take to reach the last state (t = {t_last} s after the reset)',
+    )
+    # the product: never faulted, refused or left a state unanswered into a step
+    values = [_values(st) for st in _sim_loop_status(diags)]
+    assert all(v['faulted'] == '' for v in values), values[-1]
+    assert last['dropped_commands_total'] == '0', last
+    # the test: the steps after the reset missing from its own deep take (its reader's
+    # history overwritten while its intake lagged) -- reported, not the product's loss
+    after = _AfterReset(every)
+    after.k, after.prev = 0, float('inf')
+    assert after(), 'the deep take holds no state from after the reset'
+    lost = _missing_steps([stamp_s(x) for x in after.msgs()], t_last)
+    print(
+        f'under two CPU burners: the product stepped to t = {t_last} s after the reset '
+        f"without a fault or a refused command ({last['answer_timeouts_total']} answer "
+        f"timeouts, each offered again); the test's own deep take missed {len(lost)} of "
+        f'its steps (a test-side loss)'
+    )
 
 
 def _drop_and_reset(ros_processes, ros_node, sim_args, controller_args):
@@ -183,6 +245,7 @@ def _drop_and_reset(ros_processes, ros_node, sim_args, controller_args):
         timeout=30,
         what='/diagnostics ok after the reset',
     )
+    return sim, pid, diags
 
 
 def test_friction_beyond_mu_drops_the_object_at_the_offline_loops_period(ros_processes, ros_node):
