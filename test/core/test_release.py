@@ -201,8 +201,8 @@ def _pid_closed_form(p, gains, theta0, omega0, z0, theta_d, tau):
 def _held_integral(r, name):
     """z = ∫ (θ − θ_d) dt over the held samples (trapezoid, 1 kHz).
 
-    Its error (≲ 1e-4 rad·s, from the set-point steps between two samples) moves the
-    unloaded finger by at most K_I δz / K_P ≈ 3e-8 rad, far below the comparison's tolerance.
+    Its error (measured 1.8e-4 rad·s on the tension run, mostly from the set-point steps
+    between two samples) moves the unloaded finger by K_I δz / K_P ≈ 6e-8 rad.
     """
     S = r.samples[r.samples[:, 0] <= r.release.t_s + 1e-12]
     e = _c(S, name) - _c(S, name + "_ref")
@@ -229,9 +229,18 @@ def test_the_fingers_after_release_follow_the_unloaded_closed_loop(request, fixt
             )
         else:  # Table II's K_I: the integral the held grasp built up goes on acting
             z0 = _held_integral(r, name)
-            want = _pid_closed_form(
-                r.scene.gripper, r.scene.pid, rec.joints[i], rec.joint_rates[i], z0, theta_d, tau
-            )
+            form = [
+                _pid_closed_form(
+                    r.scene.gripper, r.scene.pid, rec.joints[i], rec.joint_rates[i], z, theta_d, tau
+                )
+                for z in (z0, 0.0)
+            ]
+            want = form[0]
+            # it moves the bare finger by ~K_I z / K_P (3e-5 rad here, below the tolerance
+            # below): the samples follow the form with it, not the one without (measured
+            # 2.3e-6 against 2.9e-5 rad)
+            err = [np.max(np.abs(_c(S, name) - f)) for f in form]
+            assert err[0] < 0.2 * err[1], err
         scale = max(abs(rec.joints[i] - theta_d), 1e-9)
         np.testing.assert_allclose(_c(S, name), want, rtol=0, atol=tol * scale)
     if fixture == "friction":  # the fingers reach their set-point without the load
