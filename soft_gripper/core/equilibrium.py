@@ -28,7 +28,9 @@ Two strategies behind one interface do Newton and the classification:
 :meth:`EquilibriumSolver.residual_and_jacobian` (``EquilibriumSolver(fast=False)``),
 and, by default when numba is installed, :class:`CompiledNewton`, the
 compiled one of :mod:`.generated.fast_equilibrium` (a warm solve ~10–20 µs
-instead of ~350 µs).  Both return the local quantities by name
+instead of ~350 µs; the compiled strategy also runs the continuation's loop,
+``eq_follow``, in one call, the readable one runs :meth:`EquilibriumSolver._follow`'s
+Python loop).  Both return the local quantities by name
 (:class:`Stationary`).  They agree to rounding (1e-12 in the
 pose), with the same classification and fold behaviour; iteration counts can
 differ where a far warm start backtracks (``test/core/test_equilibrium_fast.py``).
@@ -483,6 +485,11 @@ class EquilibriumSolver:
         th1, th2 = float(theta1), float(theta2)
         if not (math.isfinite(th1) and math.isfinite(th2)):
             raise NoEquilibrium(th1, th2, "theta", "joint angles must be finite")
+        # before any Newton: where the symmetric grasp at the mean angle has no contact, the
+        # target's upright play is larger still (cos D <= 1 in contact_onset_mean_angle's
+        # closed form), so nothing holds; a failing Newton there costs its 60 iterations and
+        # a continuation from the last grasp (a map's dearest points, half of Table I's square)
+        self._refuse_without_contact(th1, th2)
         z0 = self._last.copy()
         if guess is not None:
             z0[:3] = guess
@@ -524,7 +531,6 @@ class EquilibriumSolver:
                 # its path passes through the last grasp: then it ends where this one did
                 if _on_segment((tbar, tbar), (b1, b2), (th1, th2)):
                     raise
-        self._refuse_without_contact(th1, th2)
         z, ok, it_total, r, ex = self._newton(tbar, tbar, self._start_vector())
         if not ok:
             raise NoEquilibrium(
@@ -575,7 +581,7 @@ class EquilibriumSolver:
         """Raise ``"no_contact"`` when the symmetric grasp at θ̄ = (θ1 + θ2)/2 has no contact."""
         p = self.params
         tbar = 0.5 * (th1 + th2)
-        g_sym = contact_gaps(p, tbar, tbar)[0]
+        g_sym = symmetric_gap(p, tbar)
         # at or below rounding the caps touch: the "only touches" refusal says that
         if g_sym <= GRASP_MIN_DN_FRACTION * p.a:
             return
@@ -643,9 +649,28 @@ class EquilibriumSolver:
         span = float(np.max(np.abs(d)))
         if span == 0.0:
             return z, 0, ex
-        scale = np.array([1.0 / self.params.L, 1.0 / self.params.L, 1.0])
         h_max = min(1.0, CONTINUATION_MAX_STEP_RAD / span)
         h_min = 0.5 * FOLD_TOL_RAD / span
+        follow = getattr(self.strategy, "follow", None)
+        if follow is not None:
+            # the same loop in one compiled call (a failing point's continuation is ~40
+            # Newton solves: ~10 ms of Python, the dearest part of a grasp map)
+            status, s, sn, why, it_total, z, ex, rejected = follow(
+                a0, d, z, lam, ex, (h_max, h_min, span)
+            )
+            if status == 0:
+                return z, it_total, ex
+            if status == 1:
+                an = a0 + sn * d
+                if why == 2:
+                    why_n = self._validity_error(an[0], an[1], rejected) or "outside validity"
+                elif why == 3:
+                    why_n = f"a {KINDS[int(rejected.raw[EX_KIND])]}"
+                else:
+                    why_n = {1: "Newton failed", 4: "a jump in pose to another branch"}[why]
+                raise self._end_of_branch(target, a0 + s * d, an, why_n, origin)
+            raise self._too_many_steps(target, origin, s)
+        scale = np.array([1.0 / self.params.L, 1.0 / self.params.L, 1.0])
         s, h, prev = 0.0, h_max, None  # prev: (s, z) of the minimum before
         s_hi = None  # the nearest rejected step beyond s
         it_total = 0
@@ -696,7 +721,11 @@ class EquilibriumSolver:
                     raise self._end_of_branch(target, a0 + s * d, an, why_n, origin)
                 s_hi = sn
                 h = 0.5 * (s_hi - s)
-        raise NoEquilibrium(
+        raise self._too_many_steps(target, origin, s)
+
+    @staticmethod
+    def _too_many_steps(target, origin, s):
+        return NoEquilibrium(
             *target,
             "continuation",
             f"the continuation from {origin} took "
@@ -759,6 +788,16 @@ def contact_gaps(p: GripperParams, theta1: float, theta2: float):
     o1x, _, o2x, _ = fingertip_centres(p, theta1, theta2)
     base = p.a + 0.5 * p.W_obj
     return float(o1x - base), float(-o2x - base)
+
+
+def symmetric_gap(p: GripperParams, tbar: float) -> float:
+    """:func:`contact_gaps` at (θ̄, θ̄), either fingertip's, in scalar closed form (m).
+
+    ``W_fi − L sin θ̄ − d_fi cos θ̄ − a − W_obj/2`` (O1x of (M1) minus the face): the
+    check every :meth:`EquilibriumSolver.solve` makes first, ~0.6 µs instead of ~12 µs
+    through the array code (equal to it to rounding, ``test_equilibrium.py``).
+    """
+    return p.W_fi - p.L * math.sin(tbar) - p.d_fi * math.cos(tbar) - p.a - 0.5 * p.W_obj
 
 
 def contact_onset_mean_angle(p: GripperParams, D: float):
@@ -911,18 +950,64 @@ class CompiledNewton:
         self.fe = fe
         self._has_dt = solver._has_dt
         self.Q = _fast_params(solver)
+        self.L = solver.params.L
         # the same parameters with the continuation's iteration cap
         self._Q_by_cap = {MAX_ITERATIONS: self.Q}
 
-    def newton(self, th1, th2, z0, max_iterations=MAX_ITERATIONS):
-        """Damped Newton from ``z0``: (z, converged, iterations, residual, Stationary)."""
+    def _cap(self, max_iterations):
+        """``Q`` with Newton's iteration cap ``max_iterations``."""
         Q = self._Q_by_cap.get(max_iterations)
         if Q is None:
             Q = self._Q_by_cap[max_iterations] = self.Q.copy()
             Q[Q_MAX_ITERATIONS] = float(max_iterations)
+        return Q
+
+    def newton(self, th1, th2, z0, max_iterations=MAX_ITERATIONS):
+        """Damped Newton from ``z0``: (z, converged, iterations, residual, Stationary)."""
         ex = np.empty(self.fe.NEX)
-        z, ok, it, r = self.fe.eq_newton(th1, th2, np.asarray(z0, float), Q, ex)
+        z, ok, it, r = self.fe.eq_newton(
+            th1, th2, np.asarray(z0, float), self._cap(max_iterations), ex
+        )
         return z, ok, it, r, CompiledStationary(ex)
+
+    def follow(self, a0, d, z, lam, st, steps):
+        """:meth:`EquilibriumSolver._follow`'s loop in one call (``eq_follow``).
+
+        ``steps`` = (h_max, h_min, span) of the path.  Returns ``(status, s, sn, why,
+        iterations, z, Stationary at s, Stationary of the rejected step)``; the codes are
+        ``eq_follow``'s.
+        """
+        h_max, h_min, span = steps
+        P = np.array(
+            [
+                1.0 / self.L,
+                h_max,
+                h_min,
+                span,
+                FOLD_TOL_RAD,
+                CONTINUATION_GROWTH,
+                FOLD_APPROACH,
+                JUMP_RATIO,
+                float(MAX_CONTINUATION_STEPS),
+                GRASP_MIN_DN_FRACTION,
+            ]
+        )
+        z = np.array(z, float)
+        ex = np.array(st.raw, float)
+        rejected = np.empty(self.fe.NEX)
+        status, s, sn, why, it = self.fe.eq_follow(
+            a0, d, z, float(lam), self.Q, self._cap(CONTINUATION_MAX_ITERATIONS), P, ex, rejected
+        )
+        return (
+            int(status),
+            s,
+            sn,
+            int(why),
+            int(it),
+            z,
+            CompiledStationary(ex),
+            CompiledStationary(rejected),
+        )
 
     def classify(self, st):
         """(kind, eigenvalues) of the (reduced) Hessian at ``st``."""

@@ -81,3 +81,32 @@ def test_fast_residual_matches_the_reference_residual_and_jacobian():
 
 def test_default_is_the_compiled_path():
     assert EquilibriumSolver().fast is HAVE_NUMBA
+
+
+def test_compiled_continuation_agrees_with_the_reference_over_a_grasp_map():
+    """The continuation (``_follow``) runs compiled in the fast strategy (``eq_follow``) and in
+    Python in the reference: on a coarse Table I map, walked warm along its rows as a sweep
+    does, every class, message (fold brackets to 1e-6 deg) and pose agree."""
+    from soft_gripper.io.scene_files import load_scene
+
+    sc = load_scene("table2")
+    solvers = [
+        EquilibriumSolver(sc.gripper, sc.effects, sc.kappa(), sc.initial_pose, fast=f)
+        for f in (False, True)
+    ]
+    axis = np.radians(np.arange(-28.0, 29.0, 8.0))
+    kinds = set()
+    for th1 in axis:
+        for s in solvers:
+            s.reset()
+        for th2 in axis:
+            (ra, ea), (rb, eb) = (_solve(s, th1, th2) for s in solvers)
+            assert ea == eb, (math.degrees(th1), math.degrees(th2))
+            if ra is None:
+                kinds.add(ea[0])
+                continue
+            kinds.add((ra.stability, ra.method))
+            assert (rb.stability, rb.method) == (ra.stability, ra.method)
+            np.testing.assert_allclose(rb.pose, ra.pose, rtol=0, atol=1e-12)
+    # the map's continuation paths: ending in the fold, leaving validity, reaching a minimum
+    assert {"fold", "cap_edge_angle", "dn", ("minimum", "continuation")} <= kinds, kinds

@@ -313,3 +313,25 @@ def test_the_warm_path_continues_from_the_last_grasp_where_newton_finds_the_sadd
     assert a.is_grasp and b.is_grasp and a.method == b.method == "continuation"
     assert a.iterations < b.iterations
     np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-12)
+
+
+def test_no_contact_is_refused_before_any_newton_solve(monkeypatch):
+    """The early exit: with the symmetric grasp's gap (closed form, equal to contact_gaps')
+    open, solve() refuses at once, from any warm start (a grasp map's cheapest half)."""
+    from soft_gripper.core.equilibrium import contact_gaps, symmetric_gap
+
+    for deg in (-20.0, 0.0, 2.0, 3.5, 10.0):
+        tb = R(deg)
+        assert symmetric_gap(NARROW, tb) == pytest.approx(
+            contact_gaps(NARROW, tb, tb)[0], abs=1e-16
+        )
+    solver = EquilibriumSolver(NARROW)
+    solver.solve(R(8.0), R(8.0))  # a warm start and a last grasp to continue from
+
+    def newton(*a, **k):
+        raise AssertionError("Newton ran where the gap says no contact")
+
+    monkeypatch.setattr(solver.strategy, "newton", newton)
+    with pytest.raises(NoEquilibrium) as ei:
+        solver.solve(R(-1.0), R(5.0))  # mean angle 2 deg: open, with a half-difference
+    assert ei.value.quantity == "no_contact"

@@ -313,3 +313,114 @@ def eq_newton(th1, th2, z0, Q, ex):
             return z, True, it, r
     ex[28] = -1.0
     return z, False, maxit, r
+
+
+@njit(cache=True, error_model="numpy")
+def eq_valid(Q, ex, min_dn_fraction):
+    """Whether the iterate in ``ex`` is inside validity (``EquilibriumSolver._validity_error``
+    is None): 0 < dn, dn above ``min_dn_fraction`` a, dn < a, cap edge angle below 90°.
+
+    Only the verdict: where it is False the solver rebuilds the diagnosis from ``ex`` with
+    the readable check (the cap edge angle is ``fingertip.cap_edge_angle``'s scalar form).
+    """
+    a = Q[3]
+    for i in range(2):
+        d = ex[i]
+        if d <= 0.0 or d <= min_dn_fraction * a or d >= a:
+            return False
+        cap = abs(ex[4 + i]) + math.acos(min(max(1.0 - max(d, 0.0) / a, -1.0), 1.0))
+        if cap >= 0.5 * math.pi:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _min_eigenvalue(Q, ex):
+    if Q[10] > 0.5:
+        return min(ex[25], min(ex[26], ex[27]))
+    return ex[25]
+
+
+@njit(cache=True, error_model="numpy")
+def eq_follow(a0, d, z, lam, Q, Qc, P, ex, exr):
+    """The step-controlled continuation of ``EquilibriumSolver._follow``, in one call.
+
+    From the minimum ``z`` (its local quantities ``ex``, smallest eigenvalue ``lam``) at
+    joint angles ``a0`` along ``a0 + s d``, 0 ≤ s ≤ 1; Newton with ``Qc`` (``Q`` with the
+    continuation's iteration cap).  ``P``: [1/L, h_max, h_min, span, fold_tol_rad, growth,
+    fold_approach, jump_ratio, max_steps, min_dn_fraction].
+
+    Returns ``(status, s, sn, why, iterations)``; ``z`` and ``ex`` hold the last accepted
+    minimum (at ``s``).  status 0: the target reached (s = 1); 1: the branch ends between
+    ``s`` and the rejected ``sn`` (``why`` 1 Newton failed, 2 invalid, 3 not a minimum —
+    its kind in ``exr[28]`` —, 4 a jump in pose; ``exr`` the rejected iterate); 2: more
+    than ``max_steps`` steps.
+    """
+    n = z.size
+    inv_l, h_max, h_min, span, tol = P[0], P[1], P[2], P[3], P[4]
+    growth, approach, jump, max_steps, min_dn = P[5], P[6], P[7], int(P[8]), P[9]
+    zp = z.copy()
+    guess = np.empty(n)
+    an = np.empty(2)
+    s, h, sp = 0.0, h_max, -1.0  # sp < 0: no minimum before z yet
+    s_hi = -1.0  # < 0: no rejected step beyond s
+    it_total = 0
+    for _ in range(max_steps):
+        sn = min(s + h, 1.0)
+        for i in range(2):
+            an[i] = a0[i] + sn * d[i]
+        if sp < 0.0:
+            guess[:] = z
+        else:
+            f = (sn - s) / (s - sp)
+            for i in range(n):
+                guess[i] = z[i] + (z[i] - zp[i]) * f
+        zn, ok, it, r = eq_newton(an[0], an[1], guess, Qc, exr)
+        it_total += it
+        why = 0
+        if not ok:
+            why = 1
+        elif not eq_valid(Q, exr, min_dn):
+            why = 2
+        elif exr[28] != 0.0:
+            why = 3
+        elif sp >= 0.0:
+            moved = 0.0
+            before = 0.0
+            for i in range(3):
+                sc = inv_l if i < 2 else 1.0
+                moved = max(moved, abs((zn[i] - z[i]) * sc))
+                before = max(before, abs((z[i] - zp[i]) * sc))
+            grew = max(1.0, (sn - s) / (s - sp))
+            if moved > jump * max(before * grew, 1e-9):
+                why = 4
+        if why == 0:
+            lam_n = _min_eigenvalue(Q, exr)
+            h_next = min(h_max, growth * (sn - s))
+            if lam_n < lam:
+                # lambda^2 ~ c (s* - s) near the fold: the distance left to it
+                e = lam_n**2 * (sn - s) / (lam**2 - lam_n**2)
+                h_next = min(h_next, max(approach * e, h_min))
+            sp = s
+            zp[:] = z
+            s = sn
+            z[:] = zn
+            ex[:] = exr
+            lam = lam_n
+            if s >= 1.0:
+                return 0, s, sn, 0, it_total
+            h = max(h_next, h_min)
+            if s_hi >= 0.0:
+                if s >= s_hi:
+                    s_hi = -1.0
+                elif (s_hi - s) * span <= tol:
+                    # a rejection from a start farther away counts only when repeated
+                    h = s_hi - s
+                else:
+                    h = min(h, 0.5 * (s_hi - s))  # bisect the bracket
+        else:
+            if (sn - s) * span <= tol:
+                return 1, s, sn, why, it_total
+            s_hi = sn
+            h = 0.5 * (s_hi - s)
+    return 2, s, s, 0, it_total
