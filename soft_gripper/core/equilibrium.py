@@ -250,6 +250,12 @@ class EquilibriumSolver:
         numba) or the readable reference (:class:`ReferenceNewton`); None
         (default) means "compiled if numba is available".  Both agree to
         rounding (``test/core/test_equilibrium_fast.py``).
+    from_last_grasp : bool
+        Whether a solve whose Newton fails continues the branch from the last grasp this
+        solver returned before the symmetric grasp (default; a trajectory's short path).
+        False: only from the symmetric grasp, so that the answer does not depend on the
+        points solved before (a sweep's class is the point's, not the path's; cheaper where
+        the last grasp's branch ends, as it does across a grasp map's failing region).
 
     Notes
     -----
@@ -265,6 +271,7 @@ class EquilibriumSolver:
         kappa=(0.0, 0.0),
         initial_pose=None,
         fast=None,
+        from_last_grasp=True,
     ):
         self.params, self.effects = params, effects
         self.kappa = (float(kappa[0]), float(kappa[1]))
@@ -281,6 +288,7 @@ class EquilibriumSolver:
 
             fast = HAVE_NUMBA
         self.fast = bool(fast)
+        self.from_last_grasp = bool(from_last_grasp)
         self.strategy = CompiledNewton(self) if self.fast else ReferenceNewton(self)
         self.reset()
 
@@ -520,7 +528,7 @@ class EquilibriumSolver:
     def _continuation(self, th1, th2):
         """Follow the branch of minima to (θ1, θ2): (z, iterations, Stationary)."""
         tbar = 0.5 * (th1 + th2)
-        if self._grasp is not None:
+        if self._grasp is not None and self.from_last_grasp:
             b1, b2, zb, exb, evb = self._grasp
             try:
                 return self._follow(

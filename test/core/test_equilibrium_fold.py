@@ -335,3 +335,27 @@ def test_no_contact_is_refused_before_any_newton_solve(monkeypatch):
     with pytest.raises(NoEquilibrium) as ei:
         solver.solve(R(-1.0), R(5.0))  # mean angle 2 deg: open, with a half-difference
     assert ei.value.quantity == "no_contact"
+
+
+def test_from_last_grasp_false_continues_from_the_symmetric_grasp_only(monkeypatch):
+    """A sweep's solver (from_last_grasp=False) never starts the continuation at the grasp
+    of the point before: beyond the fold it reaches the same verdict as a fresh solver."""
+    origins = []
+    solvers = {f: EquilibriumSolver(from_last_grasp=f) for f in (True, False)}
+    for flag, s in solvers.items():
+        follow = s._follow
+
+        def spy(start, z, ex, lam, target, origin, follow=follow, flag=flag):
+            origins.append((flag, origin))
+            return follow(start, z, ex, lam, target, origin)
+
+        monkeypatch.setattr(s, "_follow", spy)
+        s.solve(R(-10.0), R(20.0))  # a grasp (Table II motion 4)
+        with pytest.raises(NoEquilibrium) as ei:
+            s.solve(R(-15.0), R(25.0))  # beyond the fold (motion 7)
+        assert ei.value.quantity == "fold"
+    assert (True, "the last grasp") in origins
+    assert [o for f, o in origins if not f and o == "the last grasp"] == []
+    with pytest.raises(NoEquilibrium) as fresh:
+        EquilibriumSolver().solve(R(-15.0), R(25.0))
+    assert str(ei.value) == str(fresh.value)
