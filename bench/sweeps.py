@@ -1,6 +1,7 @@
 """Sweep throughput: serial vs 2 local processes vs a 2-worker Dask LocalCluster.
 
-    .venv/bin/python bench/sweeps.py [--map-n 100] [--mc-n 200] [--mc-big 1000] [--figures docs/figures]
+    .venv/bin/python bench/sweeps.py [--map-n 100] [--mc-n 200] [--mc-big 1000] [--map-big 0]
+        [--figures docs/figures]
 
 Measures, in one run (ratios within the run are what to read on a shared machine):
 
@@ -13,13 +14,20 @@ Measures, in one run (ratios within the run are what to read on a shared machine
 4. ``--mc-big`` Table II runs on 2 local processes (the hold probabilities of
    docs/sweeps.md), and with ``--figures`` the grasp map and the hold figure.
 
-Prints a Markdown table; docs/sweeps.md has the figures of one run.
+5. with ``--map-big N`` an N x N Table I map on 2 local processes, and what that makes of the
+   1000 x 1000 map.
+
+Wall and CPU time of each (this process, the reaped process-pool children, the Dask workers'
+``process_time``) and the load average: on a loaded machine the CPU-based speed-up is the
+figure to read.  Prints a Markdown table; docs/sweeps.md has the figures of one run.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import resource
 import shutil
 import sys
 import tempfile
@@ -52,10 +60,35 @@ def spec_file(d: Path, name: str, data: dict) -> Path:
     return p
 
 
+def _cpu(client=None) -> float:
+    """CPU seconds so far of this process, its reaped children (the local process pools,
+    shut down after each sweep) and, with a Dask client, the cluster's worker processes."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+    if client is not None:
+        t += sum(client.run(time.process_time).values())
+    return t
+
+
+#: (wall s, CPU s) of each timed sweep, by output directory name
+CPU: dict = {}
+
+
 def timed(spec, out, **kw):
+    c0 = _cpu(kw.get("client"))
     t0 = time.perf_counter()
     run(spec, out, progress=Quiet(), **kw)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    CPU[Path(out).name] = (wall, _cpu(kw.get("client")) - c0)
+    return wall
+
+
+def cpu_speedup(serial: str, other: str) -> float:
+    """Speed-up on CPU time (for a loaded machine): serial CPU over the 2 workers' CPU
+    shared by 2 cores, i.e. the wall ratio the sweep would reach with the cores to itself
+    (the per-point work the parallel route adds, pickling, scheduling, counts against it)."""
+    return CPU[serial][1] / (CPU[other][1] / 2.0)
 
 
 def main(argv=None) -> int:
@@ -68,6 +101,13 @@ def main(argv=None) -> int:
         type=int,
         default=100,
         help="cheap points of the per-task overhead measurement",
+    )
+    ap.add_argument(
+        "--map-big",
+        type=int,
+        default=0,
+        help="also an N x N Table I map on 2 local processes (wall, CPU, the 1000 x 1000 "
+        "extrapolation)",
     )
     ap.add_argument("--figures", type=Path, default=None)
     a = ap.parse_args(argv)
@@ -106,8 +146,11 @@ def main(argv=None) -> int:
     )
     client = Client(cluster)
     lines = [
-        "| work | points | serial (points/s) | 2 processes (points/s, x) | "
-        "LocalCluster 2 (points/s, x) |",
+        f"load average at the start: {os.getloadavg()[0]:.1f} (2 cores); x = wall speed-up, "
+        f"cpu x = speed-up on CPU time (serial CPU / (2 workers' CPU / 2))",
+        "",
+        "| work | points | serial (points/s wall; CPU s) | 2 processes (points/s, x, cpu x) | "
+        "LocalCluster 2 (points/s, x, cpu x) |",
         "|---|---|---|---|---|",
     ]
     for key, spec in specs.items():
@@ -123,9 +166,14 @@ def main(argv=None) -> int:
             assert (d / f"{key}-{other}" / "results.csv").read_bytes() == (
                 d / f"{key}-serial" / "results.csv"
             ).read_bytes()
+        cs = CPU[f"{key}-serial"][1]
+        xp, xc = (
+            cpu_speedup(f"{key}-serial", f"{key}-procs"),
+            cpu_speedup(f"{key}-serial", f"{key}-dask"),
+        )
         lines.append(
-            f"| {spec.name} | {n} | {n / ts:.1f} | {n / tp:.1f} ({ts / tp:.2f}x) | "
-            f"{n / tc:.1f} ({ts / tc:.2f}x) |"
+            f"| {spec.name} | {n} | {n / ts:.1f}; {cs:.2f} s | {n / tp:.1f} ({ts / tp:.2f}x, "
+            f"{xp:.2f}x) | {n / tc:.1f} ({ts / tc:.2f}x, {xc:.2f}x) |"
         )
     client.close()
     cluster.close()
@@ -169,10 +217,35 @@ def main(argv=None) -> int:
             },
         )
     )
+    if a.map_big:
+        g = {"start": -30.0, "stop": 30.0, "num": a.map_big}
+        big_map = load_spec(
+            spec_file(
+                d,
+                "table1_map_big",
+                {
+                    "scene": "table2",
+                    "compute": "predict",
+                    "grid": {"theta1_deg": g, "theta2_deg": g},
+                },
+            )
+        )
+        t = timed(big_map, d / "map-big", workers=2)
+        c = CPU["map-big"][1]
+        n = big_map.n_points
+        lines.append(
+            f"{a.map_big} x {a.map_big} Table I map on 2 local processes: {t:.1f} s wall, "
+            f"{c:.1f} s CPU (load {os.getloadavg()[0]:.1f}) -> 1000 x 1000: "
+            f"{t * 1e6 / n:.0f} s wall at this load, {c * 1e6 / n / 2:.0f} s with 2 idle cores "
+            f"(CPU / 2)"
+        )
     tm = timed(big_mc, d / "mc-big", workers=2)
     s = summarise(big_mc, read_table(d / "mc-big" / "results.csv"))
+    cm = CPU["mc-big"][1]
     lines.append(
-        f"{a.mc_big} Table II runs on 2 local processes: {tm:.1f} s ({a.mc_big / tm:.1f} runs/s)"
+        f"{a.mc_big} Table II runs on 2 local processes: {tm:.1f} s wall ({a.mc_big / tm:.1f} "
+        f"runs/s), {cm:.1f} s CPU ({cm / a.mc_big * 1e3:.0f} ms a run; 1000 runs with 2 idle "
+        f"cores: {cm / a.mc_big * 1000 / 2:.0f} s; load {os.getloadavg()[0]:.1f})"
     )
     lines.append("")
     lines.append("| motion | held | P(hold) | Wilson 95 % | outcomes |")

@@ -12,6 +12,8 @@ scenes of the points and their compiled solvers, loaded once per process).
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 from collections import OrderedDict
 
@@ -112,8 +114,15 @@ class _Worker:
         if k not in self.solvers:
             from ..core.equilibrium import EquilibriumSolver
 
+            # the warm start runs along the batch (a grid row: the neighbour's pose), but a
+            # failing Newton continues from the symmetric grasp only, never from the last
+            # grasp of the row: a point's class then does not depend on the points before it
             self.solvers[k] = EquilibriumSolver(
-                scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
+                scene.gripper,
+                scene.effects,
+                scene.kappa(),
+                initial_pose=scene.initial_pose,
+                from_last_grasp=False,
             )
         return self.solvers[k]
 
@@ -292,3 +301,28 @@ def run_batch(payload, ids, values) -> list:
         _CACHE.clear()
         w = _CACHE[payload["digest"]] = _Worker(payload)
     return w.run(list(ids), np.asarray(values, float).reshape(len(ids), -1))
+
+
+def _format(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)  # shortest round-trip: the same float, the same text
+    return str(v)
+
+
+def rows_text(cols, rows) -> str:
+    """The CSV lines of ``rows`` in the order ``cols`` (the table's one text form)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    for r in rows:
+        w.writerow([_format(r.get(c, "")) for c in cols])
+    return buf.getvalue()
+
+
+def batch_text(payload, ids, values) -> tuple:
+    """``(len(ids), CSV lines)`` of :func:`run_batch`: the worker formats its rows (the
+    writing process only appends them; at ~25 µs a row the formatting is a tenth of a
+    predict point's cost, and would otherwise queue in the one process that writes)."""
+    rows = run_batch(payload, ids, values)
+    return len(rows), rows_text(columns(payload), rows)

@@ -24,7 +24,6 @@ gives the same file on every backend.
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 import os
@@ -34,7 +33,8 @@ import time
 from pathlib import Path
 from typing import Callable, Optional
 
-from .evaluate import columns, run_batch
+from .evaluate import batch_text, columns
+from .evaluate import rows_text as _rows_text
 from .spec import Spec
 
 TABLE = "results.csv"
@@ -75,22 +75,6 @@ class Progress:
 
 
 # ------------------------------------------------------------------ table
-def _format(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)  # shortest round-trip: the same float, the same text
-    return str(v)
-
-
-def _rows_text(cols, rows) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    for r in rows:
-        w.writerow([_format(r.get(c, "")) for c in cols])
-    return buf.getvalue()
-
-
 def _read_done(path: Path, cols, spec: Spec) -> tuple:
     """(lines by point, batches complete) of an existing table; truncates a partial
     last line and drops the rows of incomplete batches."""
@@ -166,7 +150,7 @@ def _batches(spec: Spec, skip: set) -> list:
 def _serial(spec, batches, sink):
     payload = spec.payload()
     for k, ids in batches:
-        sink(k, run_batch(payload, ids, spec.points[ids]))
+        sink(k, batch_text(payload, ids, spec.points[ids]))
 
 
 def _ignore_sigint():
@@ -189,18 +173,18 @@ def _processes(spec, batches, sink, workers: int):
             futs = {}
             for k, ids in pending.items():
                 tries[k] += 1
-                futs[pool.submit(run_batch, payload, ids, spec.points[ids])] = k
+                futs[pool.submit(batch_text, payload, ids, spec.points[ids])] = k
             broken = False
             while futs and not broken:
                 done, _ = wait(futs, return_when=FIRST_COMPLETED)
                 for f in done:
                     k = futs.pop(f)
                     try:
-                        rows = f.result()
+                        text = f.result()
                     except BrokenProcessPool:
                         broken = True  # a worker died: rebuild, retry what is left
                         continue
-                    sink(k, rows)
+                    sink(k, text)
                     pending.pop(k)
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -227,14 +211,14 @@ def _processes(spec, batches, sink, workers: int):
 def _lost_rows(spec, ids, why):
     from .evaluate import _raised
 
-    cols = columns(spec.payload())[len(spec.keys) + 1 :]
+    cols = columns(spec.payload())
     rows = []
     for i in ids:
         r = {"point": i, **{k: float(v) for k, v in zip(spec.keys, spec.points[i])}}
-        r = _raised(r, RuntimeError(why), cols)
+        r = _raised(r, RuntimeError(why), cols[len(spec.keys) + 1 :])
         r["quantity"], r["diagnosis"] = "worker_lost", why
         rows.append(r)
-    return rows
+    return len(rows), _rows_text(cols, rows)
 
 
 def dask_client(scheduler: str, workers: Optional[int]):
@@ -271,7 +255,7 @@ def _dask(spec, batches, sink, client):
     digest = spec.digest()[:16]
     futs = [
         client.submit(
-            run_batch,
+            batch_text,
             payload,
             ids,
             spec.points[ids],
@@ -332,10 +316,11 @@ def run(
     prog = progress if progress is not None else Progress(spec.n_points, spec.n_points - n_left)
     fh = open(table, "a", newline="")
 
-    def sink(k, rows):
-        fh.write(_rows_text(cols, rows))  # one write per batch, then flushed
+    def sink(k, text):
+        n, body = text  # (rows, their CSV lines): formatted by the worker
+        fh.write(body)  # one write per batch, then flushed
         fh.flush()
-        prog.add(len(rows))
+        prog.add(n)
 
     t0 = time.perf_counter()
     cluster = None
