@@ -289,6 +289,7 @@ class EquilibriumSolver:
             fast = HAVE_NUMBA
         self.fast = bool(fast)
         self.from_last_grasp = bool(from_last_grasp)
+        self._memo = None  # (target, continuation's answer, its refusal): _continuation_once
         self.strategy = CompiledNewton(self) if self.fast else ReferenceNewton(self)
         self.reset()
 
@@ -510,7 +511,7 @@ class EquilibriumSolver:
             # and return this one flagged if there is none
             saddle = (z, it, r, ex)
         try:
-            z, it, ex = self._continuation(th1, th2)
+            z, it, ex = self._continuation_once(th1, th2)
         except NoEquilibrium:
             if saddle is None:
                 raise
@@ -524,6 +525,23 @@ class EquilibriumSolver:
         if res.is_grasp:  # where the warm-started continuation starts next time
             self._grasp = (th1, th2, z, ex, res.hessian_eigenvalues)
         return res
+
+    def _continuation_once(self, th1, th2):
+        """:meth:`_continuation`, remembered for the last target where it depends on the
+        target alone (``from_last_grasp`` false): a sweep solves a non-grasp twice, from the
+        warm start and from the initial pose, and the continuation is the same both times."""
+        if self.from_last_grasp:
+            return self._continuation(th1, th2)
+        memo = self._memo
+        if memo is None or memo[0] != (th1, th2):
+            try:
+                memo = ((th1, th2), self._continuation(th1, th2), None)
+            except NoEquilibrium as e:
+                memo = ((th1, th2), None, e)
+            self._memo = memo
+        if memo[2] is not None:
+            raise memo[2]
+        return memo[1]
 
     def _continuation(self, th1, th2):
         """Follow the branch of minima to (θ1, θ2): (z, iterations, Stationary)."""

@@ -359,3 +359,27 @@ def test_from_last_grasp_false_continues_from_the_symmetric_grasp_only(monkeypat
     with pytest.raises(NoEquilibrium) as fresh:
         EquilibriumSolver().solve(R(-15.0), R(25.0))
     assert str(ei.value) == str(fresh.value)
+
+
+def test_a_repeated_target_reuses_the_continuation_without_the_last_grasp(monkeypatch):
+    """from_last_grasp=False: the continuation depends on the target alone, so solving the
+    same non-grasp again (a sweep does, from the initial pose) runs it once, same answer."""
+    s = EquilibriumSolver(from_last_grasp=False)
+    calls = []
+    cont = s._continuation
+    monkeypatch.setattr(s, "_continuation", lambda *a: calls.append(a) or cont(*a))
+
+    def verdict():
+        try:
+            r = s.solve(R(-15.0), R(25.0))  # beyond the fold (Table II motion 7)
+            return r.stability, tuple(r.pose)
+        except NoEquilibrium as e:
+            return str(e)
+
+    first = verdict()
+    s.reset()
+    assert verdict() == first and len(calls) == 1
+    with pytest.raises(NoEquilibrium):
+        s.solve(R(-16.0), R(26.0))  # another continuation: the memo holds the last one only
+    s.reset()
+    assert verdict() == first and len(calls) == 3
