@@ -141,10 +141,6 @@ def main(argv=None) -> int:
             )
         ),
     }
-    cluster = LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    )
-    client = Client(cluster)
     lines = [
         f"load average at the start: {os.getloadavg()[0]:.1f} (2 cores); x = wall speed-up, "
         f"cpu x = speed-up on CPU time (serial CPU / (2 workers' CPU / 2))",
@@ -153,14 +149,25 @@ def main(argv=None) -> int:
         "LocalCluster 2 (points/s, x, cpu x) |",
         "|---|---|---|---|---|",
     ]
+    wall = {}
+    # serial and processes before the cluster exists: its scheduler runs in this process
+    # and would add its CPU to the serial figure
     for key, spec in specs.items():
         # warm every backend once on a few points (kernel load / JIT is not throughput)
         warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
-        for kw in ({"workers": 1}, {"workers": 2}, {"client": client}):
-            timed(warm, d / f"warm-{key}-{len(kw)}-{id(kw)}", **kw)
-        ts = timed(spec, d / f"{key}-serial", workers=1)
-        tp = timed(spec, d / f"{key}-procs", workers=2)
-        tc = timed(spec, d / f"{key}-dask", client=client)
+        for w in (1, 2):
+            timed(warm, d / f"warm-{key}-{w}", workers=w)
+        wall[key, "serial"] = timed(spec, d / f"{key}-serial", workers=1)
+        wall[key, "procs"] = timed(spec, d / f"{key}-procs", workers=2)
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    client = Client(cluster)
+    for key, spec in specs.items():
+        warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
+        timed(warm, d / f"warm-{key}-dask", client=client)
+        wall[key, "dask"] = timed(spec, d / f"{key}-dask", client=client)
+        ts, tp, tc = (wall[key, b] for b in ("serial", "procs", "dask"))
         n = spec.n_points
         for other in ("procs", "dask"):
             assert (d / f"{key}-{other}" / "results.csv").read_bytes() == (
