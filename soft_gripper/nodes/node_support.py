@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, Optional, Sequence
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -51,6 +52,9 @@ __all__ = [
     'follow_sim_clock',
     'switch_to_sim_clock',
     'make_executor',
+    'jitter_us',
+    'private_node',
+    'close_private_node',
     'run',
     'refuse',
     'accept',
@@ -349,6 +353,27 @@ def hidden_node(owner: Node, name: str) -> Node:
     )
 
 
+def jitter_us(intervals, period_s: float) -> Dict[str, float]:
+    """Tick jitter of one diagnostics window, µs: ``|interval − period|`` as its median,
+    99th percentile and maximum (``jitter_p50_us``, ``jitter_p99_us``, ``jitter_max_us``;
+    zero for a window without intervals).
+
+    Parameters
+    ----------
+    intervals : array_like, shape (n,)
+        Wall times between consecutive ticks, s.
+    period_s : float
+        The loop's period, s.
+    """
+    iv = np.asarray(intervals, float)
+    jit = np.abs(iv - period_s) if iv.size else np.zeros(1)
+    return {
+        'jitter_p50_us': float(np.percentile(jit, 50) * 1e6),
+        'jitter_p99_us': float(np.percentile(jit, 99) * 1e6),
+        'jitter_max_us': float(jit.max() * 1e6),
+    }
+
+
 def make_executor(context=None):
     """rclpy's EventsExecutor (C++) where available, else the SingleThreadedExecutor.
 
@@ -368,6 +393,56 @@ def make_executor(context=None):
         except (ImportError, AttributeError):  # pragma: no cover - older rclpy
             pass
     return SingleThreadedExecutor(context=context)
+
+
+def private_node(name: str, domain_id: int, executor: Optional[Callable[..., Any]] = None):
+    """A node in an rclpy context of its own on ``domain_id``, added to an executor.
+
+    For a process that watches a graph beside its own work (the demo's observer, the tests'
+    node): no signal handlers, so Ctrl-C stays the caller's; if the node or the executor
+    cannot be made, the context is shut down again before the error propagates.
+
+    Parameters
+    ----------
+    name : str
+        The node's name.
+    domain_id : int
+        ``ROS_DOMAIN_ID`` of the context.
+    executor : callable, optional
+        The executor class (called with ``context=``); :func:`make_executor` by default.
+
+    Returns
+    -------
+    (Context, Node, Executor)
+    """
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    rclpy.init(
+        args=[],
+        context=context,
+        domain_id=domain_id,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    try:
+        node = rclpy.create_node(name, context=context)
+        spinner = (executor or make_executor)(context=context)
+        spinner.add_node(node)
+    except Exception:
+        context.try_shutdown()
+        raise
+    return context, node, spinner
+
+
+def close_private_node(context, node, executor) -> None:
+    """Undo :func:`private_node`: stop the executor, destroy the node, and shut the context
+    down even if either of those fails."""
+    try:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
 
 
 def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = None) -> int:
