@@ -60,6 +60,17 @@ def spec_file(d: Path, name: str, data: dict) -> Path:
     return p
 
 
+def table1_map(d: Path, name: str, n: int):
+    """The Table I predictor map over [-30, 30]^2 deg, n x n."""
+    grid = {"start": -30.0, "stop": 30.0, "num": n}
+    data = {
+        "scene": "table2",
+        "compute": "predict",
+        "grid": {"theta1_deg": grid, "theta2_deg": grid},
+    }
+    return load_spec(spec_file(d, name, data))
+
+
 def _cpu(client=None) -> float:
     """CPU seconds so far of this process, its reaped children (the local process pools,
     shut down after each sweep) and, with a Dask client, the cluster's worker processes."""
@@ -115,19 +126,8 @@ def main(argv=None) -> int:
 
     d = Path(tempfile.mkdtemp(prefix="sweep-bench-"))
     ident_json(d / "ident.json")
-    grid = {"start": -30.0, "stop": 30.0, "num": a.map_n}
     specs = {
-        "map": load_spec(
-            spec_file(
-                d,
-                "table1_map",
-                {
-                    "scene": "table2",
-                    "compute": "predict",
-                    "grid": {"theta1_deg": grid, "theta2_deg": grid},
-                },
-            )
-        ),
+        "map": table1_map(d, "table1_map", a.map_n),
         "mc": load_spec(
             spec_file(
                 d,
@@ -225,18 +225,7 @@ def main(argv=None) -> int:
         )
     )
     if a.map_big:
-        g = {"start": -30.0, "stop": 30.0, "num": a.map_big}
-        big_map = load_spec(
-            spec_file(
-                d,
-                "table1_map_big",
-                {
-                    "scene": "table2",
-                    "compute": "predict",
-                    "grid": {"theta1_deg": g, "theta2_deg": g},
-                },
-            )
-        )
+        big_map = table1_map(d, "table1_map_big", a.map_big)
         t = timed(big_map, d / "map-big", workers=2)
         c = CPU["map-big"][1]
         n = big_map.n_points
