@@ -4,8 +4,10 @@ Which experiment a parameter comes from (docs/identification.md): the
 static experiment (settled windows) is used whenever the bags have settled
 windows and a requested parameter is excited by it (E, W_obj, the encoder
 offsets); the replay whenever one is excited only by motion (c_n, c_t, I_f);
-a press table whenever given.  A requested parameter that no available
-experiment excites is refused, saying what to record.
+a press table whenever given; the actuator experiment (efforts against the
+commanded torques) for a torque constant, from every bag with commands.  A
+requested parameter that no available experiment excites is refused, saying
+what to record.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ def identify(
     press_tables: Sequence = (),
     starts: int = 1,
     replay_every: int = 10,
+    prescribed: bool = False,
     progress: Optional[Callable[[str], None]] = None,
     series=None,
 ) -> Identification:
@@ -70,6 +73,11 @@ def identify(
         Fingertip-press CSVs (θ_p, d, force).
     starts : int
         Multi-start over local processes (:func:`~.estimate.fit`).
+    prescribed : bool
+        Fit the parameters excited by motion (c_n, c_t) to the object's motion
+        with the recorded joint angles prescribed (:class:`~.replay.PrescribedReplay`,
+        Python BDF: ~30x slower a run than the closed-loop replay) instead of the
+        closed-loop replay of the scene's PID.
     series : sequence of RecordedSeries, optional
         Already-read recordings instead of ``bags``.
 
@@ -83,9 +91,10 @@ def identify(
         No experiment in the data excites a requested parameter.
     """
     from ..io.series import read_series
+    from .actuator import ActuatorExperiment
     from .estimate import fit as run_fit
     from .press import PressExperiment, read_press_table
-    from .replay import ReplayExperiment
+    from .replay import REPLAY_DIFF_STEP, PrescribedReplay, ReplayExperiment
     from .static import StaticExperiment, settled_windows
 
     params = resolve(fit)
@@ -109,15 +118,26 @@ def identify(
             notes += e.excluded
             if e.windows:
                 experiments.append(e)
-    if any(p.experiments == ('replay',) for p in params):
+    if any(set(p.experiments) <= {'replay', 'prescribed'} for p in params):
+        run = PrescribedReplay if prescribed else ReplayExperiment
         for s, W in zip(series, windows_per):
-            experiments.append(ReplayExperiment(scene, s, W, every=replay_every))
+            experiments.append(run(scene, s, W, every=replay_every))
+    if 'actuator' in wants:
+        for s, W in zip(series, windows_per):
+            if len(s.t_cmd):
+                experiments.append(ActuatorExperiment(s, W))
     for path in press_tables:
         experiments.append(PressExperiment(read_press_table(path), str(path)))
     have = {e.name for e in experiments}
     for p in params:
         if not have & set(p.experiments):
-            what = 'settled windows' if 'static' in p.experiments else 'a recorded run'
+            what = (
+                'settled windows'
+                if 'static' in p.experiments
+                else 'commanded torques'
+                if 'actuator' in p.experiments
+                else 'a recorded run'
+            )
             raise IdentifyInputError(
                 f'{p.name}: nothing in the data identifies it (no {what}: '
                 f'{sum(len(W) for W in windows_per)} settled window(s) found); record '
@@ -129,7 +149,7 @@ def identify(
         params,
         starts=starts,
         progress=progress,
-        diff_step=1e-4 if 'replay' in have else 1e-6,
+        diff_step=REPLAY_DIFF_STEP if have & {'replay', 'prescribed'} else 1e-6,
     )
     return Identification(scene, result, experiments, notes, series)
 

@@ -32,6 +32,13 @@ __all__ = ['FitResult', 'fit', 'apply', 'CORR_LIMIT', 'REL_LIMIT', 'Z95']
 CORR_LIMIT = 0.98
 REL_LIMIT = 0.5
 Z95 = 1.959963984540054
+#: least_squares' stopping rules.  The variables are scaled to O(1) and the cost is about
+#: m/2 at the optimum: a relative cost decrease of FTOL is a move of ~sqrt(2 m FTOL / m)
+#: ~ 1e-4 standard errors, a relative step of XTOL below 1e-2 of the smallest relative
+#: standard error met (E from the static windows, ~1e-4): both stop the iteration once it
+#: only moves the estimate by a small fraction of its interval; tighter rules spent their
+#: evaluations chasing the forward runs' integration noise (docs/identification.md, Speed)
+XTOL, FTOL, GTOL = 1e-6, 1e-8, 1e-8
 #: a failed model evaluation (no equilibrium, a run leaving validity) costs this per residual
 FAILED_RESIDUAL = 1e4
 
@@ -48,6 +55,7 @@ CHANNEL_UNITS = {
     'u1': (1.0, 'N*m'),
     'u2': (1.0, 'N*m'),
     'force': (1.0, 'N'),
+    'k_effort': (1.0, 'N*m'),
 }
 
 
@@ -60,11 +68,26 @@ def apply(scene, params: Sequence[Fittable], values: Sequence[float]):
             section, key = p.scene_key.split('.')
             assert section == 'gripper', p.scene_key
             gripper[key] = float(v)
-        else:
+        elif p.name.startswith('joint_offset.'):
             offsets[1 if p.name == 'joint_offset.left' else 0] = float(v)
     if gripper:
         scene = dataclasses.replace(scene, gripper=dataclasses.replace(scene.gripper, **gripper))
     return scene, offsets
+
+
+def measurement(params: Sequence[Fittable], values: Sequence[float]) -> Dict[str, float]:
+    """The measurement-model parameters other than the offsets (name -> value), e.g. the
+    actuators' torque constants; an experiment that reads them has ``takes_measurement``."""
+    return {
+        p.name: float(v)
+        for p, v in zip(params, values)
+        if p.scene_key is None and not p.name.startswith('joint_offset.')
+    }
+
+
+def _call(e, method: str, sc, off, meas):
+    f = getattr(e, method)
+    return f(sc, off, meas) if getattr(e, 'takes_measurement', False) else f(sc, off)
 
 
 @dataclass
@@ -147,7 +170,8 @@ def _objective(scene, experiments, params, scale, counter):
         values = x * scale
         try:
             sc, off = apply(scene, params, values)
-            return np.concatenate([e.residuals(sc, off) for e in experiments])
+            meas = measurement(params, values)
+            return np.concatenate([_call(e, 'residuals', sc, off, meas) for e in experiments])
         except (ValueError, ArithmeticError, np.linalg.LinAlgError, RuntimeError):
             # no equilibrium, a run that left validity, a refused parameter: a wall
             counter['failed'] += 1
@@ -175,9 +199,9 @@ def _solve_one(scene, experiments, params, start, scale, lo, hi, diff_step, max_
         method='trf',
         diff_step=diff_step,
         max_nfev=max_nfev,
-        xtol=1e-10,
-        ftol=1e-10,
-        gtol=1e-10,
+        xtol=XTOL,
+        ftol=FTOL,
+        gtol=GTOL,
     )
     return res, counter
 
@@ -286,21 +310,17 @@ def fit(
     m, n = len(res.fun), len(params)
     dof = max(m - n, 1)
     s2 = 2.0 * float(res.cost) / dof
-    J = np.asarray(res.jac, float)
-    try:
-        cov_x = np.linalg.inv(J.T @ J) * s2
-    except np.linalg.LinAlgError:
-        cov_x = np.full((n, n), np.inf)
-    cov = cov_x * np.outer(scale, scale)
+    cov = _covariance(np.asarray(res.jac, float), s2) * np.outer(scale, scale)
     with np.errstate(invalid='ignore', divide='ignore'):
         se = np.sqrt(np.clip(np.diag(cov), 0, None))
         corr = cov / np.outer(se, se)
     se = np.where(np.isfinite(se), se, np.inf)
     # residual RMS per channel, in shown units, at the optimum
     sc, off = apply(scene, params, value)
+    meas = measurement(params, value)
     sq: Dict[str, list] = {}
     for e in experiments:
-        raw = e.raw_residuals(sc, off)
+        raw = _call(e, 'raw_residuals', sc, off, meas)
         for ch in np.unique(e.channels):
             sq.setdefault(str(ch), []).append(raw[e.channels == ch])
     rms, units = {}, {}
@@ -347,9 +367,31 @@ def fit(
     )
 
 
+def _covariance(J: np.ndarray, s2: float) -> np.ndarray:
+    """s² (JᵀJ)⁻¹ of the scaled variables, (n, n), from the SVD of J (m, n).
+
+    A direction whose singular value is below sqrt(eps) of the largest is not resolved
+    by a finite-difference Jacobian (nor by the data): every parameter in it gets an
+    infinite variance.  ``inv(JᵀJ)`` of such a J returned round-off instead, once even
+    zero variances, so that two inseparable parameters passed as identifiable.
+    """
+    n = J.shape[1]
+    if not np.all(np.isfinite(J)):
+        return np.full((n, n), np.inf)
+    _, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = sv > math.sqrt(np.finfo(float).eps) * max(sv[0], 1e-300)
+    V = Vt[keep].T
+    cov = (V / sv[keep] ** 2) @ V.T * s2
+    if not keep.all():
+        lost = np.any(np.abs(Vt[~keep]) > 1e-8, axis=0)
+        cov[lost, :] = np.inf
+        cov[:, lost] = np.inf
+    return cov
+
+
 def _current(scene, p: Fittable) -> float:
     if p.scene_key is None:
-        return 0.0
+        return p.default
     section, key = p.scene_key.split('.')
     return float(getattr(getattr(scene, section), key))
 

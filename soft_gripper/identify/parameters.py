@@ -16,8 +16,13 @@ Experiments (docs/identification.md):
     the recorded run replayed through the scene's schedule (closed loop: the
     scene's PID drives the model's fingers), against the recorded joint
     angles, rates, efforts and the measured pose;
+``prescribed``
+    the object's motion with the recorded joint angles prescribed (fingers'
+    dynamics off), against the measured pose (``identify(prescribed=True)``);
 ``press``
-    a fingertip-press table (θ_p, d, force: the Fig. 7 experiment).
+    a fingertip-press table (θ_p, d, force: the Fig. 7 experiment);
+``actuator``
+    the measured joint efforts against the commanded torques (effort = k·command).
 """
 
 from __future__ import annotations
@@ -75,6 +80,8 @@ class Fittable:
     ident_abs: Optional[float] = None
     #: scale of the optimiser's variable when the start value is 0 (parameter units)
     typical: float = 1.0
+    #: start value of a measurement-model parameter (no scene key): 0 for an offset
+    default: float = 0.0
 
     def scale(self, start: float) -> float:
         return abs(start) if start != 0 else self.typical
@@ -130,21 +137,38 @@ def _joint_offset(side: str) -> Fittable:
     )
 
 
+def _torque_constant(side: str) -> Fittable:
+    """The torque constant of one joint's actuator: measured effort = k · commanded torque."""
+    excite = (
+        '/effort_controller/commands beside the efforts on /joint_states, over motions and '
+        'holds with different torques'
+    )
+    # not a scene key (the pinch model takes the delivered torque): reported only
+    return Fittable(
+        f'actuator.k_{side}', f'k_{side}', '1', ('actuator',), excite, lo=0.0, default=1.0
+    )
+
+
 FITTABLE: Tuple[Fittable, ...] = (
     _gripper(
-        'E', 'E', ('static', 'replay', 'press'), _HOLD + ', or a fingertip-press table', 1e-3, 'kPa'
+        'E',
+        'E',
+        ('static', 'replay', 'prescribed', 'press'),
+        _HOLD + ', or a fingertip-press table',
+        1e-3,
+        'kPa',
     ),
     _gripper(
         'c_n',
         'c_n',
-        ('replay',),
+        ('replay', 'prescribed'),
         'fast squeezing motions (set-point steps that change the fingertip deformation '
         'quickly), with the object pose measured at >= 200 Hz',
     ),
     _gripper(
         'c_t',
         'c_t',
-        ('replay',),
+        ('replay', 'prescribed'),
         'fast asymmetric motions that roll the object (steps between set-points like '
         '[20, -10] and [-10, 20] deg), with the object pose measured at >= 200 Hz',
     ),
@@ -167,11 +191,15 @@ FITTABLE: Tuple[Fittable, ...] = (
         'kg*mm^2',
     ),
     *(_joint_offset(side) for side in ('right', 'left')),
+    *(_torque_constant(side) for side in ('right', 'left')),
 )
 _BY_NAME = {p.name: p for p in FITTABLE}
 _BY_SHORT = {p.short: p for p in FITTABLE}
 #: ``--fit offsets`` asks for both encoder offsets
-_GROUPS = {'offsets': ('joint_offset.right', 'joint_offset.left')}
+_GROUPS = {
+    'offsets': ('joint_offset.right', 'joint_offset.left'),
+    'torque_constants': ('actuator.k_right', 'actuator.k_left'),
+}
 
 
 class UnknownParameter(ValueError):
@@ -179,7 +207,10 @@ class UnknownParameter(ValueError):
 
 
 def fittable_names() -> str:
-    return ', '.join(f'{p.name} ({p.short})' for p in FITTABLE) + ', offsets (both offsets)'
+    return (
+        ', '.join(f'{p.name} ({p.short})' for p in FITTABLE)
+        + ', offsets (both offsets), torque_constants (both)'
+    )
 
 
 def resolve(names: Sequence[str]) -> Tuple[Fittable, ...]:

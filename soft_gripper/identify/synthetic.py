@@ -29,6 +29,13 @@ class Noise:
     pose_m: float = 1e-4
     pose_rad: float = math.radians(0.1)
     velocity_rad_s: float = 1e-3
+    #: each draw puts the encoders' count boundaries at a random sub-count phase.  A
+    #: settled angle's quantisation error is one constant per hold, set by where the true
+    #: angle falls between two counts; with the grid fixed, noise draws of one run all
+    #: share that error, and their estimates one bias (measured: a mean z of 0.4-0.85 of
+    #: the offsets over 30 draws of Table II, spread 1.0), which is no property of the
+    #: intervals.  On a real gripper that phase differs from run to run.
+    encoder_phase: bool = True
 
 
 NOISE = Noise()
@@ -45,15 +52,19 @@ def with_offsets(scene, offsets):
     return dataclasses.replace(scene, motions=motions)
 
 
-def noisy_channels(result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0, 0.0)) -> dict:
+def noisy_channels(
+    result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0, 0.0), torque_constant=(1.0, 1.0)
+) -> dict:
     """The measured channels of a run: dict of ``t``, ``position``, ``velocity``, ``effort``,
-    ``command`` ((n, 2) each), ``t_pose``, ``pose`` ((n, 3))."""
+    ``command`` ((n, 2) each), ``t_pose``, ``pose`` ((n, 3)).
+
+    The run's joint torque is what the actuators delivered; with ``torque_constant`` k
+    (per joint) the drive was commanded ``torque / k`` (effort = k · command)."""
     rng = np.random.default_rng(seed)
     c = result.column
     t = c('t')
     q = 2.0 * math.pi / noise.encoder_counts
     th = np.column_stack([c('theta1'), c('theta2')]) + np.asarray(offsets, float)
-    pos = np.round(th / q) * q
     vel = np.column_stack([c('theta1d'), c('theta2d')])
     vel = vel + rng.normal(0.0, noise.velocity_rad_s, vel.shape)
     u = np.column_stack([c('u1'), c('u2')])
@@ -62,12 +73,15 @@ def noisy_channels(result, *, noise: Noise = NOISE, seed: int = 0, offsets=(0.0,
     pose = pose + rng.normal(0.0, 1.0, pose.shape) * np.array(
         [noise.pose_m, noise.pose_m, noise.pose_rad]
     )
+    # drawn last, so the other channels' noise of a seed is what it was without the phase
+    phase = rng.uniform(0.0, q, 2) if noise.encoder_phase else np.zeros(2)
+    pos = np.round((th + phase) / q) * q - phase
     return {
         't': t,
         'position': pos,
         'velocity': vel,
         'effort': eff,
-        'command': u,
+        'command': u / np.asarray(torque_constant, float),
         't_pose': t,
         'pose': pose,
     }
@@ -83,6 +97,7 @@ def record_synthetic(
     pose_topic: str = '/object_pose/simulated',
     overwrite: bool = False,
     result=None,
+    torque_constant=(1.0, 1.0),
     **simulate_kwargs,
 ):
     """Simulate ``scene`` (with encoder ``offsets``) and write its noisy recording as a bag.
@@ -97,7 +112,9 @@ def record_synthetic(
 
     if result is None:
         result = simulate(with_offsets(scene, offsets), **simulate_kwargs)
-    ch = noisy_channels(result, noise=noise, seed=seed, offsets=offsets)
+    ch = noisy_channels(
+        result, noise=noise, seed=seed, offsets=offsets, torque_constant=torque_constant
+    )
     write_series(
         path,
         ch['t'],

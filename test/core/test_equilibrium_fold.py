@@ -313,3 +313,73 @@ def test_the_warm_path_continues_from_the_last_grasp_where_newton_finds_the_sadd
     assert a.is_grasp and b.is_grasp and a.method == b.method == "continuation"
     assert a.iterations < b.iterations
     np.testing.assert_allclose(a.pose, b.pose, rtol=0, atol=1e-12)
+
+
+def test_no_contact_is_refused_before_any_newton_solve(monkeypatch):
+    """The early exit: with the symmetric grasp's gap (closed form, equal to contact_gaps')
+    open, solve() refuses at once, from any warm start (a grasp map's cheapest half)."""
+    from soft_gripper.core.equilibrium import contact_gaps, symmetric_gap
+
+    for deg in (-20.0, 0.0, 2.0, 3.5, 10.0):
+        tb = R(deg)
+        assert symmetric_gap(NARROW, tb) == pytest.approx(
+            contact_gaps(NARROW, tb, tb)[0], abs=1e-16
+        )
+    solver = EquilibriumSolver(NARROW)
+    solver.solve(R(8.0), R(8.0))  # a warm start and a last grasp to continue from
+
+    def newton(*a, **k):
+        raise AssertionError("Newton ran where the gap says no contact")
+
+    monkeypatch.setattr(solver.strategy, "newton", newton)
+    with pytest.raises(NoEquilibrium) as ei:
+        solver.solve(R(-1.0), R(5.0))  # mean angle 2 deg: open, with a half-difference
+    assert ei.value.quantity == "no_contact"
+
+
+def test_from_last_grasp_false_continues_from_the_symmetric_grasp_only(monkeypatch):
+    """A sweep's solver (from_last_grasp=False) never starts the continuation at the grasp
+    of the point before: beyond the fold it reaches the same verdict as a fresh solver."""
+    origins = []
+    solvers = {f: EquilibriumSolver(from_last_grasp=f) for f in (True, False)}
+    for flag, s in solvers.items():
+        follow = s._follow
+
+        def spy(start, z, ex, lam, target, origin, follow=follow, flag=flag):
+            origins.append((flag, origin))
+            return follow(start, z, ex, lam, target, origin)
+
+        monkeypatch.setattr(s, "_follow", spy)
+        s.solve(R(-10.0), R(20.0))  # a grasp (Table II motion 4)
+        with pytest.raises(NoEquilibrium) as ei:
+            s.solve(R(-15.0), R(25.0))  # beyond the fold (motion 7)
+        assert ei.value.quantity == "fold"
+    assert (True, "the last grasp") in origins
+    assert [o for f, o in origins if not f and o == "the last grasp"] == []
+    with pytest.raises(NoEquilibrium) as fresh:
+        EquilibriumSolver().solve(R(-15.0), R(25.0))
+    assert str(ei.value) == str(fresh.value)
+
+
+def test_a_repeated_target_reuses_the_continuation_without_the_last_grasp(monkeypatch):
+    """from_last_grasp=False: the continuation depends on the target alone, so solving the
+    same non-grasp again (a sweep does, from the initial pose) runs it once, same answer."""
+    s = EquilibriumSolver(from_last_grasp=False)
+    calls = []
+    cont = s._continuation
+    monkeypatch.setattr(s, "_continuation", lambda *a: calls.append(a) or cont(*a))
+
+    def verdict():
+        try:
+            r = s.solve(R(-15.0), R(25.0))  # beyond the fold (Table II motion 7)
+            return r.stability, tuple(r.pose)
+        except NoEquilibrium as e:
+            return str(e)
+
+    first = verdict()
+    s.reset()
+    assert verdict() == first and len(calls) == 1
+    with pytest.raises(NoEquilibrium):
+        s.solve(R(-16.0), R(26.0))  # another continuation: the memo holds the last one only
+    s.reset()
+    assert verdict() == first and len(calls) == 3
