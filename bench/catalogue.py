@@ -173,10 +173,10 @@ def section(rows: list, argv: list) -> str:
         "*process* is the whole process's wall time (cold: interpreter, imports, kernels, the "
         "run, the JSON), *process CPU* the CPU time it used (user + system), *integration* "
         f"the run alone (wall). Target ≤ {TARGET_S:g} s per scene. "
-        "One run, shared machine: single cold runs taken while other jobs loaded the machine "
-        f"({platform.machine()}, {os.cpu_count()} cores, load average {load} at the end), so "
-        "the wall times are upper figures and the CPU column is the closer estimate of an "
-        "idle machine's wall time.",
+        f"One run of single cold processes ({platform.machine()}, {os.cpu_count()} cores, "
+        f"load average {load} at the end; where other jobs load the machine the wall times "
+        "are upper figures and the CPU column is the closer estimate of an idle machine's "
+        "wall time).",
         "",
         f"    {cmd}",
         "",

@@ -80,4 +80,4 @@ def test_the_docs_section_is_replaced_and_the_rest_kept(cat, tmp_path):
     assert "old table" not in text and text.count(cat.BEGIN) == 1
     assert "| a | radau | analytic | rtol 1e-06 |" in text
     assert "(> target)" in text and "Beyond the target in wall time: b;" in text
-    assert "one run, shared machine" in text.lower()
+    assert "one run of single cold processes" in text.lower() and "load average" in text
