@@ -150,20 +150,18 @@ def _ident(d, scale_E=0.03, scale_kp=0.05):
     )
 
 
+def _monte_carlo_spec(d, n, **normal):
+    """A Monte Carlo spec over short.yaml (written by the caller) from _ident's estimate."""
+    _ident(d)
+    samples = {"n": n, "seed": 11, "normal": {"from": "ident.json", **normal}}
+    return load_spec(
+        write(d, "mc.yaml", {"scene": "short.yaml", "compute": "simulate", "samples": samples})
+    )
+
+
 def test_far_inside_the_stable_region_every_sample_holds(tmp_path):
     write(tmp_path, "short.yaml", SHORT_SCENE)
-    _ident(tmp_path)
-    spec = load_spec(
-        write(
-            tmp_path,
-            "mc.yaml",
-            {
-                "scene": "short.yaml",
-                "compute": "simulate",
-                "samples": {"n": 8, "seed": 11, "normal": {"from": "ident.json"}},
-            },
-        )
-    )
+    spec = _monte_carlo_spec(tmp_path, 8)
     assert np.std(spec.points[:, 0]) > 1e3  # the samples do differ
     run(spec, tmp_path / "out", workers=1, progress=Quiet())
     s = summarise(spec, _rows(tmp_path / "out"))
@@ -174,18 +172,7 @@ def test_far_inside_the_stable_region_every_sample_holds(tmp_path):
 
 def test_covariance_shrunk_to_zero_gives_the_nominal_run_for_every_sample(tmp_path):
     short = write(tmp_path, "short.yaml", SHORT_SCENE)
-    _ident(tmp_path)
-    spec = load_spec(
-        write(
-            tmp_path,
-            "mc.yaml",
-            {
-                "scene": "short.yaml",
-                "compute": "simulate",
-                "samples": {"n": 3, "seed": 11, "normal": {"from": "ident.json", "scale": 0.0}},
-            },
-        )
-    )
+    spec = _monte_carlo_spec(tmp_path, 3, scale=0.0)
     run(spec, tmp_path / "out", workers=1, progress=Quiet())
     rows = _rows(tmp_path / "out")
     nominal = simulate(load_scene(short))  # the scene itself, no sweep involved
