@@ -95,7 +95,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..io import bags
-from .node_support import follow_sim_clock, make_executor
+from .node_support import follow_sim_clock, init_with_stop_signals, make_executor
 
 __all__ = ['BagRecorder', 'main', 'rosbags_qos', 'message_class']
 
@@ -436,21 +436,9 @@ def _drain(node: 'BagRecorder', executor) -> None:
 
 def main(args=None) -> int:
     """Console script ``bag_recorder``."""
-    from rclpy.signals import SignalHandlerOptions
-
-    # Ctrl-C / SIGTERM end the spin loop, not the context: rclpy's own handler shuts the
-    # context down at once, and the messages still queued in the subscriptions are lost
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
-
-    def _on_signal(signum, frame):
-        if stop:  # a second Ctrl-C: stop draining
-            raise KeyboardInterrupt
-        stop.append(signum)
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _on_signal)
-        signal.siginterrupt(sig, False)
+    # Ctrl-C / SIGTERM end the spin loop, not the context: the messages still queued in
+    # the subscriptions are drained into the bag before it closes
+    stop, _ = init_with_stop_signals(args)
     try:
         node = BagRecorder()
     except bags.BagError as e:
@@ -469,7 +457,7 @@ def main(args=None) -> int:
     next_flush = time.monotonic() + node.flush_period_s
     try:
         node.start()
-        while rclpy.ok() and not stop:
+        while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
             if now >= next_discovery:

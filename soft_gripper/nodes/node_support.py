@@ -445,6 +445,41 @@ def close_private_node(context, node, executor) -> None:
         context.try_shutdown()
 
 
+def init_with_stop_signals(args: Optional[Sequence[str]] = None):
+    """``rclpy.init`` with Ctrl-C / SIGTERM setting an event instead of ending the context.
+
+    rclpy's own handler shuts the context down at once: a callback caught publishing dies
+    with a traceback (EventsExecutor logs it as FATAL), destroy_node can no longer send
+    anything, and what the subscriptions still hold is lost. Here the first signal sets
+    ``stop`` (the spin loop ends between two callbacks); a second raises
+    ``KeyboardInterrupt`` (do not wait for a hung callback or a long drain).
+
+    Returns
+    -------
+    stop : threading.Event
+        Set by the first SIGINT or SIGTERM.
+    previous : dict
+        The handlers replaced, by signal, to restore at exit.
+    """
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {}
+
+    def _on_signal(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, _on_signal)
+        # restart interrupted system calls (SA_RESTART) where the kernel allows it; what it
+        # does not restart (a serial drain) is handled where it happens (drives.canopen_master)
+        signal.siginterrupt(sig, False)
+    return stop, previous
+
+
 def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = None) -> int:
     """Init rclpy, build the node(s), spin until Ctrl-C or ``done``; return an exit code.
 
@@ -454,25 +489,7 @@ def run(*node_factories: Callable[[], Node], args: Optional[Sequence[str]] = Non
     A node may set ``node.done = True`` and ``node.exit_code`` to end the
     spin by itself (the sequencer does when its sequence is over).
     """
-    from rclpy.signals import SignalHandlerOptions
-
-    # Ctrl-C / SIGTERM end the spin loop between two callbacks: rclpy's own handler shuts
-    # the context down at once, so a callback caught publishing dies with a traceback
-    # (EventsExecutor logs it as FATAL) and destroy_node can no longer send anything
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    previous = {}
-
-    def _on_signal(signum, frame):
-        if stop.is_set():  # a second Ctrl-C: do not wait for a hung callback
-            raise KeyboardInterrupt
-        stop.set()
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.signal(sig, _on_signal)
-        # restart interrupted system calls (SA_RESTART) where the kernel allows it; what it
-        # does not restart (a serial drain) is handled where it happens (drives.canopen_master)
-        signal.siginterrupt(sig, False)
+    stop, previous = init_with_stop_signals(args)
     nodes = []
     code = 0
     executor = make_executor()
