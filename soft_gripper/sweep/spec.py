@@ -195,6 +195,19 @@ def _number(src, key, v) -> float:
     return float(v)
 
 
+def _refuse_unknown(src, prefix: str, mapping: Mapping, known) -> None:
+    """Refuse the first key of ``mapping`` not in ``known`` (alphabetically), naming it
+    as ``prefix + key`` with its value and the known keys."""
+    bad = sorted(set(mapping) - set(known))
+    if bad:
+        raise SpecError(
+            src,
+            prefix + str(bad[0]),
+            mapping[bad[0]],
+            f"unknown key (known: {', '.join(sorted(known))})",
+        )
+
+
 def _axis_values(src, key, ax) -> np.ndarray:
     """The values of one grid axis: ``{values: [...]}`` or ``{start, stop, num}``."""
     where = f"grid.{key}"
@@ -284,14 +297,7 @@ def read_identification(path: Path, src: str, keys=None):
 
 def _samples(src, base: Path, s: Mapping):
     """Sampled keys and an (n, k) array of their values (seeded)."""
-    unknown = set(s) - {"n", "seed", "method", "uniform", "normal"}
-    if unknown:
-        raise SpecError(
-            src,
-            f"samples.{sorted(unknown)[0]}",
-            s[sorted(unknown)[0]],
-            "unknown key (known: method, n, normal, seed, uniform)",
-        )
+    _refuse_unknown(src, "samples.", s, {"n", "seed", "method", "uniform", "normal"})
     n = s.get("n")
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise SpecError(src, "samples.n", n, "must be an integer >= 1")
@@ -332,14 +338,7 @@ def _samples(src, base: Path, s: Mapping):
             raise SpecError(
                 src, "samples.normal", norm, "must be {from: RESULT.json, scale: 1.0, keys: [...]}"
             )
-        bad = set(norm) - {"from", "scale", "keys"}
-        if bad:
-            raise SpecError(
-                src,
-                f"samples.normal.{sorted(bad)[0]}",
-                norm[sorted(bad)[0]],
-                "unknown key (known: from, keys, scale)",
-            )
+        _refuse_unknown(src, "samples.normal.", norm, {"from", "scale", "keys"})
         scale = _number(src, "samples.normal.scale", norm.get("scale", 1.0))
         if scale < 0:
             raise SpecError(src, "samples.normal.scale", scale, "must be >= 0")
@@ -378,10 +377,7 @@ def load_spec(path: str | os.PathLike) -> Spec:
         raise SpecError(str(path), "<file>", None, "does not exist")
     src = str(path)
     data = _load_yaml(path)
-    bad = set(data) - _TOP
-    if bad:
-        k = sorted(bad)[0]
-        raise SpecError(src, k, data[k], f"unknown key (known: {', '.join(sorted(_TOP))})")
+    _refuse_unknown(src, "", data, _TOP)
     compute = data.get("compute", "predict")
     if compute not in COMPUTE:
         raise SpecError(src, "compute", compute, f"must be one of {', '.join(COMPUTE)}")

@@ -39,6 +39,31 @@ def test_bad_input_is_exit_2_naming_key_and_value_before_any_work(
     assert not (tmp_path / "out" / "results.csv").exists()
 
 
+@pytest.mark.parametrize(
+    "extra, key, value",
+    [
+        ({"bogus": 3}, "bogus", "3"),  # a top-level key
+        (
+            {"samples": {"n": 2, "uniform": {"gripper.E": [2e5, 3e5]}, "seeds": 1}},
+            "samples.seeds",
+            "1",
+        ),
+        (
+            {"samples": {"n": 2, "normal": {"from": "r.json", "keys": ["E"], "sigma": 2}}},
+            "samples.normal.sigma",
+            "2",
+        ),
+    ],
+)
+def test_an_unknown_key_is_refused_naming_it_its_value_and_the_known_ones(
+    tmp_path, extra, key, value
+):
+    spec = write(tmp_path, "s.yaml", {"predict": {"theta_deg": [6, 6]}, **extra})
+    with pytest.raises(SpecError) as e:
+        load_spec(spec)
+    assert e.value.key == key and value in str(e.value) and "known:" in str(e.value), e.value
+
+
 def test_the_console_script_refuses_a_bad_spec_with_exit_2(tmp_path):
     spec = write(
         tmp_path, "s.yaml", {"grid": {"gripper.Q": [1.0]}, "predict": {"theta_deg": [6, 6]}}
