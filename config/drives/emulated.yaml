@@ -10,6 +10,11 @@ bus:
   heartbeat_period_ms: 20
   heartbeat_timeout_s: 0.5
   enable_timeout_s: 2.0
+  # The emulated drives are a Python process on the host that runs the driver, the
+  # controller and the tests: when that host is starved, their answers trail the SYNCs for
+  # the host's sake, not the bus's. A real bus keeps epos4.yaml's 0.1 s; the tests that
+  # provoke and time a lag set it back to 0.1 s themselves (test/drives/test_cia402.py).
+  max_lag_s: 0.5
 joints:
   right_finger_joint:
     node_id: 1

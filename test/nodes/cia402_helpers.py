@@ -25,7 +25,8 @@ def start_driver(
     driver, the controller, the sequencer and the test share two cores, and at 200 Hz the
     driver alone needs a third of one — a host that falls behind makes the drives' answers
     trail the SYNCs, which the driver rightly stops on (its lag check), failing the test for
-    the host's sake. The lag limit in time (0.1 s) is the same at either rate."""
+    the host's sake (emulated.yaml widens ``bus.max_lag_s`` to 0.5 s for the same reason:
+    once at start-up the answers trailed by 18 periods at 100 Hz under CI's load)."""
     from node_helpers import ros_args
 
     drv = ros_processes.start(

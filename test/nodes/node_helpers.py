@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 import re
+import signal
+import struct
 from typing import Dict, List
 
 import numpy as np
@@ -143,3 +145,101 @@ def keep_publishing_reference(ros_node, *rad, period_s: float = 0.2):
     from the time a controller subscribes; returns the timer."""
     ref = matched_publisher(ros_node, '/pid_controller/reference')
     return ros_node.node.create_timer(period_s, lambda: ref.publish(reference_msg(*rad)))
+
+
+# --------------------------------------------------------------------------- a second reader
+# A 1 kHz stream taken by the test's own subscription can lose samples in the test's
+# process (the one the test itself loads: spinning in bursts, decoding, burners beside it)
+# without the product having lost anything. A second reader in a process of its own, the
+# product's bag_recorder, takes the same topics: a step one reader misses and the other
+# has was published (the test's loss, counted and reported); a step neither has is what a
+# test may fail on as the product's.
+
+
+def cdr_stamp(raw: bytes) -> float:
+    """The header stamp (s, rounded to 1 µs) of a serialized stamped message: the header
+    comes first, after the 4-byte encapsulation (little-endian CDR, what DDS sends here)."""
+    assert raw[:2] == b'\x00\x01', f'not little-endian CDR: {raw[:4]!r}'
+    sec, nsec = struct.unpack_from('<iI', raw, 4)
+    return round(sec + nsec * 1e-9, 6)
+
+
+def missing_steps(stamps, t_last, period_s=0.001, t_first=None):
+    """The stamps (s) of the steps from ``t_first`` (default: the first of ``stamps``) to
+    ``t_last`` not among them."""
+    k = np.unique(np.round(np.asarray(list(stamps), float) / period_s).astype(np.int64))
+    if t_first is None:
+        if not k.size:
+            return np.array([t_last])
+        t_first = k[0] * period_s
+    k0 = int(round(t_first / period_s))
+    return np.setdiff1d(np.arange(k0, int(round(t_last / period_s)) + 1), k) * period_s
+
+
+def bag_messages(path) -> Dict[str, list]:
+    """{topic: [raw CDR bytes, ...]} of a bag bag_recorder wrote (read with rosbags)."""
+    from deps import require
+
+    require('rosbags')
+    from rosbags.rosbag2 import Reader
+
+    out: Dict[str, list] = {}
+    with Reader(path) as r:
+        for conn, _, data in r.messages():
+            out.setdefault(conn.topic, []).append(bytes(data))
+    return out
+
+
+class SecondReader:
+    """``bag_recorder`` in its own process, recording ``topics`` into ``out_dir / 'bag'``.
+
+    Start it before the stream starts; :meth:`stop` ends it with Ctrl-C (it writes what
+    its subscriptions hold first) and returns ``{topic: {stamp: raw CDR}}``.
+    """
+
+    def __init__(self, ros_processes, out_dir, topics):
+        self.ros_processes, self.path, self.topics = ros_processes, out_dir / 'bag', list(topics)
+        self.proc = ros_processes.start(
+            'bag_recorder',
+            '--ros-args',
+            '-p',
+            f'output:={self.path}',
+            '-p',
+            'topics:=[' + ', '.join(f"'{t}'" for t in self.topics) + ']',
+            '-p',
+            'discovery_timeout_s:=5.0',
+        )
+        ros_processes.wait_for_log(self.proc, rf'recording {len(self.topics)} topic', timeout=60)
+
+    def stop(self) -> Dict[str, dict]:
+        self.ros_processes.kill(self.proc, signal.SIGINT)
+        assert self.ros_processes.wait_for_exit(self.proc, 60) == 0, self.proc.describe()
+        bag = bag_messages(self.path)
+        return {t: {cdr_stamp(b): b for b in bag.get(t, [])} for t in self.topics}
+
+
+def union_of_readers(mine: dict, theirs: dict, msg_type, t_last: float, what: str):
+    """``{stamp: message}`` of every step either reader took, and the report line.
+
+    ``mine``: the test's ``{stamp: message}``; ``theirs``: :meth:`SecondReader.stop`'s
+    ``{stamp: raw}`` of the same topic (decoded only where the test has no message).
+    Fails naming the steps up to ``t_last`` that neither reader received.
+    """
+    from rclpy.serialization import deserialize_message
+
+    first = min(list(mine) + list(theirs) or [math.inf])
+    test_side = missing_steps(mine, t_last, t_first=first)
+    recorder_side = missing_steps(theirs, t_last, t_first=first)
+    union = {k: deserialize_message(b, msg_type) for k, b in theirs.items() if k not in mine}
+    union.update(mine)
+    lost = missing_steps(union, t_last, t_first=first)
+    line = (
+        f'{what}: steps missed by the test reader / by bag_recorder / by both: '
+        f'{len(test_side)} / {len(recorder_side)} / {len(lost)}'
+    )
+    assert not len(lost), (
+        f'{what}: {len(lost)} steps that neither the test nor bag_recorder received (of what '
+        f'the simulator must publish every step), e.g. {np.round(lost[:5], 6).tolist()} (the '
+        f'test alone missed {len(test_side)}, the recorder alone {len(recorder_side)})'
+    )
+    return union, line

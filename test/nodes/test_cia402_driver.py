@@ -33,9 +33,6 @@ def _diag(diags, node='cia402_driver'):
     return [s for d in diags for s in d.status if s.hardware_id == node]
 
 
-# a stopgap: failed once on this 2-core host's load (lag stop / test-side count), passed
-# in two fresh-clone runs; rerun until the test tells its own losses from the product's
-@pytest.mark.flaky(reruns=2)
 def test_table2_through_pid_and_cia402_driver(ros_processes, ros_node):
     """Table II by grasp_sequencer → pid_controller → cia402_driver → emulated drives."""
     from sensor_msgs.msg import JointState

@@ -8,7 +8,17 @@ import math
 
 import numpy as np
 import pytest
-from node_helpers import JOINTS, SUMMARY_RE, by_stamp, deep_qos, motion_starts, planar, stamp_s
+from node_helpers import (
+    JOINTS,
+    SUMMARY_RE,
+    SecondReader,
+    by_stamp,
+    deep_qos,
+    motion_starts,
+    planar,
+    stamp_s,
+    union_of_readers,
+)
 
 pytestmark = pytest.mark.ros
 
@@ -39,19 +49,24 @@ POSE_TOL_MM, POSE_TOL_DEG = 1e-3, 1e-3
 BEYOND_FOLD = 7
 
 
-# a stopgap: failed once on this 2-core host's load (lag stop / test-side count), passed
-# in two fresh-clone runs; rerun until the test tells its own losses from the product's
-@pytest.mark.flaky(reruns=2)
-def test_table2_end_to_end(ros_processes, ros_node):
+def test_table2_end_to_end(ros_processes, ros_node, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
+
+    from soft_gripper.nodes.messages import diagnostic_values
 
     # raw takes: the test node keeps up with the 1 kHz topics on a loaded machine
     js = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
     sim_pose = ros_node.subscribe('/object_pose/simulated', PoseStamped, deep_qos(), raw=True)
     pred_pose = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
+    diags = ros_node.subscribe('/diagnostics', DiagnosticArray, deep_qos())
 
     sim = ros_processes.start('gripper_sim', *SIM)
+    # bag_recorder beside the test's subscriptions: a joint state or pose the test's process
+    # missed (it once held 598 of motion 6's 1000 states on a loaded host) is told apart
+    # from one the simulator did not publish (node_helpers.SecondReader)
+    recorder = SecondReader(ros_processes, tmp_path, ['/joint_states', '/object_pose/simulated'])
     pid = ros_processes.start('pid_controller', *SIMTIME)
     pred = ros_processes.start('pose_predictor', *SIMTIME)
     for p in (sim, pid, pred):
@@ -68,18 +83,31 @@ def test_table2_end_to_end(ros_processes, ros_node):
     summary = SUMMARY_RE.findall(seq.stdout())
     assert len(summary) == 8, seq.stdout()
 
-    t_js = np.array([stamp_s(x) for x in js])
-    q_js = np.array([x.position for x in js])
     assert list(js[0].name) == JOINTS
-    assert np.all(np.diff(t_js) >= 0), 'joint states out of order'
-    sims, preds = by_stamp(sim_pose), by_stamp(pred_pose)
+    t_mine = np.array([stamp_s(x) for x in js])
+    assert np.all(np.diff(t_mine) >= 0), 'joint states out of order'
+    # every step of the run, from either reader (fails on a step neither received)
+    theirs = recorder.stop()
+    t_last = round(starts[-1][1] + 1.0 - 0.001, 6)
+    states, line = union_of_readers(
+        by_stamp(js), theirs['/joint_states'], JointState, t_last, '/joint_states'
+    )
+    print(line)
+    sims, line = union_of_readers(
+        by_stamp(sim_pose), theirs['/object_pose/simulated'], PoseStamped, t_last, 'poses'
+    )
+    print(line)
+    t_js = np.array(sorted(states))
+    q_js = np.array([states[t].position for t in t_js])
+    preds = by_stamp(pred_pose)
+    solver = [diagnostic_values(d) for d in diags if d.status[0].name == 'pose_predictor: solver']
 
     gaps = []
     for k, t0, des_deg in starts:
         t1 = t0 + 1.0
         des = np.radians(des_deg)
         window = (t_js >= t0) & (t_js < t1)
-        assert window.sum() > 900, f'motion {k}: only {window.sum()} joint states'
+        assert window.sum() == 1000, f'motion {k}: {window.sum()} joint states of its 1000'
         err = np.degrees(np.abs(q_js[window] - des)).max(axis=1)
         bad = np.flatnonzero(err >= SETTLE_DEG)
         # settled from the first joint state after the last one outside the band
@@ -102,13 +130,15 @@ def test_table2_end_to_end(ros_processes, ros_node):
         if k == BEYOND_FOLD:
             assert not stamps, f'motion {k} is beyond the fold, yet a pose was predicted'
             continue
-        assert stamps, f'motion {k}: no predicted pose in its last 0.2 s'
+        assert stamps, (
+            f'motion {k}: no predicted pose in its last 0.2 s (the test took {len(preds)} '
+            f'predictions, the last at {max(preds, default=None)} s; the predictor\'s '
+            f'diagnostics: {solver[-3:]})\n{pred.describe()}'
+        )
         t = stamps[-1]
-        # the simulated pose of that stamp (the test node may have missed a few of the
-        # 1 kHz poses; the grasp is settled, so the nearest within 2 ms serves)
-        ts = min(sims, key=lambda s: abs(s - t))
-        assert abs(ts - t) <= 0.002, f'no simulated pose near stamp {t}'
-        d = planar(preds[t]) - planar(sims[ts])
+        # the simulated pose of that stamp (every step's pose is in the union)
+        assert t in sims, f'no simulated pose at the prediction stamp {t}'
+        d = planar(preds[t]) - planar(sims[t])
         gaps.append((k, d[0] * 1e3, d[1] * 1e3, math.degrees(d[2])))
     print('predicted - simulated (mm, mm, deg):', gaps)
     for k, dx, dy, dth in gaps:

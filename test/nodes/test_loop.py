@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import signal
-import struct
 import subprocess
 import sys
 import time
@@ -16,6 +15,7 @@ import numpy as np
 import pytest
 from node_helpers import (
     SUMMARY_RE,
+    SecondReader,
     deep_qos,
     deg,
     matched_publisher,
@@ -25,6 +25,7 @@ from node_helpers import (
     ros_args,
     stamp_s,
     start_sim,
+    union_of_readers,
 )
 
 pytestmark = pytest.mark.ros
@@ -77,49 +78,12 @@ def _diag(values, key, default=''):
     return values.get(key, default)
 
 
-def _missing_steps(stamps, t_last, period_s=0.001, t_first=None):
-    """The stamps (s) of the steps from ``t_first`` (default: the first of ``stamps``) to
-    ``t_last`` not among them."""
-    k = np.unique(np.round(np.asarray(list(stamps), float) / period_s).astype(np.int64))
-    if t_first is None:
-        if not k.size:
-            return np.array([t_last])
-        t_first = k[0] * period_s
-    k0 = int(round(t_first / period_s))
-    return np.setdiff1d(np.arange(k0, int(round(t_last / period_s)) + 1), k) * period_s
-
-
-def _bag_messages(path):
-    """{topic: [raw CDR bytes, ...]} of a bag bag_recorder wrote (read with rosbags)."""
-    from deps import require
-
-    require('rosbags')
-    from rosbags.rosbag2 import Reader
-
-    out = {}
-    with Reader(path) as r:
-        for conn, _, data in r.messages():
-            out.setdefault(conn.topic, []).append(bytes(data))
-    return out
-
-
-def _cdr_stamp(raw: bytes) -> float:
-    """The header stamp (s, rounded to 1 µs) of a serialized stamped message: the header
-    comes first, after the 4-byte encapsulation (little-endian CDR, what DDS sends here)."""
-    assert raw[:2] == b'\x00\x01', f'not little-endian CDR: {raw[:4]!r}'
-    sec, nsec = struct.unpack_from('<iI', raw, 4)
-    return round(sec + nsec * 1e-9, 6)
-
-
 def _latest_stamp(raw, cls):
     from rclpy.serialization import deserialize_message
 
     return stamp_s(deserialize_message(raw[-1], cls)) if raw else -math.inf
 
 
-# Rerun on failure (known timing-sensitive on a 2-core machine: failed in one fresh-clone
-# run and passed in another and alone); a stopgap until the cause is found
-@pytest.mark.flaky(reruns=2)
 def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
     ros_processes, ros_node, tmp_path
 ):
@@ -151,17 +115,9 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         # (the product's recorder): a step the test's own reader misses (its process is
         # the one the burners and its own bookkeeping starve) is then told apart from a
         # step nobody received
-        recorder = ros_processes.start(
-            'bag_recorder',
-            '--ros-args',
-            '-p',
-            f'output:={tmp_path / "bag"}',
-            '-p',
-            "topics:=['/joint_states', '/object_pose/simulated']",
-            '-p',
-            'discovery_timeout_s:=5.0',
+        recorder = SecondReader(
+            ros_processes, tmp_path, ['/joint_states', '/object_pose/simulated']
         )
-        ros_processes.wait_for_log(recorder, r'recording 2 topic', timeout=60)
         ros_processes.start('pid_controller')
         pred = ros_processes.start('pose_predictor')
         ros_processes.wait_for_log(pred, r'pose_predictor: ready', timeout=60)
@@ -198,9 +154,7 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
             f"{_latest_stamp(raw_truth, PoseStamped)} s (/object_pose/simulated) of "
             f"{t_last} s taken; {e}"
         )
-    ros_processes.kill(recorder, signal.SIGINT)
-    assert ros_processes.wait_for_exit(recorder, 60) == 0, recorder.describe()
-    bag = _bag_messages(tmp_path / 'bag')
+    theirs = recorder.stop()
     assert 'left its validity' not in sim.output(), sim.describe()
     loop = [diagnostic_values(d) for d in diags if d.status[0].name == 'gripper_sim: loop']
     assert loop and all(_diag(v, 'faulted') == '' for v in loop), loop[-1]
@@ -227,36 +181,10 @@ def test_table2_synchronous_under_cpu_load_never_faults_and_matches_offline(
         '/joint_states': {round(stamp_s(x), 6): x for x in js},
         '/object_pose/simulated': {round(stamp_s(x), 6): x for x in truth},
     }
-    # the recorder's messages by their header stamps (read from the CDR, not decoded: 16k
-    # decodes cost tens of seconds on the loaded machine); decoded where the test has none
-    theirs = {t: {_cdr_stamp(b): b for b in bag.get(t, [])} for t in mine}
-    first = {t: min(list(mine[t]) + list(theirs[t]) or [math.inf]) for t in mine}
-    test_side = {t: _missing_steps(mine[t], t_last, t_first=first[t]) for t in mine}
-    recorder_side = {t: _missing_steps(theirs[t], t_last, t_first=first[t]) for t in mine}
-    union = {
-        t: {
-            **{k: deserialize_message(b, cls) for k, b in theirs[t].items() if k not in mine[t]},
-            **mine[t],
-        }
-        for t, cls in (('/joint_states', JointState), ('/object_pose/simulated', PoseStamped))
-    }
-    lost = {t: _missing_steps(union[t], t_last) for t in mine}
-    print(
-        'steps missed by the test reader / by bag_recorder / by both: '
-        + '; '.join(
-            f'{t}: {len(test_side[t])} / {len(recorder_side[t])} / {len(lost[t])}' for t in mine
-        )
-    )
-    assert not any(len(v) for v in lost.values()), (
-        'steps that neither the test nor bag_recorder received (of what the simulator must '
-        'publish every step): '
-        + '; '.join(
-            f'{topic}: {len(v)} steps, e.g. {np.round(v[:5], 6).tolist()} (the test alone '
-            f'missed {len(test_side[topic])}, the recorder alone {len(recorder_side[topic])})'
-            for topic, v in lost.items()
-            if len(v)
-        )
-    )
+    union = {}
+    for topic, cls in (('/joint_states', JointState), ('/object_pose/simulated', PoseStamped)):
+        union[topic], line = union_of_readers(mine[topic], theirs[topic], cls, t_last, topic)
+        print(line)
     t_js = np.array(sorted(union['/joint_states']))
     q_js = np.array([union['/joint_states'][t].position for t in t_js])
     poses = {t: planar(x) for t, x in union['/object_pose/simulated'].items()}

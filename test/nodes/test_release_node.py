@@ -90,8 +90,9 @@ def test_the_drop_and_reset_under_two_cpu_burners_as_a_user_starts_the_nodes(
     state before its answer, and its own counters (faults, refused commands, unanswered
     states) say whether it lost any.
     """
+    from node_helpers import missing_steps
     from sensor_msgs.msg import JointState
-    from test_loop import _burners, _missing_steps
+    from test_loop import _burners
 
     every = ros_node.subscribe('/joint_states', JointState, deep_qos(), raw=True)
     burners = _burners(seconds=300)
@@ -126,7 +127,7 @@ def test_the_drop_and_reset_under_two_cpu_burners_as_a_user_starts_the_nodes(
     after = _AfterReset(every)
     after.k, after.prev = 0, float('inf')
     assert after(), 'the deep take holds no state from after the reset'
-    lost = _missing_steps([stamp_s(x) for x in after.msgs()], t_last)
+    lost = missing_steps([stamp_s(x) for x in after.msgs()], t_last)
     print(
         f'under two CPU burners: the product stepped to t = {t_last} s after the reset '
         f"without a fault or a refused command ({last['answer_timeouts_total']} answer "
