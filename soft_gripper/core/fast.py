@@ -214,7 +214,7 @@ def preload(effects, settings="rodas4") -> float:
     ``settings`` is the run's resolved
     :class:`~soft_gripper.core.integrators.Settings` (or an integrator's
     name): its record names the kernels it needs
-    (:meth:`~soft_gripper.core.integrators.IntegratorRecord.kernel_names`).
+    (:func:`needed_kernels` of its ``kernels``).
     With the ahead-of-time module that is an attribute lookup; with the JIT
     it imports numba and loads the kernels from numba's cache (or compiles
     them) -- which ``simulate`` would otherwise do inside its own wall time.
@@ -228,7 +228,7 @@ def preload(effects, settings="rodas4") -> float:
         from .integrators import lookup
 
         record = lookup(settings)
-    names = record.kernel_names(variant(effects), effects.has_dt)
+    names = needed_kernels(record.kernels, variant(effects), effects.has_dt)
     try:
         k = kernels()
     except RuntimeError:
@@ -238,6 +238,19 @@ def preload(effects, settings="rodas4") -> float:
         if f is not None and hasattr(f, "compile"):  # a JIT dispatcher
             f.compile(kernel_signature(name))
     return time.perf_counter() - t0
+
+
+def needed_kernels(templates, variant_name: str, has_dt: bool) -> tuple:
+    """The kernel names a run of these effects needs, from an integrator record's
+    ``kernels`` templates: ``{variant}`` is the effects' variant (:func:`variant`), and a
+    template ending in ``?nodt`` is needed without tangential deformation only."""
+    out = []
+    for k in templates:
+        k, _, cond = k.partition("?")
+        if cond == "nodt" and has_dt:
+            continue
+        out.append(k.format(variant=variant_name))
+    return tuple(out)
 
 
 def variant(effects) -> str:

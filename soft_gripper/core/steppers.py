@@ -161,7 +161,7 @@ class OdeSolverSegments:
     def __init__(self, settings: Settings, system: PinchSystem):
         self.settings, self.system = settings, system
         self.name = settings.name
-        self.solver_class = settings.record.solver_class()
+        self.solver_class = settings.solver_class
         #: the compiled kernels (:class:`~soft_gripper.core.fast.FastPinch`) behind the
         #: right-hand side, the Jacobian and the samples, or None: the reference Python
         #: (:meth:`PinchSystem.rhs`, :meth:`PinchSystem.evaluate`), ~20x slower an evaluation
@@ -225,9 +225,11 @@ class OdeSolverSegments:
             rhs = lambda t, yy: system.rhs(t, yy, inputs)  # noqa: E731
             analytic = lambda t, yy: system.jacobian(t, yy, inputs)  # noqa: E731
         fun = NonFiniteWatch(rhs)
-        jac = analytic if settings.analytic_jacobian else None
+        kw = dict(settings.options)
+        if settings.analytic_jacobian:
+            kw["jac"] = analytic
         try:
-            solver_obj = self.solver_class(fun, t0, y, t1, **settings.solver_options(jac))
+            solver_obj = self.solver_class(fun, t0, y, t1, **kw)
         except ValueError as e:
             return outcome(y, Diagnosis(t0, "integrator", None, None, None, str(e)))
         k = 0

@@ -104,7 +104,8 @@ def test_every_odesolver_record_builds_its_class_with_its_settings():
         settings = resolve_settings(name)
         solver = make_integrator(settings, f, 0.0, np.ones(2), 1e-3, jac=jac)
         assert isinstance(solver, rec.solver_class()), name
-        assert ("jac" in settings.solver_options(jac)) == rec.takes_jacobian, name
+        assert settings.solver_class is rec.solver_class(), name
+        assert (settings.jacobian == "analytic") == rec.takes_jacobian, name
         if rec.takes_jacobian:
             # the record says the method takes the Jacobian: then it calls ours
             n0 = len(jac_calls)
@@ -117,9 +118,12 @@ def test_every_odesolver_record_builds_its_class_with_its_settings():
 def test_the_records_name_kernels_that_exist():
     for rec in INTEGRATORS.values():
         for v in ("dt_dyn", "nodt_dyn", "dt_pre", "nodt_pre"):
-            for k in rec.kernel_names(v, v.startswith("dt")):
+            for k in fast.needed_kernels(rec.kernels, v, v.startswith("dt")):
                 assert fast.kernel_signature(k)
-    names = INTEGRATORS["rodas4"].kernel_names
+
+    def names(v, has_dt):
+        return fast.needed_kernels(INTEGRATORS["rodas4"].kernels, v, has_dt)
+
     assert "rhs_batch_nodt_pre" in names("nodt_pre", False)
     assert not any(k.startswith("rhs_batch") for k in names("dt_pre", True))
 

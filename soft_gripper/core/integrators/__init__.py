@@ -11,7 +11,9 @@ The settings of a run are resolved once (:func:`resolve_settings`: the scene's
 ``integrator:`` block, then the caller's overrides) into one frozen
 :class:`Settings`, which is passed on to the kernels' preload, the loop, the
 steppers and the factory.  Its checks (``rtol > 0``, ``atol = 1e-3 rtol`` by
-default, ``step_s > 0``) are made there and nowhere else.
+default, ``step_s > 0``) are made there and nowhere else, and it carries what the
+consumers need as data (the ``OdeSolver`` class and its keyword arguments, the
+record's kernel templates), so that none of them calls back into this module.
 
 =============  ====================================================  ========
 name           method                                                step
@@ -55,7 +57,8 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import MutableMapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Callable, Optional
 
 import numpy as np
@@ -101,7 +104,8 @@ class IntegratorRecord:
     kernels : tuple of str
         Compiled kernels a run needs, ``{variant}`` standing for the effects'
         variant (:func:`~soft_gripper.core.fast.variant`); a name ending in
-        ``?nodt`` is needed without tangential deformation only.  The default
+        ``?nodt`` is needed without tangential deformation only
+        (:func:`~soft_gripper.core.fast.needed_kernels` reads them).  The default
         is what :class:`~soft_gripper.core.steppers.OdeSolverSegments` calls:
         the compiled right-hand side and Jacobian, and the sampling kernels.
     stiff_rank : int or None
@@ -149,16 +153,6 @@ class IntegratorRecord:
                 f"simulate() only (no OdeSolver object)"
             )
         return self.factory()
-
-    def kernel_names(self, variant: str, has_dt: bool) -> tuple:
-        """The compiled kernels a run needs (:attr:`kernels` of the effects' ``variant``)."""
-        out = []
-        for k in self.kernels:
-            k, _, cond = k.partition("?")
-            if cond == "nodt" and has_dt:
-                continue
-            out.append(k.format(variant=variant))
-        return tuple(out)
 
 
 def _imported(module: str, cls: str) -> Callable[[], Any]:
@@ -337,6 +331,12 @@ class Settings:
     jacobian : {"analytic", "finite-difference", "none"}
         What the method is given: the system's analytic Jacobian, nothing to
         differentiate itself, or nothing because it takes none.
+    solver_class : type or None
+        The record's ``OdeSolver`` class, imported when the settings are resolved;
+        None for a compiled method (no ``OdeSolver``).
+    options : Mapping
+        Keyword arguments of ``solver_class`` besides ``jac`` (``step_s``, or
+        ``rtol`` and ``atol``); give ``jac=`` too where ``jacobian == "analytic"``.
     """
 
     record: IntegratorRecord
@@ -344,6 +344,19 @@ class Settings:
     atol: Any = None
     step_s: Optional[float] = None
     jacobian: str = "none"
+    solver_class: Any = field(init=False, compare=False, repr=False)
+    options: Any = field(init=False, compare=False)
+
+    def __post_init__(self):
+        # derived from the fields above (also after dataclasses.replace), once
+        cls = None if self.record.compiled else self.record.solver_class()
+        object.__setattr__(self, "solver_class", cls)
+        kw = (
+            {"step_s": self.step_s}
+            if self.record.fixed_step
+            else {"rtol": self.rtol, "atol": self.atol}
+        )
+        object.__setattr__(self, "options", MappingProxyType(kw))
 
     @property
     def name(self) -> str:
@@ -357,17 +370,6 @@ class Settings:
         """The ``settings`` entry of ``simulate --json``."""
         atol = self.atol if self.atol is None or np.ndim(self.atol) == 0 else list(self.atol)
         return {"rtol": self.rtol, "atol": atol, "step_s": self.step_s, "jacobian": self.jacobian}
-
-    def solver_options(self, jac=None) -> dict:
-        """Keyword arguments of the record's ``OdeSolver`` (``jac`` where it takes one)."""
-        kw = (
-            {"step_s": self.step_s}
-            if self.record.fixed_step
-            else {"rtol": self.rtol, "atol": self.atol}
-        )
-        if self.record.takes_jacobian and jac is not None:
-            kw["jac"] = jac
-        return kw
 
 
 def _positive(value, what: str) -> float:
@@ -489,8 +491,12 @@ def make_integrator(
             jacobian="analytic" if jac is not None else "finite-difference",
         )
     )
-    cls = settings.record.solver_class()
-    return cls(fun, t0, y0, t_bound, **settings.solver_options(jac))
+    if settings.solver_class is None:
+        settings.record.solver_class()  # raises: a compiled method has no OdeSolver
+    kw = dict(settings.options)
+    if settings.analytic_jacobian and jac is not None:
+        kw["jac"] = jac
+    return settings.solver_class(fun, t0, y0, t_bound, **kw)
 
 
 def integrator_kind(name: str) -> str:
