@@ -103,6 +103,16 @@ def pid_torques_batch(Y, nq, G, U, OUT):
 
 '''
 
+#: the state y of a variant into the 9 coordinates and rates (its _C_ map), in both the
+#: right-hand side and the Jacobian kernel (the loop of rhs_ also copies the rates out)
+_UNPACK = '''    nq = {nq}
+    q9 = np.zeros(9)
+    qd9 = np.zeros(9)
+    for k in range(nq):
+        q9[_C_{v}[k]] = y[k]
+        qd9[_C_{v}[k]] = y[nq + k]
+'''
+
 TEMPLATE = (
     '''
 _C_{v} = np.array({coords}, dtype=np.int64)
@@ -110,13 +120,9 @@ _C_{v} = np.array({coords}, dtype=np.int64)
 
 @njit(cache=True)
 def rhs_{v}(y, P, U, G, out):
-    nq = {nq}
-    q9 = np.zeros(9)
-    qd9 = np.zeros(9)
-    for k in range(nq):
-        q9[_C_{v}[k]] = y[k]
-        qd9[_C_{v}[k]] = y[nq + k]
-        out[k] = y[nq + k]
+'''
+    + _UNPACK
+    + '''        out[k] = y[nq + k]
     Ul = U.copy()
     pid_torques(y, nq, G, Ul, out, None)
     qdd_{v}(q9, qd9, P, Ul, out[nq:2 * nq])
@@ -131,13 +137,9 @@ def jac_{v}(y, P, U, G, J):
 def jac_ft_{v}(y, P, U, G, J, dU, ft):
     """J = ∂f/∂y; with ``dU`` given also ft = ∂f/∂t, the chain rule through the
     prescribed inputs U[6:12] whose rates are ``dU`` (ft = [0, ∂q̈/∂U[6:12] dU, 0])."""
-    nq = {nq}
-    q9 = np.zeros(9)
-    qd9 = np.zeros(9)
-    for k in range(nq):
-        q9[_C_{v}[k]] = y[k]
-        qd9[_C_{v}[k]] = y[nq + k]
-    Ul = U.copy()
+'''
+    + _UNPACK
+    + '''    Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
     B = np.zeros((nq, 2 * nq + 8))
