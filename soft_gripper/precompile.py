@@ -58,6 +58,7 @@ def warm_jit(log=print) -> int:
                     "jac_ft_",
                     "min_jerk_ramp",
                     "prescribed_inputs",
+                    "joint_friction",
                 )
             )
             or name == "pid_torques"

@@ -20,7 +20,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from soft_gripper.core import fingertip, joint_motion, pid  # noqa: E402  (the laws' one source)
+from soft_gripper.core import fingertip, joint_friction, joint_motion, pid  # noqa: E402  (the laws' one source)
 
 VARIANTS = {
     "dt_dyn": (0, 1, 2, 3, 4, 5, 6, 7, 8),
@@ -37,7 +37,8 @@ fails while this file is stale, and :func:`soft_gripper.core.fast.kernels`
 refuses to load it when :data:`_GENERATED_SHA256` is not the hash of
 ``dynamics.py``.
 
-``G`` (PID settings) = [enabled, p, d, i, u_clamp, i_clamp, antiwindup, thd1, thd2].
+``G`` (PID settings) = [enabled, p, d, i, u_clamp, i_clamp, antiwindup, thd1, thd2,
+then the joint friction: b_joint, tau_c, v_eps] (zero friction computes none).
 ``Q`` (prescribed joint motion of one segment) = [enabled, t_start, T, from1, from2,
 to1, to2] (:meth:`soft_gripper.core.joint_motion.JointSchedule.ramp_vector`).
 State ``y = [q, q̇, z]`` in :class:`PinchSystem` order; ``z`` only when G[0] = 1.
@@ -50,6 +51,7 @@ from .._fast_common import {imports}  # noqa: F401 (jitted generated code)
 
 {law}
 {motion_law}
+{friction_law}
 
 @njit(cache=True)
 def prescribed_inputs(t, Q, Ul, dU):
@@ -93,6 +95,23 @@ def pid_torques(y, nq, G, Ul, out, D):
 
 
 @njit(cache=True)
+def joint_friction_torques(y, nq, G, Ul, Df):
+    """The joint friction (joint_friction above) added to the torques ``Ul[0:2]``.
+
+    With ``Df`` given, writes its derivatives in the joint rates into ``Df``.  G[9] =
+    G[10] = 0 (no friction, and always with prescribed fingers, whose y[nq + 3:] are
+    no joint rates) computes nothing.
+    """
+    if G[9] == 0.0 and G[10] == 0.0:
+        return
+    for i in range(2):
+        tf, dtf = joint_friction(G[9], G[10], G[11], y[nq + 3 + i])
+        Ul[i] += tf
+        if Df is not None:
+            Df[i] = dtf
+
+
+@njit(cache=True)
 def pid_torques_batch(Y, nq, G, U, OUT):
     """Torques (N, 2) at the states Y (N, ny): the law per row, or U's held torques."""
     for k in range(Y.shape[0]):
@@ -119,6 +138,7 @@ def rhs_{v}(y, P, U, G, out):
         out[k] = y[nq + k]
     Ul = U.copy()
     pid_torques(y, nq, G, Ul, out, None)
+    joint_friction_torques(y, nq, G, Ul, None)
     qdd_{v}(q9, qd9, P, Ul, out[nq:2 * nq])
 
 
@@ -140,6 +160,8 @@ def jac_ft_{v}(y, P, U, G, J, dU, ft):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
+    Df = np.zeros(2)
+    joint_friction_torques(y, nq, G, Ul, Df)
     B = np.zeros((nq, 2 * nq + 8))
     jac_{v}_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
@@ -155,6 +177,11 @@ def jac_ft_{v}(y, P, U, G, J, dU, ft):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if G[9] != 0.0 or G[10] != 0.0:
+        # the friction torque's rate dependence, through ∂q̈/∂u
+        for i in range(2):
+            for k in range(nq):
+                J[nq + k, nq + 3 + i] += B[k, 2 * nq + i] * Df[i]
     if ft is not None:
         ft[:] = 0.0
         for k in range(nq):
@@ -442,6 +469,7 @@ def main(path=None, dynamics=None, equilibrium=None):
             imports=imports,
             law=copied("soft_gripper/core/pid.py", pid.COMPILED_LAW),
             motion_law=copied("soft_gripper/core/joint_motion.py", joint_motion.COMPILED_LAW),
+            friction_law=copied("soft_gripper/core/joint_friction.py", joint_friction.COMPILED_LAW),
         ),
         f"_GENERATED_SHA256 = {digest!r}   # of dynamics.py, see tools/gen_fast_kernels.py\n",
     ]

@@ -36,6 +36,7 @@ import numpy as np
 
 from . import fingertip as ft
 from . import kinematics
+from .joint_friction import joint_friction
 from .kinematics import (
     COORDINATE_NAMES,
     DN1,
@@ -90,7 +91,8 @@ class Evaluation:
 
     ``ydot`` (ny,), ``lam`` (4,) = [λ1H, λ2H, λ1N, λ2N] (normal forces and
     tangential contact forces, N), ``C`` (4,) constraint values (m),
-    ``Cdot`` (4,) their rates (m/s), ``u`` (2,) joint torques applied (N·m),
+    ``Cdot`` (4,) their rates (m/s), ``u`` (2,) joint torques applied by the
+    actuators (N·m; the joint friction of M10′ acts besides them),
     ``q``/``qd``/``qdd`` full 9-vectors.
     """
 
@@ -314,6 +316,9 @@ class PinchSystem:
     def generalized_forces(self, q, qd, geo: Geometry, u, inputs: Inputs):
         """``f = −∂U/∂q − ∂D/∂q̇ + Q`` of (M11), full (9,) or (9, N) for a batch.
 
+        ``Q`` holds the joint torques ``u`` and, with finger dynamics, the joint
+        friction of (M10′) (:mod:`~soft_gripper.core.joint_friction`).
+
         Written once for :meth:`evaluate` (floats: one state, the integrators'
         inner loop) and :meth:`evaluate_batch` (arrays of N states: the sample
         table); ``u`` is the pair of joint torques (floats or (N,) arrays).
@@ -328,6 +333,11 @@ class PinchSystem:
         f[DT1], f[DT2] = -u1t, -u2t
         if eff.gravity:
             f[Y] = -p.m * p.g
+        if eff.finger_dynamics and p.has_joint_friction:
+            # (M10′): friction on the dynamic joints; a prescribed joint's motion is given
+            # (its friction changes only the torque that drives it, not the pinch)
+            f[TH1] += joint_friction(p.b_joint, p.tau_c, p.v_eps, qd[TH1])[0]
+            f[TH2] += joint_friction(p.b_joint, p.tau_c, p.v_eps, qd[TH2])[0]
         if eff.viscosity:
             f[DN1] -= p.c_n * qd[DN1]
             f[DN2] -= p.c_n * qd[DN2]

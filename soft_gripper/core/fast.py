@@ -23,7 +23,7 @@ without it.  Tests check that both paths agree to rounding.
 
 Vectors passed to the generated code (layouts are fixed by the generator):
 ``P`` (:func:`param_vector`), ``U`` (:func:`input_vector`), ``G``
-(:func:`pid_vector`) and, for the Rodas4 kernels, ``Q`` (:func:`ramp_vector`).
+(:func:`pid_vector`: the PID and the joint friction) and, for the Rodas4 kernels, ``Q`` (:func:`ramp_vector`).
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ import sys
 import numpy as np
 
 from .generated import dynamics as _g
+from .joint_friction import joint_friction
 from .joint_motion import RAMP_VECTOR_SIZE
 from .pid import pid_output, pid_partials, pid_zdot
 
@@ -317,13 +318,21 @@ def ramp_vector(system, t: float, inputs) -> np.ndarray:
     return np.asarray(ramp(t), float)
 
 
+#: length of ``G``: the PID's 9 entries, then the joint friction's 3
+G_SIZE = 12
+
+
 def pid_vector(system, inputs) -> np.ndarray:
-    """``G``: [enabled, p, d, i, u_clamp, i_clamp, antiwindup, θ_d1, θ_d2] (PidGains)."""
-    if system.effects.controller != "pid":
-        return np.zeros(9)
-    g = system.gains
-    return np.array(
-        [
+    """``G`` (12,): [enabled, p, d, i, u_clamp, i_clamp, antiwindup, θ_d1, θ_d2] (PidGains;
+    zeros without the PID), then the joint friction [b_joint, tau_c, v_eps] (M10′).
+
+    The friction entries are zero without it and with prescribed fingers (a
+    given joint motion; the kernels then compute no friction).
+    """
+    G = np.zeros(G_SIZE)
+    if system.effects.controller == "pid":
+        g = system.gains
+        G[:9] = (
             1.0,
             g.p,
             g.d,
@@ -333,8 +342,12 @@ def pid_vector(system, inputs) -> np.ndarray:
             float(g.antiwindup),
             float(inputs.theta_d[0]),
             float(inputs.theta_d[1]),
-        ]
-    )
+        )
+    p = system.params
+    G[11] = p.v_eps
+    if system.effects.finger_dynamics and p.has_joint_friction:
+        G[9], G[10] = p.b_joint, p.tau_c
+    return G
 
 
 def _full(system, y):
@@ -362,6 +375,18 @@ def _pid_derivs(system, y, G, U):
     return zd, D
 
 
+def _friction(system, y, G, U):
+    """The joint friction (M10′) as the kernels' ``joint_friction_torques`` applies it:
+    added to the torques in U, returns its derivatives (2,) in the joint rates."""
+    Df = np.zeros(2)
+    if G[9] == 0.0 and G[10] == 0.0:
+        return Df
+    for i in range(2):
+        tf, Df[i] = joint_friction(G[9], G[10], G[11], y[system.nq + 3 + i])
+        U[i] += tf
+    return Df
+
+
 def python_rhs(system, t, y, inputs) -> np.ndarray:
     """ẏ from the generated code in plain Python (for the agreement tests)."""
     y = np.asarray(y, float)
@@ -369,6 +394,7 @@ def python_rhs(system, t, y, inputs) -> np.ndarray:
     nq = system.nq
     P, U, G = param_vector(system), input_vector(system, t, inputs), pid_vector(system, inputs)
     zd, _ = _pid_derivs(system, y, G, U)
+    _friction(system, y, G, U)
     q9, qd9 = _full(system, y)
     out = np.empty(system.ny)
     out[:nq] = y[nq : 2 * nq]
@@ -386,6 +412,7 @@ def python_jacobian(system, t, y, inputs) -> np.ndarray:
     nq, ny = system.nq, system.ny
     P, U, G = param_vector(system), input_vector(system, t, inputs), pid_vector(system, inputs)
     _, D = _pid_derivs(system, y, G, U)
+    Df = _friction(system, y, G, U)
     q9, qd9 = _full(system, y)
     B = np.zeros((nq, 2 * nq + 8))  # ∂q̈/∂[q, q̇, u1, u2, U[6:12]]
     getattr(_g, f"jac_{v}")(q9, qd9, P, U, B)
@@ -399,6 +426,8 @@ def python_jacobian(system, t, y, inputs) -> np.ndarray:
             J[nq : 2 * nq, nq + 3 + i] += c * D[i, 1]
             J[nq : 2 * nq, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    for i in range(2):  # the friction torque's rate dependence, through ∂q̈/∂u
+        J[nq : 2 * nq, nq + 3 + i] += B[:, 2 * nq + i] * Df[i]
     return J
 
 

@@ -120,10 +120,24 @@ class GripperParams:
     m: float = _p(0.3, "kg", 0.0, doc="object mass")
     I_obj: float = _p(125e-6, "kg*m^2", 0.0, doc="object inertia about its centre")
     I_f: float = _p(125e-6, "kg*m^2", 0.0, doc="finger inertia about its joint")
+    # joint friction (docs/model.md M10', core/joint_friction.py): one value for both
+    # joints, as I_f; zero (the paper's model) computes nothing
+    b_joint: float = _p(
+        0.0, "N*m*s/rad", 0.0, lo_open=False, doc="viscous joint friction (both joints)"
+    )
+    tau_c: float = _p(0.0, "N*m", 0.0, lo_open=False, doc="Coulomb joint friction (both joints)")
+    v_eps: float = _p(
+        0.01, "rad/s", 0.0, doc="joint rate of the Coulomb friction's tanh regularisation"
+    )
     alpha: float = _p(20000.0, "1/s", 0.0, doc="holonomic Baumgarte gain (M12)")
     beta: float = _p(10000.0, "1/s", 0.0, doc="rolling Baumgarte gain (M12)")
     g: float = _p(9.81, "m/s^2", 0.0, lo_open=False, doc="gravity")
     delta_c: float = _p(1e-6, "m", 0.0, doc="contact-lost threshold (docs/model.md §9)")
+
+    @property
+    def has_joint_friction(self) -> bool:
+        """Viscous or Coulomb joint friction is present (else no friction is computed)."""
+        return self.b_joint != 0.0 or self.tau_c != 0.0
 
     def __post_init__(self) -> None:
         validate(self, "gripper.")

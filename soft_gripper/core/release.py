@@ -9,7 +9,7 @@ smaller effect set and state (docs/model.md, "Release"):
   (:func:`ballistic`), until its centre reaches the floor height; then it rests
   there (``dropped``).  No re-contact: a released object never comes back into
   the pads.
-* the **fingers** carry no object load: ``I_f θ̈_i = u_i`` with the joint torque
+* the **fingers** carry no object load: ``I_f θ̈_i = u_i (+ joint friction)`` with the joint torque
   of the scene's controller -- the PID law of :mod:`~soft_gripper.core.pid`
   (M15, with its integral state) or the motion's constant torque -- and
   ``I_f`` the finger's inertia about its joint (the actuator's reflected inertia
@@ -30,6 +30,7 @@ from typing import Optional
 
 import numpy as np
 
+from .joint_friction import joint_friction
 from .kinematics import TH, TH1, TH2, X, Y
 from .pid import integral_rate, pid_law
 from .validity import DEFAULT_FLOOR_DROP_M, Diagnosis, SimulationError
@@ -227,9 +228,13 @@ class ReleasedRun:
         return u, zd
 
     def finger_rhs(self, t, x, inputs):
-        """d/dt of the finger state: ``I_f θ̈ = u`` (no object load)."""
+        """d/dt of the finger state: ``I_f θ̈ = u + τ_f(θ̇)`` (no object load; τ_f the
+        joint friction of docs/model.md M10′, zero by default)."""
         u, zd = self.torques(x, inputs)
-        return np.concatenate([x[2:4], u / self.system.params.I_f, zd])
+        p = self.system.params
+        if p.has_joint_friction:
+            u = u + joint_friction(p.b_joint, p.tau_c, p.v_eps, np.asarray(x[2:4], float))[0]
+        return np.concatenate([x[2:4], u / p.I_f, zd])
 
     def _fingers_over(self, t0, t1, inputs, ts):
         """Finger states at ``ts`` (n, 6) over [t0, t1]; the state at t1 kept."""

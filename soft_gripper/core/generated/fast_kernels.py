@@ -6,7 +6,8 @@ fails while this file is stale, and :func:`soft_gripper.core.fast.kernels`
 refuses to load it when :data:`_GENERATED_SHA256` is not the hash of
 ``dynamics.py``.
 
-``G`` (PID settings) = [enabled, p, d, i, u_clamp, i_clamp, antiwindup, thd1, thd2].
+``G`` (PID settings) = [enabled, p, d, i, u_clamp, i_clamp, antiwindup, thd1, thd2,
+then the joint friction: b_joint, tau_c, v_eps] (zero friction computes none).
 ``Q`` (prescribed joint motion of one segment) = [enabled, t_start, T, from1, from2,
 to1, to2] (:meth:`soft_gripper.core.joint_motion.JointSchedule.ramp_vector`).
 State ``y = [q, q̇, z]`` in :class:`PinchSystem` order; ``z`` only when G[0] = 1.
@@ -104,6 +105,28 @@ def min_jerk_ramp(t, t_start, ramp_s, start, goal):
     return start + d * p, d * dp, d * ddp, d * dddp
 # ---- end of the copy ----
 
+# ---- copied from soft_gripper/core/joint_friction.py (joint_friction) ----
+@njit(cache=True)
+def joint_friction(b_joint, tau_c, v_eps, rate):
+    """Friction torque on a joint and its derivative in the joint rate.
+
+    Parameters
+    ----------
+    b_joint, tau_c, v_eps : float
+        Viscous coefficient (N·m·s/rad), Coulomb level (N·m), regularisation rate (rad/s).
+    rate : float or ndarray, shape (N,)
+        Joint rate θ̇, rad/s.
+
+    Returns
+    -------
+    tau_f, dtau_f : float or ndarray, shape (N,)
+        ``-b_joint w - tau_c tanh(w / v_eps)`` (N·m) and its derivative in ``w``
+        (N·m·s/rad, always <= 0: friction only dissipates).
+    """
+    th = np.tanh(rate / v_eps)
+    return -b_joint * rate - tau_c * th, -b_joint - tau_c * (1.0 - th * th) / v_eps
+# ---- end of the copy ----
+
 
 @njit(cache=True)
 def prescribed_inputs(t, Q, Ul, dU):
@@ -147,6 +170,23 @@ def pid_torques(y, nq, G, Ul, out, D):
 
 
 @njit(cache=True)
+def joint_friction_torques(y, nq, G, Ul, Df):
+    """The joint friction (joint_friction above) added to the torques ``Ul[0:2]``.
+
+    With ``Df`` given, writes its derivatives in the joint rates into ``Df``.  G[9] =
+    G[10] = 0 (no friction, and always with prescribed fingers, whose y[nq + 3:] are
+    no joint rates) computes nothing.
+    """
+    if G[9] == 0.0 and G[10] == 0.0:
+        return
+    for i in range(2):
+        tf, dtf = joint_friction(G[9], G[10], G[11], y[nq + 3 + i])
+        Ul[i] += tf
+        if Df is not None:
+            Df[i] = dtf
+
+
+@njit(cache=True)
 def pid_torques_batch(Y, nq, G, U, OUT):
     """Torques (N, 2) at the states Y (N, ny): the law per row, or U's held torques."""
     for k in range(Y.shape[0]):
@@ -171,6 +211,7 @@ def rhs_dt_dyn(y, P, U, G, out):
         out[k] = y[nq + k]
     Ul = U.copy()
     pid_torques(y, nq, G, Ul, out, None)
+    joint_friction_torques(y, nq, G, Ul, None)
     qdd_dt_dyn(q9, qd9, P, Ul, out[nq:2 * nq])
 
 
@@ -192,6 +233,8 @@ def jac_ft_dt_dyn(y, P, U, G, J, dU, ft):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
+    Df = np.zeros(2)
+    joint_friction_torques(y, nq, G, Ul, Df)
     B = np.zeros((nq, 2 * nq + 8))
     jac_dt_dyn_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
@@ -207,6 +250,11 @@ def jac_ft_dt_dyn(y, P, U, G, J, dU, ft):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if G[9] != 0.0 or G[10] != 0.0:
+        # the friction torque's rate dependence, through ∂q̈/∂u
+        for i in range(2):
+            for k in range(nq):
+                J[nq + k, nq + 3 + i] += B[k, 2 * nq + i] * Df[i]
     if ft is not None:
         ft[:] = 0.0
         for k in range(nq):
@@ -427,6 +475,7 @@ def rhs_dt_pre(y, P, U, G, out):
         out[k] = y[nq + k]
     Ul = U.copy()
     pid_torques(y, nq, G, Ul, out, None)
+    joint_friction_torques(y, nq, G, Ul, None)
     qdd_dt_pre(q9, qd9, P, Ul, out[nq:2 * nq])
 
 
@@ -448,6 +497,8 @@ def jac_ft_dt_pre(y, P, U, G, J, dU, ft):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
+    Df = np.zeros(2)
+    joint_friction_torques(y, nq, G, Ul, Df)
     B = np.zeros((nq, 2 * nq + 8))
     jac_dt_pre_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
@@ -463,6 +514,11 @@ def jac_ft_dt_pre(y, P, U, G, J, dU, ft):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if G[9] != 0.0 or G[10] != 0.0:
+        # the friction torque's rate dependence, through ∂q̈/∂u
+        for i in range(2):
+            for k in range(nq):
+                J[nq + k, nq + 3 + i] += B[k, 2 * nq + i] * Df[i]
     if ft is not None:
         ft[:] = 0.0
         for k in range(nq):
@@ -683,6 +739,7 @@ def rhs_nodt_dyn(y, P, U, G, out):
         out[k] = y[nq + k]
     Ul = U.copy()
     pid_torques(y, nq, G, Ul, out, None)
+    joint_friction_torques(y, nq, G, Ul, None)
     qdd_nodt_dyn(q9, qd9, P, Ul, out[nq:2 * nq])
 
 
@@ -704,6 +761,8 @@ def jac_ft_nodt_dyn(y, P, U, G, J, dU, ft):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
+    Df = np.zeros(2)
+    joint_friction_torques(y, nq, G, Ul, Df)
     B = np.zeros((nq, 2 * nq + 8))
     jac_nodt_dyn_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
@@ -719,6 +778,11 @@ def jac_ft_nodt_dyn(y, P, U, G, J, dU, ft):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if G[9] != 0.0 or G[10] != 0.0:
+        # the friction torque's rate dependence, through ∂q̈/∂u
+        for i in range(2):
+            for k in range(nq):
+                J[nq + k, nq + 3 + i] += B[k, 2 * nq + i] * Df[i]
     if ft is not None:
         ft[:] = 0.0
         for k in range(nq):
@@ -939,6 +1003,7 @@ def rhs_nodt_pre(y, P, U, G, out):
         out[k] = y[nq + k]
     Ul = U.copy()
     pid_torques(y, nq, G, Ul, out, None)
+    joint_friction_torques(y, nq, G, Ul, None)
     qdd_nodt_pre(q9, qd9, P, Ul, out[nq:2 * nq])
 
 
@@ -960,6 +1025,8 @@ def jac_ft_nodt_pre(y, P, U, G, J, dU, ft):
     Ul = U.copy()
     D = np.zeros((2, 4))
     pid_torques(y, nq, G, Ul, None, D)
+    Df = np.zeros(2)
+    joint_friction_torques(y, nq, G, Ul, Df)
     B = np.zeros((nq, 2 * nq + 8))
     jac_nodt_pre_raw(q9, qd9, P, Ul, B)
     J[:, :] = 0.0
@@ -975,6 +1042,11 @@ def jac_ft_nodt_pre(y, P, U, G, J, dU, ft):
                 J[nq + k, nq + 3 + i] += c * D[i, 1]
                 J[nq + k, 2 * nq + i] += c * D[i, 2]
             J[2 * nq + i, 3 + i] = D[i, 3]
+    if G[9] != 0.0 or G[10] != 0.0:
+        # the friction torque's rate dependence, through ∂q̈/∂u
+        for i in range(2):
+            for k in range(nq):
+                J[nq + k, nq + 3 + i] += B[k, 2 * nq + i] * Df[i]
     if ft is not None:
         ft[:] = 0.0
         for k in range(nq):
