@@ -3,7 +3,8 @@
 Which experiment a parameter comes from (docs/identification.md): the
 static experiment (settled windows) is used whenever the bags have settled
 windows and a requested parameter is excited by it (E, W_obj, the encoder
-offsets); the replay whenever one is excited only by motion (c_n, c_t, I_f);
+offsets); the replay whenever one is excited only by motion (c_n, c_t, I_f, the
+joint friction b_joint and tau_c);
 a press table whenever given; the actuator experiment (efforts against the
 commanded torques) for a torque constant, from every bag with commands.  A
 requested parameter that no available experiment excites is refused, saying
@@ -130,6 +131,12 @@ def identify(
         experiments.append(PressExperiment(read_press_table(path), str(path)))
     have = {e.name for e in experiments}
     for p in params:
+        if prescribed and series and set(p.experiments) == {'replay'}:
+            raise IdentifyInputError(
+                f'{p.name}: the prescribed replay does not identify it (the joint angles '
+                f'are given, so the fingers\' inertia and friction change no compared '
+                f'channel); fit it without --prescribed (the closed-loop replay)'
+            )
         if not have & set(p.experiments):
             what = (
                 'settled windows'

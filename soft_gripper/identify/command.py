@@ -23,8 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument(
         '--fit',
         default='E',
-        help='comma-separated parameters: E, c_n, c_t, W_obj, '
-        'I_f, offset_right, offset_left, offsets (or dotted: gripper.E, ...)',
+        help='comma-separated parameters: E, c_n, c_t, W_obj, I_f, b_joint, tau_c, '
+        'offset_right, offset_left, offsets, k_right, k_left, torque_constants '
+        '(or dotted: gripper.E, ...)',
     )
     p.add_argument(
         '--pose-topic',
@@ -37,6 +38,13 @@ def add_parser(sub) -> None:
         default=[],
         metavar='CSV',
         help='fingertip-press table (theta_p_deg, d_m, force_N) for E',
+    )
+    p.add_argument(
+        '--prescribed',
+        action='store_true',
+        help='fit the motion-excited parameters (c_n, c_t) with the recorded joint angles '
+        'prescribed (the object alone; Python BDF, ~30x slower) instead of the closed-loop '
+        'replay under the scene\'s PID',
     )
     p.add_argument('--out-scene', help='write the fitted scene YAML here')
     p.add_argument('--starts', type=int, default=1, help='multi-start over local processes')
@@ -120,6 +128,7 @@ def cmd_identify(args) -> int:
             pose_topic=args.pose_topic,
             press_tables=args.press,
             starts=args.starts,
+            prescribed=args.prescribed,
             progress=lambda s: print(f'identify: {s}', file=sys.stderr, flush=True),
         )
     except (

@@ -189,6 +189,10 @@ def _solve_one(scene, experiments, params, start, scale, lo, hi, diff_step, max_
     counter = {'n': 0, 'failed': 0}
     fun = _objective(scene, experiments, params, scale, counter)
     x0 = np.clip(np.asarray(start, float) / scale, lo, hi)
+    # a start on a finite lower bound (a joint friction at its default 0) is moved one
+    # scale unit inside: least_squares' relative finite-difference step would be a
+    # fraction of its strictly-feasible nudge (~1e-12), far below the forward run's jitter
+    x0 = np.where(np.isfinite(lo) & (x0 <= lo), lo + 1.0, x0)
     r0 = fun(x0)
     counter['m'] = len(r0)
     res = least_squares(

@@ -95,8 +95,11 @@ class Fittable:
         return lo, hi
 
 
-def _gripper(field_name: str, short: str, experiments, excite, scale=1.0, unit_shown=''):
-    """A :class:`GripperParams` field as a :class:`Fittable`, bounds from its metadata."""
+def _gripper(
+    field_name: str, short: str, experiments, excite, scale=1.0, unit_shown='', typical=1.0
+):
+    """A :class:`GripperParams` field as a :class:`Fittable`, bounds from its metadata
+    (``typical``: the optimiser's scale when the start value is 0)."""
     meta = {f.name: f.metadata for f in dataclasses.fields(GripperParams)}[field_name]
     return Fittable(
         f'gripper.{field_name}',
@@ -110,12 +113,19 @@ def _gripper(field_name: str, short: str, experiments, excite, scale=1.0, unit_s
         meta['lo_open'],
         scale,
         unit_shown or meta['unit'],
+        typical=typical,
     )
 
 
 _HOLD = (
     'settled holds at several set-points with different squeezes (record >= 0.3 s '
     'at rest after each motion, effort on /joint_states)'
+)
+
+
+_FRICTION_MOTION = (
+    'joint motions under the PID at several speeds, slow and fast, in both directions '
+    '(effort and joint rates on /joint_states)'
 )
 
 
@@ -189,6 +199,26 @@ FITTABLE: Tuple[Fittable, ...] = (
         'to it',
         1e6,
         'kg*mm^2',
+    ),
+    # joint friction (docs/model.md M10'): the closed-loop replay only -- with the joint
+    # angles prescribed the friction changes no recorded channel the model compares
+    _gripper(
+        'b_joint',
+        'b_joint',
+        ('replay',),
+        _FRICTION_MOTION + ' (viscous: the friction grows with the joint rate)',
+        1e3,
+        'mN*m*s/rad',
+        typical=0.1,
+    ),
+    _gripper(
+        'tau_c',
+        'tau_c',
+        ('replay',),
+        _FRICTION_MOTION + ' (Coulomb: the same friction at every rate, its sign the motion\'s)',
+        1e3,
+        'mN*m',
+        typical=0.05,
     ),
     *(_joint_offset(side) for side in ('right', 'left')),
     *(_torque_constant(side) for side in ('right', 'left')),
