@@ -27,7 +27,7 @@ import numpy as np
 from .dynamics import Inputs, PinchSystem
 from .integrators import make_integrator, resolve_settings
 from .kinematics import DN1, DN2, TH, TH1, TH2, X, Y, coordinates
-from .release import FreeBody, ballistic, constant_torque_step, floor_height
+from .release import FreeBody, ballistic, floor_height, held_torque_step
 from .scene import Scene
 from .validity import (
     GRASP_LOSS_POLICIES,
@@ -322,13 +322,14 @@ class SimulatedGripper:
             self._lose_or_raise(diag, self.t, self.y, self.t)
 
     def _advance_released(self, t1: float) -> None:
-        """The fingers without load under the held torques (exact); the object falls."""
-        th, w = constant_torque_step(
+        """The fingers without load under the held torques (exact without joint friction);
+        the object falls."""
+        th, w = held_torque_step(
             self._fingers[:2],
             self._fingers[2:],
             self.inputs.torque,
             t1 - self.t,
-            self.system.params.I_f,
+            self.system.params,
         )
         self._fingers = np.concatenate([th, w])
         self.t = t1

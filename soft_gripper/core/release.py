@@ -125,6 +125,43 @@ def constant_torque_step(theta, omega, torque, dt_s: float, inertia: float):
     return np.asarray(theta, float) + omega * dt_s + 0.5 * acc * dt_s * dt_s, omega + acc * dt_s
 
 
+def held_torque_step(theta, omega, torque, dt_s: float, params):
+    """A step of the unloaded fingers under a held torque, with the joint friction (M10′).
+
+    :func:`constant_torque_step` (exact) without friction; with it, each joint's
+    ``I_f θ̈ = τ + τ_f(θ̇)`` integrated by Radau at rtol 1e-10 (the friction's
+    ``τ_c / v_eps`` is as stiff as the grasp's ``K_D / I_f``).
+
+    Parameters
+    ----------
+    theta, omega, torque : array_like, shape (2,)
+        rad, rad/s, N·m.
+    dt_s : float
+        s (>= 0).
+    params : GripperParams
+        ``I_f`` and the friction ``b_joint``, ``tau_c``, ``v_eps``.
+
+    Returns
+    -------
+    (theta, omega) : tuple of ndarray, shape (2,)
+    """
+    p = params
+    if not p.has_joint_friction or dt_s <= 0.0:
+        return constant_torque_step(theta, omega, torque, dt_s, p.I_f)
+    from scipy.integrate import solve_ivp
+
+    tq = np.asarray(torque, float)
+
+    def rhs(t, x):
+        return np.concatenate(
+            [x[2:], (tq + joint_friction(p.b_joint, p.tau_c, p.v_eps, x[2:])[0]) / p.I_f]
+        )
+
+    x0 = np.concatenate([np.asarray(theta, float), np.asarray(omega, float)])
+    sol = solve_ivp(rhs, (0.0, dt_s), x0, method="Radau", rtol=1e-10, atol=1e-12)
+    return sol.y[:2, -1].copy(), sol.y[2:, -1].copy()
+
+
 @dataclass(frozen=True)
 class ReleaseRecord:
     """When, why and at which motion the object was released (offline run).

@@ -137,3 +137,36 @@ def test_released_fingers_feel_the_same_friction():
     got = run.finger_rhs(0.0, x, inp)
     want = [(inp.torque[i] - b * w - tc * math.tanh(w / ve)) / 125e-6 for i, w in enumerate(x[2:4])]
     np.testing.assert_allclose(got[2:4], want, rtol=1e-12)
+
+
+def test_the_simulated_hardware_with_friction_drops_the_object_and_its_fingers_go_on():
+    # gripper_sim's core: after the release the fingers' held-torque steps feel the friction
+    from test_release import _held_hardware
+
+    from soft_gripper.core.hardware import SimulatedGripper, sampled_loop
+    from soft_gripper.core.pid import Pid
+
+    sc = _held_hardware().scene
+    sc = dataclasses.replace(sc, gripper=dataclasses.replace(sc.gripper, b_joint=0.05, tau_c=0.02))
+    sim = SimulatedGripper(sc, on_grasp_loss="release")
+    refs = [(0.0, np.radians([6.0, 6.0])), (0.1, np.radians([-5.0, -5.0]))]
+    t, q, pose, fault = sampled_loop(sim, Pid(sc.pid), refs, 1.0)
+    assert fault is None and sim.released
+    np.testing.assert_allclose(q[-1], np.radians([-5.0, -5.0]), atol=1e-4)
+
+
+def test_the_held_torque_step_with_viscous_friction_is_the_closed_form():
+    # I θ̈ = τ − b θ̇: θ̇ → τ/b exponentially with time constant I/b (closed form)
+    from soft_gripper.core.release import constant_torque_step, held_torque_step
+
+    p = GripperParams(b_joint=0.02)
+    th0, w0, tau, dt = np.array([0.1, -0.2]), np.array([0.5, -1.0]), np.array([0.3, 0.01]), 0.004
+    th, w = held_torque_step(th0, w0, tau, dt, p)
+    w_inf, k = tau / p.b_joint, p.b_joint / p.I_f
+    e = math.exp(-k * dt)
+    np.testing.assert_allclose(w, w_inf + (w0 - w_inf) * e, rtol=1e-8)
+    np.testing.assert_allclose(th, th0 + w_inf * dt + (w0 - w_inf) * (1 - e) / k, rtol=1e-8)
+    # without friction it is the exact constant-torque step
+    got = held_torque_step(th0, w0, tau, dt, GripperParams())
+    want = constant_torque_step(th0, w0, tau, dt, GripperParams().I_f)
+    assert all(np.array_equal(a, b) for a, b in zip(got, want))
