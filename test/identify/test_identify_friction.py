@@ -58,9 +58,10 @@ def recorded(tmp_path_factory):
 
 def test_friction_is_identified_within_its_interval_and_5_percent(recorded):
     base, base_path, bag = recorded
+    fitted_path = bag.parent / 'fitted.yaml'
     rc, out = _cli(
         ['identify', str(bag), '--scene', str(base_path), '--fit', 'E,b_joint,tau_c']
-        + ['--pose-topic', TOPIC, '--json']
+        + ['--pose-topic', TOPIC, '--json', '--out-scene', str(fitted_path)]
     )
     out = json.loads(out)
     assert rc == 0, out['diagnoses']
@@ -77,6 +78,10 @@ def test_friction_is_identified_within_its_interval_and_5_percent(recorded):
         assert p['identifiable'], p
         assert p['start'] == getattr(base.gripper, p['name'].split('.')[1])
     assert 0.5 < out['residual_variance'] < 2.0
+    # the fitted scene carries the friction as scene keys, as simulate and gripper_sim load it
+    fitted = load_scene(fitted_path).gripper
+    values = {p['name']: p['value'] for p in out['parameters']}
+    assert fitted.b_joint == values['gripper.b_joint'] and fitted.tau_c == values['gripper.tau_c']
 
 
 def test_over_10_noise_draws_the_friction_errors_stay_within_what_the_docs_state():
