@@ -9,7 +9,7 @@ smaller effect set and state (docs/model.md, "Release"):
   (:func:`ballistic`), until its centre reaches the floor height; then it rests
   there (``dropped``).  No re-contact: a released object never comes back into
   the pads.
-* the **fingers** carry no object load: ``I_f θ̈_i = u_i`` with the joint torque
+* the **fingers** carry no object load: ``I_f θ̈_i = u_i (+ joint friction)`` with the joint torque
   of the scene's controller -- the PID law of :mod:`~soft_gripper.core.pid`
   (M15, with its integral state) or the motion's constant torque -- and
   ``I_f`` the finger's inertia about its joint (the actuator's reflected inertia
@@ -30,6 +30,7 @@ from typing import Optional
 
 import numpy as np
 
+from .joint_friction import joint_friction
 from .kinematics import TH, TH1, TH2, X, Y
 from .pid import integral_rate, pid_law
 from .validity import DEFAULT_FLOOR_DROP_M, Diagnosis, SimulationError
@@ -122,6 +123,43 @@ def constant_torque_step(theta, omega, torque, dt_s: float, inertia: float):
     acc = np.asarray(torque, float) / inertia
     omega = np.asarray(omega, float)
     return np.asarray(theta, float) + omega * dt_s + 0.5 * acc * dt_s * dt_s, omega + acc * dt_s
+
+
+def held_torque_step(theta, omega, torque, dt_s: float, params):
+    """A step of the unloaded fingers under a held torque, with the joint friction (M10′).
+
+    :func:`constant_torque_step` (exact) without friction; with it, each joint's
+    ``I_f θ̈ = τ + τ_f(θ̇)`` integrated by Radau at rtol 1e-10 (the friction's
+    ``τ_c / v_eps`` is as stiff as the grasp's ``K_D / I_f``).
+
+    Parameters
+    ----------
+    theta, omega, torque : array_like, shape (2,)
+        rad, rad/s, N·m.
+    dt_s : float
+        s (>= 0).
+    params : GripperParams
+        ``I_f`` and the friction ``b_joint``, ``tau_c``, ``v_eps``.
+
+    Returns
+    -------
+    (theta, omega) : tuple of ndarray, shape (2,)
+    """
+    p = params
+    if not p.has_joint_friction or dt_s <= 0.0:
+        return constant_torque_step(theta, omega, torque, dt_s, p.I_f)
+    from scipy.integrate import solve_ivp
+
+    tq = np.asarray(torque, float)
+
+    def rhs(t, x):
+        return np.concatenate(
+            [x[2:], (tq + joint_friction(p.b_joint, p.tau_c, p.v_eps, x[2:])[0]) / p.I_f]
+        )
+
+    x0 = np.concatenate([np.asarray(theta, float), np.asarray(omega, float)])
+    sol = solve_ivp(rhs, (0.0, dt_s), x0, method="Radau", rtol=1e-10, atol=1e-12)
+    return sol.y[:2, -1].copy(), sol.y[2:, -1].copy()
 
 
 @dataclass(frozen=True)
@@ -227,9 +265,13 @@ class ReleasedRun:
         return u, zd
 
     def finger_rhs(self, t, x, inputs):
-        """d/dt of the finger state: ``I_f θ̈ = u`` (no object load)."""
+        """d/dt of the finger state: ``I_f θ̈ = u + τ_f(θ̇)`` (no object load; τ_f the
+        joint friction of docs/model.md M10′, zero by default)."""
         u, zd = self.torques(x, inputs)
-        return np.concatenate([x[2:4], u / self.system.params.I_f, zd])
+        p = self.system.params
+        if p.has_joint_friction:
+            u = u + joint_friction(p.b_joint, p.tau_c, p.v_eps, np.asarray(x[2:4], float))[0]
+        return np.concatenate([x[2:4], u / p.I_f, zd])
 
     def _fingers_over(self, t0, t1, inputs, ts):
         """Finger states at ``ts`` (n, 6) over [t0, t1]; the state at t1 kept."""
