@@ -93,6 +93,27 @@ def pid_torques(y, nq, G, Ul, out, D):
 
 
 @njit(cache=True)
+def _rms_scaled(x, scale):
+    """The root mean square of x / scale (scipy's ``norm(x / scale)``)."""
+    acc = 0.0
+    for k in range(x.size):
+        acc += (x[k] / scale[k]) ** 2
+    return np.sqrt(acc / x.size)
+
+
+@njit(cache=True)
+def _radau_factor(h_abs, h_abs_old, err, err_old):
+    """Radau's step factor from the error norms of this step and the last (Hairer–Wanner
+    II, §IV.8, the predictive controller; NaN for "no last step": the one-step formula)."""
+    if err == 0.0:
+        return np.inf
+    mult = 1.0
+    if not (np.isnan(err_old) or np.isnan(h_abs_old)):
+        mult = h_abs / h_abs_old * (err_old / err) ** 0.25
+    return min(1.0, mult) * err**-0.25
+
+
+@njit(cache=True)
 def pid_torques_batch(Y, nq, G, U, OUT):
     """Torques (N, 2) at the states Y (N, ny): the law per row, or U's held torques."""
     for k in range(Y.shape[0]):
@@ -369,6 +390,244 @@ def rodas4s_{v}(t0, t1, y, P, U, G, Q, rtol, atol, h0, ts, max_steps, V):
     return y, t, Ys, iout, cnt, h, status
 '''
 
+#: every variant: one step of Radau IIA order 5 (the ``radau`` integrator's
+#: :class:`~soft_gripper.core.integrators.compiled_radau.CompiledRadau`)
+TEMPLATE_RADAU = '''
+
+@njit(cache=True)
+def radau_{v}(t, t_bound, y, P, U, G, Q, K, rtol, atol, newton_tol, J, LUr, pr, LUc, pc,
+              Z, f, yold, Qd, ynew, state, cnt):
+    """One accepted step of Radau IIA order 5 from (t, y), or why none was made.
+
+    The method and its error control are scipy's ``Radau`` (Hairer–Wanner II,
+    §IV.8): the collocation system solved by simplified Newton in the
+    eigenbasis of A⁻¹ (one real and one complex LU of μ/h I − J), started from
+    the previous step's collocation polynomial; the embedded order-3 error
+    estimate (filtered through the real LU, re-evaluated once after a
+    rejection); the predictive (Gustafsson) step-size controller with the
+    Newton-count safety factor; the Jacobian re-evaluated after a slowly
+    converging step, the LUs kept while the step does not grow by 1.2 or more.
+    ``K`` holds the method's coefficients
+    (:func:`~soft_gripper.core.integrators.compiled_radau.coefficients`); the
+    inputs are ``U`` held, except the prescribed joint motion ``Q`` (Q[0] = 1),
+    evaluated at every stage time.  Carried between calls (written here):
+    ``J``, the LUs ``LUr``/``pr``, ``LUc``/``pc``, the stages ``Z`` (3, n),
+    f(t, y) ``f``, the dense output's ``yold`` and ``Qd`` (n, 3), ``state`` =
+    [h_abs, h_abs_old, error_norm_old, current_jac, LUs valid, has dense
+    output, t_old, t, t of a non-finite stage, flag, that stage's state (n)]
+    (NaN for scipy's None),
+    counters ``cnt`` = [nfev, njev, nlu].  Returns 0 (step accepted: ``ynew``,
+    state[7] = t_new), 1 (step size below 10 ulp of t) or 2 (a non-finite
+    Newton matrix or error estimate: the caller raises as scipy's LU does).
+    """
+    n = y.size
+    C = K[0:3]
+    E = K[3:6]
+    mu_r = K[6]
+    mu_c = K[7] + 1j * K[8]
+    T = K[9:18].reshape((3, 3))
+    TI = K[18:27].reshape((3, 3))
+    PD = K[27:36].reshape((3, 3))
+    Ul = U.copy()
+    dU = np.zeros(6)
+    Z0 = np.zeros((3, n))
+    W = np.empty((3, n))
+    dW = np.empty((3, n))
+    F = np.empty((3, n))
+    fr = np.empty(n)
+    fc = np.empty(n, dtype=np.complex128)
+    ZE = np.empty(n)
+    er = np.empty(n)
+    yt = np.empty(n)
+    scale = np.empty(n)
+    min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+    h_abs = state[0]
+    h_abs_old = state[1]
+    err_old = state[2]
+    if h_abs < min_step:
+        h_abs = min_step
+        h_abs_old = np.nan
+        err_old = np.nan
+    current_jac = state[3] != 0.0
+    lu_ok = state[4] != 0.0
+    rejected = False
+    n_iter = 0
+    rate = np.nan
+    err = 0.0
+    safety = 0.0
+    t_new = t
+    h = 0.0
+    while True:
+        if h_abs < min_step:
+            return 1
+        t_new = t + h_abs
+        if t_new > t_bound:
+            t_new = t_bound
+        h = t_new - t
+        h_abs = abs(h)
+        # the predictor: the last step's collocation polynomial at the new stage times
+        if state[5] != 0.0:
+            hp = state[7] - state[6]
+            for i in range(3):
+                x = (t + h * C[i] - state[6]) / hp
+                for k in range(n):
+                    Z0[i, k] = (
+                        yold[k] + x * (Qd[k, 0] + x * (Qd[k, 1] + x * Qd[k, 2])) - y[k]
+                    )
+        for k in range(n):
+            scale[k] = atol[k] + abs(y[k]) * rtol
+        converged = False
+        while not converged:
+            if not lu_ok:
+                for i in range(n):
+                    for j in range(n):
+                        if not np.isfinite(J[i, j]):
+                            return 2
+                        LUr[i, j] = -J[i, j]
+                        LUc[i, j] = -J[i, j]
+                    LUr[i, i] += mu_r / h
+                    LUc[i, i] += mu_c / h
+                lu_factor(LUr, pr)
+                lu_factor(LUc, pc)
+                cnt[2] += 2
+                lu_ok = True
+            # simplified Newton on the collocation system, in W = TI Z
+            m_r = mu_r / h
+            m_c = mu_c / h
+            for i in range(3):
+                for k in range(n):
+                    W[i, k] = TI[i, 0] * Z0[0, k] + TI[i, 1] * Z0[1, k] + TI[i, 2] * Z0[2, k]
+                    Z[i, k] = Z0[i, k]
+            dw_old = np.nan
+            rate = np.nan
+            for it in range(6):
+                n_iter = it + 1
+                finite = True
+                for i in range(3):
+                    prescribed_inputs(t + h * C[i], Q, Ul, dU)
+                    for k in range(n):
+                        yt[k] = y[k] + Z[i, k]
+                    rhs_{v}(yt, P, Ul, G, F[i])
+                    cnt[0] += 1
+                    for k in range(n):
+                        if not np.isfinite(F[i, k]):
+                            finite = False
+                    if not finite:
+                        if state[9] == 0.0:
+                            state[8] = t + h * C[i]
+                            state[9] = 1.0
+                            state[10:] = yt
+                        break
+                if not finite:
+                    break
+                for k in range(n):
+                    fr[k] = (
+                        TI[0, 0] * F[0, k] + TI[0, 1] * F[1, k] + TI[0, 2] * F[2, k] - m_r * W[0, k]
+                    )
+                    fc[k] = (
+                        (TI[1, 0] + 1j * TI[2, 0]) * F[0, k]
+                        + (TI[1, 1] + 1j * TI[2, 1]) * F[1, k]
+                        + (TI[1, 2] + 1j * TI[2, 2]) * F[2, k]
+                        - m_c * (W[1, k] + 1j * W[2, k])
+                    )
+                dr = lu_solve(LUr, pr, fr)
+                dc = lu_solve(LUc, pc, fc)
+                acc = 0.0
+                for k in range(n):
+                    dW[0, k] = dr[k]
+                    dW[1, k] = dc[k].real
+                    dW[2, k] = dc[k].imag
+                    for i in range(3):
+                        acc += (dW[i, k] / scale[k]) ** 2
+                dw = np.sqrt(acc / (3 * n))
+                if not np.isnan(dw_old):
+                    rate = dw / dw_old
+                if not np.isnan(rate) and (
+                    rate >= 1.0 or rate ** (6 - it) / (1.0 - rate) * dw > newton_tol
+                ):
+                    break
+                for i in range(3):
+                    for k in range(n):
+                        W[i, k] += dW[i, k]
+                for i in range(3):
+                    for k in range(n):
+                        Z[i, k] = T[i, 0] * W[0, k] + T[i, 1] * W[1, k] + T[i, 2] * W[2, k]
+                if dw == 0.0 or (not np.isnan(rate) and rate / (1.0 - rate) * dw < newton_tol):
+                    converged = True
+                    break
+                dw_old = dw
+            if not converged:
+                if current_jac:
+                    break
+                prescribed_inputs(t, Q, Ul, dU)
+                jac_{v}(y, P, Ul, G, J)
+                cnt[1] += 1
+                current_jac = True
+                lu_ok = False
+        if not converged:
+            h_abs *= 0.5
+            lu_ok = False
+            continue
+        # the embedded error estimate, filtered through the real LU
+        for k in range(n):
+            ynew[k] = y[k] + Z[2, k]
+            ZE[k] = (E[0] * Z[0, k] + E[1] * Z[1, k] + E[2] * Z[2, k]) / h
+            er[k] = f[k] + ZE[k]
+            if not np.isfinite(er[k]):
+                return 2
+            scale[k] = atol[k] + max(abs(y[k]), abs(ynew[k])) * rtol
+        error = lu_solve(LUr, pr, er)
+        err = _rms_scaled(error, scale)
+        safety = 0.9 * 13.0 / (12.0 + n_iter)
+        if rejected and err > 1.0:
+            prescribed_inputs(t, Q, Ul, dU)
+            for k in range(n):
+                yt[k] = y[k] + error[k]
+            rhs_{v}(yt, P, Ul, G, fr)
+            cnt[0] += 1
+            for k in range(n):
+                er[k] = fr[k] + ZE[k]
+                if not np.isfinite(er[k]):
+                    return 2
+            error = lu_solve(LUr, pr, er)
+            err = _rms_scaled(error, scale)
+        if err > 1.0:
+            h_abs *= max(0.2, safety * _radau_factor(h_abs, h_abs_old, err, err_old))
+            lu_ok = False
+            rejected = True
+        else:
+            break
+    recompute_jac = n_iter > 2 and rate > 1e-3
+    factor = min(10.0, safety * _radau_factor(h_abs, h_abs_old, err, err_old))
+    if not recompute_jac and factor < 1.2:
+        factor = 1.0
+    else:
+        lu_ok = False
+    prescribed_inputs(t_new, Q, Ul, dU)
+    rhs_{v}(ynew, P, Ul, G, f)
+    cnt[0] += 1
+    if recompute_jac:
+        jac_{v}(ynew, P, Ul, G, J)
+        cnt[1] += 1
+        current_jac = True
+    else:
+        current_jac = False
+    # the dense output: the collocation polynomial y_old + Qd [x, x², x³], x = (s − t)/h
+    for k in range(n):
+        yold[k] = y[k]
+        for j in range(3):
+            Qd[k, j] = Z[0, k] * PD[0, j] + Z[1, k] * PD[1, j] + Z[2, k] * PD[2, j]
+    state[1] = state[0]
+    state[2] = err
+    state[0] = h_abs * factor
+    state[3] = 1.0 if current_jac else 0.0
+    state[4] = 1.0 if lu_ok else 0.0
+    state[5] = 1.0
+    state[6] = t
+    state[7] = t_new
+    return 0
+'''
+
 
 #: Where the kernels and the module whose hash they stamp live, relative to the repository root.
 OUTPUT = os.path.join("soft_gripper", "core", "generated", "fast_kernels.py")
@@ -457,6 +716,7 @@ def main(path=None, dynamics=None, equilibrium=None):
                 th2=f"ynew[{coords.index(4)}]" if dyn else "Ul[7]",
             )
         )
+        src.append(TEMPLATE_RADAU.format(v=v))
     with open(path, "w") as fh:
         fh.write("".join(src))
     write_equilibrium(equilibrium)

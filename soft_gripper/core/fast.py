@@ -60,15 +60,19 @@ KERNEL_SIGNATURES = {
     "rodas4s": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, f8, f8, f8[::1], "
     "i8, f8[::1])",
     "pid_torques_batch": "(f8[:, ::1], i8, f8[::1], f8[::1], f8[:, ::1])",
+    "radau": "(f8, f8, f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8[::1], f8, f8[::1], f8, "
+    "f8[:, ::1], f8[:, ::1], i8[::1], c16[:, ::1], i8[::1], f8[:, ::1], f8[::1], f8[::1], "
+    "f8[:, ::1], f8[::1], f8[::1], i8[::1])",
 }
 
 #: kernels compiled ahead of time into :data:`AOT_MODULE` by
 #: ``python -m soft_gripper.precompile``: what ``soft-gripper simulate`` needs
 #: with the default integrator (the sampled Rodas4 of each variant and the
-#: batch right-hand side of the sample rows without d_t) and with scipy's
+#: batch right-hand side of the sample rows without d_t), with scipy's
 #: (the right-hand side and Jacobian of each variant,
-#: :meth:`FastPinch.held_functions`), so that a command-line run loads neither
-#: numba nor a JIT cache
+#: :meth:`FastPinch.held_functions`) and with radau (its compiled step of each
+#: variant, :mod:`~soft_gripper.core.integrators.compiled_radau`), so that a
+#: command-line run loads neither numba nor a JIT cache
 AOT_KERNELS = (
     "rodas4s_dt_dyn",
     "rodas4s_nodt_dyn",
@@ -77,7 +81,11 @@ AOT_KERNELS = (
     "rhs_batch_nodt_dyn",
     "rhs_batch_nodt_pre",
     "pid_torques_batch",
-) + tuple(f"{k}_{v}" for k in ("rhs", "jac") for v in ("dt_dyn", "nodt_dyn", "dt_pre", "nodt_pre"))
+) + tuple(
+    f"{k}_{v}"
+    for k in ("rhs", "jac", "radau")
+    for v in ("dt_dyn", "nodt_dyn", "dt_pre", "nodt_pre")
+)
 
 #: the ahead-of-time module (an extension beside this file) and its stamp
 AOT_MODULE = "_fast_aot"

@@ -166,6 +166,20 @@ class OdeSolverSegments:
         #: right-hand side, the Jacobian and the samples, or None: the reference Python
         #: (:meth:`PinchSystem.rhs`, :meth:`PinchSystem.evaluate`), ~20x slower an evaluation
         self.fp = compiled_pinch(system)
+        #: (class, kernel) of the method's compiled step
+        #: (:attr:`~soft_gripper.core.integrators.IntegratorRecord.compiled_step`), used
+        #: with the analytic Jacobian where the kernels load, or None: :attr:`solver_class`
+        self.compiled_step = None
+        rec = settings.record
+        if rec.compiled_step is not None and self.fp is not None and settings.analytic_jacobian:
+            factory, kernel = rec.compiled_step
+            try:
+                self.compiled_step = (
+                    factory(),
+                    getattr(self.fp._k, kernel.format(variant=self.fp.variant)),
+                )
+            except (RuntimeError, AttributeError, ImportError):
+                pass  # the kernel does not load: scipy's method
 
     def _evaluation(self, t, yv, inputs):
         ev = self.system.evaluate(t, yv, inputs)
@@ -226,8 +240,20 @@ class OdeSolverSegments:
             analytic = lambda t, yy: system.jacobian(t, yy, inputs)  # noqa: E731
         fun = NonFiniteWatch(rhs)
         jac = analytic if settings.analytic_jacobian else None
+        cls, extra = self.solver_class, {}
+        if self.compiled_step is not None:
+            from .fast import ramp_vector
+
+            try:
+                Q = ramp_vector(system, t0, inputs)
+            except ValueError:
+                Q = None  # a joint motion the kernel cannot evaluate: scipy's method
+            if Q is not None and t1 > t0:
+                U, G = self.fp.vectors(t0, inputs)
+                cls = self.compiled_step[0]
+                extra = {"kernel": self.compiled_step[1], "pinch": (self.fp.P, U, G, Q)}
         try:
-            solver_obj = self.solver_class(fun, t0, y, t1, **settings.solver_options(jac))
+            solver_obj = cls(fun, t0, y, t1, **settings.solver_options(jac), **extra)
         except ValueError as e:
             return outcome(y, Diagnosis(t0, "integrator", None, None, None, str(e)))
         k = 0

@@ -6,6 +6,14 @@ reference Python (:meth:`PinchSystem.rhs`, :meth:`PinchSystem.evaluate`) otherwi
 radau and bdf factorise in LAPACK directly (:mod:`core.integrators.lapack_lu`).
 Each run here is made both ways: the two compute the same model, so the same steps
 and the same samples, to far below the integrator's tolerance.
+
+radau runs compiled where the kernels load (:mod:`core.integrators.compiled_radau`,
+its whole step one kernel call), scipy's Radau otherwise.  It is checked here against
+independent sources: its coefficients against scipy's constants (written out by hand
+there, derived from the tableau here); every step of a piece against scipy's Radau on
+the same compiled right-hand side and Jacobian (the same algorithm: the same steps,
+counters and states to rounding); its dense output against scipy's; and whole runs
+against a much tighter reference solution of another method.
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ from scipy.integrate import Radau as ScipyRadau
 
 from soft_gripper.core import fast, steppers
 from soft_gripper.core.dynamics import Inputs
-from soft_gripper.core.integrators import lapack_lu, resolve_settings
+from soft_gripper.core.integrators import INTEGRATORS, compiled_radau, lapack_lu, resolve_settings
 from soft_gripper.core.results import SAMPLE_COLUMNS
 from soft_gripper.core.scene import scene_from_dict
 from soft_gripper.core.simulation import build_system, held_segments, simulate
@@ -159,3 +167,145 @@ def test_a_non_finite_newton_matrix_raises_as_scipys_lu_does(cls):
     with pytest.raises(ValueError, match="infs or NaNs"):
         s.solve_lu(LU, np.array([np.inf, 0.0]))
     np.testing.assert_allclose(s.solve_lu(LU, np.array([1.0, 2.0])), [1.0, 2.0])
+
+
+def test_the_coefficients_are_scipys():
+    # scipy writes them out as literals (radau.py); here they come from the tableau
+    from scipy.integrate._ivp import radau as R
+
+    ref = np.concatenate(
+        [
+            R.C,
+            R.E,
+            [R.MU_REAL, R.MU_COMPLEX.real, R.MU_COMPLEX.imag],
+            R.T.ravel(),
+            R.TI.ravel(),
+            R.P.ravel(),
+        ]
+    )
+    np.testing.assert_allclose(compiled_radau.coefficients(), ref, rtol=1e-13, atol=1e-14)
+
+
+def _piece(variant, k):
+    """The k-th held piece of a short scene: (system, t0, t1, y0, inputs)."""
+    scene = scene_from_dict(SCENES[variant], source=f"<{variant}>")
+    system = build_system(scene)
+    pieces = list(
+        held_segments(
+            scene,
+            Inputs(joint_motion=None if scene.effects.finger_dynamics else scene.joint_schedule),
+        )
+    )
+    y0 = system.state_from_full(scene.initial_q())
+    t0, t1, inputs = pieces[k]
+    if k:  # a state away from the initial one: the run's sample nearest to the piece's start
+        r = simulate(scene, integrator="rodas4", rtol=1e-8)
+        y0 = _state(system, r.samples[np.argmin(np.abs(r.samples[:, 0] - t0))])
+    return system, t0, t1, y0, inputs
+
+
+def _state(system, row):
+    nq = system.nq
+    y = np.zeros(system.ny)
+    for i, name in enumerate(system.coordinate_names):
+        y[i] = row[SAMPLE_COLUMNS.index(name)]
+        if name + "d" in SAMPLE_COLUMNS:
+            y[nq + i] = row[SAMPLE_COLUMNS.index(name + "d")]
+    return y
+
+
+def _pair(variant, k, rtol):
+    system, t0, t1, y0, inputs = _piece(variant, k)
+    fp = fast.fast_for(system)
+    fun, jac = fp.held_functions(t0, inputs)
+    U, G = fp.vectors(t0, inputs)
+    kernel = getattr(fp._k, f"radau_{fp.variant}")
+    opts = dict(rtol=rtol, atol=1e-3 * rtol, jac=jac)
+    ref = ScipyRadau(fun, t0, y0, t1, **opts)
+    pinch = (fp.P, U, G, fast.ramp_vector(system, t0, inputs))
+    new = compiled_radau.CompiledRadau(fun, t0, y0, t1, kernel=kernel, pinch=pinch, **opts)
+    return ref, new
+
+
+@pytest.mark.parametrize("variant,k", [("dt_dyn", 1), ("nodt_dyn", 1), ("dt_pre", 1)])
+def test_every_step_is_scipys_radau_step(variant, k):
+    """The same method: the same steps, states and dense output to rounding at first,
+    and the same piece within the tolerance after.
+
+    Rounding alone (another LU's pivoting, the error estimate's cancellation) moves the
+    step sizes by ~1e-9 at once and grows along a piece: scipy's own Radau from an
+    initial state moved by one rounding drifts as far (half the local tolerance after 60
+    steps of the dt_dyn piece).  So the first 10 steps are compared to 10 % of the local
+    tolerance, the whole piece by its end state and counters.
+    """
+    ref, new = _pair(variant, k, 1e-6)
+    n = 0
+    while ref.status == "running" or new.status == "running":
+        if ref.status == "running":
+            ref.step()
+        if new.status == "running":
+            new.step()
+        n += 1
+        if n > 10:
+            continue
+        assert new.status == ref.status
+        assert abs(new.t - ref.t) <= 1e-6 * ref.step_size, (n, new.t, ref.t)
+        scale = 1e-6 * np.abs(ref.y) + 1e-9
+        # at the same time: scipy's collocation polynomial at the compiled step's end
+        assert np.max(np.abs(new.y - ref.dense_output()(new.t)) / scale) < 0.1, n
+        # the dense output inside the step: the same collocation polynomial
+        s = ref.t_old + np.array([0.25, 0.5, 0.9]) * (ref.t - ref.t_old)
+        d = np.abs(new.dense_output()(s) - ref.dense_output()(s))
+        assert np.max(d / scale[:, None]) < 0.1, n
+    assert new.status == ref.status == "finished" and new.t == ref.t
+    assert n > 20
+    np.testing.assert_allclose(new.y, ref.y, rtol=10e-6, atol=10e-9)
+    for a, b in ((new.nfev, ref.nfev), (new.njev, ref.njev), (new.nlu, ref.nlu)):
+        assert abs(a - b) <= 0.1 * b + 2, (variant, (new.nfev, new.njev, new.nlu), ref)
+
+
+def test_the_compiled_radau_raises_on_a_non_finite_newton_matrix_as_scipys_lu_does():
+    ref, new = _pair("dt_dyn", 0, 1e-6)
+    new._J[0, 0] = np.nan
+    new._state[4] = 0.0  # the LUs to be refactorised from the planted J
+    with pytest.raises(ValueError, match="infs or NaNs"):
+        new.step()
+
+
+@pytest.mark.parametrize("variant", ["dt_dyn", "dt_pre"])
+def test_the_error_is_within_the_tolerance_and_shrinks_with_it(variant):
+    """Against rodas4 at rtol 1e-11 (another method, far below the tolerances here):
+    the compiled Radau's global error at rtol 1e-5 and 1e-7 stays within 10 rtol of the
+    coordinates' range, and is smaller at the tighter tolerance."""
+    scene = scene_from_dict(SCENES[variant], source=f"<{variant}>")
+    exact = simulate(scene, integrator="rodas4", rtol=1e-11)
+    errs = []
+    for rtol in (1e-5, 1e-7):
+        r = simulate(scene, integrator="radau", rtol=rtol)
+        assert r.samples.shape == exact.samples.shape
+        e = 0.0
+        for name in r.system.coordinate_names:
+            i = SAMPLE_COLUMNS.index(name)
+            b = exact.samples[:, i]
+            e = max(e, np.max(np.abs(r.samples[:, i] - b)) / (np.max(np.abs(b)) + 1e-3))
+        assert e <= 10 * rtol, (rtol, e)
+        errs.append(e)
+    assert errs[1] < 0.1 * errs[0], errs
+
+
+def test_radau_runs_compiled_where_the_kernels_load_and_scipys_otherwise():
+    scene = scene_from_dict(SCENES["dt_dyn"], source="<dt_dyn>")
+    system = build_system(scene)
+    st = steppers.make_stepper(resolve_settings("radau"), system)
+    assert st.compiled_step[0] is compiled_radau.CompiledRadau
+    # the finite-difference opt-out and a record without a compiled step: scipy's
+    fd = steppers.make_stepper(resolve_settings("radau", jacobian="finite-difference"), system)
+    assert fd.compiled_step is None
+    from dataclasses import replace
+
+    INTEGRATORS["radau"] = replace(INTEGRATORS["radau"], compiled_step=None)
+    try:
+        assert steppers.make_stepper(resolve_settings("radau"), system).compiled_step is None
+    finally:
+        del INTEGRATORS["radau"]  # the built-in record again
+    assert INTEGRATORS["radau"].compiled_step is not None

@@ -23,7 +23,9 @@ rosenbrock_w2  2-stage L-stable Rosenbrock-W method, Verwer et al.'s fixed
                et al. 1999; Hairer–Wanner II, §IV.7)
 rk45           Dormand–Prince 5(4), scipy                            adaptive
 dop853         Dormand–Prince 8(5,3), scipy                          adaptive
-radau          Radau IIA order 5, scipy (Hairer–Wanner II, §IV.8)    adaptive
+radau          Radau IIA order 5, scipy's method (Hairer–Wanner II,  adaptive
+               §IV.8), each step one compiled kernel call where the
+               kernels load (:mod:`.compiled_radau`), else scipy's
 bdf            variable-order BDF 1–5, scipy                         adaptive
 lsoda          Adams/BDF switching (ODEPACK), scipy                  adaptive
 rodas4         Rodas4, 6-stage L-stable Rosenbrock order 4(3) with   adaptive
@@ -113,6 +115,12 @@ class IntegratorRecord:
         A compiled loop of this method for the simulated hardware's control
         periods (:class:`~soft_gripper.core.hardware.SimulatedGripper`), the
         same method with the analytic Jacobian.
+    compiled_step : tuple (factory, kernel) or None
+        The same method with each step one call of a compiled kernel:
+        ``factory() -> OdeSolver class`` taking ``kernel=`` (the kernel
+        ``kernel.format(variant=...)``) and ``pinch=(P, U, G, Q)``; used in place
+        of :attr:`factory` with the analytic Jacobian wherever the compiled
+        pinch loads (:class:`~soft_gripper.core.steppers.OdeSolverSegments`).
     """
 
     name: str
@@ -132,6 +140,7 @@ class IntegratorRecord:
     )
     stiff_rank: Optional[int] = None
     period_kernel: Optional[str] = None
+    compiled_step: Optional[tuple] = None
 
     @property
     def compiled(self) -> bool:
@@ -204,11 +213,13 @@ _BUILT_IN = (
     IntegratorRecord(
         "radau",
         "adaptive",
-        "Radau IIA order 5, scipy",
+        "Radau IIA order 5, scipy's method, each step compiled",
         _imported(".lapack_lu", "Radau"),
         takes_jacobian=True,
         default_rtol=DEFAULT_RTOL,
+        kernels=IntegratorRecord.kernels + ("radau_{variant}",),
         stiff_rank=2,
+        compiled_step=(_imported(".compiled_radau", "CompiledRadau"), "radau_{variant}"),
     ),
     IntegratorRecord(
         "bdf",
