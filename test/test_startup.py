@@ -49,6 +49,16 @@ def _modules_after(args):
         (["--help"], []),
         (["predict", "--angles-deg", "6", "6"], []),
         (["simulate", "table2"], ["scipy"]),  # scipy's top level only if numpy pulls it
+        # radau: scipy's OdeSolver around the ahead-of-time step kernel, no numba
+        (
+            [
+                "simulate",
+                os.path.join(
+                    os.path.dirname(__file__), "..", "config", "scenes", "hard", "kp_x10.yaml"
+                ),
+            ],
+            ["scipy", "scipy.integrate"],
+        ),
     ],
 )
 def test_a_command_imports_only_what_it_uses(args, allowed):
