@@ -18,6 +18,9 @@ against a much tighter reference solution of another method.
 
 from __future__ import annotations
 
+import os
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.integrate import Radau as ScipyRadau
@@ -50,6 +53,7 @@ SCENES = {
 
 
 RTOL = 1e-6
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def _both(monkeypatch, scene, integrator):
@@ -301,11 +305,34 @@ def test_radau_runs_compiled_where_the_kernels_load_and_scipys_otherwise():
     # the finite-difference opt-out and a record without a compiled step: scipy's
     fd = steppers.make_stepper(resolve_settings("radau", jacobian="finite-difference"), system)
     assert fd.compiled_step is None
-    from dataclasses import replace
-
     INTEGRATORS["radau"] = replace(INTEGRATORS["radau"], compiled_step=None)
     try:
         assert steppers.make_stepper(resolve_settings("radau"), system).compiled_step is None
     finally:
         del INTEGRATORS["radau"]  # the built-in record again
     assert INTEGRATORS["radau"].compiled_step is not None
+
+
+def test_a_catalogue_radau_scene_compiled_is_scipys_run():
+    """hard/kp_x10 (radau, rtol 1e-6, PID gains x10) compiled and with scipy's Radau on the
+    same compiled right-hand side and Jacobian: the same steps within 10 %, the samples
+    within 10 rtol."""
+    from soft_gripper.io.scene_files import load_scene
+
+    scene = load_scene(os.path.join(ROOT, "config", "scenes", "hard", "kp_x10.yaml"))
+    assert scene.integrator.name == "radau"
+    fast_run = simulate(scene)
+    st = steppers.make_stepper(resolve_settings(scene=scene.integrator), fast_run.system)
+    assert st.compiled_step is not None  # the run above was the compiled one
+    INTEGRATORS["radau"] = replace(INTEGRATORS["radau"], compiled_step=None)
+    try:
+        ref = simulate(scene)
+    finally:
+        del INTEGRATORS["radau"]
+    assert abs(fast_run.steps - ref.steps) <= 0.1 * ref.steps, (fast_run.steps, ref.steps)
+    rtol = scene.integrator.rtol
+    for name in fast_run.system.coordinate_names:
+        i = SAMPLE_COLUMNS.index(name)
+        a, b = fast_run.samples[:, i], ref.samples[:, i]
+        tol = 10 * (rtol * np.max(np.abs(b)) + 1e-3 * rtol)
+        assert np.max(np.abs(a - b)) <= tol, (name, np.max(np.abs(a - b)), tol)
