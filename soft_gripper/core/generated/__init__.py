@@ -4,7 +4,7 @@
   straight-line code, written by ``tools/gen_dynamics.py`` from a sympy
   transcription of docs/model.md (M1–M13);
 * ``fast_kernels.py`` — the numba kernels per variant (right-hand side,
-  Jacobian, Rosenbrock steppers), written by ``tools/gen_fast_kernels.py``
+  Jacobian, Rosenbrock steppers, the Radau IIA step), written by ``tools/gen_fast_kernels.py``
   and stamped with the sha256 of ``dynamics.py``;
 * ``fast_equilibrium.py`` — the compiled equilibrium Newton (residual, Jacobian,
   LU solve), written by ``tools/gen_fast_kernels.py`` from
