@@ -166,6 +166,16 @@ class OdeSolverSegments:
         #: right-hand side, the Jacobian and the samples, or None: the reference Python
         #: (:meth:`PinchSystem.rhs`, :meth:`PinchSystem.evaluate`), ~20x slower an evaluation
         self.fp = compiled_pinch(system)
+        #: (class, kernel) of the method's compiled step
+        #: (:attr:`~soft_gripper.core.integrators.IntegratorRecord.compiled_step`), used
+        #: with the analytic Jacobian where the kernels load, or None: :attr:`solver_class`
+        self.compiled_step = None
+        if settings.compiled_class is not None and self.fp is not None:
+            kernel = settings.record.compiled_step[1].format(variant=self.fp.variant)
+            try:
+                self.compiled_step = (settings.compiled_class, getattr(self.fp._k, kernel))
+            except (RuntimeError, AttributeError):
+                pass  # the kernel does not load: scipy's method
 
     def _evaluation(self, t, yv, inputs):
         ev = self.system.evaluate(t, yv, inputs)
@@ -228,8 +238,20 @@ class OdeSolverSegments:
         kw = dict(settings.options)
         if settings.analytic_jacobian:
             kw["jac"] = analytic
+        cls = self.solver_class
+        if self.compiled_step is not None:
+            from .fast import ramp_vector
+
+            try:
+                Q = ramp_vector(system, t0, inputs)
+            except ValueError:
+                Q = None  # a joint motion the kernel cannot evaluate: scipy's method
+            if Q is not None and t1 > t0:
+                U, G = self.fp.vectors(t0, inputs)
+                cls = self.compiled_step[0]
+                kw.update(kernel=self.compiled_step[1], pinch=(self.fp.P, U, G, Q))
         try:
-            solver_obj = self.solver_class(fun, t0, y, t1, **kw)
+            solver_obj = cls(fun, t0, y, t1, **kw)
         except ValueError as e:
             return outcome(y, Diagnosis(t0, "integrator", None, None, None, str(e)))
         k = 0
