@@ -139,6 +139,19 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
     ``z`` has 3 entries with d_t (F: 3, J: 3×3), 5 without (KKT: 5, 5×5).
     Returns max|F|.
     """
+    return _eval_into(
+        th1, th2, z, Q, F, J, ex, np.empty((4, 3)), np.empty(3), np.empty((3, 3)), True)
+
+
+@njit(cache=True, error_model="numpy")
+def _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, full):
+    """:func:`eq_eval` with its work arrays passed in (``ph`` (4, 3), ``g`` (3,), ``H``
+    (3, 3), overwritten): a Newton iteration allocates nothing (an allocation costs about
+    a sixth of an evaluation, and a failing Newton makes ~900 of them).
+
+    ``full`` False: the residual F and max|F| only (J and ``ex`` not filled; the
+    backtracking's trial points), by the same operations as with ``full``: the same bits.
+    """
     L, dfi, W, a, w, E = Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]
     sigma, kap1, kap2, mg = Q[6], Q[7], Q[8], Q[9]
     has_dt = Q[10] != 0.0
@@ -159,7 +172,6 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
     C2 = -P1t + a * thp1 - kap1
     C3 = P2t + a * thp2 - kap2
     # pose columns of Phi, rows C1H, C2H, R1, R2
-    ph = np.empty((4, 3))
     ph[0, 0], ph[0, 1], ph[0, 2] = -c, -s, P1t
     ph[1, 0], ph[1, 1], ph[1, 2] = c, s, P2t
     ph[2, 0], ph[2, 1], ph[2, 2] = -s, c, P1e - a
@@ -171,8 +183,8 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
     dn = (-C0, -C1)
     dt = (-C2, -C3) if has_dt else (0.0, 0.0)
     thp = (thp1, thp2)
-    g = np.zeros(3)
-    H = np.zeros((3, 3))
+    g[:] = 0.0
+    H[:, :] = 0.0
     k = math.pi * E
     for i in range(2):
         d = dn[i]
@@ -193,8 +205,11 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
             cc = math.cos(thp[i])
             tau = math.tan(thp[i])
             g_d, g_t, g_th = parallel_gradient_law(dp, on, dti, cc, tau, k, sigma)
-            h_dd, h_dt, h_dth, h_tt, h_tth, h_thth = parallel_hessian_law(
-                dp, on, dti, cc, tau, k, sigma)
+            if full:
+                h_dd, h_dt, h_dth, h_tt, h_tth, h_thth = parallel_hessian_law(
+                    dp, on, dti, cc, tau, k, sigma)
+            else:
+                h_dd = h_dt = h_dth = h_tt = h_tth = h_thth = 0.0
         ex[6 + i] = g_d
         ex[8 + i] = g_t
         sgn = -1.0 if i == 0 else 1.0
@@ -205,6 +220,8 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
         g[0] += g_d * r0x + g_t * r1x
         g[1] += g_d * r0y + g_t * r1y
         g[2] += g_d * r0t + g_t * r1t + g_th * sgn
+        if not full:
+            continue
         rx = (r0x, r1x, 0.0)
         ry = (r0y, r1y, 0.0)
         rt = (r0t, r1t, sgn)
@@ -229,6 +246,16 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
         H[2, 1] += ey_
         H[2, 2] += -g_d * htt[i] - wt * htt[2 + i]
     g[1] += mg
+    if not full:
+        if has_dt:
+            for u in range(3):
+                F[u] = g[u]
+            return _maxabs(F)
+        m0, m1 = z[3], z[4]
+        for u in range(3):
+            F[u] = g[u] + ph[2, u] * m0 + ph[3, u] * m1
+        F[3], F[4] = C2, C3
+        return _maxabs(F)
     ex[0], ex[1] = dn[0], dn[1]
     ex[2], ex[3] = dt[0], dt[1]
     ex[4], ex[5] = thp1, thp2
@@ -281,15 +308,36 @@ def _solve(J, F, step):
 
     False when a pivot is exactly zero (numpy's LinAlgError case).
     """
+    return _solve_into(J, F, step, np.empty(F.size, dtype=np.int64))
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_into(J, F, step, piv):
+    """:func:`_solve` with the pivots' array passed in; ``lu_solve``'s substitutions done
+    in ``step`` itself (the same operations in the same order: the same bits)."""
     n = F.size
-    piv = np.empty(n, dtype=np.int64)
     lu_factor(J, piv)
     for k in range(n):
         if J[k, k] == 0.0:
             return False
-    x = lu_solve(J, piv, -F)
     for i in range(n):
-        step[i] = x[i]
+        step[i] = -F[i]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = step[k]
+            step[k] = step[p]
+            step[p] = tmp
+    for i in range(n):
+        s = step[i]
+        for j in range(i):
+            s -= J[i, j] * step[j]
+        step[i] = s
+    for i in range(n - 1, -1, -1):
+        s = step[i]
+        for j in range(i + 1, n):
+            s -= J[i, j] * step[j]
+        step[i] = s / J[i, i]
     return True
 
 
@@ -305,7 +353,10 @@ def eq_classify(Q, ex):
         for v in range(3):
             hmax = max(hmax, abs(H[u, v]))
     if Q[10] != 0.0:
-        S = 0.5 * (H + H.T)
+        S = np.empty((3, 3))  # 0.5 (H + Hᵀ), entry by entry
+        for u in range(3):
+            for v in range(3):
+                S[u, v] = 0.5 * (H[u, v] + H[v, u])
         ev = np.linalg.eigvalsh(S)
         ne = 3
         for u in range(3):
@@ -360,36 +411,61 @@ def eq_newton(th1, th2, z0, Q, ex):
     ``ex`` holds the local quantities at the returned z, classified
     (ex[28] ≥ 0) when ok.
     """
-    n = z0.size
     z = z0.copy()
-    F = np.empty(n)
-    J = np.empty((n, n))
-    Fn = np.empty(n)
-    Jn = np.empty((n, n))
-    exn = np.empty(ex.size)
-    step = np.empty(n)
-    zn = np.empty(n)
+    ok, it, r = _newton_ws(th1, th2, z, Q, ex, _workspace(z.size, ex.size))
+    return z, ok, it, r
+
+
+@njit(cache=True, error_model="numpy")
+def _workspace(n, nex):
+    """The work arrays of :func:`_newton_ws` for ``n`` unknowns (allocated once per
+    solve, or once per continuation: its steps reuse them)."""
+    return (
+        np.empty(n),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((n, n)),
+        np.empty(nex),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+        np.empty((4, 3)),
+        np.empty(3),
+        np.empty((3, 3)),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _newton_ws(th1, th2, z, Q, ex, ws):
+    """:func:`eq_newton` on the start ``z`` in place (the answer overwrites it), with the
+    work arrays ``ws`` of :func:`_workspace`: returns (ok, it, r)."""
+    F, J, Fn, Jn, exn, step, zn, piv, ph, g, H = ws
+    n = z.size
     rtol, stol, maxit = Q[13], Q[14], int(Q[15])
     ex[28] = -1.0
-    r = eq_eval(th1, th2, z, Q, F, J, ex)
+    r = _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, True)
     for it in range(1, maxit + 1):
-        if not _solve(J, F, step):
-            return z, False, it, r
+        if not _solve_into(J, F, step, piv):
+            return False, it, r
         for i in range(n):
             if not math.isfinite(step[i]):
-                return z, False, it, r
+                return False, it, r
         lam = 1.0
+        full = True  # the full step usually passes: its Jacobian is wanted next
         while True:
             for i in range(n):
                 zn[i] = z[i] + lam * step[i]
-            rn = eq_eval(th1, th2, zn, Q, Fn, Jn, exn)
+            rn = _eval_into(th1, th2, zn, Q, Fn, Jn, exn, ph, g, H, full)
             if not rn == rn:
                 rn = math.inf
             if rn < r or lam < 1e-4:
                 break
             lam *= 0.5
+            full = False  # a trial point: its residual decides
         if not math.isfinite(rn):
-            return z, False, it, r
+            return False, it, r
+        if not full:
+            _eval_into(th1, th2, zn, Q, Fn, Jn, exn, ph, g, H, True)
         z[:] = zn
         F[:] = Fn
         J[:, :] = Jn
@@ -400,9 +476,9 @@ def eq_newton(th1, th2, z0, Q, ex):
             smax = max(smax, abs(step[i]))
         if r < rtol or (lam == 1.0 and smax < stol):
             eq_classify(Q, ex)
-            return z, True, it, r
+            return True, it, r
     ex[28] = -1.0
-    return z, False, maxit, r
+    return False, maxit, r
 
 
 @njit(cache=True, error_model="numpy")
@@ -447,6 +523,7 @@ def eq_follow(a0, d, z, lam, Q, Qc, P, ex, exr):
     than ``max_steps`` steps.
     """
     n = z.size
+    ws = _workspace(n, ex.size)
     inv_l, h_max, h_min, span, tol = P[0], P[1], P[2], P[3], P[4]
     growth, approach, jump, max_steps, min_dn = P[5], P[6], P[7], int(P[8]), P[9]
     zp = z.copy()
@@ -465,7 +542,8 @@ def eq_follow(a0, d, z, lam, Q, Qc, P, ex, exr):
             f = (sn - s) / (s - sp)
             for i in range(n):
                 guess[i] = z[i] + (z[i] - zp[i]) * f
-        zn, ok, it, r = eq_newton(an[0], an[1], guess, Qc, exr)
+        zn = guess  # Newton's answer overwrites its start
+        ok, it, r = _newton_ws(an[0], an[1], zn, Qc, exr, ws)
         it_total += it
         why = 0
         if not ok:
