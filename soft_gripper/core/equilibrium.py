@@ -389,6 +389,12 @@ class EquilibriumSolver:
     def _validity_error(self, th1, th2, st):
         """A :class:`NoEquilibrium` describing why ``st`` is outside validity, or None."""
         p = self.params
+        dn, thp = st.dn, st.theta_p
+        if _inside_validity(float(dn[0]), float(thp[0]), p.a) and _inside_validity(
+            float(dn[1]), float(thp[1]), p.a
+        ):
+            # the common case (every warm Newton of a map checks it), without the messages
+            return None
         for i, name in enumerate(("right", "left")):
             d, thp = float(st.dn[i]), float(st.theta_p[i])
             if d <= 0.0:
@@ -789,6 +795,15 @@ class EquilibriumSolver:
 
     def _start_vector(self):
         return np.concatenate([self.initial_pose, np.zeros(0 if self._has_dt else 2)])
+
+
+def _inside_validity(d: float, thp: float, a: float) -> bool:
+    """Whether one fingertip passes every check of :meth:`EquilibriumSolver._validity_error`
+    (the same comparisons on the same floats; the cap edge angle is
+    :func:`~soft_gripper.core.fingertip.cap_edge_angle`'s scalar expression)."""
+    if d <= 0.0 or d <= GRASP_MIN_DN_FRACTION * a or d >= a:
+        return False
+    return abs(thp) + math.acos(min(max(1.0 - max(d, 0.0) / a, -1.0), 1.0)) < 0.5 * math.pi
 
 
 def _on_segment(a, b, c) -> bool:
