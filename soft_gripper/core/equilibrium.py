@@ -290,6 +290,7 @@ class EquilibriumSolver:
         self.fast = bool(fast)
         self.from_last_grasp = bool(from_last_grasp)
         self._memo = None  # (target, continuation's answer, its refusal): _continuation_once
+        self._symmetric = {}  # θ̄ -> the symmetric grasp there: _symmetric_grasp
         self.strategy = CompiledNewton(self) if self.fast else ReferenceNewton(self)
         self.reset()
 
@@ -386,14 +387,18 @@ class EquilibriumSolver:
     def _classify(self, st):
         return self.strategy.classify(st)
 
+    def _is_valid(self, st) -> bool:
+        """Whether ``st`` is inside validity (:meth:`_validity_error` is None), without
+        building the diagnosis (every warm Newton of a map is checked)."""
+        a, dn, thp = self.params.a, st.dn, st.theta_p
+        return _inside_validity(float(dn[0]), float(thp[0]), a) and _inside_validity(
+            float(dn[1]), float(thp[1]), a
+        )
+
     def _validity_error(self, th1, th2, st):
         """A :class:`NoEquilibrium` describing why ``st`` is outside validity, or None."""
         p = self.params
-        dn, thp = st.dn, st.theta_p
-        if _inside_validity(float(dn[0]), float(thp[0]), p.a) and _inside_validity(
-            float(dn[1]), float(thp[1]), p.a
-        ):
-            # the common case (every warm Newton of a map checks it), without the messages
+        if self._is_valid(st):
             return None
         for i, name in enumerate(("right", "left")):
             d, thp = float(st.dn[i]), float(st.theta_p[i])
@@ -510,7 +515,7 @@ class EquilibriumSolver:
             z0[:3] = guess
         z, ok, it, r, ex = self._newton(th1, th2, z0)
         saddle = None
-        if ok and self._validity_error(th1, th2, ex) is None:
+        if ok and self._is_valid(ex):
             if self._classify(ex)[0] == "minimum":
                 return self._accept(th1, th2, z, it, r, ex, "newton")
             # a stationary point that is no grasp: look for the minimum on the branch,
@@ -563,51 +568,71 @@ class EquilibriumSolver:
                 # its path passes through the last grasp: then it ends where this one did
                 if _on_segment((tbar, tbar), (b1, b2), (th1, th2)):
                     raise
-        z, ok, it_total, r, ex = self._newton(tbar, tbar, self._start_vector())
+        z, it_total, ex, lam, refusal = self._symmetric_grasp(tbar)
+        if refusal is not None:
+            raise NoEquilibrium(th1, th2, *refusal)
+        z, it, ex = self._follow(
+            (tbar, tbar),
+            z,
+            ex,
+            lam,
+            (th1, th2),
+            f"the symmetric grasp ({math.degrees(tbar):.3f} deg)",
+        )
+        return z, it_total + it, ex
+
+    def _symmetric_grasp(self, tbar):
+        """The symmetric grasp at (θ̄, θ̄), where the continuation starts: ``(z, iterations,
+        Stationary, smallest eigenvalue, None)``, or ``(…, refusal)`` with the arguments
+        after the angles of the :class:`NoEquilibrium` it raises (quantity, message, …).
+
+        Newton from the initial pose at (θ̄, θ̄): a function of θ̄ alone, so it is remembered
+        by θ̄ (a map's failing points share a few hundred mean angles: on the 200 × 200
+        Table I map 8767 continuations start from 496); the answer is the same whether
+        remembered or not, whatever was solved before.
+        """
+        hit = self._symmetric.get(tbar)
+        if hit is not None:
+            return hit
+        if len(self._symmetric) >= 4096:
+            self._symmetric.clear()
+        z, ok, it, r, ex = self._newton(tbar, tbar, self._start_vector())
+        out = None
         if not ok:
-            raise NoEquilibrium(
-                th1,
-                th2,
+            out = (
                 "newton",
                 f"Newton did not converge at the "
                 f"symmetric grasp ({math.degrees(tbar):.3f} deg) "
                 f"(residual {r:.3e})",
             )
-        err = self._validity_error(tbar, tbar, ex)
-        if err is not None:
-            raise NoEquilibrium(
-                th1,
-                th2,
-                err.quantity,
-                f"already at the symmetric grasp ({math.degrees(tbar):.3f} deg): {err.reason}",
-                err.fingertip,
-                err.value,
-                err.limit,
-            )
-        kind, ev = self._classify(ex)
-        if kind != "minimum":
-            # no branch of minima to follow: the symmetric grasp itself does not hold
-            raise NoEquilibrium(
-                th1,
-                th2,
-                "stability",
-                f"the symmetric grasp ({math.degrees(tbar):.3f}, {math.degrees(tbar):.3f}) deg "
-                f"is already a {kind} (Hessian eigenvalues "
-                f"{np.array2string(np.asarray(ev), precision=3)}), not a grasp: the object "
-                f"tips out of so light a squeeze; close the fingers further",
-                None,
-                float(np.min(ev)),
-                0.0,
-            )
-        z, it, ex = self._follow(
-            (tbar, tbar),
-            z,
-            ex,
-            float(np.min(ev)),
-            (th1, th2),
-            f"the symmetric grasp ({math.degrees(tbar):.3f} deg)",
-        )
-        return z, it_total + it, ex
+        else:
+            err = self._validity_error(tbar, tbar, ex)
+            if err is not None:
+                out = (
+                    err.quantity,
+                    f"already at the symmetric grasp ({math.degrees(tbar):.3f} deg): {err.reason}",
+                    err.fingertip,
+                    err.value,
+                    err.limit,
+                )
+            else:
+                kind, ev = self._classify(ex)
+                if kind != "minimum":
+                    # no branch of minima to follow: the symmetric grasp itself does not hold
+                    out = (
+                        "stability",
+                        f"the symmetric grasp ({math.degrees(tbar):.3f}, "
+                        f"{math.degrees(tbar):.3f}) deg is already a {kind} (Hessian "
+                        f"eigenvalues {np.array2string(np.asarray(ev), precision=3)}), not a "
+                        f"grasp: the object tips out of so light a squeeze; close the fingers "
+                        f"further",
+                        None,
+                        float(np.min(ev)),
+                        0.0,
+                    )
+        lam = None if out is not None else float(np.min(self._classify(ex)[1]))
+        hit = self._symmetric[tbar] = (z, it, ex, lam, out)
+        return hit
 
     def _refuse_without_contact(self, th1, th2):
         """Raise ``"no_contact"`` when the symmetric grasp at θ̄ = (θ1 + θ2)/2 has no contact."""

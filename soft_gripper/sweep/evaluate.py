@@ -141,11 +141,14 @@ class _Worker:
         rows, last = [], None
         fixed = self.payload["fixed_angles_deg"]
         ia = [self.keys.index(k) if k in self.keys else None for k in ANGLE_KEYS]
-        for i, v in zip(ids, values):
-            row = self._head(i, v)
-            deg = [float(v[j]) if j is not None else fixed[n] for n, j in enumerate(ia)]
+        # a map over the joint angles alone has one scene: looked up once, not per point
+        angles_only = all(k in ANGLE_KEYS for k in self.keys)
+        for i, v in zip(ids, values.tolist()):
+            row = {"point": int(i), **dict(zip(self.keys, v))}
+            deg = [v[j] if j is not None else fixed[n] for n, j in enumerate(ia)]
             try:
-                k, scene = self.scene(scene_overrides(self.keys, v))
+                if not angles_only or last is None:
+                    k, scene = self.scene(scene_overrides(self.keys, v))
             except (KeyError, SceneError) as e:
                 rows.append(_refused(row, e, PREDICT_COLUMNS))
                 continue
@@ -164,7 +167,7 @@ class _Worker:
                     solver.reset()
                     r = solver.solve(*th)
             except NoEquilibrium as e:
-                row.update(_blank(PREDICT_COLUMNS))
+                row.update(_BLANK_PREDICT)
                 row.update(
                     {
                         "class": classify_failure(e),
@@ -258,6 +261,9 @@ class _Worker:
 
 def _blank(cols) -> dict:
     return {c: "" for c in cols}
+
+
+_BLANK_PREDICT = _blank(PREDICT_COLUMNS)
 
 
 def _refused(row, exc, cols) -> dict:
