@@ -313,16 +313,26 @@ def _format(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return repr(v)  # shortest round-trip: the same float, the same text
+        # shortest round-trip: the same float, the same text (a numpy float as the
+        # float it is, not numpy's repr "np.float64(...)")
+        return repr(float(v))
     return str(v)
 
 
 def rows_text(cols, rows) -> str:
     """The CSV lines of ``rows`` in the order ``cols`` (the table's one text form)."""
+    blanks = [""] * len(cols)
+
+    def cells(r):
+        # a float and a str are written as they are (csv writes a float as its repr);
+        # _format for the rest (bools, ints, numpy scalars)
+        return [
+            v if type(v) is float or type(v) is str else _format(v)
+            for v in map(r.get, cols, blanks)
+        ]
+
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    for r in rows:
-        w.writerow([_format(r.get(c, "")) for c in cols])
+    csv.writer(buf, lineterminator="\n").writerows(map(cells, rows))
     return buf.getvalue()
 
 

@@ -11,7 +11,7 @@ from sweep_helpers import KD, KP, cli, write
 from soft_gripper.cli import main
 from soft_gripper.core.equilibrium import NoEquilibrium
 from soft_gripper.sweep import SpecError, load_spec
-from soft_gripper.sweep.evaluate import classify_failure, run_batch
+from soft_gripper.sweep.evaluate import classify_failure, rows_text, run_batch
 from soft_gripper.sweep.report import wilson_interval
 
 GRID = {"theta1_deg": {"values": [6.0]}, "theta2_deg": {"values": [6.0]}}
@@ -92,6 +92,32 @@ def test_a_point_whose_scene_is_refused_is_a_row_with_its_diagnosis(tmp_path):
     bad = [r for r in rows if r["class"] == "refused"]
     assert len(bad) == 1 and bad[0]["gripper.a"] == 0.03 and bad[0]["gripper.W_obj"] == 0.025
     assert "W_obj" in bad[0]["diagnosis"]
+
+
+def test_a_rows_text_is_each_cell_written_by_its_type():
+    """The table's text, cell by cell as docs/sweeps.md says: a float as its shortest
+    round-trip repr (the same float, the same text), bools as true/false, a numpy float
+    as the float it is, text quoted where it has a comma or a quote, a missing cell
+    empty; read back by csv it gives the cells again."""
+    import csv
+    import io
+
+    cols = ["point", "x", "ok", "n", "e", "diagnosis", "absent"]
+    rows = [
+        {
+            "point": 3,
+            "x": 0.1 + 0.2,
+            "ok": True,
+            "n": np.int64(7),
+            "e": np.float64(1e-300),
+            "diagnosis": 'gap 1.2e-3, "far", at (0, 1)',
+        },
+        {"point": 4, "x": -0.0, "ok": False, "n": 0, "e": math.inf, "diagnosis": ""},
+    ]
+    text = rows_text(cols, rows)
+    assert text.splitlines()[1] == "4,-0.0,false,0,inf,,"
+    back = list(csv.reader(io.StringIO(text)))
+    assert back[0] == ["3", "0.30000000000000004", "true", "7", "1e-300", rows[0]["diagnosis"], ""]
 
 
 def test_unknown_failure_quantities_are_their_own_class():
