@@ -65,15 +65,25 @@ def warm_jit(log=print) -> int:
             continue  # helpers (and the law's copied source): compiled as callees
         d.compile(fast.kernel_signature(name))
         n += 1
-    # the equilibrium Newton: one real solve compiles both of its kernels
+    warm_equilibrium()
+    log(f"precompile: {n} JIT kernels and the equilibrium Newton and continuation in numba's cache")
+    return n
+
+
+def warm_equilibrium() -> None:
+    """Compile (or load) the equilibrium kernels: a grasp (the Newton) and a target beyond
+    the fold (the continuation ``eq_follow``, which a grasp alone never calls: without it
+    the first grasp map of a checkout compiled it, ~15 s of CPU in each worker)."""
     import math
 
-    from .core.equilibrium import EquilibriumSolver
+    from .core.equilibrium import EquilibriumSolver, NoEquilibrium
 
     s = EquilibriumSolver(fast=True)
     s.solve(math.radians(6.0), math.radians(6.0))
-    log(f"precompile: {n} JIT kernels and the equilibrium Newton in numba's cache")
-    return n
+    try:
+        s.solve(math.radians(-15.0), math.radians(25.0))  # Table II's motion 7: the fold
+    except NoEquilibrium:
+        pass
 
 
 def aot_up_to_date() -> bool:

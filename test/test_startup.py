@@ -110,7 +110,9 @@ def test_no_kernel_compiles_after_precompile():
 
     ``make venv`` ran ``python -m soft_gripper.precompile``; a fresh process that
     steps the simulated hardware (compiled ROS2), asks for the analytic Jacobian
-    and solves an equilibrium with the compiled Newton must save nothing to the cache.
+    and solves an equilibrium with the compiled Newton, and a target beyond the fold with
+    the compiled continuation (what a grasp map's first failing point calls), must save
+    nothing to the cache.
     """
     if not fast.HAVE_NUMBA:
         missing("numba is not installed", install_hint("numba"))
@@ -127,6 +129,11 @@ def test_no_kernel_compiles_after_precompile():
         "s = build_system(sc)\n"
         "s.jacobian(0.0, s.state_from_full(sc.initial_q()), Inputs())\n"
         "EquilibriumSolver(fast=True).solve(math.radians(6), math.radians(6))\n"
+        "from soft_gripper.core.equilibrium import NoEquilibrium\n"
+        "try:\n"
+        "    EquilibriumSolver(fast=True).solve(math.radians(-15), math.radians(25))\n"
+        "except NoEquilibrium:\n"
+        "    pass\n"
     )
     env = dict(os.environ, NUMBA_DEBUG_CACHE="1")
     p = subprocess.run(

@@ -167,6 +167,12 @@ def _processes(spec, batches, sink, workers: int):
     tries = {k: 0 for k, _ in batches}
     pending = dict(batches)
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    if spec.compute == "predict" and ctx.get_start_method() == "fork":
+        # the equilibrium kernels loaded here, once, and inherited by every forked worker
+        # (numba and its cache: ~1 s of CPU a worker otherwise, and again in a rebuilt pool)
+        from ..precompile import warm_equilibrium
+
+        warm_equilibrium()
     while pending:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
         try:
