@@ -257,7 +257,12 @@ def dask_client(scheduler: str, workers: Optional[int]):
 def _dask(spec, batches, sink, client):
     from distributed import as_completed
 
-    payload = client.scatter(spec.payload(), broadcast=True)
+    # scattered as one object (a list of one) under a key of its own (hash=False): a dict
+    # given to scatter is scattered value by value under its own keys ("digest",
+    # "scene_data", ...), and a hashed key is the content's; either way two sweeps on one
+    # client shared keys, and the release of one sweep's payload lost the next one's tasks
+    # their dependencies ("cancelled for reason: lost dependencies", seen in the bench)
+    (payload,) = client.scatter([spec.payload()], broadcast=True, hash=False)
     digest = spec.digest()[:16]
     futs = [
         client.submit(

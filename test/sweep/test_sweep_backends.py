@@ -119,6 +119,31 @@ def _sweep_and(spec, out, workers, action):
     return p, err
 
 
+def test_the_payload_is_one_object_on_the_cluster_and_back_to_back_sweeps_share_no_key(
+    specs, client, tmp_path
+):
+    """While a sweep runs, the cluster holds its payload as one object under a key of its
+    own content, not the payload's fields under their names ("digest", "scene_data", ...:
+    what ``scatter`` makes of a dict), which every sweep would share: then the release of
+    one sweep's payload could cancel the next one's tasks ("lost dependencies", seen when
+    the bench ran two sweeps on one client). The same spec twice back to back (the same
+    payload: a key hashed from the content would be shared too) both finish whole; with
+    either shared key this test fails."""
+    seen = []
+
+    class Spy:
+        def add(self, n, force=False):
+            seen.append(set(client.who_has()))
+
+    spec = load_spec(specs["predict"])
+    run(spec, tmp_path / "a", client=client, progress=Spy())
+    fields = set(spec.payload())
+    assert seen and all(not (keys & fields) for keys in seen), seen
+    run(spec, tmp_path / "b", client=client, progress=Quiet())
+    for out in ("a", "b"):
+        assert (tmp_path / out / "results.csv").read_text() == specs["ref"]["predict"]
+
+
 def test_a_killed_local_worker_loses_nothing(specs, tmp_path):
     out = tmp_path / "out"
 
