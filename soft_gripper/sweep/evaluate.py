@@ -141,11 +141,14 @@ class _Worker:
         rows, last = [], None
         fixed = self.payload["fixed_angles_deg"]
         ia = [self.keys.index(k) if k in self.keys else None for k in ANGLE_KEYS]
-        for i, v in zip(ids, values):
-            row = self._head(i, v)
-            deg = [float(v[j]) if j is not None else fixed[n] for n, j in enumerate(ia)]
+        # a map over the joint angles alone has one scene: looked up once, not per point
+        angles_only = all(k in ANGLE_KEYS for k in self.keys)
+        for i, v in zip(ids, values.tolist()):
+            row = {"point": int(i), **dict(zip(self.keys, v))}
+            deg = [v[j] if j is not None else fixed[n] for n, j in enumerate(ia)]
             try:
-                k, scene = self.scene(scene_overrides(self.keys, v))
+                if not angles_only or last is None:
+                    k, scene = self.scene(scene_overrides(self.keys, v))
             except (KeyError, SceneError) as e:
                 rows.append(_refused(row, e, PREDICT_COLUMNS))
                 continue
@@ -164,7 +167,7 @@ class _Worker:
                     solver.reset()
                     r = solver.solve(*th)
             except NoEquilibrium as e:
-                row.update(_blank(PREDICT_COLUMNS))
+                row.update(_BLANK_PREDICT)
                 row.update(
                     {
                         "class": classify_failure(e),
@@ -260,6 +263,9 @@ def _blank(cols) -> dict:
     return {c: "" for c in cols}
 
 
+_BLANK_PREDICT = _blank(PREDICT_COLUMNS)
+
+
 def _refused(row, exc, cols) -> dict:
     """A point whose scene the scene loader refuses (a cross-check of two axes)."""
     row.update(_blank(cols))
@@ -307,16 +313,26 @@ def _format(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return repr(v)  # shortest round-trip: the same float, the same text
+        # shortest round-trip: the same float, the same text (a numpy float as the
+        # float it is, not numpy's repr "np.float64(...)")
+        return repr(float(v))
     return str(v)
 
 
 def rows_text(cols, rows) -> str:
     """The CSV lines of ``rows`` in the order ``cols`` (the table's one text form)."""
+    blanks = [""] * len(cols)
+
+    def cells(r):
+        # a float and a str are written as they are (csv writes a float as its repr);
+        # _format for the rest (bools, ints, numpy scalars)
+        return [
+            v if type(v) is float or type(v) is str else _format(v)
+            for v in map(r.get, cols, blanks)
+        ]
+
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    for r in rows:
-        w.writerow([_format(r.get(c, "")) for c in cols])
+    csv.writer(buf, lineterminator="\n").writerows(map(cells, rows))
     return buf.getvalue()
 
 

@@ -167,6 +167,12 @@ def _processes(spec, batches, sink, workers: int):
     tries = {k: 0 for k, _ in batches}
     pending = dict(batches)
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    if spec.compute == "predict" and ctx.get_start_method() == "fork":
+        # the equilibrium kernels loaded here, once, and inherited by every forked worker
+        # (numba and its cache: ~1 s of CPU a worker otherwise, and again in a rebuilt pool)
+        from ..precompile import warm_equilibrium
+
+        warm_equilibrium()
     while pending:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
         try:
@@ -251,7 +257,12 @@ def dask_client(scheduler: str, workers: Optional[int]):
 def _dask(spec, batches, sink, client):
     from distributed import as_completed
 
-    payload = client.scatter(spec.payload(), broadcast=True)
+    # scattered as one object (a list of one) under a key of its own (hash=False): a dict
+    # given to scatter is scattered value by value under its own keys ("digest",
+    # "scene_data", ...), and a hashed key is the content's; either way two sweeps on one
+    # client shared keys, and the release of one sweep's payload lost the next one's tasks
+    # their dependencies ("cancelled for reason: lost dependencies", seen in the bench)
+    (payload,) = client.scatter([spec.payload()], broadcast=True, hash=False)
     digest = spec.digest()[:16]
     futs = [
         client.submit(
