@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .static import FLOOR
+from .static import FLOOR, relative_effort_noise
 
 __all__ = ['ActuatorExperiment', 'ActuatorRefused', 'held_command']
 
@@ -66,18 +66,12 @@ class ActuatorExperiment:
         ok = np.all(np.isfinite(cmd), axis=1) & np.all(np.isfinite(series.effort), axis=1)
         self.command = cmd[ok]
         self.effort = series.effort[ok]
-        rel = []
-        for w in windows:
-            m = (series.t >= w.t0) & (series.t <= w.t1)
-            e = series.effort[m]
-            if len(e) > 2 and np.all(np.abs(e.mean(0)) > 10 * FLOOR['effort']):
-                rel.append(e.std(0, ddof=1) / np.abs(e.mean(0)))
-        if not rel:
+        self.rel_noise = relative_effort_noise(series, windows)  # (2,)
+        if self.rel_noise is None:
             raise ActuatorRefused(
                 f'{series.path}: no settled window with a holding torque to estimate the '
                 f'effort noise from; record >= 0.3 s at rest under load'
             )
-        self.rel_noise = np.median(np.array(rel), axis=0)  # (2,)
         # each sample's standard deviation, (n, 2), scaled from the noise-free command by a
         # robust first k (median effort/command), not from the sample's own effort: a weight
         # set by the measured value down-weights the samples whose noise is positive, a bias

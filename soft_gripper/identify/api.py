@@ -113,16 +113,19 @@ def identify(
     wants = {e for p in params for e in p.experiments}
     experiments = []
     windows_per = [settled_windows(s) for s in series]
+    #: per series, the windows the static experiment compares (the replay leaves them out)
+    counted = [[] for _ in series]
     if 'static' in wants and series:
-        for W in windows_per:
+        for i, W in enumerate(windows_per):
             e = StaticExperiment(W, scene=scene)
             notes += e.excluded
             if e.windows:
                 experiments.append(e)
+                counted[i] = e.windows
     if any(set(p.experiments) <= {'replay', 'prescribed'} for p in params):
         run = PrescribedReplay if prescribed else ReplayExperiment
-        for s, W in zip(series, windows_per):
-            experiments.append(run(scene, s, W, every=replay_every))
+        for s, W, C in zip(series, windows_per, counted):
+            experiments.append(run(scene, s, W, every=replay_every, exclude=C))
     if 'actuator' in wants:
         for s, W in zip(series, windows_per):
             if len(s.t_cmd):

@@ -7,7 +7,9 @@
 scaled by the start values so each is O(1); finite-difference Jacobian).
 
 At the optimum the covariance is ``s² (JᵀJ)⁻¹`` with J the residual Jacobian
-and ``s² = 2·cost / (m − n)`` the residual variance; the 95 % interval is
+and ``s² = 2·cost / (m − n)`` the residual variance, m the effective count of
+the residuals (a reweighted channel's n samples count n / τ,
+:meth:`~.replay.ReplayExperiment.effective_residuals`); the 95 % interval is
 ±t₀.₉₇₅(m − n) standard errors (Student's t: s² is estimated from the same
 residuals; 1.96 for many).  A parameter is *not identifiable from this data*
 when its interval is wider than ±50 % of its value (an absolute width for
@@ -311,8 +313,13 @@ def fit(
             f'({time.perf_counter() - t_wall:.2f} s)'
         )
     value = res.x * scale
-    m, n = len(res.fun), len(params)
-    dof = max(m - n, 1)
+    n = len(params)
+    # a reweighted channel's n samples stand for n / τ independent ones, and its weighted
+    # residuals' mean square is ~1 / τ: dividing their sum by the raw count m would give
+    # back the factor τ the weights took out of (JᵀJ)⁻¹ (s² ≈ 0.75 on a 2 s replay, the
+    # intervals ~1.15x too narrow); the degrees of freedom are the effective count
+    m = len(res.fun) - sum(e.measured.size - e.effective_residuals() for e in weighted)
+    dof = max(int(round(m)) - n, 1)
     s2 = 2.0 * float(res.cost) / dof
     cov = _covariance(np.asarray(res.jac, float), s2) * np.outer(scale, scale)
     with np.errstate(invalid='ignore', divide='ignore'):

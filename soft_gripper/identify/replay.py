@@ -17,17 +17,21 @@ ramps only).
 
 Noise per channel is estimated from the data: the scatter of each channel
 within the settled windows (:func:`~.static.settled_windows`), floored by
-one encoder count for the angles, and each channel's samples are counted by
-their correlation (:meth:`ReplayExperiment.reweight`).
+one encoder count for the angles, the efforts' relative to the torque
+(:func:`~.static.relative_effort_noise`), and each channel's samples are
+counted by their correlation (:meth:`ReplayExperiment.reweight`).  Samples
+inside the static experiment's windows of the same recording are left out
+(``exclude``): the window means are made of them.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 import numpy as np
 
-from .static import ENCODER_COUNTS, FLOOR
+from .static import ENCODER_COUNTS, FLOOR, relative_effort_noise
 
 __all__ = [
     'ReplayExperiment',
@@ -120,6 +124,10 @@ class ReplayExperiment:
         The series' settled windows (for the noise estimate).
     every : int
         Compare every ``every``-th recorded sample (1 kHz → 100 Hz with 10).
+    exclude : sequence of Window, optional
+        Spans whose samples another experiment already compares (the static
+        experiment's averaged windows of this series): left out here, so that no
+        measurement is counted twice.
     """
 
     name = 'replay'
@@ -138,7 +146,16 @@ class ReplayExperiment:
                 f'{eff.finger_dynamics}, controller: {eff.controller}'
             )
 
-    def __init__(self, scene, series, windows, *, every: int = 10, rtol: float = REPLAY_RTOL):
+    def __init__(
+        self,
+        scene,
+        series,
+        windows,
+        *,
+        every: int = 10,
+        rtol: float = REPLAY_RTOL,
+        exclude: Sequence = (),
+    ):
         self._check(scene)
         t = series.t - series.t[0]
         if t[-1] > scene.duration_s + 0.05 or t[-1] < 0.5 * scene.duration_s:
@@ -163,6 +180,14 @@ class ReplayExperiment:
         # stamps fall on that grid and the interpolation below moves them by the jitter only
         dt_cmp = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 1e-3
         self.sample_rate_hz = max(round(scene.duration_s / dt_cmp), 1) / scene.duration_s
+        # the static experiment's window means are made of these very samples (efforts and
+        # pose): compared here as well, they would count as a second, independent
+        # measurement of E (measured: static and replay estimates of E correlated +0.44
+        # over 20 draws, the joint interval ~1.6x too narrow; docs/identification.md)
+        counted = np.zeros(len(idx), bool)
+        for w in exclude:
+            counted |= (series.t[idx] >= w.t0) & (series.t[idx] <= w.t1)
+        idx, self.t = idx[~counted], self.t[~counted]
         tp = series.t_pose - series.t[0]
         meas = np.column_stack(
             [
@@ -176,6 +201,13 @@ class ReplayExperiment:
         self.names = [CHANNELS[i] for i in k]
         self.measured = meas[:, k]  # (n, len(keep))
         self.sigma = channel_noise(series, windows)[k]  # (len(keep),)
+        #: the efforts' relative noise (2,) (:func:`~.static.relative_effort_noise`), None:
+        #: one scatter per channel
+        self.rel_effort = relative_effort_noise(series, windows)
+        self._effort_cols = [i for i, c in enumerate(self.names) if c in ('u1', 'u2')]
+        #: each sample's noise (n, len(keep)); the efforts' scaled from a reference torque,
+        #: first the measured one, then the model's at the optimum (:meth:`reweight`)
+        self.sample_sigma = self._sample_sigma(self.measured)
         self.channels = np.repeat(np.array(self.names)[None, :], len(self.t), 0).ravel()
         #: per channel: sqrt(n_eff / n) of its residual sequence (:meth:`reweight`)
         self.weights = np.ones(len(k))
@@ -193,11 +225,30 @@ class ReplayExperiment:
         channel's weight becomes sqrt(n_eff / n) = 1 / sqrt(τ), so that the
         estimate and its interval do not trust the correlated samples n times over.
         """
-        r = self.model(scene, offsets) - self.measured
+        model = self.model(scene, offsets)
+        # the efforts' noise scaled from the model's torque, not the sample's own: a weight
+        # set by the measured value down-weights the samples whose noise is positive
+        self.sample_sigma = self._sample_sigma(model)
+        r = (model - self.measured) / self.sample_sigma
         self.weights = np.array(
             [1.0 / math.sqrt(autocorrelation_time(r[:, k])) for k in range(r.shape[1])]
         )
         return self.weights
+
+    def _sample_sigma(self, reference: np.ndarray) -> np.ndarray:
+        """Each sample's noise, (n, len(keep)): :attr:`sigma`, the efforts' from
+        ``reference`` (n, len(keep)) × their relative noise."""
+        sig = np.repeat(self.sigma[None, :], len(self.t), 0)
+        if self.rel_effort is not None:
+            for c in self._effort_cols:
+                rel = self.rel_effort[CHANNELS.index(self.names[c]) - CHANNELS.index('u1')]
+                sig[:, c] = np.hypot(rel * np.abs(reference[:, c]), FLOOR['effort'])
+        return sig
+
+    def effective_residuals(self) -> float:
+        """The count of independent residuals these stand for: Σ over the channels of
+        n / τ (= n · weight²); the residual variance's degrees of freedom use it."""
+        return float(len(self.t) * np.sum(self.weights**2))
 
     def model(self, scene, offsets) -> np.ndarray:
         """The replay at the compared stamps, (n, 9) like :attr:`measured`."""
@@ -228,7 +279,8 @@ class ReplayExperiment:
         return (self.model(scene, offsets) - self.measured).ravel()
 
     def residuals(self, scene, offsets) -> np.ndarray:
-        return ((self.model(scene, offsets) - self.measured) * (self.weights / self.sigma)).ravel()
+        r = (self.model(scene, offsets) - self.measured) / self.sample_sigma
+        return (r * self.weights).ravel()
 
 
 #: the prescribed replay's integrator: the compiled Rodas4 evaluates only a schedule's
@@ -285,8 +337,8 @@ class PrescribedReplay(ReplayExperiment):
     def _check(self, scene) -> None:
         pass  # any scene: its fingers are switched to prescribed in _run
 
-    def __init__(self, scene, series, windows, *, every: int = 10, rtol: float = REPLAY_RTOL):
-        super().__init__(scene, series, windows, every=every, rtol=rtol)
+    def __init__(self, scene, series, windows, **kwargs):
+        super().__init__(scene, series, windows, **kwargs)
         self.motion = SampledJointMotion(series.t - series.t[0], series.position)
 
     def _run(self, scene, offsets):

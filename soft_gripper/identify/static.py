@@ -40,6 +40,7 @@ __all__ = [
     'ENCODER_COUNTS',
     'DWELL_S',
     'BAND_RAD',
+    'relative_effort_noise',
 ]
 
 #: encoder resolution assumed for the quantisation floor of the angle noise (2^16 counts/rev)
@@ -161,6 +162,24 @@ def settled_windows(
             )
         )
     return out
+
+
+def relative_effort_noise(series, windows):
+    """The efforts' relative scatter (std / |mean|, per joint, (2,)) within the settled
+    windows, the median over them; None without a window under load.
+
+    The efforts' noise is taken proportional to the torque (a current sensor's gain
+    error, a motor's ripple): at the transients' torques, ~10x the holds', a sample is as
+    much noisier.  One scatter per channel, from the holds, made them look ~2x more
+    precise there than they were (docs/identification.md).
+    """
+    rel = []
+    for w in windows:
+        m = (series.t >= w.t0) & (series.t <= w.t1)
+        e = series.effort[m]
+        if len(e) > 2 and np.all(np.abs(e.mean(0)) > 10 * FLOOR['effort']):
+            rel.append(e.std(0, ddof=1) / np.abs(e.mean(0)))
+    return np.median(np.array(rel), axis=0) if rel else None
 
 
 def holding_torques(solver: EquilibriumSolver, r) -> np.ndarray:
@@ -293,8 +312,17 @@ class StaticExperiment:
                 v.append(w.pose)
         return np.concatenate(v)
 
-    def sigma(self, scene, offsets) -> np.ndarray:
-        """Standard error of each residual (measurement ⊕ angle uncertainty through the model)."""
+    def covariance(self, scene, offsets) -> np.ndarray:
+        """Covariance (m, m) of the residuals: the measurement's variances plus the angle
+        uncertainty through the model, ``C = diag(σ²) + Σ_j σ_θ² g_j g_jᵀ`` per window with
+        ``g_j = ∂model/∂θ_j`` (computed once, at the first evaluation).
+
+        A window's two angle errors are each one constant (the encoder's quantisation),
+        shared by all of its residuals: both efforts and the pose move together with
+        them.  Taken as independent (the diagonal alone) they were counted five times
+        per window, the interval of E from two windows ~1.4x too narrow
+        (docs/identification.md); windows are independent (block diagonal).
+        """
         if self._sig is None:
             m0 = self._model(scene, offsets)
             s = []
@@ -302,26 +330,32 @@ class StaticExperiment:
                 s.append(w.sigma_effort)
                 if self.use_pose and np.all(np.isfinite(w.pose)):
                     s.append(w.sigma_pose)
-            s = np.concatenate(s) ** 2
+            C = np.diag(np.concatenate(s) ** 2)
+            block = np.array([i for _, i in self.labels])
+            same = block[:, None] == block[None, :]
+            sig_th = np.array([self.windows[i].sigma_theta for i in block])
             h = 1e-6
             for j in range(2):
                 e = np.zeros(2)
                 e[j] = h
-                dm = (self._model(scene, offsets, e) - m0) / h
-                sig_th = np.repeat(
-                    [w.sigma_theta for w in self.windows],
-                    [
-                        5 if self.use_pose and np.all(np.isfinite(w.pose)) else 2
-                        for w in self.windows
-                    ],
-                )
-                s = s + (dm * sig_th) ** 2
-            self._sig = np.sqrt(s)
+                g = (self._model(scene, offsets, e) - m0) / h * sig_th
+                C = C + np.where(same, np.outer(g, g), 0.0)
+            self._sig = C
+            self._chol = np.linalg.cholesky(C)  # lower: C = L Lᵀ
         return self._sig
 
+    def sigma(self, scene, offsets) -> np.ndarray:
+        """Standard error of each residual, (m,): the square root of the covariance's diagonal."""
+        return np.sqrt(np.diag(self.covariance(scene, offsets)))
+
     def residuals(self, scene, offsets) -> np.ndarray:
-        """(model − measured) / standard error, shape (len(labels),)."""
-        return (self._model(scene, offsets) - self.measured()) / self.sigma(scene, offsets)
+        """Whitened model − measured, ``L⁻¹ r`` with ``C = L Lᵀ`` (:meth:`covariance`),
+        shape (len(labels),): independent, of unit variance."""
+        from scipy.linalg import solve_triangular
+
+        self.covariance(scene, offsets)
+        r = self._model(scene, offsets) - self.measured()
+        return solve_triangular(self._chol, r, lower=True)
 
     def raw_residuals(self, scene, offsets) -> np.ndarray:
         """model − measured, SI, shape (len(labels),)."""
