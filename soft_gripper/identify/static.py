@@ -220,10 +220,10 @@ def holding_torques(solver: EquilibriumSolver, r) -> np.ndarray:
 class StaticExperiment:
     """Residuals of the settled windows for a candidate scene and encoder offsets.
 
-    Channels: ``effort`` (N·m), ``x``, ``y`` (m), ``theta`` (rad); each residual
-    is divided by its standard error, which includes the angle uncertainty
-    propagated through the model (effective variance, computed once at the
-    first evaluation).
+    Channels: ``effort`` (N·m), ``x``, ``y`` (m), ``theta`` (rad); the residuals
+    are whitened by their covariance (:meth:`covariance`: the measurement's
+    standard errors and the window's angle uncertainty propagated through the
+    model, computed once at the first evaluation).
 
     Parameters
     ----------

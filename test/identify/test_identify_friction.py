@@ -87,8 +87,9 @@ def test_friction_is_identified_within_its_interval_and_5_percent(recorded):
 def test_over_10_noise_draws_the_friction_errors_stay_within_what_the_docs_state():
     # the accuracy docs/identification.md states (printed with -s): over 10 draws of one
     # run, b_joint within 5 % and tau_c within 16 % of the truth in every draw, and the
-    # errors' RMS in units of their standard errors below 1.6 (measured: 1.4 for both --
-    # the intervals are too narrow by that factor; 1 would be exact)
+    # errors' RMS in units of their standard errors below 1.6 (measured: 1.19 and 1.10;
+    # 1 would be exact, and the RMS of 10 draws scatters by ~0.2; the coverage over 20
+    # draws is test_identify_coverage.py's)
     base = load_scene('table2')
     base = dataclasses.replace(base, motions=base.motions[:2])
     truth = dataclasses.replace(base, gripper=dataclasses.replace(base.gripper, **TRUTH))
