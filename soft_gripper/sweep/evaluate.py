@@ -342,3 +342,9 @@ def batch_text(payload, ids, values) -> tuple:
     predict point's cost, and would otherwise queue in the one process that writes)."""
     rows = run_batch(payload, ids, values)
     return len(rows), rows_text(columns(payload), rows)
+
+
+def batches_text(payload, batches) -> list:
+    """``[(k, batch_text(...)), ...]`` of several batches ``[(k, ids, values), ...]`` in one
+    call (one Dask task): each batch from its own fresh warm start, as alone."""
+    return [(k, batch_text(payload, ids, values)) for k, ids, values in batches]

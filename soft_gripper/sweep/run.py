@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 from typing import Callable, Optional
 
-from .evaluate import batch_text, columns
+from .evaluate import batch_text, batches_text, columns
 from .evaluate import rows_text as _rows_text
 from .spec import Spec
 
@@ -254,6 +254,21 @@ def dask_client(scheduler: str, workers: Optional[int]):
         ) from None
 
 
+#: Dask tasks per worker thread: a task carries several batches (each still starting from
+#: its own fresh warm start, so the rows are the same), enough of them that the ~8 ms a
+#: task costs the scheduler and the worker is small beside its work, and still several
+#: tasks a worker, so that the last ones balance and a lost worker costs little
+TASKS_PER_THREAD = 8
+
+
+def task_groups(batches: list, threads: int) -> list:
+    """``batches`` ``[(k, ids), ...]`` in consecutive groups, at most
+    ``TASKS_PER_THREAD * threads`` of them (one batch a group when there are fewer)."""
+    n_tasks = max(1, min(len(batches), TASKS_PER_THREAD * max(1, threads)))
+    size = math.ceil(len(batches) / n_tasks)
+    return [batches[i : i + size] for i in range(0, len(batches), size)]
+
+
 def _dask(spec, batches, sink, client):
     from distributed import as_completed
 
@@ -264,21 +279,21 @@ def _dask(spec, batches, sink, client):
     # their dependencies ("cancelled for reason: lost dependencies", seen in the bench)
     (payload,) = client.scatter([spec.payload()], broadcast=True, hash=False)
     digest = spec.digest()[:16]
+    threads = sum(client.nthreads().values()) or 1
     futs = [
         client.submit(
-            batch_text,
+            batches_text,
             payload,
-            ids,
-            spec.points[ids],
-            key=f"soft-gripper-sweep-{digest}-{k}",
+            [(k, ids, spec.points[ids]) for k, ids in group],
+            key=f"soft-gripper-sweep-{digest}-{group[0][0]}-{group[-1][0]}",
             retries=MAX_TRIES,
         )
-        for k, ids in batches
+        for group in task_groups(batches, threads)
     ]
-    keys = {f.key: k for f, (k, _) in zip(futs, batches)}
     try:
         for f in as_completed(futs):
-            sink(keys[f.key], f.result())
+            for k, text in f.result():  # each batch written whole, as on the other routes
+                sink(k, text)
             f.release()
     finally:
         for f in futs:

@@ -93,6 +93,25 @@ def test_serial_processes_and_local_cluster_give_the_same_table(specs, client, t
     assert (tmp_path / "dask" / "results.csv").read_text() == ref
 
 
+def test_dask_tasks_of_several_batches_give_the_same_table(specs, client, tmp_path, monkeypatch):
+    """A Dask task carries several batches (sweep.run.task_groups); each still starts from
+    its own warm start, so the table is the serial one (one task per worker thread here:
+    every task holds several batches)."""
+    import importlib
+
+    run_module = importlib.import_module("soft_gripper.sweep.run")  # the module, not run()
+    spec = load_spec(specs["predict"])
+    batches = run_module._batches(spec, set())
+    groups = run_module.task_groups(batches, 2)
+    assert [b for g in groups for b in g] == batches  # consecutive, each batch once
+    assert len(groups) <= run_module.TASKS_PER_THREAD * 2
+    monkeypatch.setattr(run_module, "TASKS_PER_THREAD", 1)
+    groups = run_module.task_groups(batches, 2)
+    assert len(groups) == 2 and all(len(g) > 1 for g in groups), [len(g) for g in groups]
+    run(spec, tmp_path / "dask", client=client, progress=Quiet())
+    assert (tmp_path / "dask" / "results.csv").read_text() == specs["ref"]["predict"]
+
+
 def _wait_rows(out, n, proc=None, timeout=300):
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
