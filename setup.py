@@ -49,7 +49,6 @@ setup(
             'sympy',
             'yourdfpy',
             'ruff',
-            'pytest-rerunfailures',
         ],
         # soft-gripper sweep --scheduler (a Dask LocalCluster or an existing cluster);
         # CI installs it (the Makefile's EXTRAS) to run the LocalCluster tests
