@@ -86,13 +86,20 @@ def _cpu(client=None) -> float:
 CPU: dict = {}
 
 
-def timed(spec, out, **kw):
-    c0 = _cpu(kw.get("client"))
-    t0 = time.perf_counter()
-    run(spec, out, progress=Quiet(), **kw)
-    wall = time.perf_counter() - t0
-    CPU[Path(out).name] = (wall, _cpu(kw.get("client")) - c0)
-    return wall
+def timed(spec, out, repeats=1, **kw):
+    """Wall time of ``run(spec, out)``; with ``repeats`` > 1 the median of that many runs
+    (into ``out``, ``out-r2``, ...), and its run's CPU in :data:`CPU`."""
+    runs = []
+    for r in range(repeats):
+        where = Path(out) if r == 0 else Path(f"{out}-r{r + 1}")
+        c0 = _cpu(kw.get("client"))
+        t0 = time.perf_counter()
+        run(spec, where, progress=Quiet(), **kw)
+        wall = time.perf_counter() - t0
+        runs.append((wall, _cpu(kw.get("client")) - c0))
+    runs.sort()
+    CPU[Path(out).name] = runs[len(runs) // 2]
+    return runs[len(runs) // 2][0]
 
 
 def cpu_speedup(serial: str, other: str) -> float:
@@ -121,6 +128,12 @@ def main(argv=None) -> int:
         "extrapolation)",
     )
     ap.add_argument("--figures", type=Path, default=None)
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="runs of each backend-table sweep; the median is reported (default 1)",
+    )
     a = ap.parse_args(argv)
     from distributed import Client, LocalCluster
 
@@ -143,7 +156,8 @@ def main(argv=None) -> int:
     }
     lines = [
         f"load average at the start: {os.getloadavg()[0]:.1f} (2 cores); x = wall speed-up, "
-        f"cpu x = speed-up on CPU time (serial CPU / (2 workers' CPU / 2))",
+        f"cpu x = speed-up on CPU time (serial CPU / (2 workers' CPU / 2)); each figure the "
+        f"median of {a.repeats} run(s)",
         "",
         "| work | points | serial (points/s wall; CPU s) | 2 processes (points/s, x, cpu x) | "
         "LocalCluster 2 (points/s, x, cpu x) |",
@@ -157,8 +171,8 @@ def main(argv=None) -> int:
         warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
         for w in (1, 2):
             timed(warm, d / f"warm-{key}-{w}", workers=w)
-        wall[key, "serial"] = timed(spec, d / f"{key}-serial", workers=1)
-        wall[key, "procs"] = timed(spec, d / f"{key}-procs", workers=2)
+        wall[key, "serial"] = timed(spec, d / f"{key}-serial", a.repeats, workers=1)
+        wall[key, "procs"] = timed(spec, d / f"{key}-procs", a.repeats, workers=2)
     cluster = LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     )
@@ -166,7 +180,7 @@ def main(argv=None) -> int:
     for key, spec in specs.items():
         warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
         timed(warm, d / f"warm-{key}-dask", client=client)
-        wall[key, "dask"] = timed(spec, d / f"{key}-dask", client=client)
+        wall[key, "dask"] = timed(spec, d / f"{key}-dask", a.repeats, client=client)
         ts, tp, tc = (wall[key, b] for b in ("serial", "procs", "dask"))
         n = spec.n_points
         for other in ("procs", "dask"):
