@@ -705,7 +705,8 @@ def write_equilibrium(path=None):
 
     law = copied("soft_gripper/core/fingertip.py", fingertip.COMPILED_LAW)
     lu = copied(
-        "soft_gripper/core/_fast_common.py", (_fast_common.lu_factor, _fast_common.lu_solve)
+        "soft_gripper/core/_fast_common.py",
+        (_fast_common.lu_factor, _fast_common.lu_solve, _fast_common.lu_solve_into),
     )
     for marker in ("# @@FINGERTIP_LAW@@\n", "# @@LU@@\n"):
         assert marker in template, marker

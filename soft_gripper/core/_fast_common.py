@@ -44,8 +44,15 @@ def lu_factor(A, piv):
 
 @njit(cache=True)
 def lu_solve(A, piv, b):
-    n = A.shape[0]
     x = b.copy()
+    lu_solve_into(A, piv, x)
+    return x
+
+
+@njit(cache=True)
+def lu_solve_into(A, piv, x):
+    """:func:`lu_solve` in place: ``x`` holds the right-hand side and gets the solution."""
+    n = A.shape[0]
     for k in range(n):
         p = piv[k]
         if p != k:
@@ -62,4 +69,3 @@ def lu_solve(A, piv, b):
         for j in range(i + 1, n):
             s -= A[i, j] * x[j]
         x[i] = s / A[i, i]
-    return x

@@ -617,6 +617,7 @@ class EquilibriumSolver:
                 )
             else:
                 kind, ev = self._classify(ex)
+                lam = float(np.min(ev))
                 if kind != "minimum":
                     # no branch of minima to follow: the symmetric grasp itself does not hold
                     out = (
@@ -627,11 +628,10 @@ class EquilibriumSolver:
                         f"grasp: the object tips out of so light a squeeze; close the fingers "
                         f"further",
                         None,
-                        float(np.min(ev)),
+                        lam,
                         0.0,
                     )
-        lam = None if out is not None else float(np.min(self._classify(ex)[1]))
-        hit = self._symmetric[tbar] = (z, it, ex, lam, out)
+        hit = self._symmetric[tbar] = (z, it, ex, None if out is not None else lam, out)
         return hit
 
     def _refuse_without_contact(self, th1, th2):
@@ -824,11 +824,11 @@ class EquilibriumSolver:
 
 def _inside_validity(d: float, thp: float, a: float) -> bool:
     """Whether one fingertip passes every check of :meth:`EquilibriumSolver._validity_error`
-    (the same comparisons on the same floats; the cap edge angle is
-    :func:`~soft_gripper.core.fingertip.cap_edge_angle`'s scalar expression)."""
+    (the same comparisons on the same floats, the scalar path of
+    :func:`~soft_gripper.core.fingertip.cap_edge_angle`)."""
     if d <= 0.0 or d <= GRASP_MIN_DN_FRACTION * a or d >= a:
         return False
-    return abs(thp) + math.acos(min(max(1.0 - max(d, 0.0) / a, -1.0), 1.0)) < 0.5 * math.pi
+    return ft.cap_edge_angle(d, thp, a) < 0.5 * math.pi
 
 
 def _on_segment(a, b, c) -> bool:

@@ -223,8 +223,8 @@ def _solve(J, F, step):
 
 @njit(cache=True, error_model="numpy")
 def _solve_into(J, F, step, piv):
-    """:func:`_solve` with the pivots' array passed in; ``lu_solve``'s substitutions done
-    in ``step`` itself (the same operations in the same order: the same bits)."""
+    """:func:`_solve` with the pivots' array passed in, the solution written into ``step``
+    (``lu_solve_into``: no array allocated)."""
     n = F.size
     lu_factor(J, piv)
     for k in range(n):
@@ -232,22 +232,7 @@ def _solve_into(J, F, step, piv):
             return False
     for i in range(n):
         step[i] = -F[i]
-    for k in range(n):
-        p = piv[k]
-        if p != k:
-            tmp = step[k]
-            step[k] = step[p]
-            step[p] = tmp
-    for i in range(n):
-        s = step[i]
-        for j in range(i):
-            s -= J[i, j] * step[j]
-        step[i] = s
-    for i in range(n - 1, -1, -1):
-        s = step[i]
-        for j in range(i + 1, n):
-            s -= J[i, j] * step[j]
-        step[i] = s / J[i, i]
+    lu_solve_into(J, piv, step)
     return True
 
 

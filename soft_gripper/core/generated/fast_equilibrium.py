@@ -76,7 +76,7 @@ def radial_hessian_law(dp, k):
     return 2 * k * dp
 # ---- end of the copy ----
 
-# ---- copied from soft_gripper/core/_fast_common.py (lu_factor, lu_solve) ----
+# ---- copied from soft_gripper/core/_fast_common.py (lu_factor, lu_solve, lu_solve_into) ----
 @njit(cache=True)
 def lu_factor(A, piv):
     """In-place LU with partial pivoting (n ≤ 20: cheaper than a LAPACK call)."""
@@ -107,8 +107,15 @@ def lu_factor(A, piv):
 
 @njit(cache=True)
 def lu_solve(A, piv, b):
-    n = A.shape[0]
     x = b.copy()
+    lu_solve_into(A, piv, x)
+    return x
+
+
+@njit(cache=True)
+def lu_solve_into(A, piv, x):
+    """:func:`lu_solve` in place: ``x`` holds the right-hand side and gets the solution."""
+    n = A.shape[0]
     for k in range(n):
         p = piv[k]
         if p != k:
@@ -125,7 +132,6 @@ def lu_solve(A, piv, b):
         for j in range(i + 1, n):
             s -= A[i, j] * x[j]
         x[i] = s / A[i, i]
-    return x
 # ---- end of the copy ----
 
 NEX = 30
@@ -313,8 +319,8 @@ def _solve(J, F, step):
 
 @njit(cache=True, error_model="numpy")
 def _solve_into(J, F, step, piv):
-    """:func:`_solve` with the pivots' array passed in; ``lu_solve``'s substitutions done
-    in ``step`` itself (the same operations in the same order: the same bits)."""
+    """:func:`_solve` with the pivots' array passed in, the solution written into ``step``
+    (``lu_solve_into``: no array allocated)."""
     n = F.size
     lu_factor(J, piv)
     for k in range(n):
@@ -322,22 +328,7 @@ def _solve_into(J, F, step, piv):
             return False
     for i in range(n):
         step[i] = -F[i]
-    for k in range(n):
-        p = piv[k]
-        if p != k:
-            tmp = step[k]
-            step[k] = step[p]
-            step[p] = tmp
-    for i in range(n):
-        s = step[i]
-        for j in range(i):
-            s -= J[i, j] * step[j]
-        step[i] = s
-    for i in range(n - 1, -1, -1):
-        s = step[i]
-        for j in range(i + 1, n):
-            s -= J[i, j] * step[j]
-        step[i] = s / J[i, i]
+    lu_solve_into(J, piv, step)
     return True
 
 
