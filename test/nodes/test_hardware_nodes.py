@@ -18,6 +18,7 @@ from node_helpers import (
     matched_publisher,
     planar,
     prediction_and_its_state,
+    reference_msg,
     ros_args,
     set_parameters,
     stamp_s,
@@ -355,7 +356,15 @@ def test_swap_three_plants_under_the_same_controller_processes(ros_processes, ro
     poses = ros_node.subscribe('/object_pose/predicted', PoseStamped, deep_qos())
     scene = load_scene()
     solver = EquilibriumSolver(params=scene.gripper, effects=scene.effects, kappa=scene.kappa())
+    park = matched_publisher(ros_node, '/pid_controller/reference')
     for name, params in SWAP_PLANTS.items():
+        # the controller keeps its last reference ([-2, 13] deg after a sequence) and drives
+        # a new plant, which starts at 0, towards it at once: parked at the sequence's first
+        # set-point before the plant comes up, as a user would, the new plant does not race
+        # the sequencer (once, the unloaded emulated drive overshot its 40 deg travel limit
+        # in the 0.7 s before the sequencer's first reference, and the driver stopped it)
+        park.publish(reference_msg(*deg(6, 6)))
+        ros_node.spin_for(0.5)
         if name == 'cia402_driver':
             emu, pty = start_emulator(ros_processes)
             plant = start_driver(ros_processes, pty)
