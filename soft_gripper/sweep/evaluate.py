@@ -337,11 +337,12 @@ def rows_text(cols, rows) -> str:
 
 
 def batch_text(payload, ids, values) -> tuple:
-    """``(len(ids), CSV lines)`` of :func:`run_batch`: the worker formats its rows (the
-    writing process only appends them; at ~25 µs a row the formatting is a tenth of a
-    predict point's cost, and would otherwise queue in the one process that writes)."""
+    """``(len(ids), CSV lines as UTF-8 bytes)`` of :func:`run_batch`: the worker formats
+    and encodes its rows (the writing process only appends the bytes; at ~8 µs a row the
+    formatting is a tenth of a predict point's cost, and would otherwise queue in the one
+    process that writes)."""
     rows = run_batch(payload, ids, values)
-    return len(rows), rows_text(columns(payload), rows)
+    return len(rows), rows_text(columns(payload), rows).encode()
 
 
 def batches_text(payload, batches) -> list:

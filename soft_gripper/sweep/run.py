@@ -114,6 +114,7 @@ def _prepare(spec: Spec, out: Path, resume: bool):
         "keys": list(spec.keys),
     }
     done_batches: set = set()
+    blocks: dict = {}
     if table.exists():
         if not resume:
             raise SweepError(
@@ -126,22 +127,31 @@ def _prepare(spec: Spec, out: Path, resume: bool):
                 f"{str(old.get('digest'))[:12]}): --resume needs the same spec"
             )
         keep, done_batches = _read_done(table, cols, spec)
+        head = _rows_text(cols, [dict(zip(cols, cols))]).encode()
+        parts, at = [head], len(head)
+        for k in sorted(done_batches):  # each kept batch a block, as a new one is
+            body = "".join(keep[p] for p in _batch_ids(spec, k)).encode()
+            blocks[k] = (at, len(body))
+            parts.append(body)
+            at += len(body)
         tmp = table.with_suffix(".tmp")
-        tmp.write_text(
-            _rows_text(cols, [dict(zip(cols, cols))]) + "".join(keep[p] for p in sorted(keep))
-        )
+        tmp.write_bytes(b"".join(parts))
         os.replace(tmp, table)
     else:
         table.write_text(_rows_text(cols, [dict(zip(cols, cols))]))
     meta.write_text(json.dumps(info, indent=2) + "\n")
-    return cols, table, done_batches
+    return cols, table, done_batches, blocks
+
+
+def _batch_ids(spec: Spec, k: int) -> range:
+    """The points of batch ``k``."""
+    return range(k * spec.batch, min((k + 1) * spec.batch, spec.n_points))
 
 
 def _batches(spec: Spec, skip: set) -> list:
-    n, b = spec.n_points, spec.batch
     return [
-        (k, list(range(k * b, min((k + 1) * b, n))))
-        for k in range(math.ceil(n / b))
+        (k, list(_batch_ids(spec, k)))
+        for k in range(math.ceil(spec.n_points / spec.batch))
         if k not in skip
     ]
 
@@ -224,7 +234,7 @@ def _lost_rows(spec, ids, why):
         r = _raised(r, RuntimeError(why), cols[len(spec.keys) + 1 :])
         r["quantity"], r["diagnosis"] = "worker_lost", why
         rows.append(r)
-    return len(rows), _rows_text(cols, rows)
+    return len(rows), _rows_text(cols, rows).encode()
 
 
 def dask_client(scheduler: str, workers: Optional[int]):
@@ -336,14 +346,15 @@ def run(
         ``points``, ``computed`` (this run), ``wall_s``, ``backend``, ``table``.
     """
     out = Path(out)
-    cols, table, done = _prepare(spec, out, resume)
+    cols, table, done, blocks = _prepare(spec, out, resume)
     batches = _batches(spec, done)
     n_left = sum(len(ids) for _, ids in batches)
     prog = progress if progress is not None else Progress(spec.n_points, spec.n_points - n_left)
-    fh = open(table, "a", newline="")
+    fh = open(table, "ab")
 
     def sink(k, text):
-        n, body = text  # (rows, their CSV lines): formatted by the worker
+        n, body = text  # (rows, their CSV lines as bytes): formatted by the worker
+        blocks[k] = (fh.tell(), len(body))  # where batch k's lines are, for the sort
         fh.write(body)  # one write per batch, then flushed
         fh.flush()
         prog.add(n)
@@ -378,7 +389,7 @@ def run(
     wall = time.perf_counter() - t0
     if hasattr(prog, "add"):
         prog.add(0, force=True)
-    _sort_table(table)
+    _sort_table(table, blocks)
     return {
         "points": spec.n_points,
         "computed": n_left,
@@ -388,10 +399,28 @@ def run(
     }
 
 
-def _sort_table(table: Path) -> None:
-    """Rewrite the complete table sorted by point (atomically)."""
-    lines = table.read_text().splitlines(keepends=True)
-    body = sorted(lines[1:], key=lambda ln: int(ln.split(",", 1)[0]))
-    tmp = table.with_suffix(".tmp")
-    tmp.write_text(lines[0] + "".join(body))
+def _sort_table(table: Path, blocks: dict) -> None:
+    """Rewrite the complete table sorted by point (atomically).
+
+    ``blocks`` maps each batch to ``(offset, length)``, where its lines lie in the file:
+    a batch's lines are in point order and batch ``k`` holds the points before batch
+    ``k + 1``'s, so the sorted table is the header and the blocks in batch order, copied,
+    never parsed (the process that writes the table has only this left to do once the
+    workers are done: 0.2 s for a 300 x 300 map when each line was parsed and sorted).
+    """
+    if not blocks:
+        return
+    order = sorted(blocks)
+    with open(table, "rb") as src:
+        first = min(at for at, _ in blocks.values())
+        head = src.read(first)
+        if all(blocks[a][0] + blocks[a][1] == blocks[b][0] for a, b in zip(order, order[1:])):
+            return  # written in order (serially): already sorted
+        tmp = table.with_suffix(".tmp")
+        with open(tmp, "wb") as dst:
+            dst.write(head)
+            for k in order:
+                at, n = blocks[k]
+                src.seek(at)
+                dst.write(src.read(n))
     os.replace(tmp, table)
