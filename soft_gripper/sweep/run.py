@@ -272,11 +272,14 @@ TASKS_PER_THREAD = 8
 
 
 def task_groups(batches: list, threads: int) -> list:
-    """``batches`` ``[(k, ids), ...]`` in consecutive groups, at most
-    ``TASKS_PER_THREAD * threads`` of them (one batch a group when there are fewer)."""
+    """``batches`` ``[(k, ids), ...]`` dealt into at most ``TASKS_PER_THREAD * threads``
+    groups (one batch a group when there are fewer): group ``g`` holds batches ``g, g + G,
+    g + 2G, ...``.  Dealt, not cut into consecutive runs: neighbouring rows of a map cost
+    alike (a band of fold rows costs ~10x a band without contact), so consecutive groups
+    differ in cost several-fold and the last of them leaves a worker idle (a 2-worker
+    300 x 300 map's workers spent 4.2 and 3.1 s), while dealt groups cost about the same."""
     n_tasks = max(1, min(len(batches), TASKS_PER_THREAD * max(1, threads)))
-    size = math.ceil(len(batches) / n_tasks)
-    return [batches[i : i + size] for i in range(0, len(batches), size)]
+    return [batches[g::n_tasks] for g in range(n_tasks)]
 
 
 def _dask(spec, batches, sink, client):

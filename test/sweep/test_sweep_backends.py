@@ -103,8 +103,10 @@ def test_dask_tasks_of_several_batches_give_the_same_table(specs, client, tmp_pa
     spec = load_spec(specs["predict"])
     batches = run_module._batches(spec, set())
     groups = run_module.task_groups(batches, 2)
-    assert [b for g in groups for b in g] == batches  # consecutive, each batch once
+    assert sorted(b for g in groups for b in g) == batches  # each batch once
     assert len(groups) <= run_module.TASKS_PER_THREAD * 2
+    # dealt across the sweep (the groups cost alike), not cut into consecutive runs
+    assert all(g[1][0] - g[0][0] == len(groups) for g in groups if len(g) > 1)
     monkeypatch.setattr(run_module, "TASKS_PER_THREAD", 1)
     groups = run_module.task_groups(batches, 2)
     assert len(groups) == 2 and all(len(g) > 1 for g in groups), [len(g) for g in groups]
