@@ -355,10 +355,13 @@ class EquilibriumSolver:
             Jv = np.array([-Phi[i], -Phi[2 + i] if self._has_dt else np.zeros(3), [0.0, 0.0, sgn]])
             gv = np.array([g_d, g_t, g_th])
             Hv = np.array([[h_dd, h_dt, h_dth], [h_dt, h_tt, h_tth], [h_dth, h_tth, h_thth]])
+            # one addend per tip in grad and hess: swapping the fingers swaps two addends,
+            # which IEEE addition does exactly (the evaluation is mirror-exact)
             grad += Jv.T @ gv
-            hess += Jv.T @ Hv @ Jv - g_d * H[i]
+            part = Jv.T @ Hv @ Jv - g_d * H[i]
             if self._has_dt:
-                hess -= g_t * H[2 + i]
+                part -= g_t * H[2 + i]
+            hess += part
         if self.effects.gravity:
             grad[1] += p.m * p.g
         extras = {
@@ -375,7 +378,7 @@ class EquilibriumSolver:
         mu = z[3:]
         PhiR = Phi[2:]
         F = np.concatenate([grad + PhiR.T @ mu, C[2:]])
-        HL = hess + mu[0] * H[2] + mu[1] * H[3]
+        HL = hess + (mu[0] * H[2] + mu[1] * H[3])
         J = np.zeros((5, 5))
         J[:3, :3], J[:3, 3:], J[3:, :3] = HL, PhiR.T, PhiR
         extras["hess"] = HL
@@ -530,6 +533,55 @@ class EquilibriumSolver:
         r = float(np.max(np.abs(self.residual_and_jacobian(th1, th2, z)[0])))
         return self._accept(th1, th2, z, it, r, ex, "continuation")
 
+    def solve_own(self, theta1: float, theta2: float) -> EquilibriumResult:
+        """The equilibrium at joint angles (rad) as a function of the angles alone.
+
+        :meth:`solve` starts from the last answer, so where two branches of stationary
+        points coexist its answer depends on the angles solved before (a map's row and
+        its mirrored column reach a point along different paths).  This one never uses
+        the warm start: the branch of minima is continued from the symmetric grasp
+        (θ̄, θ̄) along the straight segment to the angles (docs/model.md §8); where it
+        ends first (a fold, the model's validity) Newton from the initial pose runs, and
+        the valid stationary point it finds is returned (a minimum off the branch, or a
+        saddle, flagged), else the branch's refusal is raised.  Swapping the fingers
+        mirrors every step of it, so a map is mirror symmetric exactly.
+
+        Raises
+        ------
+        NoEquilibrium
+            As :meth:`solve`.
+        """
+        th1, th2 = float(theta1), float(theta2)
+        if not (math.isfinite(th1) and math.isfinite(th2)):
+            raise NoEquilibrium(th1, th2, "theta", "joint angles must be finite")
+        self._refuse_without_contact(th1, th2)
+        try:
+            z, it, ex = self._continuation_from_symmetric(th1, th2)
+        except NoEquilibrium:
+            z, ok, it, r, ex = self._newton(th1, th2, self._start_vector())
+            if ok and self._is_valid(ex):
+                return self._accept(th1, th2, z, it, r, ex, "newton")
+            raise
+        return self._accept(
+            th1, th2, z, it, self.strategy.residual(th1, th2, z), ex, "continuation"
+        )
+
+    def _continuation_from_symmetric(self, th1, th2):
+        """The branch of minima from the symmetric grasp at θ̄ to (θ1, θ2)."""
+        tbar = 0.5 * (th1 + th2)
+        z, it_total, ex, lam, refusal = self._symmetric_grasp(tbar)
+        if refusal is not None:
+            raise NoEquilibrium(th1, th2, *refusal)
+        z, it, ex = self._follow(
+            (tbar, tbar),
+            z,
+            ex,
+            lam,
+            (th1, th2),
+            f"the symmetric grasp ({math.degrees(tbar):.3f} deg)",
+        )
+        return z, it_total + it, ex
+
     def _accept(self, th1, th2, z, it, r, ex, method):
         self._last = z = z.copy()
         res = self._result(th1, th2, z, True, it, r, ex, method)
@@ -568,18 +620,7 @@ class EquilibriumSolver:
                 # its path passes through the last grasp: then it ends where this one did
                 if _on_segment((tbar, tbar), (b1, b2), (th1, th2)):
                     raise
-        z, it_total, ex, lam, refusal = self._symmetric_grasp(tbar)
-        if refusal is not None:
-            raise NoEquilibrium(th1, th2, *refusal)
-        z, it, ex = self._follow(
-            (tbar, tbar),
-            z,
-            ex,
-            lam,
-            (th1, th2),
-            f"the symmetric grasp ({math.degrees(tbar):.3f} deg)",
-        )
-        return z, it_total + it, ex
+        return self._continuation_from_symmetric(th1, th2)
 
     def _symmetric_grasp(self, tbar):
         """The symmetric grasp at (θ̄, θ̄), where the continuation starts: ``(z, iterations,
@@ -973,6 +1014,10 @@ class ReferenceNewton:
                 return z, True, it, r, st
         return z, False, max_iterations, r, st
 
+    def residual(self, th1, th2, z) -> float:
+        """max|F(z)|."""
+        return float(np.max(np.abs(self.solver.residual_and_jacobian(th1, th2, z)[0])))
+
     def classify(self, st):
         """(kind, eigenvalues) of the (reduced) Hessian at ``st``."""
         H = st.hess
@@ -1035,6 +1080,21 @@ class CompiledNewton:
             th1, th2, np.asarray(z0, float), self._cap(max_iterations), ex
         )
         return z, ok, it, r, CompiledStationary(ex)
+
+    def residual(self, th1, th2, z) -> float:
+        """max|F(z)| (``eq_eval``)."""
+        n = len(z)
+        return float(
+            self.fe.eq_eval(
+                th1,
+                th2,
+                np.asarray(z, float),
+                self.Q,
+                np.empty(n),
+                np.empty((n, n)),
+                np.empty(self.fe.NEX),
+            )
+        )
 
     def follow(self, a0, d, z, lam, st, steps):
         """:meth:`EquilibriumSolver._follow`'s loop in one call (``eq_follow``).

@@ -3,8 +3,10 @@
 Rows are plain dicts of numbers and strings with a fixed set of columns
 (:func:`columns`); nothing in a row depends on the machine or the worker (no
 wall times), so the same spec gives the same table serially, over processes
-and on a cluster.  Each batch starts from a fresh warm-start state, so a
-batch's rows depend on the batch alone, not on which worker ran what before.
+and on a cluster.  A predict row depends on its point alone
+(:meth:`~soft_gripper.core.equilibrium.EquilibriumSolver.solve_own`: no warm
+start), a simulate row on its point's scene alone, so neither depends on the
+batch, on which worker ran what before, or on the order of the points.
 
 A worker keeps what is costly to build between batches (:data:`_CACHE`: the
 scenes of the points and their compiled solvers, loaded once per process).
@@ -114,9 +116,8 @@ class _Worker:
         if k not in self.solvers:
             from ..core.equilibrium import EquilibriumSolver
 
-            # the warm start runs along the batch (a grid row: the neighbour's pose), but a
-            # failing Newton continues from the symmetric grasp only, never from the last
-            # grasp of the row: a point's class then does not depend on the points before it
+            # solve_own: the branch of minima from the symmetric grasp, never the warm
+            # start or the last grasp (a point's class and pose are its own)
             self.solvers[k] = EquilibriumSolver(
                 scene.gripper,
                 scene.effects,
@@ -153,19 +154,12 @@ class _Worker:
                 rows.append(_refused(row, e, PREDICT_COLUMNS))
                 continue
             solver = self.solver(k, scene)
-            if k != last:
-                solver.reset()  # a batch's rows depend on the batch alone
-                last = k
+            last = k
             try:
-                th = (math.radians(deg[0]), math.radians(deg[1]))
-                r = solver.solve(*th)
-                if not r.is_grasp:
-                    # beyond the fold, whether Newton lands on a saddle depends on where
-                    # it starts: solve again from the scene's initial pose, so that the
-                    # class is the point's, not the path's (a map row and its mirrored
-                    # column visit the points in different orders)
-                    solver.reset()
-                    r = solver.solve(*th)
+                # the point's own answer, not the path's (a warm start from the row's
+                # last point finds, where two branches coexist, what the mirrored
+                # column's does not)
+                r = solver.solve_own(math.radians(deg[0]), math.radians(deg[1]))
             except NoEquilibrium as e:
                 row.update(_BLANK_PREDICT)
                 row.update(
@@ -347,5 +341,5 @@ def batch_text(payload, ids, values) -> tuple:
 
 def batches_text(payload, batches) -> list:
     """``[(k, batch_text(...)), ...]`` of several batches ``[(k, ids, values), ...]`` in one
-    call (one Dask task): each batch from its own fresh warm start, as alone."""
+    call (one Dask task): each batch's rows as alone."""
     return [(k, batch_text(payload, ids, values)) for k, ids, values in batches]

@@ -15,8 +15,8 @@ The table ``DIR/results.csv`` gets each batch's rows as the batch arrives
 (one write, flushed), so a killed sweep keeps every finished batch;
 ``resume=True`` keeps the batches that are complete in the file, drops a
 partial last line and an incomplete batch's rows, and runs the rest.  Batch
-``b`` is always the points ``b*batch ... (b+1)*batch - 1`` and starts from a
-fresh warm start, so a rerun batch gives the rows it gave the first time.
+``b`` is always the points ``b*batch ... (b+1)*batch - 1``, and a row depends on
+its point alone, so a rerun batch gives the rows it gave the first time.
 When every point is in, the table is rewritten sorted by point: the same spec
 gives the same file on every backend.
 """
@@ -264,8 +264,8 @@ def dask_client(scheduler: str, workers: Optional[int]):
         ) from None
 
 
-#: Dask tasks per worker thread: a task carries several batches (each still starting from
-#: its own fresh warm start, so the rows are the same), enough of them that the ~8 ms a
+#: Dask tasks per worker thread: a task carries several batches (a row depends on its
+#: point alone, so the rows are the same), enough of them that the ~8 ms a
 #: task costs the scheduler and the worker is small beside its work, and still several
 #: tasks a worker, so that the last ones balance and a lost worker costs little
 TASKS_PER_THREAD = 8

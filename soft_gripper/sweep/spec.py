@@ -472,8 +472,9 @@ def _replace(spec, **kw):
 
 
 def default_batch(compute, grid_keys, axes, n_points) -> int:
-    """Points per task: a grid row for predict maps (the warm start runs along it),
-    else enough work per task to hide a scheduler's ~1 ms per task."""
+    """Points per task: a grid row for predict maps (the symmetric grasps of a row's
+    mean angles are remembered by the worker), else enough work per task to hide a
+    scheduler's ~1 ms per task."""
     if compute == "predict":
         return int(min(max(len(axes[-1]) if axes else 256, 16), 4096)) if grid_keys else 256
     return 4

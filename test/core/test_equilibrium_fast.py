@@ -96,7 +96,7 @@ def test_the_backtracking_trial_points_residual_is_the_full_evaluations_bit_for_
             F, J, ex = np.full(n, np.nan), np.empty((n, n)), np.empty(fe.NEX)
             r = fe.eq_eval(th1, th2, z, s._Q, F, J, ex)
             Ft = np.full(n, np.nan)
-            ws = (np.empty((4, 3)), np.empty(3), np.empty((3, 3)))
+            ws = (np.empty((4, 3)), np.empty(3), np.empty((2, 3, 3)))
             rt = fe._eval_into(
                 th1, th2, z, s._Q, Ft, np.empty((n, n)), np.empty(fe.NEX), *ws, False
             )

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections import Counter
 
 import numpy as np
 import pytest
@@ -111,18 +112,48 @@ def test_the_stable_boundary_is_the_fold_found_by_bisection(grasp_map, tbar):
     assert seen["inside"] >= 1 and seen["beyond"] >= 1, (tbar, D_star, seen)
 
 
-def test_the_map_is_mirror_symmetric(grasp_map):
-    n_stable = 0
+def _assert_mirror_symmetric(grasp_map):
+    """Every point and its mirror: the same class, and the mirrored pose to the bit."""
     for (a, b), r in grasp_map.items():
         m = grasp_map[(b, a)]
         assert r["class"] == m["class"], ((a, b), r["class"], m["class"])
-        if r["class"] == "stable":
-            n_stable += 1
+        if r["x_m"]:
             # the mirror: x and the object's angle change sign, y is the same
-            assert float(r["x_m"]) == pytest.approx(-float(m["x_m"]), abs=1e-12)
-            assert float(r["theta_obj_rad"]) == pytest.approx(-float(m["theta_obj_rad"]), abs=1e-10)
-            assert float(r["y_m"]) == pytest.approx(float(m["y_m"]), abs=1e-12)
-    assert n_stable > 10 and len({r["class"] for r in grasp_map.values()}) >= 3
+            assert float(r["x_m"]) == -float(m["x_m"]), (a, b)
+            assert float(r["theta_obj_rad"]) == -float(m["theta_obj_rad"]), (a, b)
+            assert r["y_m"] == m["y_m"] and r["iterations"] == m["iterations"], (a, b)
+    return Counter(r["class"] for r in grasp_map.values())
+
+
+def test_the_map_is_mirror_symmetric(grasp_map):
+    classes = _assert_mirror_symmetric(grasp_map)
+    assert classes["stable"] > 10 and len(classes) >= 3, classes
+
+
+def test_a_fine_map_where_two_branches_coexist_is_mirror_symmetric(tmp_path):
+    """The 200 x 200 Table I map's axis values around the fold at large half-difference
+    and where a stable grasp off the branch from the symmetric grasp coexists with the
+    cap edge: a row's warm start once found, there, a saddle or a minimum its mirrored
+    column did not (8 pairs of the 200 x 200 map differed)."""
+    grid = np.linspace(-30.0, 30.0, 200)
+    keep = ((-24.5 <= grid) & (grid <= -17.0)) | ((-8.0 <= grid) & (grid <= -7.4))
+    keep |= (19.0 <= grid) & (grid <= 25.6)
+    axis = {"values": [float(v) for v in grid[keep]]}
+    spec = load_spec(
+        write(
+            tmp_path,
+            "fine.yaml",
+            {
+                "scene": "table2",
+                "compute": "predict",
+                "grid": {"theta1_deg": axis, "theta2_deg": axis},
+            },
+        )
+    )
+    run(spec, tmp_path / "out", workers=1, progress=Quiet())
+    rows = {(float(r["theta1_deg"]), float(r["theta2_deg"])): r for r in _rows(tmp_path / "out")}
+    classes = _assert_mirror_symmetric(rows)
+    assert {"stable", "saddle", "beyond_fold", "cap_edge"} <= set(classes), classes
 
 
 def _ident(d, scale_E=0.03, scale_kp=0.05):

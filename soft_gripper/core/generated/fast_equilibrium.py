@@ -146,14 +146,22 @@ def eq_eval(th1, th2, z, Q, F, J, ex):
     Returns max|F|.
     """
     return _eval_into(
-        th1, th2, z, Q, F, J, ex, np.empty((4, 3)), np.empty(3), np.empty((3, 3)), True)
+        th1, th2, z, Q, F, J, ex, np.empty((4, 3)), np.empty(3), np.empty((2, 3, 3)), True)
 
 
 @njit(cache=True, error_model="numpy")
 def _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, full):
     """:func:`eq_eval` with its work arrays passed in (``ph`` (4, 3), ``g`` (3,), ``H``
-    (3, 3), overwritten): a Newton iteration allocates nothing (an allocation costs about
-    a sixth of an evaluation, and a failing Newton makes ~900 of them).
+    (2, 3, 3), overwritten): a Newton iteration allocates nothing (an allocation costs
+    about a sixth of an evaluation, and a failing Newton makes ~900 of them).
+
+    Each fingertip's part of the Hessian is summed in ``H[i]`` and the two parts are
+    added once at the end (as each gradient entry adds one term per tip): swapping the
+    fingers (θ1 ↔ θ2, the mirror x → −x, θ → −θ) then swaps two addends, which IEEE
+    addition does exactly, so the mirrored evaluation is the mirror to the bit and a map
+    is mirror symmetric exactly (a shared running sum took the tips' terms in the other
+    order there, and 60 damped Newton iterations far from a root amplified its last bits
+    into a saddle found on one side of the map and not on the other).
 
     ``full`` False: the residual F and max|F| only (J and ``ex`` not filled; the
     backtracking's trial points), by the same operations as with ``full``: the same bits.
@@ -190,7 +198,7 @@ def _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, full):
     dt = (-C2, -C3) if has_dt else (0.0, 0.0)
     thp = (thp1, thp2)
     g[:] = 0.0
-    H[:, :] = 0.0
+    H[:, :, :] = 0.0
     k = math.pi * E
     for i in range(2):
         d = dn[i]
@@ -228,6 +236,7 @@ def _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, full):
         g[2] += g_d * r0t + g_t * r1t + g_th * sgn
         if not full:
             continue
+        Hi = H[i]  # this tip's part of the Hessian
         rx = (r0x, r1x, 0.0)
         ry = (r0y, r1y, 0.0)
         rt = (r0t, r1t, sgn)
@@ -241,16 +250,16 @@ def _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, full):
                         ru = R[aa][u]
                         if ru != 0.0:
                             for v in range(3):
-                                H[u, v] += hv * ru * R[bb][v]
+                                Hi[u, v] += hv * ru * R[bb][v]
         # − g_d ∇²C_H(i) − g_t ∇²R(i)
         wt = g_t if has_dt else 0.0
         ex_ = -g_d * hx[i] - wt * hx[2 + i]
         ey_ = -g_d * hy[i] - wt * hy[2 + i]
-        H[0, 2] += ex_
-        H[2, 0] += ex_
-        H[1, 2] += ey_
-        H[2, 1] += ey_
-        H[2, 2] += -g_d * htt[i] - wt * htt[2 + i]
+        Hi[0, 2] += ex_
+        Hi[2, 0] += ex_
+        Hi[1, 2] += ey_
+        Hi[2, 1] += ey_
+        Hi[2, 2] += -g_d * htt[i] - wt * htt[2 + i]
     g[1] += mg
     if not full:
         if has_dt:
@@ -259,9 +268,13 @@ def _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, full):
             return _maxabs(F)
         m0, m1 = z[3], z[4]
         for u in range(3):
-            F[u] = g[u] + ph[2, u] * m0 + ph[3, u] * m1
+            F[u] = g[u] + (ph[2, u] * m0 + ph[3, u] * m1)  # the tips' terms first: mirror-exact
         F[3], F[4] = C2, C3
         return _maxabs(F)
+    Hs = H[0]  # the Hessian: the right tip's part plus the left tip's
+    for u in range(3):
+        for v in range(3):
+            Hs[u, v] += H[1, u, v]
     ex[0], ex[1] = dn[0], dn[1]
     ex[2], ex[3] = dt[0], dt[1]
     ex[4], ex[5] = thp1, thp2
@@ -272,20 +285,20 @@ def _eval_into(th1, th2, z, Q, F, J, ex, ph, g, H, full):
         for u in range(3):
             F[u] = g[u]
             for v in range(3):
-                J[u, v] = H[u, v]
-                ex[10 + 3 * u + v] = H[u, v]
+                J[u, v] = Hs[u, v]
+                ex[10 + 3 * u + v] = Hs[u, v]
         return _maxabs(F)
     m0, m1 = z[3], z[4]
-    H[0, 2] += m0 * hx[2] + m1 * hx[3]
-    H[2, 0] += m0 * hx[2] + m1 * hx[3]
-    H[1, 2] += m0 * hy[2] + m1 * hy[3]
-    H[2, 1] += m0 * hy[2] + m1 * hy[3]
-    H[2, 2] += m0 * htt[2] + m1 * htt[3]
+    Hs[0, 2] += m0 * hx[2] + m1 * hx[3]
+    Hs[2, 0] += m0 * hx[2] + m1 * hx[3]
+    Hs[1, 2] += m0 * hy[2] + m1 * hy[3]
+    Hs[2, 1] += m0 * hy[2] + m1 * hy[3]
+    Hs[2, 2] += m0 * htt[2] + m1 * htt[3]
     for u in range(3):
-        F[u] = g[u] + ph[2, u] * m0 + ph[3, u] * m1
+        F[u] = g[u] + (ph[2, u] * m0 + ph[3, u] * m1)  # the tips' terms first: mirror-exact
         for v in range(3):
-            J[u, v] = H[u, v]
-            ex[10 + 3 * u + v] = H[u, v]
+            J[u, v] = Hs[u, v]
+            ex[10 + 3 * u + v] = Hs[u, v]
         J[u, 3] = ph[2, u]
         J[u, 4] = ph[3, u]
         J[3, u] = ph[2, u]
@@ -422,7 +435,7 @@ def _workspace(n, nex):
         np.empty(n, dtype=np.int64),
         np.empty((4, 3)),
         np.empty(3),
-        np.empty((3, 3)),
+        np.empty((2, 3, 3)),
     )
 
 
