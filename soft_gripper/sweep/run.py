@@ -33,6 +33,8 @@ import time
 from pathlib import Path
 from typing import Callable, Optional
 
+import numpy as np
+
 from .evaluate import batch_text, batches_text, columns
 from .evaluate import rows_text as _rows_text
 from .spec import Spec
@@ -170,7 +172,7 @@ def _ignore_sigint():
 
 def _processes(spec, batches, sink, workers: int):
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
     payload = spec.payload()
@@ -190,18 +192,16 @@ def _processes(spec, batches, sink, workers: int):
             for k, ids in pending.items():
                 tries[k] += 1
                 futs[pool.submit(batch_text, payload, ids, spec.points[ids])] = k
-            broken = False
-            while futs and not broken:
-                done, _ = wait(futs, return_when=FIRST_COMPLETED)
-                for f in done:
-                    k = futs.pop(f)
-                    try:
-                        text = f.result()
-                    except BrokenProcessPool:
-                        broken = True  # a worker died: rebuild, retry what is left
-                        continue
-                    sink(k, text)
-                    pending.pop(k)
+            # as_completed waits on each future once (wait(FIRST_COMPLETED) in a loop
+            # re-registers on every pending future each time: quadratic in the batches)
+            for f in as_completed(futs):
+                try:
+                    text = f.result()
+                except BrokenProcessPool:
+                    continue  # a worker died: every unfinished batch is retried below
+                k = futs[f]
+                sink(k, text)
+                pending.pop(k)
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
         if pending:
@@ -293,11 +293,14 @@ def _dask(spec, batches, sink, client):
     (payload,) = client.scatter([spec.payload()], broadcast=True, hash=False)
     digest = spec.digest()[:16]
     threads = sum(client.nthreads().values()) or 1
+    # a batch's ids as an array, not a list: Client.submit walks every list and tuple of
+    # its arguments for futures, a Python call per element (~0.1 s of the submitting
+    # process for a 300 x 300 map's ids, beside the two workers on two cores)
     futs = [
         client.submit(
             batches_text,
             payload,
-            [(k, ids, spec.points[ids]) for k, ids in group],
+            [(k, np.asarray(ids, dtype=np.int64), spec.points[ids]) for k, ids in group],
             key=f"soft-gripper-sweep-{digest}-{group[0][0]}-{group[-1][0]}",
             retries=MAX_TRIES,
         )
