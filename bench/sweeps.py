@@ -9,6 +9,13 @@ Measures, in one run (ratios within the run are what to read on a shared machine
    per batch) on each backend: points/s and the speed-up over serial;
 2. Table II Monte Carlo (``--mc-n`` runs, parameters from the normal of
    docs/sweeps/table2_uncertainty.json: E 5 %, c_n 10 %, object mass 5 %) on each backend;
+
+   both ``--repeats`` times, interleaved (serial, 2 processes, a fresh 2-worker
+   LocalCluster, then the control, in each repetition): the speed-ups are the medians of
+   the repetitions' own ratios, so that the machine's drift between minutes (±20 % on a
+   shared 2-vCPU host) does not enter them; the **control** is the same serial sweep in
+   two independent processes at once against one alone (``2 t_alone / t_pair``), what
+   two workers with no communication at all reach on this machine at that minute;
 3. the Dask per-task overhead: the same ``--overhead-n`` cheap points (warm solves in the
    stable region) on a one-worker LocalCluster in batches of 1 and in one batch;
 4. ``--mc-big`` Table II runs on 2 local processes (the hold probabilities of
@@ -71,6 +78,68 @@ def table1_map(d: Path, name: str, n: int):
     return load_spec(spec_file(d, name, data))
 
 
+def _child(spec_path: str, out: str, barrier: str) -> int:
+    """``--child``: warm, say ready, wait for go, run ``spec`` serially, print its wall."""
+    spec = load_spec(Path(spec_path))
+    warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
+    run(warm, Path(out) / "warm", workers=1, progress=Quiet())
+    b = Path(barrier)
+    (b / f"ready-{os.getpid()}").touch()
+    t_end = time.monotonic() + 120.0
+    while not (b / "go").exists():
+        if time.monotonic() > t_end:
+            raise SystemExit("control child: no go within 120 s")
+        time.sleep(0.005)
+    t0 = time.perf_counter()
+    run(spec, Path(out) / "run", workers=1, progress=Quiet())
+    print(f"{time.perf_counter() - t0:.6f}")
+    return 0
+
+
+def control(spec_path: Path, d: Path, n: int) -> list:
+    """Walls of ``n`` independent serial sweeps of ``spec_path`` started at once (each in a
+    process of its own, warmed first, released together)."""
+    import subprocess
+
+    barrier = Path(tempfile.mkdtemp(dir=d, prefix="barrier-"))
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                "--child",
+                str(spec_path),
+                str(Path(tempfile.mkdtemp(dir=d, prefix="child-"))),
+                str(barrier),
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(n)
+    ]
+    t_end = time.monotonic() + 120.0
+    while len(list(barrier.glob("ready-*"))) < n:
+        if time.monotonic() > t_end or any(p.poll() is not None for p in procs):
+            for p in procs:
+                p.kill()
+            raise SystemExit("control: a child did not get ready")
+        time.sleep(0.01)
+    (barrier / "go").touch()
+    walls = []
+    for p in procs:
+        out, _ = p.communicate(timeout=600)
+        if p.returncode != 0:
+            raise SystemExit(f"control: a child failed ({p.returncode})")
+        walls.append(float(out.strip().splitlines()[-1]))
+    return walls
+
+
+def _median(xs):
+    xs = sorted(xs)
+    m = len(xs) // 2
+    return xs[m] if len(xs) % 2 else 0.5 * (xs[m - 1] + xs[m])
+
+
 def _cpu(client=None) -> float:
     """CPU seconds so far of this process, its reaped children (the local process pools,
     shut down after each sweep) and, with a Dask client, the cluster's worker processes."""
@@ -131,10 +200,14 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--repeats",
         type=int,
-        default=1,
-        help="runs of each backend-table sweep; the median is reported (default 1)",
+        default=3,
+        help="interleaved repetitions of the backend table; its speed-ups are the medians "
+        "of the repetitions' ratios (default 3)",
     )
+    ap.add_argument("--child", nargs=3, metavar=("SPEC", "OUT", "BARRIER"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if a.child:
+        return _child(*a.child)
     from distributed import Client, LocalCluster
 
     d = Path(tempfile.mkdtemp(prefix="sweep-bench-"))
@@ -154,50 +227,79 @@ def main(argv=None) -> int:
             )
         ),
     }
+    spec_paths = {"map": d / "table1_map.yaml", "mc": d / "table2_mc.yaml"}
     lines = [
-        f"load average at the start: {os.getloadavg()[0]:.1f} (2 cores); x = wall speed-up, "
-        f"cpu x = speed-up on CPU time (serial CPU / (2 workers' CPU / 2)); each figure the "
-        f"median of {a.repeats} run(s)",
+        f"load average at the start: {os.getloadavg()[0]:.1f} (2 cores); {a.repeats} "
+        f"interleaved repetitions; x = wall speed-up over serial, the median of the "
+        f"repetitions' own ratios [their range]; cpu x = serial CPU / (the route's CPU / 2); "
+        f"control = 2 t_alone / t_pair of the same serial sweep in two independent processes",
         "",
-        "| work | points | serial (points/s wall; CPU s) | 2 processes (points/s, x, cpu x) | "
-        "LocalCluster 2 (points/s, x, cpu x) |",
-        "|---|---|---|---|---|",
+        "| work | points | serial (points/s; CPU s) | 2 processes (x [range]; cpu x) | "
+        "LocalCluster 2 (x [range]; cpu x) | control (x [range]) |",
+        "|---|---|---|---|---|---|",
     ]
-    wall = {}
-    # serial and processes before the cluster exists: its scheduler runs in this process
-    # and would add its CPU to the serial figure
     for key, spec in specs.items():
         # warm every backend once on a few points (kernel load / JIT is not throughput)
         warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
         for w in (1, 2):
             timed(warm, d / f"warm-{key}-{w}", workers=w)
-        wall[key, "serial"] = timed(spec, d / f"{key}-serial", a.repeats, workers=1)
-        wall[key, "procs"] = timed(spec, d / f"{key}-procs", a.repeats, workers=2)
-    cluster = LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    )
-    client = Client(cluster)
+    reps = {(key, b): [] for key in specs for b in ("serial", "procs", "dask", "control")}
+    for r in range(a.repeats):
+        # serial and processes while no cluster exists: its scheduler runs in this process
+        # and would add its CPU to the serial figure; a fresh cluster each repetition
+        for key, spec in specs.items():
+            for b, kw in (("serial", {"workers": 1}), ("procs", {"workers": 2})):
+                t = timed(spec, d / f"{key}-{b}-{r}", **kw)
+                reps[key, b].append((t, CPU[f"{key}-{b}-{r}"][1]))
+        cluster = LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = Client(cluster)
+        for key, spec in specs.items():
+            warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
+            timed(warm, d / f"warm-{key}-dask-{r}", client=client)
+            t = timed(spec, d / f"{key}-dask-{r}", client=client)
+            reps[key, "dask"].append((t, CPU[f"{key}-dask-{r}"][1]))
+        client.close()
+        cluster.close()
+        for key in specs:
+            (alone,) = control(spec_paths[key], d, 1)
+            pair = control(spec_paths[key], d, 2)
+            reps[key, "control"].append((alone, 2.0 * alone / _median(pair)))
+        for key in specs:
+            for b in ("procs", "dask"):
+                assert (d / f"{key}-{b}-{r}" / "results.csv").read_bytes() == (
+                    d / f"{key}-serial-0" / "results.csv"
+                ).read_bytes()
+    wall = {}
     for key, spec in specs.items():
-        warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
-        timed(warm, d / f"warm-{key}-dask", client=client)
-        wall[key, "dask"] = timed(spec, d / f"{key}-dask", a.repeats, client=client)
-        ts, tp, tc = (wall[key, b] for b in ("serial", "procs", "dask"))
         n = spec.n_points
-        for other in ("procs", "dask"):
-            assert (d / f"{key}-{other}" / "results.csv").read_bytes() == (
-                d / f"{key}-serial" / "results.csv"
-            ).read_bytes()
-        cs = CPU[f"{key}-serial"][1]
-        xp, xc = (
-            cpu_speedup(f"{key}-serial", f"{key}-procs"),
-            cpu_speedup(f"{key}-serial", f"{key}-dask"),
-        )
+        ser = reps[key, "serial"]
+        wall[key, "serial"] = _median([t for t, _ in ser])
+        cells = []
+        for b in ("procs", "dask"):
+            x = [s_[0] / o[0] for s_, o in zip(ser, reps[key, b])]
+            xc = [s_[1] / (o[1] / 2.0) for s_, o in zip(ser, reps[key, b])]
+            cells.append(f"{_median(x):.2f}x [{min(x):.2f}-{max(x):.2f}]; {_median(xc):.2f}x")
+        xk = [c for _, c in reps[key, "control"]]
+        cells.append(f"{_median(xk):.2f}x [{min(xk):.2f}-{max(xk):.2f}]")
         lines.append(
-            f"| {spec.name} | {n} | {n / ts:.1f}; {cs:.2f} s | {n / tp:.1f} ({ts / tp:.2f}x, "
-            f"{xp:.2f}x) | {n / tc:.1f} ({ts / tc:.2f}x, {xc:.2f}x) |"
+            f"| {spec.name} | {n} | {n / wall[key, 'serial']:.1f}; "
+            f"{_median([c for _, c in ser]):.2f} s | " + " | ".join(cells) + " |"
         )
-    client.close()
-    cluster.close()
+    lines.append("")
+    lines.append(
+        "per repetition (serial s, 2 processes s, LocalCluster s, control x): "
+        + "; ".join(
+            f"{key} "
+            + ", ".join(
+                f"({reps[key, 'serial'][r][0]:.2f}, {reps[key, 'procs'][r][0]:.2f}, "
+                f"{reps[key, 'dask'][r][0]:.2f}, {reps[key, 'control'][r][1]:.2f}x)"
+                for r in range(a.repeats)
+            )
+            for key in specs
+        )
+    )
     # Dask per-task overhead: cheap points in the stable region, 1 worker
     cluster = LocalCluster(
         n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
@@ -269,12 +371,12 @@ def main(argv=None) -> int:
     if a.figures:
         a.figures.mkdir(parents=True, exist_ok=True)
         for spec, out, src, dst in (
-            (specs["map"], d / "map-serial", "grasp_map.png", "sweep_grasp_map_table1.png"),
+            (specs["map"], d / "map-serial-0", "grasp_map.png", "sweep_grasp_map_table1.png"),
             (big_mc, d / "mc-big", "hold_probability.png", "sweep_hold_table2.png"),
         ):
             plot(spec, read_table(out / "results.csv"), out)
             shutil.copy(out / src, a.figures / dst)
-        classes = summarise(specs["map"], read_table(d / "map-serial" / "results.csv"))
+        classes = summarise(specs["map"], read_table(d / "map-serial-0" / "results.csv"))
         lines.append("")
         lines.append(f"map classes: {classes['classes']}")
     print("\n".join(lines))

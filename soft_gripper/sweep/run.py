@@ -307,8 +307,11 @@ def _dask(spec, batches, sink, client):
         for group in task_groups(batches, threads)
     ]
     try:
-        for f in as_completed(futs):
-            for k, text in f.result():  # each batch written whole, as on the other routes
+        # with_results: the results come with the completions (gathered in the background),
+        # not by a round trip per task afterwards (f.result(): ~12 ms each, one after the
+        # other, the last of them after the workers are done)
+        for f, result in as_completed(futs, with_results=True):
+            for k, text in result:  # each batch written whole, as on the other routes
                 sink(k, text)
             f.release()
     finally:
