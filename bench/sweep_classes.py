@@ -4,9 +4,9 @@
 
 Runs the ``--n`` x ``--n`` Table I map over [-30, 30]^2 deg the way a sweep's worker does
 (``run_batch`` row by row, then the rows' CSV text) and times, with ``time.process_time``,
-each point's solves and inside them the compiled calls: the Newton from the warm start (or
-from the initial pose, the second solve of a non-grasp), the Newton at the symmetric grasp
-the continuation starts from, and the continuation (``eq_follow``). What is left of a
+each point's solve (``EquilibriumSolver.solve_own``) and inside it the compiled calls: the
+Newton at the symmetric grasp the continuation starts from, the continuation
+(``eq_follow``) and, where the branch ends first, the Newton from the initial pose. What is left of a
 point's solves is Python (validity, classification, diagnosis, result objects). Prints,
 per class, the points, the CPU per point of each part, the Newton iterations per point
 and the class's share of the map's CPU. The timers add ~1 us a call: read the parts
@@ -147,17 +147,17 @@ def main(argv=None) -> int:
 
         return wrapper
 
-    solve = eqm.EquilibriumSolver.solve
+    solve = eqm.EquilibriumSolver.solve_own
 
-    def timed_solve(self, th1, th2, guess=None):
+    def timed_solve(self, th1, th2):
         target[0] = (th1, th2)
         t = clk()
         try:
-            return solve(self, th1, th2, guess)
+            return solve(self, th1, th2)
         finally:
             cpu[(th1, th2)]["solve"] += clk() - t
 
-    eqm.EquilibriumSolver.solve = timed_solve
+    eqm.EquilibriumSolver.solve_own = timed_solve
     eqm.CompiledNewton.newton = timed(eqm.CompiledNewton.newton, "newton")
     eqm.CompiledNewton.follow = timed(eqm.CompiledNewton.follow, "continuation")
     rows = []
@@ -186,8 +186,9 @@ def main(argv=None) -> int:
     )
     print()
     print(
-        "| class | points | solves (us/pt) | warm Newton | symmetric Newton | continuation "
-        "| Python | Newton it/pt (warm, symmetric, continuation) | share of CPU |"
+        "| class | points | solve (us/pt) | Newton from the initial pose | symmetric Newton "
+        "| continuation | Python | Newton it/pt (initial pose, symmetric, continuation) "
+        "| share of CPU |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for c in sorted(count, key=lambda c: -by[c]["solve"]):

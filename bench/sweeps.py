@@ -48,6 +48,7 @@ sys.path.insert(0, str(ROOT))
 
 from soft_gripper.sweep import load_spec, run  # noqa: E402
 from soft_gripper.sweep.report import plot, read_table, summarise  # noqa: E402
+from soft_gripper.sweep.run import dask_client  # noqa: E402
 
 
 class Quiet:
@@ -251,10 +252,7 @@ def main(argv=None) -> int:
             for b, kw in (("serial", {"workers": 1}), ("procs", {"workers": 2})):
                 t = timed(spec, d / f"{key}-{b}-{r}", **kw)
                 reps[key, b].append((t, CPU[f"{key}-{b}-{r}"][1]))
-        cluster = LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-        client = Client(cluster)
+        client, cluster = dask_client("local", 2)  # the --scheduler local route's cluster
         for key, spec in specs.items():
             warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
             timed(warm, d / f"warm-{key}-dask-{r}", client=client)

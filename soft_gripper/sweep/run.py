@@ -247,12 +247,19 @@ def dask_client(scheduler: str, workers: Optional[int]):
             "(dask[distributed]); without it use --workers N"
         ) from None
     if scheduler == "local":
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        )
+        import dask
+
+        # no dashboard, so no use for the workers' statistical profiler: it walks the task
+        # thread's stack every 10 ms under the GIL (~10 % of a Table II Monte Carlo's worker
+        # CPU on this machine, three alternating runs); the workers get the setting from
+        # their nanny, which keeps it for a worker it restarts
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
         return Client(cluster), cluster
     try:
         return Client(scheduler, timeout="5s"), None

@@ -19,6 +19,7 @@ from sweep_helpers import KP, SHORT_SCENE, popen, table_lines, write
 
 from soft_gripper.cli import main
 from soft_gripper.sweep import load_spec, run
+from soft_gripper.sweep.run import dask_client
 
 distributed = require("distributed")
 psutil = require("psutil")
@@ -72,14 +73,22 @@ def specs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def client():
-    """One two-worker LocalCluster for the module (its start-up is the slow part)."""
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    )
-    c = distributed.Client(cluster)
+    """One two-worker LocalCluster for the module (its start-up is the slow part): the one
+    ``--scheduler local`` starts."""
+    c, cluster = dask_client("local", 2)
     yield c
     c.close()
     cluster.close()
+
+
+def test_the_local_clusters_workers_run_without_the_profiler(client):
+    """No dashboard, so the workers' statistical profiler (a stack walk every 10 ms under
+    the GIL) is off: the setting reaches the worker processes."""
+    import dask
+
+    on = client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+    assert len(on) == 2 and not any(on.values()), on
+    assert dask.config.get("distributed.worker.profile.enabled")  # this process's own: unchanged
 
 
 @pytest.mark.parametrize("name", ["predict", "simulate"])
