@@ -1,7 +1,7 @@
 """Sweep throughput: serial vs 2 local processes vs a 2-worker Dask LocalCluster.
 
     .venv/bin/python bench/sweeps.py [--map-n 100] [--mc-n 200] [--mc-big 1000] [--map-big 0]
-        [--figures docs/figures]
+        [--repeats 3] [--figures docs/figures]
 
 Measures, in one run (ratios within the run are what to read on a shared machine):
 
@@ -15,7 +15,8 @@ Measures, in one run (ratios within the run are what to read on a shared machine
    the repetitions' own ratios, so that the machine's drift between minutes (±20 % on a
    shared 2-vCPU host) does not enter them; the **control** is the same serial sweep in
    two independent processes at once against one alone (``2 t_alone / t_pair``), what
-   two workers with no communication at all reach on this machine at that minute;
+   two workers with no communication at all reach on this machine at that minute. Every
+   route times a sweep after one untimed run of the same sweep (the steady state);
 3. the Dask per-task overhead: the same ``--overhead-n`` cheap points (warm solves in the
    stable region) on a one-worker LocalCluster in batches of 1 and in one batch;
 4. ``--mc-big`` Table II runs on 2 local processes (the hold probabilities of
@@ -79,10 +80,18 @@ def table1_map(d: Path, name: str, n: int):
     return load_spec(spec_file(d, name, data))
 
 
+def warm_spec(spec, n: int = 32):
+    """``n`` points spread over ``spec`` in batches of one: a warm-up that loads every kernel
+    the sweep calls (a map's first points have no contact and load none: the first timed
+    run then paid ~1 s of numba cache loading a process)."""
+    idx = sorted({round(i * (spec.n_points - 1) / max(n - 1, 1)) for i in range(n)})
+    return dataclasses.replace(spec, points=spec.points[idx], batch=1)
+
+
 def _child(spec_path: str, out: str, barrier: str) -> int:
     """``--child``: warm, say ready, wait for go, run ``spec`` serially, print its wall."""
     spec = load_spec(Path(spec_path))
-    warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
+    warm = warm_spec(spec)
     run(warm, Path(out) / "warm", workers=1, progress=Quiet())
     b = Path(barrier)
     (b / f"ready-{os.getpid()}").touch()
@@ -239,11 +248,14 @@ def main(argv=None) -> int:
         "LocalCluster 2 (x [range]; cpu x) | control (x [range]) |",
         "|---|---|---|---|---|---|",
     ]
+    # throughput is the steady state: every route times a sweep after one untimed run of the
+    # same sweep (kernel loading, the worker's scenes and solvers, the symmetric grasps it
+    # remembers, a heap grown to size: a fresh LocalCluster's first run of the map took
+    # ~1 s longer than its second). The forked local workers inherit this process's warm
+    # state from the serial run; a fresh cluster each repetition gets its own warm run.
     for key, spec in specs.items():
-        # warm every backend once on a few points (kernel load / JIT is not throughput)
-        warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
-        for w in (1, 2):
-            timed(warm, d / f"warm-{key}-{w}", workers=w)
+        timed(spec, d / f"warm-{key}-serial", workers=1)
+        timed(warm_spec(spec), d / f"warm-{key}-2", workers=2)
     reps = {(key, b): [] for key in specs for b in ("serial", "procs", "dask", "control")}
     for r in range(a.repeats):
         # serial and processes while no cluster exists: its scheduler runs in this process
@@ -254,8 +266,7 @@ def main(argv=None) -> int:
                 reps[key, b].append((t, CPU[f"{key}-{b}-{r}"][1]))
         client, cluster = dask_client("local", 2)  # the --scheduler local route's cluster
         for key, spec in specs.items():
-            warm = dataclasses.replace(spec, points=spec.points[:8], batch=1)
-            timed(warm, d / f"warm-{key}-dask-{r}", client=client)
+            timed(spec, d / f"warm-{key}-dask-{r}", client=client)
             t = timed(spec, d / f"{key}-dask-{r}", client=client)
             reps[key, "dask"].append((t, CPU[f"{key}-dask-{r}"][1]))
         client.close()
