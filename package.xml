@@ -41,7 +41,7 @@
   <exec_depend>python3-can</exec_depend>
   <!-- pip-only (no rosdep key), Python modules mcap: soft-gripper identify reads a bag cut
        short (no MCAP summary) to its last complete chunk with it (the setup.py extra 'bags') -->
-  <!-- pip-only (no rosdep key), Python modules distributed: optional, soft-gripper sweep with a
+  <!-- pip-only (no rosdep key), Python modules distributed and dask: optional, soft-gripper sweep with a
        Dask scheduler only (the setup.py extra 'cluster', dask[distributed]) -->
   <exec_depend>python3-serial</exec_depend>
 

@@ -235,34 +235,86 @@ def test_keeps_up_with_the_simulator_rate(ros_processes, ros_node, tmp_path):
     assert counts['/object_pose/simulated'] == n
 
 
-def test_ctrl_c_after_a_stall_writes_what_the_recorder_had_received(
-    ros_processes, ros_node, tmp_path
-):
+#: A Fast DDS profile for the stall test's publisher: a reliable writer announces what it
+#: sent every 20 ms instead of every 3 s, so that what the transport lost while the reader
+#: was stopped is resent within the recorder's drain
+_FAST_HEARTBEAT = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="stall_test_writer" is_default_profile="true">
+    <times><heartbeatPeriod><sec>0</sec><nanosec>20000000</nanosec></heartbeatPeriod></times>
+  </data_writer>
+</profiles>
+"""
+
+#: The stall test's publisher, a process of its own (a Fast DDS profile is read once per
+#: process): n joint states, state 0 when matched, the rest when ``go`` exists
+_STALL_PUBLISHER = """
+import sys, time
+from pathlib import Path
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from soft_gripper.io import bags
+from soft_gripper.nodes import messages
+n, d = int(sys.argv[1]), Path(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('stall_publisher')
+pub = node.create_publisher(
+    JointState, '/joint_states', QoSProfile(depth=n, reliability=ReliabilityPolicy.RELIABLE)
+)
+def state(i):
+    return messages.arrays_to_joint_state(
+        float(i) * 1e-3, bags.JOINT_NAMES, [i * 1e-3, -i * 1e-3], [0.1, 0.2], [1.0, 2.0]
+    )
+end = time.monotonic() + 60.0
+while pub.get_subscription_count() < 1 and time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.05)
+pub.publish(state(0))
+print('published state 0', flush=True)
+while not (d / 'go').exists() and time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.01)
+for i in range(1, n):
+    pub.publish(state(i))
+print(f'published {n} states', flush=True)
+while not (d / 'end').exists() and time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.01)
+"""
+
+
+def test_ctrl_c_after_a_stall_writes_what_the_recorder_had_received(ros_processes, tmp_path):
     """A recorder that fell behind (here: stopped while 200 states were published) and is
     then interrupted at once writes every state before it closes the bag.
 
-    200, not more: a stopped process takes nothing off its transport, and Fast DDS's
-    shared-memory port holds 512 messages for a participant; near that (this test once
-    published 500 and the bag held 29 of them, in one full-suite run) what is lost is the
-    transport's, repaired only at the writer's next heartbeat (3 s), not the recorder's.
+    A stopped process takes nothing off its transport, and what the transport holds for it
+    meanwhile varies: after an earlier test had SIGKILLed a recorder, bags of this test held
+    only the first 7-38 states, whether 10, 200 or 500 were sent. The rest is resent at the
+    reliable writer's next heartbeat, by default 3 s later, long after the drain; this
+    test's publisher announces every 20 ms (a Fast DDS profile), so the states reach the
+    recorder during its drain, and what the bag lacks is the recorder's loss.
     """
+    import sys
+
     out = tmp_path / 'bag'
     proc = _start(ros_processes, out)
     n = 200
-    js = ros_node.publisher('/joint_states', JointState, n)
-    ros_node.wait_for_subscribers(js)
-    ros_node.spin_for(0.5)
-    js.publish(_joint_state(0))
-    ros_node.spin_for(0.5)
+    (tmp_path / 'writer.xml').write_text(_FAST_HEARTBEAT)
+    pub = ros_processes.start_command(
+        [sys.executable, '-c', _STALL_PUBLISHER, str(n), str(tmp_path)],
+        name='stall_publisher',
+        env_extra={'FASTRTPS_DEFAULT_PROFILES_FILE': str(tmp_path / 'writer.xml')},
+    )
+    ros_processes.wait_for_log(pub, r'published state 0')
+    time.sleep(0.5)
     os.kill(proc.pid, signal.SIGSTOP)
     try:
-        for i in range(1, n):
-            js.publish(_joint_state(i))
-        ros_node.spin_for(0.5)
+        (tmp_path / 'go').touch()
+        ros_processes.wait_for_log(pub, rf'published {n} states')
+        time.sleep(0.5)
     finally:
         os.kill(proc.pid, signal.SIGCONT)
     ros_processes.kill(proc, signal.SIGINT)  # at once: the states are still queued
     assert ros_processes.wait_for_exit(proc, 15.0) == 0, proc.describe()
+    (tmp_path / 'end').touch()
     assert 'Exception in' not in proc.output(), proc.output()
     counts = {t['name']: t['count'] for t in bags.bag_info(out)['topics']}
     assert counts['/joint_states'] == n, (counts, proc.output()[-2000:])

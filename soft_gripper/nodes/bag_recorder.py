@@ -416,8 +416,8 @@ def _definition_from_share(msgtype: str):
 
 
 #: After Ctrl-C: drain the subscriptions until they are quiet this long, at most DRAIN_LIMIT_S
-#: (0.5 s: on a loaded host the transport's threads of a recorder that was behind can pause
-#: for a tenth of a second between deliveries; the cost is half a second at exit)
+#: (0.5 s: on a loaded host a recorder that was behind can go a tenth of a second between
+#: deliveries; the cost is half a second at exit)
 DRAIN_QUIET_S = 0.5
 DRAIN_LIMIT_S = 5.0
 
