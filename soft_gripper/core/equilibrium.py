@@ -505,9 +505,7 @@ class EquilibriumSolver:
         verdict is final.  A saddle Newton found is returned (flagged) only when
         the continuation finds no minimum.
         """
-        th1, th2 = float(theta1), float(theta2)
-        if not (math.isfinite(th1) and math.isfinite(th2)):
-            raise NoEquilibrium(th1, th2, "theta", "joint angles must be finite")
+        th1, th2 = _finite_angles(theta1, theta2)
         # before any Newton: where the symmetric grasp at the mean angle has no contact, the
         # target's upright play is larger still (cos D <= 1 in contact_onset_mean_angle's
         # closed form), so nothing holds; a failing Newton there costs its 60 iterations and
@@ -551,9 +549,7 @@ class EquilibriumSolver:
         NoEquilibrium
             As :meth:`solve`.
         """
-        th1, th2 = float(theta1), float(theta2)
-        if not (math.isfinite(th1) and math.isfinite(th2)):
-            raise NoEquilibrium(th1, th2, "theta", "joint angles must be finite")
+        th1, th2 = _finite_angles(theta1, theta2)
         self._refuse_without_contact(th1, th2)
         try:
             z, it, ex = self._continuation_from_symmetric(th1, th2)
@@ -591,8 +587,9 @@ class EquilibriumSolver:
 
     def _continuation_once(self, th1, th2):
         """:meth:`_continuation`, remembered for the last target where it depends on the
-        target alone (``from_last_grasp`` false): a sweep solves a non-grasp twice, from the
-        warm start and from the initial pose, and the continuation is the same both times."""
+        target alone (``from_last_grasp`` false): a non-grasp solved again (after
+        :meth:`reset`, from the initial pose) gets the same continuation without rerunning
+        it."""
         if self.from_last_grasp:
             return self._continuation(th1, th2)
         memo = self._memo
@@ -861,6 +858,14 @@ class EquilibriumSolver:
 
     def _start_vector(self):
         return np.concatenate([self.initial_pose, np.zeros(0 if self._has_dt else 2)])
+
+
+def _finite_angles(theta1, theta2) -> tuple:
+    """The joint angles as floats; ``NoEquilibrium("theta")`` unless both are finite."""
+    th1, th2 = float(theta1), float(theta2)
+    if not (math.isfinite(th1) and math.isfinite(th2)):
+        raise NoEquilibrium(th1, th2, "theta", "joint angles must be finite")
+    return th1, th2
 
 
 def _inside_validity(d: float, thp: float, a: float) -> bool:

@@ -116,14 +116,10 @@ class _Worker:
         if k not in self.solvers:
             from ..core.equilibrium import EquilibriumSolver
 
-            # solve_own: the branch of minima from the symmetric grasp, never the warm
-            # start or the last grasp (a point's class and pose are its own)
+            # used through solve_own: the branch of minima from the symmetric grasp, never
+            # the warm start or the last grasp (a point's class and pose are its own)
             self.solvers[k] = EquilibriumSolver(
-                scene.gripper,
-                scene.effects,
-                scene.kappa(),
-                initial_pose=scene.initial_pose,
-                from_last_grasp=False,
+                scene.gripper, scene.effects, scene.kappa(), initial_pose=scene.initial_pose
             )
         return self.solvers[k]
 
