@@ -41,6 +41,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from statistics import median
 
 import yaml
 
@@ -144,12 +145,6 @@ def control(spec_path: Path, d: Path, n: int) -> list:
     return walls
 
 
-def _median(xs):
-    xs = sorted(xs)
-    m = len(xs) // 2
-    return xs[m] if len(xs) % 2 else 0.5 * (xs[m - 1] + xs[m])
-
-
 def _cpu(client=None) -> float:
     """CPU seconds so far of this process, its reaped children (the local process pools,
     shut down after each sweep) and, with a Dask client, the cluster's worker processes."""
@@ -165,27 +160,14 @@ def _cpu(client=None) -> float:
 CPU: dict = {}
 
 
-def timed(spec, out, repeats=1, **kw):
-    """Wall time of ``run(spec, out)``; with ``repeats`` > 1 the median of that many runs
-    (into ``out``, ``out-r2``, ...), and its run's CPU in :data:`CPU`."""
-    runs = []
-    for r in range(repeats):
-        where = Path(out) if r == 0 else Path(f"{out}-r{r + 1}")
-        c0 = _cpu(kw.get("client"))
-        t0 = time.perf_counter()
-        run(spec, where, progress=Quiet(), **kw)
-        wall = time.perf_counter() - t0
-        runs.append((wall, _cpu(kw.get("client")) - c0))
-    runs.sort()
-    CPU[Path(out).name] = runs[len(runs) // 2]
-    return runs[len(runs) // 2][0]
-
-
-def cpu_speedup(serial: str, other: str) -> float:
-    """Speed-up on CPU time (for a loaded machine): serial CPU over the 2 workers' CPU
-    shared by 2 cores, i.e. the wall ratio the sweep would reach with the cores to itself
-    (the per-point work the parallel route adds, pickling, scheduling, counts against it)."""
-    return CPU[serial][1] / (CPU[other][1] / 2.0)
+def timed(spec, out, **kw):
+    """Wall time of ``run(spec, out)``; its (wall, CPU) in :data:`CPU` under ``out``'s name."""
+    c0 = _cpu(kw.get("client"))
+    t0 = time.perf_counter()
+    run(spec, Path(out), progress=Quiet(), **kw)
+    wall = time.perf_counter() - t0
+    CPU[Path(out).name] = (wall, _cpu(kw.get("client")) - c0)
+    return wall
 
 
 def main(argv=None) -> int:
@@ -274,7 +256,7 @@ def main(argv=None) -> int:
         for key in specs:
             (alone,) = control(spec_paths[key], d, 1)
             pair = control(spec_paths[key], d, 2)
-            reps[key, "control"].append((alone, 2.0 * alone / _median(pair)))
+            reps[key, "control"].append((alone, 2.0 * alone / median(pair)))
         for key in specs:
             for b in ("procs", "dask"):
                 assert (d / f"{key}-{b}-{r}" / "results.csv").read_bytes() == (
@@ -284,17 +266,17 @@ def main(argv=None) -> int:
     for key, spec in specs.items():
         n = spec.n_points
         ser = reps[key, "serial"]
-        wall[key, "serial"] = _median([t for t, _ in ser])
+        wall[key, "serial"] = median([t for t, _ in ser])
         cells = []
         for b in ("procs", "dask"):
             x = [s_[0] / o[0] for s_, o in zip(ser, reps[key, b])]
             xc = [s_[1] / (o[1] / 2.0) for s_, o in zip(ser, reps[key, b])]
-            cells.append(f"{_median(x):.2f}x [{min(x):.2f}-{max(x):.2f}]; {_median(xc):.2f}x")
+            cells.append(f"{median(x):.2f}x [{min(x):.2f}-{max(x):.2f}]; {median(xc):.2f}x")
         xk = [c for _, c in reps[key, "control"]]
-        cells.append(f"{_median(xk):.2f}x [{min(xk):.2f}-{max(xk):.2f}]")
+        cells.append(f"{median(xk):.2f}x [{min(xk):.2f}-{max(xk):.2f}]")
         lines.append(
             f"| {spec.name} | {n} | {n / wall[key, 'serial']:.1f}; "
-            f"{_median([c for _, c in ser]):.2f} s | " + " | ".join(cells) + " |"
+            f"{median([c for _, c in ser]):.2f} s | " + " | ".join(cells) + " |"
         )
     lines.append("")
     lines.append(
