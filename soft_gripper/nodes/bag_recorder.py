@@ -416,8 +416,9 @@ def _definition_from_share(msgtype: str):
 
 
 #: After Ctrl-C: drain the subscriptions until they are quiet this long, at most DRAIN_LIMIT_S
-#: (0.5 s: on a loaded host a recorder that was behind can go a tenth of a second between
-#: deliveries; the cost is half a second at exit)
+#: (0.5 s: a margin for a loaded host, at the cost of half a second at exit; what the
+#: transport lost while the recorder was stalled comes back only at the reliable writer's
+#: next heartbeat, 3 s by default with Fast DDS, which no drain waits for)
 DRAIN_QUIET_S = 0.5
 DRAIN_LIMIT_S = 5.0
 
